@@ -1,0 +1,94 @@
+"""Input validation shared by the public API (private module)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InvalidInputError
+
+OnInvalid = Literal["raise", "nan"]
+
+
+def _where(mask: NDArray[np.bool_]) -> str:
+    """Describe the first ``True`` element of a batch mask (``element (i, j)``)."""
+    idx = tuple(int(i) for i in np.argwhere(mask)[0])
+    count = int(np.count_nonzero(mask))
+    more = f" (and {count - 1} more)" if count > 1 else ""
+    if not idx:
+        return "the input" + more
+    return f"batch element {idx if len(idx) > 1 else idx[0]}{more}"
+
+
+def check_on_invalid(on_invalid: str) -> None:
+    if on_invalid not in ("raise", "nan"):
+        raise InvalidInputError(f"on_invalid must be 'raise' or 'nan', got {on_invalid!r}")
+
+
+def as_vectors(
+    x: ArrayLike, name: str, *, size: int = 3, degrees: bool = False
+) -> NDArray[np.float64]:
+    """Return ``x`` as a float64 array of shape ``(..., size)`` with only finite values.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., size)
+    name : str
+        Argument name used in error messages.
+    degrees : bool
+        Convert from degrees to radians.
+    """
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be numeric, got {x!r}") from exc
+    if arr.ndim == 0 or arr.shape[-1] != size:
+        raise InvalidInputError(
+            f"{name} must have shape (..., {size}), got shape {arr.shape}"
+        )
+    bad = ~np.isfinite(arr).all(axis=-1)
+    if bad.any():
+        raise InvalidInputError(f"{name} has a NaN or inf value at {_where(bad)}")
+    if degrees:
+        arr = np.deg2rad(arr)
+    return arr
+
+
+def as_working_mode(mode: ArrayLike, batch_shape: tuple[int, ...]) -> NDArray[np.int64]:
+    """Validate a working mode (int or integer array broadcastable to ``batch_shape``)."""
+    arr = np.asarray(mode)
+    if arr.dtype.kind not in "iub" and not (
+        arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr))
+    ):
+        raise InvalidInputError(f"working_mode must be an integer in 0..7, got {mode!r}")
+    arr = arr.astype(np.int64)
+    bad = (arr < 0) | (arr > 7)
+    if bad.any():
+        raise InvalidInputError(
+            f"working_mode must be in 0..7, got {arr[bad].ravel()[0]} at {_where(bad)}"
+        )
+    try:
+        np.broadcast_shapes(arr.shape, batch_shape)
+    except ValueError as exc:
+        raise InvalidInputError(
+            f"working_mode of shape {arr.shape} does not broadcast to the batch {batch_shape}"
+        ) from exc
+    return arr
+
+
+def fail_or_nan(
+    out: NDArray[np.float64],
+    bad: NDArray[np.bool_],
+    on_invalid: str,
+    exc_type: type[Exception],
+    what: str,
+) -> NDArray[np.float64]:
+    """Raise ``exc_type`` naming the first bad element, or set bad rows to NaN."""
+    if bad.any():
+        if on_invalid == "raise":
+            raise exc_type(f"{what} at {_where(bad)}")
+        out = np.array(out, copy=True)
+        out[bad] = np.nan
+    return out

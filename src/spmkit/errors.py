@@ -1,0 +1,58 @@
+"""Typed exceptions raised by spmkit.
+
+Every error a user can cause derives from :class:`SpmkitError`, so callers (and
+the CLI) can tell a user mistake from a bug.  Input-shape and value problems are
+also :class:`ValueError` subclasses, so generic ``except ValueError`` code keeps
+working.  Messages say *what* is wrong and *where* (which batch element, which
+file and field).
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "AssemblyModeJumpError",
+    "InvalidInputError",
+    "ModelFileError",
+    "PlanningError",
+    "ScenarioError",
+    "SingularPoseError",
+    "SpmkitError",
+    "TrajectoryError",
+    "UnreachablePoseError",
+]
+
+
+class SpmkitError(Exception):
+    """Base class of every error that spmkit raises on purpose."""
+
+
+class InvalidInputError(SpmkitError, ValueError):
+    """An argument has the wrong shape, is NaN/inf, or is out of its range."""
+
+
+class UnreachablePoseError(SpmkitError, ValueError):
+    """A pose lies outside the workspace: some leg has no inverse-kinematics solution."""
+
+
+class SingularPoseError(SpmkitError, ValueError):
+    """A unique answer was asked for at a singular configuration, where none exists."""
+
+
+class AssemblyModeJumpError(SpmkitError):
+    """Assembly-mode tracking along a sampled path could not stay on one branch."""
+
+
+class TrajectoryError(SpmkitError, ValueError):
+    """A trajectory definition is invalid (duration, detour windows, limits)."""
+
+
+class ScenarioError(SpmkitError, ValueError):
+    """A scenario file or scenario object is invalid."""
+
+
+class ModelFileError(SpmkitError, ValueError):
+    """A saved neural model is corrupt, incomplete, or does not fit the robot."""
+
+
+class PlanningError(SpmkitError):
+    """The planner could not find a feasible trajectory."""

@@ -1,0 +1,331 @@
+"""The Agile Eye: a 3-RRR spherical parallel manipulator with orthogonal joint axes.
+
+Geometry and notation of Bonev, Chablat and Wenger ("Working and assembly modes
+of the Agile Eye", ICRA 2006), which the paper adopts:
+
+* base joint axes ``u1 = e1, u2 = e2, u3 = e3``;
+* platform joint axes ``v1 = R e2, v2 = R e3, v3 = R e1`` (columns 2, 3, 1 of R);
+* intermediate axes ``w1 = [0, -s1, c1], w2 = [c2, 0, -s2], w3 = [-s3, c3, 0]``
+  (``w_i = Rot(u_i, theta_i) w_i0`` with ``w10 = e3, w20 = e1, w30 = e2``);
+* closure ``w_i . v_i = 0``;
+* ``R = Rz(phi) Ry(theta) Rx(psi)`` (ZYX intrinsic Euler angles).
+
+Working modes
+-------------
+Each leg has two IK branches.  Working mode ``m`` in 0..7: bit ``i`` (value
+``2**i``) set means leg ``i+1`` takes ``theta_i = atan2(...) + pi`` instead of
+the principal ``atan2`` branch.  Mode 0 is ``theta1 = atan2(R32, R22),
+theta2 = atan2(R13, R33), theta3 = atan2(R21, R11)``.  Joint angles are
+wrapped to (-pi, pi].
+
+Assembly modes
+--------------
+For regular joint angles the forward kinematics has exactly 4 solutions,
+``{R, R Rx(pi), R Ry(pi), R Rz(pi)}``, the same for all working modes.  The
+canonical order returned by :meth:`AgileEye.fk` is
+
+0. the solution in the Euler box (-pi/2, pi/2]^3 (the "box" mode),
+1. box @ Rx(pi) = ``(phi, theta, psi + pi)``,
+2. box @ Ry(pi) = ``(phi + pi, -theta, pi - psi)``,
+3. box @ Rz(pi) = ``(phi + pi, -theta, -psi)``
+
+(angles wrapped to (-pi, pi]).  The 4 degenerate all-legs-folded "solutions"
+(``v_i = +-u_i``), which satisfy closure for every input, are never returned.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .. import __version__
+from .._validation import OnInvalid, as_vectors, as_working_mode, check_on_invalid, fail_or_nan
+from ..errors import AssemblyModeJumpError, InvalidInputError, SingularPoseError
+from ..rotations import euler_to_matrix, matrix_geodesic_distance
+from . import _agile_eye_core as core
+from .base import SphericalManipulator
+
+Array = NDArray[np.float64]
+
+#: The Klein four-group {I, Rx(pi), Ry(pi), Rz(pi)} that relates the assembly modes.
+KLEIN = np.array([np.diag([1.0, 1, 1]), np.diag([1.0, -1, -1]),
+                  np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])])
+
+
+def _mode_bits(mode: NDArray[np.int64]) -> tuple[Array, Array, Array]:
+    return (mode & 1).astype(np.float64), ((mode >> 1) & 1).astype(np.float64), (
+        (mode >> 2) & 1).astype(np.float64)
+
+
+def _single(x: Any, degrees: bool) -> tuple[float, float, float] | None:
+    """The three floats of one finite 3-vector, or None (then the batch path validates)."""
+    if isinstance(x, np.ndarray):
+        if x.shape != (3,):
+            return None
+        x = x.tolist()
+    elif not isinstance(x, list | tuple) or len(x) != 3:
+        return None
+    try:
+        a, b, c = (float(v) for v in x)
+    except (TypeError, ValueError):
+        return None
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+        return None
+    if degrees:
+        return math.radians(a), math.radians(b), math.radians(c)
+    return a, b, c
+
+
+class AgileEye(SphericalManipulator):
+    """The Agile Eye with closed-form inverse and forward kinematics.
+
+    All methods accept leading batch dimensions: ``(..., 3)`` in, ``(..., 3)``
+    (or ``(..., 4, 3)`` for all assembly modes) out, float64, radians unless
+    ``degrees=True``.
+    """
+
+    name = "agile-eye"
+
+    def metadata(self) -> dict[str, Any]:
+        return {
+            "model": self.name,
+            "alpha1_deg": 90.0,
+            "alpha2_deg": 90.0,
+            "convention": "ZYX intrinsic Euler [phi, theta, psi], rad; Bonev et al. 2006 frames",
+            "spmkit_version": __version__,
+        }
+
+    def __repr__(self) -> str:
+        return "AgileEye()"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, AgileEye)
+
+    def __hash__(self) -> int:
+        return hash(self.name)
+
+    # ------------------------------------------------------------------ IK
+    @staticmethod
+    def _ik_terms(euler: Array) -> tuple[Array, ...]:
+        c, sn = np.cos(euler), np.sin(euler)
+        return core.ik_terms(core.NumpyOps, c[..., 0], sn[..., 0], c[..., 1], sn[..., 1],
+                             c[..., 2], sn[..., 2])
+
+    def ik(
+        self,
+        euler: ArrayLike,
+        working_mode: ArrayLike = 0,
+        *,
+        degrees: bool = False,
+        on_invalid: OnInvalid = "raise",
+    ) -> Array:
+        """Inverse kinematics: joint angles of platform orientations.
+
+        Parameters
+        ----------
+        euler : array_like, shape (..., 3)
+            ZYX Euler angles ``[phi, theta, psi]``.
+        working_mode : int or array_like of int, broadcastable to (...)
+            0..7, see the module docstring.
+        degrees : bool
+            Input and output in degrees.
+        on_invalid : {"raise", "nan"}
+            At a pose where a leg is folded (``v_i = +-u_i``) the joint angle is
+            undetermined: raise :class:`~spmkit.errors.SingularPoseError`, or
+            return NaN for that batch element.
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+            ``[theta1, theta2, theta3]`` wrapped to (-pi, pi].
+        """
+        check_on_invalid(on_invalid)
+        one = _single(euler, degrees)
+        if one is not None and type(working_mode) is int and 0 <= working_mode <= 7:
+            m = working_mode
+            f, t, p = one
+            terms = core.ik_terms(core.MathOps, math.cos(f), math.sin(f), math.cos(t),
+                                  math.sin(t), math.cos(p), math.sin(p))
+            *th, bad = core.ik_core(core.MathOps, terms, (m & 1, (m >> 1) & 1, (m >> 2) & 1))
+            if not bad:
+                out = np.array(th)
+                return np.rad2deg(out) if degrees else out
+        e = as_vectors(euler, "euler", degrees=degrees)
+        mode = as_working_mode(working_mode, e.shape[:-1])
+        *th, bad = core.ik_core(core.NumpyOps, self._ik_terms(e), _mode_bits(mode))
+        theta = np.stack(np.broadcast_arrays(*th), axis=-1)
+        theta = fail_or_nan(theta, np.broadcast_to(bad, theta.shape[:-1]), on_invalid,
+                            SingularPoseError,
+                            "a leg is folded (v_i = +-u_i), the joint angle is undetermined")
+        return np.rad2deg(theta) if degrees else theta
+
+    # ------------------------------------------------------------------ FK
+    @staticmethod
+    def _fk_box(theta: Array) -> tuple[Array, NDArray[np.bool_]]:
+        """The assembly mode inside the Euler box (..., 3), and a mask of degenerate inputs."""
+        sn, c = np.sin(theta[..., :2]), np.cos(theta[..., :2])
+        *box, bad = core.fk_box_core(core.NumpyOps, sn[..., 0], c[..., 0], sn[..., 1],
+                                     c[..., 1], theta[..., 2])
+        return np.stack(box, axis=-1), bad
+
+    @staticmethod
+    def _modes_from_box(box: Array) -> Array:
+        """The 4 assembly modes (..., 4, 3) in canonical order from the box mode."""
+        modes = core.modes_from_box(box[..., 0], box[..., 1], box[..., 2])
+        out = np.empty(box.shape[:-1] + (4, 3))
+        for k, mode in enumerate(modes):
+            for j, value in enumerate(mode):
+                out[..., k, j] = value
+        return out
+
+    def fk(
+        self,
+        theta: ArrayLike,
+        near: ArrayLike | None = None,
+        *,
+        degrees: bool = False,
+        on_invalid: OnInvalid = "raise",
+    ) -> Array:
+        """Exact forward kinematics (closed form).
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 3)
+            Joint angles.  The working mode need not be given: the 4 assembly
+            modes are the same for all 8 working modes.
+        near : array_like, shape (..., 3), optional
+            If given, return only the assembly mode nearest (geodesic distance)
+            to this reference pose; broadcasts against ``theta``.
+        degrees : bool
+            Input and output in degrees.
+        on_invalid : {"raise", "nan"}
+            Inputs where the elimination degenerates (the folded lock-ups,
+            where the orientation is not determined) raise
+            :class:`~spmkit.errors.SingularPoseError`, or give NaN.
+
+        Returns
+        -------
+        ndarray, shape (..., 4, 3) or, with ``near``, (..., 3)
+            ZYX Euler angles in the canonical order of the module docstring.
+        """
+        check_on_invalid(on_invalid)
+        one = _single(theta, degrees) if near is None else None
+        if one is not None:
+            t1, t2, t3 = one
+            *box1, bad1 = core.fk_box_core(core.MathOps, math.sin(t1), math.cos(t1),
+                                           math.sin(t2), math.cos(t2), t3)
+            if not bad1:
+                out = np.array(core.modes_from_box(*box1))
+                return np.rad2deg(out) if degrees else out
+        t = as_vectors(theta, "theta", degrees=degrees)
+        box, bad = self._fk_box(t)
+        if bad.any() and on_invalid == "raise":
+            fail_or_nan(box, bad, "raise", SingularPoseError,
+                        "the forward kinematics is degenerate (folded-leg lock-up)")
+        modes = self._modes_from_box(box)
+        if near is not None:
+            ref = as_vectors(near, "near", degrees=degrees)
+            dist = matrix_geodesic_distance(euler_to_matrix(ref)[..., None, :, :],
+                                            euler_to_matrix(modes))
+            pick = np.argmin(dist, axis=-1)
+            modes = np.take_along_axis(modes, pick[..., None, None], axis=-2)[..., 0, :]
+        if bad.any():
+            modes = np.array(modes, copy=True)
+            modes[bad] = np.nan
+        return np.rad2deg(modes) if degrees else modes
+
+    def fk_path(
+        self,
+        theta_samples: ArrayLike,
+        start_pose: ArrayLike,
+        *,
+        max_step: float = np.pi / 4,
+        return_modes: bool = False,
+    ) -> Array | tuple[Array, NDArray[np.int64]]:
+        """Forward kinematics along a sampled joint path, tracking one assembly mode.
+
+        Parameters
+        ----------
+        theta_samples : array_like, shape (N, 3)
+            Joint angles along the path, in order.
+        start_pose : array_like, shape (3,)
+            Pose at the first sample; it selects the assembly mode (it must be
+            within ``max_step`` of one of the solutions of ``theta_samples[0]``).
+        max_step : float
+            Largest platform rotation (rad) accepted between consecutive
+            samples.  The assembly modes are pi apart, so below pi/2 the
+            continuation is unambiguous; a larger step means the path is
+            sampled too coarsely or passes through a singularity, and raises
+            :class:`~spmkit.errors.AssemblyModeJumpError`.
+        return_modes : bool
+            Also return the canonical mode index (N,) of every sample.
+
+        Returns
+        -------
+        ndarray, shape (N, 3)
+            The continuous branch, in ZYX Euler angles.
+        """
+        t = as_vectors(theta_samples, "theta_samples")
+        if t.ndim != 2 or t.shape[0] < 1:
+            raise InvalidInputError(f"theta_samples must have shape (N, 3), got {t.shape}")
+        start = as_vectors(start_pose, "start_pose")
+        if start.shape != (3,):
+            raise InvalidInputError(f"start_pose must have shape (3,), got {start.shape}")
+        box, bad = self._fk_box(t)
+        if bad.any():
+            fail_or_nan(box, bad, "raise", SingularPoseError,
+                        "the path passes through a degenerate forward kinematics")
+        mats = euler_to_matrix(box)
+        d0 = matrix_geodesic_distance(euler_to_matrix(start), mats[0] @ KLEIN)
+        h0 = int(np.argmin(d0))
+        if d0[h0] > max_step:
+            raise AssemblyModeJumpError(
+                f"start_pose is {d0[h0]:.3g} rad from every assembly mode of theta_samples[0]"
+            )
+        # relative rotation of consecutive box modes, and the nearest Klein element
+        rel = np.swapaxes(mats[:-1], -1, -2) @ mats[1:]
+        dist = matrix_geodesic_distance(rel[:, None], KLEIN)
+        step = np.argmin(dist, axis=-1)
+        far = np.take_along_axis(dist, step[:, None], axis=-1)[:, 0] > max_step
+        if far.any():
+            k = int(np.argmax(far))
+            raise AssemblyModeJumpError(
+                f"platform rotates {dist[k, step[k]]:.3g} rad between samples {k} and {k + 1} "
+                f"(more than max_step={max_step:.3g}): sample finer or avoid the singularity"
+            )
+        labels = np.bitwise_xor.accumulate(np.concatenate([[h0], step]).astype(np.int64))
+        poses = np.take_along_axis(self._modes_from_box(box), labels[:, None, None], axis=1)[:, 0]
+        return (poses, labels) if return_modes else poses
+
+    # ----------------------------------------------------------- leg vectors
+    def _legs(self, euler: Array, mode: NDArray[np.int64]) -> tuple[Array, Array, Array]:
+        r = euler_to_matrix(euler)
+        *th, _ = core.ik_core(core.NumpyOps, self._ik_terms(euler), _mode_bits(mode))
+        theta = np.stack(np.broadcast_arrays(*th), axis=-1)
+        s, c = np.sin(theta), np.cos(theta)
+        z = np.zeros_like(s[..., 0])
+        w = np.stack([np.stack([z, -s[..., 0], c[..., 0]], -1),
+                      np.stack([c[..., 1], z, -s[..., 1]], -1),
+                      np.stack([-s[..., 2], c[..., 2], z], -1)], axis=-2)
+        v = np.swapaxes(r[..., :, [1, 2, 0]], -1, -2)
+        u = np.broadcast_to(np.eye(3), v.shape)
+        return u, v, w
+
+    def distance_to_singularity(self, euler: ArrayLike, *, degrees: bool = False) -> Array:
+        """Exact angular distance (rad, (...,)) from the pose to the singular set.
+
+        The singular set of the Agile Eye is the six curves ``v_i = +-u_i`` (leg
+        i folded); the distance is ``min_i arccos|u_i . v_i|``, computed as
+        ``atan2(|u_i x v_i|, |u_i . v_i|)`` for accuracy near 0.
+        """
+        e = as_vectors(euler, "euler", degrees=degrees)
+        r = euler_to_matrix(e)
+        dots = np.stack([r[..., 0, 1], r[..., 1, 2], r[..., 2, 0]], axis=-1)  # u_i . v_i
+        # |u_i x v_i| from the two other components, accurate when |u_i . v_i| ~ 1
+        cross = np.stack([np.hypot(r[..., 1, 1], r[..., 2, 1]),
+                          np.hypot(r[..., 0, 2], r[..., 2, 2]),
+                          np.hypot(r[..., 0, 0], r[..., 1, 0])], axis=-1)
+        return np.min(np.arctan2(cross, np.abs(dots)), axis=-1)

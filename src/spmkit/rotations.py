@@ -1,0 +1,145 @@
+"""Rotation helpers in the ZYX intrinsic Euler convention used throughout spmkit.
+
+Convention: an orientation is ``euler = [phi, theta, psi]`` (radians) with
+``R = Rz(phi) @ Ry(theta) @ Rx(psi)`` -- identical to
+``scipy.spatial.transform.Rotation.from_euler("ZYX", [phi, theta, psi])``.
+
+scipy's ``Rotation`` is the reference these closed forms are tested against.
+They exist because the kinematics hot path needs them much faster than a
+``Rotation`` object is built (about 17 us for one pose and 1.1 s for 10^6 poses
+with scipy 1.17 on the reference machine, against the 20 us single-pose and
+5e6 poses/s targets of the kinematics), and over arbitrary leading batch
+dimensions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "axis_angle_matrix",
+    "euler_to_matrix",
+    "geodesic_distance",
+    "matrix_geodesic_distance",
+    "matrix_to_euler",
+    "wrap_angle",
+    "wrap_half_angle",
+]
+
+Array = NDArray[np.float64]
+
+
+def wrap_angle(x: ArrayLike) -> Array:
+    """Wrap angles to the half-open interval (-pi, pi].
+
+    Parameters
+    ----------
+    x : array_like, any shape
+        Angles in radians.
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+    """
+    x = np.asarray(x, dtype=np.float64)
+    return np.pi - np.mod(np.pi - x, 2.0 * np.pi)
+
+
+def wrap_half_angle(x: ArrayLike) -> Array:
+    """Wrap angles modulo pi to the half-open interval (-pi/2, pi/2]."""
+    x = np.asarray(x, dtype=np.float64)
+    return 0.5 * np.pi - np.mod(0.5 * np.pi - x, np.pi)
+
+
+def euler_to_matrix(euler: ArrayLike) -> Array:
+    """Rotation matrices of ZYX intrinsic Euler angles.
+
+    Parameters
+    ----------
+    euler : array_like, shape (..., 3)
+        ``[phi, theta, psi]`` in radians; ``R = Rz(phi) Ry(theta) Rx(psi)``.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    e = np.asarray(euler, dtype=np.float64)
+    cf, sf = np.cos(e[..., 0]), np.sin(e[..., 0])
+    ct, st = np.cos(e[..., 1]), np.sin(e[..., 1])
+    cp, sp = np.cos(e[..., 2]), np.sin(e[..., 2])
+    out = np.empty(e.shape[:-1] + (3, 3))
+    out[..., 0, 0] = cf * ct
+    out[..., 0, 1] = cf * st * sp - sf * cp
+    out[..., 0, 2] = cf * st * cp + sf * sp
+    out[..., 1, 0] = sf * ct
+    out[..., 1, 1] = sf * st * sp + cf * cp
+    out[..., 1, 2] = sf * st * cp - cf * sp
+    out[..., 2, 0] = -st
+    out[..., 2, 1] = ct * sp
+    out[..., 2, 2] = ct * cp
+    return out
+
+
+def matrix_to_euler(matrix: ArrayLike) -> Array:
+    """ZYX intrinsic Euler angles of rotation matrices.
+
+    Parameters
+    ----------
+    matrix : array_like, shape (..., 3, 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        ``[phi, theta, psi]`` with phi, psi in (-pi, pi] and theta in
+        [-pi/2, pi/2].  At gimbal lock (cos(theta) = 0) only phi -/+ psi is
+        defined; psi is then set to 0, as scipy does.
+    """
+    m = np.asarray(matrix, dtype=np.float64)
+    r11, r21, r31 = m[..., 0, 0], m[..., 1, 0], m[..., 2, 0]
+    ct = np.hypot(r11, r21)
+    theta = np.arctan2(-r31, ct)
+    lock = ct < 1e-12
+    phi = np.where(lock, np.arctan2(-m[..., 0, 1], m[..., 1, 1]), np.arctan2(r21, r11))
+    psi = np.where(lock, 0.0, np.arctan2(m[..., 2, 1], m[..., 2, 2]))
+    return np.stack([wrap_angle(phi), theta, wrap_angle(psi)], axis=-1)
+
+
+def matrix_geodesic_distance(a: ArrayLike, b: ArrayLike) -> Array:
+    """Angle (rad, in [0, pi]) of the relative rotation ``a^T b``; broadcasts.
+
+    Uses ``atan2(|axis|, cos)`` of the relative rotation, accurate near 0 and pi.
+    """
+    m = np.swapaxes(np.asarray(a, dtype=np.float64), -1, -2) @ np.asarray(b, dtype=np.float64)
+    sin_vec = 0.5 * np.stack(
+        [m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]],
+        axis=-1,
+    )
+    cos = 0.5 * (np.trace(m, axis1=-2, axis2=-1) - 1.0)
+    return np.arctan2(np.linalg.norm(sin_vec, axis=-1), cos)
+
+
+def geodesic_distance(euler_a: ArrayLike, euler_b: ArrayLike) -> Array:
+    """Geodesic (rotation-angle) distance between ZYX Euler poses, in radians.
+
+    Parameters
+    ----------
+    euler_a, euler_b : array_like, shape (..., 3), broadcastable
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Values in [0, pi].
+    """
+    return matrix_geodesic_distance(euler_to_matrix(euler_a), euler_to_matrix(euler_b))
+
+
+def axis_angle_matrix(axis: ArrayLike, angle: ArrayLike) -> Array:
+    """Rotation matrices about unit ``axis`` (..., 3) by ``angle`` (...) (Rodrigues)."""
+    k = np.asarray(axis, dtype=np.float64)
+    a = np.asarray(angle, dtype=np.float64)[..., None, None]
+    kx = np.zeros(np.broadcast_shapes(k.shape[:-1], a.shape[:-2]) + (3, 3))
+    kx[..., 0, 1], kx[..., 0, 2] = -k[..., 2], k[..., 1]
+    kx[..., 1, 0], kx[..., 1, 2] = k[..., 2], -k[..., 0]
+    kx[..., 2, 0], kx[..., 2, 1] = -k[..., 1], k[..., 0]
+    return np.eye(3) + np.sin(a) * kx + (1.0 - np.cos(a)) * (kx @ kx)

@@ -1,0 +1,125 @@
+"""Jacobians, singularity classification and conditioning of 3-RRR SPMs.
+
+All functions work on *leg vectors*: arrays ``u, v, w`` of shape (..., 3, 3)
+whose row ``i`` is the unit axis of the base joint, platform joint and
+intermediate joint of leg ``i+1``, in the base frame.
+
+Velocity relation (paper Eq. 7, sign of Eq. 6 corrected, see
+``docs/method.md``)::
+
+    J @ omega = K @ theta_dot,   J[i] = (w_i x v_i)^T,   K = diag((w_i x v_i) . u_i)
+
+with ``omega`` the platform angular velocity in the base frame.  Type I
+singularity: det K = 0; type II: det J = 0; type III: both.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "SingularityType",
+    "jacobians_from_legs",
+    "kci_from_jacobians",
+    "normalized_determinants",
+    "singularity_type_from_jacobians",
+]
+
+Array = NDArray[np.float64]
+KCIMatrix = Literal["K^-1 J", "J"]
+KCINorm = Literal["2", "frobenius"]
+
+
+class SingularityType(IntEnum):
+    """Singularity classes of the paper (Sec. 5), usable as bit flags."""
+
+    NONE = 0
+    I = 1
+    II = 2  # det J = 0 (the vectors w_i x v_i coplanar)
+    III = 3  # both at once
+
+
+def jacobians_from_legs(u: Array, v: Array, w: Array) -> tuple[Array, Array]:
+    """Jacobians J and K of Eq. (7) from leg vectors.
+
+    Parameters
+    ----------
+    u, v, w : ndarray, shape (..., 3, 3)
+        Rows are the base, platform and intermediate joint axes of legs 1..3.
+
+    Returns
+    -------
+    J, K : ndarray, shape (..., 3, 3)
+        ``J[..., i, :] = w_i x v_i`` and ``K = diag((w_i x v_i) . u_i)``.
+    """
+    wxv = np.cross(w, v)
+    k = np.einsum("...ij,...ij->...i", wxv, u)
+    K = np.zeros(k.shape + (3,))
+    idx = np.arange(3)
+    K[..., idx, idx] = k
+    return wxv, K
+
+
+def normalized_determinants(J: Array, K: Array) -> tuple[Array, Array]:
+    """det J and det K with every row scaled by ``|w_i x v_i|`` (dimensionless, in [-1, 1])."""
+    norms = np.linalg.norm(J, axis=-1)
+    safe = np.where(norms > 0, norms, 1.0)
+    det_j = np.linalg.det(J / safe[..., None]) * (norms > 0).all(axis=-1)
+    det_k = np.prod(np.diagonal(K, axis1=-2, axis2=-1) / safe, axis=-1)
+    return det_j, det_k
+
+
+def singularity_type_from_jacobians(J: Array, K: Array, tol: float = 1e-9) -> NDArray[np.int64]:
+    """Classify configurations as :class:`SingularityType` values (int array, shape (...)).
+
+    ``tol`` applies to the normalized determinants of :func:`normalized_determinants`.
+    """
+    det_j, det_k = normalized_determinants(J, K)
+    return (np.abs(det_k) <= tol).astype(np.int64) + 2 * (np.abs(det_j) <= tol).astype(np.int64)
+
+
+def kci_from_jacobians(
+    J: Array, K: Array, matrix: KCIMatrix = "K^-1 J", norm: KCINorm = "2"
+) -> Array:
+    """Kinematic conditioning index, the inverse condition number, in [0, 1].
+
+    Parameters
+    ----------
+    J, K : ndarray, shape (..., 3, 3)
+    matrix : {"K^-1 J", "J"}
+        The matrix whose conditioning is measured.  ``K^-1 J`` (default) is the
+        dimensionless input-output Jacobian of SPMs.
+    norm : {"2", "frobenius"}
+        ``"2"``: sigma_min / sigma_max.  ``"frobenius"``: the weighted
+        Frobenius norm of Gosselin and Angeles, ``||A|| = sqrt(tr(A A^T) / 3)``,
+        giving ``KCI = 3 / sqrt(sum(sigma^2) sum(sigma^-2))``; both equal 1 only
+        at isotropy.  A singular matrix has KCI 0.
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
+    if matrix == "K^-1 J":
+        k = np.diagonal(K, axis1=-2, axis2=-1)
+        ok = (k != 0).all(axis=-1)
+        a = J / np.where(k != 0, k, 1.0)[..., None]
+    elif matrix == "J":
+        ok = np.ones(J.shape[:-2], dtype=bool)
+        a = J
+    else:
+        raise ValueError(f"matrix must be 'K^-1 J' or 'J', got {matrix!r}")
+    s = np.linalg.svd(a, compute_uv=False)
+    smax, smin = s[..., 0], s[..., -1]
+    if norm == "2":
+        out = np.where(smax > 0, smin / np.where(smax > 0, smax, 1.0), 0.0)
+    elif norm == "frobenius":
+        ratio = np.where(s > 0, smin[..., None] / np.where(s > 0, s, 1.0), 1.0)
+        denom = np.sqrt(np.sum(s**2, axis=-1) * np.sum(ratio**2, axis=-1))
+        out = np.where(denom > 0, 3.0 * smin / np.where(denom > 0, denom, 1.0), 0.0)
+    else:
+        raise ValueError(f"norm must be '2' or 'frobenius', got {norm!r}")
+    return np.where(ok, out, 0.0)

@@ -1,0 +1,21 @@
+import os
+
+import numpy as np
+import pytest
+from hypothesis import settings
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+settings.register_profile("spmkit", max_examples=60, deadline=None, derandomize=True)
+settings.load_profile("spmkit")
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)
+
+
+def random_euler(rng, n):
+    """Uniformly distributed orientations (Haar measure), as ZYX Euler angles."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(n, random_state=rng).as_euler("ZYX")

@@ -1,0 +1,156 @@
+"""General symmetric 3-RRR SPM: IK per leg, numerical FK (all modes), Agile Eye equivalence."""
+
+import numpy as np
+import pytest
+from conftest import random_euler
+from hypothesis import assume, given
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from spmkit import AgileEye, SphericalParallelManipulator
+from spmkit.errors import InvalidInputError, UnreachablePoseError
+from spmkit.rotations import euler_to_matrix, geodesic_distance, matrix_geodesic_distance
+
+GEOMETRIES = [
+    (60.0, 80.0, 40.0, 50.0),
+    (45.0, 90.0, 30.0, 60.0),
+    (75.0, 65.0, 55.0, 35.0),
+    (90.0, 90.0, 54.7356103172, 54.7356103172),
+]
+
+
+def closure(spm, theta, euler):
+    u, v, _ = spm.leg_vectors(euler)
+    wth = spm._intermediate_axes(theta)
+    return np.max(np.abs(np.concatenate([
+        np.sum(wth * v, -1) - np.cos(spm.alpha2),
+        np.sum(wth * u, -1) - np.cos(spm.alpha1)], -1)), axis=-1)
+
+
+@pytest.mark.parametrize("geom", GEOMETRIES)
+def test_round_trip_all_modes(geom):
+    spm = SphericalParallelManipulator(*geom, degrees=True)
+    rng = np.random.default_rng(7)
+    e = rng.normal(0, 0.35, (1500, 3))
+    for mode in (0, 2, 5, 7):
+        theta = spm.ik(e, mode, on_invalid="nan")
+        ok = np.isfinite(theta).all(-1)
+        assert ok.mean() > 0.5
+        _, count = spm.fk(theta[ok], include_singular=True, return_count=True)
+        assert (count % 2 == 0).all() and count.max() <= 8  # real roots come in pairs
+        sols = spm.fk(theta[ok])
+        d = np.nanmin(geodesic_distance(e[ok][:, None], sols), axis=-1)
+        near_singular = np.abs(spm.determinants(e[ok], mode)[0]) < 1e-3
+        assert (d[~near_singular] < 1e-10).all()
+        for k in range(8):
+            has = np.isfinite(sols[:, k, 0])
+            if has.any():
+                assert closure(spm, theta[ok][has], sols[has, k]).max() < 1e-10
+
+
+def test_fk_solutions_are_distinct_sorted_and_padded():
+    spm = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+    theta = spm.ik(np.random.default_rng(3).normal(0, 0.3, (300, 3)), 0, on_invalid="nan")
+    theta = theta[np.isfinite(theta).all(-1)]
+    sols, count = spm.fk(theta, return_count=True)
+    r = euler_to_matrix(np.nan_to_num(sols))
+    home = matrix_geodesic_distance(r, np.eye(3))
+    for i in range(len(theta)):
+        c = count[i]
+        assert np.isnan(sols[i, c:]).all() and np.isfinite(sols[i, :c]).all()
+        assert (np.diff(home[i, :c]) >= -1e-12).all()
+        d = matrix_geodesic_distance(r[i, :c, None], r[i, None, :c])
+        assert (d[~np.eye(c, dtype=bool)] > 1e-6).all()
+
+
+def test_a_geometry_with_eight_real_assembly_modes_exists():
+    spm = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+    theta = spm.ik(np.random.default_rng(3).normal(0, 0.3, (300, 3)), 0, on_invalid="nan")
+    _, count = spm.fk(theta[np.isfinite(theta).all(-1)], return_count=True)
+    assert set(np.unique(count)) >= {2, 4, 8}
+
+
+def _agile_frames(spm):
+    """Fixed rotations between the general model's frames and the Agile Eye's.
+
+    Base: u_i(general) = -Q_b e_i (the general base triad is left-handed, so the
+    axis directions are flipped: that only reverses the sense of the joint angles);
+    platform: (v_10, v_20, v_30) = Q_p (e2, e3, e1).
+    """
+    qb = -spm.base_axes.T
+    qp = spm.platform_axes[[2, 0, 1]].T
+    assert np.allclose(qb.T @ qb, np.eye(3)) and np.isclose(np.linalg.det(qb), 1)
+    assert np.allclose(qp.T @ qp, np.eye(3)) and np.isclose(np.linalg.det(qp), 1)
+    return qb, qp
+
+
+def test_agile_eye_through_the_general_model():
+    ae, spm = AgileEye(), SphericalParallelManipulator.agile_eye()
+    qb, qp = _agile_frames(spm)
+    rng = np.random.default_rng(11)
+    e_ae = random_euler(rng, 400)
+    r_gen = qb @ euler_to_matrix(e_ae) @ qp.T
+    e_gen = Rotation.from_matrix(r_gen).as_euler("ZYX")
+    # same conditioning (KCI and |det J| are frame and sign invariant)
+    for m in (0, 3):
+        np.testing.assert_allclose(spm.kci(e_gen, m), ae.kci(e_ae, m), atol=1e-12)
+        np.testing.assert_allclose(np.abs(spm.determinants(e_gen, m)[0]),
+                                   np.abs(ae.determinants(e_ae, m)[0]), atol=1e-12)
+    # joint angles: theta_gen = -theta_ae + delta, the same set over the 8 working modes
+    th_ae = np.stack([ae.ik(e_ae, m) for m in range(8)], 1)
+    th_gen = np.stack([spm.ik(e_gen, m) for m in range(8)], 1)
+    delta = th_gen[0, 0] + th_ae[0, 0]
+    for m in range(8):
+        cand = np.angle(np.exp(1j * (th_gen[:, m, None] + th_ae - delta)))
+        assert (np.abs(cand).max(axis=-1).min(axis=-1) < 1e-10).all()
+    # forward kinematics: the 4 regular modes are the Agile Eye's, in the general frames
+    sols_gen, count = spm.fk(th_gen[:, 0], return_count=True)
+    assert (count == 4).all()
+    sols_ae = euler_to_matrix(ae.fk(ae.ik(e_ae, 0)))
+    mapped = qb @ sols_ae @ qp.T
+    d = matrix_geodesic_distance(euler_to_matrix(sols_gen[:, :4])[:, :, None], mapped[:, None])
+    assert (d.min(axis=-1) < 1e-10).all() and (d.min(axis=-2) < 1e-10).all()
+    # the 4 folded lock-ups are found too, but only on request
+    _, count = spm.fk(th_gen[:, 0], include_singular=True, return_count=True)
+    assert (count == 8).all()
+
+
+def test_velocity_relation_general(rng):
+    spm = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+    e = rng.normal(0, 0.3, (200, 3))
+    e = e[np.isfinite(spm.ik(e, on_invalid="nan")).all(-1)]
+    omega = rng.normal(size=e.shape)
+    h = 1e-6
+
+    def turn(s):
+        return (Rotation.from_rotvec(s * omega) * Rotation.from_euler("ZYX", e)).as_euler("ZYX")
+
+    theta_dot = np.angle(np.exp(1j * (spm.ik(turn(h)) - spm.ik(turn(-h))))) / (2 * h)
+    J, K = spm.jacobians(e)
+    keep = np.abs(spm.determinants(e)[1]) > 1e-2
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", J, omega)[keep],
+                               np.einsum("nij,nj->ni", K, theta_dot)[keep], atol=1e-6)
+
+
+@given(st.tuples(*[st.floats(-0.5, 0.5)] * 3), st.integers(0, 7))
+def test_property_round_trip(e, mode):
+    spm = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+    theta = spm.ik(np.array(e), mode, on_invalid="nan")
+    assume(np.isfinite(theta).all())
+    assume(min(np.abs(spm.determinants(np.array(e), mode))) > 1e-3)
+    sols = spm.fk(theta)
+    assert np.nanmin(geodesic_distance(np.array(e), sols)) < 1e-10
+    np.testing.assert_allclose(geodesic_distance(spm.fk(theta, near=e), e), 0, atol=1e-10)
+
+
+def test_unreachable_and_invalid_geometry():
+    spm = SphericalParallelManipulator(60, 60, 40, 40, degrees=True)
+    far = np.array([[0.0, 0.0, 0.0], [np.pi, 0.0, 0.0]])  # u_i, v_i 180 deg apart > 120
+    with pytest.raises(UnreachablePoseError, match="batch element 1"):
+        spm.ik(far)
+    out = spm.ik(far, on_invalid="nan")
+    assert np.isfinite(out[0]).all() and np.isnan(out[1]).all()
+    with pytest.raises(InvalidInputError, match="alpha2"):
+        SphericalParallelManipulator(60, 0, 40, 50, degrees=True)
+    with pytest.raises(InvalidInputError, match="NaN"):
+        SphericalParallelManipulator(60, np.nan, 40, 50)
