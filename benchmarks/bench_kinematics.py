@@ -48,7 +48,8 @@ def main() -> None:
                                 for i in range(N_BASELINE)], repeats=3) / N_BASELINE
     per_pose_fk = t_fk / N
     rows = [
-        ("IK throughput, batch of 10^6", f"{N / t_ik:.3g} poses/s", ">= 5e6", verdict(N / t_ik >= 5e6)),
+        ("IK throughput, batch of 10^6", f"{N / t_ik:.3g} poses/s", ">= 5e6",
+         verdict(N / t_ik >= 5e6)),
         ("exact FK throughput (4 modes), 10^6", f"{N / t_fk:.3g} poses/s", ">= 2e6",
          verdict(N / t_fk >= 2e6)),
         ("baseline: least_squares FK, per pose", f"{t_ls * 1e6:.0f} us", "-", "-"),

@@ -1,0 +1,104 @@
+"""Export sampled trajectories: CSV, NPZ, JSON and a ROS ``JointTrajectory``-shaped YAML.
+
+No ROS installation is needed: :func:`ros_joint_trajectory` builds a plain dict
+with the fields of ``trajectory_msgs/msg/JointTrajectory`` (ROS 2:
+``time_from_start`` as ``{sec, nanosec}``).  Every writer is atomic.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Sequence
+from typing import IO, Any
+
+import numpy as np
+import yaml
+
+from .._io import atomic_write
+from .joint import TrajectorySample
+
+__all__ = [
+    "JOINT_NAMES",
+    "read_npz",
+    "ros_joint_trajectory",
+    "write_csv",
+    "write_json",
+    "write_npz",
+    "write_ros_yaml",
+]
+
+PathLike = str | os.PathLike[str]
+JOINT_NAMES = ("theta1", "theta2", "theta3")
+_FIELDS = (("position", "rad"), ("velocity", "rad/s"), ("acceleration", "rad/s^2"),
+           ("jerk", "rad/s^3"))
+
+
+def csv_header(joint_names: Sequence[str] = JOINT_NAMES) -> list[str]:
+    """Column names with units: ``time [s]``, ``theta1 position [rad]``, ..."""
+    return ["time [s]"] + [f"{j} {name} [{unit}]" for name, unit in _FIELDS for j in joint_names]
+
+
+def write_csv(sample: TrajectorySample, path: PathLike,
+              joint_names: Sequence[str] = JOINT_NAMES) -> None:
+    """One row per sample: time, then positions, velocities, accelerations, jerks of each joint."""
+    data = np.column_stack([sample.time] + [getattr(sample, f) for f, _ in _FIELDS])
+
+    def write(f: IO[str]) -> None:
+        w = csv.writer(f)
+        w.writerow(csv_header(joint_names))
+        w.writerows([[repr(float(x)) for x in row] for row in data])
+
+    atomic_write(path, write)
+
+
+def write_npz(sample: TrajectorySample, path: PathLike, metadata: dict[str, Any] | None = None,
+              ) -> None:
+    """Arrays ``time, position, velocity, acceleration, jerk`` plus ``metadata`` as JSON text."""
+    arrays = {f: getattr(sample, f) for f in ("time", "position", "velocity", "acceleration",
+                                             "jerk")}
+    meta = json.dumps(metadata or {})
+    atomic_write(path, lambda f: np.savez(f, metadata=np.array(meta), **arrays), binary=True)
+
+
+def read_npz(path: PathLike) -> tuple[TrajectorySample, dict[str, Any]]:
+    """Inverse of :func:`write_npz`."""
+    with np.load(path, allow_pickle=False) as z:
+        sample = TrajectorySample(*(z[f] for f in ("time", "position", "velocity",
+                                                   "acceleration", "jerk")))
+        return sample, json.loads(str(z["metadata"]))
+
+
+def write_json(sample: TrajectorySample, path: PathLike,
+               metadata: dict[str, Any] | None = None) -> None:
+    """``{"metadata": ..., "units": ..., "time": [...], "position": [[...], ...], ...}``."""
+    doc = {"metadata": metadata or {}, "units": {"time": "s", **dict(_FIELDS)},
+           "time": sample.time.tolist()}
+    doc.update({f: getattr(sample, f).tolist() for f, _ in _FIELDS})
+    atomic_write(path, lambda f: json.dump(doc, f))
+
+
+def ros_joint_trajectory(sample: TrajectorySample,
+                         joint_names: Sequence[str] = JOINT_NAMES,
+                         frame_id: str = "base") -> dict[str, Any]:
+    """A dict shaped like ``trajectory_msgs/msg/JointTrajectory`` (times from the first sample)."""
+    rel = sample.time - sample.time[0]
+    sec = np.floor(rel).astype(np.int64)
+    nanosec = np.minimum(np.round((rel - sec) * 1e9).astype(np.int64), 999_999_999)
+    points = [{"positions": sample.position[k].tolist(),
+               "velocities": sample.velocity[k].tolist(),
+               "accelerations": sample.acceleration[k].tolist(),
+               "effort": [],
+               "time_from_start": {"sec": int(sec[k]), "nanosec": int(nanosec[k])}}
+              for k in range(len(sample))]
+    return {"header": {"frame_id": frame_id, "stamp": {"sec": 0, "nanosec": 0}},
+            "joint_names": list(joint_names), "points": points}
+
+
+def write_ros_yaml(sample: TrajectorySample, path: PathLike,
+                   joint_names: Sequence[str] = JOINT_NAMES) -> None:
+    """The :func:`ros_joint_trajectory` dict as YAML."""
+    msg = ros_joint_trajectory(sample, joint_names)
+    atomic_write(path, lambda f: yaml.safe_dump(msg, f, sort_keys=False,
+                                                default_flow_style=None))

@@ -1,0 +1,371 @@
+"""Joint-space trajectories of Eqs. (9), (15) and (16): the 4-5-6-7 profile plus detours.
+
+A :class:`JointTrajectory` moves the joints from ``start`` to ``goal`` over
+``[t0, t0 + T]``::
+
+    theta(t) = start + S(tau) (goal - start) + sum_k detour_k(t),    tau = (t - t0) / T
+
+where each :class:`Detour` adds, inside its window ``[t0*, t0* + T*]``
+(``tau* = (t - t0*) / T*``), either
+
+* ``scaling="paper"`` (Eq. 16): ``L * weights * S*(tau*) * (goal - start)``
+  (Eq. 15 is ``weights = (1, 1, 1)``), or
+* ``scaling="absolute"``: ``L * weights * S*(tau*)`` in radians, so that a joint
+  with a small stroke can still be deflected.
+
+Derivatives are analytic (chain rule through tau and tau*).  Position,
+velocity, acceleration and jerk are continuous everywhere (C3), also at the
+window edges; the 4th derivative jumps there.  Before ``t0`` and after
+``t0 + T`` the joints rest at ``start`` and ``goal``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import TrajectoryError
+from .profiles import (
+    _check_derivative,
+    avoidance_window_terms,
+    normal_peak,
+    normal_polynomials,
+)
+
+__all__ = [
+    "Detour",
+    "JointTrajectory",
+    "LimitsReport",
+    "TrajectorySample",
+    "minimum_duration",
+]
+
+Array = NDArray[np.float64]
+Scaling = Literal["paper", "absolute"]
+_EDGE_TOL = 1e-9  # s: windows may touch and may end at T within this
+
+
+def _finite_vector(x: ArrayLike, name: str) -> Array:
+    try:
+        arr = np.array(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(f"{name} must be 3 numbers, got {x!r}") from exc
+    if arr.shape != (3,):
+        raise TrajectoryError(f"{name} must have shape (3,), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise TrajectoryError(f"{name} must be finite, got {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _finite_scalar(x: Any, name: str, *, positive: bool = False) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(f"{name} must be a number, got {x!r}") from exc
+    if not np.isfinite(v):
+        raise TrajectoryError(f"{name} must be finite, got {v}")
+    if positive and v <= 0:
+        raise TrajectoryError(f"{name} must be > 0, got {v}")
+    return v
+
+
+@dataclass(frozen=True)
+class Detour:
+    """One avoidance term S* of Eq. (16) inside the window [start_time, start_time + duration].
+
+    Parameters
+    ----------
+    start_time : float
+        Window start t0* (s), on the trajectory's clock.
+    duration : float
+        Window length T* (s), > 0.
+    amplitude : float
+        L of Eq. (11).
+    weights : array_like, shape (3,)
+        (alpha, beta, gamma) of Eq. (16), one per joint.
+    scaling : {"paper", "absolute"}
+        ``"paper"`` multiplies by the joint stroke ``goal - start`` (Eq. 16);
+        ``"absolute"`` makes ``L * weights * S*`` an offset in radians.
+    """
+
+    start_time: float
+    duration: float
+    amplitude: float
+    weights: Array = field(default_factory=lambda: np.ones(3))
+    scaling: Scaling = "paper"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start_time", _finite_scalar(self.start_time, "start_time"))
+        object.__setattr__(self, "duration",
+                           _finite_scalar(self.duration, "duration", positive=True))
+        object.__setattr__(self, "amplitude", _finite_scalar(self.amplitude, "amplitude"))
+        object.__setattr__(self, "weights", _finite_vector(self.weights, "weights"))
+        if self.scaling not in ("paper", "absolute"):
+            raise TrajectoryError(f"scaling must be 'paper' or 'absolute', got {self.scaling!r}")
+
+    @property
+    def end_time(self) -> float:
+        return self.start_time + self.duration
+
+    def gain(self, stroke: Array) -> Array:
+        """Per-joint factor (3,) multiplying S*(tau*): L * weights (* stroke for "paper")."""
+        g = self.amplitude * self.weights
+        return g * stroke if self.scaling == "paper" else g
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"start_time": self.start_time, "duration": self.duration,
+                "amplitude": self.amplitude, "weights": self.weights.tolist(),
+                "scaling": self.scaling}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Detour:
+        return cls(d["start_time"], d["duration"], d["amplitude"], d["weights"],
+                   d.get("scaling", "paper"))
+
+
+@dataclass(frozen=True)
+class TrajectorySample:
+    """A trajectory sampled on a time grid: ``time`` (N,) s; the rest (N, 3) rad, rad/s^k."""
+
+    time: Array
+    position: Array
+    velocity: Array
+    acceleration: Array
+    jerk: Array
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+
+@dataclass(frozen=True)
+class LimitsReport:
+    """Peak |velocity|, |acceleration|, |jerk| per joint (each (3,)) against limits."""
+
+    peak_velocity: Array
+    peak_acceleration: Array
+    peak_jerk: Array
+    max_velocity: Array
+    max_acceleration: Array
+    max_jerk: Array
+    exact: bool  # peaks in closed form (no detours) rather than from dense sampling
+
+    @property
+    def within_limits(self) -> bool:
+        return bool((self.peak_velocity <= self.max_velocity * (1 + 1e-9)).all()
+                    and (self.peak_acceleration <= self.max_acceleration * (1 + 1e-9)).all()
+                    and (self.peak_jerk <= self.max_jerk * (1 + 1e-9)).all())
+
+    def ratios(self) -> dict[str, Array]:
+        """Peak / limit per joint, for each of velocity, acceleration and jerk."""
+        return {"velocity": self.peak_velocity / self.max_velocity,
+                "acceleration": self.peak_acceleration / self.max_acceleration,
+                "jerk": self.peak_jerk / self.max_jerk}
+
+
+def _limits(x: ArrayLike, name: str) -> Array:
+    arr = np.broadcast_to(np.asarray(x, dtype=np.float64), (3,)).copy()
+    if not (np.isfinite(arr).all() and (arr > 0).all()):
+        raise TrajectoryError(f"{name} must be finite and > 0 (scalar or one per joint), got {x!r}")
+    return arr
+
+
+def minimum_duration(
+    start: ArrayLike,
+    goal: ArrayLike,
+    max_velocity: ArrayLike,
+    max_acceleration: ArrayLike,
+    max_jerk: ArrayLike,
+) -> float:
+    """Shortest T for which the 4-5-6-7 profile from ``start`` to ``goal`` respects the limits.
+
+    With stroke ``d = |goal - start|`` per joint and the normalised peaks
+    ``S'max = 35/16``, ``S''max``, ``S'''max`` of the profile (exact, from the
+    roots of the next derivative)::
+
+        T = max_j max(d_j S'max / v_j, sqrt(d_j S''max / a_j), cbrt(d_j S'''max / j_j))
+
+    Parameters
+    ----------
+    start, goal : array_like, shape (3,)
+        Joint angles (rad).
+    max_velocity, max_acceleration, max_jerk : float or array_like, shape (3,)
+        Per-joint limits (rad/s, rad/s^2, rad/s^3), > 0.
+
+    Returns
+    -------
+    float
+        Seconds; 0.0 when start equals goal.
+    """
+    d = np.abs(_finite_vector(goal, "goal") - _finite_vector(start, "start"))
+    v, a, j = (_limits(max_velocity, "max_velocity"), _limits(max_acceleration,
+               "max_acceleration"), _limits(max_jerk, "max_jerk"))
+    t = np.maximum.reduce([d * normal_peak(1) / v, np.sqrt(d * normal_peak(2) / a),
+                           np.cbrt(d * normal_peak(3) / j)])
+    return float(np.max(t))
+
+
+class JointTrajectory:
+    """A C3 joint trajectory: the 4-5-6-7 profile of Eq. (9) plus the detours of Eq. (16).
+
+    Parameters
+    ----------
+    start, goal : array_like, shape (3,)
+        Joint angles (rad) at ``t0`` and ``t0 + duration``.
+    duration : float
+        T (s), > 0.
+    detours : sequence of Detour
+        Non-overlapping windows inside ``[t0, t0 + duration]`` (they may touch).
+    t0 : float
+        Time origin (s).
+    """
+
+    def __init__(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        duration: float,
+        detours: Sequence[Detour] = (),
+        *,
+        t0: float = 0.0,
+    ) -> None:
+        self.start = _finite_vector(start, "start")
+        self.goal = _finite_vector(goal, "goal")
+        self.duration = _finite_scalar(duration, "duration", positive=True)
+        self.t0 = _finite_scalar(t0, "t0")
+        ds = list(detours)
+        for d in ds:
+            if not isinstance(d, Detour):
+                raise TrajectoryError(f"detours must be Detour objects, got {type(d).__name__}")
+        ds.sort(key=lambda d: d.start_time)
+        for k, d in enumerate(ds):
+            if d.start_time < self.t0 - _EDGE_TOL or d.end_time > self.end_time + _EDGE_TOL:
+                raise TrajectoryError(
+                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s is outside the "
+                    f"trajectory [{self.t0:.6g}, {self.end_time:.6g}] s")
+            if k and d.start_time < ds[k - 1].end_time - _EDGE_TOL:
+                raise TrajectoryError(
+                    f"detour windows overlap: [{ds[k - 1].start_time:.6g}, "
+                    f"{ds[k - 1].end_time:.6g}] and [{d.start_time:.6g}, {d.end_time:.6g}] s")
+        self.detours: tuple[Detour, ...] = tuple(ds)
+
+    @property
+    def end_time(self) -> float:
+        return self.t0 + self.duration
+
+    @property
+    def stroke(self) -> Array:
+        return self.goal - self.start
+
+    def __repr__(self) -> str:
+        return (f"JointTrajectory(start={self.start.tolist()}, goal={self.goal.tolist()}, "
+                f"duration={self.duration}, detours={len(self.detours)}, t0={self.t0})")
+
+    def with_detours(self, detours: Sequence[Detour]) -> JointTrajectory:
+        """The same motion with other detours."""
+        return JointTrajectory(self.start, self.goal, self.duration, detours, t0=self.t0)
+
+    def derivatives(self, t: ArrayLike, max_derivative: int = 3) -> Array:
+        """Position and time derivatives 0..``max_derivative`` at ``t``.
+
+        Returns an array of shape (max_derivative + 1, ..., 3); each profile's
+        trigonometry is evaluated once for all orders.
+        """
+        _check_derivative(max_derivative)
+        try:
+            tt = np.asarray(t, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise TrajectoryError(f"t must be numeric, got {t!r}") from exc
+        if not np.isfinite(tt).all():
+            raise TrajectoryError("t must be finite")
+        orders = np.arange(max_derivative + 1).reshape((-1,) + (1,) * (tt.ndim + 1))
+        s = normal_polynomials((tt - self.t0) / self.duration, max_derivative)
+        out = s[..., None] * (self.stroke / self.duration**orders)
+        out[0] += self.start
+        for d in self.detours:
+            ts = (tt - d.start_time) / d.duration
+            inside = (ts >= 0.0) & (ts <= 1.0)  # S* is exactly 0 outside its window
+            if inside.any():
+                sd = avoidance_window_terms(ts[inside], max_derivative)
+                scale = d.gain(self.stroke) / d.duration ** np.arange(max_derivative + 1)[:, None]
+                out[:, inside] += sd[..., None] * scale[:, None, :]
+        return out
+
+    def at(self, t: ArrayLike, derivative: int = 0) -> Array:
+        """Joint position or its ``derivative``-th time derivative (0..4) at times ``t``.
+
+        Parameters
+        ----------
+        t : array_like, shape (...)
+            Times (s) on the trajectory's clock.
+        derivative : {0, 1, 2, 3, 4}
+            0 position (rad), 1 velocity (rad/s), 2 acceleration, 3 jerk, 4 snap.
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+        """
+        return self.derivatives(t, derivative)[derivative]
+
+    def times(self, rate_hz: float) -> Array:
+        """Sample times at ``rate_hz``: ``t0 + k / rate_hz``, plus the end time if off-grid."""
+        rate = _finite_scalar(rate_hz, "rate_hz", positive=True)
+        n = int(np.floor(self.duration * rate + 1e-9)) + 1
+        t = self.t0 + np.arange(n) / rate
+        if self.end_time - t[-1] > 1e-9:
+            t = np.append(t, self.end_time)
+        else:
+            t[-1] = self.end_time
+        return t
+
+    def sample(self, rate_hz: float) -> TrajectorySample:
+        """Position, velocity, acceleration and jerk on the grid of :meth:`times`."""
+        t = self.times(rate_hz)
+        return TrajectorySample(t, *self.derivatives(t, 3))
+
+    def limits_report(
+        self,
+        max_velocity: ArrayLike,
+        max_acceleration: ArrayLike,
+        max_jerk: ArrayLike,
+        *,
+        samples: int = 20001,
+    ) -> LimitsReport:
+        """Peak |v|, |a|, |j| per joint against limits (scalars or one per joint).
+
+        Without detours the peaks are exact (normalised peaks of S times
+        |stroke| / T^k).  With detours they come from ``samples`` equally spaced
+        samples plus the window edges, refined by a parabola through the largest
+        sample and its neighbours.
+        """
+        lim = (_limits(max_velocity, "max_velocity"),
+               _limits(max_acceleration, "max_acceleration"), _limits(max_jerk, "max_jerk"))
+        if not self.detours:
+            peaks = [np.abs(self.stroke) * normal_peak(k) / self.duration**k for k in (1, 2, 3)]
+            return LimitsReport(*peaks, *lim, exact=True)
+        t = np.linspace(self.t0, self.end_time, int(samples))
+        peaks = []
+        for k in (1, 2, 3):
+            vals = np.abs(self.at(t, k))
+            i = np.clip(np.argmax(vals, axis=0), 1, len(t) - 2)
+            y0, y1, y2 = (vals[i + s, np.arange(3)] for s in (-1, 0, 1))
+            denom = y0 - 2 * y1 + y2
+            shift = np.where(denom < 0, 0.5 * (y0 - y2) / np.where(denom < 0, denom, -1), 0.0)
+            refined = self.at(t[i] + np.clip(shift, -1, 1) * (t[1] - t[0]), k)
+            peaks.append(np.maximum(vals.max(axis=0), np.abs(np.diagonal(refined))))
+        return LimitsReport(*peaks, *lim, exact=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable description (rad, s)."""
+        return {"start": self.start.tolist(), "goal": self.goal.tolist(),
+                "duration": self.duration, "t0": self.t0,
+                "detours": [d.to_dict() for d in self.detours]}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> JointTrajectory:
+        return cls(d["start"], d["goal"], d["duration"],
+                   [Detour.from_dict(x) for x in d.get("detours", [])], t0=d.get("t0", 0.0))
