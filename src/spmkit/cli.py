@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -117,6 +117,47 @@ def cmd_kci(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _progress_bar(args: argparse.Namespace, total: int | None, desc: str) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="epoch", disable=args.quiet or args.json,
+                file=sys.stderr, leave=False)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    try:
+        from .neural.defaults import RECIPES, train_default
+        from .neural.training import _jax
+
+        _jax()
+    except ImportError as exc:
+        raise UsageError(f"{exc}") from None
+    kinds = list(RECIPES) if args.trainer == "all" else [args.trainer]
+    out_dir = Path(args.out)
+    summary = {}
+    for kind in kinds:
+        recipe = RECIPES[kind]
+        bar = _progress_bar(args, recipe.get("max_epochs"), f"train {kind}")
+        last = [0]
+
+        def progress(epoch: int, mse: float, bar: Any = bar, last: list[int] = last) -> None:
+            bar.update(epoch - last[0])
+            last[0] = epoch
+            bar.set_postfix(mse=f"{mse:.3e}")
+
+        model = train_default(kind, args.seed, shared=not args.per_mode, progress=progress)
+        bar.close()
+        path = model.save(out_dir / f"{kind}.npz")
+        acc = model.metadata["accuracy"]
+        summary[kind] = {"path": str(path), "seconds": model.metadata["training_seconds"],
+                         "rms_deg": acc["network"]["0"]["geodesic_deg"]["rms"],
+                         "refined_max_rad": acc["refined"]["0"]["max_error_rad"]}
+    lines = [f"{k}: {v['path']}  {v['seconds']:.1f} s  network RMS {v['rms_deg']:.4f} deg  "
+             f"refined max {v['refined_max_rad']:.2e} rad" for k, v in summary.items()]
+    _emit(args, summary, "\n".join(lines))
+    return EXIT_OK
+
+
 def _add_triple(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("values", nargs="*", metavar="X", help=f"three {what} (rad unless --degrees)")
     p.add_argument("--csv", metavar="FILE", help="a CSV file with one row of 3 values per line")
@@ -151,13 +192,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--norm", default="2", choices=["2", "frobenius"])
     p.set_defaults(func=cmd_kci)
 
-    for register in _EXTRA_COMMANDS:
-        register(sub, common)
+    p = sub.add_parser("train", parents=[common],
+                       help="train the neural FK networks (needs the 'train' extra: JAX)")
+    p.add_argument("--trainer", default="best",
+                   choices=["paper", "levenberg-marquardt", "best", "all"],
+                   help="which shipped recipe to reproduce (default: best)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="models", help="output folder (default: ./models)")
+    p.add_argument("--per-mode", action="store_true",
+                   help="train one network per working mode (8 trainings) instead of sharing one")
+    p.set_defaults(func=cmd_train)
     return parser
-
-
-#: Registration hooks of further sub-commands (planner, training, reports).
-_EXTRA_COMMANDS: list[Callable[[Any, argparse.ArgumentParser], None]] = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,10 +19,14 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "axis_angle_matrix",
+    "cross",
     "euler_to_matrix",
+    "euler_to_quaternion",
     "geodesic_distance",
     "matrix_geodesic_distance",
     "matrix_to_euler",
+    "quaternion_to_matrix",
+    "rotvec_compose",
     "wrap_angle",
     "wrap_half_angle",
 ]
@@ -143,3 +147,55 @@ def axis_angle_matrix(axis: ArrayLike, angle: ArrayLike) -> Array:
     kx[..., 1, 0], kx[..., 1, 2] = k[..., 2], -k[..., 0]
     kx[..., 2, 0], kx[..., 2, 1] = -k[..., 1], k[..., 0]
     return np.eye(3) + np.sin(a) * kx + (1.0 - np.cos(a)) * (kx @ kx)
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> Array:
+    """Cross product over the last axis (size 3), component-wise (faster than ``np.cross``)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def euler_to_quaternion(euler: ArrayLike) -> Array:
+    """Unit quaternions ``[x, y, z, w]`` (scalar last, as scipy) of ZYX Euler angles (..., 3)."""
+    e = 0.5 * np.asarray(euler, dtype=np.float64)
+    cf, sf = np.cos(e[..., 0]), np.sin(e[..., 0])
+    ct, st = np.cos(e[..., 1]), np.sin(e[..., 1])
+    cp, sp = np.cos(e[..., 2]), np.sin(e[..., 2])
+    return np.stack([cf * ct * sp - sf * st * cp, cf * st * cp + sf * ct * sp,
+                     sf * ct * cp - cf * st * sp, cf * ct * cp + sf * st * sp], axis=-1)
+
+
+def quaternion_to_matrix(q: ArrayLike) -> Array:
+    """Rotation matrices (..., 3, 3) of unit quaternions ``[x, y, z, w]`` (..., 4)."""
+    q = np.asarray(q, dtype=np.float64)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - z * w)
+    out[..., 0, 2] = 2 * (x * z + y * w)
+    out[..., 1, 0] = 2 * (x * y + z * w)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - x * w)
+    out[..., 2, 0] = 2 * (x * z - y * w)
+    out[..., 2, 1] = 2 * (y * z + x * w)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def rotvec_compose(rotvec: ArrayLike, q: ArrayLike) -> Array:
+    """Quaternion of ``exp([rotvec]x) @ R(q)``: a base-frame rotation applied to ``q`` (..., 4)."""
+    r = np.asarray(rotvec, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    angle = np.sqrt(np.einsum("...i,...i->...", r, r))
+    half = 0.5 * angle
+    k = np.where(angle > 1e-8, np.sin(half) / np.where(angle > 0, angle, 1.0), 0.5 - angle**2 / 48)
+    dx, dy, dz, dw = k * r[..., 0], k * r[..., 1], k * r[..., 2], np.cos(half)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([dw * x + dx * w + dy * z - dz * y, dw * y - dx * z + dy * w + dz * x,
+                     dw * z + dx * y - dy * x + dz * w, dw * w - dx * x - dy * y - dz * z],
+                    axis=-1)

@@ -301,16 +301,26 @@ class AgileEye(SphericalManipulator):
         return (poses, labels) if return_modes else poses
 
     # ----------------------------------------------------------- leg vectors
+    @property
+    def base_axes_array(self) -> Array:
+        return np.eye(3)
+
+    def _intermediate_from_theta(self, theta: Array) -> Array:
+        s, c = np.sin(theta), np.cos(theta)
+        w = np.zeros(theta.shape + (3,))
+        w[..., 0, 1], w[..., 0, 2] = -s[..., 0], c[..., 0]  # w1 = [0, -s1, c1]
+        w[..., 1, 0], w[..., 1, 2] = c[..., 1], -s[..., 1]  # w2 = [c2, 0, -s2]
+        w[..., 2, 0], w[..., 2, 1] = -s[..., 2], c[..., 2]  # w3 = [-s3, c3, 0]
+        return w
+
+    def _platform_from_matrix(self, rot: Array) -> Array:
+        return np.swapaxes(rot[..., :, [1, 2, 0]], -1, -2)  # rows R e2, R e3, R e1
+
     def _legs(self, euler: Array, mode: NDArray[np.int64]) -> tuple[Array, Array, Array]:
-        r = euler_to_matrix(euler)
         *th, _ = core.ik_core(core.NumpyOps, self._ik_terms(euler), _mode_bits(mode))
         theta = np.stack(np.broadcast_arrays(*th), axis=-1)
-        s, c = np.sin(theta), np.cos(theta)
-        z = np.zeros_like(s[..., 0])
-        w = np.stack([np.stack([z, -s[..., 0], c[..., 0]], -1),
-                      np.stack([c[..., 1], z, -s[..., 1]], -1),
-                      np.stack([-s[..., 2], c[..., 2], z], -1)], axis=-2)
-        v = np.swapaxes(r[..., :, [1, 2, 0]], -1, -2)
+        w = self._intermediate_from_theta(theta)
+        v = self._platform_from_matrix(euler_to_matrix(euler))
         u = np.broadcast_to(np.eye(3), v.shape)
         return u, v, w
 

@@ -9,6 +9,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_vectors, as_working_mode
+from ..rotations import (
+    cross,
+    euler_to_quaternion,
+    matrix_to_euler,
+    quaternion_to_matrix,
+    rotvec_compose,
+)
 from ..singularities import (
     KCIMatrix,
     KCINorm,
@@ -19,6 +26,8 @@ from ..singularities import (
 )
 
 Array = NDArray[np.float64]
+_REFINE_BLOCK = 4096
+_MAX_STEP = 0.3  # rad, largest Newton step of refine_fk
 
 
 class SphericalManipulator(ABC):
@@ -42,6 +51,22 @@ class SphericalManipulator(ABC):
     @abstractmethod
     def _legs(self, euler: Array, mode: NDArray[np.int64]) -> tuple[Array, Array, Array]:
         """Leg vectors of validated inputs, never raising at singular poses."""
+
+    @abstractmethod
+    def _intermediate_from_theta(self, theta: Array) -> Array:
+        """Intermediate axes w (..., 3, 3) of joint angles (..., 3)."""
+
+    @abstractmethod
+    def _platform_from_matrix(self, rot: Array) -> Array:
+        """Platform axes v (..., 3, 3) of platform rotation matrices (..., 3, 3)."""
+
+    #: cos(alpha2): the closure w_i . v_i = cos(alpha2) (0 for the Agile Eye).
+    closure_value: float = 0.0
+
+    @property
+    @abstractmethod
+    def base_axes_array(self) -> Array:
+        """Base joint axes u (3, 3), row i = leg i+1."""
 
     @abstractmethod
     def metadata(self) -> dict[str, Any]:
@@ -102,3 +127,83 @@ class SphericalManipulator(ABC):
         """
         J, K = self.jacobians(euler, working_mode, degrees=degrees)
         return singularity_type_from_jacobians(J, K, tol)
+
+    def refine_fk(
+        self,
+        theta: ArrayLike,
+        guess: ArrayLike,
+        *,
+        iterations: int = 12,
+        tol: float = 1e-13,
+        degrees: bool = False,
+    ) -> tuple[Array, NDArray[np.bool_]]:
+        """Newton iterations on the closure equations from approximate poses.
+
+        Solves ``w_i(theta) . v_i(R) = cos(alpha2)`` for R, starting at
+        ``guess``.  With ``R <- exp([delta]x) R`` the closure residual ``g``
+        changes by ``-J delta`` (J of Eq. 7), so each step is ``delta = J^-1 g``
+        (closed-form 3 x 3 solve), damped to at most 0.3 rad.  The iteration
+        converges quadratically to the assembly mode whose basin holds the guess.
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 3)
+            Joint angles.
+        guess : array_like, shape (..., 3)
+            Initial ZYX Euler poses (e.g. a neural network's answer).
+        iterations : int
+            Maximum Newton steps (all batch elements stop once every residual <= tol).
+        tol : float
+            Closure residual (max over legs) counted as converged.
+
+        Returns
+        -------
+        euler : ndarray, shape (..., 3)
+        converged : ndarray of bool, shape (...)
+            Residual <= ``max(tol, 1e-12)``, and the solution regular (J invertible,
+            no leg folded): a guess far off may fall into a folded lock-up instead.
+        """
+        t = as_vectors(theta, "theta", degrees=degrees)
+        g0 = as_vectors(guess, "guess", degrees=degrees)
+        t, g0 = np.broadcast_arrays(t, g0)
+        batch = t.shape[:-1]
+        t, g0 = t.reshape(-1, 3), g0.reshape(-1, 3)
+        euler = np.empty_like(t)
+        converged = np.empty(len(t), dtype=bool)
+        for i in range(0, len(t), _REFINE_BLOCK):  # cache-sized blocks: 3-4x faster on 10^6
+            blk = slice(i, i + _REFINE_BLOCK)
+            euler[blk], converged[blk] = self._refine_block(t[blk], g0[blk], iterations, tol)
+        euler, converged = euler.reshape(batch + (3,)), converged.reshape(batch)
+        return (np.rad2deg(euler) if degrees else euler), converged
+
+    def _refine_block(self, t: Array, g0: Array, iterations: int,
+                      tol: float) -> tuple[Array, NDArray[np.bool_]]:
+        w = self._intermediate_from_theta(t)
+        q = euler_to_quaternion(g0)  # the iterate, as a unit quaternion
+        det = np.zeros(t.shape[:-1])
+        for _ in range(max(1, int(iterations))):
+            v = self._platform_from_matrix(quaternion_to_matrix(q))
+            res = np.einsum("...ij,...ij->...i", w, v) - self.closure_value
+            jac = cross(w, v)
+            a, b, c = jac[..., 0, :], jac[..., 1, :], jac[..., 2, :]
+            bc, ca, ab = cross(b, c), cross(c, a), cross(a, b)
+            det = np.einsum("...i,...i->...", a, bc)
+            if np.max(np.abs(res), initial=0.0) <= tol:
+                break
+            ok = np.abs(det) > 1e-300
+            delta = (bc * res[..., 0:1] + ca * res[..., 1:2] + ab * res[..., 2:3]) / np.where(
+                ok, det, 1.0)[..., None]
+            # damped: a step is at most MAX_STEP rad, so a poor guess cannot overshoot
+            norm = np.sqrt(np.einsum("...i,...i->...", delta, delta))
+            delta *= np.minimum(1.0, _MAX_STEP / np.where(norm > 0, norm, 1.0))[..., None]
+            q = rotvec_compose(np.where(ok[..., None], delta, 0.0), q)
+        rot = quaternion_to_matrix(q)
+        v = self._platform_from_matrix(rot)
+        res = np.max(np.abs(np.einsum("...ij,...ij->...i", w, v) - self.closure_value), axis=-1)
+        # a regular solution: J invertible and no leg folded (K regular); this rejects the
+        # Agile Eye's folded lock-ups, which satisfy closure for every input
+        wxv = cross(w, v)
+        k = np.abs(np.einsum("...ij,ij->...i", wxv, self.base_axes_array))
+        k_rel = np.min(k / np.maximum(np.linalg.norm(wxv, axis=-1), 1e-300), axis=-1)
+        converged = (res <= max(tol, 1e-12)) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+        return matrix_to_euler(rot), converged

@@ -95,6 +95,7 @@ class SphericalParallelManipulator(SphericalManipulator):
             names = np.array(["alpha1", "alpha2", "beta", "gamma"])[bad]
             raise InvalidInputError(f"geometry angles must lie in (0, pi): {', '.join(names)}")
         self.alpha1, self.alpha2, self.beta, self.gamma = (float(x) for x in vals)
+        self.closure_value = float(np.cos(self.alpha2))
         eta = 2.0 * np.pi * np.arange(3) / 3.0
         rz = np.stack([_rz(a) for a in eta])
         sg, cg = np.sin(self.gamma), np.cos(self.gamma)
@@ -160,6 +161,16 @@ class SphericalParallelManipulator(SphericalManipulator):
         c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
         return np.cos(self.alpha1) * self.base_axes + np.sin(self.alpha1) * (
             c * self._a + s * self._b)
+
+    @property
+    def base_axes_array(self) -> Array:
+        return self.base_axes
+
+    def _intermediate_from_theta(self, theta: Array) -> Array:
+        return self._intermediate_axes(theta)
+
+    def _platform_from_matrix(self, rot: Array) -> Array:
+        return np.swapaxes(rot @ self.platform_axes.T, -1, -2)
 
     def _ik_raw(self, euler: Array, mode: NDArray[np.int64]) -> tuple[Array, Array, Array, Array]:
         a, b, c, v = self._ik_terms(euler)

@@ -1,0 +1,105 @@
+"""Recipes of the shipped networks, and the training run that reproduces them.
+
+``spmkit train --trainer KIND --seed 0`` (or :func:`train_default`) rebuilds
+``spmkit/neural/models/KIND.npz`` bit for bit on the same platform.  Each model
+records its recipe, its training history (downsampled) and its accuracy on
+fresh poses (not the training set) for every working mode.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..robots import AgileEye
+from .dataset import Workspace, make_dataset
+from .evaluation import accuracy, error_vs_singularity
+from .fk import NeuralFK
+
+__all__ = ["RECIPES", "train_default"]
+
+#: Training recipes of the shipped models (all on the default workspace, shared across modes).
+RECIPES: dict[str, dict[str, Any]] = {
+    "paper": {"trainer": "paper", "hidden": (20, 7), "features": "angles", "n": 3000,
+              "max_epochs": 200_000,
+              "description": "the paper: cascade-forward 3-20-7-3, tansig/purelin, mapminmax, "
+                             "traingdm lr 0.4 mc 0.95 until MSE 9.97717e-5, ~3000 poses"},
+    "levenberg-marquardt": {"trainer": "levenberg-marquardt", "hidden": (20, 7),
+                            "features": "angles", "n": 3000,
+                            "description": "the paper's network and data trained like trainlm"},
+    "best": {"trainer": "levenberg-marquardt", "hidden": (30, 15), "features": "sincos",
+             "n": 6000, "max_fail": 10, "max_epochs": 300,
+             "description": "cascade-forward with a fixed [sin, cos] input layer, 3-(6)-30-15-3, "
+                            "Levenberg-Marquardt, 6000 poses"},
+}
+
+N_EVALUATION = 20_000  # fresh poses per working mode for the reported accuracy
+
+
+def _downsample(values: list[float], points: int = 1000) -> dict[str, list[float]]:
+    if not values:
+        return {"epoch": [], "mse": []}
+    idx = np.unique(np.linspace(0, len(values) - 1, min(points, len(values))).astype(int))
+    return {"epoch": (idx + 1).tolist(), "mse": [float(values[i]) for i in idx]}
+
+
+def train_default(kind: str, seed: int = 0, *, shared: bool = True,
+                  progress: Callable[[int, float], None] | None = None,
+                  evaluate: bool = True) -> NeuralFK:
+    """Train the shipped model ``kind`` ("paper", "levenberg-marquardt" or "best").
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`RECIPES`.
+    seed : int
+        Seed of the data set, the weights and the split.
+    shared : bool
+        Train one network on working mode 0 and share it by the mode symmetry
+        (default), or one network per working mode (8 trainings, as the paper).
+    progress : callable(epoch, mse), optional
+    evaluate : bool
+        Measure the accuracy on fresh poses and store it in the metadata.
+    """
+    from .training import train_network  # JAX, only when training
+
+    recipe = dict(RECIPES[kind])
+    description = recipe.pop("description")
+    n = recipe.pop("n")
+    robot = AgileEye()
+    workspace = Workspace.box()
+    data = make_dataset(robot, n, workspace, seed=seed)
+    t0 = time.perf_counter()
+    nets, histories = {}, {}
+    for m in ([0] if shared else range(8)):
+        x, y = data.split(m, "train")
+        xt, yt = data.split(m, "test")
+        from .fk import mode_chart
+
+        net, hist = train_network(mode_chart(x, m), y, test=(mode_chart(xt, m), yt),
+                                  seed=seed + m, progress=progress, **recipe)
+        nets[m], histories[m] = net, hist
+    if shared:
+        nets = dict.fromkeys(range(8), nets[0])
+    meta: dict[str, Any] = {
+        "kind": kind, "recipe": {**recipe, "n": n, "description": description},
+        "dataset": {"n": n, "seed": seed, "n_train": len(data.train), "n_test": len(data.test)},
+        "shared_across_modes": shared, "training_seconds": round(time.perf_counter() - t0, 2),
+        "history": {str(m): {"train": _downsample(h.train_mse), "test": _downsample(h.test_mse),
+                             "stop_reason": h.stop_reason, "epochs": h.epochs}
+                    for m, h in histories.items()},
+    }
+    model = NeuralFK(robot, nets, workspace, meta)
+    if evaluate:
+        fresh = workspace.sample(N_EVALUATION, np.random.default_rng(seed + 10_000))
+        model.metadata["accuracy"] = {
+            "poses": f"{N_EVALUATION} fresh uniform poses of the workspace (seed {seed + 10_000})",
+            "network": {str(m): accuracy(model, fresh, m) for m in range(8)},
+            "refined": {str(m): accuracy(model, fresh, m, refine=True) for m in range(8)},
+            "vs_distance_to_singularity": error_vs_singularity(model, fresh, 0),
+            "grid": accuracy(model, workspace.grid(25), 0),
+        }
+    return model

@@ -1,0 +1,271 @@
+"""Neural forward kinematics: networks trained on IK data, one per working mode (paper Sec. 4).
+
+Input chart.  The joint angles of working mode ``m`` are those of mode 0 shifted
+by pi on the legs whose bit is set, wrapped to (-pi, pi]; on the workspace box
+the raw angles of a mode with a bit set wrap around +-pi, a discontinuity no
+network can fit.  Each network therefore sees its mode's angles in that mode's
+own continuous chart, ``wrap(theta - pi * bits(m))``.  In that chart the 8 IK
+data sets of the paper are the same data; networks may be trained per mode
+(``shared=False``, the paper's 8 networks, differing by seed) or once and shared
+by all 8 modes (``shared=True``, exact by this symmetry).
+
+Inference needs NumPy only.  :meth:`NeuralFK.solve` with ``refine=True`` uses
+the network's answer as the initial guess of Newton steps on the exact closure
+equations (:meth:`~spmkit.robots.base.SphericalManipulator.refine_fk`), the
+practice of the field: the result is exact in the trained assembly mode.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .. import __version__
+from .._io import atomic_write
+from .._validation import as_vectors, as_working_mode
+from ..errors import InvalidInputError, ModelFileError, SingularPoseError
+from ..robots import AgileEye
+from ..robots.base import SphericalManipulator
+from ..rotations import wrap_angle
+from .dataset import Workspace
+from .network import CascadeNetwork
+
+__all__ = ["DEFAULT_MODELS", "FORMAT", "NeuralFK", "mode_chart"]
+
+Array = NDArray[np.float64]
+FORMAT = "spmkit-neural-fk"
+FORMAT_VERSION = 1
+#: Names of the models shipped in ``spmkit/neural/models`` (see :meth:`NeuralFK.load_default`).
+DEFAULT_MODELS = ("best", "levenberg-marquardt", "paper")
+
+
+def mode_chart(theta: ArrayLike, working_mode: ArrayLike) -> Array:
+    """Joint angles (..., 3) of a working mode in its continuous chart ``wrap(theta - pi bits)``."""
+    t = np.asarray(theta, dtype=np.float64)
+    m = np.asarray(working_mode)
+    bits = ((m[..., None] >> np.arange(3)) & 1).astype(np.float64)
+    return wrap_angle(t - np.pi * bits)
+
+
+def _geometry(meta: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in meta.items() if k not in ("spmkit_version", "convention")}
+
+
+class NeuralFK:
+    """Forward kinematics of one robot by trained networks, one per working mode.
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+        The robot the networks were trained for (used for refinement).
+    networks : mapping of int to CascadeNetwork
+        A network for each working mode 0..7 (the same object may serve several).
+    workspace : Workspace
+        The Euler box the training poses were drawn from.
+    metadata : dict, optional
+        Training and accuracy information saved with the model.
+    """
+
+    def __init__(self, robot: SphericalManipulator, networks: Mapping[int, CascadeNetwork],
+                 workspace: Workspace, metadata: dict[str, Any] | None = None) -> None:
+        missing = sorted(set(range(robot.n_working_modes)) - set(networks))
+        if missing:
+            raise InvalidInputError(f"no network for working modes {missing}")
+        for m, net in networks.items():
+            if net.n_inputs != 3 or net.layer_sizes[-1] != 3:
+                raise InvalidInputError(f"network of mode {m} must map 3 inputs to 3 outputs")
+        self.robot = robot
+        self.networks = {int(m): networks[m] for m in range(robot.n_working_modes)}
+        self.workspace = workspace
+        self.metadata = dict(metadata or {})
+
+    @property
+    def shared(self) -> bool:
+        """True when one network serves all working modes."""
+        return len({id(n) for n in self.networks.values()}) == 1
+
+    def __repr__(self) -> str:
+        net = self.networks[0]
+        return (f"NeuralFK({self.robot!r}, layers={net.layer_sizes}, "
+                f"architecture={net.architecture!r}, shared={self.shared})")
+
+    # ------------------------------------------------------------ inference
+    def _by_mode(self, theta: Array, mode: NDArray[np.int64], fn: Any) -> Array:
+        mode = np.broadcast_to(mode, theta.shape[:-1])
+        out = np.empty(theta.shape[:-1] + (3,))
+        for m in np.unique(mode):
+            sel = mode == m
+            out[sel] = fn(int(m), theta[sel])
+        return out
+
+    def predict(self, theta: ArrayLike, working_mode: ArrayLike = 0, *,
+                degrees: bool = False) -> Array:
+        """The networks' poses (..., 3) for joint angles (..., 3) (no refinement)."""
+        t = as_vectors(theta, "theta", degrees=degrees)
+        mode = as_working_mode(working_mode, t.shape[:-1])
+        if mode.ndim == 0:
+            out = self.networks[int(mode)](mode_chart(t, mode))
+        else:
+            out = self._by_mode(t, mode, lambda m, x: self.networks[m](mode_chart(x, m)))
+        return np.rad2deg(out) if degrees else out
+
+    def in_domain(self, theta: ArrayLike, working_mode: ArrayLike = 0, *,
+                  tol: float = 1e-9) -> NDArray[np.bool_]:
+        """Whether joint angles (..., 3) lie inside the range each network was trained on."""
+        t = as_vectors(theta, "theta")
+        mode = as_working_mode(working_mode, t.shape[:-1])
+        mode = np.broadcast_to(mode, t.shape[:-1])
+        x = mode_chart(t, mode)
+        lo = np.stack([self.networks[int(m)].input_range[0] for m in range(8)])[mode]
+        hi = np.stack([self.networks[int(m)].input_range[1] for m in range(8)])[mode]
+        return ((x >= lo - tol) & (x <= hi + tol)).all(axis=-1)
+
+    def solve(
+        self,
+        theta: ArrayLike,
+        working_mode: ArrayLike = 0,
+        *,
+        refine: bool = True,
+        iterations: int = 12,
+        degrees: bool = False,
+        on_invalid: str = "raise",
+        return_converged: bool = False,
+    ) -> Array | tuple[Array, NDArray[np.bool_]]:
+        """Forward kinematics of joint angles of a working mode, in the trained assembly mode.
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 3)
+        working_mode : int or array_like of int, broadcastable to (...)
+        refine : bool
+            Newton-refine the network's answer on the exact closure equations.
+        iterations : int
+            Newton steps at most.
+        on_invalid : {"raise", "nan"}
+            If refinement does not converge for some element (an input far
+            outside the workspace or at a singularity): raise
+            :class:`~spmkit.errors.SingularPoseError`, or return NaN there.
+        return_converged : bool
+            Also return the convergence mask (...,).
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+            ZYX Euler angles.
+        """
+        if on_invalid not in ("raise", "nan"):
+            raise InvalidInputError(f"on_invalid must be 'raise' or 'nan', got {on_invalid!r}")
+        t = as_vectors(theta, "theta", degrees=degrees)
+        guess = self.predict(t, working_mode)
+        if not refine:
+            ok = np.ones(t.shape[:-1], dtype=bool)
+            out = guess
+        else:
+            out, ok = self.robot.refine_fk(t, guess, iterations=iterations)
+            if not ok.all():
+                if on_invalid == "raise":
+                    idx = tuple(int(i) for i in np.argwhere(~ok)[0])
+                    raise SingularPoseError(
+                        f"Newton refinement did not converge at batch element {idx} "
+                        f"({int((~ok).sum())} in all): outside the trained workspace or singular")
+                out = np.where(ok[..., None], out, np.nan)
+        if degrees:
+            out = np.rad2deg(out)
+        return (out, ok) if return_converged else out
+
+    # ------------------------------------------------------------ storage
+    def to_metadata(self) -> tuple[dict[str, Any], dict[str, Array]]:
+        nets: list[CascadeNetwork] = []
+        index: dict[int, int] = {}
+        for m, net in self.networks.items():
+            ids = [id(n) for n in nets]
+            if id(net) not in ids:
+                nets.append(net)
+            index[m] = [id(n) for n in nets].index(id(net))
+        arrays: dict[str, Array] = {}
+        for i, net in enumerate(nets):
+            arrays.update(net.arrays(f"net{i}_"))
+        meta = {"format": FORMAT, "format_version": FORMAT_VERSION,
+                "robot": self.robot.metadata(), "workspace": self.workspace.to_dict(),
+                "convention": "input: joint angles of the working mode in its chart "
+                              "wrap(theta - pi*bits); output: ZYX Euler [phi, theta, psi] (rad) "
+                              "of the assembly mode in the workspace box",
+                "working_modes": {str(m): i for m, i in index.items()},
+                "networks": [n.describe() for n in nets],
+                "spmkit_version": __version__, **self.metadata}
+        return meta, arrays
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the model as one NPZ (weights plus a JSON ``metadata`` entry), atomically."""
+        meta, arrays = self.to_metadata()
+        text = np.array(json.dumps(meta))
+        return atomic_write(path, lambda f: np.savez(f, metadata=text, **arrays), binary=True)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str] | Any,
+             robot: SphericalManipulator | None = None) -> NeuralFK:
+        """Load and validate a model written by :meth:`save`.
+
+        Raises
+        ------
+        ModelFileError
+            The file is missing, corrupt or incomplete, is not an spmkit model,
+            or was trained for another robot geometry than ``robot``.
+        """
+        name = getattr(path, "name", str(path))
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise ModelFileError(f"{name}: not a readable model file ({exc})") from None
+        try:
+            meta = json.loads(str(arrays.pop("metadata")))
+        except (KeyError, ValueError) as exc:
+            raise ModelFileError(f"{name}: no valid metadata ({exc})") from None
+        if meta.get("format") != FORMAT:
+            raise ModelFileError(f"{name}: not an spmkit neural FK model "
+                                 f"(format {meta.get('format')!r})")
+        if meta.get("format_version") != FORMAT_VERSION:
+            raise ModelFileError(f"{name}: unsupported format version {meta.get('format_version')}")
+        robot = robot or AgileEye()
+        want, have = _geometry(robot.metadata()), _geometry(meta.get("robot", {}))
+        if want != have:
+            raise ModelFileError(f"{name}: trained for robot {have}, not {want}")
+        try:
+            nets = [CascadeNetwork.from_arrays(arrays, f"net{i}_", d)
+                    for i, d in enumerate(meta["networks"])]
+            modes = {int(m): nets[int(i)] for m, i in meta["working_modes"].items()}
+            workspace = Workspace.from_dict(meta["workspace"])
+            extra = {k: v for k, v in meta.items()
+                     if k not in ("format", "format_version", "robot", "workspace", "convention",
+                                  "working_modes", "networks", "spmkit_version")}
+            return cls(robot, modes, workspace, extra)
+        except (KeyError, IndexError, TypeError, ValueError) as exc:
+            raise ModelFileError(f"{name}: inconsistent model ({exc})") from None
+
+    @classmethod
+    def load_default(cls, kind: str = "best") -> NeuralFK:
+        """Load a pretrained model shipped with spmkit (Agile Eye, default workspace).
+
+        Parameters
+        ----------
+        kind : {"best", "levenberg-marquardt", "paper"}
+            ``"paper"``: the paper's cascade network (3-20-7-3) and ``traingdm``;
+            ``"levenberg-marquardt"``: the same network trained like ``trainlm``;
+            ``"best"``: spmkit's most accurate network (see its metadata).
+        """
+        if kind not in DEFAULT_MODELS:
+            raise InvalidInputError(f"kind must be one of {DEFAULT_MODELS}, got {kind!r}")
+        ref = resources.files("spmkit.neural") / "models" / f"{kind}.npz"
+        if not ref.is_file():
+            raise ModelFileError(f"the pretrained model {kind!r} is not installed ({ref})")
+        with resources.as_file(ref) as p:
+            return cls.load(p)

@@ -1,0 +1,185 @@
+"""Cascade-forward (MATLAB ``newcf``) and feed-forward networks, evaluated with NumPy.
+
+Architecture (``newcf``): the input feeds every layer and every layer feeds all
+later layers, each with a bias.  Hidden layers are ``tansig`` (= tanh), the
+output layer ``purelin``.  Inputs and targets are scaled to [-1, 1] with
+``mapminmax`` from the training data's ranges.  ``architecture="feedforward"``
+connects each layer to the previous one only.
+
+``features="sincos"`` adds a fixed first layer ``[sin(theta), cos(theta)]``:
+the exact FK is a rational function of these (tan(theta) = N / D with N, D
+polynomial in the sines and cosines of the joint angles), which a small network
+fits far better than the raw angles.
+
+The forward pass is written once over an array namespace ``xp`` (``numpy`` or
+``jax.numpy``), so training (JAX) and inference (NumPy only) run the same code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InvalidInputError
+
+__all__ = [
+    "Architecture",
+    "CascadeNetwork",
+    "Features",
+    "forward",
+    "input_features",
+    "mapminmax",
+    "unmapminmax",
+]
+
+Array = NDArray[np.float64]
+Architecture = Literal["cascade", "feedforward"]
+Features = Literal["angles", "sincos"]
+
+
+def input_features(x: Any, features: Features, xp: Any = np) -> Any:
+    """The fixed input layer: raw angles, or ``[sin(x), cos(x)]`` (twice as many inputs)."""
+    if features == "angles":
+        return x
+    return xp.concatenate([xp.sin(x), xp.cos(x)], axis=-1)
+
+
+def mapminmax(x: Any, lo: Any, hi: Any) -> Any:
+    """MATLAB ``mapminmax``: map [lo, hi] linearly onto [-1, 1] (per column)."""
+    return 2.0 * (x - lo) / (hi - lo) - 1.0
+
+
+def unmapminmax(y: Any, lo: Any, hi: Any) -> Any:
+    """Inverse of :func:`mapminmax`."""
+    return (y + 1.0) * 0.5 * (hi - lo) + lo
+
+
+def layer_inputs(layer_sizes: tuple[int, ...], architecture: Architecture) -> list[list[int]]:
+    """For every layer after the input, the indices of the layers it reads (0 = the input)."""
+    n = len(layer_sizes)
+    if architecture == "cascade":
+        return [list(range(k)) for k in range(1, n)]
+    return [[k - 1] for k in range(1, n)]
+
+
+def forward(params: list[tuple[Any, Any]], xs: Any, layer_sizes: tuple[int, ...],
+            architecture: Architecture, xp: Any = np) -> Any:
+    """Network output (scaled units) for scaled inputs ``xs`` (batch, n_in).
+
+    ``params[k] = (W_k, b_k)``, ``W_k`` of shape (n_k, total inputs of layer k),
+    its columns ordered as the layers listed by :func:`layer_inputs`.
+    """
+    feats = [xs]
+    sources = layer_inputs(layer_sizes, architecture)
+    last = len(params) - 1
+    for k, (w, b) in enumerate(params):
+        z = b
+        col = 0
+        for src in sources[k]:
+            width = layer_sizes[src]
+            z = z + feats[src] @ w[:, col:col + width].T
+            col += width
+        feats.append(z if k == last else xp.tanh(z))
+    return feats[-1]
+
+
+@dataclass
+class CascadeNetwork:
+    """A trained network with its ``mapminmax`` scaling.
+
+    Parameters
+    ----------
+    layer_sizes : tuple of int
+        Input, hidden..., output sizes, e.g. ``(3, 20, 7, 3)``.
+    params : list of (W, b)
+        One pair per layer after the input.
+    input_range, target_range : ndarray, shape (2, n)
+        Rows min and max of the training inputs / targets.
+    architecture : {"cascade", "feedforward"}
+    info : dict
+        Training metadata (trainer, seed, epochs, final MSE, ...).
+    """
+
+    layer_sizes: tuple[int, ...]
+    params: list[tuple[Array, Array]]
+    input_range: Array
+    target_range: Array
+    architecture: Architecture = "cascade"
+    info: dict[str, Any] = field(default_factory=dict)
+    features: Features = "angles"
+
+    def __post_init__(self) -> None:
+        self.layer_sizes = tuple(int(x) for x in self.layer_sizes)
+        if len(self.layer_sizes) < 2 or min(self.layer_sizes) < 1:
+            raise InvalidInputError(f"invalid layer sizes {self.layer_sizes}")
+        if self.architecture not in ("cascade", "feedforward"):
+            raise InvalidInputError(f"unknown architecture {self.architecture!r}")
+        if self.features not in ("angles", "sincos"):
+            raise InvalidInputError(f"unknown input features {self.features!r}")
+        sources = layer_inputs(self.layer_sizes, self.architecture)
+        if len(self.params) != len(self.layer_sizes) - 1:
+            raise InvalidInputError("one (W, b) pair per layer is needed")
+        self.params = [(np.asarray(w, np.float64), np.asarray(b, np.float64))
+                       for w, b in self.params]
+        for k, (w, b) in enumerate(self.params):
+            fan_in = sum(self.layer_sizes[s] for s in sources[k])
+            n = self.layer_sizes[k + 1]
+            if w.shape != (n, fan_in) or b.shape != (n,):
+                raise InvalidInputError(
+                    f"layer {k + 1}: weights {w.shape} / bias {b.shape} do not fit "
+                    f"{self.architecture} layer sizes {self.layer_sizes} (want ({n}, {fan_in}))")
+            if not (np.isfinite(w).all() and np.isfinite(b).all()):
+                raise InvalidInputError(f"layer {k + 1} has non-finite weights")
+        self.input_range = np.asarray(self.input_range, np.float64)
+        self.target_range = np.asarray(self.target_range, np.float64)
+        for name, rng, size in (("input_range", self.input_range, self.layer_sizes[0]),
+                                ("target_range", self.target_range, self.layer_sizes[-1])):
+            if rng.shape != (2, size) or not np.isfinite(rng).all() or not (rng[1] > rng[0]).all():
+                raise InvalidInputError(f"{name} must be (2, {size}) finite with min < max")
+
+    @property
+    def n_params(self) -> int:
+        return sum(w.size + b.size for w, b in self.params)
+
+    def __call__(self, x: ArrayLike) -> Array:
+        """Outputs (..., n_out) for inputs (..., n_in), in the training data's units."""
+        x = np.asarray(x, dtype=np.float64)
+        flat = input_features(x.reshape(-1, x.shape[-1]), self.features)
+        xs = mapminmax(flat, self.input_range[0], self.input_range[1])
+        ys = forward(self.params, xs, self.layer_sizes, self.architecture)
+        y = unmapminmax(ys, self.target_range[0], self.target_range[1])
+        return y.reshape(x.shape[:-1] + (self.layer_sizes[-1],))
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of raw inputs (before the fixed feature layer)."""
+        return self.layer_sizes[0] // (2 if self.features == "sincos" else 1)
+
+    def arrays(self, prefix: str) -> dict[str, Array]:
+        """The weights as named arrays (for saving)."""
+        out = {f"{prefix}input_range": self.input_range,
+               f"{prefix}target_range": self.target_range}
+        for k, (w, b) in enumerate(self.params):
+            out[f"{prefix}W{k}"], out[f"{prefix}b{k}"] = w, b
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        return {"layer_sizes": list(self.layer_sizes), "architecture": self.architecture,
+                "features": self.features,
+                "hidden_activation": "tansig", "output_activation": "purelin",
+                "scaling": "mapminmax [-1, 1]", "n_params": self.n_params, **self.info}
+
+    @classmethod
+    def from_arrays(cls, arrays: Any, prefix: str, description: dict[str, Any]) -> CascadeNetwork:
+        sizes = tuple(description["layer_sizes"])
+        params = [(arrays[f"{prefix}W{k}"], arrays[f"{prefix}b{k}"])
+                  for k in range(len(sizes) - 1)]
+        info = {k: v for k, v in description.items()
+                if k not in ("layer_sizes", "architecture", "hidden_activation",
+                             "output_activation", "scaling", "n_params", "features")}
+        return cls(sizes, params, arrays[f"{prefix}input_range"],
+                   arrays[f"{prefix}target_range"], description["architecture"], info,
+                   description.get("features", "angles"))

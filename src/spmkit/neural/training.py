@@ -1,0 +1,319 @@
+"""Training of the forward-kinematics networks with JAX (the optional ``train`` extra).
+
+Trainers
+--------
+``"paper"``
+    Batch gradient descent with momentum exactly as MATLAB ``traingdm``:
+    ``dX = mc dX_prev - lr (1 - mc) dperf/dX``, ``X <- X + dX`` with the paper's
+    ``lr = 0.4, mc = 0.95``, stopping at the MSE goal 9.97717e-5 (the paper's
+    final training performance) or at ``max_epochs``.
+``"levenberg-marquardt"``
+    Like MATLAB ``trainlm``: ``(J^T J + mu I) dX = -J^T e`` with adaptive ``mu``
+    (start 1e-3, x0.1 on success, x10 on failure, stop above 1e10), early
+    stopping when the validation error has not improved for ``max_fail = 6``
+    epochs (the best-validation weights are kept), ``min_grad = 1e-7``.
+
+Performance (``perf``) is the mean squared error over all outputs in the
+targets' units (rad^2), as MATLAB computes it with output ``mapminmax``
+(``normalization = 'none'``).  Gradients and Jacobians come from JAX; nothing
+is hand-differentiated.  Weights are initialised uniformly (Glorot) from the
+seed; everything is float64 and reproducible for a given seed.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InvalidInputError
+from .network import (
+    Architecture,
+    CascadeNetwork,
+    Features,
+    forward,
+    input_features,
+    layer_inputs,
+    mapminmax,
+)
+
+__all__ = ["PAPER_GOAL", "TrainingHistory", "gdm_step", "train_network"]
+
+Array = NDArray[np.float64]
+Trainer = Literal["paper", "levenberg-marquardt"]
+
+#: The paper's final training MSE, used as the goal of the ``"paper"`` trainer.
+PAPER_GOAL = 9.97717e-5
+
+
+def _jax() -> Any:
+    try:
+        import jax
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("training needs JAX: pip install 'spmkit[train]'") from exc
+    jax.config.update("jax_enable_x64", True)
+    return jax
+
+
+@dataclass
+class TrainingHistory:
+    """Per-epoch performance (MSE, rad^2) and why training stopped."""
+
+    train_mse: list[float] = field(default_factory=list)
+    test_mse: list[float] = field(default_factory=list)
+    validation_mse: list[float] = field(default_factory=list)
+    stop_reason: str = ""
+    wall_time: float = 0.0
+
+    @property
+    def epochs(self) -> int:
+        return len(self.train_mse)
+
+
+def gdm_step(params: Any, velocity: Any, grad: Any, lr: float, mc: float) -> tuple[Any, Any]:
+    """One ``traingdm`` update on matching pytrees: returns (new params, new dX)."""
+    jax = _jax()
+    dx = jax.tree_util.tree_map(lambda v, g: mc * v - lr * (1.0 - mc) * g, velocity, grad)
+    return jax.tree_util.tree_map(lambda p, d: p + d, params, dx), dx
+
+
+def init_params(layer_sizes: tuple[int, ...], architecture: Architecture,
+                seed: int) -> list[tuple[Array, Array]]:
+    """Glorot-uniform weights and zero biases, reproducible from ``seed``."""
+    rng = np.random.default_rng(seed)
+    params = []
+    for k, src in enumerate(layer_inputs(layer_sizes, architecture)):
+        fan_in, fan_out = sum(layer_sizes[s] for s in src), layer_sizes[k + 1]
+        lim = np.sqrt(6.0 / (fan_in + fan_out))
+        params.append((rng.uniform(-lim, lim, (fan_out, fan_in)), np.zeros(fan_out)))
+    return params
+
+
+def train_network(
+    inputs: Array,
+    targets: Array,
+    *,
+    trainer: Trainer = "levenberg-marquardt",
+    hidden: tuple[int, ...] = (20, 7),
+    architecture: Architecture = "cascade",
+    features: Features = "angles",
+    seed: int = 0,
+    test: tuple[Array, Array] | None = None,
+    max_epochs: int | None = None,
+    goal: float | None = None,
+    lr: float = 0.4,
+    mc: float = 0.95,
+    validation_fraction: float = 0.15,
+    max_fail: int = 6,
+    progress: Callable[[int, float], None] | None = None,
+) -> tuple[CascadeNetwork, TrainingHistory]:
+    """Train a network mapping ``inputs`` (n, d_in) to ``targets`` (n, d_out).
+
+    Parameters
+    ----------
+    trainer : {"paper", "levenberg-marquardt"}
+    hidden : tuple of int
+        Hidden layer sizes (the paper's network: (20, 7)).
+    architecture : {"cascade", "feedforward"}
+    features : {"angles", "sincos"}
+        Fixed input layer (see :mod:`spmkit.neural.network`).
+    seed : int
+        Seed of the initial weights and of the validation split.
+    test : (inputs, targets), optional
+        Held-out data whose MSE is recorded every epoch (not used to train).
+    max_epochs : int, optional
+        Default 200000 for "paper", 1000 for "levenberg-marquardt".
+    goal : float, optional
+        MSE goal; default :data:`PAPER_GOAL` for "paper", 0 for LM.
+    lr, mc : float
+        ``traingdm`` learning rate and momentum constant.
+    validation_fraction, max_fail : float, int
+        LM early stopping: share of ``inputs`` held out for validation, and
+        how many epochs without improvement end training.
+    progress : callable(epoch, mse), optional
+        Called as training advances.
+
+    Returns
+    -------
+    network : CascadeNetwork
+    history : TrainingHistory
+    """
+    jax = _jax()
+    x, y = np.asarray(inputs, np.float64), np.asarray(targets, np.float64)
+    if x.ndim != 2 or y.ndim != 2 or len(x) != len(y) or len(x) < 4:
+        raise InvalidInputError(f"inputs {x.shape} and targets {y.shape} must be (n, d), n >= 4")
+    if trainer not in ("paper", "levenberg-marquardt"):
+        raise InvalidInputError(
+            f"trainer must be 'paper' or 'levenberg-marquardt', got {trainer!r}")
+    fx = input_features(x, features)
+    sizes = (fx.shape[1], *(int(h) for h in hidden), y.shape[1])
+    in_range = np.stack([fx.min(0), fx.max(0)])
+    out_range = np.stack([y.min(0), y.max(0)])
+    params0 = init_params(sizes, architecture, seed)
+    jnp = jax.numpy
+
+    def predict(params: Any, xr: Any) -> Any:
+        xs = mapminmax(input_features(xr, features, jnp), in_range[0], in_range[1])
+        ys = forward(params, xs, sizes, architecture, xp=jnp)
+        return (ys + 1.0) * 0.5 * (out_range[1] - out_range[0]) + out_range[0]
+
+    def mse(params: Any, xr: Any, yr: Any) -> Any:
+        return jnp.mean((predict(params, xr) - yr) ** 2)
+
+    t0 = time.perf_counter()
+    if trainer == "paper":
+        params, hist = _train_gdm(jax, mse, params0, x, y, test, max_epochs or 200_000,
+                                  PAPER_GOAL if goal is None else goal, lr, mc, progress)
+        info = {"trainer": "paper (traingdm)", "lr": lr, "mc": mc}
+    else:
+        params, hist = _train_lm(jax, predict, mse, params0, x, y, test, max_epochs or 1000,
+                                 0.0 if goal is None else goal, validation_fraction, max_fail,
+                                 seed, progress)
+        info = {"trainer": "levenberg-marquardt (trainlm)", "max_fail": max_fail}
+    hist.wall_time = time.perf_counter() - t0
+    info.update({"seed": seed, "epochs": hist.epochs, "stop_reason": hist.stop_reason,
+                 "final_train_mse": hist.train_mse[-1] if hist.train_mse else None,
+                 "train_seconds": round(hist.wall_time, 3), "n_train": len(x)})
+    net = CascadeNetwork(sizes, [(np.asarray(w), np.asarray(b)) for w, b in params],
+                         in_range, out_range, architecture, info, features)
+    return net, hist
+
+
+def _train_gdm(jax: Any, mse: Any, params0: Any, x: Array, y: Array,
+               test: tuple[Array, Array] | None, max_epochs: int, goal: float, lr: float,
+               mc: float, progress: Any) -> tuple[Any, TrainingHistory]:
+    jnp, lax = jax.numpy, jax.lax
+    xt, yt = (test if test is not None else (x[:1], y[:1]))
+    value_and_grad = jax.value_and_grad(mse)
+    chunk = 2000
+
+    @jax.jit
+    def run(params: Any, vel: Any, epoch0: Any, limit: Any) -> Any:
+        hist = jnp.full((chunk, 2), jnp.nan)
+
+        def cond(c: Any) -> Any:
+            _, _, e, loss, _ = c
+            return (e < limit) & (loss > goal)
+
+        def body(c: Any) -> Any:
+            p, v, e, _, h = c
+            loss, g = value_and_grad(p, x, y)
+            h = h.at[e - epoch0].set(jnp.array([loss, mse(p, xt, yt)]))
+            # traingdm: dX = mc dX_prev - lr (1 - mc) grad; but stop before stepping
+            # once the goal is met, so the returned weights have that performance
+            done = loss <= goal
+            p2, v2 = gdm_step(p, v, g, lr, mc)
+            p = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), p, p2)
+            v = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), v, v2)
+            return p, v, e + 1, loss, h
+
+        return lax.while_loop(cond, body, (params, vel, epoch0, jnp.inf, hist))
+
+    params = jax.tree_util.tree_map(jnp.asarray, params0)
+    vel = jax.tree_util.tree_map(jnp.zeros_like, params)
+    hist = TrainingHistory()
+    epoch, loss = 0, np.inf
+    while epoch < max_epochs and loss > goal:
+        limit = min(epoch + chunk, max_epochs)
+        params, vel, e, _, h = run(params, vel, epoch, limit)
+        n = int(e) - epoch  # epochs run in this chunk
+        h = np.asarray(h[:n])
+        hist.train_mse += h[:, 0].tolist()
+        if test is not None:
+            hist.test_mse += h[:, 1].tolist()
+        epoch, loss = int(e), float(h[-1, 0]) if n else np.inf
+        if progress:
+            progress(epoch, loss)
+    hist.stop_reason = "goal" if loss <= goal else "max_epochs"
+    return params, hist
+
+
+def _train_lm(jax: Any, predict: Any, mse: Any, params0: Any, x: Array, y: Array,
+              test: tuple[Array, Array] | None, max_epochs: int, goal: float,
+              validation_fraction: float, max_fail: int, seed: int,
+              progress: Any) -> tuple[Any, TrainingHistory]:
+    from jax.flatten_util import ravel_pytree
+
+    jnp = jax.numpy
+    rng = np.random.default_rng(seed + 1)
+    perm = rng.permutation(len(x))
+    n_val = round(validation_fraction * len(x)) if validation_fraction > 0 else 0
+    val_idx, tr_idx = perm[:n_val], perm[n_val:]
+    xtr, ytr, xv, yv = x[tr_idx], y[tr_idx], x[val_idx], y[val_idx]
+    flat0, unravel = ravel_pytree(jax.tree_util.tree_map(jnp.asarray, params0))
+
+    def residuals(flat: Any) -> Any:
+        return (predict(unravel(flat), xtr) - ytr).ravel()
+
+    def one(flat: Any, xi: Any) -> Any:
+        return predict(unravel(flat), xi[None])[0]
+
+    # per-sample Jacobians by reverse mode (3 outputs each), vectorised over samples:
+    # ~20x faster than forward mode over all parameters
+    sample_jacobians = jax.vmap(jax.jacrev(one), in_axes=(None, 0))
+
+    @jax.jit
+    def linearize(flat: Any) -> Any:
+        r = predict(unravel(flat), xtr) - ytr  # (n, d_out)
+        jac = sample_jacobians(flat, xtr)  # (n, d_out, n_params)
+        return (r.ravel(), jnp.einsum("nop,noq->pq", jac, jac),
+                jnp.einsum("nop,no->p", jac, r))
+
+    @jax.jit
+    def train_loss(flat: Any) -> Any:
+        return jnp.mean(residuals(flat) ** 2)
+
+    @jax.jit
+    def losses(flat: Any) -> Any:
+        p = unravel(flat)
+        out = [mse(p, xtr, ytr), mse(p, xv, yv) if n_val else jnp.nan]
+        out.append(mse(p, *test) if test is not None else jnp.nan)
+        return jnp.stack(out)
+
+    hist = TrainingHistory()
+    flat, mu = flat0, 1e-3
+    best_val, best_flat, fails = np.inf, flat, 0
+    hist.stop_reason = "max_epochs"
+    for epoch in range(max_epochs):
+        r, jtj, jtr = (np.asarray(a) for a in linearize(flat))
+        loss = float(np.mean(r**2))
+        if np.max(np.abs(jtr)) * 2 / len(r) < 1e-7:
+            hist.stop_reason = "min_grad"
+            break
+        improved = False
+        while mu <= 1e10:
+            step = np.linalg.solve(jtj + mu * np.eye(len(jtj)), -jtr)
+            cand = flat + step
+            new = float(train_loss(cand))
+            if new < loss:
+                flat, mu, improved = cand, max(mu * 0.1, 1e-20), True
+                break
+            mu *= 10.0
+        if not improved:
+            hist.stop_reason = "mu_max"
+            break
+        tr_mse, val_mse, test_mse = (float(v) for v in losses(flat))
+        hist.train_mse.append(tr_mse)
+        hist.validation_mse.append(val_mse)
+        if test is not None:
+            hist.test_mse.append(test_mse)
+        if progress:
+            progress(epoch + 1, tr_mse)
+        if n_val:
+            if val_mse < best_val:
+                best_val, best_flat, fails = val_mse, flat, 0
+            else:
+                fails += 1
+                if fails >= max_fail:
+                    hist.stop_reason = "validation"
+                    break
+        else:
+            best_flat = flat
+        if tr_mse <= goal:
+            hist.stop_reason = "goal"
+            break
+    return unravel(best_flat if n_val else flat), hist

@@ -1,0 +1,128 @@
+"""Forward kinematics along a path, clearances, and the conflicts of a trajectory.
+
+A *conflict* is a maximal run of samples where the platform is inside an
+obstacle or singular-point ball (distance < radius + clearance) or where the
+KCI is below ``min_kci``.  Poses are those of the assembly mode the robot
+starts in (the one in the Euler box): with ``fk="exact"`` the closed form with
+continuous assembly-mode tracking, with ``fk="neural"`` the network refined by
+Newton steps (exact, the field's practice), with ``fk="network"`` the raw
+network (the paper's literal method; its stated error is added to the margin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import AssemblyModeJumpError, SingularPoseError
+from .scenario import Scenario, ball_distance
+
+__all__ = ["Conflict", "PathEvaluator", "find_conflicts"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """A run of violating samples: times (s), the worst ball (or None for KCI) and depth."""
+
+    t_start: float
+    t_end: float
+    t_worst: float
+    ball: int | None  # index into scenario.balls, None for a KCI violation
+    depth: float  # most negative margin (rad, or KCI units for a KCI violation)
+
+    def describe(self, scenario: Scenario) -> str:
+        what = (scenario.balls[self.ball].label if self.ball is not None
+                else f"KCI below {scenario.options.min_kci}")
+        return f"{what} during [{self.t_start:.3f}, {self.t_end:.3f}] s"
+
+
+class PathEvaluator:
+    """Poses, KCI and clearances of joint samples for one scenario and FK choice."""
+
+    def __init__(self, scenario: Scenario, fk: str | None = None, model: Any = None) -> None:
+        self.scenario = scenario
+        self.fk = fk or scenario.options.fk
+        self.model = model
+        self.extra_margin = 0.0
+        if self.fk in ("neural", "network") and self.model is None:
+            from ..neural import NeuralFK
+
+            self.model = NeuralFK.load_default(scenario.options.model)
+        if self.fk == "network":
+            acc = self.model.metadata.get("accuracy", {})
+            p99 = acc.get("network", {}).get("0", {}).get("geodesic_deg", {}).get("p99")
+            self.extra_margin = float(np.deg2rad(p99)) if p99 is not None else 0.0
+        robot = scenario.robot
+        self.start_pose = robot.fk(scenario.start)[0]  # the box assembly mode
+        self.centers = np.array([b.center for b in scenario.balls]).reshape(-1, 3)
+        self.radii = np.array([b.radius for b in scenario.balls])
+
+    def poses(self, theta: Array) -> Array:
+        """Poses (N, 3) of joint samples (N, 3) along a path starting at the scenario start.
+
+        Samples where the FK fails (refinement diverges, a degenerate lock-up)
+        are NaN: they count as violations.
+        """
+        s = self.scenario
+        if self.fk == "exact":
+            try:
+                return s.robot.fk_path(theta, self.start_pose)
+            except (AssemblyModeJumpError, SingularPoseError):
+                return np.full(theta.shape, np.nan)
+        if self.fk == "neural":
+            return self.model.solve(theta, s.working_mode, on_invalid="nan")
+        return self.model.predict(theta, s.working_mode)
+
+    def margins(self, poses: Array) -> Array:
+        """Clearance margins (N, n_balls): distance - radius - clearance (rad); < 0 violates."""
+        o = self.scenario.options
+        out = np.empty((len(poses), len(self.radii)))
+        for k, ball in enumerate(self.scenario.balls):
+            out[:, k] = (ball_distance(poses, ball, o.distance) - ball.radius - o.clearance
+                         - self.extra_margin)
+        return np.where(np.isfinite(out), out, -np.inf)
+
+    def kci(self, poses: Array) -> Array:
+        ok = np.isfinite(poses).all(-1)
+        out = np.zeros(len(poses))
+        if ok.any():
+            out[ok] = self.scenario.robot.kci(poses[ok], self.scenario.working_mode)
+        return out
+
+
+def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list[Conflict]:
+    """Conflicts of a sampled path, in time order."""
+    poses = evaluator.poses(theta)
+    margins = evaluator.margins(poses)
+    min_kci = evaluator.scenario.options.min_kci
+    kci_margin = (evaluator.kci(poses) - min_kci if min_kci is not None
+                  else np.full(len(times), np.inf))
+    bad = (margins < 0).any(axis=1) | (kci_margin < 0) | ~np.isfinite(poses).all(-1)
+    conflicts = []
+    k = 0
+    while k < len(times):
+        if not bad[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < len(times) and bad[j + 1]:
+            j += 1
+        seg = slice(k, j + 1)
+        ball_min = margins[seg].min(axis=0) if margins.shape[1] else np.array([])
+        worst_ball = int(np.argmin(ball_min)) if ball_min.size else None
+        if worst_ball is not None and ball_min[worst_ball] < 0 and (
+                min_kci is None or ball_min[worst_ball] <= kci_margin[seg].min()):
+            i = k + int(np.argmin(margins[seg, worst_ball]))
+            conflicts.append(Conflict(times[k], times[j], times[i], worst_ball,
+                                      float(ball_min[worst_ball])))
+        else:
+            i = k + int(np.argmin(kci_margin[seg]))
+            conflicts.append(Conflict(times[k], times[j], times[i], None,
+                                      float(kci_margin[seg].min())))
+        k = j + 1
+    return conflicts

@@ -1,0 +1,379 @@
+"""Planning scenarios: start and goal, timing, obstacles and singular points, options.
+
+A scenario file is TOML (see ``examples/paper_scenario.toml``)::
+
+    [robot]
+    model = "agile-eye"
+    working_mode = 0
+
+    [motion]
+    start = [1.3206, -0.0337, -1.1890]   # joint angles; or start_pose = [phi, theta, psi]
+    goal  = [1.3461, -0.1918, -0.3439]   # or goal_pose
+    duration = 4.0                       # T (s); or omit it and give [limits]
+    avoidance_duration = 1.0             # T* (s)
+
+    [[obstacles]]                        # balls in Euler space (phi, theta, psi)
+    center = [-0.95, 1.15, 0.60]
+    radius = 0.05
+
+    [[singular_points]]                  # points to keep away from, same form
+    center = [-1.5708, 1.3, 0.0]
+    radius = 0.05
+
+    [planner]
+    fk = "neural"                        # "neural", "network" or "exact"
+    min_kci = 0.02
+    clearance = 0.0
+
+Angles are radians unless ``units = "deg"`` at the top level.  Every problem is
+reported with the file, the field and what is wrong.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ScenarioError, SpmkitError
+from ..robots import AgileEye
+from ..robots.base import SphericalManipulator
+from ..rotations import wrap_angle
+from ..trajectory.joint import minimum_duration
+
+__all__ = ["Ball", "PlannerOptions", "Scenario"]
+
+Array = NDArray[np.float64]
+FKChoice = Literal["neural", "network", "exact"]
+DistanceChoice = Literal["euler", "geodesic"]
+ObjectiveChoice = Literal["length", "three-segment"]
+ScalingChoice = Literal["paper", "absolute"]
+
+_TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
+        "planner", "limits"}
+_ROBOT = {"model", "working_mode"}
+_MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration"}
+_BALL = {"center", "radius", "name"}
+_LIMITS = {"max_velocity", "max_acceleration", "max_jerk"}
+_PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
+            "rate", "max_weight", "amplitudes", "kci_length_tolerance", "max_iterations"}
+
+
+@dataclass(frozen=True)
+class Ball:
+    """A ball in Euler space: an obstacle, or a singular point to keep ``radius`` away from."""
+
+    center: tuple[float, float, float]
+    radius: float
+    name: str = ""
+    kind: Literal["obstacle", "singular point"] = "obstacle"
+
+    @property
+    def label(self) -> str:
+        return self.name or self.kind
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "kind": self.kind, "center": list(self.center),
+                "radius": self.radius}
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Options of the planner (see ``docs/method.md`` for each)."""
+
+    fk: FKChoice = "neural"
+    model: str = "best"
+    min_kci: float | None = None
+    clearance: float = 0.0
+    distance: DistanceChoice = "euler"
+    objective: ObjectiveChoice = "length"
+    scaling: ScalingChoice = "paper"
+    rate: float = 100.0
+    max_weight: float | None = None
+    amplitudes: tuple[float, ...] | None = None
+    kci_length_tolerance: float = 0.10
+    max_iterations: int = 12
+
+    def weight_bound(self) -> float:
+        """Bound on |alpha|, |beta|, |gamma| (0.1 for paper scaling, 1 for absolute)."""
+        if self.max_weight is not None:
+            return self.max_weight
+        return 0.1 if self.scaling == "paper" else 1.0
+
+    def amplitude_schedule(self) -> tuple[float, ...]:
+        """The values of L tried in turn, from the smallest (the paper starts at L = 0)."""
+        if self.amplitudes is not None:
+            return self.amplitudes
+        if self.scaling == "paper":
+            return (10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0)
+        return (0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0, 1.5)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["amplitudes"] = list(self.amplitude_schedule())
+        d["max_weight"] = self.weight_bound()
+        return d
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated planning problem (all angles in radians).
+
+    Build it with :meth:`from_file` / :meth:`from_dict` (validated), or
+    directly and then call :meth:`validate`.
+    """
+
+    start: Array
+    goal: Array
+    duration: float
+    avoidance_duration: float
+    obstacles: tuple[Ball, ...] = ()
+    singular_points: tuple[Ball, ...] = ()
+    working_mode: int = 0
+    options: PlannerOptions = field(default_factory=PlannerOptions)
+    robot: SphericalManipulator = field(default_factory=AgileEye)
+    name: str = ""
+    description: str = ""
+    source: str = "<scenario>"
+
+    @property
+    def balls(self) -> tuple[Ball, ...]:
+        return self.obstacles + self.singular_points
+
+    def with_options(self, **changes: Any) -> Scenario:
+        return replace(self, options=replace(self.options, **changes))
+
+    # ---------------------------------------------------------------- loading
+    @classmethod
+    def from_file(cls, path: str | Path) -> Scenario:
+        """Read and validate a TOML scenario file."""
+        p = Path(path)
+        if not p.is_file():
+            raise ScenarioError(f"{p}: no such scenario file")
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
+        return cls.from_dict(data, source=str(p))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+        """Validate a scenario given as a dict (the TOML structure)."""
+        return _Parser(source).parse(data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a TOML-shaped dict (radians)."""
+        return {
+            "name": self.name, "description": self.description,
+            "robot": {"model": self.robot.metadata()["model"],
+                      "working_mode": self.working_mode},
+            "motion": {"start": self.start.tolist(), "goal": self.goal.tolist(),
+                       "duration": self.duration,
+                       "avoidance_duration": self.avoidance_duration},
+            "obstacles": [b.to_dict() for b in self.obstacles],
+            "singular_points": [b.to_dict() for b in self.singular_points],
+            "planner": self.options.to_dict(),
+        }
+
+    def validate(self) -> Scenario:
+        """Check geometry against the robot: start and goal free, regular, reachable."""
+        where = self.source
+        for label, theta in (("motion.start", self.start), ("motion.goal", self.goal)):
+            try:
+                pose = self.robot.fk(theta)[..., 0, :]
+            except SpmkitError as exc:
+                raise ScenarioError(f"{where}: {label}: {exc}") from None
+            if hasattr(self.robot, "distance_to_singularity"):
+                d = float(self.robot.distance_to_singularity(pose))
+                if d < 1e-6:
+                    raise ScenarioError(f"{where}: {label}: the pose is singular")
+            kci = float(self.robot.kci(pose, self.working_mode))
+            if self.options.min_kci is not None and kci < self.options.min_kci:
+                raise ScenarioError(f"{where}: {label}: KCI {kci:.4g} is below "
+                                    f"planner.min_kci = {self.options.min_kci}")
+            for k, ball in enumerate(self.balls):
+                d = ball_distance(pose, ball, self.options.distance)
+                if d < ball.radius + self.options.clearance:
+                    kind = "obstacles" if ball.kind == "obstacle" else "singular_points"
+                    idx = k if ball.kind == "obstacle" else k - len(self.obstacles)
+                    raise ScenarioError(
+                        f"{where}: {label}: the pose lies inside {kind}[{idx}] "
+                        f"({ball.label}: distance {d:.4g} < radius {ball.radius:.4g}"
+                        f"{' + clearance' if self.options.clearance else ''})")
+        if self.avoidance_duration > self.duration:
+            raise ScenarioError(f"{where}: motion.avoidance_duration ({self.avoidance_duration}"
+                                f" s) is longer than motion.duration ({self.duration} s)")
+        return self
+
+
+def ball_distance(pose: Array, ball: Ball, metric: DistanceChoice) -> Array:
+    """Distance (rad) from poses (..., 3) to a ball's center, in Euler space or geodesic."""
+    c = np.asarray(ball.center)
+    if metric == "euler":
+        return np.linalg.norm(wrap_angle(np.asarray(pose) - c), axis=-1)
+    from ..rotations import geodesic_distance
+
+    return geodesic_distance(pose, c)
+
+
+class _Parser:
+    """Validation of the TOML structure, with file/field/problem messages."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.scale = 1.0
+
+    def fail(self, fld: str, msg: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {fld}: {msg}")
+
+    def table(self, data: Any, fld: str, allowed: set[str]) -> dict[str, Any]:
+        if not isinstance(data, dict):
+            raise self.fail(fld, f"must be a table, got {type(data).__name__}")
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise self.fail(f"{fld}.{unknown[0]}" if fld else unknown[0],
+                            f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        return data
+
+    def number(self, v: Any, fld: str, *, positive: bool = False, nonneg: bool = False,
+               angle: bool = False) -> float:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise self.fail(fld, f"must be a number, got {v!r}")
+        x = float(v)
+        if not math.isfinite(x):
+            raise self.fail(fld, f"must be finite, got {x}")
+        if positive and x <= 0:
+            raise self.fail(fld, f"must be > 0, got {x}")
+        if nonneg and x < 0:
+            raise self.fail(fld, f"must be >= 0, got {x}")
+        return x * self.scale if angle else x
+
+    def vector(self, v: Any, fld: str) -> Array:
+        if not isinstance(v, list) or len(v) != 3:
+            n = len(v) if isinstance(v, list) else type(v).__name__
+            raise self.fail(fld, f"must be a list of 3 numbers, got {n}")
+        return np.array([self.number(x, f"{fld}[{i}]", angle=True) for i, x in enumerate(v)])
+
+    def choice(self, v: Any, fld: str, options: tuple[str, ...]) -> str:
+        if v not in options:
+            raise self.fail(fld, f"must be one of {', '.join(map(repr, options))}, got {v!r}")
+        return str(v)
+
+    def balls(self, items: Any, fld: str, kind: str) -> tuple[Ball, ...]:
+        if not isinstance(items, list):
+            raise self.fail(fld, "must be an array of tables ([[...]])")
+        out = []
+        for k, item in enumerate(items):
+            f = f"{fld}[{k}]"
+            t = self.table(item, f, _BALL)
+            for req in ("center", "radius"):
+                if req not in t:
+                    raise self.fail(f"{f}.{req}", "is missing")
+            name = t.get("name", "")
+            if not isinstance(name, str):
+                raise self.fail(f"{f}.name", "must be a string")
+            r = self.number(t["radius"], f"{f}.radius", angle=True)
+            if r < 0:
+                raise self.fail(f"{f}.radius", f"must be >= 0, got {r}")
+            out.append(Ball(tuple(self.vector(t["center"], f"{f}.center")), r,
+                            name or f"{kind} {k + 1}", kind))  # type: ignore[arg-type]
+        return tuple(out)
+
+    def parse(self, data: dict[str, Any]) -> Scenario:
+        top = self.table(data, "", _TOP)
+        units = top.get("units", "rad")
+        self.choice(units, "units", ("rad", "deg"))
+        self.scale = np.pi / 180 if units == "deg" else 1.0
+        robot_t = self.table(top.get("robot", {}), "robot", _ROBOT)
+        self.choice(robot_t.get("model", "agile-eye"), "robot.model", ("agile-eye",))
+        robot = AgileEye()
+        mode = robot_t.get("working_mode", 0)
+        if isinstance(mode, bool) or not isinstance(mode, int) or not 0 <= mode <= 7:
+            raise self.fail("robot.working_mode", f"must be an integer in 0..7, got {mode!r}")
+        if "motion" not in top:
+            raise self.fail("motion", "is missing")
+        motion = self.table(top["motion"], "motion", _MOTION)
+        ends = {}
+        for end in ("start", "goal"):
+            joint, pose = end in motion, f"{end}_pose" in motion
+            if joint == pose:
+                raise self.fail(f"motion.{end}", f"give exactly one of {end} (joint angles) "
+                                                 f"or {end}_pose (Euler angles)")
+            if joint:
+                ends[end] = self.vector(motion[end], f"motion.{end}")
+            else:
+                e = self.vector(motion[f"{end}_pose"], f"motion.{end}_pose")
+                try:
+                    ends[end] = robot.ik(e, mode)
+                except SpmkitError as exc:
+                    raise self.fail(f"motion.{end}_pose", str(exc)) from None
+        if "avoidance_duration" not in motion:
+            raise self.fail("motion.avoidance_duration", "is missing")
+        t_star = self.number(motion["avoidance_duration"], "motion.avoidance_duration",
+                             positive=True)
+        if "duration" in motion:
+            if "limits" in top:
+                raise self.fail("limits", "give either motion.duration or [limits], not both")
+            duration = self.number(motion["duration"], "motion.duration", positive=True)
+        elif "limits" in top:
+            lim = self.table(top["limits"], "limits", _LIMITS)
+            vals = {}
+            for k in sorted(_LIMITS):
+                if k not in lim:
+                    raise self.fail(f"limits.{k}", "is missing")
+                vals[k] = self.number(lim[k], f"limits.{k}", positive=True, angle=True)
+            duration = minimum_duration(ends["start"], ends["goal"], vals["max_velocity"],
+                                        vals["max_acceleration"], vals["max_jerk"])
+            if duration <= 0:
+                raise self.fail("motion", "start and goal are equal: nothing to plan")
+        else:
+            raise self.fail("motion.duration", "is missing (or give a [limits] table)")
+        popts = self.table(top.get("planner", {}), "planner", _PLANNER)
+        kw: dict[str, Any] = {}
+        for key, options in (("fk", ("neural", "network", "exact")),
+                             ("distance", ("euler", "geodesic")),
+                             ("objective", ("length", "three-segment")),
+                             ("scaling", ("paper", "absolute")),
+                             ("model", ("best", "levenberg-marquardt", "paper"))):
+            if key in popts:
+                kw[key] = self.choice(popts[key], f"planner.{key}", options)
+        if "min_kci" in popts:
+            v = self.number(popts["min_kci"], "planner.min_kci", nonneg=True)
+            if v >= 1:
+                raise self.fail("planner.min_kci", f"must be < 1, got {v}")
+            kw["min_kci"] = v
+        if "clearance" in popts:
+            kw["clearance"] = self.number(popts["clearance"], "planner.clearance", nonneg=True,
+                                          angle=True)
+        for key in ("rate", "max_weight", "kci_length_tolerance"):
+            if key in popts:
+                kw[key] = self.number(popts[key], f"planner.{key}", positive=True)
+        if "max_iterations" in popts:
+            v = popts["max_iterations"]
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise self.fail("planner.max_iterations", f"must be an integer >= 1, got {v!r}")
+            kw["max_iterations"] = v
+        if "amplitudes" in popts:
+            a = popts["amplitudes"]
+            if not isinstance(a, list) or not a:
+                raise self.fail("planner.amplitudes", "must be a non-empty list of numbers")
+            kw["amplitudes"] = tuple(sorted(self.number(x, f"planner.amplitudes[{i}]",
+                                                        positive=True) for i, x in enumerate(a)))
+        for key in ("name", "description"):
+            if key in top and not isinstance(top[key], str):
+                raise self.fail(key, "must be a string")
+        scenario = Scenario(
+            start=ends["start"], goal=ends["goal"], duration=duration,
+            avoidance_duration=t_star,
+            obstacles=self.balls(top.get("obstacles", []), "obstacles", "obstacle"),
+            singular_points=self.balls(top.get("singular_points", []), "singular_points",
+                                       "singular point"),
+            working_mode=mode, options=PlannerOptions(**kw), robot=robot,
+            name=top.get("name", ""), description=top.get("description", ""),
+            source=self.source)
+        return scenario.validate()

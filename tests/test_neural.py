@@ -1,0 +1,227 @@
+"""Neural forward kinematics: data, network, trainers, storage, refinement, shipped models."""
+
+import io
+import json
+
+import numpy as np
+import pytest
+
+from spmkit import AgileEye, SphericalParallelManipulator
+from spmkit.errors import InvalidInputError, ModelFileError, SingularPoseError
+from spmkit.neural import (
+    DEFAULT_MODELS,
+    CascadeNetwork,
+    NeuralFK,
+    Workspace,
+    load_dataset,
+    make_dataset,
+    mode_chart,
+)
+from spmkit.neural.network import forward
+from spmkit.rotations import geodesic_distance
+
+robot = AgileEye()
+
+
+# ------------------------------------------------------------------ data
+def test_dataset_is_ik_of_every_mode_and_split_75_25(tmp_path):
+    ds = make_dataset(robot, 400, seed=3)
+    assert ds.theta.shape == (8, 400, 3) and len(ds.train) == 300 and len(ds.test) == 100
+    assert not set(ds.train) & set(ds.test)
+    for m in range(8):
+        np.testing.assert_array_equal(ds.theta[m], robot.ik(ds.euler, m))
+    assert ds.workspace.contains(ds.euler).all()
+    ds.save(tmp_path / "d.npz")
+    back = load_dataset(tmp_path / "d.npz")
+    np.testing.assert_array_equal(back.theta, ds.theta)
+    meta = json.loads(str(np.load(tmp_path / "d.npz")["metadata"]))
+    assert meta["seed"] == 3 and meta["robot"]["model"] == "agile-eye"
+    assert meta["workspace"] == Workspace.box().to_dict()
+    np.testing.assert_array_equal(make_dataset(robot, 400, seed=3).euler, ds.euler)
+
+
+def test_default_workspace_margin_keeps_away_from_singularities(rng):
+    ws = Workspace.box()
+    e = ws.sample(100_000, rng)
+    assert robot.distance_to_singularity(e).min() > 0.09
+    assert np.all(np.abs(ws.grid(5)) <= np.pi / 2 - 0.3 + 1e-15)
+
+
+def test_mode_chart_makes_all_modes_the_same_data(rng):
+    e = Workspace.box().sample(2000, rng)
+    base = robot.ik(e, 0)
+    for m in range(8):
+        np.testing.assert_allclose(mode_chart(robot.ik(e, m), m), base, atol=1e-12)
+
+
+# ------------------------------------------------------------------ network
+def test_cascade_forward_matches_hand_computation():
+    # 1 input -> 1 tansig -> 1 purelin; the output reads the input too (cascade)
+    w1, b1 = np.array([[2.0]]), np.array([0.5])
+    w2, b2 = np.array([[0.3, -1.5]]), np.array([0.1])  # columns: input, hidden
+    x = np.array([[0.2], [-0.7]])
+    got = forward([(w1, b1), (w2, b2)], x, (1, 1, 1), "cascade")
+    h = np.tanh(2.0 * x + 0.5)
+    np.testing.assert_allclose(got, 0.3 * x - 1.5 * h + 0.1, rtol=1e-15)
+    ff = forward([(w1, b1), (np.array([[-1.5]]), b2)], x, (1, 1, 1), "feedforward")
+    np.testing.assert_allclose(ff, -1.5 * h + 0.1, rtol=1e-15)
+
+
+def test_network_applies_mapminmax_both_ways():
+    net = CascadeNetwork((1, 1), [(np.array([[1.0]]), np.array([0.0]))],
+                         np.array([[0.0], [10.0]]), np.array([[-2.0], [2.0]]))
+    # identity in scaled units: [0, 10] -> [-1, 1] -> [-2, 2]
+    np.testing.assert_allclose(net(np.array([[0.0], [5.0], [10.0]]))[:, 0], [-2, 0, 2])
+
+
+def test_network_validates_its_weights():
+    with pytest.raises(InvalidInputError, match="do not fit"):
+        bad = [(np.zeros((4, 3)), np.zeros(4)), (np.zeros((3, 4)), np.zeros(3))]  # cascade: 3+4
+        CascadeNetwork((3, 4, 3), bad, np.array([[-1.0] * 3, [1.0] * 3]),
+                       np.array([[-1.0] * 3, [1.0] * 3]))
+    with pytest.raises(InvalidInputError, match="non-finite"):
+        CascadeNetwork((1, 1), [(np.array([[np.nan]]), np.zeros(1))],
+                       np.array([[0.0], [1.0]]), np.array([[0.0], [1.0]]))
+
+
+# ------------------------------------------------------------------ training
+training = pytest.importorskip("spmkit.neural.training")
+
+
+def test_traingdm_step_against_hand_computation():
+    import jax.numpy as jnp
+
+    p, v = {"w": jnp.array([1.0, -2.0])}, {"w": jnp.array([0.5, 0.0])}
+    g = {"w": jnp.array([2.0, -1.0])}
+    new_p, new_v = training.gdm_step(p, v, g, lr=0.4, mc=0.95)
+    # dX = mc dX_prev - lr (1 - mc) grad
+    np.testing.assert_allclose(new_v["w"], [0.95 * 0.5 - 0.4 * 0.05 * 2.0, 0.4 * 0.05 * 1.0])
+    np.testing.assert_allclose(new_p["w"], [1.0 + 0.435, -2.0 + 0.02])
+
+
+def test_paper_trainer_reaches_its_goal_on_a_small_problem():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, (200, 1))
+    y = 0.5 * x + 0.2 * x**2
+    net, hist = training.train_network(x, y, trainer="paper", hidden=(4,), goal=1e-4,
+                                       max_epochs=20_000, seed=1)
+    assert hist.stop_reason == "goal" and hist.train_mse[-1] <= 1e-4
+    assert np.mean((net(x) - y) ** 2) <= 1e-4 * (1 + 1e-9)
+    assert hist.epochs < 20_000
+    # the momentum trainer is monotone enough on this problem to have improved a lot
+    assert hist.train_mse[0] > 100 * hist.train_mse[-1]
+
+
+def test_lm_trainer_on_fk_data_reaches_a_stated_loss_and_is_reproducible():
+    ds = make_dataset(robot, 600, seed=1)
+    x, y = ds.split(0)
+    xt, yt = ds.split(0, "test")
+    net, hist = training.train_network(x, y, hidden=(10, 5), seed=2, test=(xt, yt),
+                                       max_epochs=60)
+    assert hist.train_mse[-1] < 2e-3 and len(hist.test_mse) == hist.epochs
+    assert hist.stop_reason in ("validation", "max_epochs", "mu_max", "min_grad")
+    again, _ = training.train_network(x, y, hidden=(10, 5), seed=2, test=(xt, yt), max_epochs=60)
+    np.testing.assert_array_equal(net(xt), again(xt))
+
+
+# ------------------------------------------------------------------ model files
+@pytest.fixture(scope="module")
+def small_model():
+    training = pytest.importorskip("spmkit.neural.training")
+    ds = make_dataset(robot, 1500, seed=5)
+    x, y = ds.split(0)
+    net, _ = training.train_network(x, y, hidden=(12, 6), seed=0, max_epochs=150, max_fail=20)
+    return NeuralFK(robot, dict.fromkeys(range(8), net), ds.workspace, {"note": "test"})
+
+
+def test_save_load_predicts_identically(tmp_path, small_model, rng):
+    path = small_model.save(tmp_path / "m.npz")
+    back = NeuralFK.load(path)
+    th = robot.ik(Workspace.box().sample(500, rng), 5)
+    np.testing.assert_array_equal(back.predict(th, 5), small_model.predict(th, 5))
+    assert back.shared and back.metadata["note"] == "test"
+    meta = json.loads(str(np.load(path)["metadata"]))
+    assert meta["robot"]["model"] == "agile-eye" and meta["spmkit_version"]
+    assert meta["networks"][0]["layer_sizes"] == [3, 12, 6, 3]
+
+
+def test_load_refuses_other_geometry_and_corrupt_files(tmp_path, small_model):
+    path = small_model.save(tmp_path / "m.npz")
+    with pytest.raises(ModelFileError, match="trained for robot"):
+        NeuralFK.load(path, robot=SphericalParallelManipulator(60, 80, 40, 50, degrees=True))
+    raw = path.read_bytes()
+    (tmp_path / "cut.npz").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(ModelFileError, match="not a readable model"):
+        NeuralFK.load(tmp_path / "cut.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip at all")
+    with pytest.raises(ModelFileError):
+        NeuralFK.load(tmp_path / "junk.npz")
+    with pytest.raises(ModelFileError, match="readable"):
+        NeuralFK.load(tmp_path / "missing.npz")
+    # a valid NPZ that lacks a weight, or has a foreign format tag
+    z = dict(np.load(path))
+    meta = json.loads(str(z["metadata"]))
+    buf = io.BytesIO()
+    np.savez(buf, **{k: v for k, v in z.items() if k != "net0_W1"})
+    buf.seek(0)
+    with pytest.raises(ModelFileError, match="inconsistent"):
+        NeuralFK.load(buf)
+    meta["format"] = "something-else"
+    buf = io.BytesIO()
+    np.savez(buf, **{**z, "metadata": np.array(json.dumps(meta))})
+    buf.seek(0)
+    with pytest.raises(ModelFileError, match="not an spmkit"):
+        NeuralFK.load(buf)
+
+
+def test_refinement_reaches_1e_10_in_every_mode(small_model, rng):
+    e = Workspace.box().sample(3000, rng)
+    for m in range(8):
+        th = robot.ik(e, m)
+        pose, ok = small_model.solve(th, m, return_converged=True)
+        assert ok.all()
+        assert geodesic_distance(pose, e).max() < 1e-10  # the trained (box) assembly mode
+
+
+def test_refinement_rejects_folded_lockups():
+    # a guess at an all-legs-folded lock-up (R a signed permutation): closure holds
+    # there for every theta, but it is no assembly mode
+    theta = np.array([0.3, -0.2, 0.4])
+    lockup = np.array([np.pi / 2, 0.0, np.pi / 2])  # R maps e2 -> e1, e3 -> e2, e1 -> e3
+    _, ok = robot.refine_fk(theta, lockup + 1e-9)
+    assert not ok
+    pose, ok = robot.refine_fk(theta, robot.fk(theta)[0] + 0.05)
+    assert ok and geodesic_distance(pose, robot.fk(theta)[0]) < 1e-12
+
+
+def test_solve_far_outside_raises_or_nans(small_model):
+    th = np.array([[0.1, 0.2, 0.3], [np.pi / 2, 0.0, 0.0]])  # the second: folded lock-up
+    with pytest.raises(SingularPoseError, match="batch element"):
+        small_model.solve(th)
+    out = small_model.solve(th, on_invalid="nan")
+    assert np.isfinite(out[0]).all() and np.isnan(out[1]).all()
+    assert small_model.in_domain(th[:1]).all()
+    assert not small_model.in_domain([[3.1, 3.1, 3.1]]).any()
+
+
+# ------------------------------------------------------------------ shipped models
+@pytest.mark.parametrize("kind", DEFAULT_MODELS)
+def test_shipped_models_load_and_their_accuracy_is_true(kind):
+    model = NeuralFK.load_default(kind)
+    meta = model.metadata
+    assert meta["kind"] == kind and "recipe" in meta and "history" in meta
+    stated = meta["accuracy"]["network"]["0"]["geodesic_deg"]
+    fresh = Workspace.box().sample(20_000, np.random.default_rng(99))
+    for m in (0, 3, 7):
+        th = robot.ik(fresh, m)
+        err = np.rad2deg(geodesic_distance(model.predict(th, m), fresh))
+        # a different sample of the same box: the median is stable, the RMS tail-driven
+        assert np.median(err) == pytest.approx(stated["median"], rel=0.10)
+        assert np.sqrt(np.mean(err**2)) == pytest.approx(stated["rms"], rel=0.25)
+        pose = model.solve(th, m)
+        assert geodesic_distance(pose, fresh).max() < 1e-10
+
+
+def test_load_default_rejects_unknown_kind():
+    with pytest.raises(InvalidInputError, match="kind"):
+        NeuralFK.load_default("huge")
