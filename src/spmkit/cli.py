@@ -158,6 +158,178 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _bundled_scenario() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("spmkit.scenarios") / "paper.toml"))
+
+
+def _scenario_paths(items: list[str]) -> list[Path]:
+    if not items:
+        return [_bundled_scenario()]
+    out: list[Path] = []
+    for item in items:
+        p = Path(item)
+        if p.is_dir():
+            found = sorted(p.glob("*.toml"))
+            if not found:
+                raise UsageError(f"{p}: no .toml scenario files in this folder")
+            out += found
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise UsageError(f"{p}: no such scenario file or folder")
+    return out
+
+
+def _plan_one(path: Path, out_dir: Path, fk: str | None, rate: float | None,
+              figures: bool) -> dict[str, Any]:
+    """Plan one scenario and write its outputs (runs in a joblib worker for batches)."""
+    from .planner import Scenario, plan
+    from .report.outputs import write_plan_outputs
+
+    scenario = Scenario.from_file(path)
+    if rate is not None:
+        scenario = scenario.with_options(rate=rate)
+    result = plan(scenario, fk=fk)
+    write_plan_outputs(result, out_dir, rate=max(scenario.options.rate, 100.0), figures=figures)
+    return {"scenario": str(path), "name": scenario.name or path.stem, "out": str(out_dir),
+            "success": result.success, "reason": result.reason, "fk": result.fk,
+            "wall_time_s": result.wall_time,
+            "detours": [d.to_dict() for d in result.detours],
+            "min_kci": result.stats.get("min_kci"), "mean_kci": result.stats.get("mean_kci"),
+            "min_clearance": min((v["min_clearance"] for v in
+                                  result.stats.get("clearance", {}).values()), default=None),
+            "joint_path_length": result.stats.get("joint_path_length")}
+
+
+def _summary(rows: list[dict[str, Any]]) -> str:
+    lines = []
+    for r in rows:
+        head = (f"{r['name']}: {'feasible, verified' if r['success'] else 'NO FEASIBLE PLAN'} "
+                f"(fk={r['fk']}, {r['wall_time_s']:.2f} s) -> {r['out']}")
+        lines.append(head)
+        if not r["success"]:
+            lines.append(f"  reason: {r['reason']}")
+            continue
+        lines.append("  detour  t0*[s]  T*[s]       L     alpha      beta     gamma  "
+                     "meanKCI  avoids")
+        for k, d in enumerate(r["detours"], 1):
+            lines.append(f"  {k:6d}  {d['t0']:6.3f}  {d['T_star']:5.2f}  {d['L']:6g}  "
+                         f"{d['alpha']:8.4f}  {d['beta']:8.4f}  {d['gamma']:8.4f}  "
+                         f"{d['mean_kci_window']:7.4f}  {d['avoids']}")
+        lines.append(f"  min clearance {r['min_clearance']:.4f} rad, KCI min {r['min_kci']:.4f} "
+                     f"mean {r['mean_kci']:.4f}, joint path length "
+                     f"{r['joint_path_length']:.4f} rad")
+    return "\n".join(lines)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from .planner import Scenario
+
+    paths = _scenario_paths(args.scenarios)
+    for p in paths:  # validate every scenario before any work
+        Scenario.from_file(p)
+    out = Path(args.out)
+    if len(paths) == 1:
+        rows = [_plan_one(paths[0], out, args.fk, args.rate, not args.no_figures)]
+    else:
+        from joblib import Parallel, delayed
+
+        names = [p.stem for p in paths]
+        if len(set(names)) != len(names):
+            raise UsageError("scenario file names must be unique within a batch")
+        jobs = Parallel(n_jobs=args.jobs, verbose=0 if args.quiet or args.json else 5)
+        rows = jobs(delayed(_plan_one)(p, out / p.stem, args.fk, args.rate,
+                                       not args.no_figures) for p in paths)
+    _emit(args, {"plans": rows}, _summary(rows))
+    failed = [r for r in rows if not r["success"]]
+    if failed:
+        first = failed[0]
+        print(f"spmkit: no feasible plan for {first['name']}: {first['reason']}"
+              + (f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""), file=sys.stderr)
+        return EXIT_INFEASIBLE
+    return EXIT_OK
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    import webbrowser
+
+    page = Path(args.dir) / "report.html" if Path(args.dir).is_dir() else Path(args.dir)
+    if not page.is_file():
+        raise UsageError(f"{page}: no report.html here (run spmkit plan --out DIR first)")
+    print(page.resolve().as_uri())
+    if not args.no_browser:
+        webbrowser.open(page.resolve().as_uri())
+    return EXIT_OK
+
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    from .neural import NeuralFK
+    from .planner import Scenario, plan
+    from .report import figures as F
+
+    out = Path(args.out)
+    result = plan(Scenario.from_file(_bundled_scenario()), fk="exact")
+    model = NeuralFK.load_default(args.model)
+    figs = dict(zip(("fig03_exact_vs_network_3d", "fig04_phi_theta", "fig05_phi_psi"),
+                    F.plot_neural_comparison(model), strict=True))
+    figs["fig06_training_performance"] = F.plot_training_performance(model)
+    figs["fig07_singular_set"] = F.plot_singular_set()
+    figs["fig08_avoidance_term"] = F.plot_avoidance_term("fig8")
+    figs["fig09_avoidance_term"] = F.plot_avoidance_term("fig9")
+    if result.trajectory.detours:
+        figs["fig10_detour_geometry"] = F.plot_detour_geometry(result, 0)
+    figs["fig11_joint_curves"] = F.plot_joint_trajectory(result.trajectory)
+    figs["fig12_path_euler"] = F.plot_path_3d(result)
+    figs["kci_clearance"] = F.plot_kci(result)
+    written = []
+    for name, fig in figs.items():
+        written += [str(p) for p in F.save_figure(fig, out / name)]
+    _emit(args, {"figures": written}, "\n".join(written))
+    return EXIT_OK
+
+
+def cmd_singularities(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ._io import atomic_write
+    from .report.figures import _figure, save_figure
+
+    robot = _robot(args.robot)
+    n = args.points
+    if n < 2 or n > 2000:
+        raise UsageError("--points must be in 2..2000")
+    lim = np.deg2rad(args.limit) if args.degrees else args.limit
+    axis = np.linspace(-lim, lim, n)
+    phi, theta = np.meshgrid(axis, axis, indexing="ij")
+    psi = np.full_like(phi, np.deg2rad(args.psi) if args.degrees else args.psi)
+    euler = np.stack([phi, theta, psi], -1)
+    from tqdm import tqdm
+
+    kci = np.empty(phi.shape)
+    dist = np.empty(phi.shape)
+    for i in tqdm(range(n), desc="KCI map", disable=args.quiet or args.json, file=sys.stderr,
+                  leave=False):
+        kci[i] = robot.kci(euler[i])
+        dist[i] = robot.distance_to_singularity(euler[i])
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write(out / "kci_map.npz", lambda f: np.savez(f, phi=phi, theta=theta, psi=psi,
+                 kci=kci, distance_to_singularity=dist), binary=True)
+    fig = _figure(1, 1, (6.5, 5.5))
+    ax = fig.axes[0]
+    im = ax.pcolormesh(phi, theta, kci, shading="auto", cmap="viridis")
+    ax.contour(phi, theta, dist, levels=[0.05], colors="r", linewidths=0.8)
+    fig.colorbar(im, ax=ax, label="KCI = 1/cond2(K^-1 J)")
+    ax.set_xlabel("phi [rad]")
+    ax.set_ylabel("theta [rad]")
+    ax.set_title(f"KCI map at psi = {psi.flat[0]:.3f} rad (red: 0.05 rad from singular)")
+    paths = [str(p) for p in save_figure(fig, out / "kci_map")] + [str(out / "kci_map.npz")]
+    _emit(args, {"files": paths, "min_kci": float(kci.min())}, "\n".join(paths))
+    return EXIT_OK
+
+
 def _add_triple(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("values", nargs="*", metavar="X", help=f"three {what} (rad unless --degrees)")
     p.add_argument("--csv", metavar="FILE", help="a CSV file with one row of 3 values per line")
@@ -191,6 +363,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--matrix", default="K^-1 J", choices=["K^-1 J", "J"])
     p.add_argument("--norm", default="2", choices=["2", "frobenius"])
     p.set_defaults(func=cmd_kci)
+
+    p = sub.add_parser("plan", parents=[common],
+                       help="plan a trajectory (default: the bundled paper scenario)")
+    p.add_argument("scenarios", nargs="*", metavar="SCENARIO",
+                   help="TOML scenario files or folders of them (run in parallel)")
+    p.add_argument("--out", default="spmkit-out", help="output folder (default: ./spmkit-out)")
+    p.add_argument("--fk", choices=["neural", "network", "exact"],
+                   help="forward kinematics used for planning (default: the scenario's)")
+    p.add_argument("--rate", type=float, help="planning sample rate in Hz (default 100)")
+    p.add_argument("--jobs", type=int, default=-1, help="parallel jobs for batches (joblib)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG/SVG figures")
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("view", parents=[common], help="open a plan's report.html and viewer")
+    p.add_argument("dir", help="an output folder of spmkit plan")
+    p.add_argument("--no-browser", action="store_true", help="only print the page's URI")
+    p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser("figures", parents=[common], help="regenerate the paper's Figs. 3-12")
+    p.add_argument("--out", default="figures")
+    p.add_argument("--model", default="paper", choices=["paper", "levenberg-marquardt", "best"],
+                   help="network of Figs. 3-6 (default: the paper's)")
+    p.set_defaults(func=cmd_figures)
+
+    p = sub.add_parser("singularities", parents=[common],
+                       help="KCI and singular-set map over a (phi, theta) grid")
+    p.add_argument("--out", default="singularities")
+    p.add_argument("--points", type=int, default=301, help="grid points per axis")
+    p.add_argument("--limit", type=float, default=np.pi / 2, help="grid half-width")
+    p.add_argument("--psi", type=float, default=0.3, help="the fixed psi of the map")
+    p.add_argument("--degrees", action="store_true")
+    p.add_argument("--robot", default="agile-eye")
+    p.set_defaults(func=cmd_singularities)
 
     p = sub.add_parser("train", parents=[common],
                        help="train the neural FK networks (needs the 'train' extra: JAX)")

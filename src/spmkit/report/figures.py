@@ -21,7 +21,17 @@ from ..trajectory.profiles import avoidance_term
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["plot_avoidance_term", "plot_joint_trajectory", "save_figure"]
+__all__ = [
+    "plot_avoidance_term",
+    "plot_detour_geometry",
+    "plot_joint_trajectory",
+    "plot_kci",
+    "plot_neural_comparison",
+    "plot_path_3d",
+    "plot_singular_set",
+    "plot_training_performance",
+    "save_figure",
+]
 
 _JOINT_COLORS = ("tab:blue", "tab:orange", "tab:green")
 
@@ -88,4 +98,200 @@ def plot_joint_trajectory(traj: JointTrajectory, rate_hz: float = 500.0,
     fig.axes[0].legend(loc="best", fontsize=8)
     fig.axes[-1].set_xlabel("time [s]")
     fig.suptitle(title or "Joint trajectory (shaded: avoidance windows)")
+    return fig
+
+
+# ---------------------------------------------------------------- planner figures
+def _ball_wire(ax: object, center: object, radius: float, color: str) -> None:
+    u, v = np.mgrid[0:2 * np.pi:16j, 0:np.pi:9j]
+    c = np.asarray(center)
+    ax.plot_wireframe(c[0] + radius * np.cos(u) * np.sin(v), c[1] + radius * np.sin(u) * np.sin(v),
+                      c[2] + radius * np.cos(v), color=color, linewidth=0.4, alpha=0.6)
+
+
+def plot_path_3d(result: object, samples: int = 400) -> Figure:
+    """The paper's Fig. 12: original and planned paths in Euler space, with all balls."""
+    from ..planner.result import path_statistics
+
+    s = result.scenario
+    fig = _figure(1, 1, (7.5, 6.5))
+    fig.clf()
+    ax = fig.add_subplot(projection="3d")
+    rate = samples / s.duration
+    base = path_statistics(s, result.trajectory.with_detours([]), rate)["_poses"]
+    new = path_statistics(s, result.trajectory, rate)["_poses"]
+    ax.plot(*base.T, color="0.5", ls="--", label="straight 4-5-6-7 path")
+    ax.plot(*new.T, color="tab:blue", lw=2, label="planned path")
+    ax.scatter(*new[0], color="k", marker="o", label="start")
+    ax.scatter(*new[-1], color="k", marker="^", label="goal")
+    for b in s.obstacles:
+        _ball_wire(ax, b.center, b.radius, "tab:red")
+    for b in s.singular_points:
+        _ball_wire(ax, b.center, b.radius, "tab:purple")
+        ax.scatter(*b.center, color="tab:purple", marker="x")
+    lo = np.minimum(base.min(0), new.min(0)) - 0.15
+    hi = np.maximum(base.max(0), new.max(0)) + 0.15
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_xlabel("phi [rad]")
+    ax.set_ylabel("theta [rad]")
+    ax.set_zlabel("psi [rad]")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title("Optimal path in Euler space (red: obstacles, purple: singular points)")
+    return fig
+
+
+def plot_kci(result: object, samples: int = 800) -> Figure:
+    """KCI and clearance along the straight and the planned paths."""
+    from ..planner.result import path_statistics
+
+    s = result.scenario
+    rate = samples / s.duration
+    base = path_statistics(s, result.trajectory.with_detours([]), rate)
+    new = path_statistics(s, result.trajectory, rate)
+    fig = _figure(2, 1, (8.0, 6.0))
+    ax = fig.axes[0]
+    ax.plot(base["_times"], base["_kci"], color="0.5", ls="--", label="straight path")
+    ax.plot(new["_times"], new["_kci"], color="tab:blue", label="planned path")
+    if s.options.min_kci is not None:
+        ax.axhline(s.options.min_kci, color="tab:red", lw=0.8, label="min_kci")
+    ax.set_ylabel("KCI = 1/cond2(K^-1 J)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax = fig.axes[1]
+    from ..planner.scenario import ball_distance
+
+    for b in s.balls:
+        d = ball_distance(new["_poses"], b, s.options.distance) - b.radius
+        ax.plot(new["_times"], d, lw=1, label=b.label)
+    ax.axhline(s.options.clearance, color="k", lw=0.8)
+    ax.set_ylim(-0.05, 0.4)
+    ax.set_ylabel("clearance [rad]")
+    ax.set_xlabel("time [s]")
+    ax.legend(fontsize=6, ncol=3)
+    ax.grid(alpha=0.3)
+    for a in fig.axes:
+        for d in result.trajectory.detours:
+            a.axvspan(d.start_time, d.end_time, color="tab:red", alpha=0.07)
+    return fig
+
+
+def plot_detour_geometry(result: object, index: int = 0) -> Figure:
+    """The paper's Fig. 10: one detour in joint space, with the plane P of Eq. (14)."""
+    traj = result.trajectory
+    d = traj.detours[index]
+    t = np.linspace(d.start_time, d.end_time, 200)
+    others = [x for x in traj.detours if x is not d]
+    before = traj.with_detours(others).at(t)
+    after = traj.at(t)
+    fig = _figure(1, 1, (7.0, 6.0))
+    fig.clf()
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*before.T, color="0.5", ls="--", label="path before the detour")
+    ax.plot(*after.T, color="tab:blue", lw=2, label="path with the detour")
+    k = int(np.argmax(np.linalg.norm(after - before, axis=1)))
+    tangent = traj.with_detours(others).at(t[k], 1)
+    n = tangent / np.linalg.norm(tangent)
+    a = np.cross(n, [0.0, 0.0, 1.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(n, a)
+    size = 1.5 * np.linalg.norm(after[k] - before[k]) + 1e-3
+    corners = np.array([before[k] + size * (i * a + j * b) for i, j in
+                        ((-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1))])
+    ax.plot(*corners.T, color="tab:green", lw=1, label="plane P (Eq. 14)")
+    for p0, p1, name in ((after[0], after[k], "L1"), (before[k], after[k], "L2"),
+                         (after[k], after[-1], "L3")):
+        ax.plot(*np.stack([p0, p1]).T, color="tab:orange", lw=1)
+        m = (p0 + p1) / 2
+        ax.text(m[0], m[1], m[2], name, color="tab:orange")
+    ax.set_xlabel("theta1 [rad]")
+    ax.set_ylabel("theta2 [rad]")
+    ax.set_zlabel("theta3 [rad]")
+    w = d.weights
+    ax.set_title(f"Detour {index + 1} in joint space: L = {d.amplitude:g}, "
+                 f"(alpha, beta, gamma) = ({w[0]:.3g}, {w[1]:.3g}, {w[2]:.3g})", fontsize=9)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_singular_set(limit: float = np.pi, samples: int = 200) -> Figure:
+    """The paper's Fig. 7: the Agile Eye's singular set in ZYX Euler space.
+
+    It is the six curves v_i = +-u_i; in Euler coordinates: {cos(phi) = 0,
+    sin(psi) = 0} and {sin(phi) = 0, cos(psi) = 0} (lines along theta), and the
+    planes cos(theta) = 0 (where the ZYX chart itself degenerates).
+    """
+    fig = _figure(1, 1, (7.0, 6.0))
+    fig.clf()
+    ax = fig.add_subplot(projection="3d")
+    th = np.linspace(-limit, limit, samples)
+    for f in (-np.pi / 2, np.pi / 2):
+        for p in (0.0, np.pi, -np.pi):
+            if abs(p) <= limit:
+                ax.plot(np.full_like(th, f), th, np.full_like(th, p), color="tab:purple")
+    for f in (0.0, np.pi, -np.pi):
+        for p in (-np.pi / 2, np.pi / 2):
+            if abs(f) <= limit:
+                ax.plot(np.full_like(th, f), th, np.full_like(th, p), color="tab:red")
+    g = np.linspace(-limit, limit, 13)
+    gf, gp = np.meshgrid(g, g)
+    for t in (-np.pi / 2, np.pi / 2):
+        ax.plot_wireframe(gf, np.full_like(gf, t), gp, color="tab:blue", linewidth=0.3)
+    ax.set_xlabel("phi [rad]")
+    ax.set_ylabel("theta [rad]")
+    ax.set_zlabel("psi [rad]")
+    ax.set_title("Type II (= I = III) singularities of the Agile Eye\n"
+                 "purple: cos(phi)=0, sin(psi)=0; red: sin(phi)=0, cos(psi)=0; "
+                 "blue: cos(theta)=0", fontsize=9)
+    return fig
+
+
+# ---------------------------------------------------------------- neural figures
+def plot_neural_comparison(model: object, n: int = 300, seed: int = 1,
+                           working_mode: int = 0) -> list[Figure]:
+    """The paper's Figs. 3, 4 and 5: exact vs network poses in 3D, (phi, theta), (phi, psi)."""
+    rng = np.random.default_rng(seed)
+    exact = model.workspace.sample(n, rng)
+    net = model.predict(model.robot.ik(exact, working_mode), working_mode)
+    fig3 = _figure(1, 1, (6.5, 6.0))
+    fig3.clf()
+    ax = fig3.add_subplot(projection="3d")
+    ax.scatter(*exact.T, s=12, facecolors="none", edgecolors="tab:blue", label="exact (IK data)")
+    ax.scatter(*net.T, s=5, color="tab:red", marker="x", label="network")
+    ax.set_xlabel("phi")
+    ax.set_ylabel("theta")
+    ax.set_zlabel("psi")
+    ax.legend(fontsize=8)
+    ax.set_title("Exact vs network FK on test poses (Fig. 3)")
+    figs = [fig3]
+    for j, name, num in ((1, "theta", 4), (2, "psi", 5)):
+        f = _figure(1, 1, (6.0, 5.0))
+        ax = f.axes[0]
+        ax.scatter(exact[:, 0], exact[:, j], s=14, facecolors="none", edgecolors="tab:blue",
+                   label="exact")
+        ax.scatter(net[:, 0], net[:, j], s=5, color="tab:red", marker="x", label="network")
+        ax.set_xlabel("phi [rad]")
+        ax.set_ylabel(f"{name} [rad]")
+        ax.legend(fontsize=8)
+        ax.set_title(f"Exact vs network, (phi, {name}) projection (Fig. {num})")
+        figs.append(f)
+    return figs
+
+
+def plot_training_performance(model: object) -> Figure:
+    """The paper's Fig. 6: training and test MSE per epoch (from the model's metadata)."""
+    hist = model.metadata["history"]["0"]
+    fig = _figure(1, 1, (6.5, 4.5))
+    ax = fig.axes[0]
+    ax.semilogy(hist["train"]["epoch"], hist["train"]["mse"], label="train")
+    if hist["test"]["mse"]:
+        ax.semilogy(hist["test"]["epoch"], hist["test"]["mse"], label="test")
+    ax.axhline(9.97717e-5, color="k", lw=0.8, ls=":", label="paper's final MSE 9.97717e-5")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("MSE [rad^2]")
+    ax.set_title(f"Training performance: {model.metadata.get('kind', '')} "
+                 f"({hist['stop_reason']}, {hist['epochs']} epochs)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
     return fig

@@ -1,0 +1,81 @@
+"""A self-contained HTML report of a plan: scenario, results, figures, and the 3D viewer."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+
+__all__ = ["render_report"]
+
+
+def _table(rows: list[list[Any]], header: list[str]) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>"
+                   for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _fmt(x: Any, digits: int = 4) -> str:
+    return f"{x:.{digits}g}" if isinstance(x, float) else str(x)
+
+
+def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = "") -> str:
+    """The report page as one string; PNG figures are embedded as data URIs."""
+    sc = plan["scenario"]
+    status = "feasible, verified" if plan["success"] else f"FAILED: {plan['reason']}"
+    detours = [[k + 1, _fmt(d["t0"]), _fmt(d["T_star"]), _fmt(d["L"]), _fmt(d["alpha"]),
+                _fmt(d["beta"]), _fmt(d["gamma"]), _fmt(d["mean_kci_window"]), d["avoids"]]
+               for k, d in enumerate(plan["detours"])]
+    st, base = plan.get("stats", {}), plan.get("baseline", {})
+    measures = []
+    for key, name in (("min_kci", "min KCI"), ("mean_kci", "mean KCI"),
+                      ("joint_path_length", "joint path length [rad]"),
+                      ("euler_path_length", "Euler path length [rad]"),
+                      ("min_distance_to_singularity", "min distance to singularity [rad]")):
+        measures.append([name, _fmt(base.get(key, "")), _fmt(st.get(key, ""))])
+    clear = [[k, v["kind"], _fmt(base.get("clearance", {}).get(k, {}).get("min_clearance", "")),
+              _fmt(v["min_clearance"])] for k, v in st.get("clearance", {}).items()]
+    imgs = []
+    for p in figures:
+        if p.suffix == ".png" and p.is_file():
+            data = base64.b64encode(p.read_bytes()).decode("ascii")
+            imgs.append(f'<figure><img alt="{html.escape(p.stem)}" src="data:image/png;base64,'
+                        f'{data}"><figcaption>{html.escape(p.stem)}</figcaption></figure>')
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>spmkit plan: {html.escape(sc.get("name") or "scenario")}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }}
+table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; }}
+td, th {{ border: 1px solid #ccc; padding: 3px 8px; font-size: 0.9em; text-align: left; }}
+th {{ background: #f0f0f0; }}
+figure {{ display: inline-block; margin: 0.5em; }} img {{ max-width: 520px; }}
+.ok {{ color: #1a7f37; }} .bad {{ color: #cf222e; }}
+</style></head><body>
+<h1>spmkit plan: {html.escape(sc.get("name") or "scenario")}</h1>
+<p>{html.escape(sc.get("description", ""))}</p>
+<p class="{"ok" if plan["success"] else "bad"}"><b>{html.escape(status)}</b> &mdash;
+FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_s"]:.3f} s;
+{plan["iterations"]} iterations; spmkit {__version__}.</p>
+<h2>Detours (Eq. 16)</h2>
+{_table(detours, ["#", "t0* [s]", "T* [s]", "L", "alpha", "beta", "gamma", "mean KCI (window)",
+                  "avoids"])}
+<h2>Straight path vs planned path</h2>
+<p>{html.escape(plan["kci_definition"])}. Verified densely with the exact FK:
+{html.escape(json.dumps(plan["verification"]))}</p>
+{_table(measures, ["measure", "straight 4-5-6-7 path", "planned path"])}
+{_table(clear, ["ball", "kind", "straight path: min clearance [rad]",
+                "planned: min clearance [rad]"])}
+<h2>Viewer</h2>
+{viewer_html or "<p>(viewer not included)</p>"}
+<h2>Figures</h2>
+{"".join(imgs)}
+<h2>Scenario</h2>
+<pre>{html.escape(json.dumps(sc, indent=2))}</pre>
+</body></html>
+"""

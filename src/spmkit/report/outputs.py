@@ -1,0 +1,72 @@
+"""Everything ``spmkit plan`` writes for one scenario, each file atomically."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from .._io import atomic_write
+from ..planner.result import PlanResult
+from ..trajectory.export import write_csv, write_json, write_npz, write_ros_yaml
+
+__all__ = ["plan_document", "write_plan_outputs"]
+
+
+def plan_document(result: PlanResult) -> dict[str, Any]:
+    """``plan.json``: every diagnostic of the result plus the metadata of the run."""
+    doc = result.to_dict()
+    doc["metadata"] = {"spmkit_version": __version__, "robot": result.scenario.robot.metadata(),
+                       "working_mode": result.scenario.working_mode,
+                       "convention": "joint angles [theta1..3] rad; poses ZYX Euler "
+                                     "[phi, theta, psi] rad (box assembly mode)",
+                       "source": result.scenario.source}
+    return doc
+
+
+def write_plan_outputs(result: PlanResult, out_dir: str | Path, *, rate: float = 100.0,
+                       figures: bool = True, viewer: bool = True) -> list[Path]:
+    """Write trajectory files, ``plan.json``, figures (PNG, SVG) and ``report.html``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = plan_document(result)
+    sample = result.trajectory.sample(rate)
+    meta = doc["metadata"] | {"rate_hz": rate, "success": result.success}
+    written = []
+    write_csv(sample, out / "trajectory.csv")
+    write_json(sample, out / "trajectory.json", meta)
+    write_npz(sample, out / "trajectory.npz", meta)
+    write_ros_yaml(sample, out / "trajectory_ros.yaml")
+    written += [out / n for n in ("trajectory.csv", "trajectory.json", "trajectory.npz",
+                                  "trajectory_ros.yaml")]
+    atomic_write(out / "plan.json", lambda f: json.dump(doc, f, indent=2))
+    written.append(out / "plan.json")
+    fig_paths: list[Path] = []
+    if figures:
+        from .figures import (
+            plot_detour_geometry,
+            plot_joint_trajectory,
+            plot_kci,
+            plot_path_3d,
+            save_figure,
+        )
+
+        figs = {"fig12_path_euler": plot_path_3d(result), "kci_clearance": plot_kci(result),
+                "joint_curves": plot_joint_trajectory(result.trajectory)}
+        for k in range(len(result.trajectory.detours)):
+            figs[f"fig10_detour_{k + 1}"] = plot_detour_geometry(result, k)
+        for name, fig in figs.items():
+            fig_paths += save_figure(fig, out / name)
+        written += fig_paths
+    viewer_html = ""
+    if viewer:
+        from .viewer import viewer_section
+
+        viewer_html = viewer_section(result)
+    from .html import render_report
+
+    page = render_report(doc, fig_paths, viewer_html)
+    atomic_write(out / "report.html", lambda f: f.write(page))
+    written.append(out / "report.html")
+    return written

@@ -1,0 +1,49 @@
+"""The interactive 3D viewer embedded in ``report.html`` (plain JavaScript on a canvas).
+
+It needs no server, no library and no network: the page carries its data as
+JSON and the script inline.  ``window.spmkitViewer`` exposes the state
+(``state.frame``, ``play()``, ``pause()``, ``setFrame(k)``) for tests.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+import numpy as np
+
+from ...planner.result import KCI_DEFINITION, PlanResult, path_statistics
+
+__all__ = ["viewer_data", "viewer_section"]
+
+FPS = 25
+
+
+def viewer_data(result: PlanResult, fps: int = FPS) -> dict[str, object]:
+    """Frames of the planned motion: leg vectors, poses, KCI (exact FK, mode tracking)."""
+    s = result.scenario
+    rate = float(fps)
+    st = path_statistics(s, result.trajectory, rate)
+    base = path_statistics(s, result.trajectory.with_detours([]), rate)
+    u, v, w = s.robot.leg_vectors(st["_poses"], s.working_mode)
+    r6 = lambda a: np.round(np.asarray(a), 6).tolist()  # noqa: E731
+    return {"fps": fps, "time": r6(st["_times"]), "u": r6(u[0]), "v": r6(v), "w": r6(w),
+            "pose": r6(st["_poses"]), "base_pose": r6(base["_poses"]), "kci": r6(st["_kci"]),
+            "base_kci": r6(base["_kci"]), "kci_definition": "1/cond2(K^-1 J)",
+            "balls": [b.to_dict() for b in s.balls], "definition": KCI_DEFINITION}
+
+
+def viewer_section(result: PlanResult) -> str:
+    """The HTML of the viewer: canvases, controls, data and script."""
+    script = (resources.files(__package__) / "viewer.js").read_text(encoding="utf-8")
+    data = json.dumps(viewer_data(result)).replace("</", "<\\/")
+    return f"""<div id="spmkit-viewer">
+<div><button id="spmkit-play" type="button">play</button>
+<input id="spmkit-slider" type="range" min="0" value="0" step="1" style="width:60%">
+<span id="spmkit-time"></span></div>
+<canvas id="spmkit-robot" width="460" height="460"></canvas>
+<canvas id="spmkit-path" width="460" height="460"></canvas>
+<canvas id="spmkit-kci" width="930" height="220"></canvas>
+<script>window.SPMKIT_DATA = {data};</script>
+<script>{script}</script>
+</div>"""

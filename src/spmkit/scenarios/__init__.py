@@ -1,0 +1,1 @@
+"""Bundled scenario files (the paper's example)."""
