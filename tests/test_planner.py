@@ -49,14 +49,17 @@ def test_bundled_scenario_is_the_example_file():
 
 @pytest.mark.parametrize("text, field", [
     (BASE + "\n[planner]\nspeed = 3\n", "planner.speed: unknown key"),
-    (BASE.replace("[1.3206, -0.0337, -1.1890]", "[1.3206, -0.0337]"), "motion.start: must be a list of 3"),
+    (BASE.replace("[1.3206, -0.0337, -1.1890]", "[1.3206, -0.0337]"),
+     "motion.start: must be a list of 3"),
     (BASE.replace("duration = 4.0", "duration = nan"), "motion.duration: must be finite"),
     (BASE.replace("duration = 4.0", "duration = -1.0"), "motion.duration: must be > 0"),
-    (BASE + "\n[[obstacles]]\ncenter = [0, 0, 0]\nradius = -0.1\n", "obstacles[0].radius: must be >= 0"),
+    (BASE + "\n[[obstacles]]\ncenter = [0, 0, 0]\nradius = -0.1\n",
+     "obstacles[0].radius: must be >= 0"),
     (BASE + "\n[[obstacles]]\ncenter = [-1.189, 1.2118, 0.3707]\nradius = 0.05\n",
      "motion.start: the pose lies inside obstacles[0]"),
     (BASE.replace("avoidance_duration = 1.0", ""), "motion.avoidance_duration: is missing"),
-    (BASE.replace("start = [1.3206, -0.0337, -1.1890]", "start_pose = [1.5707963267948966, 0.2, 0.0]"),
+    (BASE.replace("start = [1.3206, -0.0337, -1.1890]",
+                  "start_pose = [1.5707963267948966, 0.2, 0.0]"),
      "motion.start_pose"),
     (BASE + "\n[robot]\nworking_mode = 9\n", "robot.working_mode"),
     (BASE + "\n[planner]\nfk = \"magic\"\n", "planner.fk: must be one of"),
@@ -70,8 +73,9 @@ def test_invalid_scenarios_name_file_and_field(tmp_path, text, field):
 
 
 def test_degrees_and_poses_and_limits(tmp_path):
-    deg = BASE.replace("[1.3206, -0.0337, -1.1890]", str(np.rad2deg([1.3206, -0.0337, -1.1890]).tolist()))
-    deg = deg.replace("[1.3461, -0.1918, -0.3439]", str(np.rad2deg([1.3461, -0.1918, -0.3439]).tolist()))
+    deg = BASE
+    for v in ([1.3206, -0.0337, -1.1890], [1.3461, -0.1918, -0.3439]):
+        deg = deg.replace(str(v), str(np.rad2deg(v).tolist()))
     s = Scenario.from_file(write(tmp_path, 'units = "deg"\n' + deg))
     np.testing.assert_allclose(s.start, [1.3206, -0.0337, -1.1890], atol=1e-14)
     pose = robot.fk([1.3206, -0.0337, -1.1890])[0]
