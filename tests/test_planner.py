@@ -74,8 +74,10 @@ def test_invalid_scenarios_name_file_and_field(tmp_path, text, field):
 
 def test_degrees_and_poses_and_limits(tmp_path):
     deg = BASE
-    for v in ([1.3206, -0.0337, -1.1890], [1.3461, -0.1918, -0.3439]):
-        deg = deg.replace(str(v), str(np.rad2deg(v).tolist()))
+    for text, v in (("[1.3206, -0.0337, -1.1890]", [1.3206, -0.0337, -1.1890]),
+                    ("[1.3461, -0.1918, -0.3439]", [1.3461, -0.1918, -0.3439])):
+        assert text in deg
+        deg = deg.replace(text, str(np.rad2deg(v).tolist()))
     s = Scenario.from_file(write(tmp_path, 'units = "deg"\n' + deg))
     np.testing.assert_allclose(s.start, [1.3206, -0.0337, -1.1890], atol=1e-14)
     pose = robot.fk([1.3206, -0.0337, -1.1890])[0]
