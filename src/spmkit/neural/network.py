@@ -38,6 +38,7 @@ __all__ = [
 Array = NDArray[np.float64]
 Architecture = Literal["cascade", "feedforward"]
 Features = Literal["angles", "sincos"]
+_BLOCK = 8192  # rows evaluated at a time by CascadeNetwork.__call__
 
 
 def input_features(x: Any, features: Features, xp: Any = np) -> Any:
@@ -147,10 +148,13 @@ class CascadeNetwork:
     def __call__(self, x: ArrayLike) -> Array:
         """Outputs (..., n_out) for inputs (..., n_in), in the training data's units."""
         x = np.asarray(x, dtype=np.float64)
-        flat = input_features(x.reshape(-1, x.shape[-1]), self.features)
-        xs = mapminmax(flat, self.input_range[0], self.input_range[1])
-        ys = forward(self.params, xs, self.layer_sizes, self.architecture)
-        y = unmapminmax(ys, self.target_range[0], self.target_range[1])
+        flat = x.reshape(-1, x.shape[-1])
+        y = np.empty((len(flat), self.layer_sizes[-1]))
+        for i in range(0, len(flat), _BLOCK):  # cache-sized blocks: the layers stay in cache
+            xs = mapminmax(input_features(flat[i:i + _BLOCK], self.features),
+                           self.input_range[0], self.input_range[1])
+            ys = forward(self.params, xs, self.layer_sizes, self.architecture)
+            y[i:i + _BLOCK] = unmapminmax(ys, self.target_range[0], self.target_range[1])
         return y.reshape(x.shape[:-1] + (self.layer_sizes[-1],))
 
     @property

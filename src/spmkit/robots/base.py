@@ -180,16 +180,17 @@ class SphericalManipulator(ABC):
                       tol: float) -> tuple[Array, NDArray[np.bool_]]:
         w = self._intermediate_from_theta(t)
         q = euler_to_quaternion(g0)  # the iterate, as a unit quaternion
-        det = np.zeros(t.shape[:-1])
-        for _ in range(max(1, int(iterations))):
-            v = self._platform_from_matrix(quaternion_to_matrix(q))
+        for step in range(max(1, int(iterations)) + 1):
+            rot = quaternion_to_matrix(q)
+            v = self._platform_from_matrix(rot)
             res = np.einsum("...ij,...ij->...i", w, v) - self.closure_value
             jac = cross(w, v)
             a, b, c = jac[..., 0, :], jac[..., 1, :], jac[..., 2, :]
-            bc, ca, ab = cross(b, c), cross(c, a), cross(a, b)
+            bc = cross(b, c)
             det = np.einsum("...i,...i->...", a, bc)
-            if np.max(np.abs(res), initial=0.0) <= tol:
-                break
+            if step == iterations or np.max(np.abs(res), initial=0.0) <= tol:
+                break  # res, jac and det describe the returned rotation
+            ca, ab = cross(c, a), cross(a, b)
             ok = np.abs(det) > 1e-300
             delta = (bc * res[..., 0:1] + ca * res[..., 1:2] + ab * res[..., 2:3]) / np.where(
                 ok, det, 1.0)[..., None]
@@ -197,13 +198,10 @@ class SphericalManipulator(ABC):
             norm = np.sqrt(np.einsum("...i,...i->...", delta, delta))
             delta *= np.minimum(1.0, _MAX_STEP / np.where(norm > 0, norm, 1.0))[..., None]
             q = rotvec_compose(np.where(ok[..., None], delta, 0.0), q)
-        rot = quaternion_to_matrix(q)
-        v = self._platform_from_matrix(rot)
-        res = np.max(np.abs(np.einsum("...ij,...ij->...i", w, v) - self.closure_value), axis=-1)
         # a regular solution: J invertible and no leg folded (K regular); this rejects the
         # Agile Eye's folded lock-ups, which satisfy closure for every input
-        wxv = cross(w, v)
-        k = np.abs(np.einsum("...ij,ij->...i", wxv, self.base_axes_array))
-        k_rel = np.min(k / np.maximum(np.linalg.norm(wxv, axis=-1), 1e-300), axis=-1)
-        converged = (res <= max(tol, 1e-12)) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+        k = np.abs(np.einsum("...ij,ij->...i", jac, self.base_axes_array))
+        k_rel = np.min(k / np.maximum(np.linalg.norm(jac, axis=-1), 1e-300), axis=-1)
+        err = np.max(np.abs(res), axis=-1)
+        converged = (err <= max(tol, 1e-12)) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
         return matrix_to_euler(rot), converged

@@ -1,0 +1,163 @@
+"""Planning time of the paper scenario, and spmkit's planner against OMPL on random scenarios.
+
+Run: ``python benchmarks/bench_planner.py [--n 100]`` (needs ``ompl``: ``pip install '.[bench]'``).
+
+Baseline: OMPL's RRT-Connect in joint space with the same validity checker
+(exact FK pose outside every ball + clearance, KCI >= min_kci), path
+simplification, then time-parametrised over the same duration T by the 4-5-6-7
+profile along the polyline's arc length (its velocity direction jumps at every
+corner: not C1, so not C3).  Both results are checked densely with the exact
+FK.  Random scenarios: start and goal poses in the workspace box, 1-6 balls
+placed across the straight path, T = 4 s, T* = 1 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import os
+import statistics
+import time
+
+import numpy as np
+from _common import median_time, print_table, verdict
+
+from spmkit import AgileEye, Scenario, plan
+from spmkit.neural import Workspace
+from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
+from spmkit.trajectory import JointTrajectory
+from spmkit.trajectory.profiles import normal_polynomial
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+robot = AgileEye()
+
+
+def random_scenario(rng: np.random.Generator) -> Scenario:
+    ws = Workspace.box(0.45)
+    while True:
+        a, b = ws.sample(2, rng)
+        if np.linalg.norm(a - b) < 0.6:
+            continue
+        start, goal = robot.ik(a), robot.ik(b)
+        traj = JointTrajectory(start, goal, 4.0)
+        t = np.linspace(0, 4, 401)
+        poses = robot.fk(traj.at(t))[:, 0]
+        balls = []
+        for k in range(rng.integers(1, 7)):
+            f = rng.uniform(0.25, 0.75)
+            i = int(np.searchsorted(normal_polynomial(t / 4), f))
+            r = rng.uniform(0.03, 0.07)
+            off = rng.normal(size=3)
+            off *= rng.uniform(0, 0.6 * r) / np.linalg.norm(off)
+            balls.append(Ball(tuple(poses[i] + off), r, f"ball {k + 1}"))
+        try:
+            return Scenario(start, goal, 4.0, 1.0, obstacles=tuple(balls),
+                            options=PlannerOptions(fk="exact", min_kci=0.02)).validate()
+        except ValueError:
+            continue
+
+
+def valid_dense(s: Scenario, times: np.ndarray, theta: np.ndarray) -> tuple[bool, float]:
+    poses = robot.fk(theta)[:, 0]
+    for b in s.balls:
+        if (ball_distance(poses, b, "euler") < b.radius).any():
+            return False, float("nan")
+    kci = robot.kci(poses)
+    return bool(kci.min() >= s.options.min_kci), float(kci.min())
+
+
+def ompl_plan(s: Scenario, timeout: float = 2.0) -> dict:
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    space = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    bounds.setLow(-np.pi)
+    bounds.setHigh(np.pi)
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    centers = np.array([b.center for b in s.balls])
+    radii = np.array([b.radius for b in s.balls])
+
+    def valid(state) -> bool:
+        th = np.array([state[0], state[1], state[2]])
+        try:
+            pose = robot.fk(th)[0]
+        except ValueError:
+            return False
+        if (np.linalg.norm(pose - centers, axis=1) < radii).any():
+            return False
+        return bool(robot.kci(pose) >= s.options.min_kci)
+
+    ss.setStateValidityChecker(valid)
+    st, gl = space.allocState(), space.allocState()
+    for j in range(3):
+        st[j], gl[j] = float(s.start[j]), float(s.goal[j])
+    ss.setStartAndGoalStates(st, gl)
+    ss.getSpaceInformation().setStateValidityCheckingResolution(0.002)
+    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        solved = bool(ss.solve(timeout)) and ss.haveExactSolutionPath()
+        if solved:
+            ss.simplifySolution()
+    elapsed = time.perf_counter() - t0
+    if not solved:
+        return {"success": False, "time": elapsed}
+    path = ss.getSolutionPath()
+    pts = np.array([[path.getState(i)[j] for j in range(3)] for i in range(path.getStateCount())])
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    cum = np.concatenate([[0], np.cumsum(seg)])
+    t = np.linspace(0, s.duration, 4001)
+    arc = normal_polynomial(t / s.duration) * cum[-1]
+    theta = np.stack([np.interp(arc, cum, pts[:, j]) for j in range(3)], -1)
+    ok, min_kci = valid_dense(s, t, theta)
+    return {"success": ok, "time": elapsed, "length": float(cum[-1]), "min_kci": min_kci,
+            "c3": len(pts) <= 2}
+
+
+def ours(s: Scenario) -> dict:
+    r = plan(s)
+    out = {"success": r.success, "time": r.wall_time, "c3": r.verification.get("c3_continuous",
+                                                                            False)}
+    if r.success:
+        out["length"] = r.stats["joint_path_length"]
+        out["min_kci"] = r.stats["min_kci"]
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=100)
+    args = ap.parse_args()
+    paper = Scenario.from_file(os.path.join(ROOT, "examples", "paper_scenario.toml"))
+    t_exact = median_time(lambda: plan(paper, fk="exact"), repeats=5)
+    t_neural = median_time(lambda: plan(paper, fk="neural"), repeats=5)
+    print_table("Planning the paper scenario", [
+        ("plan, fk=exact", f"{t_exact:.3f} s", "< 1 s", verdict(t_exact < 1)),
+        ("plan, fk=neural (network + refinement)", f"{t_neural:.3f} s", "< 2 s",
+         verdict(t_neural < 2))])
+    rng = np.random.default_rng(0)
+    res = {"spmkit": [], "OMPL RRT-Connect": []}
+    for _ in range(args.n):
+        s = random_scenario(rng)
+        res["spmkit"].append(ours(s))
+        res["OMPL RRT-Connect"].append(ompl_plan(s))
+    print(f"\n### spmkit vs OMPL on {args.n} random scenarios (1-6 balls, exact FK)\n")
+    print("| planner | success | median time [s] | median joint path length [rad] "
+          "| median min KCI | C3 |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    both = [i for i in range(args.n) if all(res[k][i]["success"] for k in res)]
+    for name, rows in res.items():
+        ok = [r for r in rows if r["success"]]
+        lengths = [rows[i]["length"] for i in both]
+        med_t = statistics.median(r["time"] for r in rows)
+        med_l = statistics.median(lengths) if lengths else float("nan")
+        med_k = statistics.median(r["min_kci"] for r in ok) if ok else float("nan")
+        print(f"| {name} | {len(ok)}/{len(rows)} | {med_t:.3f} | {med_l:.4f} (the {len(both)} "
+              f"solved by both) | {med_k:.4f} | {sum(r['c3'] for r in ok)}/{len(ok)} |")
+
+
+if __name__ == "__main__":
+    main()
