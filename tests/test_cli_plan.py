@@ -118,3 +118,16 @@ def test_figures_and_singularity_map(tmp_path, capsys):
     assert code == 0
     z = np.load(tmp_path / "s" / "kci_map.npz")
     assert z["kci"].shape == (41, 41) and 0 <= z["kci"].min() < z["kci"].max() <= 1
+
+
+def test_the_readme_scenario_plans(tmp_path, capsys):
+    import re
+
+    readme = (ROOT / "README.md").read_text()
+    toml = re.search(r"```toml\n(.*?)```", readme, re.S).group(1)
+    p = tmp_path / "readme.toml"
+    p.write_text(toml)
+    code, out, _ = run(capsys, "plan", p, "--out", tmp_path / "o", "--no-figures", "--json")
+    assert code == 0
+    row = json.loads(out)["plans"][0]
+    assert row["success"] and row["detours"] and row["min_clearance"] >= 0.5 * np.pi / 180

@@ -156,13 +156,13 @@ def optimize_detour(evaluator: PathEvaluator, traj: JointTrajectory, conflict: C
     for b in range(base_margins.shape[1]):
         bad = base_margins[:, b] < 0
         if bad[0] or bad[-1]:
-            floor[:, b] = np.where(bad, base_margins[:, b], 0.0)
+            floor[:, b] = np.where(bad, np.maximum(base_margins[:, b], -1e3), 0.0)
     base_kci = evaluator.kci(base_poses)
     kci_floor = np.full(len(wt), min_kci if min_kci is not None else -np.inf)
     if min_kci is not None:
         low = base_kci < min_kci
         if low[0] or low[-1]:
-            kci_floor = np.where(low, base_kci, min_kci)
+            kci_floor = np.where(low, np.maximum(base_kci, -1e3), min_kci)
 
     def evaluate(w: Array, amplitude: float) -> tuple[Array, Array, Array]:
         nonlocal evaluations

@@ -1,0 +1,15 @@
+"""04 - Plan the paper's example (Sec. 8) and print the detours of Eq. (16)."""
+
+from importlib import resources
+
+from spmkit import Scenario, plan
+
+path = resources.files("spmkit.scenarios") / "paper.toml"
+result = plan(Scenario.from_file(str(path)))
+print("success:", result.success, "| FK:", result.fk, f"| {result.wall_time:.2f} s")
+for d in result.detours:
+    a, b, g = d.weights
+    print(f"t0* = {d.start_time:.2f} s  L = {d.amplitude:g}  alpha = {a:.4f}  beta = {b:.4f}  "
+          f"gamma = {g:.5f}  mean KCI = {d.mean_kci:.4f}  ({d.conflict})")
+print("min KCI", round(result.stats["min_kci"], 4), "mean KCI", round(result.stats["mean_kci"], 4))
+assert result.success
