@@ -19,3 +19,13 @@ def random_euler(rng, n):
     from scipy.spatial.transform import Rotation
 
     return Rotation.random(n, random_state=rng).as_euler("ZYX")
+
+
+#: A minimal valid scenario (the paper's joints and timing), for tests to extend.
+BASE_SCENARIO = """
+[motion]
+start = [1.3206, -0.0337, -1.1890]
+goal = [1.3461, -0.1918, -0.3439]
+duration = 4.0
+avoidance_duration = 1.0
+"""

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BASE_SCENARIO
 
 from spmkit import Scenario, plan
 from spmkit.cli import main
@@ -62,13 +63,7 @@ def test_batch_in_parallel(tmp_path, capsys):
     assert (tmp_path / "o" / "b" / "plan.json").is_file()
 
 
-BASE = """
-[motion]
-start = [1.3206, -0.0337, -1.1890]
-goal = [1.3461, -0.1918, -0.3439]
-duration = 4.0
-avoidance_duration = 1.0
-"""
+BASE = BASE_SCENARIO
 
 
 @pytest.mark.parametrize("text, code, message", [

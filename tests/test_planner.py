@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BASE_SCENARIO
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.errors import PlanningError, ScenarioError
@@ -23,13 +24,7 @@ def write(tmp_path, text, name="s.toml"):
     return p
 
 
-BASE = """
-[motion]
-start = [1.3206, -0.0337, -1.1890]
-goal = [1.3461, -0.1918, -0.3439]
-duration = 4.0
-avoidance_duration = 1.0
-"""
+BASE = BASE_SCENARIO
 
 
 # ------------------------------------------------------------------ scenarios
