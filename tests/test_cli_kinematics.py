@@ -60,6 +60,13 @@ def test_errors_are_one_line_with_exit_2(capsys, argv, message):
     assert err.count("\n") == 1 and err.startswith("spmkit: error:") and message in err
 
 
+def test_argparse_errors_are_one_line(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", "--fk", "magic"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count("\n") == 1 and "invalid choice" in err
+
+
 def test_console_script_version_and_no_traceback():
     exe = [sys.executable, "-m", "spmkit.cli"]
     res = subprocess.run([*exe, "--version"], capture_output=True, text=True, check=True)

@@ -12,7 +12,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -24,6 +24,14 @@ EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
 
 class UsageError(SpmkitError):
     """A command-line argument is wrong."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (exit code 2), like every other user mistake."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"spmkit: error: {message} (see '{self.prog} --help')", file=sys.stderr)
+        sys.exit(EXIT_USAGE)
 
 
 def _robot(name: str) -> Any:
@@ -338,15 +346,15 @@ def _add_triple(p: argparse.ArgumentParser, what: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="spmkit",
         description="Kinematics and trajectory planning for spherical parallel manipulators.")
     parser.add_argument("--version", action="version", version=f"spmkit {__version__}")
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     common.add_argument("--json", action="store_true", help="machine-readable JSON output")
     common.add_argument("--quiet", action="store_true", help="no progress output")
     common.add_argument("--debug", action="store_true", help="show tracebacks of errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("ik", parents=[common], help="inverse kinematics of a pose")
     _add_triple(p, "ZYX Euler angles phi theta psi")
