@@ -225,3 +225,16 @@ def test_shipped_models_load_and_their_accuracy_is_true(kind):
 def test_load_default_rejects_unknown_kind():
     with pytest.raises(InvalidInputError, match="kind"):
         NeuralFK.load_default("huge")
+
+
+def test_spmkit_train_reproduces_the_shipped_lm_model_bit_for_bit():
+    from spmkit.neural.defaults import train_default
+
+    model = train_default("levenberg-marquardt", 0, evaluate=False)
+    shipped = NeuralFK.load_default("levenberg-marquardt")
+    for (w1, b1), (w2, b2) in zip(model.networks[0].params, shipped.networks[0].params,
+                                  strict=True):
+        np.testing.assert_array_equal(w1, w2)
+        np.testing.assert_array_equal(b1, b2)
+    recipe = {**model.metadata["recipe"], "hidden": list(model.metadata["recipe"]["hidden"])}
+    assert recipe == shipped.metadata["recipe"]  # (JSON stores the tuple as a list)
