@@ -68,9 +68,11 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
             break
         if sol is None:
             tried = ", ".join(f"{a:g}" for a in o.amplitude_schedule())
+            t_star = scenario.avoidance_duration
             reason = (f"no feasible detour for {conflict.describe(scenario)} "
-                      f"(window of {scenario.avoidance_duration:g} s; tried L = {tried} with "
-                      f"|weights| <= {o.weight_bound():g})")
+                      f"(windows of {t_star:g}, {t_star / 2:g} and {t_star / 4:g} s at 3 "
+                      f"placements each; tried L = {tried} with |weights| <= "
+                      f"{o.weight_bound():g})")
             break
         traj = traj.with_detours([*traj.detours, sol.detour])
         reports.append(DetourReport(sol.detour.start_time, sol.detour.duration,

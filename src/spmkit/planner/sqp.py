@@ -114,13 +114,41 @@ def _reference(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Confli
 
 def optimize_detour(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
                     rate: float) -> DetourSolution | None:
-    """Find the detour that removes ``conflict`` from ``traj`` (None if no L works)."""
+    """Find the detour that removes ``conflict`` from ``traj`` (None if nothing works).
+
+    Windows are tried in order: length T* centred on the closest approach (the
+    paper), the same shifted by -T*/4 and +T*/4, then the same three placements
+    with T*/2 and T*/4 (an extension: when conflicts cluster closer than T*, one
+    hump cannot clear them all, shorter windows can take them one at a time).
+    """
     s = evaluator.scenario
-    o = s.options
     times = traj.times(rate)
     theta = traj.at(times)
     t_c, ref, n = _reference(evaluator, traj, conflict, times, theta)
-    t0, t_star = place_window(t_c, s.avoidance_duration, traj)
+    lengths = [s.avoidance_duration * f for f in (1.0, 0.5, 0.25)]
+    seen: set[tuple[float, float]] = set()
+    for length in lengths:
+        for shift in (0.0, -0.25, 0.25):
+            try:
+                t0, t_star = place_window(t_c + shift * length, length, traj)
+            except ValueError:
+                continue
+            key = (round(t0, 9), round(t_star, 9))
+            if key in seen:
+                continue
+            seen.add(key)
+            sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n)
+            if isinstance(sol, DetourSolution):
+                return sol
+    return None
+
+
+def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
+                  rate: float, t0: float, t_star: float, t_c: float, ref: Array,
+                  n: Array) -> DetourSolution | list[tuple[float, int, int]]:
+    """SQP over the L schedule in one window: the solution, or what was tried."""
+    s = evaluator.scenario
+    o = s.options
     wt = np.linspace(t0, t0 + t_star, max(int(np.ceil(t_star * rate)) + 1, 9))
     base = traj.at(wt)
     base_c = traj.at(t_c)
@@ -232,4 +260,4 @@ def optimize_detour(evaluator: PathEvaluator, traj: JointTrajectory, conflict: C
             detour = Detour(t0, t_star, amplitude, w, scaling=o.scaling)
             return DetourSolution(detour, conflict, length, mean_kci, min_margin,
                                   tuple(tried), evaluations)
-    return None
+    return tried
