@@ -81,10 +81,15 @@ class PathEvaluator:
     def margins(self, poses: Array) -> Array:
         """Clearance margins (N, n_balls): distance - radius - clearance (rad); < 0 violates."""
         o = self.scenario.options
-        out = np.empty((len(poses), len(self.radii)))
-        for k, ball in enumerate(self.scenario.balls):
-            out[:, k] = (ball_distance(poses, ball, o.distance) - ball.radius - o.clearance
-                         - self.extra_margin)
+        if not len(self.radii):
+            return np.empty((len(poses), 0))
+        if o.distance == "euler":  # all balls at once (the planner's innermost loop)
+            diff = poses[:, None, :] - self.centers[None]
+            diff -= 2 * np.pi * np.round(diff / (2 * np.pi))
+            dist = np.sqrt(np.einsum("nbi,nbi->nb", diff, diff))
+        else:
+            dist = np.stack([ball_distance(poses, b, o.distance) for b in self.scenario.balls], 1)
+        out = dist - self.radii - o.clearance - self.extra_margin
         return np.where(np.isfinite(out), out, -np.inf)
 
     def kci(self, poses: Array) -> Array:

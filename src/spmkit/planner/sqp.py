@@ -202,8 +202,16 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         kci = evaluator.kci(poses)
         return th, margins, kci
 
-    tried = []
-    for amplitude in o.amplitude_schedule():
+    tried: list[tuple[float, int, int]] = []
+    best = None
+    schedule = list(o.amplitude_schedule())
+    # With |w| bounded, the deflections reachable at L grow with L. The paper
+    # increases L until the collision is gone; when the smallest L fails, the
+    # largest is tried next: if even it fails, no L can work in this window.
+    order = schedule[:1] + schedule[-1:] + schedule[1:-1] if len(schedule) > 2 else schedule
+    for amplitude in order:
+        if len(tried) == 2 and tried[-1][0] == schedule[-1] and not tried[-1][2]:
+            break  # infeasible at the largest L: give up this window
         cache: dict[bytes, tuple[Array, Array, Array]] = {}
 
         def ev(w: Array, amplitude: float = amplitude,
@@ -246,18 +254,27 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
             res = minimize(objective, w0, method="SLSQP", bounds=[(-wmax, wmax)] * 3,
                            constraints=[{"type": "eq", "fun": plane},
                                         {"type": "ineq", "fun": clearance}],
-                           options={"maxiter": 100, "ftol": 1e-10})
+                           options={"maxiter": 60, "ftol": 1e-10})
             w = np.clip(res.x, -wmax, wmax)
             c = clearance(w)
             if np.all(c >= -1e-9) and abs(plane(w)) < 1e-6 * (1 + np.linalg.norm(ref)):
                 _, margins, kci = ev(w)
                 feasible.append((objective(w), float(np.mean(kci)), w, float(margins.min())))
         tried.append((amplitude, len(starts), len(feasible)))
-        if feasible:
-            shortest = min(f[0] for f in feasible)
-            near = [f for f in feasible if f[0] <= shortest * (1 + o.kci_length_tolerance)]
-            length, mean_kci, w, min_margin = max(near, key=lambda f: f[1])
-            detour = Detour(t0, t_star, amplitude, w, scaling=o.scaling)
-            return DetourSolution(detour, conflict, length, mean_kci, min_margin,
-                                  tuple(tried), evaluations)
-    return tried
+        if not feasible:
+            continue
+        shortest = min(f[0] for f in feasible)
+        near = [f for f in feasible if f[0] <= shortest * (1 + o.kci_length_tolerance)]
+        length, mean_kci, w, min_margin = max(near, key=lambda f: f[1])
+        found = (amplitude, length, mean_kci, w, min_margin)
+        if amplitude == schedule[-1] and len(schedule) > 2 and len(tried) == 2:
+            best = found  # feasible at the largest L: now look for the smallest that works
+            continue
+        best = found
+        break
+    if best is None:
+        return tried
+    amplitude, length, mean_kci, w, min_margin = best
+    detour = Detour(t0, t_star, amplitude, w, scaling=o.scaling)
+    return DetourSolution(detour, conflict, length, mean_kci, min_margin, tuple(tried),
+                          evaluations)

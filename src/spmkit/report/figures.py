@@ -20,6 +20,10 @@ from ..trajectory.profiles import avoidance_term
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d import Axes3D
+
+    from ..neural.fk import NeuralFK
+    from ..planner.result import PlanResult
 
 __all__ = [
     "plot_avoidance_term",
@@ -102,14 +106,15 @@ def plot_joint_trajectory(traj: JointTrajectory, rate_hz: float = 500.0,
 
 
 # ---------------------------------------------------------------- planner figures
-def _ball_wire(ax: object, center: object, radius: float, color: str) -> None:
+def _ball_wire(ax: Axes3D, center: tuple[float, float, float], radius: float,
+               color: str) -> None:
     u, v = np.mgrid[0:2 * np.pi:16j, 0:np.pi:9j]
     c = np.asarray(center)
     ax.plot_wireframe(c[0] + radius * np.cos(u) * np.sin(v), c[1] + radius * np.sin(u) * np.sin(v),
                       c[2] + radius * np.cos(v), color=color, linewidth=0.4, alpha=0.6)
 
 
-def plot_path_3d(result: object, samples: int = 400) -> Figure:
+def plot_path_3d(result: PlanResult, samples: int = 400) -> Figure:
     """The paper's Fig. 12: original and planned paths in Euler space, with all balls."""
     from ..planner.result import path_statistics
 
@@ -142,7 +147,7 @@ def plot_path_3d(result: object, samples: int = 400) -> Figure:
     return fig
 
 
-def plot_kci(result: object, samples: int = 800) -> Figure:
+def plot_kci(result: PlanResult, samples: int = 800) -> Figure:
     """KCI and clearance along the straight and the planned paths."""
     from ..planner.result import path_statistics
 
@@ -177,7 +182,7 @@ def plot_kci(result: object, samples: int = 800) -> Figure:
     return fig
 
 
-def plot_detour_geometry(result: object, index: int = 0) -> Figure:
+def plot_detour_geometry(result: PlanResult, index: int = 0) -> Figure:
     """The paper's Fig. 10: one detour in joint space, with the plane P of Eq. (14)."""
     traj = result.trajectory
     d = traj.detours[index]
@@ -248,7 +253,7 @@ def plot_singular_set(limit: float = np.pi, samples: int = 200) -> Figure:
 
 
 # ---------------------------------------------------------------- neural figures
-def plot_neural_comparison(model: object, n: int = 300, seed: int = 1,
+def plot_neural_comparison(model: NeuralFK, n: int = 300, seed: int = 1,
                            working_mode: int = 0) -> list[Figure]:
     """The paper's Figs. 3, 4 and 5: exact vs network poses in 3D, (phi, theta), (phi, psi)."""
     rng = np.random.default_rng(seed)
@@ -279,7 +284,7 @@ def plot_neural_comparison(model: object, n: int = 300, seed: int = 1,
     return figs
 
 
-def plot_training_performance(model: object) -> Figure:
+def plot_training_performance(model: NeuralFK) -> Figure:
     """The paper's Fig. 6: training and test MSE per epoch (from the model's metadata)."""
     hist = model.metadata["history"]["0"]
     fig = _figure(1, 1, (6.5, 4.5))
