@@ -286,13 +286,21 @@ class JointTrajectory:
         s = normal_polynomials((tt - self.t0) / self.duration, max_derivative)
         out = s[..., None] * (self.stroke / self.duration**orders)
         out[0] += self.start
+        grid = tt.ndim == 1 and bool(np.all(np.diff(tt) >= 0))  # sorted: windows are slices
         for d in self.detours:
             ts = (tt - d.start_time) / d.duration
-            inside = (ts >= 0.0) & (ts <= 1.0)  # S* is exactly 0 outside its window
-            if inside.any():
-                sd = avoidance_window_terms(ts[inside], max_derivative)
-                scale = d.gain(self.stroke) / d.duration ** np.arange(max_derivative + 1)[:, None]
-                out[:, inside] += sd[..., None] * scale[:, None, :]
+            if grid:  # the same samples as the mask below, without the boolean copies
+                inside = slice(int(np.searchsorted(ts, 0.0, "left")),
+                               int(np.searchsorted(ts, 1.0, "right")))
+                if inside.start >= inside.stop:
+                    continue
+            else:
+                inside = (ts >= 0.0) & (ts <= 1.0)  # S* is exactly 0 outside its window
+                if not inside.any():
+                    continue
+            sd = avoidance_window_terms(ts[inside], max_derivative)
+            scale = d.gain(self.stroke) / d.duration ** np.arange(max_derivative + 1)[:, None]
+            out[:, inside] += sd[..., None] * scale[:, None, :]
         return out
 
     def at(self, t: ArrayLike, derivative: int = 0) -> Array:

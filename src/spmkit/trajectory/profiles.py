@@ -18,6 +18,7 @@ from functools import cache
 
 import numpy as np
 from numpy.polynomial import Polynomial
+from numpy.polynomial.polynomial import polyval
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
@@ -39,6 +40,10 @@ Array = NDArray[np.float64]
 #: S(tau) of Eq. (10) as a numpy Polynomial in tau.
 NORMAL_POLYNOMIAL = Polynomial([0, 0, 0, 0, 35, -84, 70, -20])
 _NORMAL_DERIVS = tuple(NORMAL_POLYNOMIAL.deriv(n) for n in range(5))
+#: Coefficients (ascending powers) of S and its derivatives, for polyval without domain mapping.
+_NORMAL_COEFS = tuple(p.coef for p in _NORMAL_DERIVS)
+#: The same as one matrix: column n holds the coefficients of d^n S / d tau^n (8 powers).
+_NORMAL_MATRIX = np.stack([np.pad(c, (0, 8 - len(c))) for c in _NORMAL_COEFS], axis=1)
 
 #: Angular frequencies (rad per unit tau*) of the sin/cos pairs of Eq. (11): A,B / C,D / E,F / G,H.
 AVOIDANCE_FREQUENCIES = np.array([0.5, 1.0, 1.5, 2.0]) * np.pi
@@ -56,8 +61,11 @@ def normal_polynomials(tau: ArrayLike, max_derivative: int = 3) -> Array:
     """
     _check_derivative(max_derivative)
     t = np.asarray(tau, dtype=np.float64)
-    tc = np.clip(t, 0.0, 1.0)
-    out = np.stack([_NORMAL_DERIVS[n](tc) for n in range(max_derivative + 1)])
+    tc = np.clip(t, 0.0, 1.0).ravel()
+    powers = np.empty((tc.size, 8))  # Vandermonde matrix by cumulative products
+    powers[:, 0] = 1.0
+    np.cumprod(np.broadcast_to(tc[:, None], (tc.size, 7)), axis=1, out=powers[:, 1:])
+    out = (powers @ _NORMAL_MATRIX[:, :max_derivative + 1]).T.reshape((-1,) + t.shape)
     out[1:, (t < 0.0) | (t > 1.0)] = 0.0
     return out
 
@@ -78,7 +86,7 @@ def normal_polynomial(tau: ArrayLike, derivative: int = 0) -> Array:
     """
     _check_derivative(derivative)
     t = np.asarray(tau, dtype=np.float64)
-    value = _NORMAL_DERIVS[derivative](np.clip(t, 0.0, 1.0))
+    value = polyval(np.clip(t, 0.0, 1.0), _NORMAL_COEFS[derivative])
     if derivative:
         value = np.where((t < 0.0) | (t > 1.0), 0.0, value)
     return value
@@ -132,6 +140,7 @@ def _coefficients() -> Array:
 AVOIDANCE_COEFFICIENTS: Array = _coefficients()
 
 
+@cache
 def _sin_cos_gains(max_derivative: int) -> tuple[Array, Array]:
     """Coefficients of sin(w t) and cos(w t) in the n-th derivative of S*, n = 0..max: (4, n+1)."""
     n = np.arange(max_derivative + 1)
