@@ -239,6 +239,11 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
                 out = np.concatenate([out, kci - kci_floor - SAFETY])
             return np.where(np.isfinite(out), out, -10.0)
 
+        # starts: maximal deflections in the plane P, to both sides; above the smallest L
+        # also the deflections the smallest L allowed (and their geometric mean), so a
+        # larger L never loses the small detours a smaller L could reach
+        ratio = schedule[0] / amplitude
+        fractions = (1.0,) if ratio >= 1.0 else (1.0, float(np.sqrt(ratio)), ratio)
         starts = []
         for d in directions:
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -246,9 +251,11 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
                                  wmax * amplitude * np.abs(gain_unit) / np.abs(d), np.inf)
             m = float(np.min(limit))
             if np.isfinite(m) and m > 0:
-                w0 = np.clip(m * d / (amplitude * np.where(gain_unit != 0, gain_unit, 1.0)),
-                             -wmax, wmax)
-                starts.append(w0)
+                for frac in fractions:
+                    w0 = np.clip(frac * m * d / (amplitude * np.where(gain_unit != 0,
+                                                                       gain_unit, 1.0)),
+                                 -wmax, wmax)
+                    starts.append(w0)
         feasible = []
         for w0 in starts:
             res = minimize(objective, w0, method="SLSQP", bounds=[(-wmax, wmax)] * 3,
