@@ -190,9 +190,13 @@ def _scenario_paths(items: list[str]) -> list[Path]:
     return out
 
 
-def _plan_one(path: Path, out_dir: Path, fk: str | None, rate: float | None,
+def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
               figures: bool) -> dict[str, Any]:
-    """Plan one scenario and write its outputs (runs in a joblib worker for batches)."""
+    """Plan the scenario file ``path`` and write all outputs into ``out_dir``.
+
+    The unit of work of ``spmkit plan`` (one joblib task per scenario in a batch);
+    returns the summary row (JSON-serialisable).
+    """
     from .planner import Scenario, plan
     from .report.outputs import write_plan_outputs
 
@@ -240,7 +244,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         Scenario.from_file(p)
     out = Path(args.out)
     if len(paths) == 1:
-        rows = [_plan_one(paths[0], out, args.fk, args.rate, not args.no_figures)]
+        rows = [plan_file(paths[0], out, args.fk, args.rate, not args.no_figures)]
     else:
         from joblib import Parallel, delayed
 
@@ -248,7 +252,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if len(set(names)) != len(names):
             raise UsageError("scenario file names must be unique within a batch")
         jobs = Parallel(n_jobs=args.jobs, verbose=0 if args.quiet or args.json else 5)
-        rows = jobs(delayed(_plan_one)(p, out / p.stem, args.fk, args.rate,
+        rows = jobs(delayed(plan_file)(p, out / p.stem, args.fk, args.rate,
                                        not args.no_figures) for p in paths)
     _emit(args, {"plans": rows}, _summary(rows))
     failed = [r for r in rows if not r["success"]]
