@@ -78,6 +78,11 @@ def as_working_mode(mode: ArrayLike, batch_shape: tuple[int, ...]) -> NDArray[np
     return arr
 
 
+def mode_bits(mode: ArrayLike) -> NDArray[np.float64]:
+    """Branch bits (..., 3) of working modes (...): bit i set = leg i+1 on its second branch."""
+    return ((np.asarray(mode)[..., None] >> np.arange(3)) & 1).astype(np.float64)
+
+
 def fail_or_nan(
     out: NDArray[np.float64],
     bad: NDArray[np.bool_],

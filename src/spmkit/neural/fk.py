@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import __version__
 from .._io import atomic_write
-from .._validation import as_vectors, as_working_mode
+from .._validation import as_vectors, as_working_mode, mode_bits
 from ..errors import InvalidInputError, ModelFileError, SingularPoseError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
@@ -49,10 +49,7 @@ DEFAULT_MODELS = ("best", "levenberg-marquardt", "paper")
 
 def mode_chart(theta: ArrayLike, working_mode: ArrayLike) -> Array:
     """Joint angles (..., 3) of a working mode in its continuous chart ``wrap(theta - pi bits)``."""
-    t = np.asarray(theta, dtype=np.float64)
-    m = np.asarray(working_mode)
-    bits = ((m[..., None] >> np.arange(3)) & 1).astype(np.float64)
-    return wrap_angle(t - np.pi * bits)
+    return wrap_angle(np.asarray(theta, dtype=np.float64) - np.pi * mode_bits(working_mode))
 
 
 def _geometry(meta: Mapping[str, Any]) -> dict[str, Any]:

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import AssemblyModeJumpError, SingularPoseError
-from .scenario import Scenario, ball_distance
+from .scenario import Scenario, center_distances
 
 __all__ = ["Conflict", "PathEvaluator", "find_conflicts"]
 
@@ -83,12 +83,7 @@ class PathEvaluator:
         o = self.scenario.options
         if not len(self.radii):
             return np.empty((len(poses), 0))
-        if o.distance == "euler":  # all balls at once (the planner's innermost loop)
-            diff = poses[:, None, :] - self.centers[None]
-            diff -= 2 * np.pi * np.round(diff / (2 * np.pi))
-            dist = np.sqrt(np.einsum("nbi,nbi->nb", diff, diff))
-        else:
-            dist = np.stack([ball_distance(poses, b, o.distance) for b in self.scenario.balls], 1)
+        dist = center_distances(poses, self.centers, o.distance)  # all balls at once
         out = dist - self.radii - o.clearance - self.extra_margin
         return np.where(np.isfinite(out), out, -np.inf)
 

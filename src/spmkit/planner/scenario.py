@@ -46,7 +46,7 @@ from ..robots.base import SphericalManipulator
 from ..rotations import wrap_angle
 from ..trajectory.joint import minimum_duration
 
-__all__ = ["Ball", "PlannerOptions", "Scenario"]
+__all__ = ["Ball", "PlannerOptions", "Scenario", "ball_distance", "center_distances"]
 
 Array = NDArray[np.float64]
 FKChoice = Literal["neural", "network", "exact"]
@@ -211,14 +211,25 @@ class Scenario:
         return self
 
 
-def ball_distance(pose: Array, ball: Ball, metric: DistanceChoice) -> Array:
-    """Distance (rad) from poses (..., 3) to a ball's center, in Euler space or geodesic."""
-    c = np.asarray(ball.center)
+def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Array:
+    """Distances (rad, (..., n_centers)) from poses (..., 3) to centers (n_centers, 3).
+
+    ``"euler"``: the 2-norm of the wrapped difference of ZYX Euler angles (the
+    paper's); ``"geodesic"``: the rotation angle between the orientations.
+    """
+    p = np.asarray(poses, dtype=np.float64)[..., None, :]
+    c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
     if metric == "euler":
-        return np.linalg.norm(wrap_angle(np.asarray(pose) - c), axis=-1)
+        diff = wrap_angle(p - c)
+        return np.sqrt(np.einsum("...i,...i->...", diff, diff))
     from ..rotations import geodesic_distance
 
-    return geodesic_distance(pose, c)
+    return geodesic_distance(p, c)
+
+
+def ball_distance(pose: Array, ball: Ball, metric: DistanceChoice) -> Array:
+    """Distance (rad) from poses (..., 3) to a ball's center, in Euler space or geodesic."""
+    return center_distances(pose, np.array(ball.center), metric)[..., 0]
 
 
 class _Parser:

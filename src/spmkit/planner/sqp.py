@@ -38,6 +38,7 @@ from scipy.optimize import minimize
 
 from ..rotations import wrap_angle
 from ..trajectory.joint import Detour, JointTrajectory
+from ..trajectory.profiles import avoidance_term
 from .conflicts import Conflict, PathEvaluator
 
 __all__ = ["DetourSolution", "optimize_detour", "place_window"]
@@ -152,8 +153,6 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     wt = np.linspace(t0, t0 + t_star, max(int(np.ceil(t_star * rate)) + 1, 9))
     base = traj.at(wt)
     base_c = traj.at(t_c)
-    from ..trajectory.profiles import avoidance_term
-
     shape = avoidance_term((wt - t0) / t_star)[:, None]  # S*(tau*) at the window samples
     shape_c = float(avoidance_term((t_c - t0) / t_star))
     wmax = o.weight_bound()

@@ -42,7 +42,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import __version__
-from .._validation import OnInvalid, as_vectors, as_working_mode, check_on_invalid, fail_or_nan
+from .._validation import (
+    OnInvalid,
+    as_vectors,
+    as_working_mode,
+    check_on_invalid,
+    fail_or_nan,
+    mode_bits,
+)
 from ..errors import AssemblyModeJumpError, InvalidInputError, SingularPoseError
 from ..rotations import euler_to_matrix, matrix_geodesic_distance
 from . import _agile_eye_core as core
@@ -56,8 +63,8 @@ KLEIN = np.array([np.diag([1.0, 1, 1]), np.diag([1.0, -1, -1]),
 
 
 def _mode_bits(mode: NDArray[np.int64]) -> tuple[Array, Array, Array]:
-    return (mode & 1).astype(np.float64), ((mode >> 1) & 1).astype(np.float64), (
-        (mode >> 2) & 1).astype(np.float64)
+    bits = mode_bits(mode)
+    return bits[..., 0], bits[..., 1], bits[..., 2]
 
 
 def _single(x: Any, degrees: bool) -> tuple[float, float, float] | None:
@@ -222,19 +229,14 @@ class AgileEye(SphericalManipulator):
                 return np.rad2deg(out) if degrees else out
         t = as_vectors(theta, "theta", degrees=degrees)
         box, bad = self._fk_box(t)
-        if bad.any() and on_invalid == "raise":
-            fail_or_nan(box, bad, "raise", SingularPoseError,
-                        "the forward kinematics is degenerate (folded-leg lock-up)")
-        modes = self._modes_from_box(box)
+        modes = fail_or_nan(self._modes_from_box(box), bad, on_invalid, SingularPoseError,
+                            "the forward kinematics is degenerate (folded-leg lock-up)")
         if near is not None:
             ref = as_vectors(near, "near", degrees=degrees)
             dist = matrix_geodesic_distance(euler_to_matrix(ref)[..., None, :, :],
                                             euler_to_matrix(modes))
             pick = np.argmin(dist, axis=-1)
             modes = np.take_along_axis(modes, pick[..., None, None], axis=-2)[..., 0, :]
-        if bad.any():
-            modes = np.array(modes, copy=True)
-            modes[bad] = np.nan
         return np.rad2deg(modes) if degrees else modes
 
     def fk_path(

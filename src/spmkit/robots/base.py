@@ -178,8 +178,21 @@ class SphericalManipulator(ABC):
 
     def _refine_block(self, t: Array, g0: Array, iterations: int,
                       tol: float) -> tuple[Array, NDArray[np.bool_]]:
-        w = self._intermediate_from_theta(t)
-        q = euler_to_quaternion(g0)  # the iterate, as a unit quaternion
+        rot, err, det, k_rel = self._newton_closure(self._intermediate_from_theta(t),
+                                                    euler_to_quaternion(g0), iterations, tol)
+        # a regular solution: J invertible and no leg folded (K regular); this rejects the
+        # Agile Eye's folded lock-ups, which satisfy closure for every input
+        converged = (err <= max(tol, 1e-12)) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+        return matrix_to_euler(rot), converged
+
+    def _newton_closure(self, w: Array, q: Array, iterations: int,
+                        tol: float) -> tuple[Array, Array, Array, Array]:
+        """Damped Newton steps on ``w_i . v_i(R) = cos(alpha2)`` from quaternions q (..., 4).
+
+        ``w`` (..., 3, 3) are the intermediate axes. Returns the rotations (..., 3, 3),
+        the largest closure residual, det of the Newton matrix and the smallest
+        ``|K_ii| / |w_i x v_i|`` (0 for a folded leg), each (...,).
+        """
         for step in range(max(1, int(iterations)) + 1):
             rot = quaternion_to_matrix(q)
             v = self._platform_from_matrix(rot)
@@ -191,17 +204,13 @@ class SphericalManipulator(ABC):
             if step == iterations or np.max(np.abs(res), initial=0.0) <= tol:
                 break  # res, jac and det describe the returned rotation
             ca, ab = cross(c, a), cross(a, b)
-            ok = np.abs(det) > 1e-300
+            ok = np.abs(det) > 1e-10  # no step where J is (nearly) singular
             delta = (bc * res[..., 0:1] + ca * res[..., 1:2] + ab * res[..., 2:3]) / np.where(
                 ok, det, 1.0)[..., None]
             # damped: a step is at most MAX_STEP rad, so a poor guess cannot overshoot
             norm = np.sqrt(np.einsum("...i,...i->...", delta, delta))
             delta *= np.minimum(1.0, _MAX_STEP / np.where(norm > 0, norm, 1.0))[..., None]
             q = rotvec_compose(np.where(ok[..., None], delta, 0.0), q)
-        # a regular solution: J invertible and no leg folded (K regular); this rejects the
-        # Agile Eye's folded lock-ups, which satisfy closure for every input
         k = np.abs(np.einsum("...ij,ij->...i", jac, self.base_axes_array))
         k_rel = np.min(k / np.maximum(np.linalg.norm(jac, axis=-1), 1e-300), axis=-1)
-        err = np.max(np.abs(res), axis=-1)
-        converged = (err <= max(tol, 1e-12)) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
-        return matrix_to_euler(rot), converged
+        return rot, np.max(np.abs(res), axis=-1), det, k_rel

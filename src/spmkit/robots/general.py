@@ -42,13 +42,21 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import __version__
-from .._validation import OnInvalid, as_vectors, as_working_mode, check_on_invalid, fail_or_nan
+from .._validation import (
+    OnInvalid,
+    as_vectors,
+    as_working_mode,
+    check_on_invalid,
+    fail_or_nan,
+    mode_bits,
+)
 from ..errors import InvalidInputError, SingularPoseError, UnreachablePoseError
 from ..rotations import (
-    axis_angle_matrix,
     euler_to_matrix,
+    euler_to_quaternion,
     matrix_geodesic_distance,
     matrix_to_euler,
+    wrap_angle,
 )
 from ..singularities import jacobians_from_legs, normalized_determinants
 from .base import SphericalManipulator
@@ -176,9 +184,8 @@ class SphericalParallelManipulator(SphericalManipulator):
         a, b, c, v = self._ik_terms(euler)
         rho = np.hypot(a, b)
         ratio = c / np.where(rho > 0, rho, 1.0)
-        sign = 1.0 - 2.0 * ((mode[..., None] >> np.arange(3)) & 1)
-        theta = np.arctan2(b, a) + sign * np.arccos(np.clip(ratio, -1.0, 1.0))
-        theta = np.pi - np.mod(np.pi - theta, 2.0 * np.pi)
+        sign = 1.0 - 2.0 * mode_bits(mode)
+        theta = wrap_angle(np.arctan2(b, a) + sign * np.arccos(np.clip(ratio, -1.0, 1.0)))
         unreachable = (np.abs(c) > rho + 1e-12).any(axis=-1)
         singular = (rho < 1e-12).any(axis=-1)
         return theta, v, unreachable, singular
@@ -295,29 +302,13 @@ class SphericalParallelManipulator(SphericalManipulator):
         m = np.cos(chi)[..., None] * m0 + np.sin(chi)[..., None] * e
         triad = np.stack([v1, m, np.cross(v1, m)], axis=-1)  # columns
         rot = triad @ self._frame0.T
-        rot = self._polish(rot, w)
-        valid = on_circle & ~degenerate[:, None] & (self._closure(rot, w) < _CLOSURE_TOL)
+        # polish every candidate by the Newton steps of refine_fk
+        rot, closure, _, _ = self._newton_closure(np.broadcast_to(w[:, None], rot.shape),
+                                                  euler_to_quaternion(matrix_to_euler(rot)),
+                                                  6, 1e-13)
+        valid = on_circle & ~degenerate[:, None] & (closure < _CLOSURE_TOL)
         return rot, valid
 
-    def _closure(self, rot: Array, w: Array) -> Array:
-        x = np.swapaxes(rot @ self.platform_axes.T, -1, -2)  # rows: v_i
-        g = np.einsum("nkij,nij->nki", x, w) - np.cos(self.alpha2)
-        return np.max(np.abs(g), axis=-1)
-
-    def _polish(self, rot: Array, w: Array, iterations: int = 3) -> Array:
-        """Newton steps on the closure equations, rotating R <- exp([delta]x) R."""
-        for _ in range(iterations):
-            x = np.swapaxes(rot @ self.platform_axes.T, -1, -2)  # (n, 8, 3, 3) rows v_i
-            g = np.einsum("nkij,nij->nki", x, w) - np.cos(self.alpha2)
-            jac = np.cross(x, w[:, None])  # d g_i / d delta = (v_i x w_i)
-            det = np.abs(np.linalg.det(jac))
-            ok = np.isfinite(det) & (det > 1e-10)
-            safe = np.where(ok[..., None, None], jac, np.eye(3))
-            delta = -np.linalg.solve(safe, np.where(ok[..., None], g, 0.0)[..., None])[..., 0]
-            angle = np.linalg.norm(delta, axis=-1)
-            axis = delta / np.where(angle > 0, angle, 1.0)[..., None]
-            rot = axis_angle_matrix(axis, angle) @ rot
-        return rot
 
     def fk(
         self,

@@ -18,7 +18,6 @@ from functools import cache
 
 import numpy as np
 from numpy.polynomial import Polynomial
-from numpy.polynomial.polynomial import polyval
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
@@ -40,10 +39,9 @@ Array = NDArray[np.float64]
 #: S(tau) of Eq. (10) as a numpy Polynomial in tau.
 NORMAL_POLYNOMIAL = Polynomial([0, 0, 0, 0, 35, -84, 70, -20])
 _NORMAL_DERIVS = tuple(NORMAL_POLYNOMIAL.deriv(n) for n in range(5))
-#: Coefficients (ascending powers) of S and its derivatives, for polyval without domain mapping.
-_NORMAL_COEFS = tuple(p.coef for p in _NORMAL_DERIVS)
-#: The same as one matrix: column n holds the coefficients of d^n S / d tau^n (8 powers).
-_NORMAL_MATRIX = np.stack([np.pad(c, (0, 8 - len(c))) for c in _NORMAL_COEFS], axis=1)
+#: Column n: the coefficients (ascending powers of tau) of d^n S / d tau^n.
+_NORMAL_MATRIX = np.stack([np.pad(p.coef, (0, 8 - len(p.coef))) for p in _NORMAL_DERIVS],
+                          axis=1)
 
 #: Angular frequencies (rad per unit tau*) of the sin/cos pairs of Eq. (11): A,B / C,D / E,F / G,H.
 AVOIDANCE_FREQUENCIES = np.array([0.5, 1.0, 1.5, 2.0]) * np.pi
@@ -85,11 +83,7 @@ def normal_polynomial(tau: ArrayLike, derivative: int = 0) -> Array:
     ndarray, same shape as ``tau``
     """
     _check_derivative(derivative)
-    t = np.asarray(tau, dtype=np.float64)
-    value = polyval(np.clip(t, 0.0, 1.0), _NORMAL_COEFS[derivative])
-    if derivative:
-        value = np.where((t < 0.0) | (t > 1.0), 0.0, value)
-    return value
+    return normal_polynomials(tau, derivative)[derivative]
 
 
 def _basis(tau: Array, max_derivative: int) -> Array:
