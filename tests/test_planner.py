@@ -10,7 +10,7 @@ from conftest import BASE_SCENARIO
 from spmkit import AgileEye, Scenario, plan
 from spmkit.errors import PlanningError, ScenarioError
 from spmkit.planner.result import verify
-from spmkit.planner.scenario import ball_distance
+from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
 from spmkit.trajectory import JointTrajectory
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,6 +58,7 @@ def test_bundled_scenario_is_the_example_file():
      "motion.start_pose"),
     (BASE + "\n[robot]\nworking_mode = 9\n", "robot.working_mode"),
     (BASE + "\n[planner]\nfk = \"magic\"\n", "planner.fk: must be one of"),
+    (BASE + "\n[planner]\nmax_backtracks = -1\n", "planner.max_backtracks: must be an integer"),
     ("[motion\n", "not valid TOML"),
 ])
 def test_invalid_scenarios_name_file_and_field(tmp_path, text, field):
@@ -140,9 +141,65 @@ def test_infeasible_scenario_fails_with_a_reason(tmp_path):
     pose = robot.fk(JointTrajectory([1.3206, -0.0337, -1.1890], [1.3461, -0.1918, -0.3439],
                                     4.0).at(2.0))[0]
     text = BASE + f'\n[[obstacles]]\nname = "wall"\ncenter = {pose.tolist()}\nradius = 0.3\n'
-    text += "\n[planner]\nfk = \"exact\"\namplitudes = [10.0, 100.0]\n"
+    # with |w| <= 0.001 and L <= 100 no deflection reaches out of it
+    text += "\n[planner]\nfk = \"exact\"\namplitudes = [10.0, 100.0]\nmax_weight = 0.001\n"
     r = plan(Scenario.from_file(write(tmp_path, text)))
     assert not r.success
     assert "wall" in r.reason and "tried L = 10, 100" in r.reason
     with pytest.raises(PlanningError, match="wall"):
         r.raise_for_failure()
+
+
+# ------------------------------------------------------------------ crowded scenarios
+def _random_like(start, goal, balls, **options):
+    """A scenario of benchmarks/bench_planner.py's kind (T = 4 s, T* = 1 s, min KCI 0.02)."""
+    return Scenario(np.array(start), np.array(goal), 4.0, 1.0,
+                    obstacles=tuple(Ball(c, r, f"ball {k + 1}") for k, (c, r) in enumerate(balls)),
+                    options=PlannerOptions(fk="exact", min_kci=0.02, **options)).validate()
+
+
+def _independently_clear(r):
+    """Exact FK at 2 kHz with mode tracking: outside every ball, KCI above the bound."""
+    s = r.scenario
+    t = np.linspace(0, s.duration, 8001)
+    poses = robot.fk_path(r.trajectory.at(t), robot.fk(s.start)[0])
+    return (all(ball_distance(poses, b, "euler").min() >= b.radius for b in s.balls)
+            and robot.kci(poses).min() >= s.options.min_kci)
+
+
+# two balls (benchmark scenario 14): the first conflict's own window leaves the second
+# unsolvable; going back and moving the first window solves both
+TWO_BALLS = ([-0.47618537835147384, -0.106269203563338, 0.044888469436185074],
+             [0.5406962483357685, 0.08863759725125607, -0.6071316267724466],
+             [((-0.4380887002059469, 0.16982471857809342, 0.2356531508966134), 0.0568460312),
+              ((-0.19963575288089824, -0.04498949678850301, -0.08273758097488322),
+               0.0362454193)])
+
+
+def test_backtracking_solves_what_greedy_windows_cannot():
+    greedy = plan(_random_like(*TWO_BALLS, max_backtracks=0))
+    assert not greedy.success and "0 backtracks" in greedy.reason
+    assert not _independently_clear(greedy)
+    r = plan(_random_like(*TWO_BALLS))
+    assert r.success, r.reason
+    assert r.backtracks >= 1 and r.to_dict()["backtracks"] == r.backtracks
+    assert _independently_clear(r)
+
+
+def test_crowded_balls_use_a_cluster_window():
+    # six balls crowded in the middle of the motion (benchmark scenario 3): neither T*
+    # windows nor shorter ones clear them all; the last resort, one wider hump, does
+    s = _random_like(
+        [-0.05434598458936546, 0.4794511507001818, 0.8740766770765724],
+        [1.2751360859546104, -0.335193977034997, -0.5999108972382218],
+        [((0.31609600522652764, 0.008208537596832384, 0.4330412151799139), 0.05155737630488748),
+         ((0.03934313409111218, -0.01509885288304751, 0.6880704473454868), 0.031134614604540842),
+         ((-0.17323587396263213, 0.11877085074601601, 0.8829861068915672), 0.032643299868962986),
+         ((-0.20746895675055957, 0.13726770058975044, 0.8965772168468104), 0.052489273689138284),
+         ((0.4137279144184651, 0.0855127581020555, 0.3294595855123296), 0.041533230280303104),
+         ((0.2969629910729773, 0.017625754632308376, 0.46400188718885765), 0.04651585370723571)])
+    r = plan(s)
+    assert r.success, r.reason
+    assert _independently_clear(r)
+    t_star = s.avoidance_duration
+    assert [d.duration for d in r.detours] == [1.5 * t_star]

@@ -9,12 +9,14 @@ with the exact FK.  See ``docs/method.md`` for how every equation maps to code.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from typing import Any
 
+from ..trajectory.joint import JointTrajectory
 from .conflicts import Conflict, PathEvaluator, find_conflicts
 from .result import DetourReport, PlanResult, path_statistics, verify
 from .scenario import Ball, PlannerOptions, Scenario
-from .sqp import optimize_detour
+from .sqp import DetourSolution, detour_candidates
 
 __all__ = ["Ball", "Conflict", "PlanResult", "PlannerOptions", "Scenario", "plan"]
 
@@ -40,8 +42,6 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
     PlanResult
         ``success`` is True only if the verification with the exact FK passed.
     """
-    from ..trajectory.joint import JointTrajectory
-
     t_begin = time.perf_counter()
     if fk is not None:
         scenario = scenario.with_options(fk=fk)
@@ -49,44 +49,52 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
     evaluator = PathEvaluator(scenario, model=model)
     traj = JointTrajectory(scenario.start, scenario.goal, scenario.duration)
     base_stats = _public(path_statistics(scenario, traj, o.rate * 10))
-    reports: list[DetourReport] = []
+    # depth-first over the detours: each conflict (in time order) takes the first window
+    # that admits a detour; when a later conflict admits none, the planner goes back to the
+    # latest decision and takes its next window (at most max_backtracks times)
+    stack: list[tuple[JointTrajectory, Iterator[DetourSolution], DetourReport]] = []
     initial: list[str] = []
     reason = ""
-    iterations = 0
-    for iterations in range(1, o.max_iterations + 1):
+    iterations = backtracks = 0
+    while True:
         times = traj.times(o.rate)
         conflicts = find_conflicts(evaluator, times, traj.at(times))
-        if iterations == 1:
+        if iterations == 0:
             initial = [c.describe(scenario) for c in conflicts]
         if not conflicts:
             break
-        conflict = conflicts[0]
-        try:
-            sol = optimize_detour(evaluator, traj, conflict, o.rate)
-        except ValueError as exc:
-            reason = f"cannot avoid {conflict.describe(scenario)}: {exc}"
+        if len(stack) >= o.max_iterations:
+            reason = f"conflicts remain after {o.max_iterations} detours"
             break
+        iterations += 1
+        conflict = conflicts[0]
+        candidates = detour_candidates(evaluator, traj, conflict, o.rate, conflicts)
+        sol = next(candidates, None)
+        while sol is None and stack and backtracks < o.max_backtracks:
+            backtracks += 1
+            traj, candidates, _ = stack.pop()
+            sol = next(candidates, None)
         if sol is None:
             tried = ", ".join(f"{a:g}" for a in o.amplitude_schedule())
             t_star = scenario.avoidance_duration
             reason = (f"no feasible detour for {conflict.describe(scenario)} "
-                      f"(windows of {t_star:g}, {t_star / 2:g} and {t_star / 4:g} s at 3 "
-                      f"placements each; tried L = {tried} with |weights| <= "
-                      f"{o.weight_bound():g})")
+                      f"(windows of {t_star / 4:g} to {2 * t_star:g} s around it and "
+                      f"around its cluster; tried L = {tried} with |weights| <= "
+                      f"{o.weight_bound():g}; {backtracks} backtracks)")
             break
+        report = DetourReport(sol.detour.start_time, sol.detour.duration,
+                              sol.detour.amplitude, tuple(sol.detour.weights.tolist()),
+                              sol.conflict.describe(scenario), sol.length, sol.mean_kci,
+                              sol.tried)
+        stack.append((traj, candidates, report))
         traj = traj.with_detours([*traj.detours, sol.detour])
-        reports.append(DetourReport(sol.detour.start_time, sol.detour.duration,
-                                    sol.detour.amplitude, tuple(sol.detour.weights.tolist()),
-                                    conflict.describe(scenario), sol.length, sol.mean_kci,
-                                    sol.tried))
-    else:
-        reason = f"conflicts remain after {o.max_iterations} detours"
+    reports = [entry[2] for entry in stack]
     ok, why, checks, stats = verify(scenario, traj)
     success = ok and not reason
     if not ok:
         reason = "; ".join(filter(None, [reason, why]))
     return PlanResult(success=success, scenario=scenario, trajectory=traj, detours=reports,
-                      reason=reason, iterations=iterations,
+                      reason=reason, iterations=iterations, backtracks=backtracks,
                       wall_time=time.perf_counter() - t_begin, fk=o.fk,
                       initial_conflicts=initial, verification=checks, stats=_public(stats),
                       baseline=base_stats)

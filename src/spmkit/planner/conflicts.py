@@ -78,6 +78,13 @@ class PathEvaluator:
             return self.model.solve(theta, s.working_mode, on_invalid="nan")
         return self.model.predict(theta, s.working_mode)
 
+    def poses_many(self, paths: Array) -> Array:
+        """Poses (C, N, 3) of C joint paths (C, N, 3), each starting near the scenario start
+        (the exact FK tracks the assembly mode along each path separately)."""
+        if self.fk != "exact":
+            return self.poses(paths.reshape(-1, 3)).reshape(paths.shape)
+        return np.stack([self.poses(p) for p in paths]) if len(paths) else paths.copy()
+
     def margins(self, poses: Array) -> Array:
         """Clearance margins (N, n_balls): distance - radius - clearance (rad); < 0 violates."""
         o = self.scenario.options

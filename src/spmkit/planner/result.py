@@ -60,6 +60,7 @@ class PlanResult:
     detours: list[DetourReport]
     reason: str = ""
     iterations: int = 0
+    backtracks: int = 0
     wall_time: float = 0.0
     fk: str = "exact"
     initial_conflicts: list[str] = field(default_factory=list)
@@ -74,7 +75,8 @@ class PlanResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"success": self.success, "reason": self.reason, "fk": self.fk,
-                "iterations": self.iterations, "wall_time_s": self.wall_time,
+                "iterations": self.iterations, "backtracks": self.backtracks,
+                "wall_time_s": self.wall_time,
                 "scenario": self.scenario.to_dict(),
                 "trajectory": self.trajectory.to_dict(),
                 "detours": [d.to_dict() for d in self.detours],

@@ -61,7 +61,8 @@ _MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_du
 _BALL = {"center", "radius", "name"}
 _LIMITS = {"max_velocity", "max_acceleration", "max_jerk"}
 _PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
-            "rate", "max_weight", "amplitudes", "kci_length_tolerance", "max_iterations"}
+            "rate", "max_weight", "amplitudes", "kci_length_tolerance", "max_iterations",
+            "max_backtracks"}
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,7 @@ class PlannerOptions:
     amplitudes: tuple[float, ...] | None = None
     kci_length_tolerance: float = 0.10
     max_iterations: int = 12
+    max_backtracks: int = 16
 
     def weight_bound(self) -> float:
         """Bound on |alpha|, |beta|, |gamma| (0.1 for paper scaling, 1 for absolute)."""
@@ -364,11 +366,12 @@ class _Parser:
         for key in ("rate", "max_weight", "kci_length_tolerance"):
             if key in popts:
                 kw[key] = self.number(popts[key], f"planner.{key}", positive=True)
-        if "max_iterations" in popts:
-            v = popts["max_iterations"]
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise self.fail("planner.max_iterations", f"must be an integer >= 1, got {v!r}")
-            kw["max_iterations"] = v
+        for key, least in (("max_iterations", 1), ("max_backtracks", 0)):
+            if key in popts:
+                v = popts[key]
+                if isinstance(v, bool) or not isinstance(v, int) or v < least:
+                    raise self.fail(f"planner.{key}", f"must be an integer >= {least}, got {v!r}")
+                kw[key] = v
         if "amplitudes" in popts:
             a = popts["amplitudes"]
             if not isinstance(a, list) or not a:

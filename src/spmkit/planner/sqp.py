@@ -1,36 +1,39 @@
 """One avoidance detour by SQP (paper Sec. 7): weights (alpha, beta, gamma) at increasing L.
 
-For a conflict, the window ``[t0*, t0* + T*]`` is centred on the time ``t_c`` of
-closest approach (in joint space, near the conflict) of the current path to the
-conflict's joint-space position ``theta_ref``: the IK of an obstacle's centre;
-for a singular point (whose IK is meaningless) or a KCI conflict, the path
-point of the worst violation.  For each amplitude L of the schedule
-(the paper starts at L = 0 and increases it while a collision remains),
-``scipy.optimize.minimize(method="SLSQP")`` finds the weights, bounded by
+For a conflict, windows ``[t0*, t0* + T*]`` are tried in the order of
+:func:`_placements` (centred on the time ``t_c`` of closest approach, in joint
+space, of the current path to the conflict's joint-space position
+``theta_ref``; or on a cluster of conflicts; shorter, then longer windows).
+``theta_ref`` is the IK of an obstacle's centre; for a singular point (whose IK
+is meaningless) or a KCI conflict, the path point of the worst violation.
+
+In a window the path is ``base + S*(tau*) D`` with the peak deflection ``D = L
+w * gain`` (Eq. 16: ``gain`` is the stroke ``theta_F - theta_I``, or ones with
+absolute scaling).  For each amplitude L of the schedule (the paper starts at
+L = 0 and increases it while a collision remains),
+``scipy.optimize.minimize(method="SLSQP")`` finds the deflection, bounded by
 ``|w_j| <= max_weight``, that
 
-* minimise the detour length inside the window (Eqs. 17-18; or Eq. 13's
+* minimises the detour length inside the window (Eqs. 17-18; or Eq. 13's
   three-segment form ``|L1| + |L2| + |L3|``: window start to the crossing of P,
   the in-plane offset of that crossing from ``theta_ref``, crossing to window end),
 * subject to the plane of Eq. (14), ``n . (theta_new(t_c) - theta_ref) = 0`` with
   ``n`` the unit tangent of the path at ``t_c`` (the new path meets P at the time
   the old path did: the deflection is perpendicular to the motion),
 * and clearance ``>= radius + margin`` to every ball and ``KCI >= min_kci`` at
-  every window sample -- except where a violation of the current path runs across
-  a window edge (S* vanishes there, so no detour in this window can clear it):
-  there the detour must only not make it worse, and a later window handles it.
+  every window sample.
 
-SLSQP runs from several starts (deflections of maximal size in the plane P, to
-both sides).  Among the feasible local optima the planner keeps, as the paper,
-the one of highest mean KCI in the window among those at most
-``kci_length_tolerance`` longer than the shortest.  The first L with a feasible
-solution ends the search.
+SLSQP starts from the best points of a polar grid of deflections in the plane
+P, evaluated in one batch; the first L with a feasible detour ends the search.
+Among the feasible detours the planner keeps, as the paper, the one of highest
+mean KCI in the window among those at most ``kci_length_tolerance`` longer than
+the shortest.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,7 +44,7 @@ from ..trajectory.joint import Detour, JointTrajectory
 from ..trajectory.profiles import avoidance_term
 from .conflicts import Conflict, PathEvaluator
 
-__all__ = ["DetourSolution", "optimize_detour", "place_window"]
+__all__ = ["DetourSolution", "detour_candidates", "optimize_detour", "place_window"]
 
 Array = NDArray[np.float64]
 SAFETY = 2e-3  # rad (and KCI units): extra margin at planning samples, for between-sample motion
@@ -113,41 +116,92 @@ def _reference(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Confli
     return t_c, ref, n
 
 
-def optimize_detour(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
-                    rate: float) -> DetourSolution | None:
-    """Find the detour that removes ``conflict`` from ``traj`` (None if nothing works).
+def _placements(conflict: Conflict, conflicts: Sequence[Conflict], t_c: float,
+                t_star: float) -> list[tuple[float, float]]:
+    """Candidate windows (centre, length) for ``conflict``, in the order they are tried.
 
-    Windows are tried in order: length T* centred on the closest approach (the
-    paper), the same shifted by -T*/4 and +T*/4, then the same three placements
-    with T*/2 and T*/4 (an extension: when conflicts cluster closer than T*, one
-    hump cannot clear them all, shorter windows can take them one at a time).
+    1. T* centred on the closest approach (the paper), then shifted by -T*/4, +T*/4;
+    2. T* centred on a *cluster*: this conflict and the later ones it can cover
+       (their span at most 0.9 T*), so one hump clears them together;
+    3. the same with T*/2 and T*/4 (conflicts taken one at a time);
+    4. 1.5 T* and 2 T* on the clusters they can cover (the last resort: a wider
+       hump for balls crowded closer than one T* window can clear).
+    """
+    later = sorted({c.t_end for c in conflicts if c.t_start >= conflict.t_start - 1e-12}
+                   | {conflict.t_end})
+
+    def clusters(length: float) -> list[tuple[float, float]]:
+        ends = [e for e in later if e - conflict.t_start <= 0.9 * length]
+        return [(0.5 * (conflict.t_start + e), length) for e in ends[::-1]]
+
+    out: list[tuple[float, float]] = []
+    for factor in (1.0, 0.5, 0.25):
+        length = t_star * factor
+        out += [(t_c, length), (t_c - 0.25 * length, length), (t_c + 0.25 * length, length)]
+        if factor == 1.0:
+            out += clusters(length)
+    for factor in (1.5, 2.0):
+        out += clusters(t_star * factor) + [(t_c, t_star * factor)]
+    return out
+
+
+def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
+                      rate: float, conflicts: Sequence[Conflict] = ()) -> Iterator[DetourSolution]:
+    """The detours that remove ``conflict`` from ``traj``, one per window that admits one.
+
+    Lazily, in the order of :func:`_placements` (``conflicts``, all the conflicts
+    of ``traj``, define the clusters); the planner takes the first and comes
+    back for the next when a later conflict cannot be solved after it.
     """
     s = evaluator.scenario
     times = traj.times(rate)
     theta = traj.at(times)
     t_c, ref, n = _reference(evaluator, traj, conflict, times, theta)
-    lengths = [s.avoidance_duration * f for f in (1.0, 0.5, 0.25)]
     seen: set[tuple[float, float]] = set()
-    for length in lengths:
-        for shift in (0.0, -0.25, 0.25):
-            try:
-                t0, t_star = place_window(t_c + shift * length, length, traj)
-            except ValueError:
-                continue
-            key = (round(t0, 9), round(t_star, 9))
-            if key in seen:
-                continue
-            seen.add(key)
-            sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n)
-            if isinstance(sol, DetourSolution):
-                return sol
-    return None
+    for centre, length in _placements(conflict, conflicts, t_c, s.avoidance_duration):
+        try:
+            t0, t_star = place_window(centre, length, traj)
+        except ValueError:
+            continue
+        key = (round(t0, 6), round(t_star, 6))
+        if key in seen:
+            continue
+        seen.add(key)
+        sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n)
+        if isinstance(sol, DetourSolution):
+            yield sol
+
+
+def optimize_detour(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
+                    rate: float, conflicts: Sequence[Conflict] = ()) -> DetourSolution | None:
+    """The first detour of :func:`detour_candidates` (None if no window admits one)."""
+    return next(detour_candidates(evaluator, traj, conflict, rate, conflicts), None)
+
+
+def _plane_basis(n: Array, away: Array) -> tuple[Array, Array]:
+    """Orthonormal (e1, e2) spanning the plane normal to ``n``; e1 along ``away`` if it can."""
+    away = away - n * (n @ away)
+    if np.linalg.norm(away) > 1e-9:
+        e1 = away / np.linalg.norm(away)
+    else:
+        e1 = np.cross(n, np.eye(3)[int(np.argmin(np.abs(n)))])
+        e1 /= np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
 
 
 def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
                   rate: float, t0: float, t_star: float, t_c: float, ref: Array,
                   n: Array) -> DetourSolution | list[tuple[float, int, int]]:
-    """SQP over the L schedule in one window: the solution, or what was tried."""
+    """Screen, then SQP over the L schedule in one window: the solution, or what was tried.
+
+    The window's path is ``base + S*(tau*) D`` with the peak deflection
+    ``D = L w * gain`` (``gain`` = the stroke for the paper's scaling, ones for
+    absolute scaling), so a deflection ``D`` is reachable at every ``L >=
+    max_j |D_j| / (w_max |gain_j|)``.  The plane of Eq. (14) is linear in ``D``.
+    A polar grid of deflections in that plane is evaluated in one batch; at
+    each L of the schedule (ascending) the feasible grid points reachable at
+    that L seed SLSQP, and the first L with a feasible detour ends the search.
+    """
     s = evaluator.scenario
     o = s.options
     wt = np.linspace(t0, t0 + t_star, max(int(np.ceil(t_star * rate)) + 1, 9))
@@ -155,132 +209,139 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     base_c = traj.at(t_c)
     shape = avoidance_term((wt - t0) / t_star)[:, None]  # S*(tau*) at the window samples
     shape_c = float(avoidance_term((t_c - t0) / t_star))
+    if shape_c < 0.05:  # the closest approach is at the window's edge: S* cannot move it
+        return []
     wmax = o.weight_bound()
-    stroke = traj.stroke
-    gain_unit = stroke if o.scaling == "paper" else np.ones(3)  # per-joint factor of L w
+    gain = np.abs(traj.stroke) if o.scaling == "paper" else np.ones(3)
+    sign = np.where(traj.stroke < 0, -1.0, 1.0) if o.scaling == "paper" else np.ones(3)
+    schedule = sorted(o.amplitude_schedule())
     min_kci = o.min_kci
     evaluations = 0
-    # starts: maximal deflections in the plane P, to both sides
-    away = base_c - ref
-    away -= n * (n @ away)
-    e1 = away / np.linalg.norm(away) if np.linalg.norm(away) > 1e-9 else None
-    if e1 is None:
-        helper = np.eye(3)[int(np.argmin(np.abs(n)))]
-        e1 = np.cross(n, helper)
-        e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
-    directions = [e1, -e1, e2, -e2, (e1 + e2) / np.sqrt(2), (e1 - e2) / np.sqrt(2)]
 
-    def path(w: Array, amplitude: float) -> Array:
-        return base + shape * (amplitude * w * gain_unit)
-
-    # what the window must achieve, ball by ball: clear every violation that lies inside
-    # it; a violation run that crosses a window edge (S* = 0 there) cannot be cleared by
-    # this window, so there the detour must only not make it worse (a later window will)
+    # what the window must achieve. S* vanishes at the window's edges and windows never
+    # overlap, so the path at an edge sample is final: a window whose edge lies in a
+    # violation can never clear it (a dead end, refused at once). Inside, every sample
+    # needs SAFETY of margin, except where the current path has less without violating
+    # (near the edges S* cannot add any): there it must keep what it has.
     base_poses = evaluator.poses(base)
     base_margins = evaluator.margins(base_poses)  # (samples, balls)
-    floor = np.zeros_like(base_margins)
-    for b in range(base_margins.shape[1]):
-        bad = base_margins[:, b] < 0
-        if bad[0] or bad[-1]:
-            floor[:, b] = np.where(bad, np.maximum(base_margins[:, b], -1e3), 0.0)
-    base_kci = evaluator.kci(base_poses)
-    kci_floor = np.full(len(wt), min_kci if min_kci is not None else -np.inf)
-    if min_kci is not None:
-        low = base_kci < min_kci
-        if low[0] or low[-1]:
-            kci_floor = np.where(low, np.maximum(base_kci, -1e3), min_kci)
+    base_kci = evaluator.kci(base_poses) if min_kci is not None else np.ones(len(wt))
+    edges = np.r_[base_margins[[0, -1]].ravel(), base_kci[[0, -1]] - (min_kci or 0.0)]
+    if (edges < 0).any() or not np.isfinite(edges).all():
+        return []
+    need_margin = np.where(base_margins < 0, SAFETY, np.minimum(base_margins, SAFETY))
+    need_kci = (min_kci + np.where(base_kci < min_kci, SAFETY,
+                                   np.minimum(base_kci - min_kci, SAFETY))
+                if min_kci is not None else None)
 
-    def evaluate(w: Array, amplitude: float) -> tuple[Array, Array, Array]:
+    def measure(deflections: Array) -> tuple[Array, Array, Array, Array]:
+        """For deflections (C, 3): constraint values (C, M), length, mean KCI, min margin."""
         nonlocal evaluations
-        evaluations += 1
-        th = path(w, amplitude)
-        poses = evaluator.poses(th)
-        excess = evaluator.margins(poses) - floor  # >= 0 required
-        margins = excess.min(axis=1) if len(s.balls) else np.full(len(th), 1.0)
-        kci = evaluator.kci(poses)
-        return th, margins, kci
+        evaluations += len(deflections)
+        paths = base + shape * deflections[:, None, :]  # (C, N, 3)
+        poses = evaluator.poses_many(paths)
+        margins = evaluator.margins(poses.reshape(-1, 3)).reshape(*paths.shape[:2], -1)
+        cons = ((margins - need_margin).min(axis=2) if margins.shape[2]
+                else np.ones(paths.shape[:2]))
+        kci = evaluator.kci(poses.reshape(-1, 3)).reshape(paths.shape[:2])
+        if need_kci is not None:
+            cons = np.concatenate([cons, kci - need_kci], axis=1)
+        cons = np.where(np.isfinite(cons), cons, -10.0)
+        length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
+        if o.objective == "three-segment":
+            cross = base_c + shape_c * deflections
+            length = (np.linalg.norm(cross - paths[:, 0], axis=1)
+                      + np.linalg.norm(cross - ref, axis=1)
+                      + np.linalg.norm(paths[:, -1] - cross, axis=1))
+        low = margins.min(axis=(1, 2)) if margins.shape[2] else np.full(len(paths), np.inf)
+        return cons, length, kci.mean(axis=1), low
+
+    def needed(deflections: Array) -> Array:
+        """Smallest L of the schedule that reaches each deflection (C,) (inf if none)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(np.abs(deflections) > 1e-15,
+                             np.abs(deflections) / (wmax * gain), 0.0).max(axis=1)
+        idx = np.searchsorted(schedule, ratio * (1 - 1e-12))
+        return np.where(idx < len(schedule), np.asarray(schedule + [np.inf])[idx], np.inf)
+
+    # the plane of Eq. (14): n . (base_c + shape_c D - ref) = 0, i.e. D = D0 + a e1 + b e2
+    d0 = n * (n @ (ref - base_c)) / shape_c
+    e1, e2 = _plane_basis(n, base_c - ref)
+    radii = np.geomspace(0.005, 1.5, 20)
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    grid = (radii[:, None, None] * (np.cos(angles)[None, :, None] * e1
+                                    + np.sin(angles)[None, :, None] * e2)).reshape(-1, 3)
+    cands = d0 + np.concatenate([np.zeros((1, 3)), grid])
+    reach = needed(cands)
+    cons, length, _, _ = measure(cands)
+    worst = cons.min(axis=1)
+
+    def sqp(d_start: Array, amplitude: float) -> Array | None:
+        """SLSQP from a deflection at ``amplitude``: the feasible optimum, or None."""
+        bound = wmax * amplitude * gain
+        cache: dict[bytes, tuple[Array, Array]] = {}
+
+        def ev(d: Array) -> tuple[Array, Array]:
+            key = np.asarray(d, float).tobytes()
+            if key not in cache:
+                c, ln, _, _ = measure(np.asarray(d, float)[None])
+                cache[key] = (c[0], ln)
+            return cache[key]
+
+        res = minimize(lambda d: float(ev(d)[1][0]), np.clip(d_start, -bound, bound),
+                       method="SLSQP", bounds=list(zip(-bound, bound, strict=True)),
+                       constraints=[{"type": "eq",
+                                     "fun": lambda d: float(n @ (base_c + shape_c * d - ref))},
+                                    {"type": "ineq", "fun": lambda d: ev(d)[0]}],
+                       options={"maxiter": 60, "ftol": 1e-10})
+        d = np.clip(res.x, -bound, bound)
+        plane_ok = abs(n @ (base_c + shape_c * d - ref)) < 1e-6 * (1 + np.linalg.norm(ref))
+        return d if plane_ok and np.all(ev(d)[0] >= -1e-9) else None
+
+    def diverse(order: Array, k: int = 2) -> list[int]:
+        """Up to ``k`` candidates from ``order``, at least 60 degrees apart in the plane."""
+        chosen: list[int] = []
+        for i in order:
+            u = cands[i] - d0
+            if all(np.dot(u, cands[j] - d0) <= 0.5 * np.linalg.norm(u)
+                   * np.linalg.norm(cands[j] - d0) for j in chosen):
+                chosen.append(int(i))
+            if len(chosen) == k:
+                break
+        return chosen
 
     tried: list[tuple[float, int, int]] = []
     best = None
-    schedule = list(o.amplitude_schedule())
-    # With |w| bounded, the deflections reachable at L grow with L. The paper
-    # increases L until the collision is gone; when the smallest L fails, the
-    # largest is tried next: if even it fails, no L can work in this window.
-    order = schedule[:1] + schedule[-1:] + schedule[1:-1] if len(schedule) > 2 else schedule
-    for amplitude in order:
-        if len(tried) == 2 and tried[-1][0] == schedule[-1] and not tried[-1][2]:
-            break  # infeasible at the largest L: give up this window
-        cache: dict[bytes, tuple[Array, Array, Array]] = {}
-
-        def ev(w: Array, amplitude: float = amplitude,
-               cache: dict[bytes, Any] = cache) -> tuple[Array, Array, Array]:
-            key = np.asarray(w, float).tobytes()
-            if key not in cache:
-                cache[key] = evaluate(np.asarray(w, float), amplitude)
-            return cache[key]
-
-        def objective(w: Array, amplitude: float = amplitude) -> float:
-            th = ev(w)[0]
-            if o.objective == "length":
-                return float(np.sum(np.linalg.norm(np.diff(th, axis=0), axis=1)))
-            cross = base_c + shape_c * amplitude * w * gain_unit
-            return float(np.linalg.norm(cross - th[0]) + np.linalg.norm(cross - ref)
-                         + np.linalg.norm(th[-1] - cross))
-
-        def plane(w: Array, amplitude: float = amplitude) -> float:
-            return float(n @ (base_c + shape_c * amplitude * w * gain_unit - ref))
-
-        def clearance(w: Array) -> Array:
-            _, margins, kci = ev(w)
-            out = margins - SAFETY
-            if min_kci is not None:
-                out = np.concatenate([out, kci - kci_floor - SAFETY])
-            return np.where(np.isfinite(out), out, -10.0)
-
-        # starts: maximal deflections in the plane P, to both sides; above the smallest L
-        # also the deflections the smallest L allowed (and their geometric mean), so a
-        # larger L never loses the small detours a smaller L could reach
-        ratio = schedule[0] / amplitude
-        fractions = (1.0,) if ratio >= 1.0 else (1.0, float(np.sqrt(ratio)), ratio)
-        starts = []
-        for d in directions:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                limit = np.where(np.abs(d) > 1e-12,
-                                 wmax * amplitude * np.abs(gain_unit) / np.abs(d), np.inf)
-            m = float(np.min(limit))
-            if np.isfinite(m) and m > 0:
-                for frac in fractions:
-                    w0 = np.clip(frac * m * d / (amplitude * np.where(gain_unit != 0,
-                                                                       gain_unit, 1.0)),
-                                 -wmax, wmax)
-                    starts.append(w0)
-        feasible = []
-        for w0 in starts:
-            res = minimize(objective, w0, method="SLSQP", bounds=[(-wmax, wmax)] * 3,
-                           constraints=[{"type": "eq", "fun": plane},
-                                        {"type": "ineq", "fun": clearance}],
-                           options={"maxiter": 60, "ftol": 1e-10})
-            w = np.clip(res.x, -wmax, wmax)
-            c = clearance(w)
-            if np.all(c >= -1e-9) and abs(plane(w)) < 1e-6 * (1 + np.linalg.norm(ref)):
-                _, margins, kci = ev(w)
-                feasible.append((objective(w), float(np.mean(kci)), w, float(margins.min())))
-        tried.append((amplitude, len(starts), len(feasible)))
-        if not feasible:
+    for amplitude in schedule:
+        ok = np.flatnonzero((worst >= 0) & (reach <= amplitude))
+        if not len(ok):
+            tried.append((amplitude, 0, 0))
             continue
-        shortest = min(f[0] for f in feasible)
-        near = [f for f in feasible if f[0] <= shortest * (1 + o.kci_length_tolerance)]
-        length, mean_kci, w, min_margin = max(near, key=lambda f: f[1])
-        found = (amplitude, length, mean_kci, w, min_margin)
-        if amplitude == schedule[-1] and len(schedule) > 2 and len(tried) == 2:
-            best = found  # feasible at the largest L: now look for the smallest that works
-            continue
-        best = found
+        starts = diverse(ok[np.argsort(length[ok])])
+        found = [cands[i] for i in starts]  # the grid points are feasible themselves
+        found += [d for d in (sqp(cands[i], amplitude) for i in starts) if d is not None]
+        tried.append((amplitude, len(starts), len(found)))
+        best = (amplitude, np.array(found))
         break
     if best is None:
-        return tried
-    amplitude, length, mean_kci, w, min_margin = best
-    detour = Detour(t0, t_star, amplitude, w, scaling=o.scaling)
-    return DetourSolution(detour, conflict, length, mean_kci, min_margin, tuple(tried),
-                          evaluations)
+        # no grid point is feasible: polish the least infeasible ones at the largest L
+        top = schedule[-1]
+        ok = np.flatnonzero(reach <= top)
+        starts = diverse(ok[np.argsort(-worst[ok])], 1)
+        found = [d for d in (sqp(cands[i], top) for i in starts) if d is not None]
+        tried.append((top, len(starts), len(found)))
+        if not found:
+            return tried
+        found_arr = np.array(found)
+        best = (float(needed(found_arr).min()), found_arr)
+        found_arr = found_arr[needed(found_arr) <= best[0]]
+        best = (best[0], found_arr)
+    amplitude, found_arr = best
+    _, f_len, f_kci, f_low = measure(found_arr)
+    near = np.flatnonzero(f_len <= f_len.min() * (1 + o.kci_length_tolerance))
+    pick = int(near[np.argmax(f_kci[near])])  # the paper: prefer the higher mean KCI
+    d = found_arr[pick]
+    w = d * sign / (amplitude * np.where(gain > 0, gain, 1.0))
+    detour = Detour(t0, t_star, amplitude, np.clip(w, -wmax, wmax), scaling=o.scaling)
+    return DetourSolution(detour, conflict, float(f_len[pick]), float(f_kci[pick]),
+                          float(f_low[pick]), tuple(tried), evaluations)

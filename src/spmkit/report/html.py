@@ -61,7 +61,7 @@ figure {{ display: inline-block; margin: 0.5em; }} img {{ max-width: 520px; }}
 <p>{html.escape(sc.get("description", ""))}</p>
 <p class="{"ok" if plan["success"] else "bad"}"><b>{html.escape(status)}</b> &mdash;
 FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_s"]:.3f} s;
-{plan["iterations"]} iterations; spmkit {__version__}.</p>
+{plan["iterations"]} iterations, {plan.get("backtracks", 0)} backtracks; spmkit {__version__}.</p>
 <h2>Detours (Eq. 16)</h2>
 {_table(detours, ["#", "t0* [s]", "T* [s]", "L", "alpha", "beta", "gamma", "mean KCI (window)",
                   "avoids"])}
