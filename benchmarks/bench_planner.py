@@ -70,6 +70,9 @@ def valid_dense(s: Scenario, times: np.ndarray, theta: np.ndarray) -> tuple[bool
 def ompl_plan(s: Scenario, timeout: float = 2.0) -> dict:
     from ompl import base as ob
     from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)  # OMPL's C++ info lines would drown the table
 
     space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
@@ -119,8 +122,10 @@ def ompl_plan(s: Scenario, timeout: float = 2.0) -> dict:
 
 def ours(s: Scenario) -> dict:
     r = plan(s)
-    out = {"success": r.success, "time": r.wall_time, "c3": r.verification.get("c3_continuous",
-                                                                            False)}
+    out = {"success": r.success, "time": r.wall_time,
+           "c3": r.verification.get("c3_continuous", False),
+           "extended": r.backtracks > 0 or any(d.duration != s.avoidance_duration
+                                               for d in r.detours)}
     if r.success:
         out["length"] = r.stats["joint_path_length"]
         out["min_kci"] = r.stats["min_kci"]
@@ -157,6 +162,9 @@ def main() -> None:
         med_k = statistics.median(r["min_kci"] for r in ok) if ok else float("nan")
         print(f"| {name} | {len(ok)}/{len(rows)} | {med_t:.3f} | {med_l:.4f} (the {len(both)} "
               f"solved by both) | {med_k:.4f} | {sum(r['c3'] for r in ok)}/{len(ok)} |")
+    ext = sum(r["extended"] for r in res["spmkit"])
+    print(f"\nspmkit used backtracking or a window other than T* in {ext}/{args.n} scenarios; "
+          f"slowest plan {max(r['time'] for r in res['spmkit']):.2f} s")
 
 
 if __name__ == "__main__":

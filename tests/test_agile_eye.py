@@ -133,6 +133,34 @@ def test_fk_path_rejects_coarse_sampling():
         robot.fk_path(robot.ik(euler), [0.0, 1.0, 0.0])
 
 
+def test_fk_path_batch_equals_one_path_at_a_time_and_nans_only_bad_paths(rng):
+    # 5 smooth random Euler paths (2 x 5 batch with a broadcast start), each tracked alone
+    t = np.linspace(0, 1, 400)[:, None]
+    e0, e1 = random_euler(rng, 10), random_euler(rng, 10)
+    euler = (e0[:, None] + t * (e1 - e0)[:, None]).reshape(2, 5, 400, 3)
+    theta = robot.ik(euler, 3)
+    starts = robot.fk(theta[..., 0, :])[..., 1, :]  # start every path in assembly mode 1
+    batch, labels = robot.fk_path(theta, starts, return_modes=True)
+    assert batch.shape == (2, 5, 400, 3) and labels.shape == (2, 5, 400)
+    for i in range(2):
+        for j in range(5):
+            one, lab = robot.fk_path(theta[i, j], starts[i, j], return_modes=True)
+            np.testing.assert_array_equal(batch[i, j], one)
+            np.testing.assert_array_equal(labels[i, j], lab)
+    # a path with a jump: raises naming the path, or is NaN (mode -1) with the others intact
+    bad = theta.copy()
+    bad[1, 2, 200:] += np.array([0.0, 0.0, 2.0])
+    with pytest.raises(AssemblyModeJumpError, match=r"samples 199 and 200 of path \(1, 2\)"):
+        robot.fk_path(bad, starts)
+    got, lab = robot.fk_path(bad, starts, on_invalid="nan", return_modes=True)
+    assert np.isnan(got[1, 2]).all() and (lab[1, 2] == -1).all()
+    keep = np.ones((2, 5), bool)
+    keep[1, 2] = False
+    np.testing.assert_array_equal(got[keep], batch[keep])
+    with pytest.raises(InvalidInputError, match="does not broadcast"):
+        robot.fk_path(theta, np.zeros((3, 3)))
+
+
 # ------------------------------------------------------------- Jacobians
 def _rotvec_perturb(euler, omega, h):
     """Pose after rotating by h * omega (base frame)."""

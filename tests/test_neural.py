@@ -74,6 +74,20 @@ def test_network_applies_mapminmax_both_ways():
     np.testing.assert_allclose(net(np.array([[0.0], [5.0], [10.0]]))[:, 0], [-2, 0, 2])
 
 
+def test_atan2_output_layer_is_atan2_of_unit_pairs():
+    # 1 input -> 2 purelin units (a, b) -> angle atan2(a, b); no output scaling
+    w = np.array([[3.0], [1.0]])  # a = 3 x, b = x + 0.5
+    net = CascadeNetwork((1, 2), [(w, np.array([0.0, 0.5]))], np.array([[-1.0], [1.0]]),
+                         np.array([[-np.pi], [np.pi]]), outputs="atan2")
+    x = np.array([[-0.9], [0.1], [0.8]])
+    np.testing.assert_allclose(net(x)[:, 0], np.arctan2(3 * x[:, 0], x[:, 0] + 0.5),
+                               rtol=1e-15)
+    assert net.n_outputs == 1 and net.describe()["outputs"] == "atan2"
+    with pytest.raises(InvalidInputError, match="two units per output"):
+        CascadeNetwork((1, 3), [(np.zeros((3, 1)), np.zeros(3))], np.array([[0.0], [1.0]]),
+                       np.array([[0.0], [1.0]]), outputs="atan2")
+
+
 def test_network_validates_its_weights():
     with pytest.raises(InvalidInputError, match="do not fit"):
         bad = [(np.zeros((4, 3)), np.zeros(4)), (np.zeros((3, 4)), np.zeros(3))]  # cascade: 3+4
@@ -122,6 +136,27 @@ def test_lm_trainer_on_fk_data_reaches_a_stated_loss_and_is_reproducible():
     assert hist.stop_reason in ("validation", "max_epochs", "mu_max", "min_grad")
     again, _ = training.train_network(x, y, hidden=(10, 5), seed=2, test=(xt, yt), max_epochs=60)
     np.testing.assert_array_equal(net(xt), again(xt))
+
+
+def test_atan2_outputs_train_below_the_linear_layer_and_survive_save_load(tmp_path):
+    ds = make_dataset(robot, 600, seed=1)
+    x, y = ds.split(0)
+    xt, yt = ds.split(0, "test")
+    kw = {"hidden": (10, 5), "seed": 2, "features": "sincos", "max_epochs": 60,
+          "max_fail": 60, "test": (xt, yt)}
+    net, hist = training.train_network(x, y, outputs="atan2", **kw)
+    _, lin_hist = training.train_network(x, y, **kw)
+    assert net.layer_sizes == (6, 10, 5, 6) and net.n_outputs == 3
+    assert hist.train_mse[-1] < 2e-4  # stated loss (rad^2) after 60 LM epochs
+    assert min(hist.test_mse) < min(lin_hist.test_mse)
+    # the returned weights are those of the best validation epoch (LM early stopping)
+    best = int(np.argmin(hist.validation_mse))
+    np.testing.assert_allclose(np.mean((net(xt) - yt) ** 2), hist.test_mse[best], rtol=1e-9)
+    model = NeuralFK(robot, dict.fromkeys(range(8), net), ds.workspace, {})
+    back = NeuralFK.load(model.save(tmp_path / "a.npz"))
+    np.testing.assert_array_equal(back.predict(robot.ik(ds.euler, 3), 3),
+                                  model.predict(robot.ik(ds.euler, 3), 3))
+    assert back.networks[0].outputs == "atan2"
 
 
 # ------------------------------------------------------------------ model files

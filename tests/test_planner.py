@@ -167,37 +167,37 @@ def _independently_clear(r):
             and robot.kci(poses).min() >= s.options.min_kci)
 
 
-# two balls (benchmark scenario 14): the first conflict's own window leaves the second
-# unsolvable; going back and moving the first window solves both
-TWO_BALLS = ([-0.47618537835147384, -0.106269203563338, 0.044888469436185074],
-             [0.5406962483357685, 0.08863759725125607, -0.6071316267724466],
-             [((-0.4380887002059469, 0.16982471857809342, 0.2356531508966134), 0.0568460312),
-              ((-0.19963575288089824, -0.04498949678850301, -0.08273758097488322),
-               0.0362454193)])
+# three balls (benchmark scenario 11): the first conflict's own window leaves a later one
+# unsolvable; going back and moving the first window solves them all
+CROWDED = ([0.040170100887615634, -0.3856657510151881, 0.9945448190988845],
+           [0.6221170263810081, -1.0749373548340728, -1.0669685125808226],
+           [((-0.3554894136108725, -0.7058643527726053, 0.5598222107745497), 0.052273419602159615),
+            ((-0.27919905385252125, -0.7056761239725824, 0.5215675940712254), 0.0558418009426542),
+            ((0.07054410398203681, -0.7226731852170097, 0.3577707915081747), 0.0696809291432578)])
 
 
 def test_backtracking_solves_what_greedy_windows_cannot():
-    greedy = plan(_random_like(*TWO_BALLS, max_backtracks=0))
+    greedy = plan(_random_like(*CROWDED, max_backtracks=0))
     assert not greedy.success and "0 backtracks" in greedy.reason
     assert not _independently_clear(greedy)
-    r = plan(_random_like(*TWO_BALLS))
+    r = plan(_random_like(*CROWDED))
     assert r.success, r.reason
     assert r.backtracks >= 1 and r.to_dict()["backtracks"] == r.backtracks
     assert _independently_clear(r)
 
 
 def test_crowded_balls_use_a_cluster_window():
-    # six balls crowded in the middle of the motion (benchmark scenario 3): neither T*
+    # six balls crowded in the middle of the motion (benchmark scenario 4): neither T*
     # windows nor shorter ones clear them all; the last resort, one wider hump, does
     s = _random_like(
-        [-0.05434598458936546, 0.4794511507001818, 0.8740766770765724],
-        [1.2751360859546104, -0.335193977034997, -0.5999108972382218],
-        [((0.31609600522652764, 0.008208537596832384, 0.4330412151799139), 0.05155737630488748),
-         ((0.03934313409111218, -0.01509885288304751, 0.6880704473454868), 0.031134614604540842),
-         ((-0.17323587396263213, 0.11877085074601601, 0.8829861068915672), 0.032643299868962986),
-         ((-0.20746895675055957, 0.13726770058975044, 0.8965772168468104), 0.052489273689138284),
-         ((0.4137279144184651, 0.0855127581020555, 0.3294595855123296), 0.041533230280303104),
-         ((0.2969629910729773, 0.017625754632308376, 0.46400188718885765), 0.04651585370723571)])
+        [0.760939641901207, 0.32002827414939206, 0.11793357547877958],
+        [0.961215557212224, -0.8352864149914513, -0.7947039123042527],
+        [((-0.49146476216648355, 0.03000670556403553, 0.8232415193649737), 0.04661536149484899),
+         ((-0.4310423390839253, 0.0576114579303325, 0.8186603838685859), 0.04095396394398229),
+         ((-0.1469289564109067, 0.12304950556573965, 0.8109795532112977), 0.04523082033243558),
+         ((-0.24573447544393595, 0.11867046134612143, 0.8137571236952839), 0.04079347142003201),
+         ((-0.551671125973785, -0.01728866160247848, 0.8450539647728584), 0.04263774181470801),
+         ((-0.5508350356343159, -0.003965482709537137, 0.8270020062711335), 0.06702858308857676)])
     r = plan(s)
     assert r.success, r.reason
     assert _independently_clear(r)

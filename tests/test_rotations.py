@@ -60,6 +60,13 @@ def test_wrap_ranges(x):
     assert np.isclose(np.cos(2 * (h - x)), 1.0, atol=1e-12)
 
 
+def test_wrap_is_half_open_at_minus_pi_and_matches_the_modulo(rng):
+    np.testing.assert_array_equal(wrap_angle([-np.pi, np.pi, 3 * np.pi, -3 * np.pi]), np.pi)
+    x = rng.uniform(-100, 100, 100_000)
+    np.testing.assert_allclose(wrap_angle(x), np.pi - np.mod(np.pi - x, 2 * np.pi),
+                               rtol=0, atol=1e-13)
+
+
 def test_axis_angle_matches_scipy(rng):
     axis = rng.normal(size=(100, 3))
     axis /= np.linalg.norm(axis, axis=-1, keepdims=True)

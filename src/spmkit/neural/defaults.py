@@ -31,9 +31,10 @@ RECIPES: dict[str, dict[str, Any]] = {
                             "features": "angles", "n": 3000,
                             "description": "the paper's network and data trained like trainlm"},
     "best": {"trainer": "levenberg-marquardt", "hidden": (30, 15), "features": "sincos",
-             "n": 6000, "max_fail": 10, "max_epochs": 300,
-             "description": "cascade-forward with a fixed [sin, cos] input layer, 3-(6)-30-15-3, "
-                            "Levenberg-Marquardt, 6000 poses"},
+             "outputs": "atan2", "n": 6000, "max_fail": 10, "max_epochs": 500,
+             "description": "cascade-forward with a fixed [sin, cos] input layer and a fixed "
+                            "atan2 output layer (two purelin units per angle), "
+                            "3-(6)-30-15-(6)-3, Levenberg-Marquardt, 6000 poses"},
 }
 
 N_EVALUATION = 20_000  # fresh poses per working mode for the reported accuracy

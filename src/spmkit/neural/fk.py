@@ -77,7 +77,7 @@ class NeuralFK:
         if missing:
             raise InvalidInputError(f"no network for working modes {missing}")
         for m, net in networks.items():
-            if net.n_inputs != 3 or net.layer_sizes[-1] != 3:
+            if net.n_inputs != 3 or net.n_outputs != 3:
                 raise InvalidInputError(f"network of mode {m} must map 3 inputs to 3 outputs")
         self.robot = robot
         self.networks = {int(m): networks[m] for m in range(robot.n_working_modes)}

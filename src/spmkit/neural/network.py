@@ -11,6 +11,12 @@ the exact FK is a rational function of these (tan(theta) = N / D with N, D
 polynomial in the sines and cosines of the joint angles), which a small network
 fits far better than the raw angles.
 
+``outputs="atan2"`` adds a fixed last layer: the purelin layer has two units
+per output angle, ``(a_k, b_k)``, and the angle is ``atan2(a_k, b_k)`` (no
+output scaling).  The network may learn any pair along the angle's direction,
+e.g. the numerator and denominator ``N, D`` above, which stay smooth where the
+angle itself becomes steep (near the singular curves, where both vanish).
+
 The forward pass is written once over an array namespace ``xp`` (``numpy`` or
 ``jax.numpy``), so training (JAX) and inference (NumPy only) run the same code.
 """
@@ -29,15 +35,18 @@ __all__ = [
     "Architecture",
     "CascadeNetwork",
     "Features",
+    "Outputs",
     "forward",
     "input_features",
     "mapminmax",
+    "output_layer",
     "unmapminmax",
 ]
 
 Array = NDArray[np.float64]
 Architecture = Literal["cascade", "feedforward"]
 Features = Literal["angles", "sincos"]
+Outputs = Literal["linear", "atan2"]
 _BLOCK = 8192  # rows evaluated at a time by CascadeNetwork.__call__
 
 
@@ -56,6 +65,13 @@ def mapminmax(x: Any, lo: Any, hi: Any) -> Any:
 def unmapminmax(y: Any, lo: Any, hi: Any) -> Any:
     """Inverse of :func:`mapminmax`."""
     return (y + 1.0) * 0.5 * (hi - lo) + lo
+
+
+def output_layer(ys: Any, outputs: Outputs, target_range: Any, xp: Any = np) -> Any:
+    """The fixed output layer: ``unmapminmax`` of the purelin outputs, or ``atan2`` of pairs."""
+    if outputs == "linear":
+        return unmapminmax(ys, target_range[0], target_range[1])
+    return xp.arctan2(ys[..., 0::2], ys[..., 1::2])
 
 
 def layer_inputs(layer_sizes: tuple[int, ...], architecture: Architecture) -> list[list[int]]:
@@ -102,6 +118,10 @@ class CascadeNetwork:
     architecture : {"cascade", "feedforward"}
     info : dict
         Training metadata (trainer, seed, epochs, final MSE, ...).
+    features : {"angles", "sincos"}
+        The fixed input layer.
+    outputs : {"linear", "atan2"}
+        The fixed output layer (``"atan2"``: two purelin units per output angle).
     """
 
     layer_sizes: tuple[int, ...]
@@ -111,6 +131,7 @@ class CascadeNetwork:
     architecture: Architecture = "cascade"
     info: dict[str, Any] = field(default_factory=dict)
     features: Features = "angles"
+    outputs: Outputs = "linear"
 
     def __post_init__(self) -> None:
         self.layer_sizes = tuple(int(x) for x in self.layer_sizes)
@@ -120,6 +141,10 @@ class CascadeNetwork:
             raise InvalidInputError(f"unknown architecture {self.architecture!r}")
         if self.features not in ("angles", "sincos"):
             raise InvalidInputError(f"unknown input features {self.features!r}")
+        if self.outputs not in ("linear", "atan2"):
+            raise InvalidInputError(f"unknown output layer {self.outputs!r}")
+        if self.outputs == "atan2" and self.layer_sizes[-1] % 2:
+            raise InvalidInputError("an atan2 output layer needs two units per output")
         sources = layer_inputs(self.layer_sizes, self.architecture)
         if len(self.params) != len(self.layer_sizes) - 1:
             raise InvalidInputError("one (W, b) pair per layer is needed")
@@ -137,7 +162,7 @@ class CascadeNetwork:
         self.input_range = np.asarray(self.input_range, np.float64)
         self.target_range = np.asarray(self.target_range, np.float64)
         for name, rng, size in (("input_range", self.input_range, self.layer_sizes[0]),
-                                ("target_range", self.target_range, self.layer_sizes[-1])):
+                                ("target_range", self.target_range, self.n_outputs)):
             if rng.shape != (2, size) or not np.isfinite(rng).all() or not (rng[1] > rng[0]).all():
                 raise InvalidInputError(f"{name} must be (2, {size}) finite with min < max")
 
@@ -149,13 +174,18 @@ class CascadeNetwork:
         """Outputs (..., n_out) for inputs (..., n_in), in the training data's units."""
         x = np.asarray(x, dtype=np.float64)
         flat = x.reshape(-1, x.shape[-1])
-        y = np.empty((len(flat), self.layer_sizes[-1]))
+        y = np.empty((len(flat), self.n_outputs))
         for i in range(0, len(flat), _BLOCK):  # cache-sized blocks: the layers stay in cache
             xs = mapminmax(input_features(flat[i:i + _BLOCK], self.features),
                            self.input_range[0], self.input_range[1])
             ys = forward(self.params, xs, self.layer_sizes, self.architecture)
-            y[i:i + _BLOCK] = unmapminmax(ys, self.target_range[0], self.target_range[1])
-        return y.reshape(x.shape[:-1] + (self.layer_sizes[-1],))
+            y[i:i + _BLOCK] = output_layer(ys, self.outputs, self.target_range)
+        return y.reshape(x.shape[:-1] + (self.n_outputs,))
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs (after the fixed output layer)."""
+        return self.layer_sizes[-1] // (2 if self.outputs == "atan2" else 1)
 
     @property
     def n_inputs(self) -> int:
@@ -172,8 +202,10 @@ class CascadeNetwork:
 
     def describe(self) -> dict[str, Any]:
         return {"layer_sizes": list(self.layer_sizes), "architecture": self.architecture,
-                "features": self.features,
-                "hidden_activation": "tansig", "output_activation": "purelin",
+                "features": self.features, "outputs": self.outputs,
+                "hidden_activation": "tansig",
+                "output_activation": "purelin" if self.outputs == "linear"
+                else "purelin pairs, atan2",
                 "scaling": "mapminmax [-1, 1]", "n_params": self.n_params, **self.info}
 
     @classmethod
@@ -183,7 +215,8 @@ class CascadeNetwork:
                   for k in range(len(sizes) - 1)]
         info = {k: v for k, v in description.items()
                 if k not in ("layer_sizes", "architecture", "hidden_activation",
-                             "output_activation", "scaling", "n_params", "features")}
+                             "output_activation", "scaling", "n_params", "features",
+                             "outputs")}
         return cls(sizes, params, arrays[f"{prefix}input_range"],
                    arrays[f"{prefix}target_range"], description["architecture"], info,
-                   description.get("features", "angles"))
+                   description.get("features", "angles"), description.get("outputs", "linear"))

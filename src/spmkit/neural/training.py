@@ -35,10 +35,12 @@ from .network import (
     Architecture,
     CascadeNetwork,
     Features,
+    Outputs,
     forward,
     input_features,
     layer_inputs,
     mapminmax,
+    output_layer,
 )
 
 __all__ = ["PAPER_GOAL", "TrainingHistory", "gdm_step", "train_network"]
@@ -101,6 +103,7 @@ def train_network(
     hidden: tuple[int, ...] = (20, 7),
     architecture: Architecture = "cascade",
     features: Features = "angles",
+    outputs: Outputs = "linear",
     seed: int = 0,
     test: tuple[Array, Array] | None = None,
     max_epochs: int | None = None,
@@ -121,6 +124,9 @@ def train_network(
     architecture : {"cascade", "feedforward"}
     features : {"angles", "sincos"}
         Fixed input layer (see :mod:`spmkit.neural.network`).
+    outputs : {"linear", "atan2"}
+        Fixed output layer; with ``"atan2"`` the targets are angles and the
+        error is their wrapped difference.
     seed : int
         Seed of the initial weights and of the validation split.
     test : (inputs, targets), optional
@@ -150,19 +156,31 @@ def train_network(
         raise InvalidInputError(
             f"trainer must be 'paper' or 'levenberg-marquardt', got {trainer!r}")
     fx = input_features(x, features)
-    sizes = (fx.shape[1], *(int(h) for h in hidden), y.shape[1])
+    if outputs not in ("linear", "atan2"):
+        raise InvalidInputError(f"outputs must be 'linear' or 'atan2', got {outputs!r}")
+    sizes = (fx.shape[1], *(int(h) for h in hidden), y.shape[1] * (2 if outputs == "atan2" else 1))
     in_range = np.stack([fx.min(0), fx.max(0)])
     out_range = np.stack([y.min(0), y.max(0)])
     params0 = init_params(sizes, architecture, seed)
+    if outputs == "atan2":
+        # start every angle near 0 and away from atan2's singular point (0, 0): the
+        # pairs (a, b) begin near (0, 1)
+        w_last, b_last = params0[-1]
+        b_last[1::2] = 1.0
+        params0[-1] = (0.1 * w_last, b_last)
     jnp = jax.numpy
 
     def predict(params: Any, xr: Any) -> Any:
         xs = mapminmax(input_features(xr, features, jnp), in_range[0], in_range[1])
-        ys = forward(params, xs, sizes, architecture, xp=jnp)
-        return (ys + 1.0) * 0.5 * (out_range[1] - out_range[0]) + out_range[0]
+        return output_layer(forward(params, xs, sizes, architecture, xp=jnp), outputs,
+                            out_range, jnp)
+
+    def error(params: Any, xr: Any, yr: Any) -> Any:
+        e = predict(params, xr) - yr
+        return e if outputs == "linear" else jnp.mod(e + jnp.pi, 2 * jnp.pi) - jnp.pi
 
     def mse(params: Any, xr: Any, yr: Any) -> Any:
-        return jnp.mean((predict(params, xr) - yr) ** 2)
+        return jnp.mean(error(params, xr, yr) ** 2)
 
     t0 = time.perf_counter()
     if trainer == "paper":
@@ -170,7 +188,7 @@ def train_network(
                                   PAPER_GOAL if goal is None else goal, lr, mc, progress)
         info = {"trainer": "paper (traingdm)", "lr": lr, "mc": mc}
     else:
-        params, hist = _train_lm(jax, predict, mse, params0, x, y, test, max_epochs or 1000,
+        params, hist = _train_lm(jax, error, mse, params0, x, y, test, max_epochs or 1000,
                                  0.0 if goal is None else goal, validation_fraction, max_fail,
                                  seed, progress)
         info = {"trainer": "levenberg-marquardt (trainlm)", "max_fail": max_fail}
@@ -179,7 +197,7 @@ def train_network(
                  "final_train_mse": hist.train_mse[-1] if hist.train_mse else None,
                  "train_seconds": round(hist.wall_time, 3), "n_train": len(x)})
     net = CascadeNetwork(sizes, [(np.asarray(w), np.asarray(b)) for w, b in params],
-                         in_range, out_range, architecture, info, features)
+                         in_range, out_range, architecture, info, features, outputs)
     return net, hist
 
 
@@ -232,7 +250,7 @@ def _train_gdm(jax: Any, mse: Any, params0: Any, x: Array, y: Array,
     return params, hist
 
 
-def _train_lm(jax: Any, predict: Any, mse: Any, params0: Any, x: Array, y: Array,
+def _train_lm(jax: Any, error: Any, mse: Any, params0: Any, x: Array, y: Array,
               test: tuple[Array, Array] | None, max_epochs: int, goal: float,
               validation_fraction: float, max_fail: int, seed: int,
               progress: Any) -> tuple[Any, TrainingHistory]:
@@ -247,19 +265,19 @@ def _train_lm(jax: Any, predict: Any, mse: Any, params0: Any, x: Array, y: Array
     flat0, unravel = ravel_pytree(jax.tree_util.tree_map(jnp.asarray, params0))
 
     def residuals(flat: Any) -> Any:
-        return (predict(unravel(flat), xtr) - ytr).ravel()
+        return error(unravel(flat), xtr, ytr).ravel()
 
-    def one(flat: Any, xi: Any) -> Any:
-        return predict(unravel(flat), xi[None])[0]
+    def one(flat: Any, xi: Any, yi: Any) -> Any:
+        return error(unravel(flat), xi[None], yi[None])[0]
 
     # per-sample Jacobians by reverse mode (3 outputs each), vectorised over samples:
     # ~20x faster than forward mode over all parameters
-    sample_jacobians = jax.vmap(jax.jacrev(one), in_axes=(None, 0))
+    sample_jacobians = jax.vmap(jax.jacrev(one), in_axes=(None, 0, 0))
 
     @jax.jit
     def linearize(flat: Any) -> Any:
-        r = predict(unravel(flat), xtr) - ytr  # (n, d_out)
-        jac = sample_jacobians(flat, xtr)  # (n, d_out, n_params)
+        r = error(unravel(flat), xtr, ytr)  # (n, d_out)
+        jac = sample_jacobians(flat, xtr, ytr)  # (n, d_out, n_params)
         return (r.ravel(), jnp.einsum("nop,noq->pq", jac, jac),
                 jnp.einsum("nop,no->p", jac, r))
 

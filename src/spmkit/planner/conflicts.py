@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import AssemblyModeJumpError, SingularPoseError
 from .scenario import Scenario, center_distances
 
 __all__ = ["Conflict", "PathEvaluator", "find_conflicts"]
@@ -62,28 +61,22 @@ class PathEvaluator:
         self.centers = np.array([b.center for b in scenario.balls]).reshape(-1, 3)
         self.radii = np.array([b.radius for b in scenario.balls])
 
-    def poses(self, theta: Array) -> Array:
-        """Poses (N, 3) of joint samples (N, 3) along a path starting at the scenario start.
+    def poses(self, theta: Array, first_pose: Array | None = None) -> Array:
+        """Poses (..., N, 3) of joint paths (..., N, 3).
 
-        Samples where the FK fails (refinement diverges, a degenerate lock-up)
-        are NaN: they count as violations.
+        ``first_pose`` (3,) is the pose at the paths' first sample, which selects
+        the assembly mode the exact FK tracks (default: the scenario's start
+        pose, for paths that begin at the start); the networks always answer in
+        their trained mode.  Samples where the FK fails (refinement diverges, a
+        degenerate lock-up) are NaN: they count as violations.
         """
         s = self.scenario
-        if self.fk == "exact":
-            try:
-                return s.robot.fk_path(theta, self.start_pose)
-            except (AssemblyModeJumpError, SingularPoseError):
-                return np.full(theta.shape, np.nan)
+        if self.fk == "exact":  # a jump or a degenerate sample makes the whole path NaN
+            ref = self.start_pose if first_pose is None else first_pose
+            return s.robot.fk_path(theta, ref, on_invalid="nan")
         if self.fk == "neural":
             return self.model.solve(theta, s.working_mode, on_invalid="nan")
         return self.model.predict(theta, s.working_mode)
-
-    def poses_many(self, paths: Array) -> Array:
-        """Poses (C, N, 3) of C joint paths (C, N, 3), each starting near the scenario start
-        (the exact FK tracks the assembly mode along each path separately)."""
-        if self.fk != "exact":
-            return self.poses(paths.reshape(-1, 3)).reshape(paths.shape)
-        return np.stack([self.poses(p) for p in paths]) if len(paths) else paths.copy()
 
     def margins(self, poses: Array) -> Array:
         """Clearance margins (N, n_balls): distance - radius - clearance (rad); < 0 violates."""

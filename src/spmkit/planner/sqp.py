@@ -43,6 +43,7 @@ from ..rotations import wrap_angle
 from ..trajectory.joint import Detour, JointTrajectory
 from ..trajectory.profiles import avoidance_term
 from .conflicts import Conflict, PathEvaluator
+from .result import VERIFY_FACTOR
 
 __all__ = ["DetourSolution", "detour_candidates", "optimize_detour", "place_window"]
 
@@ -157,6 +158,7 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
     times = traj.times(rate)
     theta = traj.at(times)
     t_c, ref, n = _reference(evaluator, traj, conflict, times, theta)
+    poses = evaluator.poses(theta)  # the current path, tracked from the start
     seen: set[tuple[float, float]] = set()
     for centre, length in _placements(conflict, conflicts, t_c, s.avoidance_duration):
         try:
@@ -167,7 +169,10 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
         if key in seen:
             continue
         seen.add(key)
-        sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n)
+        # the pose at the window start selects the assembly mode of the window's paths
+        near = poses[int(np.argmin(np.abs(times - t0)))]
+        first = (s.robot.fk(traj.at(t0), near=near) if np.isfinite(near).all() else near)
+        sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n, first)
         if isinstance(sol, DetourSolution):
             yield sol
 
@@ -191,7 +196,7 @@ def _plane_basis(n: Array, away: Array) -> tuple[Array, Array]:
 
 def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
                   rate: float, t0: float, t_star: float, t_c: float, ref: Array,
-                  n: Array) -> DetourSolution | list[tuple[float, int, int]]:
+                  n: Array, first_pose: Array) -> DetourSolution | list[tuple[float, int, int]]:
     """Screen, then SQP over the L schedule in one window: the solution, or what was tried.
 
     The window's path is ``base + S*(tau*) D`` with the peak deflection
@@ -223,7 +228,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     # violation can never clear it (a dead end, refused at once). Inside, every sample
     # needs SAFETY of margin, except where the current path has less without violating
     # (near the edges S* cannot add any): there it must keep what it has.
-    base_poses = evaluator.poses(base)
+    base_poses = evaluator.poses(base, first_pose)
     base_margins = evaluator.margins(base_poses)  # (samples, balls)
     base_kci = evaluator.kci(base_poses) if min_kci is not None else np.ones(len(wt))
     edges = np.r_[base_margins[[0, -1]].ravel(), base_kci[[0, -1]] - (min_kci or 0.0)]
@@ -239,7 +244,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         nonlocal evaluations
         evaluations += len(deflections)
         paths = base + shape * deflections[:, None, :]  # (C, N, 3)
-        poses = evaluator.poses_many(paths)
+        poses = evaluator.poses(paths, first_pose)
         margins = evaluator.margins(poses.reshape(-1, 3)).reshape(*paths.shape[:2], -1)
         cons = ((margins - need_margin).min(axis=2) if margins.shape[2]
                 else np.ones(paths.shape[:2]))
@@ -338,9 +343,25 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         best = (best[0], found_arr)
     amplitude, found_arr = best
     _, f_len, f_kci, f_low = measure(found_arr)
-    near = np.flatnonzero(f_len <= f_len.min() * (1 + o.kci_length_tolerance))
-    pick = int(near[np.argmax(f_kci[near])])  # the paper: prefer the higher mean KCI
-    d = found_arr[pick]
+    # the paper: among the detours at most kci_length_tolerance longer than the shortest,
+    # prefer the higher mean KCI; then the others, shortest first
+    near = f_len <= f_len.min() * (1 + o.kci_length_tolerance)
+    order = sorted(range(len(found_arr)), key=lambda i: (not near[i],
+                                                         -f_kci[i] if near[i] else f_len[i]))
+    # accept a detour only if it also holds between the planning samples: at the
+    # verification rate (VERIFY_FACTOR x), with no safety margin
+    dense = np.linspace(t0, t0 + t_star, VERIFY_FACTOR * (len(wt) - 1) + 1)
+    dense_base, dense_shape = traj.at(dense), avoidance_term((dense - t0) / t_star)[:, None]
+    for pick in order:
+        d = found_arr[pick]
+        poses = evaluator.poses(dense_base + dense_shape * d, first_pose)
+        margins = evaluator.margins(poses)
+        kci = evaluator.kci(poses)
+        if (margins >= 0).all() and (min_kci is None or (kci >= min_kci).all()):
+            break
+    else:
+        tried.append((amplitude, 0, 0))  # feasible at the samples only: not accepted
+        return tried
     w = d * sign / (amplitude * np.where(gain > 0, gain, 1.0))
     detour = Detour(t0, t_star, amplitude, np.clip(w, -wmax, wmax), scaling=o.scaling)
     return DetourSolution(detour, conflict, float(f_len[pick]), float(f_kci[pick]),

@@ -246,16 +246,19 @@ class AgileEye(SphericalManipulator):
         *,
         max_step: float = np.pi / 4,
         return_modes: bool = False,
+        on_invalid: OnInvalid = "raise",
     ) -> Array | tuple[Array, NDArray[np.int64]]:
-        """Forward kinematics along a sampled joint path, tracking one assembly mode.
+        """Forward kinematics along sampled joint paths, tracking one assembly mode.
 
         Parameters
         ----------
-        theta_samples : array_like, shape (N, 3)
-            Joint angles along the path, in order.
-        start_pose : array_like, shape (3,)
-            Pose at the first sample; it selects the assembly mode (it must be
-            within ``max_step`` of one of the solutions of ``theta_samples[0]``).
+        theta_samples : array_like, shape (..., N, 3)
+            Joint angles along each path, in order (leading dimensions: a batch
+            of paths).
+        start_pose : array_like, shape (..., 3)
+            Pose at the first sample of each path (broadcasts against the
+            batch); it selects the assembly mode (it must be within
+            ``max_step`` of one of the solutions of the first sample).
         max_step : float
             Largest platform rotation (rad) accepted between consecutive
             samples.  The assembly modes are pi apart, so below pi/2 the
@@ -263,43 +266,64 @@ class AgileEye(SphericalManipulator):
             sampled too coarsely or passes through a singularity, and raises
             :class:`~spmkit.errors.AssemblyModeJumpError`.
         return_modes : bool
-            Also return the canonical mode index (N,) of every sample.
+            Also return the canonical mode index (..., N) of every sample.
+        on_invalid : {"raise", "nan"}
+            A path through a degenerate FK or with a jump raises
+            (:class:`~spmkit.errors.SingularPoseError` /
+            :class:`~spmkit.errors.AssemblyModeJumpError`), or is all NaN
+            (its mode indices -1).
 
         Returns
         -------
-        ndarray, shape (N, 3)
-            The continuous branch, in ZYX Euler angles.
+        ndarray, shape (..., N, 3)
+            The continuous branch of each path, in ZYX Euler angles.
         """
+        check_on_invalid(on_invalid)
         t = as_vectors(theta_samples, "theta_samples")
-        if t.ndim != 2 or t.shape[0] < 1:
-            raise InvalidInputError(f"theta_samples must have shape (N, 3), got {t.shape}")
+        if t.ndim < 2 or t.shape[-2] < 1:
+            raise InvalidInputError(f"theta_samples must have shape (..., N, 3), got {t.shape}")
         start = as_vectors(start_pose, "start_pose")
-        if start.shape != (3,):
-            raise InvalidInputError(f"start_pose must have shape (3,), got {start.shape}")
+        try:
+            start = np.broadcast_to(start, t.shape[:-2] + (3,))
+        except ValueError:
+            raise InvalidInputError(f"start_pose {start.shape} does not broadcast against the "
+                                    f"paths {t.shape[:-2]}") from None
         box, bad = self._fk_box(t)
-        if bad.any():
+        failed = bad.any(axis=-1)
+        if failed.any() and on_invalid == "raise":
             fail_or_nan(box, bad, "raise", SingularPoseError,
                         "the path passes through a degenerate forward kinematics")
         mats = euler_to_matrix(box)
-        d0 = matrix_geodesic_distance(euler_to_matrix(start), mats[0] @ KLEIN)
-        h0 = int(np.argmin(d0))
-        if d0[h0] > max_step:
+        d0 = matrix_geodesic_distance(euler_to_matrix(start)[..., None, :, :],
+                                      mats[..., 0, None, :, :] @ KLEIN)
+        h0 = np.argmin(d0, axis=-1)
+        far0 = np.take_along_axis(d0, h0[..., None], axis=-1)[..., 0] > max_step
+        if on_invalid == "raise" and (far0 & ~failed).any():
+            k = tuple(int(i) for i in np.argwhere(far0 & ~failed)[0])
+            where = "theta_samples[0]" if not k else f"the first sample of path {k}"
             raise AssemblyModeJumpError(
-                f"start_pose is {d0[h0]:.3g} rad from every assembly mode of theta_samples[0]"
-            )
+                f"start_pose is {d0[k].min():.3g} rad from every assembly mode of {where}")
         # relative rotation of consecutive box modes, and the nearest Klein element
-        rel = np.swapaxes(mats[:-1], -1, -2) @ mats[1:]
-        dist = matrix_geodesic_distance(rel[:, None], KLEIN)
+        rel = np.swapaxes(mats[..., :-1, :, :], -1, -2) @ mats[..., 1:, :, :]
+        dist = matrix_geodesic_distance(rel[..., None, :, :], KLEIN)
         step = np.argmin(dist, axis=-1)
-        far = np.take_along_axis(dist, step[:, None], axis=-1)[:, 0] > max_step
-        if far.any():
-            k = int(np.argmax(far))
+        far = np.take_along_axis(dist, step[..., None], axis=-1)[..., 0] > max_step
+        jumped = far.any(axis=-1)
+        if on_invalid == "raise" and (jumped & ~failed).any():
+            k = tuple(int(i) for i in np.argwhere(far & ~failed[..., None])[0])
+            at = f"samples {k[-1]} and {k[-1] + 1}" + (f" of path {k[:-1]}" if len(k) > 1 else "")
             raise AssemblyModeJumpError(
-                f"platform rotates {dist[k, step[k]]:.3g} rad between samples {k} and {k + 1} "
+                f"platform rotates {dist[k][step[k]]:.3g} rad between {at} "
                 f"(more than max_step={max_step:.3g}): sample finer or avoid the singularity"
             )
-        labels = np.bitwise_xor.accumulate(np.concatenate([[h0], step]).astype(np.int64))
-        poses = np.take_along_axis(self._modes_from_box(box), labels[:, None, None], axis=1)[:, 0]
+        labels = np.bitwise_xor.accumulate(
+            np.concatenate([h0[..., None], step], axis=-1).astype(np.int64), axis=-1)
+        poses = np.take_along_axis(self._modes_from_box(box), labels[..., None, None],
+                                   axis=-2)[..., 0, :]
+        invalid = failed | far0 | jumped
+        if invalid.any():
+            poses[invalid] = np.nan
+            labels[invalid] = -1
         return (poses, labels) if return_modes else poses
 
     # ----------------------------------------------------------- leg vectors

@@ -10,11 +10,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_vectors, as_working_mode
 from ..rotations import (
-    cross,
+    cross_components,
     euler_to_quaternion,
     matrix_to_euler,
-    quaternion_to_matrix,
-    rotvec_compose,
+    quaternion_matrix_components,
+    rotvec_compose_components,
 )
 from ..singularities import (
     KCIMatrix,
@@ -192,25 +192,51 @@ class SphericalManipulator(ABC):
         ``w`` (..., 3, 3) are the intermediate axes. Returns the rotations (..., 3, 3),
         the largest closure residual, det of the Newton matrix and the smallest
         ``|K_ii| / |w_i x v_i|`` (0 for a folded leg), each (...,).
+
+        Written on separate contiguous component arrays (x, y, z, w of q; the
+        entries of R, w_i, v_i): 2-3x faster than strided (..., 3) arrays.
         """
+        shape = q.shape[:-1]
+        wc = [[np.ascontiguousarray(w[..., i, k]).ravel() for k in range(3)] for i in range(3)]
+        q = [np.ascontiguousarray(q[..., k]).ravel() for k in range(4)]
+        # v_i(R) = R p_i is linear in R: p_i are the platform axes in the platform frame
+        p_axes = self._platform_from_matrix(np.eye(3))
         for step in range(max(1, int(iterations)) + 1):
-            rot = quaternion_to_matrix(q)
-            v = self._platform_from_matrix(rot)
-            res = np.einsum("...ij,...ij->...i", w, v) - self.closure_value
-            jac = cross(w, v)
-            a, b, c = jac[..., 0, :], jac[..., 1, :], jac[..., 2, :]
-            bc = cross(b, c)
-            det = np.einsum("...i,...i->...", a, bc)
-            if step == iterations or np.max(np.abs(res), initial=0.0) <= tol:
+            rm = quaternion_matrix_components(*q)
+            v = [[_dot_constant([rm[r][k] for k in range(3)], p_axes[i]) for r in range(3)]
+                 for i in range(3)]
+            res = [wc[i][0] * v[i][0] + wc[i][1] * v[i][1] + wc[i][2] * v[i][2]
+                   - self.closure_value for i in range(3)]
+            jac = [cross_components(wc[i], v[i]) for i in range(3)]
+            bc = cross_components(jac[1], jac[2])
+            det = jac[0][0] * bc[0] + jac[0][1] * bc[1] + jac[0][2] * bc[2]
+            err = np.maximum(np.maximum(np.abs(res[0]), np.abs(res[1])), np.abs(res[2]))
+            if step == iterations or np.max(err, initial=0.0) <= tol:
                 break  # res, jac and det describe the returned rotation
-            ca, ab = cross(c, a), cross(a, b)
+            ca, ab = cross_components(jac[2], jac[0]), cross_components(jac[0], jac[1])
             ok = np.abs(det) > 1e-10  # no step where J is (nearly) singular
-            delta = (bc * res[..., 0:1] + ca * res[..., 1:2] + ab * res[..., 2:3]) / np.where(
-                ok, det, 1.0)[..., None]
+            inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+            d = [(bc[k] * res[0] + ca[k] * res[1] + ab[k] * res[2]) * inv for k in range(3)]
             # damped: a step is at most MAX_STEP rad, so a poor guess cannot overshoot
-            norm = np.sqrt(np.einsum("...i,...i->...", delta, delta))
-            delta *= np.minimum(1.0, _MAX_STEP / np.where(norm > 0, norm, 1.0))[..., None]
-            q = rotvec_compose(np.where(ok[..., None], delta, 0.0), q)
-        k = np.abs(np.einsum("...ij,ij->...i", jac, self.base_axes_array))
-        k_rel = np.min(k / np.maximum(np.linalg.norm(jac, axis=-1), 1e-300), axis=-1)
-        return rot, np.max(np.abs(res), axis=-1), det, k_rel
+            norm = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            scale = np.minimum(1.0, _MAX_STEP / np.where(norm > 0, norm, 1.0))
+            q = rotvec_compose_components([c * scale for c in d], q)
+        rot = np.stack([np.stack(row, axis=-1) for row in rm], axis=-2).reshape(*shape, 3, 3)
+        u = self.base_axes_array
+        k_rel = np.full(err.shape, np.inf)
+        for i in range(3):
+            norm = np.sqrt(jac[i][0] ** 2 + jac[i][1] ** 2 + jac[i][2] ** 2)
+            k_i = np.abs(jac[i][0] * u[i, 0] + jac[i][1] * u[i, 1] + jac[i][2] * u[i, 2])
+            k_rel = np.minimum(k_rel, k_i / np.maximum(norm, 1e-300))
+        return rot, err.reshape(shape), det.reshape(shape), k_rel.reshape(shape)
+
+
+def _dot_constant(arrays: list[Array], coefficients: Array) -> Array:
+    """sum_k coefficients[k] * arrays[k], skipping zero coefficients (constant axes)."""
+    out = None
+    for a, c in zip(arrays, coefficients, strict=True):
+        if c == 0.0:
+            continue
+        term = a if c == 1.0 else c * a
+        out = term if out is None else out + term
+    return out if out is not None else np.zeros_like(arrays[0])
