@@ -70,9 +70,6 @@ def valid_dense(s: Scenario, times: np.ndarray, theta: np.ndarray) -> tuple[bool
 def ompl_plan(s: Scenario, timeout: float = 2.0) -> dict:
     from ompl import base as ob
     from ompl import geometric as og
-    from ompl import util as ou
-
-    ou.setLogLevel(ou.LOG_WARN)  # OMPL's C++ info lines would drown the table
 
     space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
@@ -135,7 +132,12 @@ def ours(s: Scenario) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the scenarios and of OMPL")
     args = ap.parse_args()
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)  # OMPL's C++ info lines would drown the table
+    ou.RNG.setSeed(args.seed + 1)  # OMPL seeds must be > 0
     paper = Scenario.from_file(os.path.join(ROOT, "examples", "paper_scenario.toml"))
     t_exact = median_time(lambda: plan(paper, fk="exact"), repeats=5)
     t_neural = median_time(lambda: plan(paper, fk="neural"), repeats=5)
@@ -143,7 +145,7 @@ def main() -> None:
         ("plan, fk=exact", f"{t_exact:.3f} s", "< 1 s", verdict(t_exact < 1)),
         ("plan, fk=neural (network + refinement)", f"{t_neural:.3f} s", "< 2 s",
          verdict(t_neural < 2))])
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(args.seed)
     res = {"spmkit": [], "OMPL RRT-Connect": []}
     for _ in range(args.n):
         s = random_scenario(rng)
