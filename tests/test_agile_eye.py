@@ -153,10 +153,18 @@ def test_fk_path_batch_equals_one_path_at_a_time_and_nans_only_bad_paths(rng):
     with pytest.raises(AssemblyModeJumpError, match=r"samples 199 and 200 of path \(1, 2\)"):
         robot.fk_path(bad, starts)
     got, lab = robot.fk_path(bad, starts, on_invalid="nan", return_modes=True)
-    assert np.isnan(got[1, 2]).all() and (lab[1, 2] == -1).all()
+    # NaN (mode -1) at both samples of the jump only; the tracking goes on after it
+    assert np.isnan(got[1, 2, 199:201]).all() and (lab[1, 2, 199:201] == -1).all()
+    assert np.isfinite(got[1, 2, :199]).all() and np.isfinite(got[1, 2, 201:]).all()
+    np.testing.assert_array_equal(got[1, 2, :199], batch[1, 2, :199])
+    after, _ = robot.fk_path(bad[1, 2, 201:], got[1, 2, 201], return_modes=True)
+    np.testing.assert_array_equal(got[1, 2, 201:], after)
     keep = np.ones((2, 5), bool)
     keep[1, 2] = False
     np.testing.assert_array_equal(got[keep], batch[keep])
+    # a start pose 0.5 rad (per Euler angle) off every path's first pose: no anchor at all
+    far = robot.fk_path(theta, starts + 0.5, on_invalid="nan", max_step=0.1)
+    assert np.isnan(far).all()
     with pytest.raises(InvalidInputError, match="does not broadcast"):
         robot.fk_path(theta, np.zeros((3, 3)))
 

@@ -8,7 +8,7 @@ import pytest
 from conftest import BASE_SCENARIO
 
 from spmkit import AgileEye, Scenario, plan
-from spmkit.errors import PlanningError, ScenarioError
+from spmkit.errors import AssemblyModeJumpError, PlanningError, ScenarioError
 from spmkit.planner.result import verify
 from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
 from spmkit.trajectory import JointTrajectory
@@ -203,3 +203,17 @@ def test_crowded_balls_use_a_cluster_window():
     assert _independently_clear(r)
     t_star = s.avoidance_duration
     assert [d.duration for d in r.detours] == [1.5 * t_star]
+
+
+def test_a_straight_path_through_a_singularity_is_detoured():
+    # the straight joint path's platform jumps between assembly modes near t = 2.26 s
+    # (it crosses a singular curve): a conflict of its own, that a detour removes
+    start = [-2.052371232921372, 1.1882847629361788, -0.8533749585650799]
+    goal = [-1.3091470595058448, 0.1062460195764321, 0.4745780731237814]
+    straight = JointTrajectory(start, goal, 4.0).at(np.linspace(0, 4, 401))
+    with pytest.raises(AssemblyModeJumpError):
+        robot.fk_path(straight, robot.fk(start)[0])
+    r = plan(_random_like(start, goal, []))
+    assert r.success, r.reason
+    assert r.initial_conflicts and "singularity" in r.initial_conflicts[0]
+    assert _independently_clear(r)  # fk_path at 2 kHz raises on any jump

@@ -31,11 +31,13 @@ class Conflict:
     t_start: float
     t_end: float
     t_worst: float
-    ball: int | None  # index into scenario.balls, None for a KCI violation
+    ball: int | None  # index into scenario.balls, None for a KCI violation or a singularity
     depth: float  # most negative margin (rad, or KCI units for a KCI violation)
+    singular: bool = False  # the FK has no continuous branch there (crossing a singularity)
 
     def describe(self, scenario: Scenario) -> str:
         what = (scenario.balls[self.ball].label if self.ball is not None
+                else "a singularity (no continuous forward kinematics)" if self.singular
                 else f"KCI below {scenario.options.min_kci}")
         return f"{what} during [{self.t_start:.3f}, {self.t_end:.3f}] s"
 
@@ -102,7 +104,8 @@ def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list
     min_kci = evaluator.scenario.options.min_kci
     kci_margin = (evaluator.kci(poses) - min_kci if min_kci is not None
                   else np.full(len(times), np.inf))
-    bad = (margins < 0).any(axis=1) | (kci_margin < 0) | ~np.isfinite(poses).all(-1)
+    undefined = ~np.isfinite(poses).all(-1)
+    bad = (margins < 0).any(axis=1) | (kci_margin < 0) | undefined
     conflicts = []
     k = 0
     while k < len(times):
@@ -115,7 +118,10 @@ def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list
         seg = slice(k, j + 1)
         ball_min = margins[seg].min(axis=0) if margins.shape[1] else np.array([])
         worst_ball = int(np.argmin(ball_min)) if ball_min.size else None
-        if worst_ball is not None and ball_min[worst_ball] < 0 and (
+        if undefined[seg].any():  # a singularity: its own kind of conflict
+            i = k + int(np.argmax(undefined[seg]))
+            conflicts.append(Conflict(times[k], times[j], times[i], None, -np.inf, True))
+        elif worst_ball is not None and ball_min[worst_ball] < 0 and (
                 min_kci is None or ball_min[worst_ball] <= kci_margin[seg].min()):
             i = k + int(np.argmin(margins[seg, worst_ball]))
             conflicts.append(Conflict(times[k], times[j], times[i], worst_ball,

@@ -170,8 +170,12 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
             continue
         seen.add(key)
         # the pose at the window start selects the assembly mode of the window's paths
+        # (where the current path has no FK, e.g. through a singularity: from the start's)
         near = poses[int(np.argmin(np.abs(times - t0)))]
-        first = (s.robot.fk(traj.at(t0), near=near) if np.isfinite(near).all() else near)
+        first = (s.robot.fk(traj.at(t0), near=near, on_invalid="nan")
+                 if np.isfinite(near).all() else None)
+        if first is not None and not np.isfinite(first).all():
+            first = None
         sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n, first)
         if isinstance(sol, DetourSolution):
             yield sol
@@ -196,7 +200,8 @@ def _plane_basis(n: Array, away: Array) -> tuple[Array, Array]:
 
 def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
                   rate: float, t0: float, t_star: float, t_c: float, ref: Array,
-                  n: Array, first_pose: Array) -> DetourSolution | list[tuple[float, int, int]]:
+                  n: Array, first_pose: Array | None
+                  ) -> DetourSolution | list[tuple[float, int, int]]:
     """Screen, then SQP over the L schedule in one window: the solution, or what was tried.
 
     The window's path is ``base + S*(tau*) D`` with the peak deflection
@@ -251,7 +256,9 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         kci = evaluator.kci(poses.reshape(-1, 3)).reshape(paths.shape[:2])
         if need_kci is not None:
             cons = np.concatenate([cons, kci - need_kci], axis=1)
-        cons = np.where(np.isfinite(cons), cons, -10.0)
+        # a sample without FK (a jump across a singularity, a failed refinement) violates
+        cons = np.where(np.isfinite(cons) & np.isfinite(poses).all(-1).repeat(
+            cons.shape[1] // paths.shape[1], axis=1), cons, -10.0)
         length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
         if o.objective == "three-segment":
             cross = base_c + shape_c * deflections
@@ -357,7 +364,8 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         poses = evaluator.poses(dense_base + dense_shape * d, first_pose)
         margins = evaluator.margins(poses)
         kci = evaluator.kci(poses)
-        if (margins >= 0).all() and (min_kci is None or (kci >= min_kci).all()):
+        if (np.isfinite(poses).all() and (margins >= 0).all()
+                and (min_kci is None or (kci >= min_kci).all())):
             break
     else:
         tried.append((amplitude, 0, 0))  # feasible at the samples only: not accepted

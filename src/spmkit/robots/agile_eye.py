@@ -270,8 +270,11 @@ class AgileEye(SphericalManipulator):
         on_invalid : {"raise", "nan"}
             A path through a degenerate FK or with a jump raises
             (:class:`~spmkit.errors.SingularPoseError` /
-            :class:`~spmkit.errors.AssemblyModeJumpError`), or is all NaN
-            (its mode indices -1).
+            :class:`~spmkit.errors.AssemblyModeJumpError`), or gives NaN (mode
+            index -1) at the degenerate samples and at both samples of every
+            jump, the tracking going on from the nearest mode after them; a
+            path whose first sample is farther than ``max_step`` from
+            ``start_pose`` is all NaN.
 
         Returns
         -------
@@ -293,6 +296,14 @@ class AgileEye(SphericalManipulator):
         if failed.any() and on_invalid == "raise":
             fail_or_nan(box, bad, "raise", SingularPoseError,
                         "the path passes through a degenerate forward kinematics")
+        if failed.any():  # track across degenerate samples with their nearest valid neighbour
+            n = t.shape[-2]
+            idx = np.where(bad, -1, np.arange(n))
+            fwd = np.maximum.accumulate(idx, axis=-1)
+            bwd = np.flip(np.minimum.accumulate(np.flip(np.where(bad, n, np.arange(n)), -1),
+                                                axis=-1), -1)
+            fill = np.where(fwd >= 0, fwd, np.minimum(bwd, n - 1))
+            box = np.take_along_axis(box, fill[..., None], axis=-2)
         mats = euler_to_matrix(box)
         d0 = matrix_geodesic_distance(euler_to_matrix(start)[..., None, :, :],
                                       mats[..., 0, None, :, :] @ KLEIN)
@@ -308,8 +319,7 @@ class AgileEye(SphericalManipulator):
         dist = matrix_geodesic_distance(rel[..., None, :, :], KLEIN)
         step = np.argmin(dist, axis=-1)
         far = np.take_along_axis(dist, step[..., None], axis=-1)[..., 0] > max_step
-        jumped = far.any(axis=-1)
-        if on_invalid == "raise" and (jumped & ~failed).any():
+        if on_invalid == "raise" and (far & ~failed[..., None]).any():
             k = tuple(int(i) for i in np.argwhere(far & ~failed[..., None])[0])
             at = f"samples {k[-1]} and {k[-1] + 1}" + (f" of path {k[:-1]}" if len(k) > 1 else "")
             raise AssemblyModeJumpError(
@@ -320,7 +330,9 @@ class AgileEye(SphericalManipulator):
             np.concatenate([h0[..., None], step], axis=-1).astype(np.int64), axis=-1)
         poses = np.take_along_axis(self._modes_from_box(box), labels[..., None, None],
                                    axis=-2)[..., 0, :]
-        invalid = failed | far0 | jumped
+        invalid = bad | far0[..., None]
+        invalid[..., :-1] |= far
+        invalid[..., 1:] |= far
         if invalid.any():
             poses[invalid] = np.nan
             labels[invalid] = -1
