@@ -62,6 +62,18 @@ KLEIN = np.array([np.diag([1.0, 1, 1]), np.diag([1.0, -1, -1]),
                   np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])])
 
 
+_KLEIN_DIAG = np.diagonal(KLEIN, axis1=1, axis2=2)  # (4, 3)
+
+
+def _nearest_klein(diag: Array) -> tuple[NDArray[np.int64], Array]:
+    """For the diagonals (..., 3) of A^T B: the index of the Klein element K nearest to
+    A^T B, and the rotation angle (rad) from A to B K (..., each)."""
+    traces = diag @ _KLEIN_DIAG.T
+    best = np.argmax(traces, axis=-1)
+    trace = np.take_along_axis(traces, best[..., None], axis=-1)[..., 0]
+    return best, np.arccos(np.clip(0.5 * (trace - 1.0), -1.0, 1.0))
+
+
 def _mode_bits(mode: NDArray[np.int64]) -> tuple[Array, Array, Array]:
     bits = mode_bits(mode)
     return bits[..., 0], bits[..., 1], bits[..., 2]
@@ -305,25 +317,25 @@ class AgileEye(SphericalManipulator):
             fill = np.where(fwd >= 0, fwd, np.minimum(bwd, n - 1))
             box = np.take_along_axis(box, fill[..., None], axis=-2)
         mats = euler_to_matrix(box)
-        d0 = matrix_geodesic_distance(euler_to_matrix(start)[..., None, :, :],
-                                      mats[..., 0, None, :, :] @ KLEIN)
-        h0 = np.argmin(d0, axis=-1)
-        far0 = np.take_along_axis(d0, h0[..., None], axis=-1)[..., 0] > max_step
+        # the rotation from A to B K (K in the Klein group, diagonal) has trace
+        # sum_i (A^T B)_ii K_ii: the diagonal of A^T B picks the nearest K and its angle
+        h0, ang0 = _nearest_klein(np.einsum("...ri,...ri->...i", euler_to_matrix(start),
+                                            mats[..., 0, :, :]))
+        far0 = ang0 > max_step
         if on_invalid == "raise" and (far0 & ~failed).any():
             k = tuple(int(i) for i in np.argwhere(far0 & ~failed)[0])
             where = "theta_samples[0]" if not k else f"the first sample of path {k}"
             raise AssemblyModeJumpError(
-                f"start_pose is {d0[k].min():.3g} rad from every assembly mode of {where}")
+                f"start_pose is {ang0[k]:.3g} rad from every assembly mode of {where}")
         # relative rotation of consecutive box modes, and the nearest Klein element
-        rel = np.swapaxes(mats[..., :-1, :, :], -1, -2) @ mats[..., 1:, :, :]
-        dist = matrix_geodesic_distance(rel[..., None, :, :], KLEIN)
-        step = np.argmin(dist, axis=-1)
-        far = np.take_along_axis(dist, step[..., None], axis=-1)[..., 0] > max_step
+        step, ang = _nearest_klein(np.einsum("...ri,...ri->...i", mats[..., :-1, :, :],
+                                             mats[..., 1:, :, :]))
+        far = ang > max_step
         if on_invalid == "raise" and (far & ~failed[..., None]).any():
             k = tuple(int(i) for i in np.argwhere(far & ~failed[..., None])[0])
             at = f"samples {k[-1]} and {k[-1] + 1}" + (f" of path {k[:-1]}" if len(k) > 1 else "")
             raise AssemblyModeJumpError(
-                f"platform rotates {dist[k][step[k]]:.3g} rad between {at} "
+                f"platform rotates {ang[k]:.3g} rad between {at} "
                 f"(more than max_step={max_step:.3g}): sample finer or avoid the singularity"
             )
         labels = np.bitwise_xor.accumulate(
