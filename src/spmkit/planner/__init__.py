@@ -2,7 +2,7 @@
 
 :func:`plan` samples the straight joint-space trajectory, finds its conflicts
 with the chosen FK, removes them one at a time in time order with
-:func:`~spmkit.planner.sqp.optimize_detour`, and verifies the result densely
+:func:`~spmkit.planner.sqp.detour_candidates`, and verifies the result densely
 with the exact FK.  See ``docs/method.md`` for how every equation maps to code.
 """
 

@@ -73,7 +73,7 @@ class PathEvaluator:
         degenerate lock-up) are NaN: they count as violations.
         """
         s = self.scenario
-        if self.fk == "exact":  # a jump or a degenerate sample makes the whole path NaN
+        if self.fk == "exact":  # NaN at a jump across a singularity or a degenerate sample
             ref = self.start_pose if first_pose is None else first_pose
             return s.robot.fk_path(theta, ref, on_invalid="nan")
         if self.fk == "neural":

@@ -45,7 +45,7 @@ from ..trajectory.profiles import avoidance_term
 from .conflicts import Conflict, PathEvaluator
 from .result import VERIFY_FACTOR
 
-__all__ = ["DetourSolution", "detour_candidates", "optimize_detour", "place_window"]
+__all__ = ["DetourSolution", "detour_candidates", "place_window"]
 
 Array = NDArray[np.float64]
 SAFETY = 2e-3  # rad (and KCI units): extra margin at planning samples, for between-sample motion
@@ -181,12 +181,6 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
             yield sol
 
 
-def optimize_detour(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
-                    rate: float, conflicts: Sequence[Conflict] = ()) -> DetourSolution | None:
-    """The first detour of :func:`detour_candidates` (None if no window admits one)."""
-    return next(detour_candidates(evaluator, traj, conflict, rate, conflicts), None)
-
-
 def _plane_basis(n: Array, away: Array) -> tuple[Array, Array]:
     """Orthonormal (e1, e2) spanning the plane normal to ``n``; e1 along ``away`` if it can."""
     away = away - n * (n @ away)
@@ -251,14 +245,15 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         paths = base + shape * deflections[:, None, :]  # (C, N, 3)
         poses = evaluator.poses(paths, first_pose)
         margins = evaluator.margins(poses.reshape(-1, 3)).reshape(*paths.shape[:2], -1)
-        cons = ((margins - need_margin).min(axis=2) if margins.shape[2]
-                else np.ones(paths.shape[:2]))
         kci = evaluator.kci(poses.reshape(-1, 3)).reshape(paths.shape[:2])
+        blocks = [(margins - need_margin).min(axis=2) if margins.shape[2]
+                  else np.ones(paths.shape[:2])]
         if need_kci is not None:
-            cons = np.concatenate([cons, kci - need_kci], axis=1)
+            blocks.append(kci - need_kci)
         # a sample without FK (a jump across a singularity, a failed refinement) violates
-        cons = np.where(np.isfinite(cons) & np.isfinite(poses).all(-1).repeat(
-            cons.shape[1] // paths.shape[1], axis=1), cons, -10.0)
+        has_fk = np.isfinite(poses).all(-1)
+        cons = np.concatenate([np.where(has_fk & np.isfinite(c), c, -10.0) for c in blocks],
+                              axis=1)
         length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
         if o.objective == "three-segment":
             cross = base_c + shape_c * deflections
@@ -344,10 +339,8 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         tried.append((top, len(starts), len(found)))
         if not found:
             return tried
-        found_arr = np.array(found)
-        best = (float(needed(found_arr).min()), found_arr)
-        found_arr = found_arr[needed(found_arr) <= best[0]]
-        best = (best[0], found_arr)
+        need = needed(np.array(found))
+        best = (float(need.min()), np.array(found)[need <= need.min()])
     amplitude, found_arr = best
     _, f_len, f_kci, f_low = measure(found_arr)
     # the paper: among the detours at most kci_length_tolerance longer than the shortest,

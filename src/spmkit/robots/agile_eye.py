@@ -304,11 +304,10 @@ class AgileEye(SphericalManipulator):
             raise InvalidInputError(f"start_pose {start.shape} does not broadcast against the "
                                     f"paths {t.shape[:-2]}") from None
         box, bad = self._fk_box(t)
-        failed = bad.any(axis=-1)
-        if failed.any() and on_invalid == "raise":
+        if bad.any() and on_invalid == "raise":
             fail_or_nan(box, bad, "raise", SingularPoseError,
                         "the path passes through a degenerate forward kinematics")
-        if failed.any():  # track across degenerate samples with their nearest valid neighbour
+        if bad.any():  # track across degenerate samples with their nearest valid neighbour
             n = t.shape[-2]
             idx = np.where(bad, -1, np.arange(n))
             fwd = np.maximum.accumulate(idx, axis=-1)
@@ -322,8 +321,8 @@ class AgileEye(SphericalManipulator):
         h0, ang0 = _nearest_klein(np.einsum("...ri,...ri->...i", euler_to_matrix(start),
                                             mats[..., 0, :, :]))
         far0 = ang0 > max_step
-        if on_invalid == "raise" and (far0 & ~failed).any():
-            k = tuple(int(i) for i in np.argwhere(far0 & ~failed)[0])
+        if on_invalid == "raise" and far0.any():
+            k = tuple(int(i) for i in np.argwhere(far0)[0])
             where = "theta_samples[0]" if not k else f"the first sample of path {k}"
             raise AssemblyModeJumpError(
                 f"start_pose is {ang0[k]:.3g} rad from every assembly mode of {where}")
@@ -331,8 +330,8 @@ class AgileEye(SphericalManipulator):
         step, ang = _nearest_klein(np.einsum("...ri,...ri->...i", mats[..., :-1, :, :],
                                              mats[..., 1:, :, :]))
         far = ang > max_step
-        if on_invalid == "raise" and (far & ~failed[..., None]).any():
-            k = tuple(int(i) for i in np.argwhere(far & ~failed[..., None])[0])
+        if on_invalid == "raise" and far.any():
+            k = tuple(int(i) for i in np.argwhere(far)[0])
             at = f"samples {k[-1]} and {k[-1] + 1}" + (f" of path {k[:-1]}" if len(k) > 1 else "")
             raise AssemblyModeJumpError(
                 f"platform rotates {ang[k]:.3g} rad between {at} "
