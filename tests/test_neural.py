@@ -67,6 +67,44 @@ def test_cascade_forward_matches_hand_computation():
     np.testing.assert_allclose(ff, -1.5 * h + 0.1, rtol=1e-15)
 
 
+@pytest.mark.parametrize("architecture", ["cascade", "feedforward"])
+def test_batch_last_layout_is_the_transpose(architecture, rng):
+    from spmkit.neural.network import layer_inputs
+
+    sizes = (6, 9, 4, 5)
+    params = [(rng.normal(size=(sizes[k + 1], sum(sizes[s] for s in src))),
+               rng.normal(size=sizes[k + 1]))
+              for k, src in enumerate(layer_inputs(sizes, architecture))]
+    x = rng.uniform(-1, 1, (50, 6))
+    batch_first = forward(params, x, sizes, architecture)
+    batch_last = forward(params, x.T, sizes, architecture, batch_last=True)
+    assert batch_last.shape == (5, 50)
+    np.testing.assert_allclose(batch_last.T, batch_first, rtol=0, atol=1e-13)
+
+
+def test_sincos2_features_are_sines_cosines_and_their_products(rng):
+    from spmkit.neural.network import input_features, n_features
+
+    x = rng.uniform(-3, 3, (40, 3))
+    f = input_features(x, "sincos2")
+    s, c = np.sin(x), np.cos(x)
+    expected = [s[:, 0], s[:, 1], s[:, 2], c[:, 0], c[:, 1], c[:, 2]]
+    base = list(expected)
+    for i in range(6):
+        for j in range(i, 6):
+            if not (i == j and i < 3):  # sin^2 = 1 - cos^2 is left out
+                expected.append(base[i] * base[j])
+    assert f.shape == (40, 24) == (40, n_features(3, "sincos2"))
+    np.testing.assert_allclose(f, np.stack(expected, axis=-1), rtol=0, atol=1e-15)
+    net = CascadeNetwork((24, 2, 3), [(np.zeros((2, 24)), np.zeros(2)),
+                                      (np.zeros((3, 26)), np.zeros(3))],
+                         np.array([[-1.0] * 24, [1.0] * 24]), np.array([[-1.0] * 3, [1.0] * 3]),
+                         features="sincos2")
+    assert net.n_inputs == 3 and net(x).shape == (40, 3)
+    with pytest.raises(InvalidInputError, match="unknown input features"):
+        input_features(x, "fourier")
+
+
 def test_network_applies_mapminmax_both_ways():
     net = CascadeNetwork((1, 1), [(np.array([[1.0]]), np.array([0.0]))],
                          np.array([[0.0], [10.0]]), np.array([[-2.0], [2.0]]))
@@ -126,6 +164,42 @@ def test_paper_trainer_reaches_its_goal_on_a_small_problem():
     assert hist.train_mse[0] > 100 * hist.train_mse[-1]
 
 
+def test_nguyen_widrow_init_follows_matlab_calcnw():
+    sizes = (3, 20, 7, 3)
+    params = training.init_params(sizes, "cascade", 4, "nguyen-widrow")
+    for (w, b), fan_in in zip(params[:2], (3, 23), strict=True):
+        s = w.shape[0]
+        magnitude = 2 * 0.7 * s ** (1 / fan_in)  # x2: tansig's active input range [-2, 2]
+        np.testing.assert_allclose(np.linalg.norm(w, axis=1), magnitude, rtol=1e-14)
+        np.testing.assert_allclose(b, magnitude * np.linspace(-1, 1, s) * np.sign(w[:, 0]),
+                                   rtol=1e-14)
+    w_out, b_out = params[2]  # purelin: rands
+    assert w_out.shape == (3, 30) and np.abs(w_out).max() <= 1 and np.abs(b_out).max() <= 1
+    assert np.ptp(b_out) > 0  # not the zero biases of glorot
+    np.testing.assert_array_equal(training.init_params(sizes, "cascade", 4, "nguyen-widrow")[1][0],
+                                  params[1][0])
+    with pytest.raises(InvalidInputError, match="init"):
+        training.init_params(sizes, "cascade", 4, "he")
+
+
+def test_paper_trainer_in_float32_follows_float64():
+    ds = make_dataset(robot, 400, seed=2)
+    x, y = ds.split(0)
+    kw = {"trainer": "paper", "hidden": (8, 4), "seed": 3, "max_epochs": 3000}
+    _, h64 = training.train_network(x, y, **kw)
+    net32, h32 = training.train_network(x, y, precision="float32", **kw)
+    # the same traingdm run: float32 rounding (~1e-7 relative) stays far below the
+    # MSE's 30x fall over 3000 momentum epochs
+    assert h64.train_mse[0] > 30 * h64.train_mse[-1]
+    np.testing.assert_allclose(h32.train_mse, h64.train_mse, rtol=1e-4)
+    assert all(w.dtype == np.float64 for w, _ in net32.params)
+    assert net32.info["precision"] == "float32"
+    # the reported final MSE is recomputed in float64 with the returned weights
+    assert net32.info["final_train_mse"] == pytest.approx(np.mean((net32(x) - y) ** 2), rel=1e-12)
+    with pytest.raises(InvalidInputError, match="float32"):
+        training.train_network(x, y, precision="float32", max_epochs=2)
+
+
 def test_lm_trainer_on_fk_data_reaches_a_stated_loss_and_is_reproducible():
     ds = make_dataset(robot, 600, seed=1)
     x, y = ds.split(0)
@@ -136,6 +210,19 @@ def test_lm_trainer_on_fk_data_reaches_a_stated_loss_and_is_reproducible():
     assert hist.stop_reason in ("validation", "max_epochs", "mu_max", "min_grad")
     again, _ = training.train_network(x, y, hidden=(10, 5), seed=2, test=(xt, yt), max_epochs=60)
     np.testing.assert_array_equal(net(xt), again(xt))
+
+
+def test_lm_in_jacobian_blocks_is_the_same_training(monkeypatch):
+    ds = make_dataset(robot, 300, seed=4)
+    x, y = ds.split(0)
+    kw = {"hidden": (6, 3), "seed": 1, "max_epochs": 15, "max_fail": 15}
+    one, h1 = training.train_network(x, y, **kw)
+    # 93 weights: blocks of ~50 samples
+    monkeypatch.setattr(training, "JACOBIAN_BLOCK_BYTES", 8 * 50 * 3 * 93)
+    blocks, h2 = training.train_network(x, y, **kw)
+    # J^T J summed over 4 blocks: the same normal equations up to rounding
+    np.testing.assert_allclose(h2.train_mse, h1.train_mse, rtol=1e-8)
+    np.testing.assert_allclose(blocks(x), one(x), rtol=0, atol=1e-8)
 
 
 def test_atan2_outputs_train_below_the_linear_layer_and_survive_save_load(tmp_path):
@@ -229,6 +316,37 @@ def test_refinement_rejects_folded_lockups():
     assert ok and geodesic_distance(pose, robot.fk(theta)[0]) < 1e-12
 
 
+def test_solve_falls_back_to_the_nearest_exact_mode_where_newton_fails(small_model,
+                                                                       monkeypatch, rng):
+    from scipy.spatial.transform import Rotation
+
+    e = Workspace.box().sample(3000, rng)
+    th = robot.ik(e, 2)
+
+    def answers_off_by(angle):  # stand-in network answers at a known geodesic error
+        axis = rng.normal(size=e.shape)
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        return (Rotation.from_rotvec(angle * axis) * Rotation.from_euler("ZYX", e)).as_euler(
+            "ZYX")
+
+    near = answers_off_by(0.45)
+    monkeypatch.setattr(small_model, "predict", lambda t, m=0: near)
+    _, newton = small_model.solve(th, 2, fallback_radius=0, on_invalid="nan",
+                                  return_converged=True)
+    assert (~newton).sum() > 10  # 0.45 rad off, Newton alone leaves its basin now and then
+    out = small_model.solve(th, 2)  # would raise if any element failed
+    assert geodesic_distance(out, e).max() < 1e-12  # the box's assembly mode everywhere
+    with pytest.raises(SingularPoseError):
+        small_model.solve(th, 2, fallback_radius=0)
+    far = answers_off_by(0.7)  # beyond the 0.5 rad radius nothing is taken in Newton's place
+    monkeypatch.setattr(small_model, "predict", lambda t, m=0: far)
+    _, ok = small_model.solve(th, 2, on_invalid="nan", return_converged=True)
+    _, newton = small_model.solve(th, 2, fallback_radius=0, on_invalid="nan",
+                                  return_converged=True)
+    assert (~ok).sum() > 10
+    np.testing.assert_array_equal(ok, newton)
+
+
 def test_solve_far_outside_raises_or_nans(small_model):
     th = np.array([[0.1, 0.2, 0.3], [np.pi / 2, 0.0, 0.0]])  # the second: folded lock-up
     with pytest.raises(SingularPoseError, match="batch element"):
@@ -255,6 +373,9 @@ def test_shipped_models_load_and_their_accuracy_is_true(kind):
         assert np.sqrt(np.mean(err**2)) == pytest.approx(stated["rms"], rel=0.25)
         pose = model.solve(th, m)
         assert geodesic_distance(pose, fresh).max() < 1e-10
+        # the networks' inputs (after the fixed feature layer) lie in their training range
+        assert model.in_domain(th, m).mean() > 0.98
+        assert not model.in_domain(robot.ik([2.5, 0.0, 0.0], m), m)
 
 
 def test_load_default_rejects_unknown_kind():

@@ -19,22 +19,24 @@ from .dataset import Workspace, make_dataset
 from .evaluation import accuracy, error_vs_singularity
 from .fk import NeuralFK
 
-__all__ = ["RECIPES", "train_default"]
+__all__ = ["RECIPES", "evaluate_default", "train_default"]
 
 #: Training recipes of the shipped models (all on the default workspace, shared across modes).
 RECIPES: dict[str, dict[str, Any]] = {
     "paper": {"trainer": "paper", "hidden": (20, 7), "features": "angles", "n": 3000,
-              "max_epochs": 200_000,
+              "max_epochs": 2_000_000, "precision": "float32",
               "description": "the paper: cascade-forward 3-20-7-3, tansig/purelin, mapminmax, "
-                             "traingdm lr 0.4 mc 0.95 until MSE 9.97717e-5, ~3000 poses"},
+                             "traingdm lr 0.4 mc 0.95 until MSE 9.97717e-5, ~3000 poses "
+                             "(float32 arithmetic, float64 weights)"},
     "levenberg-marquardt": {"trainer": "levenberg-marquardt", "hidden": (20, 7),
                             "features": "angles", "n": 3000,
                             "description": "the paper's network and data trained like trainlm"},
-    "best": {"trainer": "levenberg-marquardt", "hidden": (30, 15), "features": "sincos",
+    "best": {"trainer": "levenberg-marquardt", "hidden": (15, 8), "features": "sincos2",
              "outputs": "atan2", "n": 6000, "max_fail": 10, "max_epochs": 500,
-             "description": "cascade-forward with a fixed [sin, cos] input layer and a fixed "
-                            "atan2 output layer (two purelin units per angle), "
-                            "3-(6)-30-15-(6)-3, Levenberg-Marquardt, 6000 poses"},
+             "description": "cascade-forward with a fixed input layer of sines, cosines and "
+                            "their degree-2 products and a fixed atan2 output layer (two "
+                            "purelin units per angle), 3-(24)-15-8-(6)-3, Levenberg-Marquardt, "
+                            "6000 poses"},
 }
 
 N_EVALUATION = 20_000  # fresh poses per working mode for the reported accuracy
@@ -95,12 +97,18 @@ def train_default(kind: str, seed: int = 0, *, shared: bool = True,
     }
     model = NeuralFK(robot, nets, workspace, meta)
     if evaluate:
-        fresh = workspace.sample(N_EVALUATION, np.random.default_rng(seed + 10_000))
-        model.metadata["accuracy"] = {
-            "poses": f"{N_EVALUATION} fresh uniform poses of the workspace (seed {seed + 10_000})",
-            "network": {str(m): accuracy(model, fresh, m) for m in range(8)},
-            "refined": {str(m): accuracy(model, fresh, m, refine=True) for m in range(8)},
-            "vs_distance_to_singularity": error_vs_singularity(model, fresh, 0),
-            "grid": accuracy(model, workspace.grid(25), 0),
-        }
+        model.metadata["accuracy"] = evaluate_default(model, seed)
     return model
+
+
+def evaluate_default(model: NeuralFK, seed: int = 0) -> dict[str, Any]:
+    """The accuracy report stored with a shipped model (fresh poses from ``seed + 10000``)."""
+    workspace = model.workspace
+    fresh = workspace.sample(N_EVALUATION, np.random.default_rng(seed + 10_000))
+    return {
+        "poses": f"{N_EVALUATION} fresh uniform poses of the workspace (seed {seed + 10_000})",
+        "network": {str(m): accuracy(model, fresh, m) for m in range(8)},
+        "refined": {str(m): accuracy(model, fresh, m, refine=True) for m in range(8)},
+        "vs_distance_to_singularity": error_vs_singularity(model, fresh, 0),
+        "grid": accuracy(model, workspace.grid(25), 0),
+    }

@@ -31,7 +31,10 @@ def accuracy(model: NeuralFK, euler: Array, working_mode: int = 0, *,
     The joint angles come from exact IK of the given working mode, so the
     reference is exact.  Reports the geodesic rotation error and the per-angle
     errors (phi, theta, psi), each as RMS / median / p95 / p99 / max, and, with
-    refinement, the convergence rate and the largest error in radians.
+    refinement, the convergence rate and the largest error in radians, and the
+    share of poses where Newton converged from the network's answer alone
+    (``newton_converged_fraction``; :meth:`NeuralFK.solve` falls back to the
+    exact FK's nearest assembly mode elsewhere).
     """
     theta = model.robot.ik(euler, working_mode)
     if refine:
@@ -51,6 +54,10 @@ def accuracy(model: NeuralFK, euler: Array, working_mode: int = 0, *,
     if refine:
         out["converged_fraction"] = float(ok.mean())
         out["max_error_rad"] = float(geo.max()) if geo.size else float("nan")
+        # from the network's answer alone, without the exact-FK fallback of solve()
+        _, newton = model.solve(theta, working_mode, on_invalid="nan", return_converged=True,
+                                fallback_radius=0.0)
+        out["newton_converged_fraction"] = float(newton.mean())
     return out
 
 

@@ -34,15 +34,18 @@ from .._validation import as_vectors, as_working_mode, mode_bits
 from ..errors import InvalidInputError, ModelFileError, SingularPoseError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
-from ..rotations import wrap_angle
+from ..rotations import geodesic_distance, wrap_angle
 from .dataset import Workspace
-from .network import CascadeNetwork
+from .network import CascadeNetwork, input_features
 
 __all__ = ["DEFAULT_MODELS", "FORMAT", "NeuralFK", "mode_chart"]
 
 Array = NDArray[np.float64]
 FORMAT = "spmkit-neural-fk"
 FORMAT_VERSION = 1
+#: Default ``fallback_radius`` of :meth:`NeuralFK.solve` (rad): the 4 regular assembly
+#: modes of the Agile Eye are pi apart, so the nearest one within 0.5 rad is unambiguous.
+FALLBACK_RADIUS = 0.5
 #: Names of the models shipped in ``spmkit/neural/models`` (see :meth:`NeuralFK.load_default`).
 DEFAULT_MODELS = ("best", "levenberg-marquardt", "paper")
 
@@ -116,14 +119,21 @@ class NeuralFK:
 
     def in_domain(self, theta: ArrayLike, working_mode: ArrayLike = 0, *,
                   tol: float = 1e-9) -> NDArray[np.bool_]:
-        """Whether joint angles (..., 3) lie inside the range each network was trained on."""
+        """Whether joint angles (..., 3) give network inputs inside the range it was trained on.
+
+        The test is on the network's own inputs (after its fixed feature
+        layer, e.g. the sines and cosines), against the per-input minimum and
+        maximum of its training data, widened by ``tol``.
+        """
         t = as_vectors(theta, "theta")
-        mode = as_working_mode(working_mode, t.shape[:-1])
-        mode = np.broadcast_to(mode, t.shape[:-1])
-        x = mode_chart(t, mode)
-        lo = np.stack([self.networks[int(m)].input_range[0] for m in range(8)])[mode]
-        hi = np.stack([self.networks[int(m)].input_range[1] for m in range(8)])[mode]
-        return ((x >= lo - tol) & (x <= hi + tol)).all(axis=-1)
+        mode = np.broadcast_to(as_working_mode(working_mode, t.shape[:-1]), t.shape[:-1])
+        out = np.empty(t.shape[:-1], dtype=bool)
+        for m in np.unique(mode):
+            sel = mode == m
+            net = self.networks[int(m)]
+            x = input_features(mode_chart(t[sel], m), net.features)
+            out[sel] = ((x >= net.input_range[0] - tol) & (x <= net.input_range[1] + tol)).all(-1)
+        return out
 
     def solve(
         self,
@@ -132,6 +142,7 @@ class NeuralFK:
         *,
         refine: bool = True,
         iterations: int = 12,
+        fallback_radius: float = FALLBACK_RADIUS,
         degrees: bool = False,
         on_invalid: str = "raise",
         return_converged: bool = False,
@@ -144,8 +155,15 @@ class NeuralFK:
         working_mode : int or array_like of int, broadcastable to (...)
         refine : bool
             Newton-refine the network's answer on the exact closure equations.
+            Where Newton does not converge from the network's answer (a rare
+            answer far off near the workspace boundary, outside Newton's
+            basin), the exact FK's assembly mode nearest that answer is taken
+            if it lies within ``fallback_radius`` of it.
         iterations : int
             Newton steps at most.
+        fallback_radius : float
+            Largest geodesic distance (rad) between the network's answer and
+            the exact assembly mode taken in its place; 0 disables the fallback.
         on_invalid : {"raise", "nan"}
             If refinement does not converge for some element (an input far
             outside the workspace or at a singularity): raise
@@ -167,6 +185,14 @@ class NeuralFK:
             out = guess
         else:
             out, ok = self.robot.refine_fk(t, guess, iterations=iterations)
+            if not ok.all() and fallback_radius > 0:
+                bad = ~ok
+                exact = self.robot.fk(t[bad], near=guess[bad], on_invalid="nan")
+                exact, ok_exact = self.robot.refine_fk(t[bad], np.nan_to_num(exact),
+                                                       iterations=iterations)
+                ok_exact &= geodesic_distance(exact, guess[bad]) <= fallback_radius
+                out[bad] = np.where(ok_exact[:, None], exact, out[bad])
+                ok[bad] = ok_exact
             if not ok.all():
                 if on_invalid == "raise":
                     idx = tuple(int(i) for i in np.argwhere(~ok)[0])

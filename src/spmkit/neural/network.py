@@ -11,6 +11,12 @@ the exact FK is a rational function of these (tan(theta) = N / D with N, D
 polynomial in the sines and cosines of the joint angles), which a small network
 fits far better than the raw angles.
 
+``features="sincos2"`` appends their degree-2 products (a functional-link
+layer): with ``f = [s1, s2, s3, c1, c2, c3]`` the inputs are ``f`` and every
+``f_i f_j`` (i <= j) except ``s_k^2 = 1 - c_k^2``, 24 in all for 3 joints.
+The closure equations of any revolute-jointed SPM are polynomial in these
+sines and cosines, so the network starts from part of that polynomial.
+
 ``outputs="atan2"`` adds a fixed last layer: the purelin layer has two units
 per output angle, ``(a_k, b_k)``, and the angle is ``atan2(a_k, b_k)`` (no
 output scaling).  The network may learn any pair along the angle's direction,
@@ -32,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InvalidInputError
 
 __all__ = [
+    "FEATURES",
     "Architecture",
     "CascadeNetwork",
     "Features",
@@ -39,22 +46,43 @@ __all__ = [
     "forward",
     "input_features",
     "mapminmax",
+    "n_features",
     "output_layer",
     "unmapminmax",
 ]
 
 Array = NDArray[np.float64]
 Architecture = Literal["cascade", "feedforward"]
-Features = Literal["angles", "sincos"]
+Features = Literal["angles", "sincos", "sincos2"]
+FEATURES = ("angles", "sincos", "sincos2")
 Outputs = Literal["linear", "atan2"]
 _BLOCK = 8192  # rows evaluated at a time by CascadeNetwork.__call__
 
 
 def input_features(x: Any, features: Features, xp: Any = np) -> Any:
-    """The fixed input layer: raw angles, or ``[sin(x), cos(x)]`` (twice as many inputs)."""
+    """The fixed input layer (..., n) -> (..., m): raw angles, [sin, cos], or with products.
+
+    ``"angles"``: m = n; ``"sincos"``: ``[sin(x), cos(x)]``, m = 2n;
+    ``"sincos2"``: those and their degree-2 products without ``sin(x_k)^2``,
+    m = 2n + n(2n + 1) - n.
+    """
     if features == "angles":
         return x
-    return xp.concatenate([xp.sin(x), xp.cos(x)], axis=-1)
+    if features not in FEATURES:
+        raise InvalidInputError(f"unknown input features {features!r}")
+    sc = xp.concatenate([xp.sin(x), xp.cos(x)], axis=-1)
+    if features == "sincos":
+        return sc
+    n = x.shape[-1]
+    pairs = [(i, j) for i in range(2 * n) for j in range(i, 2 * n) if not (i == j and i < n)]
+    left, right = (np.array(idx) for idx in zip(*pairs, strict=True))
+    return xp.concatenate([sc, sc[..., left] * sc[..., right]], axis=-1)
+
+
+def n_features(n_inputs: int, features: Features) -> int:
+    """Width of :func:`input_features` for ``n_inputs`` raw inputs."""
+    return {"angles": n_inputs, "sincos": 2 * n_inputs,
+            "sincos2": 2 * n_inputs + n_inputs * (2 * n_inputs + 1) - n_inputs}[features]
 
 
 def mapminmax(x: Any, lo: Any, hi: Any) -> Any:
@@ -83,22 +111,30 @@ def layer_inputs(layer_sizes: tuple[int, ...], architecture: Architecture) -> li
 
 
 def forward(params: list[tuple[Any, Any]], xs: Any, layer_sizes: tuple[int, ...],
-            architecture: Architecture, xp: Any = np) -> Any:
+            architecture: Architecture, xp: Any = np, *, batch_last: bool = False) -> Any:
     """Network output (scaled units) for scaled inputs ``xs`` (batch, n_in).
 
     ``params[k] = (W_k, b_k)``, ``W_k`` of shape (n_k, total inputs of layer k),
-    its columns ordered as the layers listed by :func:`layer_inputs`.
+    its columns ordered as the layers listed by :func:`layer_inputs`.  With
+    ``batch_last=True`` the inputs are (n_in, batch) and the output is
+    (n_out, batch): the same numbers, in the layout XLA runs fastest for tiny
+    layers (training).
     """
     feats = [xs]
     sources = layer_inputs(layer_sizes, architecture)
     last = len(params) - 1
     for k, (w, b) in enumerate(params):
-        z = b
-        col = 0
-        for src in sources[k]:
-            width = layer_sizes[src]
-            z = z + feats[src] @ w[:, col:col + width].T
-            col += width
+        if batch_last:  # one product with the stacked sources
+            ins = feats[sources[k][0]] if len(sources[k]) == 1 else xp.concatenate(
+                [feats[src] for src in sources[k]], axis=0)
+            z = w @ ins + b[:, None]
+        else:
+            z = b
+            col = 0
+            for src in sources[k]:
+                width = layer_sizes[src]
+                z = z + feats[src] @ w[:, col:col + width].T
+                col += width
         feats.append(z if k == last else xp.tanh(z))
     return feats[-1]
 
@@ -118,7 +154,7 @@ class CascadeNetwork:
     architecture : {"cascade", "feedforward"}
     info : dict
         Training metadata (trainer, seed, epochs, final MSE, ...).
-    features : {"angles", "sincos"}
+    features : {"angles", "sincos", "sincos2"}
         The fixed input layer.
     outputs : {"linear", "atan2"}
         The fixed output layer (``"atan2"``: two purelin units per output angle).
@@ -139,7 +175,7 @@ class CascadeNetwork:
             raise InvalidInputError(f"invalid layer sizes {self.layer_sizes}")
         if self.architecture not in ("cascade", "feedforward"):
             raise InvalidInputError(f"unknown architecture {self.architecture!r}")
-        if self.features not in ("angles", "sincos"):
+        if self.features not in FEATURES:
             raise InvalidInputError(f"unknown input features {self.features!r}")
         if self.outputs not in ("linear", "atan2"):
             raise InvalidInputError(f"unknown output layer {self.outputs!r}")
@@ -190,7 +226,12 @@ class CascadeNetwork:
     @property
     def n_inputs(self) -> int:
         """Number of raw inputs (before the fixed feature layer)."""
-        return self.layer_sizes[0] // (2 if self.features == "sincos" else 1)
+        n = next((k for k in range(1, self.layer_sizes[0] + 1)
+                  if n_features(k, self.features) == self.layer_sizes[0]), None)
+        if n is None:
+            raise InvalidInputError(
+                f"{self.layer_sizes[0]} inputs do not fit {self.features!r} features")
+        return n
 
     def arrays(self, prefix: str) -> dict[str, Array]:
         """The weights as named arrays (for saving)."""

@@ -6,18 +6,26 @@ Trainers
     Batch gradient descent with momentum exactly as MATLAB ``traingdm``:
     ``dX = mc dX_prev - lr (1 - mc) dperf/dX``, ``X <- X + dX`` with the paper's
     ``lr = 0.4, mc = 0.95``, stopping at the MSE goal 9.97717e-5 (the paper's
-    final training performance) or at ``max_epochs``.
+    final training performance) or at ``max_epochs``.  It can run in float32
+    (``precision="float32"``, about 2x faster an epoch; it then aims 1e-4 below
+    the goal and the float64 MSE of the result is checked against the goal).
+    The loss is summed over two halves of the batch, which XLA evaluates
+    concurrently, and the layers run batch-last; the test MSE is evaluated
+    every :data:`TEST_EVERY` epochs.
 ``"levenberg-marquardt"``
     Like MATLAB ``trainlm``: ``(J^T J + mu I) dX = -J^T e`` with adaptive ``mu``
     (start 1e-3, x0.1 on success, x10 on failure, stop above 1e10), early
     stopping when the validation error has not improved for ``max_fail = 6``
     epochs (the best-validation weights are kept), ``min_grad = 1e-7``.
+    Per-sample Jacobians come from JAX in blocks; ``J^T J`` and ``J^T e`` are
+    formed by NumPy's BLAS.
 
 Performance (``perf``) is the mean squared error over all outputs in the
 targets' units (rad^2), as MATLAB computes it with output ``mapminmax``
 (``normalization = 'none'``).  Gradients and Jacobians come from JAX; nothing
-is hand-differentiated.  Weights are initialised uniformly (Glorot) from the
-seed; everything is float64 and reproducible for a given seed.
+is hand-differentiated.  Weights are initialised from the seed (Glorot, or
+MATLAB's Nguyen-Widrow with ``init="nguyen-widrow"``); a run is reproducible
+for a given seed on a given platform, and the weights are float64.
 """
 
 from __future__ import annotations
@@ -43,13 +51,20 @@ from .network import (
     output_layer,
 )
 
-__all__ = ["PAPER_GOAL", "TrainingHistory", "gdm_step", "train_network"]
+__all__ = ["PAPER_GOAL", "TEST_EVERY", "TrainingHistory", "gdm_step", "init_params",
+           "train_network"]
 
 Array = NDArray[np.float64]
 Trainer = Literal["paper", "levenberg-marquardt"]
+Init = Literal["glorot", "nguyen-widrow"]
+Precision = Literal["float64", "float32"]
 
 #: The paper's final training MSE, used as the goal of the ``"paper"`` trainer.
 PAPER_GOAL = 9.97717e-5
+#: LM forms ``J^T J`` from per-sample Jacobian blocks of at most this size.
+JACOBIAN_BLOCK_BYTES = 64 << 20
+#: The ``"paper"`` trainer evaluates the test MSE every this many epochs (held in between).
+TEST_EVERY = 10
 
 
 def _jax() -> Any:
@@ -83,15 +98,45 @@ def gdm_step(params: Any, velocity: Any, grad: Any, lr: float, mc: float) -> tup
     return jax.tree_util.tree_map(lambda p, d: p + d, params, dx), dx
 
 
-def init_params(layer_sizes: tuple[int, ...], architecture: Architecture,
-                seed: int) -> list[tuple[Array, Array]]:
-    """Glorot-uniform weights and zero biases, reproducible from ``seed``."""
+def init_params(layer_sizes: tuple[int, ...], architecture: Architecture, seed: int,
+                method: Init = "glorot") -> list[tuple[Array, Array]]:
+    """Initial weights ``[(W, b), ...]`` for :func:`~spmkit.neural.network.forward`.
+
+    Parameters
+    ----------
+    layer_sizes : tuple of int
+        Input, hidden..., output sizes.
+    architecture : {"cascade", "feedforward"}
+    seed : int
+        Seed of the random numbers (the result is reproducible).
+    method : {"glorot", "nguyen-widrow"}
+        ``"glorot"``: uniform in +-sqrt(6 / (fan_in + fan_out)), zero biases.
+        ``"nguyen-widrow"``: MATLAB ``initnw`` (``calcnw``) for inputs in
+        [-1, 1]: a tansig layer of S units reading R inputs gets rows of norm
+        ``0.7 S^(1/R)`` in random directions and biases spread evenly over
+        ``+-0.7 S^(1/R)`` (sign of the first weight), both scaled by 2 for
+        tansig's active input range [-2, 2]; the purelin output layer gets
+        uniform [-1, 1] weights and biases (``rands``).
+    """
+    if method not in ("glorot", "nguyen-widrow"):
+        raise InvalidInputError(f"init must be 'glorot' or 'nguyen-widrow', got {method!r}")
     rng = np.random.default_rng(seed)
     params = []
-    for k, src in enumerate(layer_inputs(layer_sizes, architecture)):
+    sources = layer_inputs(layer_sizes, architecture)
+    for k, src in enumerate(sources):
         fan_in, fan_out = sum(layer_sizes[s] for s in src), layer_sizes[k + 1]
-        lim = np.sqrt(6.0 / (fan_in + fan_out))
-        params.append((rng.uniform(-lim, lim, (fan_out, fan_in)), np.zeros(fan_out)))
+        if method == "glorot":
+            lim = np.sqrt(6.0 / (fan_in + fan_out))
+            params.append((rng.uniform(-lim, lim, (fan_out, fan_in)), np.zeros(fan_out)))
+        elif k == len(sources) - 1:  # purelin: rands
+            params.append((rng.uniform(-1, 1, (fan_out, fan_in)), rng.uniform(-1, 1, fan_out)))
+        else:
+            magnitude = 0.7 * fan_out ** (1.0 / fan_in)
+            direction = rng.uniform(-1, 1, (fan_out, fan_in))
+            w = magnitude * direction / np.linalg.norm(direction, axis=1, keepdims=True)
+            b = (magnitude * np.linspace(-1, 1, fan_out) * np.sign(w[:, 0]) if fan_out > 1
+                 else np.zeros(1))
+            params.append((2.0 * w, 2.0 * b))
     return params
 
 
@@ -112,6 +157,8 @@ def train_network(
     mc: float = 0.95,
     validation_fraction: float = 0.15,
     max_fail: int = 6,
+    init: Init = "glorot",
+    precision: Precision = "float64",
     progress: Callable[[int, float], None] | None = None,
 ) -> tuple[CascadeNetwork, TrainingHistory]:
     """Train a network mapping ``inputs`` (n, d_in) to ``targets`` (n, d_out).
@@ -122,7 +169,7 @@ def train_network(
     hidden : tuple of int
         Hidden layer sizes (the paper's network: (20, 7)).
     architecture : {"cascade", "feedforward"}
-    features : {"angles", "sincos"}
+    features : {"angles", "sincos", "sincos2"}
         Fixed input layer (see :mod:`spmkit.neural.network`).
     outputs : {"linear", "atan2"}
         Fixed output layer; with ``"atan2"`` the targets are angles and the
@@ -140,6 +187,12 @@ def train_network(
     validation_fraction, max_fail : float, int
         LM early stopping: share of ``inputs`` held out for validation, and
         how many epochs without improvement end training.
+    init : {"glorot", "nguyen-widrow"}
+        Initial weights (:func:`init_params`; MATLAB's ``newcf`` uses Nguyen-Widrow).
+    precision : {"float64", "float32"}
+        Arithmetic of the ``"paper"`` trainer.  float32 runs an epoch about
+        twice as fast; the final weights are float64 either way and the
+        reported final MSE is recomputed in float64.  LM always runs in float64.
     progress : callable(epoch, mse), optional
         Called as training advances.
 
@@ -161,7 +214,11 @@ def train_network(
     sizes = (fx.shape[1], *(int(h) for h in hidden), y.shape[1] * (2 if outputs == "atan2" else 1))
     in_range = np.stack([fx.min(0), fx.max(0)])
     out_range = np.stack([y.min(0), y.max(0)])
-    params0 = init_params(sizes, architecture, seed)
+    if precision not in ("float64", "float32"):
+        raise InvalidInputError(f"precision must be 'float64' or 'float32', got {precision!r}")
+    if precision == "float32" and trainer != "paper":
+        raise InvalidInputError("precision='float32' is for the 'paper' trainer; LM needs float64")
+    params0 = init_params(sizes, architecture, seed, init)
     if outputs == "atan2":
         # start every angle near 0 and away from atan2's singular point (0, 0): the
         # pairs (a, b) begin near (0, 1)
@@ -170,42 +227,69 @@ def train_network(
         params0[-1] = (0.1 * w_last, b_last)
     jnp = jax.numpy
 
-    def predict(params: Any, xr: Any) -> Any:
-        xs = mapminmax(input_features(xr, features, jnp), in_range[0], in_range[1])
-        return output_layer(forward(params, xs, sizes, architecture, xp=jnp), outputs,
-                            out_range, jnp)
+    def losses(dtype: Any, batch_last: bool = False) -> tuple[Any, Any]:
+        """``error`` (n, d_out) and ``mse`` in arithmetic ``dtype`` (batch-last layers)."""
+        lo, hi = (jnp.asarray(a, dtype) for a in in_range)
+        target_range = jnp.asarray(out_range, dtype)
 
-    def error(params: Any, xr: Any, yr: Any) -> Any:
-        e = predict(params, xr) - yr
-        return e if outputs == "linear" else jnp.mod(e + jnp.pi, 2 * jnp.pi) - jnp.pi
+        def error(params: Any, xr: Any, yr: Any) -> Any:
+            xs = mapminmax(input_features(xr, features, jnp), lo, hi)
+            ys = (forward(params, xs.T, sizes, architecture, jnp, batch_last=True).T
+                  if batch_last else forward(params, xs, sizes, architecture, jnp))
+            e = output_layer(ys, outputs, target_range, jnp) - yr
+            return e if outputs == "linear" else jnp.mod(e + jnp.pi, 2 * jnp.pi) - jnp.pi
 
-    def mse(params: Any, xr: Any, yr: Any) -> Any:
-        return jnp.mean(error(params, xr, yr) ** 2)
+        def mse(params: Any, xr: Any, yr: Any) -> Any:
+            return jnp.mean(error(params, xr, yr) ** 2)
 
+        return error, mse
+
+    error, mse = losses(jnp.float64)
     t0 = time.perf_counter()
     if trainer == "paper":
-        params, hist = _train_gdm(jax, mse, params0, x, y, test, max_epochs or 200_000,
-                                  PAPER_GOAL if goal is None else goal, lr, mc, progress)
-        info = {"trainer": "paper (traingdm)", "lr": lr, "mc": mc}
+        dtype = np.float32 if precision == "float32" else np.float64
+        cast = (lambda a: np.asarray(a, dtype))  # noqa: E731
+        test_cast = (cast(test[0]), cast(test[1])) if test is not None else None
+        goal = PAPER_GOAL if goal is None else goal
+        # float32 sums carry ~1e-6 relative error: aim 1e-4 below the goal, so the
+        # float64 MSE of the result meets it too (checked below)
+        params, hist = _train_gdm(jax, losses(dtype, batch_last=True)[0],
+                                  jax.tree_util.tree_map(cast, params0), cast(x), cast(y),
+                                  test_cast, max_epochs or 200_000,
+                                  goal * (1 - 1e-4) if dtype == np.float32 else goal,
+                                  lr, mc, progress)
+        params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float64), params)
+        if hist.stop_reason == "goal" and float(mse(params, x, y)) > goal:
+            hist.stop_reason = "goal in float32 only"
+        info = {"trainer": "paper (traingdm)", "lr": lr, "mc": mc, "precision": precision}
     else:
         params, hist = _train_lm(jax, error, mse, params0, x, y, test, max_epochs or 1000,
                                  0.0 if goal is None else goal, validation_fraction, max_fail,
                                  seed, progress)
         info = {"trainer": "levenberg-marquardt (trainlm)", "max_fail": max_fail}
     hist.wall_time = time.perf_counter() - t0
-    info.update({"seed": seed, "epochs": hist.epochs, "stop_reason": hist.stop_reason,
-                 "final_train_mse": hist.train_mse[-1] if hist.train_mse else None,
+    info.update({"seed": seed, "init": init, "epochs": hist.epochs,
+                 "stop_reason": hist.stop_reason,
+                 "final_train_mse": float(mse(params, x, y)),
                  "train_seconds": round(hist.wall_time, 3), "n_train": len(x)})
     net = CascadeNetwork(sizes, [(np.asarray(w), np.asarray(b)) for w, b in params],
                          in_range, out_range, architecture, info, features, outputs)
     return net, hist
 
 
-def _train_gdm(jax: Any, mse: Any, params0: Any, x: Array, y: Array,
+def _train_gdm(jax: Any, error: Any, params0: Any, x: Array, y: Array,
                test: tuple[Array, Array] | None, max_epochs: int, goal: float, lr: float,
                mc: float, progress: Any) -> tuple[Any, TrainingHistory]:
     jnp, lax = jax.numpy, jax.lax
     xt, yt = (test if test is not None else (x[:1], y[:1]))
+
+    def mse(params: Any, xr: Any, yr: Any) -> Any:
+        # the same mean as one batch, summed over halves: XLA runs the independent
+        # halves concurrently (1.4x faster an epoch on 2 cores)
+        cut = len(xr) // 2
+        parts = [(xr[:cut], yr[:cut]), (xr[cut:], yr[cut:])] if cut else [(xr, yr)]
+        return sum(jnp.sum(error(params, a, b) ** 2) for a, b in parts) / yr.size
+
     value_and_grad = jax.value_and_grad(mse)
     chunk = 2000
 
@@ -220,7 +304,12 @@ def _train_gdm(jax: Any, mse: Any, params0: Any, x: Array, y: Array,
         def body(c: Any) -> Any:
             p, v, e, _, h = c
             loss, g = value_and_grad(p, x, y)
-            h = h.at[e - epoch0].set(jnp.array([loss, mse(p, xt, yt)]))
+            # the test MSE every TEST_EVERY epochs, held in between (13 % of an epoch)
+            i = e - epoch0
+            held = h[jnp.maximum(i - 1, 0), 1]
+            test_mse = lax.cond((e % TEST_EVERY == 0) | (i == 0),
+                                lambda: mse(p, xt, yt).astype(held.dtype), lambda: held)
+            h = h.at[i].set(jnp.array([loss, test_mse]))
             # traingdm: dX = mc dX_prev - lr (1 - mc) grad; but stop before stepping
             # once the goal is met, so the returned weights have that performance
             done = loss <= goal
@@ -275,11 +364,23 @@ def _train_lm(jax: Any, error: Any, mse: Any, params0: Any, x: Array, y: Array,
     sample_jacobians = jax.vmap(jax.jacrev(one), in_axes=(None, 0, 0))
 
     @jax.jit
-    def linearize(flat: Any) -> Any:
-        r = error(unravel(flat), xtr, ytr)  # (n, d_out)
-        jac = sample_jacobians(flat, xtr, ytr)  # (n, d_out, n_params)
-        return (r.ravel(), jnp.einsum("nop,noq->pq", jac, jac),
-                jnp.einsum("nop,no->p", jac, r))
+    def block_jacobian(flat: Any, xb: Any, yb: Any) -> Any:
+        r = error(unravel(flat), xb, yb)  # (n, d_out)
+        return r.ravel(), sample_jacobians(flat, xb, yb).reshape(r.size, -1)
+
+    # J^T J by BLAS (NumPy's matmul is 2x faster than XLA's einsum here), from
+    # Jacobian blocks of <= 64 MB (at most two block shapes, so two compilations)
+    n_blocks = max(1, -(-ytr.size * flat0.size * 8 // JACOBIAN_BLOCK_BYTES))
+    blocks = list(zip(np.array_split(xtr, n_blocks), np.array_split(ytr, n_blocks),
+                      strict=True))
+
+    def linearize(flat: Any) -> tuple[Array, Array, Array]:
+        r_all, jtj, jtr = [], 0.0, 0.0
+        for xb, yb in blocks:
+            r, jac = (np.asarray(a) for a in block_jacobian(flat, xb, yb))
+            jtj, jtr = jtj + jac.T @ jac, jtr + jac.T @ r
+            r_all.append(r)
+        return np.concatenate(r_all), jtj, jtr
 
     @jax.jit
     def train_loss(flat: Any) -> Any:
@@ -297,7 +398,7 @@ def _train_lm(jax: Any, error: Any, mse: Any, params0: Any, x: Array, y: Array,
     best_val, best_flat, fails = np.inf, flat, 0
     hist.stop_reason = "max_epochs"
     for epoch in range(max_epochs):
-        r, jtj, jtr = (np.asarray(a) for a in linearize(flat))
+        r, jtj, jtr = linearize(flat)
         loss = float(np.mean(r**2))
         if np.max(np.abs(jtr)) * 2 / len(r) < 1e-7:
             hist.stop_reason = "min_grad"
