@@ -185,7 +185,8 @@ def test_nguyen_widrow_init_follows_matlab_calcnw():
 def test_paper_trainer_in_float32_follows_float64():
     ds = make_dataset(robot, 400, seed=2)
     x, y = ds.split(0)
-    kw = {"trainer": "paper", "hidden": (8, 4), "seed": 3, "max_epochs": 3000}
+    xt, yt = ds.split(0, "test")
+    kw = {"trainer": "paper", "hidden": (8, 4), "seed": 3, "max_epochs": 3000, "test": (xt, yt)}
     _, h64 = training.train_network(x, y, **kw)
     net32, h32 = training.train_network(x, y, precision="float32", **kw)
     # the same traingdm run: float32 rounding (~1e-7 relative) stays far below the
@@ -198,6 +199,15 @@ def test_paper_trainer_in_float32_follows_float64():
     assert net32.info["final_train_mse"] == pytest.approx(np.mean((net32(x) - y) ** 2), rel=1e-12)
     with pytest.raises(InvalidInputError, match="float32"):
         training.train_network(x, y, precision="float32", max_epochs=2)
+    # the test MSE is evaluated every TEST_EVERY epochs and held in between; the first is
+    # that of the initial weights, computed here by NumPy
+    test_mse = np.reshape(h64.test_mse, (-1, training.TEST_EVERY))
+    np.testing.assert_array_equal(test_mse, test_mse[:, :1].repeat(training.TEST_EVERY, 1))
+    assert len(np.unique(test_mse[:, 0])) == len(test_mse)
+    sizes = (3, 8, 4, 3)
+    start = CascadeNetwork(sizes, training.init_params(sizes, "cascade", 3),
+                           np.stack([x.min(0), x.max(0)]), np.stack([y.min(0), y.max(0)]))
+    assert test_mse[0, 0] == pytest.approx(np.mean((start(xt) - yt) ** 2), rel=1e-12)
 
 
 def test_lm_trainer_on_fk_data_reaches_a_stated_loss_and_is_reproducible():

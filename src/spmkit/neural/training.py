@@ -7,7 +7,7 @@ Trainers
     ``dX = mc dX_prev - lr (1 - mc) dperf/dX``, ``X <- X + dX`` with the paper's
     ``lr = 0.4, mc = 0.95``, stopping at the MSE goal 9.97717e-5 (the paper's
     final training performance) or at ``max_epochs``.  It can run in float32
-    (``precision="float32"``, about 2x faster an epoch; it then aims 1e-4 below
+    (``precision="float32"``, about 2.5x faster an epoch; it then aims 1e-4 below
     the goal and the float64 MSE of the result is checked against the goal).
     The loss is summed over two halves of the batch, which XLA evaluates
     concurrently, and the layers run batch-last; the test MSE is evaluated
@@ -191,7 +191,7 @@ def train_network(
         Initial weights (:func:`init_params`; MATLAB's ``newcf`` uses Nguyen-Widrow).
     precision : {"float64", "float32"}
         Arithmetic of the ``"paper"`` trainer.  float32 runs an epoch about
-        twice as fast; the final weights are float64 either way and the
+        2.5x as fast; the final weights are float64 either way and the
         reported final MSE is recomputed in float64.  LM always runs in float64.
     progress : callable(epoch, mse), optional
         Called as training advances.
