@@ -96,6 +96,11 @@ def test_sincos2_features_are_sines_cosines_and_their_products(rng):
                 expected.append(base[i] * base[j])
     assert f.shape == (40, 24) == (40, n_features(3, "sincos2"))
     np.testing.assert_allclose(f, np.stack(expected, axis=-1), rtol=0, atol=1e-15)
+    # NumPy's feature-major fast path and the array-API path (JAX in training) agree
+    jnp = pytest.importorskip("spmkit.neural.training")._jax().numpy  # float64 JAX
+    np.testing.assert_allclose(np.asarray(input_features(jnp.asarray(x), "sincos2", jnp)), f,
+                               rtol=0, atol=1e-15)
+    assert input_features(x.reshape(4, 10, 3), "sincos2").shape == (4, 10, 24)
     net = CascadeNetwork((24, 2, 3), [(np.zeros((2, 24)), np.zeros(2)),
                                       (np.zeros((3, 26)), np.zeros(3))],
                          np.array([[-1.0] * 24, [1.0] * 24]), np.array([[-1.0] * 3, [1.0] * 3]),
