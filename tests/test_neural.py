@@ -362,6 +362,38 @@ def test_solve_falls_back_to_the_nearest_exact_mode_where_newton_fails(small_mod
     np.testing.assert_array_equal(ok, newton)
 
 
+def test_fallback_refuses_a_mode_the_answer_does_not_clearly_point_at(small_model,
+                                                                      monkeypatch, rng):
+    from scipy.spatial.transform import Rotation
+
+    e = Workspace.box().sample(3000, rng)
+    th = robot.ik(e, 0)
+
+    def rotated(angle):
+        axis = rng.normal(size=e.shape)
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        return (Rotation.from_rotvec(angle * axis) * Rotation.from_euler("ZYX", e)).as_euler(
+            "ZYX")
+
+    answers, decoy = rotated(0.45), rotated(1.2)
+    monkeypatch.setattr(small_model, "predict", lambda t, m=0: answers)
+    _, newton = small_model.solve(th, 0, fallback_radius=0, on_invalid="nan",
+                                  return_converged=True)
+    # a robot whose FK also reports a second mode 1.2 rad from the true one
+    monkeypatch.setattr(robot, "fk", lambda t, on_invalid="raise": np.stack(
+        [e[~newton], decoy[~newton]], axis=1))
+    out, ok = small_model.solve(th, 0, on_invalid="nan", return_converged=True)
+    d_true = geodesic_distance(e[~newton], answers[~newton])
+    d_decoy = geodesic_distance(decoy[~newton], answers[~newton])
+    d1, d2 = np.minimum(d_true, d_decoy), np.maximum(d_true, d_decoy)
+    clear = (d1 <= 0.5) & (2 * d1 < d2)
+    assert clear.any() and (~clear).any()
+    assert not ok[~newton][~clear].any()  # ambiguous: refused
+    took_true = clear & (d_true < d_decoy)
+    assert ok[~newton][took_true].all()
+    assert geodesic_distance(out[~newton][took_true], e[~newton][took_true]).max() < 1e-12
+
+
 def test_solve_far_outside_raises_or_nans(small_model):
     th = np.array([[0.1, 0.2, 0.3], [np.pi / 2, 0.0, 0.0]])  # the second: folded lock-up
     with pytest.raises(SingularPoseError, match="batch element"):

@@ -158,7 +158,9 @@ class NeuralFK:
             Where Newton does not converge from the network's answer (a rare
             answer far off near the workspace boundary, outside Newton's
             basin), the exact FK's assembly mode nearest that answer is taken
-            if it lies within ``fallback_radius`` of it.
+            if it lies within ``fallback_radius`` of it and the next nearest
+            mode is more than twice as far (never a mode the answer does not
+            clearly point at).
         iterations : int
             Newton steps at most.
         fallback_radius : float
@@ -187,12 +189,8 @@ class NeuralFK:
             out, ok = self.robot.refine_fk(t, guess, iterations=iterations)
             if not ok.all() and fallback_radius > 0:
                 bad = ~ok
-                exact = self.robot.fk(t[bad], near=guess[bad], on_invalid="nan")
-                exact, ok_exact = self.robot.refine_fk(t[bad], np.nan_to_num(exact),
-                                                       iterations=iterations)
-                ok_exact &= geodesic_distance(exact, guess[bad]) <= fallback_radius
-                out[bad] = np.where(ok_exact[:, None], exact, out[bad])
-                ok[bad] = ok_exact
+                out[bad], ok[bad] = self._nearest_exact_mode(t[bad], guess[bad],
+                                                             fallback_radius, iterations)
             if not ok.all():
                 if on_invalid == "raise":
                     idx = tuple(int(i) for i in np.argwhere(~ok)[0])
@@ -205,6 +203,24 @@ class NeuralFK:
         return (out, ok) if return_converged else out
 
     # ------------------------------------------------------------ storage
+    def _nearest_exact_mode(self, theta: Array, guess: Array, radius: float,
+                            iterations: int) -> tuple[Array, NDArray[np.bool_]]:
+        """The exact assembly mode nearest each guess (k, 3), if near and unambiguous.
+
+        Taken only if it lies within ``radius`` of the guess and the next
+        nearest mode is more than twice as far, so the guess clearly points at it.
+        """
+        modes = self.robot.fk(theta, on_invalid="nan")  # (k, M, 3), NaN rows padded
+        dist = geodesic_distance(modes, guess[:, None, :])
+        dist = np.where(np.isnan(dist), np.inf, dist)
+        order = np.sort(dist, axis=1)
+        second = order[:, 1] if order.shape[1] > 1 else np.full(len(order), np.inf)
+        take = (order[:, 0] <= radius) & (2 * order[:, 0] < second)
+        nearest = modes[np.arange(len(modes)), np.argmin(dist, axis=1)]
+        exact, ok = self.robot.refine_fk(theta, np.where(take[:, None], nearest, guess),
+                                         iterations=iterations)  # polish, and check regular
+        return exact, ok & take
+
     def to_metadata(self) -> tuple[dict[str, Any], dict[str, Array]]:
         nets: list[CascadeNetwork] = []
         index: dict[int, int] = {}
