@@ -98,9 +98,11 @@ class NeuralFK:
                 f"architecture={net.architecture!r}, shared={self.shared})")
 
     # ------------------------------------------------------------ inference
-    def _by_mode(self, theta: Array, mode: NDArray[np.int64], fn: Any) -> Array:
+    def _by_mode(self, theta: Array, mode: NDArray[np.int64], fn: Any,
+                 tail: tuple[int, ...] = (3,), dtype: Any = np.float64) -> Any:
+        """``fn(m, theta[mode == m])`` for each working mode m present, gathered (..., *tail)."""
         mode = np.broadcast_to(mode, theta.shape[:-1])
-        out = np.empty(theta.shape[:-1] + (3,))
+        out = np.empty(theta.shape[:-1] + tail, dtype=dtype)
         for m in np.unique(mode):
             sel = mode == m
             out[sel] = fn(int(m), theta[sel])
@@ -126,14 +128,13 @@ class NeuralFK:
         maximum of its training data, widened by ``tol``.
         """
         t = as_vectors(theta, "theta")
-        mode = np.broadcast_to(as_working_mode(working_mode, t.shape[:-1]), t.shape[:-1])
-        out = np.empty(t.shape[:-1], dtype=bool)
-        for m in np.unique(mode):
-            sel = mode == m
-            net = self.networks[int(m)]
-            x = input_features(mode_chart(t[sel], m), net.features)
-            out[sel] = ((x >= net.input_range[0] - tol) & (x <= net.input_range[1] + tol)).all(-1)
-        return out
+
+        def inside(m: int, x: Array) -> NDArray[np.bool_]:
+            net = self.networks[m]
+            f = input_features(mode_chart(x, m), net.features)
+            return ((f >= net.input_range[0] - tol) & (f <= net.input_range[1] + tol)).all(-1)
+
+        return self._by_mode(t, as_working_mode(working_mode, t.shape[:-1]), inside, (), bool)
 
     def solve(
         self,

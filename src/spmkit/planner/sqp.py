@@ -254,12 +254,13 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         has_fk = np.isfinite(poses).all(-1)
         cons = np.concatenate([np.where(has_fk & np.isfinite(c), c, -10.0) for c in blocks],
                               axis=1)
-        length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
         if o.objective == "three-segment":
             cross = base_c + shape_c * deflections
             length = (np.linalg.norm(cross - paths[:, 0], axis=1)
                       + np.linalg.norm(cross - ref, axis=1)
                       + np.linalg.norm(paths[:, -1] - cross, axis=1))
+        else:
+            length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
         low = margins.min(axis=(1, 2)) if margins.shape[2] else np.full(len(paths), np.inf)
         return cons, length, kci.mean(axis=1), low
 
