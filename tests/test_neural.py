@@ -441,3 +441,32 @@ def test_spmkit_train_reproduces_the_shipped_lm_model_bit_for_bit():
         np.testing.assert_array_equal(b1, b2)
     recipe = {**model.metadata["recipe"], "hidden": list(model.metadata["recipe"]["hidden"])}
     assert recipe == shipped.metadata["recipe"]  # (JSON stores the tuple as a list)
+
+
+@pytest.mark.parametrize("kind", DEFAULT_MODELS)
+def test_inference_with_the_scaling_folded_in_matches_the_plain_pipeline(kind, rng):
+    from spmkit.neural.network import input_features, mapminmax, output_layer
+
+    net = NeuralFK.load_default(kind).networks[0]
+    x = rng.uniform(-1.2, 1.2, (3000, 3))
+    xs = mapminmax(input_features(x, net.features), *net.input_range)
+    plain = output_layer(forward(net.params, xs, net.layer_sizes, net.architecture),
+                         net.outputs, net.target_range)
+    np.testing.assert_allclose(net(x), plain, rtol=0, atol=1e-13)  # rad
+
+
+@pytest.mark.parametrize("architecture", ["cascade", "feedforward"])
+def test_folded_scaling_holds_for_random_networks(architecture, rng):
+    from spmkit.neural.network import layer_inputs, mapminmax, unmapminmax
+
+    sizes = (6, 7, 5, 3)
+    params = [(rng.normal(size=(sizes[k + 1], sum(sizes[s] for s in src))),
+               rng.normal(size=sizes[k + 1]))
+              for k, src in enumerate(layer_inputs(sizes, architecture))]
+    in_range = np.stack([-rng.uniform(0.5, 1, 6), rng.uniform(0.5, 1, 6)])
+    out_range = np.stack([-rng.uniform(1, 2, 3), rng.uniform(1, 2, 3)])
+    net = CascadeNetwork(sizes, params, in_range, out_range, architecture, features="sincos")
+    x = rng.uniform(-3, 3, (200, 3))
+    xs = mapminmax(np.concatenate([np.sin(x), np.cos(x)], axis=1), *in_range)
+    plain = unmapminmax(forward(params, xs, sizes, architecture), *out_range)
+    np.testing.assert_allclose(net(x), plain, rtol=0, atol=1e-12)

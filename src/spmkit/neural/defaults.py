@@ -17,7 +17,8 @@ import numpy as np
 from ..robots import AgileEye
 from .dataset import Workspace, make_dataset
 from .evaluation import accuracy, error_vs_singularity
-from .fk import NeuralFK
+from .fk import NeuralFK, mode_chart
+from .symmetry import fold_data
 
 __all__ = ["RECIPES", "evaluate_default", "train_default"]
 
@@ -29,14 +30,16 @@ RECIPES: dict[str, dict[str, Any]] = {
                              "traingdm lr 0.4 mc 0.95 until MSE 9.97717e-5, ~3000 poses "
                              "(float32 arithmetic, float64 weights)"},
     "levenberg-marquardt": {"trainer": "levenberg-marquardt", "hidden": (20, 7),
-                            "features": "angles", "n": 3000,
-                            "description": "the paper's network and data trained like trainlm"},
+                            "features": "angles", "n": 6000, "symmetry": "half-turns",
+                            "description": "the paper's network 3-20-7-3 trained like trainlm "
+                                           "on 6000 poses folded by the half-turn symmetry"},
     "best": {"trainer": "levenberg-marquardt", "hidden": (15, 8), "features": "sincos2",
-             "outputs": "atan2", "n": 6000, "max_fail": 10, "max_epochs": 500,
+             "outputs": "atan2", "n": 6000, "symmetry": "half-turns", "max_fail": 20,
+             "max_epochs": 250, "min_grad": 0.0,
              "description": "cascade-forward with a fixed input layer of sines, cosines and "
                             "their degree-2 products and a fixed atan2 output layer (two "
                             "purelin units per angle), 3-(24)-15-8-(6)-3, Levenberg-Marquardt, "
-                            "6000 poses"},
+                            "6000 poses folded by the half-turn symmetry"},
 }
 
 N_EVALUATION = 20_000  # fresh poses per working mode for the reported accuracy
@@ -72,6 +75,7 @@ def train_default(kind: str, seed: int = 0, *, shared: bool = True,
     recipe = dict(RECIPES[kind])
     description = recipe.pop("description")
     n = recipe.pop("n")
+    symmetry = recipe.pop("symmetry", "none")
     robot = AgileEye()
     workspace = Workspace.box()
     data = make_dataset(robot, n, workspace, seed=seed)
@@ -80,22 +84,24 @@ def train_default(kind: str, seed: int = 0, *, shared: bool = True,
     for m in ([0] if shared else range(8)):
         x, y = data.split(m, "train")
         xt, yt = data.split(m, "test")
-        from .fk import mode_chart
-
-        net, hist = train_network(mode_chart(x, m), y, test=(mode_chart(xt, m), yt),
-                                  seed=seed + m, progress=progress, **recipe)
+        x, xt = mode_chart(x, m), mode_chart(xt, m)
+        if symmetry == "half-turns":
+            (x, y), (xt, yt) = fold_data(x, y), fold_data(xt, yt)
+        net, hist = train_network(x, y, test=(xt, yt), seed=seed + m, progress=progress,
+                                  **recipe)
         nets[m], histories[m] = net, hist
     if shared:
         nets = dict.fromkeys(range(8), nets[0])
     meta: dict[str, Any] = {
-        "kind": kind, "recipe": {**recipe, "n": n, "description": description},
+        "kind": kind,
+        "recipe": {**recipe, "n": n, "symmetry": symmetry, "description": description},
         "dataset": {"n": n, "seed": seed, "n_train": len(data.train), "n_test": len(data.test)},
         "shared_across_modes": shared, "training_seconds": round(time.perf_counter() - t0, 2),
         "history": {str(m): {"train": _downsample(h.train_mse), "test": _downsample(h.test_mse),
                              "stop_reason": h.stop_reason, "epochs": h.epochs}
                     for m, h in histories.items()},
     }
-    model = NeuralFK(robot, nets, workspace, meta)
+    model = NeuralFK(robot, nets, workspace, meta, symmetry)
     if evaluate:
         model.metadata["accuracy"] = evaluate_default(model, seed)
     return model

@@ -9,6 +9,11 @@ data sets of the paper are the same data; networks may be trained per mode
 (``shared=False``, the paper's 8 networks, differing by seed) or once and shared
 by all 8 modes (``shared=True``, exact by this symmetry).
 
+Symmetry fold.  With ``symmetry="half-turns"`` the network sees the chart
+angles folded into the quarter ``theta1, theta3 >= 0`` by the Agile Eye's
+half-turn symmetry, and its answer is unfolded by the matching Euler signs
+(:mod:`spmkit.neural.symmetry`), again exact.
+
 Inference needs NumPy only.  :meth:`NeuralFK.solve` with ``refine=True`` uses
 the network's answer as the initial guess of Newton steps on the exact closure
 equations (:meth:`~spmkit.robots.base.SphericalManipulator.refine_fk`), the
@@ -37,6 +42,7 @@ from ..robots.base import SphericalManipulator
 from ..rotations import geodesic_distance, wrap_angle
 from .dataset import Workspace
 from .network import CascadeNetwork, input_features
+from .symmetry import Symmetry, check_symmetry, fold, unfold
 
 __all__ = ["DEFAULT_MODELS", "FORMAT", "NeuralFK", "mode_chart"]
 
@@ -72,16 +78,22 @@ class NeuralFK:
         The Euler box the training poses were drawn from.
     metadata : dict, optional
         Training and accuracy information saved with the model.
+    symmetry : {"none", "half-turns"}
+        ``"half-turns"``: the networks were trained on joint angles folded by
+        :func:`~spmkit.neural.symmetry.fold` (checked against ``robot``'s IK).
     """
 
     def __init__(self, robot: SphericalManipulator, networks: Mapping[int, CascadeNetwork],
-                 workspace: Workspace, metadata: dict[str, Any] | None = None) -> None:
+                 workspace: Workspace, metadata: dict[str, Any] | None = None,
+                 symmetry: Symmetry = "none") -> None:
         missing = sorted(set(range(robot.n_working_modes)) - set(networks))
         if missing:
             raise InvalidInputError(f"no network for working modes {missing}")
         for m, net in networks.items():
             if net.n_inputs != 3 or net.n_outputs != 3:
                 raise InvalidInputError(f"network of mode {m} must map 3 inputs to 3 outputs")
+        check_symmetry(robot, symmetry)
+        self.symmetry = symmetry
         self.robot = robot
         self.networks = {int(m): networks[m] for m in range(robot.n_working_modes)}
         self.workspace = workspace
@@ -95,7 +107,8 @@ class NeuralFK:
     def __repr__(self) -> str:
         net = self.networks[0]
         return (f"NeuralFK({self.robot!r}, layers={net.layer_sizes}, "
-                f"architecture={net.architecture!r}, shared={self.shared})")
+                f"architecture={net.architecture!r}, shared={self.shared}, "
+                f"symmetry={self.symmetry!r})")
 
     # ------------------------------------------------------------ inference
     def _by_mode(self, theta: Array, mode: NDArray[np.int64], fn: Any,
@@ -108,15 +121,25 @@ class NeuralFK:
             out[sel] = fn(int(m), theta[sel])
         return out
 
+    def _network_input(self, theta: Array, m: int) -> tuple[Array, NDArray[np.int64] | None]:
+        """The network's raw input for mode ``m``: the chart angles, folded if so trained."""
+        chart = mode_chart(theta, m)
+        return (chart, None) if self.symmetry == "none" else fold(chart)
+
+    def _predict_mode(self, m: int, theta: Array) -> Array:
+        x, element = self._network_input(theta, m)
+        out = self.networks[m](x)
+        return out if element is None else unfold(out, element)
+
     def predict(self, theta: ArrayLike, working_mode: ArrayLike = 0, *,
                 degrees: bool = False) -> Array:
         """The networks' poses (..., 3) for joint angles (..., 3) (no refinement)."""
         t = as_vectors(theta, "theta", degrees=degrees)
         mode = as_working_mode(working_mode, t.shape[:-1])
         if mode.ndim == 0:
-            out = self.networks[int(mode)](mode_chart(t, mode))
+            out = self._predict_mode(int(mode), t)
         else:
-            out = self._by_mode(t, mode, lambda m, x: self.networks[m](mode_chart(x, m)))
+            out = self._by_mode(t, mode, self._predict_mode)
         return np.rad2deg(out) if degrees else out
 
     def in_domain(self, theta: ArrayLike, working_mode: ArrayLike = 0, *,
@@ -131,7 +154,7 @@ class NeuralFK:
 
         def inside(m: int, x: Array) -> NDArray[np.bool_]:
             net = self.networks[m]
-            f = input_features(mode_chart(x, m), net.features)
+            f = input_features(self._network_input(x, m)[0], net.features)
             return ((f >= net.input_range[0] - tol) & (f <= net.input_range[1] + tol)).all(-1)
 
         return self._by_mode(t, as_working_mode(working_mode, t.shape[:-1]), inside, (), bool)
@@ -236,8 +259,13 @@ class NeuralFK:
         meta = {"format": FORMAT, "format_version": FORMAT_VERSION,
                 "robot": self.robot.metadata(), "workspace": self.workspace.to_dict(),
                 "convention": "input: joint angles of the working mode in its chart "
-                              "wrap(theta - pi*bits); output: ZYX Euler [phi, theta, psi] (rad) "
-                              "of the assembly mode in the workspace box",
+                              "wrap(theta - pi*bits)"
+                              + ("" if self.symmetry == "none" else
+                                 ", folded into theta1, theta3 >= 0 by the half-turn symmetry "
+                                 "(spmkit.neural.symmetry; output unfolded)")
+                              + "; output: ZYX Euler [phi, theta, psi] (rad) "
+                                "of the assembly mode in the workspace box",
+                "symmetry": self.symmetry,
                 "working_modes": {str(m): i for m, i in index.items()},
                 "networks": [n.describe() for n in nets],
                 "spmkit_version": __version__, **self.metadata}
@@ -286,8 +314,8 @@ class NeuralFK:
             workspace = Workspace.from_dict(meta["workspace"])
             extra = {k: v for k, v in meta.items()
                      if k not in ("format", "format_version", "robot", "workspace", "convention",
-                                  "working_modes", "networks", "spmkit_version")}
-            return cls(robot, modes, workspace, extra)
+                                  "working_modes", "networks", "spmkit_version", "symmetry")}
+            return cls(robot, modes, workspace, extra, meta.get("symmetry", "none"))
         except (KeyError, IndexError, TypeError, ValueError) as exc:
             raise ModelFileError(f"{name}: inconsistent model ({exc})") from None
 

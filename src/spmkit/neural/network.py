@@ -176,6 +176,7 @@ class CascadeNetwork:
     info: dict[str, Any] = field(default_factory=dict)
     features: Features = "angles"
     outputs: Outputs = "linear"
+    _scaled: list[tuple[Array, Array]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.layer_sizes = tuple(int(x) for x in self.layer_sizes)
@@ -209,6 +210,16 @@ class CascadeNetwork:
                                 ("target_range", self.target_range, self.n_outputs)):
             if rng.shape != (2, size) or not np.isfinite(rng).all() or not (rng[1] > rng[0]).all():
                 raise InvalidInputError(f"{name} must be (2, {size}) finite with min < max")
+        # inference weights with the input mapminmax folded in: W (a x + c) + b
+        # = (W a) x + (W c + b) on the input's columns of every layer that reads it
+        lo, hi = self.input_range
+        a, c = 2.0 / (hi - lo), -2.0 * lo / (hi - lo) - 1.0
+        n_in = self.layer_sizes[0]
+        self._scaled = []
+        for (w, b), src in zip(self.params, sources, strict=True):
+            if src[0] == 0:  # (only the first block of a layer's inputs can be the input)
+                w, b = np.concatenate([w[:, :n_in] * a, w[:, n_in:]], axis=1), b + w[:, :n_in] @ c
+            self._scaled.append((w, b))
 
     @property
     def n_params(self) -> int:
@@ -220,9 +231,8 @@ class CascadeNetwork:
         flat = x.reshape(-1, x.shape[-1])
         y = np.empty((len(flat), self.n_outputs))
         for i in range(0, len(flat), _BLOCK):  # cache-sized blocks: the layers stay in cache
-            xs = mapminmax(input_features(flat[i:i + _BLOCK], self.features),
-                           self.input_range[0], self.input_range[1])
-            ys = forward(self.params, xs, self.layer_sizes, self.architecture)
+            xs = input_features(flat[i:i + _BLOCK], self.features)  # mapminmax is in _scaled
+            ys = forward(self._scaled, xs, self.layer_sizes, self.architecture)
             y[i:i + _BLOCK] = output_layer(ys, self.outputs, self.target_range)
         return y.reshape(x.shape[:-1] + (self.n_outputs,))
 

@@ -157,6 +157,7 @@ def train_network(
     mc: float = 0.95,
     validation_fraction: float = 0.15,
     max_fail: int = 6,
+    min_grad: float = 1e-7,
     init: Init = "glorot",
     precision: Precision = "float64",
     progress: Callable[[int, float], None] | None = None,
@@ -187,6 +188,9 @@ def train_network(
     validation_fraction, max_fail : float, int
         LM early stopping: share of ``inputs`` held out for validation, and
         how many epochs without improvement end training.
+    min_grad : float
+        LM stops when the largest gradient component of the MSE falls below it
+        (``trainlm``'s default 1e-7; 0 never stops there, for MSEs far below 1e-7).
     init : {"glorot", "nguyen-widrow"}
         Initial weights (:func:`init_params`; MATLAB's ``newcf`` uses Nguyen-Widrow).
     precision : {"float64", "float32"}
@@ -265,8 +269,9 @@ def train_network(
     else:
         params, hist = _train_lm(jax, error, mse, params0, x, y, test, max_epochs or 1000,
                                  0.0 if goal is None else goal, validation_fraction, max_fail,
-                                 seed, progress)
-        info = {"trainer": "levenberg-marquardt (trainlm)", "max_fail": max_fail}
+                                 min_grad, seed, progress)
+        info = {"trainer": "levenberg-marquardt (trainlm)", "max_fail": max_fail,
+                "min_grad": min_grad}
     hist.wall_time = time.perf_counter() - t0
     info.update({"seed": seed, "init": init, "epochs": hist.epochs,
                  "stop_reason": hist.stop_reason,
@@ -341,7 +346,7 @@ def _train_gdm(jax: Any, error: Any, params0: Any, x: Array, y: Array,
 
 def _train_lm(jax: Any, error: Any, mse: Any, params0: Any, x: Array, y: Array,
               test: tuple[Array, Array] | None, max_epochs: int, goal: float,
-              validation_fraction: float, max_fail: int, seed: int,
+              validation_fraction: float, max_fail: int, min_grad: float, seed: int,
               progress: Any) -> tuple[Any, TrainingHistory]:
     from jax.flatten_util import ravel_pytree
 
@@ -400,7 +405,7 @@ def _train_lm(jax: Any, error: Any, mse: Any, params0: Any, x: Array, y: Array,
     for epoch in range(max_epochs):
         r, jtj, jtr = linearize(flat)
         loss = float(np.mean(r**2))
-        if np.max(np.abs(jtr)) * 2 / len(r) < 1e-7:
+        if np.max(np.abs(jtr)) * 2 / len(r) < min_grad:
             hist.stop_reason = "min_grad"
             break
         improved = False
