@@ -43,6 +43,9 @@ RECIPES: dict[str, dict[str, Any]] = {
 }
 
 N_EVALUATION = 20_000  # fresh poses per working mode for the reported accuracy
+#: Points per axis of the regular grid of the workspace (its faces included: 5.8 % of
+#: the 101^3 points lie on the box boundary, where the error is largest).
+GRID_POINTS = 101
 
 
 def _downsample(values: list[float], points: int = 1000) -> dict[str, list[float]]:
@@ -116,5 +119,6 @@ def evaluate_default(model: NeuralFK, seed: int = 0) -> dict[str, Any]:
         "network": {str(m): accuracy(model, fresh, m) for m in range(8)},
         "refined": {str(m): accuracy(model, fresh, m, refine=True) for m in range(8)},
         "vs_distance_to_singularity": error_vs_singularity(model, fresh, 0),
-        "grid": accuracy(model, workspace.grid(25), 0),
+        "grid_points": f"regular {GRID_POINTS}^3 grid of the workspace, faces included",
+        "grid": accuracy(model, workspace.grid(GRID_POINTS), 0),
     }

@@ -24,7 +24,7 @@ every working mode.  A network therefore only has to learn the FK on the
 quarter ``theta1 >= 0, theta3 >= 0`` of the joint domain (:func:`fold`); the
 answer anywhere else is the folded answer with the Euler signs of the table
 (:func:`unfold`).  On a quarter of the volume the same network and data fit
-the FK 5-10x more accurately.
+the FK 10-18x more accurately.
 
 Why ``theta1, theta3 >= 0`` and not ``theta2 >= 0``: the fold planes are edges
 of the learned domain, and the plane ``theta2 = 0`` runs through the corners of
