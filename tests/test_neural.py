@@ -67,14 +67,18 @@ def test_cascade_forward_matches_hand_computation():
     np.testing.assert_allclose(ff, -1.5 * h + 0.1, rtol=1e-15)
 
 
-@pytest.mark.parametrize("architecture", ["cascade", "feedforward"])
-def test_batch_last_layout_is_the_transpose(architecture, rng):
+def _random_params(sizes, architecture, rng):
     from spmkit.neural.network import layer_inputs
 
+    return [(rng.normal(size=(sizes[k + 1], sum(sizes[s] for s in src))),
+             rng.normal(size=sizes[k + 1]))
+            for k, src in enumerate(layer_inputs(sizes, architecture))]
+
+
+@pytest.mark.parametrize("architecture", ["cascade", "feedforward"])
+def test_batch_last_layout_is_the_transpose(architecture, rng):
     sizes = (6, 9, 4, 5)
-    params = [(rng.normal(size=(sizes[k + 1], sum(sizes[s] for s in src))),
-               rng.normal(size=sizes[k + 1]))
-              for k, src in enumerate(layer_inputs(sizes, architecture))]
+    params = _random_params(sizes, architecture, rng)
     x = rng.uniform(-1, 1, (50, 6))
     batch_first = forward(params, x, sizes, architecture)
     batch_last = forward(params, x.T, sizes, architecture, batch_last=True)
@@ -457,12 +461,10 @@ def test_inference_with_the_scaling_folded_in_matches_the_plain_pipeline(kind, r
 
 @pytest.mark.parametrize("architecture", ["cascade", "feedforward"])
 def test_folded_scaling_holds_for_random_networks(architecture, rng):
-    from spmkit.neural.network import layer_inputs, mapminmax, unmapminmax
+    from spmkit.neural.network import mapminmax, unmapminmax
 
     sizes = (6, 7, 5, 3)
-    params = [(rng.normal(size=(sizes[k + 1], sum(sizes[s] for s in src))),
-               rng.normal(size=sizes[k + 1]))
-              for k, src in enumerate(layer_inputs(sizes, architecture))]
+    params = _random_params(sizes, architecture, rng)
     in_range = np.stack([-rng.uniform(0.5, 1, 6), rng.uniform(0.5, 1, 6)])
     out_range = np.stack([-rng.uniform(1, 2, 3), rng.uniform(1, 2, 3)])
     net = CascadeNetwork(sizes, params, in_range, out_range, architecture, features="sincos")
