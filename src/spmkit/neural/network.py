@@ -166,6 +166,13 @@ class CascadeNetwork:
         The fixed input layer.
     outputs : {"linear", "atan2"}
         The fixed output layer (``"atan2"``: two purelin units per output angle).
+
+    Notes
+    -----
+    The weights are read once, at construction: inference uses a copy with the
+    input ``mapminmax`` folded into the weights of every layer that reads the
+    input (equal to the plain pipeline to about 1e-15 relative).  Build a new
+    network rather than editing ``params`` in place.
     """
 
     layer_sizes: tuple[int, ...]
