@@ -39,6 +39,7 @@ from ..errors import InvalidInputError
 
 __all__ = [
     "FEATURES",
+    "OUTPUTS",
     "Architecture",
     "CascadeNetwork",
     "Features",
@@ -56,6 +57,7 @@ Architecture = Literal["cascade", "feedforward"]
 Features = Literal["angles", "sincos", "sincos2"]
 FEATURES = ("angles", "sincos", "sincos2")
 Outputs = Literal["linear", "atan2"]
+OUTPUTS = ("linear", "atan2")
 _BLOCK = 8192  # rows evaluated at a time by CascadeNetwork.__call__
 
 
@@ -193,7 +195,7 @@ class CascadeNetwork:
             raise InvalidInputError(f"unknown architecture {self.architecture!r}")
         if self.features not in FEATURES:
             raise InvalidInputError(f"unknown input features {self.features!r}")
-        if self.outputs not in ("linear", "atan2"):
+        if self.outputs not in OUTPUTS:
             raise InvalidInputError(f"unknown output layer {self.outputs!r}")
         if self.outputs == "atan2" and self.layer_sizes[-1] % 2:
             raise InvalidInputError("an atan2 output layer needs two units per output")

@@ -55,8 +55,10 @@ SYMMETRIES = ("none", "half-turns")
 
 #: Signs of the joint angles (rows: identity, half-turn about x, y, z).
 JOINT_SIGNS = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=np.float64)
-#: Signs of the ZYX Euler angles for the same group elements.
-EULER_SIGNS = np.array([[1, 1, 1], [-1, -1, 1], [-1, 1, -1], [1, -1, -1]], dtype=np.float64)
+#: Signs of the ZYX Euler angles for the same group elements.  Joint i turns about e_i
+#: (x, y, z) and the Euler angles about z, y, x; each half-turn negates the angles about
+#: the two other axes, so the Euler signs are the joint signs in reversed order.
+EULER_SIGNS = JOINT_SIGNS[:, ::-1].copy()
 
 
 def fold(theta: ArrayLike) -> tuple[Array, NDArray[np.int64]]:

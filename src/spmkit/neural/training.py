@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from ..errors import InvalidInputError
 from .network import (
+    OUTPUTS,
     Architecture,
     CascadeNetwork,
     Features,
@@ -213,7 +214,7 @@ def train_network(
         raise InvalidInputError(
             f"trainer must be 'paper' or 'levenberg-marquardt', got {trainer!r}")
     fx = input_features(x, features)
-    if outputs not in ("linear", "atan2"):
+    if outputs not in OUTPUTS:
         raise InvalidInputError(f"outputs must be 'linear' or 'atan2', got {outputs!r}")
     sizes = (fx.shape[1], *(int(h) for h in hidden), y.shape[1] * (2 if outputs == "atan2" else 1))
     in_range = np.stack([fx.min(0), fx.max(0)])
