@@ -9,7 +9,7 @@ from conftest import BASE_SCENARIO
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.errors import AssemblyModeJumpError, PlanningError, ScenarioError
-from spmkit.planner.result import verify
+from spmkit.planner.verification import verify
 from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
 from spmkit.trajectory import JointTrajectory
 

@@ -1,10 +1,16 @@
-"""Atomic file writes (private): a failed write never leaves a partial file."""
+"""Atomic file writes and output folders (private): a failed run never leaves a partial set."""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import hashlib
+import json
 import os
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
@@ -32,3 +38,89 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], None],
         Path(tmp).unlink(missing_ok=True)
         raise
     return target
+
+
+MANIFEST = "manifest.json"
+
+
+def _is_replaceable(folder: Path) -> bool:
+    """True if ``folder`` is absent, an empty folder, or a folder spmkit wrote (a manifest)."""
+    if not folder.exists():
+        return True
+    return folder.is_dir() and (not any(folder.iterdir()) or (folder / MANIFEST).is_file())
+
+
+def check_output_folder(folder: str | os.PathLike[str]) -> Path:
+    """Refuse an output folder that spmkit must not replace; returns it as a Path.
+
+    A run replaces its output folder whole, so the folder must be absent,
+    empty, or one that spmkit wrote (it holds ``manifest.json``).
+    """
+    from .errors import OutputError
+
+    if str(folder).strip() == "":
+        raise OutputError("the output folder name is empty")
+    out = Path(folder)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: exists and is not a folder")
+    if not _is_replaceable(out):
+        raise OutputError(f"{out}: the folder holds files that spmkit did not write (no "
+                          f"{MANIFEST}); choose another output folder or empty it")
+    if out.resolve() == Path.cwd().resolve() or out.resolve() == Path(out.resolve().anchor):
+        raise OutputError(f"{out}: refusing to replace the current or the root folder")
+    return out
+
+
+@contextlib.contextmanager
+def output_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
+    """Write a set of files into a fresh temporary folder, then swap it in for ``folder``.
+
+    Yields the temporary folder.  On success a ``manifest.json`` (every file's
+    size and SHA-256) is added and the folder replaces ``folder`` whole, under an
+    exclusive lock on the parent folder, so two runs into one folder leave the
+    complete set of one of them, never a mix, and no stale file of an earlier
+    run.  On any exception (also ``KeyboardInterrupt``) the temporary folder is
+    removed and ``folder`` is left as it was.
+    """
+    out = check_output_folder(folder)
+    parent = out.absolute().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+    try:
+        yield tmp
+        _write_manifest(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700
+        lock = os.open(parent, os.O_RDONLY)
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            check_output_folder(out)  # another process may have put something there
+            old = None
+            if out.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old",
+                                            dir=parent))
+                os.replace(out, old / "previous")
+            os.replace(tmp, out)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+        finally:
+            os.close(lock)  # releases the lock
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _write_manifest(folder: Path) -> None:
+    from . import __version__
+
+    files = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_file():
+            files[p.relative_to(folder).as_posix()] = {
+                "bytes": p.stat().st_size,
+                "sha256": hashlib.sha256(p.read_bytes()).hexdigest()}
+    doc = {"spmkit_version": __version__,
+           "written": datetime.now(UTC).isoformat(timespec="seconds"),
+           "complete": True, "files": files}
+    atomic_write(folder / MANIFEST, lambda f: json.dump(doc, f, indent=2))

@@ -22,6 +22,11 @@ def _where(mask: NDArray[np.bool_]) -> str:
     return f"batch element {idx if len(idx) > 1 else idx[0]}{more}"
 
 
+def _brief(x: object, limit: int = 80) -> str:
+    text = repr(x)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def check_on_invalid(on_invalid: str) -> None:
     if on_invalid not in ("raise", "nan"):
         raise InvalidInputError(f"on_invalid must be 'raise' or 'nan', got {on_invalid!r}")
@@ -40,10 +45,12 @@ def as_vectors(
     degrees : bool
         Convert from degrees to radians.
     """
+    if np.iscomplexobj(x):
+        raise InvalidInputError(f"{name} must be real, got a complex value")
     try:
         arr = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be numeric, got {x!r}") from exc
+        raise InvalidInputError(f"{name} must be numeric, got {_brief(x)}") from exc
     if arr.ndim == 0 or arr.shape[-1] != size:
         raise InvalidInputError(
             f"{name} must have shape (..., {size}), got shape {arr.shape}"

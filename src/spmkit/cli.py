@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,8 +20,9 @@ import numpy as np
 
 from . import __version__
 from .errors import PlanningError, SpmkitError
+from .planner.scenario import CHOICES
 
-EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class UsageError(SpmkitError):
@@ -32,6 +35,28 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         print(f"spmkit: error: {message} (see '{self.prog} --help')", file=sys.stderr)
         sys.exit(EXIT_USAGE)
+
+
+def _positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (argparse names the option in its error)."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return x
+
+
+def _finite_float(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return x
 
 
 def _robot(name: str) -> Any:
@@ -190,78 +215,149 @@ def _scenario_paths(items: list[str]) -> list[Path]:
     return out
 
 
+def _load_scenario(path: Path, rate: float | None) -> Any:
+    """The validated scenario of ``path``, with the ``--rate`` override applied."""
+    from .planner import Scenario
+
+    scenario = Scenario.from_file(path)
+    if rate is not None:
+        scenario = scenario.with_options(rate=rate).validate()
+    return scenario
+
+
 def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
               figures: bool) -> dict[str, Any]:
     """Plan the scenario file ``path`` and write all outputs into ``out_dir``.
 
-    The unit of work of ``spmkit plan`` (one joblib task per scenario in a batch);
-    returns the summary row (JSON-serialisable).
+    The unit of work of ``spmkit plan`` (one task per scenario in a batch);
+    returns the summary row (JSON-serialisable).  ``out_dir`` is replaced whole
+    when the outputs are complete (see :func:`spmkit.report.outputs.write_plan_outputs`).
     """
-    from .planner import Scenario, plan
+    from .planner import plan
     from .report.outputs import write_plan_outputs
 
-    scenario = Scenario.from_file(path)
-    if rate is not None:
-        scenario = scenario.with_options(rate=rate)
+    scenario = _load_scenario(path, rate)
     result = plan(scenario, fk=fk)
     write_plan_outputs(result, out_dir, rate=max(scenario.options.rate, 100.0), figures=figures)
+    clearances = [v["min_clearance"] for v in result.stats.get("clearance", {}).values()]
     return {"scenario": str(path), "name": scenario.name or path.stem, "out": str(out_dir),
-            "success": result.success, "reason": result.reason, "fk": result.fk,
+            "success": result.success, "reason": result.reason, "error": None, "fk": result.fk,
             "wall_time_s": result.wall_time,
             "detours": [d.to_dict() for d in result.detours],
             "min_kci": result.stats.get("min_kci"), "mean_kci": result.stats.get("mean_kci"),
-            "min_clearance": min((v["min_clearance"] for v in
-                                  result.stats.get("clearance", {}).values()), default=None),
+            "min_clearance": min(clearances, default=None),
             "joint_path_length": result.stats.get("joint_path_length")}
+
+
+def _error_row(path: Path, out_dir: Path, exc: BaseException) -> dict[str, Any]:
+    return {"scenario": str(path), "name": path.stem, "out": str(out_dir), "success": False,
+            "reason": "", "error": str(exc), "fk": None, "wall_time_s": 0.0, "detours": []}
+
+
+def _plan_task(path: Path, out_dir: Path, fk: str | None, rate: float | None,
+               figures: bool) -> dict[str, Any]:
+    """:func:`plan_file` that reports a user mistake (or an I/O error) as its row."""
+    try:
+        return plan_file(path, out_dir, fk, rate, figures)
+    except (SpmkitError, OSError) as exc:
+        return _error_row(path, out_dir, exc)
+
+
+def _num(x: float | None, spec: str) -> str:
+    return "n/a" if x is None else format(x, spec)
 
 
 def _summary(rows: list[dict[str, Any]]) -> str:
     lines = []
     for r in rows:
+        if r.get("error"):
+            lines.append(f"{r['name']}: ERROR: {r['error']}")
+            continue
         head = (f"{r['name']}: {'feasible, verified' if r['success'] else 'NO FEASIBLE PLAN'} "
                 f"(fk={r['fk']}, {r['wall_time_s']:.2f} s) -> {r['out']}")
         lines.append(head)
         if not r["success"]:
             lines.append(f"  reason: {r['reason']}")
             continue
-        lines.append("  detour  t0*[s]  T*[s]       L     alpha      beta     gamma  "
-                     "meanKCI  avoids")
+        if r["detours"]:
+            lines.append("  detour  t0*[s]  T*[s]       L     alpha      beta     gamma  "
+                         "meanKCI  avoids")
+        else:
+            lines.append("  no detour needed: the straight 4-5-6-7 path is free")
         for k, d in enumerate(r["detours"], 1):
             lines.append(f"  {k:6d}  {d['t0']:6.3f}  {d['T_star']:5.2f}  {d['L']:6g}  "
                          f"{d['alpha']:8.4f}  {d['beta']:8.4f}  {d['gamma']:8.4f}  "
                          f"{d['mean_kci_window']:7.4f}  {d['avoids']}")
-        lines.append(f"  min clearance {r['min_clearance']:.4f} rad, KCI min {r['min_kci']:.4f} "
-                     f"mean {r['mean_kci']:.4f}, joint path length "
-                     f"{r['joint_path_length']:.4f} rad")
+        clearance = ("no obstacles or singular points" if r["min_clearance"] is None
+                     else f"min clearance {r['min_clearance']:.4f} rad")
+        lines.append(f"  {clearance}, KCI min {_num(r['min_kci'], '.4f')} "
+                     f"mean {_num(r['mean_kci'], '.4f')}, joint path length "
+                     f"{_num(r['joint_path_length'], '.4f')} rad")
     return "\n".join(lines)
 
 
+def _worker_count(jobs: int, tasks: int) -> int:
+    """joblib-style ``--jobs`` (N > 0 workers, -1 all CPUs, -2 all but one, ...), capped."""
+    cpus = os.cpu_count() or 1
+    if jobs == 0:
+        raise UsageError("--jobs must be a positive number of workers, or -1 for all CPUs")
+    n = jobs if jobs > 0 else cpus + 1 + jobs
+    if n < 1:
+        raise UsageError(f"--jobs {jobs} leaves no worker on {cpus} CPUs")
+    return max(1, min(n, cpus, tasks))
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
-    from .planner import Scenario
+    from ._io import check_output_folder
 
     paths = _scenario_paths(args.scenarios)
-    for p in paths:  # validate every scenario before any work
-        Scenario.from_file(p)
-    out = Path(args.out)
-    if len(paths) == 1:
+    out = check_output_folder(args.out)
+    if len(paths) == 1:  # one scenario: its outputs go into --out itself
+        _load_scenario(paths[0], args.rate)  # every mistake before any work
         rows = [plan_file(paths[0], out, args.fk, args.rate, not args.no_figures)]
     else:
-        from joblib import Parallel, delayed
-
         names = [p.stem for p in paths]
         if len(set(names)) != len(names):
             raise UsageError("scenario file names must be unique within a batch")
-        jobs = Parallel(n_jobs=args.jobs, verbose=0 if args.quiet or args.json else 5)
-        rows = jobs(delayed(plan_file)(p, out / p.stem, args.fk, args.rate,
-                                       not args.no_figures) for p in paths)
+        for p in paths:
+            check_output_folder(out / p.stem)
+        rows_by_path: dict[Path, dict[str, Any]] = {}
+        todo = []
+        for p in paths:  # every scenario is validated first; a bad one is its own row
+            try:
+                _load_scenario(p, args.rate)
+                todo.append(p)
+            except SpmkitError as exc:
+                rows_by_path[p] = _error_row(p, out / p.stem, exc)
+        workers = _worker_count(args.jobs, max(len(todo), 1))
+        tasks = [(p, out / p.stem, args.fk, args.rate, not args.no_figures) for p in todo]
+        if workers == 1 or len(todo) <= 1:
+            done = [_plan_task(*t) for t in tasks]
+        else:
+            from joblib import Parallel, delayed
+
+            done = Parallel(n_jobs=workers, verbose=0 if args.quiet or args.json else 5)(
+                delayed(_plan_task)(*t) for t in tasks)
+        rows_by_path.update(zip(todo, done, strict=True))
+        rows = [rows_by_path[p] for p in paths]
     _emit(args, {"plans": rows}, _summary(rows))
-    failed = [r for r in rows if not r["success"]]
-    if failed:
-        first = failed[0]
-        print(f"spmkit: no feasible plan for {first['name']}: {first['reason']}"
-              + (f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""), file=sys.stderr)
-        return EXIT_INFEASIBLE
+    errors = [r for r in rows if r.get("error")]
+    failed = [r for r in rows if not r["success"] and not r.get("error")]
+    bad = errors or failed
+    if bad:
+        first = bad[0]
+        what = f"error in {first['scenario']}: {first['error']}" if errors else (
+            f"no feasible plan for {first['name']}: {_short(first['reason'])}")
+        print(f"spmkit: {what}" + (f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""),
+              file=sys.stderr)
+        return EXIT_USAGE if errors else EXIT_INFEASIBLE
     return EXIT_OK
+
+
+def _short(text: str, limit: int = 400) -> str:
+    """One line of at most ``limit`` characters."""
+    line = " ".join(str(text).split())
+    return line if len(line) <= limit else line[: limit - 3] + "..."
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -381,10 +477,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                    help="TOML scenario files or folders of them (run in parallel)")
     p.add_argument("--out", default="spmkit-out", help="output folder (default: ./spmkit-out)")
-    p.add_argument("--fk", choices=["neural", "network", "exact"],
+    p.add_argument("--fk", choices=CHOICES["fk"],
                    help="forward kinematics used for planning (default: the scenario's)")
-    p.add_argument("--rate", type=float, help="planning sample rate in Hz (default 100)")
-    p.add_argument("--jobs", type=int, default=-1, help="parallel jobs for batches (joblib)")
+    p.add_argument("--rate", type=_positive_float,
+                   help="planning sample rate in Hz (default: the scenario's, 100)")
+    p.add_argument("--jobs", type=int, default=-1,
+                   help="parallel workers for batches (default -1: all CPUs; capped by the "
+                        "CPUs and the number of scenarios)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG/SVG figures")
     p.set_defaults(func=cmd_plan)
 
@@ -403,8 +502,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="KCI and singular-set map over a (phi, theta) grid")
     p.add_argument("--out", default="singularities")
     p.add_argument("--points", type=int, default=301, help="grid points per axis")
-    p.add_argument("--limit", type=float, default=np.pi / 2, help="grid half-width")
-    p.add_argument("--psi", type=float, default=0.3, help="the fixed psi of the map")
+    p.add_argument("--limit", type=_positive_float, default=np.pi / 2, help="grid half-width")
+    p.add_argument("--psi", type=_finite_float, default=0.3, help="the fixed psi of the map")
     p.add_argument("--degrees", action="store_true")
     p.add_argument("--robot", default="agile-eye")
     p.set_defaults(func=cmd_singularities)
@@ -423,23 +522,37 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``spmkit`` console script; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_USAGE
+    """Entry point of the ``spmkit`` console script; returns the exit code.
+
+    Ctrl-C prints one line and returns 130; an interrupted ``plan`` leaves its
+    output folder as it was (outputs are swapped in only when complete).
+    """
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return EXIT_USAGE
+        return _run(args)
+    except KeyboardInterrupt:
+        if "--debug" in (sys.argv[1:] if argv is None else argv):
+            raise
+        print("spmkit: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args))
     except PlanningError as exc:
         if args.debug:
             raise
-        print(f"spmkit: no feasible plan: {exc}", file=sys.stderr)
+        print(f"spmkit: no feasible plan: {_short(str(exc))}", file=sys.stderr)
         return EXIT_INFEASIBLE
     except (SpmkitError, OSError) as exc:
         if args.debug:
             raise
-        print(f"spmkit: error: {exc}", file=sys.stderr)
+        print(f"spmkit: error: {_short(str(exc))}", file=sys.stderr)
         return EXIT_USAGE
 
 

@@ -13,6 +13,7 @@ __all__ = [
     "AssemblyModeJumpError",
     "InvalidInputError",
     "ModelFileError",
+    "OutputError",
     "PlanningError",
     "ScenarioError",
     "SingularPoseError",
@@ -56,3 +57,7 @@ class ModelFileError(SpmkitError, ValueError):
 
 class PlanningError(SpmkitError):
     """The planner could not find a feasible trajectory."""
+
+
+class OutputError(SpmkitError):
+    """An output folder cannot be written as asked (it holds files spmkit did not write)."""

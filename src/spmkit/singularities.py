@@ -21,6 +21,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .errors import InvalidInputError
+
 __all__ = [
     "SingularityType",
     "jacobians_from_legs",
@@ -103,6 +105,10 @@ def kci_from_jacobians(
     -------
     ndarray, shape (...)
     """
+    if matrix not in ("K^-1 J", "J"):
+        raise InvalidInputError(f"matrix must be 'K^-1 J' or 'J', got {matrix!r}")
+    if norm not in ("2", "frobenius"):
+        raise InvalidInputError(f"norm must be '2' or 'frobenius', got {norm!r}")
     if matrix == "K^-1 J":
         k = np.diagonal(K, axis1=-2, axis2=-1)
         ok = (k != 0).all(axis=-1)
@@ -110,16 +116,12 @@ def kci_from_jacobians(
     elif matrix == "J":
         ok = np.ones(J.shape[:-2], dtype=bool)
         a = J
-    else:
-        raise ValueError(f"matrix must be 'K^-1 J' or 'J', got {matrix!r}")
     s = np.linalg.svd(a, compute_uv=False)
     smax, smin = s[..., 0], s[..., -1]
     if norm == "2":
         out = np.where(smax > 0, smin / np.where(smax > 0, smax, 1.0), 0.0)
-    elif norm == "frobenius":
+    else:  # "frobenius"
         ratio = np.where(s > 0, smin[..., None] / np.where(s > 0, s, 1.0), 1.0)
         denom = np.sqrt(np.sum(s**2, axis=-1) * np.sum(ratio**2, axis=-1))
         out = np.where(denom > 0, 3.0 * smin / np.where(denom > 0, denom, 1.0), 0.0)
-    else:
-        raise ValueError(f"norm must be '2' or 'frobenius', got {norm!r}")
     return np.where(ok, out, 0.0)

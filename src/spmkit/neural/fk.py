@@ -290,21 +290,34 @@ class NeuralFK:
         """
         name = getattr(path, "name", str(path))
         try:
-            with np.load(path, allow_pickle=False) as z:
+            loaded = np.load(path, allow_pickle=False)
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise ModelFileError(f"{name}: not a readable model file ({exc})") from None
+        if not isinstance(loaded, np.lib.npyio.NpzFile):
+            raise ModelFileError(f"{name}: not a model file (a single array, not an .npz "
+                                 f"archive)")
+        try:
+            with loaded as z:
                 arrays = {k: z[k] for k in z.files}
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise ModelFileError(f"{name}: not a readable model file ({exc})") from None
         try:
             meta = json.loads(str(arrays.pop("metadata")))
-        except (KeyError, ValueError) as exc:
+        except (KeyError, ValueError, RecursionError) as exc:
             raise ModelFileError(f"{name}: no valid metadata ({exc})") from None
+        if not isinstance(meta, dict):
+            raise ModelFileError(f"{name}: the metadata is a {type(meta).__name__}, not an "
+                                 f"object")
         if meta.get("format") != FORMAT:
             raise ModelFileError(f"{name}: not an spmkit neural FK model "
                                  f"(format {meta.get('format')!r})")
         if meta.get("format_version") != FORMAT_VERSION:
             raise ModelFileError(f"{name}: unsupported format version {meta.get('format_version')}")
         robot = robot or AgileEye()
-        want, have = _geometry(robot.metadata()), _geometry(meta.get("robot", {}))
+        if not isinstance(meta.get("robot"), dict):
+            raise ModelFileError(f"{name}: the metadata's robot is not an object "
+                                 f"(got {type(meta.get('robot')).__name__})")
+        want, have = _geometry(robot.metadata()), _geometry(meta["robot"])
         if want != have:
             raise ModelFileError(f"{name}: trained for robot {have}, not {want}")
         try:
@@ -316,7 +329,7 @@ class NeuralFK:
                      if k not in ("format", "format_version", "robot", "workspace", "convention",
                                   "working_modes", "networks", "spmkit_version", "symmetry")}
             return cls(robot, modes, workspace, extra, meta.get("symmetry", "none"))
-        except (KeyError, IndexError, TypeError, ValueError) as exc:
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
             raise ModelFileError(f"{name}: inconsistent model ({exc})") from None
 
     @classmethod

@@ -14,11 +14,21 @@ from typing import Any
 
 from ..trajectory.joint import JointTrajectory
 from .conflicts import Conflict, PathEvaluator, find_conflicts
-from .result import DetourReport, PlanResult, path_statistics, verify
+from .result import DetourReport, PlanResult
 from .scenario import Ball, PlannerOptions, Scenario
 from .sqp import DetourSolution, detour_candidates
+from .verification import measure_path, verify
 
 __all__ = ["Ball", "Conflict", "PlanResult", "PlannerOptions", "Scenario", "plan"]
+
+
+def _listing(values: tuple[float, ...], most: int = 6) -> str:
+    """``1, 2, 3`` or, for a long list, ``1, 2, 3, ..., 99, 100 (100 values)``."""
+    text = [f"{a:g}" for a in values]
+    if len(text) > most:
+        text = [*text[:3], "...", *text[-2:]]
+        return ", ".join(text) + f" ({len(values)} values)"
+    return ", ".join(text)
 
 
 def _public(stats: dict[str, Any]) -> dict[str, Any]:
@@ -48,7 +58,7 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
     o = scenario.options
     evaluator = PathEvaluator(scenario, model=model)
     traj = JointTrajectory(scenario.start, scenario.goal, scenario.duration)
-    base_stats = _public(path_statistics(scenario, traj, o.rate * 10))
+    base_stats = _public(measure_path(scenario, traj))
     # depth-first over the detours: each conflict (in time order) takes the first window
     # that admits a detour; when a later conflict admits none, the planner goes back to the
     # latest decision and takes its next window (at most max_backtracks times)
@@ -75,7 +85,7 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
             traj, candidates, _ = stack.pop()
             sol = next(candidates, None)
         if sol is None:
-            tried = ", ".join(f"{a:g}" for a in o.amplitude_schedule())
+            tried = _listing(o.amplitude_schedule())
             t_star = scenario.avoidance_duration
             reason = (f"no feasible detour for {conflict.describe(scenario)} "
                       f"(windows of {t_star / 4:g} to {2 * t_star:g} s around it and "

@@ -1,11 +1,8 @@
-"""The planner's result, and the verification every result passes before it is returned.
+"""The planner's result, and exact-FK statistics of a path sampled at a fixed rate.
 
-Verification resamples the trajectory at ``VERIFY_FACTOR`` times the planning
-rate with the **exact** forward kinematics and continuous assembly-mode
-tracking (whatever FK planned it) and checks: no assembly-mode jump, no
-clearance violation, no KCI below the bound, C3 continuity at every window edge
-(one-sided limits of position, velocity, acceleration and jerk), and exact
-endpoints.  A plan that fails any check is reported with ``success=False``.
+Every result has passed :func:`spmkit.planner.verification.verify` (exact FK,
+certified between samples, independent of the planning rate); a plan that
+fails it is reported with ``success=False``.
 """
 
 from __future__ import annotations
@@ -16,17 +13,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import AssemblyModeJumpError, PlanningError, SingularPoseError
-from ..rotations import geodesic_distance, wrap_angle
+from ..errors import PlanningError
 from ..trajectory.joint import JointTrajectory
-from .scenario import Scenario, ball_distance
+from .scenario import Scenario
+from .verification import sampled, statistics
 
-__all__ = ["KCI_DEFINITION", "VERIFY_FACTOR", "DetourReport", "PlanResult", "verify"]
+__all__ = ["KCI_DEFINITION", "DetourReport", "PlanResult", "path_statistics"]
 
 Array = NDArray[np.float64]
-VERIFY_FACTOR = 10
-KCI_DEFINITION = ("KCI = 1/cond_2(K^-1 J) of Eq. (7), in [0, 1]; mean and min over the "
-                  "trajectory sampled at the verification rate")
+KCI_DEFINITION = ("KCI = 1/cond_2(K^-1 J) of Eq. (7), in [0, 1]; min over the certified "
+                  "verification samples, mean weighted by time")
 
 
 @dataclass(frozen=True)
@@ -86,75 +82,11 @@ class PlanResult:
 
 
 def path_statistics(scenario: Scenario, traj: JointTrajectory, rate: float) -> dict[str, Any]:
-    """Exact-FK measures of a trajectory: clearances, KCI, lengths (see :func:`verify`)."""
-    t = traj.times(rate)
-    theta = traj.at(t)
-    robot = scenario.robot
-    start_pose = robot.fk(scenario.start)[0]
-    poses = robot.fk_path(theta, start_pose)
-    o = scenario.options
-    kci = robot.kci(poses, scenario.working_mode)
-    clear = {}
-    for b in scenario.balls:
-        d = ball_distance(poses, b, o.distance) - b.radius
-        clear[b.label] = {"kind": b.kind, "min_clearance": float(d.min()),
-                          "t_min": float(t[int(np.argmin(d))])}
-    euler_steps = np.linalg.norm(wrap_angle(np.diff(poses, axis=0)), axis=1)
-    return {"samples": len(t), "rate_hz": rate, "clearance": clear,
-            "min_kci": float(kci.min()), "mean_kci": float(kci.mean()),
-            "t_min_kci": float(t[int(np.argmin(kci))]),
-            "min_distance_to_singularity": float(robot.distance_to_singularity(poses).min()),
-            "joint_path_length": float(np.sum(np.linalg.norm(np.diff(theta, axis=0), axis=1))),
-            "euler_path_length": float(np.sum(euler_steps)),
-            "geodesic_path_length": float(np.sum(geodesic_distance(poses[:-1], poses[1:]))),
-            "_poses": poses, "_times": t, "_kci": kci}
+    """Exact-FK measures of a trajectory sampled at ``rate`` Hz (for the viewer and figures).
 
-
-def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
-    """One-sided limits of derivatives 0..3 agree at every window edge (see the tests)."""
-    edges = sorted({e for d in traj.detours for e in (d.start_time, d.end_time)})
-    worst = 0.0
-    for e in edges:
-        for k in range(4):
-            jump = np.abs(traj.at(e + h, k) - traj.at(e - h, k))
-            slope = np.maximum(np.abs(traj.at(e + h, k + 1)), np.abs(traj.at(e - h, k + 1)))
-            floor = 1e-12 * max([np.abs(d.gain(traj.stroke)).max()
-                                 * (2 * np.pi / d.duration) ** k for d in traj.detours] + [1.0])
-            excess = float(np.max(jump - 2.2 * h * slope - floor))
-            worst = max(worst, excess)
-    return worst <= 0.0, worst
-
-
-def verify(scenario: Scenario, traj: JointTrajectory) -> tuple[bool, str, dict[str, Any],
-                                                               dict[str, Any]]:
-    """Check a trajectory densely with the exact FK; returns (ok, reason, checks, stats)."""
-    o = scenario.options
-    rate = VERIFY_FACTOR * o.rate
-    checks: dict[str, Any] = {"rate_hz": rate, "fk": "exact (closed form, mode tracking)"}
-    try:
-        stats = path_statistics(scenario, traj, rate)
-    except (AssemblyModeJumpError, SingularPoseError) as exc:
-        checks["assembly_mode_continuous"] = False
-        return False, f"verification: {exc}", checks, {}
-    checks["assembly_mode_continuous"] = True
-    failures = []
-    worst = {k: v["min_clearance"] - o.clearance for k, v in stats["clearance"].items()}
-    checks["min_margin"] = min(worst.values()) if worst else None
-    for label, m in worst.items():
-        if m < 0:
-            failures.append(f"{label} violated by {-m:.3g} rad")
-    if o.min_kci is not None:
-        checks["kci_bound"] = stats["min_kci"] >= o.min_kci
-        if not checks["kci_bound"]:
-            failures.append(f"KCI {stats['min_kci']:.4g} < min_kci {o.min_kci}")
-    c3, excess = _c3_ok(traj)
-    checks["c3_continuous"], checks["c3_excess"] = c3, excess
-    if not c3:
-        failures.append(f"derivative jump {excess:.3g} at a window edge")
-    end_err = float(max(np.abs(traj.at(traj.t0) - scenario.start).max(),
-                        np.abs(traj.at(traj.end_time) - scenario.goal).max()))
-    checks["endpoint_error"] = end_err
-    if end_err > 1e-12:
-        failures.append(f"endpoints off by {end_err:.3g} rad")
-    checks["passed"] = not failures
-    return not failures, "; ".join(failures), checks, stats
+    The same measures as the plan's own statistics, which come from the
+    certified samples of :func:`spmkit.planner.verification.verify` instead.
+    Raises :class:`~spmkit.errors.AssemblyModeJumpError` where the path has no
+    continuous FK.
+    """
+    return statistics(scenario, sampled(scenario, traj, traj.times(rate)))

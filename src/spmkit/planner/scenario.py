@@ -46,13 +46,35 @@ from ..robots.base import SphericalManipulator
 from ..rotations import wrap_angle
 from ..trajectory.joint import minimum_duration
 
-__all__ = ["Ball", "PlannerOptions", "Scenario", "ball_distance", "center_distances"]
+__all__ = ["Ball", "PlannerOptions", "Scenario", "ball_distance", "center_distances",
+           "pose_distance"]
 
 Array = NDArray[np.float64]
 FKChoice = Literal["neural", "network", "exact"]
 DistanceChoice = Literal["euler", "geodesic"]
 ObjectiveChoice = Literal["length", "three-segment"]
 ScalingChoice = Literal["paper", "absolute"]
+
+#: Most planning samples (duration x max(rate, EXPORT_RATE)) a scenario may ask for.
+MAX_PLAN_SAMPLES = 1_000_000
+#: Most samples in one detour window (avoidance_duration x rate): the screen evaluates
+#: 481 candidate paths of that many samples at once.
+MAX_WINDOW_SAMPLES = 20_000
+#: Most (planning samples x balls): the planner holds one margin per sample and ball.
+MAX_SAMPLE_BALLS = 50_000_000
+#: The rate (Hz) of the exported trajectory files when the planning rate is lower.
+EXPORT_RATE = 100.0
+#: Largest |angle| (rad) accepted for joint angles and poses of a scenario.
+MAX_ANGLE = 1000.0
+
+#: The choices of the planner's string options (shared by the TOML parser and the CLI).
+CHOICES: dict[str, tuple[str, ...]] = {
+    "fk": ("neural", "network", "exact"),
+    "model": ("best", "levenberg-marquardt", "paper"),
+    "distance": ("euler", "geodesic"),
+    "objective": ("length", "three-segment"),
+    "scaling": ("paper", "absolute"),
+}
 
 _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
         "planner", "limits"}
@@ -100,6 +122,25 @@ class PlannerOptions:
     kci_length_tolerance: float = 0.10
     max_iterations: int = 12
     max_backtracks: int = 16
+
+    def __post_init__(self) -> None:
+        for name, options in CHOICES.items():
+            if getattr(self, name) not in options:
+                raise ScenarioError(f"planner.{name}: must be one of "
+                                    f"{', '.join(map(repr, options))}, got {getattr(self, name)!r}")
+        for name in ("rate", "kci_length_tolerance", "max_weight"):
+            v = getattr(self, name)
+            if v is None and name == "max_weight":
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                    math.isfinite(v) and v > 0):
+                raise ScenarioError(f"planner.{name}: must be a finite number > 0, got {v!r}")
+        if self.min_kci is not None and not (isinstance(self.min_kci, int | float)
+                                             and 0 <= self.min_kci < 1):
+            raise ScenarioError(f"planner.min_kci: must be in [0, 1), got {self.min_kci!r}")
+        if not (isinstance(self.clearance, int | float) and math.isfinite(self.clearance)
+                and self.clearance >= 0):
+            raise ScenarioError(f"planner.clearance: must be >= 0, got {self.clearance!r}")
 
     def weight_bound(self) -> float:
         """Bound on |alpha|, |beta|, |gamma| (0.1 for paper scaling, 1 for absolute)."""
@@ -161,6 +202,8 @@ class Scenario:
             data = tomllib.loads(p.read_text(encoding="utf-8"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
+        except RecursionError:
+            raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
         return cls.from_dict(data, source=str(p))
 
     @classmethod
@@ -207,6 +250,22 @@ class Scenario:
                         f"{where}: {label}: the pose lies inside {kind}[{idx}] "
                         f"({ball.label}: distance {d:.4g} < radius {ball.radius:.4g}"
                         f"{' + clearance' if self.options.clearance else ''})")
+        o = self.options
+        samples = self.duration * max(o.rate, EXPORT_RATE)
+        if not samples <= MAX_PLAN_SAMPLES:
+            raise ScenarioError(
+                f"{where}: motion.duration x planner.rate: {self.duration:.6g} s x "
+                f"{max(o.rate, EXPORT_RATE):.6g} Hz = {samples:.3g} samples, more than the "
+                f"limit of {MAX_PLAN_SAMPLES:.0e} (shorten the motion or lower the rate)")
+        window = self.avoidance_duration * o.rate
+        if not window <= MAX_WINDOW_SAMPLES:
+            raise ScenarioError(
+                f"{where}: motion.avoidance_duration x planner.rate: {window:.3g} samples in "
+                f"one detour window, more than the limit of {MAX_WINDOW_SAMPLES}")
+        if samples * len(self.balls) > MAX_SAMPLE_BALLS:
+            raise ScenarioError(
+                f"{where}: obstacles: {len(self.balls)} balls x {samples:.3g} samples is more "
+                f"than the planner's limit of {MAX_SAMPLE_BALLS:.0e} (lower planner.rate)")
         if self.avoidance_duration > self.duration:
             raise ScenarioError(f"{where}: motion.avoidance_duration ({self.avoidance_duration}"
                                 f" s) is longer than motion.duration ({self.duration} s)")
@@ -227,6 +286,16 @@ def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Ar
     from ..rotations import geodesic_distance
 
     return geodesic_distance(p, c)
+
+
+def pose_distance(a: Array, b: Array, metric: DistanceChoice) -> Array:
+    """Distances (rad, (...,)) between poses a and b (..., 3) in the metric of the balls."""
+    if metric == "euler":
+        diff = wrap_angle(np.asarray(b, dtype=np.float64) - a)
+        return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+    from ..rotations import geodesic_distance
+
+    return geodesic_distance(a, b)
 
 
 def ball_distance(pose: Array, ball: Ball, metric: DistanceChoice) -> Array:
@@ -270,7 +339,12 @@ class _Parser:
         if not isinstance(v, list) or len(v) != 3:
             n = len(v) if isinstance(v, list) else type(v).__name__
             raise self.fail(fld, f"must be a list of 3 numbers, got {n}")
-        return np.array([self.number(x, f"{fld}[{i}]", angle=True) for i, x in enumerate(v)])
+        out = np.array([self.number(x, f"{fld}[{i}]", angle=True) for i, x in enumerate(v)])
+        big = np.flatnonzero(np.abs(out) > MAX_ANGLE)
+        if big.size:
+            raise self.fail(f"{fld}[{big[0]}]", f"must be within +-{MAX_ANGLE:g} rad, got "
+                                                f"{out[big[0]]:.6g} rad")
+        return out
 
     def choice(self, v: Any, fld: str, options: tuple[str, ...]) -> str:
         if v not in options:
@@ -348,11 +422,7 @@ class _Parser:
             raise self.fail("motion.duration", "is missing (or give a [limits] table)")
         popts = self.table(top.get("planner", {}), "planner", _PLANNER)
         kw: dict[str, Any] = {}
-        for key, options in (("fk", ("neural", "network", "exact")),
-                             ("distance", ("euler", "geodesic")),
-                             ("objective", ("length", "three-segment")),
-                             ("scaling", ("paper", "absolute")),
-                             ("model", ("best", "levenberg-marquardt", "paper"))):
+        for key, options in CHOICES.items():
             if key in popts:
                 kw[key] = self.choice(popts[key], f"planner.{key}", options)
         if "min_kci" in popts:

@@ -43,7 +43,7 @@ from ..rotations import wrap_angle
 from ..trajectory.joint import Detour, JointTrajectory
 from ..trajectory.profiles import avoidance_term
 from .conflicts import Conflict, PathEvaluator
-from .result import VERIFY_FACTOR
+from .verification import dense_check
 
 __all__ = ["DetourSolution", "detour_candidates", "place_window"]
 
@@ -349,22 +349,17 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     near = f_len <= f_len.min() * (1 + o.kci_length_tolerance)
     order = sorted(range(len(found_arr)), key=lambda i: (not near[i],
                                                          -f_kci[i] if near[i] else f_len[i]))
-    # accept a detour only if it also holds between the planning samples: at the
-    # verification rate (VERIFY_FACTOR x), with no safety margin
-    dense = np.linspace(t0, t0 + t_star, VERIFY_FACTOR * (len(wt) - 1) + 1)
-    dense_base, dense_shape = traj.at(dense), avoidance_term((dense - t0) / t_star)[:, None]
+    # accept a detour only if it passes the verification's own certified check on its
+    # window (exact FK, no safety margin): the planning samples prove nothing between them
     for pick in order:
         d = found_arr[pick]
-        poses = evaluator.poses(dense_base + dense_shape * d, first_pose)
-        margins = evaluator.margins(poses)
-        kci = evaluator.kci(poses)
-        if (np.isfinite(poses).all() and (margins >= 0).all()
-                and (min_kci is None or (kci >= min_kci).all())):
+        w = d * sign / (amplitude * np.where(gain > 0, gain, 1.0))
+        detour = Detour(t0, t_star, amplitude, np.clip(w, -wmax, wmax), scaling=o.scaling)
+        candidate = traj.with_detours([*traj.detours, detour])
+        if dense_check(s, candidate, t0, t0 + t_star, first_pose).ok:
             break
     else:
         tried.append((amplitude, 0, 0))  # feasible at the samples only: not accepted
         return tried
-    w = d * sign / (amplitude * np.where(gain > 0, gain, 1.0))
-    detour = Detour(t0, t_star, amplitude, np.clip(w, -wmax, wmax), scaling=o.scaling)
     return DetourSolution(detour, conflict, float(f_len[pick]), float(f_kci[pick]),
                           float(f_low[pick]), tuple(tried), evaluations)

@@ -10,7 +10,19 @@ from typing import Any
 
 from .. import __version__
 
-__all__ = ["render_report"]
+__all__ = ["render_report", "script_json"]
+
+_SCRIPT_ESCAPES = {ord("<"): "\\u003c", ord(">"): "\\u003e", ord("&"): "\\u0026",
+                   0x2028: "\\u2028", 0x2029: "\\u2029"}
+
+
+def script_json(value: Any) -> str:
+    """JSON for inline ``<script>`` text: ``<``, ``>``, ``&``, U+2028/9 as \\u escapes.
+
+    No string of the data (a ball's name, say) can then close the script
+    (``</script>``), open a comment (``<!--``) or end a JavaScript line.
+    """
+    return json.dumps(value, ensure_ascii=False).translate(_SCRIPT_ESCAPES)
 
 
 def _table(rows: list[list[Any]], header: list[str]) -> str:

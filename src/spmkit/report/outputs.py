@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
-from .._io import atomic_write
+from .._io import atomic_write, output_transaction
 from ..planner.result import PlanResult
 from ..trajectory.export import write_csv, write_json, write_npz, write_ros_yaml
 
@@ -27,9 +27,21 @@ def plan_document(result: PlanResult) -> dict[str, Any]:
 
 def write_plan_outputs(result: PlanResult, out_dir: str | Path, *, rate: float = 100.0,
                        figures: bool = True, viewer: bool = True) -> list[Path]:
-    """Write trajectory files, ``plan.json``, figures (PNG, SVG) and ``report.html``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write trajectory files, ``plan.json``, figures (PNG, SVG) and ``report.html``.
+
+    The files are written into a temporary folder that then replaces ``out_dir``
+    whole, with a ``manifest.json`` (see ``spmkit._io.output_transaction``):
+    ``out_dir`` must be absent, empty or an earlier spmkit output folder
+    (:class:`~spmkit.errors.OutputError` otherwise).  Returns the final paths.
+    """
+    with output_transaction(out_dir) as tmp:
+        written = _write_all(result, tmp, rate=rate, figures=figures, viewer=viewer)
+    final = Path(out_dir)
+    return [final / p.relative_to(tmp) for p in written] + [final / "manifest.json"]
+
+
+def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
+               viewer: bool) -> list[Path]:
     doc = plan_document(result)
     sample = result.trajectory.sample(rate)
     meta = doc["metadata"] | {"rate_hz": rate, "success": result.success}

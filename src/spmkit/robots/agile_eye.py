@@ -87,6 +87,8 @@ def _single(x: Any, degrees: bool) -> tuple[float, float, float] | None:
         x = x.tolist()
     elif not isinstance(x, list | tuple) or len(x) != 3:
         return None
+    if any(isinstance(v, complex) for v in x):  # np.complex128 too: the batch path refuses it
+        return None
     try:
         a, b, c = (float(v) for v in x)
     except (TypeError, ValueError):

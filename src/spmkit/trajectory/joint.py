@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import TrajectoryError
 from .profiles import (
     _check_derivative,
+    avoidance_peak,
     avoidance_window_terms,
     normal_peak,
     normal_polynomials,
@@ -41,8 +42,13 @@ __all__ = [
     "JointTrajectory",
     "LimitsReport",
     "TrajectorySample",
+    "MAX_SAMPLES",
     "minimum_duration",
 ]
+
+#: Most samples :meth:`JointTrajectory.times` makes (duration x rate): 10^7 samples are
+#: 0.96 GB of position..jerk; beyond that a request is an input mistake, refused at once.
+MAX_SAMPLES = 10_000_000
 
 Array = NDArray[np.float64]
 Scaling = Literal["paper", "absolute"]
@@ -319,10 +325,32 @@ class JointTrajectory:
         """
         return self.derivatives(t, derivative)[derivative]
 
+    def speed_bound(self) -> float:
+        """An upper bound (rad/s) of the joint speed ``|theta_dot(t)|_2`` over the motion.
+
+        ``|stroke| S'max / T + max_k |gain_k| S*'max / T*_k``: the profile's peak
+        speed plus that of the fastest detour (windows do not overlap, so at most
+        one S* moves at a time; where two touch, both have zero velocity).  The
+        peaks are those of the normalised profiles, so the bound is rigorous.
+        """
+        v = float(np.linalg.norm(self.stroke)) * normal_peak(1) / self.duration
+        v += max((float(np.linalg.norm(d.gain(self.stroke))) * avoidance_peak(1) / d.duration
+                  for d in self.detours), default=0.0)
+        return v
+
     def times(self, rate_hz: float) -> Array:
-        """Sample times at ``rate_hz``: ``t0 + k / rate_hz``, plus the end time if off-grid."""
+        """Sample times at ``rate_hz``: ``t0 + k / rate_hz``, plus the end time if off-grid.
+
+        Raises :class:`~spmkit.errors.TrajectoryError` if ``duration * rate_hz``
+        exceeds :data:`MAX_SAMPLES` (before allocating anything).
+        """
         rate = _finite_scalar(rate_hz, "rate_hz", positive=True)
-        n = int(np.floor(self.duration * rate + 1e-9)) + 1
+        count = self.duration * rate
+        if not count <= MAX_SAMPLES:
+            raise TrajectoryError(
+                f"duration x rate = {self.duration:.6g} s x {rate:.6g} Hz = {count:.3g} "
+                f"samples is more than the limit of {MAX_SAMPLES:.0e}")
+        n = int(np.floor(count + 1e-9)) + 1
         t = self.t0 + np.arange(n) / rate
         if self.end_time - t[-1] > 1e-9:
             t = np.append(t, self.end_time)

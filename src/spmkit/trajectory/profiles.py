@@ -26,6 +26,7 @@ __all__ = [
     "AVOIDANCE_COEFFICIENTS",
     "AVOIDANCE_FREQUENCIES",
     "NORMAL_POLYNOMIAL",
+    "avoidance_peak",
     "avoidance_system",
     "avoidance_term",
     "avoidance_terms",
@@ -203,3 +204,26 @@ def normal_peak(derivative: int) -> float:
     crit = np.real(crit[(np.abs(np.imag(crit)) < 1e-12)])
     crit = crit[(crit >= 0) & (crit <= 1)]
     return float(np.max(np.abs(p(np.concatenate([crit, [0.0, 1.0]])))))
+
+
+@cache
+def avoidance_peak(derivative: int) -> float:
+    """max over [0, 1] of |d^n S* / d tau*^n| (n = 0..3), to about 1e-12 relative.
+
+    A grid of 20 001 points brackets every local extremum (S* has at most a few
+    dozen); each bracketing maximum is polished by ``scipy.optimize.minimize_scalar``.
+    """
+    if derivative not in (0, 1, 2, 3):
+        raise InvalidInputError(f"derivative must be 0, 1, 2 or 3, got {derivative!r}")
+    from scipy.optimize import minimize_scalar
+
+    grid = np.linspace(0.0, 1.0, 20001)
+    vals = np.abs(avoidance_window_terms(grid, derivative)[derivative])
+    best = float(vals.max())
+    inner = np.flatnonzero((vals[1:-1] >= vals[:-2]) & (vals[1:-1] >= vals[2:])) + 1
+    for k in inner:
+        res = minimize_scalar(
+            lambda x: -abs(float(avoidance_window_terms(np.array([x]), derivative)[derivative, 0])),
+            bounds=(grid[k - 1], grid[k + 1]), method="bounded", options={"xatol": 1e-12})
+        best = max(best, -float(res.fun))
+    return best

@@ -7,11 +7,11 @@ JSON and the script inline.  ``window.spmkitViewer`` exposes the state
 
 from __future__ import annotations
 
-import json
 from importlib import resources
 
 import numpy as np
 
+from ..html import script_json
 from ...planner.result import KCI_DEFINITION, PlanResult, path_statistics
 
 __all__ = ["viewer_data", "viewer_section"]
@@ -36,7 +36,7 @@ def viewer_data(result: PlanResult, fps: int = FPS) -> dict[str, object]:
 def viewer_section(result: PlanResult) -> str:
     """The HTML of the viewer: canvases, controls, data and script."""
     script = (resources.files(__package__) / "viewer.js").read_text(encoding="utf-8")
-    data = json.dumps(viewer_data(result)).replace("</", "<\\/")
+    data = script_json(viewer_data(result))
     return f"""<div id="spmkit-viewer">
 <div><button id="spmkit-play" type="button">play</button>
 <input id="spmkit-slider" type="range" min="0" value="0" step="1" style="width:60%">

@@ -1,0 +1,321 @@
+"""Verification of a trajectory: exact FK, certified between samples, whatever the planning rate.
+
+Every plan passes :func:`verify` before it is returned.  The samples are not
+the planner's: the check builds its own grid and refines it until every
+interval between two samples is *certified*:
+
+1. **Initial grid.** ``theta_dot`` is bounded on the whole motion by
+   :meth:`~spmkit.trajectory.JointTrajectory.speed_bound` (rigorous: the
+   normalised peaks of S and S*), so a grid of spacing ``JOINT_STEP / bound``
+   moves the joints at most ``JOINT_STEP`` rad between samples.  The planning
+   rate plays no part.
+2. **Poses** come from the exact closed-form FK with assembly-mode tracking
+   (:meth:`fk_path` on the grid; a refined sample takes the mode nearest its
+   left neighbour).  A jump or a degenerate FK fails the check.
+3. **Certificate of an interval** ``[a, b]`` with pose chord ``c`` (the
+   scenario's distance metric between the two poses):
+
+   * ``c <= POSE_STEP`` (0.02 rad);
+   * every ball: its margin ``m = distance - radius - clearance`` is
+     1-Lipschitz along the pose path (a distance to a point), so on an arc of
+     length ``l`` it stays ``>= (m_a + m_b - l) / 2``.  With ``l <=
+     ARC_FACTOR c`` the interval is certified for the ball when
+     ``m_a + m_b >= ARC_FACTOR c``;
+   * the KCI, with a Lipschitz estimate ``KCI_SLOPE_FACTOR`` times the largest
+     KCI slope (per rad of pose) of the interval and its two neighbours:
+     ``KCI_a + KCI_b - slope ARC_FACTOR c >= 2 min_kci``.
+
+   An interval that is not certified is bisected (a new exact-FK sample at its
+   midpoint) until it is, or until it is shorter than ``MIN_INTERVAL``; a sample
+   that violates fails the check at once.  So no ball, however small, can lie
+   between two samples: a ball of radius 0 on the chord's midpoint makes
+   ``m_a + m_b ~ c < ARC_FACTOR c`` and forces a sample onto it.
+
+The one assumption, written down: between two samples whose poses are at
+most ``POSE_STEP`` apart, the pose path is at most ``ARC_FACTOR = 2`` times
+longer than its chord.  A smooth path doubles back within 0.02 rad only at a
+singularity, where the mode tracking and the KCI bound already fail it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import AssemblyModeJumpError, SingularPoseError
+from ..rotations import geodesic_distance, wrap_angle
+from ..trajectory.joint import JointTrajectory
+from .scenario import Scenario, center_distances, pose_distance
+
+__all__ = [
+    "ARC_FACTOR",
+    "JOINT_STEP",
+    "MAX_VERIFY_SAMPLES",
+    "POSE_STEP",
+    "DenseCheck",
+    "dense_check",
+    "measure_path",
+    "sampled",
+    "statistics",
+    "verify",
+]
+
+Array = NDArray[np.float64]
+JOINT_STEP = 0.005  # rad of joint motion between samples of the initial grid
+POSE_STEP = 0.02  # rad: the largest pose chord of a certified interval
+ARC_FACTOR = 2.0  # the pose arc of an interval is at most this times its chord
+KCI_SLOPE_FACTOR = 2.0  # safety factor on the sampled KCI slope
+MAX_ROUNDS = 60  # bisection rounds
+MIN_INTERVAL = 1e-9  # s: an interval this short that is still not certified fails
+MAX_VERIFY_SAMPLES = 2_000_000
+
+
+@dataclass
+class DenseCheck:
+    """The samples of a certified (or failed) check and what was found.
+
+    ``times`` (N,), ``theta`` and ``poses`` (N, 3), ``margins`` (N, n_balls)
+    (``distance - radius - clearance``, rad), ``kci`` (N,); ``ok`` is True only
+    if every interval is certified; ``reason`` says why not.
+    ``certified_margin`` is the smallest lower bound of any ball's margin
+    between samples (inf without balls).
+    """
+
+    ok: bool
+    reason: str = ""
+    times: Array = field(default_factory=lambda: np.empty(0))
+    theta: Array = field(default_factory=lambda: np.empty((0, 3)))
+    poses: Array = field(default_factory=lambda: np.empty((0, 3)))
+    margins: Array = field(default_factory=lambda: np.empty((0, 0)))
+    kci: Array = field(default_factory=lambda: np.empty(0))
+    certified_margin: float = np.inf
+    rounds: int = 0
+
+
+def _kci(scenario: Scenario, poses: Array) -> Array:
+    return scenario.robot.kci(poses, scenario.working_mode)
+
+
+def _margins(scenario: Scenario, poses: Array) -> Array:
+    """``distance - radius - clearance`` (N, n_balls) of poses (N, 3) to every ball."""
+    o, balls = scenario.options, scenario.balls
+    if not balls:
+        return np.empty((len(poses), 0))
+    centers = np.array([b.center for b in balls])
+    radii = np.array([b.radius for b in balls])
+    return center_distances(poses, centers, o.distance) - radii - o.clearance
+
+
+def _evaluated(scenario: Scenario, t: Array, theta: Array, poses: Array) -> DenseCheck:
+    return DenseCheck(True, times=t, theta=theta, poses=poses,
+                      margins=_margins(scenario, poses), kci=_kci(scenario, poses))
+
+
+def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseCheck:
+    """The samples of ``traj`` at ``times`` (exact FK tracked from the start), unrefined.
+
+    Raises :class:`~spmkit.errors.AssemblyModeJumpError` where the path jumps.
+    """
+    theta = traj.at(times)
+    poses = scenario.robot.fk_path(theta, scenario.robot.fk(scenario.start)[0])
+    return _evaluated(scenario, times, theta, poses)
+
+
+def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = None,
+                t_hi: float | None = None, first_pose: Array | None = None) -> DenseCheck:
+    """Certify ``traj`` on ``[t_lo, t_hi]`` against the scenario's balls and KCI bound.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    traj : JointTrajectory
+    t_lo, t_hi : float, optional
+        The interval (s); default: the whole motion.
+    first_pose : ndarray, shape (3,), optional
+        The pose at ``t_lo``, which selects the assembly mode (default: the
+        scenario's start pose, in the box mode).
+
+    Returns
+    -------
+    DenseCheck
+    """
+    robot, o = scenario.robot, scenario.options
+    lo = traj.t0 if t_lo is None else float(t_lo)
+    hi = traj.end_time if t_hi is None else float(t_hi)
+    ref = robot.fk(scenario.start)[0] if first_pose is None else first_pose
+    bound = traj.speed_bound()
+    n = (hi - lo) * bound / JOINT_STEP
+    if not n <= MAX_VERIFY_SAMPLES:
+        return DenseCheck(False, f"the joint path (speed bound {bound:.3g} rad/s over "
+                                 f"{hi - lo:.3g} s) is too long to verify")
+    t = np.linspace(lo, hi, max(int(np.ceil(n)), 8) + 1)
+    theta = traj.at(t)
+    try:
+        poses = robot.fk_path(theta, ref)
+    except (AssemblyModeJumpError, SingularPoseError) as exc:
+        return DenseCheck(False, f"the assembly mode is not continuous: {exc}")
+    min_kci = o.min_kci
+
+    check = _evaluated(scenario, t, theta, poses)
+    for rounds in range(MAX_ROUNDS + 1):
+        check.rounds = rounds
+        t, poses, margins, kci = check.times, check.poses, check.margins, check.kci
+        why = _violation(scenario, check)
+        if why:
+            check.ok, check.reason = False, why
+            return check
+        chord = pose_distance(poses[:-1], poses[1:], o.distance)
+        need = ~(chord <= POSE_STEP)
+        if margins.shape[1]:
+            low = 0.5 * ((margins[:-1] + margins[1:]).min(axis=1) - ARC_FACTOR * chord)
+            check.certified_margin = float(low.min())
+            need |= low < 0
+        if min_kci is not None:
+            slope = np.abs(np.diff(kci)) / np.maximum(chord, 1e-300)
+            local = np.maximum(slope, np.maximum(np.r_[slope[1:], 0.0], np.r_[0.0, slope[:-1]]))
+            low_kci = 0.5 * (kci[:-1] + kci[1:] - KCI_SLOPE_FACTOR * local * ARC_FACTOR * chord)
+            need |= low_kci < min_kci
+        if not need.any():
+            return check
+        stuck = need & (np.diff(t) < MIN_INTERVAL)
+        if stuck.any() or rounds == MAX_ROUNDS:
+            k = int(np.flatnonzero(stuck if stuck.any() else need)[0])
+            check.ok = False
+            check.reason = (f"cannot certify the path near t = {t[k]:.6f} s (a margin or the "
+                            f"KCI bound is touched there)")
+            return check
+        idx = np.flatnonzero(need)
+        if len(t) + len(idx) > MAX_VERIFY_SAMPLES:
+            check.ok, check.reason = False, "too many samples needed to certify the path"
+            return check
+        tm = 0.5 * (t[idx] + t[idx + 1])
+        th = traj.at(tm)
+        pm = robot.fk(th, near=poses[idx], on_invalid="nan")
+        if not np.isfinite(pm).all():
+            k = int(np.flatnonzero(~np.isfinite(pm).all(-1))[0])
+            check.ok = False
+            check.reason = f"the forward kinematics is degenerate at t = {tm[k]:.6f} s"
+            return check
+        at = idx + 1
+        check.times = np.insert(t, at, tm)
+        check.theta = np.insert(check.theta, at, th, axis=0)
+        check.poses = np.insert(poses, at, pm, axis=0)
+        check.margins = np.insert(margins, at, _margins(scenario, pm), axis=0)
+        check.kci = np.insert(kci, at, _kci(scenario, pm))
+    return check  # pragma: no cover - the loop returns
+
+
+def _violation(scenario: Scenario, check: DenseCheck) -> str:
+    """What the samples violate (the worst ball, or the KCI bound), or ''."""
+    o = scenario.options
+    parts = []
+    if check.margins.shape[1]:
+        worst = check.margins.min(axis=0)
+        for b in np.flatnonzero(worst < 0):
+            k = int(np.argmin(check.margins[:, b]))
+            parts.append(f"{scenario.balls[b].label} violated by {-worst[b]:.3g} rad "
+                         f"at t = {check.times[k]:.4f} s")
+    if o.min_kci is not None and (check.kci < o.min_kci).any():
+        k = int(np.argmin(check.kci))
+        parts.append(f"KCI {check.kci[k]:.4g} < min_kci {o.min_kci} at t = "
+                     f"{check.times[k]:.4f} s")
+    return "; ".join(parts)
+
+
+def statistics(scenario: Scenario, check: DenseCheck) -> dict[str, Any]:
+    """Clearances, KCI and path lengths of a check's samples (time-weighted means)."""
+    o = scenario.options
+    t, theta, poses, kci = check.times, check.theta, check.poses, check.kci
+    clear = {}
+    for k, b in enumerate(scenario.balls):
+        d = check.margins[:, k] + o.clearance
+        i = int(np.argmin(d))
+        clear[b.label] = {"kind": b.kind, "min_clearance": float(d[i]), "t_min": float(t[i])}
+    span = t[-1] - t[0]
+    mean = (float(np.sum(0.5 * (kci[1:] + kci[:-1]) * np.diff(t)) / span) if span > 0
+            else float(kci.mean()))
+    robot = scenario.robot
+    dist = (float(robot.distance_to_singularity(poses).min())
+            if hasattr(robot, "distance_to_singularity") else None)
+    return {"samples": len(t),
+            "max_pose_step": float(pose_distance(poses[:-1], poses[1:], o.distance).max()),
+            "clearance": clear, "min_kci": float(kci.min()), "mean_kci": mean,
+            "t_min_kci": float(t[int(np.argmin(kci))]),
+            "min_distance_to_singularity": dist,
+            "joint_path_length": float(np.sum(np.linalg.norm(np.diff(theta, axis=0), axis=1))),
+            "euler_path_length": float(np.sum(np.linalg.norm(
+                wrap_angle(np.diff(poses, axis=0)), axis=1))),
+            "geodesic_path_length": float(np.sum(geodesic_distance(poses[:-1], poses[1:]))),
+            "_poses": poses, "_times": t, "_kci": kci}
+
+
+def measure_path(scenario: Scenario, traj: JointTrajectory) -> dict[str, Any]:
+    """Exact-FK statistics of a whole trajectory on the certified samples of :func:`verify`.
+
+    Returns the statistics (see :func:`verify`) plus ``"verified"`` and
+    ``"reason"``; ``{"verified": False, "reason": ...}`` only if no pose path exists.
+    """
+    check = dense_check(scenario, traj)
+    if not len(check.times):
+        return {"verified": False, "reason": check.reason}
+    return statistics(scenario, check) | {"verified": check.ok, "reason": check.reason}
+
+
+def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
+    """One-sided limits of derivatives 0..3 agree at every window edge (see the tests)."""
+    edges = sorted({e for d in traj.detours for e in (d.start_time, d.end_time)})
+    worst = 0.0
+    for e in edges:
+        for k in range(4):
+            jump = np.abs(traj.at(e + h, k) - traj.at(e - h, k))
+            slope = np.maximum(np.abs(traj.at(e + h, k + 1)), np.abs(traj.at(e - h, k + 1)))
+            floor = 1e-12 * max([np.abs(d.gain(traj.stroke)).max()
+                                 * (2 * np.pi / d.duration) ** k for d in traj.detours] + [1.0])
+            excess = float(np.max(jump - 2.2 * h * slope - floor))
+            worst = max(worst, excess)
+    return worst <= 0.0, worst
+
+
+def verify(scenario: Scenario, traj: JointTrajectory) -> tuple[bool, str, dict[str, Any],
+                                                               dict[str, Any]]:
+    """Certify a trajectory with the exact FK; returns (ok, reason, checks, stats).
+
+    ``checks`` holds every check's outcome; ``stats`` the clearances, KCI and
+    lengths on the certified samples (empty if the pose path does not exist).
+    """
+    o = scenario.options
+    check = dense_check(scenario, traj)
+    checks: dict[str, Any] = {
+        "method": (f"exact FK with mode tracking; samples refined until every interval is "
+                   f"certified (pose step <= {POSE_STEP} rad, margins and KCI bounded "
+                   f"between samples); independent of the planning rate"),
+        "samples": len(check.times), "refinement_rounds": check.rounds}
+    if not len(check.times):
+        checks["assembly_mode_continuous"] = False
+        checks["passed"] = False
+        return False, f"verification: {check.reason}", checks, {}
+    stats = statistics(scenario, check)
+    checks["assembly_mode_continuous"] = True
+    checks["certified"] = check.ok
+    failures = [check.reason] if not check.ok else []
+    margins = check.margins.min(axis=0) if check.margins.shape[1] else np.empty(0)
+    checks["min_margin"] = float(margins.min()) if margins.size else None
+    checks["certified_min_margin"] = (check.certified_margin if margins.size and check.ok
+                                      else None)
+    if o.min_kci is not None:
+        checks["kci_bound"] = stats["min_kci"] >= o.min_kci
+    c3, excess = _c3_ok(traj)
+    checks["c3_continuous"], checks["c3_excess"] = c3, excess
+    if not c3:
+        failures.append(f"derivative jump {excess:.3g} at a window edge")
+    end_err = float(max(np.abs(traj.at(traj.t0) - scenario.start).max(),
+                        np.abs(traj.at(traj.end_time) - scenario.goal).max()))
+    checks["endpoint_error"] = end_err
+    if end_err > 1e-12:
+        failures.append(f"endpoints off by {end_err:.3g} rad")
+    checks["passed"] = not failures
+    reason = "; ".join(failures)
+    return not failures, (f"verification: {reason}" if reason else ""), checks, stats
