@@ -9,8 +9,8 @@ from conftest import BASE_SCENARIO
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.errors import AssemblyModeJumpError, PlanningError, ScenarioError
-from spmkit.planner.verification import verify
 from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
+from spmkit.planner.verification import verify
 from spmkit.trajectory import JointTrajectory
 
 ROOT = Path(__file__).resolve().parents[1]

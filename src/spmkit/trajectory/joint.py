@@ -38,11 +38,11 @@ from .profiles import (
 )
 
 __all__ = [
+    "MAX_SAMPLES",
     "Detour",
     "JointTrajectory",
     "LimitsReport",
     "TrajectorySample",
-    "MAX_SAMPLES",
     "minimum_duration",
 ]
 

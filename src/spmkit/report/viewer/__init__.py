@@ -11,8 +11,8 @@ from importlib import resources
 
 import numpy as np
 
-from ..html import script_json
 from ...planner.result import KCI_DEFINITION, PlanResult, path_statistics
+from ..html import script_json
 
 __all__ = ["viewer_data", "viewer_section"]
 
