@@ -43,8 +43,20 @@ def test_dataset_is_ik_of_every_mode_and_split_75_25(tmp_path):
 def test_default_workspace_margin_keeps_away_from_singularities(rng):
     ws = Workspace.box()
     e = ws.sample(100_000, rng)
-    assert robot.distance_to_singularity(e).min() > 0.09
     assert np.all(np.abs(ws.grid(5)) <= np.pi / 2 - 0.3 + 1e-15)
+    # the true minimum over the box, by bounded local minimisation from many starts
+    from scipy.optimize import minimize
+
+    h = np.pi / 2 - 0.3
+    best = min((minimize(lambda x: float(robot.distance_to_singularity(x)), x0,
+                         method="L-BFGS-B", bounds=[(-h, h)] * 3)
+                for x0 in rng.uniform(-h, h, (60, 3))), key=lambda r: r.fun)
+    assert robot.distance_to_singularity(e).min() >= best.fun - 1e-9
+    # the documented minimum (neural/dataset.py, docs/method.md): 0.0874 rad at a corner
+    # theta = psi = -h, phi = -0.2873 (or one of its images under the symmetries)
+    assert best.fun == pytest.approx(0.0874, abs=5e-5)
+    assert abs(abs(best.x[1]) - h) < 1e-6 and sorted(np.abs(best.x).round(4)) == pytest.approx(
+        sorted([0.2873, h, h]), abs=2e-4)
 
 
 def test_mode_chart_makes_all_modes_the_same_data(rng):

@@ -11,7 +11,10 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
+import threading
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -524,21 +527,44 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``spmkit`` console script; returns the exit code.
 
-    Ctrl-C prints one line and returns 130; an interrupted ``plan`` leaves its
-    output folder as it was (outputs are swapped in only when complete).
+    Ctrl-C (SIGINT) prints one line and returns 130, whatever the code it
+    interrupted made of it; an interrupted ``plan`` leaves its output folder as
+    it was (outputs are swapped in only when complete).
     """
-    try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        if args.command is None:
-            parser.print_help()
-            return EXIT_USAGE
-        return _run(args)
-    except KeyboardInterrupt:
-        if "--debug" in (sys.argv[1:] if argv is None else argv):
-            raise
-        print("spmkit: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    argv = sys.argv[1:] if argv is None else list(argv)
+    interrupted = threading.Event()
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        interrupted.set()
+        raise KeyboardInterrupt
+
+    # (a SIGINT that the caller ignores, as for a background job, stays ignored)
+    hook = (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN)
+    previous = signal.signal(signal.SIGINT, on_sigint) if hook else None
+    # warnings are held back until the end: an interrupted import makes some libraries
+    # warn (matplotlib: "Unable to import Axes3D"), which must not add to the one line
+    with warnings.catch_warnings(record=True) as caught:
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            if args.command is None:
+                parser.print_help()
+                return EXIT_USAGE
+            return _run(args)
+        except BaseException:
+            # a library may also turn the KeyboardInterrupt into an error of its own
+            # (matplotlib does, inside an interrupted import): the flag tells what happened
+            if not interrupted.is_set() or "--debug" in argv:
+                raise
+            print("spmkit: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        finally:
+            if hook:
+                signal.signal(signal.SIGINT, previous)
+            if not interrupted.is_set():
+                for w in caught:
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
 
 def _run(args: argparse.Namespace) -> int:

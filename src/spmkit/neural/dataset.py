@@ -9,8 +9,9 @@ Default workspace: the box ``(-pi/2 + 0.3, pi/2 - 0.3)^3``.  The open box
 singularity, so the forward kinematics is single-valued there; but singular
 curves lie on its boundary (``cos(theta) = 0``; ``phi = +-pi/2, psi = 0``;
 ``phi = 0, psi = +-pi/2``), where the FK has unbounded derivatives.  The
-0.3 rad margin keeps every pose at least 0.097 rad from the singular set (KCI
->= 0.026), and still contains the straight path of the paper's example, whose
+0.3 rad margin keeps every pose at least 0.0874 rad from the singular set (the
+minimum, at the box corners such as ``(-0.2873, -1.2708, -1.2708)``; KCI >= 0.0235
+there), and still contains the straight path of the paper's example, whose
 largest |theta| is 1.212 rad.
 """
 

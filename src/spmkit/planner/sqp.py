@@ -45,7 +45,8 @@ from ..trajectory.profiles import avoidance_term
 from .conflicts import Conflict, PathEvaluator
 from .verification import dense_check
 
-__all__ = ["DetourSolution", "detour_candidates", "place_window"]
+__all__ = ["DetourSolution", "detour_candidates", "detour_objective", "place_window",
+           "plane_grid", "preference_order"]
 
 Array = NDArray[np.float64]
 SAFETY = 2e-3  # rad (and KCI units): extra margin at planning samples, for between-sample motion
@@ -192,6 +193,49 @@ def _plane_basis(n: Array, away: Array) -> tuple[Array, Array]:
     return e1, np.cross(n, e1)
 
 
+def plane_grid(n: Array, ref: Array, base_c: Array, shape_c: float) -> Array:
+    """The screen's peak deflections (481, 3), all in the plane of Eq. (14).
+
+    The plane is ``n . (base_c + shape_c D - ref) = 0`` (the new path meets the
+    plane P through ``ref`` normal to the motion ``n`` at the time ``t_c``); row 0
+    is its point nearest to ``D = 0``, the others lie on 20 circles (radii
+    0.005-1.5 rad, geometric) of 24 directions around it.
+    """
+    d0 = n * (n @ (ref - base_c)) / shape_c
+    e1, e2 = _plane_basis(n, base_c - ref)
+    radii = np.geomspace(0.005, 1.5, 20)
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    grid = (radii[:, None, None] * (np.cos(angles)[None, :, None] * e1
+                                    + np.sin(angles)[None, :, None] * e2)).reshape(-1, 3)
+    return d0 + np.concatenate([np.zeros((1, 3)), grid])
+
+
+def detour_objective(kind: str, paths: Array, cross: Array, ref: Array) -> Array:
+    """The objective (C,) of window paths (C, N, 3) with crossings of P ``cross`` (C, 3).
+
+    ``"length"`` (Eqs. 17-18): the joint path length inside the window, the sum
+    of the chords between samples.  ``"three-segment"`` (Eq. 13): ``|L1| + |L2| +
+    |L3|``, window start to the crossing, the crossing's offset from ``ref``,
+    crossing to window end.
+    """
+    if kind == "three-segment":
+        return (np.linalg.norm(cross - paths[:, 0], axis=1)
+                + np.linalg.norm(cross - ref, axis=1)
+                + np.linalg.norm(paths[:, -1] - cross, axis=1))
+    return np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
+
+
+def preference_order(length: Array, mean_kci: Array, tolerance: float) -> list[int]:
+    """The order (indices) in which feasible detours are offered, the paper's preference.
+
+    Among the detours at most ``tolerance`` (relative) longer than the shortest,
+    the higher mean KCI first; then the others, shortest first.
+    """
+    near = length <= length.min() * (1 + tolerance)
+    return sorted(range(len(length)),
+                  key=lambda i: (not near[i], -mean_kci[i] if near[i] else length[i]))
+
+
 def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
                   rate: float, t0: float, t_star: float, t_c: float, ref: Array,
                   n: Array, first_pose: Array | None
@@ -254,13 +298,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         has_fk = np.isfinite(poses).all(-1)
         cons = np.concatenate([np.where(has_fk & np.isfinite(c), c, -10.0) for c in blocks],
                               axis=1)
-        if o.objective == "three-segment":
-            cross = base_c + shape_c * deflections
-            length = (np.linalg.norm(cross - paths[:, 0], axis=1)
-                      + np.linalg.norm(cross - ref, axis=1)
-                      + np.linalg.norm(paths[:, -1] - cross, axis=1))
-        else:
-            length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
+        length = detour_objective(o.objective, paths, base_c + shape_c * deflections, ref)
         low = margins.min(axis=(1, 2)) if margins.shape[2] else np.full(len(paths), np.inf)
         return cons, length, kci.mean(axis=1), low
 
@@ -273,13 +311,8 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         return np.where(idx < len(schedule), np.asarray(schedule + [np.inf])[idx], np.inf)
 
     # the plane of Eq. (14): n . (base_c + shape_c D - ref) = 0, i.e. D = D0 + a e1 + b e2
-    d0 = n * (n @ (ref - base_c)) / shape_c
-    e1, e2 = _plane_basis(n, base_c - ref)
-    radii = np.geomspace(0.005, 1.5, 20)
-    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
-    grid = (radii[:, None, None] * (np.cos(angles)[None, :, None] * e1
-                                    + np.sin(angles)[None, :, None] * e2)).reshape(-1, 3)
-    cands = d0 + np.concatenate([np.zeros((1, 3)), grid])
+    cands = plane_grid(n, ref, base_c, shape_c)
+    d0 = cands[0]
     reach = needed(cands)
     cons, length, _, _ = measure(cands)
     worst = cons.min(axis=1)
@@ -346,9 +379,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     _, f_len, f_kci, f_low = measure(found_arr)
     # the paper: among the detours at most kci_length_tolerance longer than the shortest,
     # prefer the higher mean KCI; then the others, shortest first
-    near = f_len <= f_len.min() * (1 + o.kci_length_tolerance)
-    order = sorted(range(len(found_arr)), key=lambda i: (not near[i],
-                                                         -f_kci[i] if near[i] else f_len[i]))
+    order = preference_order(f_len, f_kci, o.kci_length_tolerance)
     # accept a detour only if it passes the verification's own certified check on its
     # window (exact FK, no safety margin): the planning samples prove nothing between them
     for pick in order:

@@ -328,15 +328,19 @@ class SphericalParallelManipulator(SphericalManipulator):
         near : array_like, shape (..., 3), optional
             Return only the assembly mode nearest (geodesic) to this pose.
         include_singular : bool
-            Keep singular solutions (normalized |det J| or |det K| below 1e-10),
-            such as the Agile Eye's all-legs-folded lock-ups.
+            Also return the solutions whose row-normalized ``|det J|`` or ``|det K|``
+            is below 1e-10: the singular ones (the Agile Eye's all-legs-folded
+            lock-ups), but also genuine isolated solutions within 1e-10 of a
+            singularity (a nearly folded leg), which are dropped by default.
         degrees : bool
         on_invalid : {"raise", "nan"}
             Joint angles with a continuum of solutions (self-motion) or, with
             ``near``, no solution at all raise
             :class:`~spmkit.errors.SingularPoseError`; or NaN.
         return_count : bool
-            Also return the number of solutions (...,).
+            Also return the number of solutions *returned* (...,): the regular
+            ones, or with ``include_singular`` all real ones.  The difference of
+            the two counts is the number of singular or nearly singular solutions.
 
         Returns
         -------

@@ -1,0 +1,443 @@
+"""Hostile and careless input: a "verified" plan is verified, and no input crashes the tool.
+
+Each test here failed on the code before the fix it guards (issue "Trust").
+"""
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import BASE_SCENARIO
+from hypothesis import given
+from hypothesis import strategies as st
+
+from spmkit import AgileEye, Scenario, plan
+from spmkit.cli import _worker_count, main
+from spmkit.errors import (
+    InvalidInputError,
+    ModelFileError,
+    OutputError,
+    ScenarioError,
+    SpmkitError,
+    TrajectoryError,
+)
+from spmkit.neural import NeuralFK
+from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
+from spmkit.planner.verification import POSE_STEP, verify
+from spmkit.trajectory import JointTrajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "paper_scenario.toml"
+START, GOAL = [1.3206, -0.0337, -1.1890], [1.3461, -0.1918, -0.3439]
+robot = AgileEye()
+FREE = BASE_SCENARIO + '\n[planner]\nfk = "exact"\n'
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def cli(*argv, timeout=120, **kw):
+    return subprocess.run([sys.executable, "-m", "spmkit.cli", *map(str, argv)],
+                          capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def one_line_error(res, code=2):
+    assert res.returncode == code, (res.returncode, res.stderr)
+    assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1, res.stderr
+    return res.stderr
+
+
+def straight_pose(t):
+    """The exact pose of the straight paper path at time t (s), tracked from the start."""
+    tr = JointTrajectory(START, GOAL, 4.0)
+    return robot.fk_path(tr.at(np.array([0.0, t])), robot.fk(START)[0])[-1]
+
+
+def scenario_with(balls, **options):
+    return Scenario(np.array(START), np.array(GOAL), 4.0, 1.0,
+                    obstacles=tuple(Ball(tuple(c), r, f"ball {k + 1}")
+                                    for k, (c, r) in enumerate(balls)),
+                    options=PlannerOptions(fk="exact", **options)).validate()
+
+
+def independently_clear(result, rate=20_000.0):
+    """Exact FK at ``rate`` Hz with mode tracking (independent of the verification)."""
+    s = result.scenario
+    t = np.linspace(0, s.duration, int(s.duration * rate) + 1)
+    poses = robot.fk_path(result.trajectory.at(t), robot.fk(s.start)[0])
+    return all(ball_distance(poses, b, s.options.distance).min() >= b.radius + s.options.clearance
+               for b in s.balls)
+
+
+# ------------------------------------------------------------------ 1. no balls at all
+def test_a_scenario_without_balls_plans_in_text_json_and_batch(tmp_path, capsys):
+    p = tmp_path / "free.toml"
+    p.write_text(FREE)
+    code, out, err = run(capsys, "plan", p, "--out", tmp_path / "a", "--no-figures")
+    assert code == 0, err
+    assert "feasible, verified" in out and "no obstacles or singular points" in out
+    code, out, _ = run(capsys, "plan", p, "--out", tmp_path / "b", "--no-figures", "--json")
+    row = json.loads(out)["plans"][0]
+    assert code == 0 and row["success"] and row["min_clearance"] is None
+    (tmp_path / "batch").mkdir()
+    for name in ("x", "y"):
+        shutil.copy(p, tmp_path / "batch" / f"{name}.toml")
+    code, out, _ = run(capsys, "plan", tmp_path / "batch", "--out", tmp_path / "c",
+                       "--no-figures", "--jobs", "1")
+    assert code == 0 and out.count("feasible, verified") == 2
+
+
+# ------------------------------------------------------------------ 2. verification
+@pytest.mark.parametrize("rate", [0.5, 2.0, 10.0, 100.0])
+def test_no_planning_rate_turns_a_collision_into_a_verified_plan(rate):
+    # a small ball centred on the straight path half-way between two samples of the old
+    # verification grid (10x the planning rate)
+    step = 1.0 / (10 * rate)
+    t_ball = (np.floor(1.3 / step) + 0.5) * step
+    s = scenario_with([(straight_pose(t_ball), 0.012)], rate=rate)
+    r = plan(s)
+    if r.success:  # then the path must really clear the ball
+        assert independently_clear(r)
+    else:
+        assert "ball 1" in r.reason
+    assert not (r.success and not independently_clear(r))
+
+
+@pytest.mark.parametrize("radius", [0.0, 1e-6, 1e-4, 0.003])
+def test_verification_finds_a_tiny_ball_on_the_path(radius):
+    s = scenario_with([(straight_pose(2.345678), radius)], clearance=1e-5)
+    ok, why, checks, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
+    assert not ok and "ball 1" in why and not checks["passed"]
+
+
+@given(st.floats(0.05, 3.95), st.floats(1e-5, 0.05), st.floats(0.2, 0.99))
+def test_verification_never_passes_a_path_through_a_ball(t_ball, radius, depth):
+    # the ball's centre is off the path by depth * radius: the path enters the ball
+    c = straight_pose(t_ball)
+    c = c + np.array([1.0, -1.0, 1.0]) / np.sqrt(3) * depth * radius
+    s = Scenario(np.array(START), np.array(GOAL), 4.0, 1.0,
+                 obstacles=(Ball(tuple(c), radius, "b"),), options=PlannerOptions(fk="exact"))
+    if min(ball_distance(robot.fk(p)[0], s.obstacles[0], "euler") for p in (s.start, s.goal)) \
+            < radius:
+        return  # the start or goal itself is inside
+    ok, why, _, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
+    assert not ok and "b violated" in why
+
+
+def test_verification_is_independent_of_the_planning_rate():
+    s = Scenario.from_file(PAPER)
+    traj = plan(s, fk="exact").trajectory
+    runs = [verify(s.with_options(rate=rate), traj) for rate in (0.5, 100.0, 5000.0)]
+    assert all(ok for ok, *_ in runs)
+    assert len({c["samples"] for _, _, c, _ in runs}) == 1
+    stats = runs[0][3]
+    assert stats["max_pose_step"] <= POSE_STEP
+
+
+def test_verification_certifies_a_path_that_grazes_a_ball():
+    # a clean path with one ball just off it: verified, and the certified lower bound of
+    # the margin is below the sampled minimum and above 0
+    tangent = straight_pose(1.701) - straight_pose(1.699)
+    side = np.cross(tangent, [0.0, 0.0, 1.0])
+    c = straight_pose(1.7) + 0.0105 * side / np.linalg.norm(side)
+    s = scenario_with([(c, 0.01)])
+    ok, why, checks, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
+    assert ok, why
+    assert 0 <= checks["certified_min_margin"] <= checks["min_margin"] <= 1e-3
+
+
+def test_verification_finds_a_kci_dip_between_samples():
+    # min_kci just above the straight path's true minimum KCI (found by minimize_scalar)
+    from scipy.optimize import minimize_scalar
+
+    tr = JointTrajectory(START, GOAL, 4.0)
+    start_pose = robot.fk(START)[0]
+
+    def kci_at(t):
+        return float(robot.kci(robot.fk(tr.at(t), near=start_pose if t < 1e-9 else
+                                        straight_pose(t))))
+
+    base = Scenario(np.array(START), np.array(GOAL), 4.0, 1.0,
+                    options=PlannerOptions(fk="exact"))
+    _, _, _, stats = verify(base, tr)
+    t_min = stats["t_min_kci"]
+    res = minimize_scalar(kci_at, bounds=(max(t_min - 0.05, 0), t_min + 0.05), method="bounded",
+                          options={"xatol": 1e-10})
+    true_min = min(res.fun, kci_at(0.0))
+    strict = Scenario(np.array(START), np.array(GOAL), 4.0, 1.0,
+                      options=PlannerOptions(fk="exact", min_kci=true_min + 1e-7))
+    ok, why, _, _ = verify(strict, tr)
+    assert not ok and "KCI" in why
+    loose = Scenario(np.array(START), np.array(GOAL), 4.0, 1.0,
+                     options=PlannerOptions(fk="exact", min_kci=true_min - 1e-4))
+    assert verify(loose, tr)[0]
+
+
+def test_the_speed_bound_is_an_upper_bound():
+    from spmkit.trajectory import Detour
+
+    tr = JointTrajectory(START, GOAL, 4.0, [Detour(0.5, 1.0, 10, [0.1, -0.05, 0.02]),
+                                            Detour(2.0, 0.7, 200, [0.01, 0.1, -0.1])])
+    t = np.linspace(0, 4, 400_001)
+    peak = np.linalg.norm(tr.at(t, 1), axis=1).max()
+    assert peak <= tr.speed_bound() and peak >= 0.5 * tr.speed_bound()
+
+
+# ------------------------------------------------------------------ 3. bounded work
+@pytest.mark.parametrize("edit, field", [
+    (("duration = 4.0", "duration = 1e12"), "motion.duration x planner.rate"),
+    (("duration = 4.0", "duration = 1e300"), "motion.duration x planner.rate"),
+    (("avoidance_duration = 1.0", "avoidance_duration = 1.0\n[planner]\nrate = 1e9"),
+     "motion.duration x planner.rate"),
+    (("avoidance_duration = 1.0", "avoidance_duration = 1.0\n[planner]\nrate = 30000"),
+     "motion.avoidance_duration x planner.rate"),
+])
+def test_huge_sample_counts_are_refused_at_once(tmp_path, edit, field):
+    p = tmp_path / "huge.toml"
+    p.write_text(BASE_SCENARIO.replace(*edit))
+    t = time.perf_counter()
+    with pytest.raises(ScenarioError, match=re.escape(field)) as err:
+        Scenario.from_file(p)
+    assert time.perf_counter() - t < 1.0 and str(p) in str(err.value)
+    res = cli("plan", p, "--out", tmp_path / "o", "--no-figures")
+    assert field in one_line_error(res) and not (tmp_path / "o").exists()
+
+
+def test_huge_rate_on_the_command_line_is_refused(tmp_path):
+    res = cli("plan", "--rate", "1e9", "--out", tmp_path / "o")
+    assert "planner.rate" in one_line_error(res) and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("rate", [1e300, 1e9])
+def test_sampling_a_trajectory_is_bounded(rate):
+    tr = JointTrajectory(START, GOAL, 4.0)
+    t = time.perf_counter()
+    with pytest.raises(TrajectoryError, match="samples is more than the limit"):
+        tr.sample(rate)
+    with pytest.raises(TrajectoryError):
+        JointTrajectory(START, GOAL, 1e300).times(1.0)
+    assert time.perf_counter() - t < 1.0
+
+
+# ------------------------------------------------------------------ 4. batches
+def test_jobs_are_capped_and_zero_refused(tmp_path, capsys):
+    cpus = os.cpu_count() or 1
+    assert _worker_count(1000, 2) == min(2, cpus)
+    assert _worker_count(-1, 50) == cpus
+    assert _worker_count(3, 1) == 1
+    (tmp_path / "b").mkdir()
+    for name in ("a", "b"):
+        (tmp_path / "b" / f"{name}.toml").write_text(FREE)
+    res = cli("plan", tmp_path / "b", "--jobs", "0", "--out", tmp_path / "o")
+    assert "--jobs" in one_line_error(res) and not (tmp_path / "o").exists()
+    code, out, _ = run(capsys, "plan", tmp_path / "b", "--jobs", "1000", "--out",
+                       tmp_path / "o", "--no-figures", "--json")
+    assert code == 0 and [r["success"] for r in json.loads(out)["plans"]] == [True, True]
+
+
+def test_a_bad_scenario_in_a_batch_is_reported_and_the_rest_planned(tmp_path):
+    folder = tmp_path / "b"
+    folder.mkdir()
+    (folder / "a.toml").write_text(FREE)
+    (folder / "b.toml").write_text(FREE.replace("duration = 4.0", "duration = -4.0"))
+    (folder / "c.toml").write_text(FREE)
+    res = cli("plan", folder, "--jobs", "1", "--out", tmp_path / "o", "--no-figures", "--json")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "b.toml" in res.stderr and "motion.duration" in res.stderr
+    rows = json.loads(res.stdout)["plans"]
+    assert [r["success"] for r in rows] == [True, False, True]
+    assert "motion.duration: must be > 0" in rows[1]["error"]
+    assert (tmp_path / "o" / "c" / "plan.json").is_file()
+    assert not (tmp_path / "o" / "b").exists()
+
+
+# ------------------------------------------------------------------ 5. markup in names
+HOSTILE = ["<!--<script>", "</script><script>document.title='pwned'</script>", "a & b > c",
+           "line\u2028sep\u2029", "quote\" ' `"]
+
+
+def test_names_cannot_break_the_report_scripts(tmp_path):
+    from spmkit.report.outputs import write_plan_outputs
+
+    balls = "".join(f'\n[[obstacles]]\nname = {json.dumps(n)}\ncenter = [0.0, 0.0, {k}.0]\n'
+                    f'radius = 0.01\n' for k, n in enumerate(HOSTILE))
+    s = Scenario.from_dict(__import__("tomllib").loads(
+        f'name = {json.dumps(HOSTILE[1])}\n' + FREE + balls))
+    write_plan_outputs(plan(s), tmp_path / "o", figures=False)
+    page = (tmp_path / "o" / "report.html").read_text()
+    scripts = re.findall(r"<script>(.*?)</script>", page, re.S)
+    assert len(scripts) == 2  # the data and the viewer: no script was opened by a name
+    data = re.fullmatch(r"window\.SPMKIT_DATA = (.*);", scripts[0], re.S).group(1)
+    assert not set(data) & {"<", ">", "&", "\u2028", "\u2029"}
+    assert [b["name"] for b in json.loads(data)["balls"]] == HOSTILE
+    assert "<script>document" not in page and "<!--<script>" not in page
+
+
+# ------------------------------------------------------------------ 6. output folders
+def manifest_matches(folder):
+    import hashlib
+
+    doc = json.loads((folder / "manifest.json").read_text())
+    files = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
+    assert files - {"manifest.json"} == set(doc["files"])
+    for name, info in doc["files"].items():
+        data = (folder / name).read_bytes()
+        assert len(data) == info["bytes"] and hashlib.sha256(data).hexdigest() == info["sha256"]
+    return doc
+
+
+def test_a_new_plan_leaves_no_stale_file(tmp_path):
+    from spmkit.report.outputs import write_plan_outputs
+
+    out = tmp_path / "o"
+    write_plan_outputs(plan(Scenario.from_file(PAPER), fk="exact"), out)
+    assert (out / "fig10_detour_3.png").is_file()
+    manifest_matches(out)
+    write_plan_outputs(plan(Scenario.from_dict(__import__("tomllib").loads(FREE))), out)
+    assert not list(out.glob("fig10_detour_*"))
+    manifest_matches(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # no temporary folder left
+
+
+def test_output_folders_that_spmkit_did_not_write_are_refused(tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("keep me")
+    p = tmp_path / "free.toml"
+    p.write_text(FREE)
+    for out, what in ((mine, "did not write"), ("", "empty"), (p, "not a folder")):
+        code, _, err = run(capsys, "plan", p, "--out", out)
+        assert code == 2 and what in err
+    assert (mine / "thesis.tex").read_text() == "keep me"
+    with pytest.raises(OutputError):
+        from spmkit._io import check_output_folder
+
+        check_output_folder(mine)
+
+
+def test_two_runs_into_one_folder_leave_one_complete_set(tmp_path):
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text(FREE)
+    b.write_text(FREE.replace("duration = 4.0", "duration = 3.0"))
+    out = tmp_path / "o"
+    procs = [subprocess.Popen([sys.executable, "-m", "spmkit.cli", "plan", str(p), "--out",
+                               str(out), "--quiet"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True) for p in (a, b)]
+    errs = [pr.communicate(timeout=180)[1] for pr in procs]
+    assert [pr.returncode for pr in procs] == [0, 0], errs
+    manifest_matches(out)
+    doc = json.loads((out / "plan.json").read_text())
+    csv = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert csv[-1, 0] == doc["scenario"]["motion"]["duration"]  # files of one run
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.toml", "b.toml", "o"]
+
+
+# ------------------------------------------------------------------ 7. Ctrl-C
+@pytest.mark.parametrize("when", ["planning", "writing"])
+def test_ctrl_c_prints_one_line_and_leaves_nothing(tmp_path, when):
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "spmkit.cli", "plan", "--out", str(out),
+                             "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    if when == "planning":
+        time.sleep(1.5)
+    else:  # wait until the run writes its temporary folder
+        while not list(tmp_path.glob(".o.*")) and time.monotonic() < deadline:
+            time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    if proc.returncode == 0:  # finished before the signal: nothing to test on this machine
+        pytest.skip("the run finished before SIGINT")
+    assert proc.returncode == 130 and err == "spmkit: interrupted\n", err
+    assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------ 8. typed errors
+@pytest.mark.parametrize("metadata", ["1.0", "[1, 2]", "null", '"text"',
+                                      '{"format": "spmkit-neural-fk", "format_version": 1, '
+                                      '"robot": "agile-eye"}'])
+def test_model_files_with_odd_metadata_raise_model_file_error(tmp_path, metadata):
+    p = tmp_path / "m.npz"
+    np.savez(p, metadata=np.array(metadata))
+    with pytest.raises(ModelFileError):
+        NeuralFK.load(p)
+
+
+def test_a_single_array_file_is_not_a_model(tmp_path):
+    p = tmp_path / "m.npy"
+    np.save(p, np.zeros(3))
+    with pytest.raises(ModelFileError, match="not an .npz"):
+        NeuralFK.load(p)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: robot.kci([0.1, 0.2, 0.3], norm="bogus"),
+    lambda: robot.kci([0.1, 0.2, 0.3], matrix="bogus"),
+    lambda: robot.ik([0.1 + 1e-3j, 0.2, 0.3]),
+    lambda: robot.ik(np.array([0.1, 0.2, 0.3], dtype=complex)),
+    lambda: robot.ik([np.complex128(0.1), 0.2, 0.3]),
+    lambda: robot.fk(np.zeros((5, 3), dtype=complex)),
+])
+def test_bad_arguments_raise_spmkit_errors(call):
+    with pytest.raises(InvalidInputError):
+        call()
+
+
+def test_a_deeply_nested_toml_is_a_scenario_error(tmp_path):
+    p = tmp_path / "deep.toml"
+    p.write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    with pytest.raises(ScenarioError, match="nested too deeply"):
+        Scenario.from_file(p)
+
+
+def test_planner_options_are_validated():
+    for kw in ({"rate": -5.0}, {"rate": float("nan")}, {"fk": "magic"}, {"min_kci": 1.5},
+               {"clearance": -1.0}, {"kci_length_tolerance": 0.0}):
+        with pytest.raises(ScenarioError, match=f"planner.{next(iter(kw))}"):
+            PlannerOptions(**kw)
+
+
+# ------------------------------------------------------------------ 9. smaller mistakes
+def test_command_line_values_name_their_option(tmp_path):
+    assert "--rate" in one_line_error(cli("plan", "--rate", "-5", "--out", tmp_path / "o"))
+    assert "--rate" in one_line_error(cli("plan", "--rate", "nan", "--out", tmp_path / "o"))
+    assert "--limit" in one_line_error(cli("singularities", "--limit", "nan", "--out",
+                                           tmp_path / "s"))
+    assert "empty" in one_line_error(cli("plan", "--out", ""))
+    assert not list(tmp_path.iterdir())
+
+
+def test_an_absurd_angle_names_the_file_and_field(tmp_path):
+    p = tmp_path / "big.toml"
+    p.write_text(BASE_SCENARIO.replace("start = [1.3206", "start = [1e308"))
+    err = one_line_error(cli("plan", p, "--out", tmp_path / "o"))
+    assert str(p) in err and "motion.start[0]" in err
+
+
+def test_a_long_amplitude_list_is_not_printed_whole(tmp_path):
+    pose = straight_pose(2.0)
+    text = (BASE_SCENARIO + f'\n[[obstacles]]\nname = "wall"\ncenter = {pose.tolist()}\n'
+            f'radius = 0.3\n[planner]\nfk = "exact"\nmax_weight = 0.0001\namplitudes = '
+            f'{[float(k) for k in range(1, 1001)]}\n')
+    p = tmp_path / "wall.toml"
+    p.write_text(text)
+    err = one_line_error(cli("plan", p, "--out", tmp_path / "o", "--no-figures"), code=1)
+    assert "(1000 values)" in err and len(err) < 600
+
+
+def test_every_user_error_of_the_api_is_an_spmkit_error():
+    # a few more: they are ValueErrors too, so generic callers keep working
+    for exc in (InvalidInputError, ScenarioError, TrajectoryError, ModelFileError):
+        assert issubclass(exc, SpmkitError) and issubclass(exc, ValueError)
