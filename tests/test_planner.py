@@ -112,9 +112,8 @@ def test_paper_plan_succeeds_and_is_independently_verified(paper_result):
     ds = tr.detours
     assert all(d.duration == s.avoidance_duration for d in ds)
     assert all(ds[k].end_time <= ds[k + 1].start_time + 1e-12 for k in range(len(ds) - 1))
-    # each detour satisfies the plane of Eq. (14) it was optimised under (deflection
-    # perpendicular to the motion at the window's closest approach): checked through the
-    # reported weights being inside the bound
+    # the weights respect their bound (the plane of Eq. (14) is tested in
+    # test_planner_parts.py, against an independent computation of t_c, theta_ref and n)
     for d in r.detours:
         assert max(abs(w) for w in d.weights) <= s.options.weight_bound() + 1e-12
     assert r.verification["passed"] and r.verification["c3_continuous"]

@@ -378,7 +378,7 @@ def test_model_files_with_odd_metadata_raise_model_file_error(tmp_path, metadata
 def test_a_single_array_file_is_not_a_model(tmp_path):
     p = tmp_path / "m.npy"
     np.save(p, np.zeros(3))
-    with pytest.raises(ModelFileError, match="not an .npz"):
+    with pytest.raises(ModelFileError, match=r"not an \.npz"):
         NeuralFK.load(p)
 
 
@@ -404,7 +404,7 @@ def test_a_deeply_nested_toml_is_a_scenario_error(tmp_path):
 
 def test_planner_options_are_validated():
     for kw in ({"rate": -5.0}, {"rate": float("nan")}, {"fk": "magic"}, {"min_kci": 1.5},
-               {"clearance": -1.0}, {"kci_length_tolerance": 0.0}):
+               {"clearance": -1.0}, {"kci_length_tolerance": -0.1}):
         with pytest.raises(ScenarioError, match=f"planner.{next(iter(kw))}"):
             PlannerOptions(**kw)
 

@@ -389,9 +389,10 @@ def cmd_figures(args: argparse.Namespace) -> int:
     figs["fig07_singular_set"] = F.plot_singular_set()
     figs["fig08_avoidance_term"] = F.plot_avoidance_term("fig8")
     figs["fig09_avoidance_term"] = F.plot_avoidance_term("fig9")
-    if result.trajectory.detours:
+    if result.trajectory.detours:  # Fig. 10 shows a detour: the bundled scenario has three
         figs["fig10_detour_geometry"] = F.plot_detour_geometry(result, 0)
-    figs["fig11_joint_curves"] = F.plot_joint_trajectory(result.trajectory)
+    figs["fig11_procedure"] = F.plot_procedure()
+    figs["joint_curves"] = F.plot_joint_trajectory(result.trajectory)
     figs["fig12_path_euler"] = F.plot_path_3d(result)
     figs["kci_clearance"] = F.plot_kci(result)
     written = []

@@ -128,13 +128,14 @@ class PlannerOptions:
             if getattr(self, name) not in options:
                 raise ScenarioError(f"planner.{name}: must be one of "
                                     f"{', '.join(map(repr, options))}, got {getattr(self, name)!r}")
-        for name in ("rate", "kci_length_tolerance", "max_weight"):
+        for name, least in (("rate", 0.0), ("max_weight", 0.0), ("kci_length_tolerance", None)):
             v = getattr(self, name)
             if v is None and name == "max_weight":
                 continue
             if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                    math.isfinite(v) and v > 0):
-                raise ScenarioError(f"planner.{name}: must be a finite number > 0, got {v!r}")
+                    math.isfinite(v) and (v > least if least is not None else v >= 0)):
+                bound = f"> {least:g}" if least is not None else ">= 0"
+                raise ScenarioError(f"planner.{name}: must be a finite number {bound}, got {v!r}")
         if self.min_kci is not None and not (isinstance(self.min_kci, int | float)
                                              and 0 <= self.min_kci < 1):
             raise ScenarioError(f"planner.min_kci: must be in [0, 1), got {self.min_kci!r}")
@@ -433,9 +434,12 @@ class _Parser:
         if "clearance" in popts:
             kw["clearance"] = self.number(popts["clearance"], "planner.clearance", nonneg=True,
                                           angle=True)
-        for key in ("rate", "max_weight", "kci_length_tolerance"):
+        for key in ("rate", "max_weight"):
             if key in popts:
                 kw[key] = self.number(popts[key], f"planner.{key}", positive=True)
+        if "kci_length_tolerance" in popts:
+            kw["kci_length_tolerance"] = self.number(popts["kci_length_tolerance"],
+                                                     "planner.kci_length_tolerance", nonneg=True)
         for key, least in (("max_iterations", 1), ("max_backtracks", 0)):
             if key in popts:
                 v = popts[key]

@@ -184,13 +184,15 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
 
 def _plane_basis(n: Array, away: Array) -> tuple[Array, Array]:
     """Orthonormal (e1, e2) spanning the plane normal to ``n``; e1 along ``away`` if it can."""
-    away = away - n * (n @ away)
-    if np.linalg.norm(away) > 1e-9:
-        e1 = away / np.linalg.norm(away)
-    else:
+    perp = away - n * (n @ away)
+    if np.linalg.norm(perp) > 1e-6 * max(np.linalg.norm(away), 1e-300):
+        e1 = perp
+    else:  # away is (nearly) along n: any direction normal to n
         e1 = np.cross(n, np.eye(3)[int(np.argmin(np.abs(n)))])
-        e1 /= np.linalg.norm(e1)
-    return e1, np.cross(n, e1)
+    e1 = e1 - n * (n @ e1)  # twice Gram-Schmidt: normal to n to rounding
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    return e1, e2 - n * (n @ e2)
 
 
 def plane_grid(n: Array, ref: Array, base_c: Array, shape_c: float) -> Array:

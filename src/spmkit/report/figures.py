@@ -105,6 +105,56 @@ def plot_joint_trajectory(traj: JointTrajectory, rate_hz: float = 500.0,
     return fig
 
 
+#: The boxes of the procedure (Fig. 11): (text, x, y); arrows join them in order.
+_PROCEDURE = (
+    ("start and goal poses\n-> IK (working mode)", 0.5, 0.95),
+    ("4-5-6-7 joint path, Eq. (9)", 0.5, 0.83),
+    ("sample at planner.rate;\nFK (network + Newton, raw network, or exact)", 0.5, 0.70),
+    ("conflicts: inside a ball,\nKCI < min_kci, or no continuous FK", 0.5, 0.56),
+    ("verify: exact FK, certified\nbetween samples, C3, endpoints", 0.5, 0.40),
+    ("plan: trajectory + detours\n(success only if verified)", 0.5, 0.24),
+    ("window at the first conflict;\nplane P (Eq. 14) through its position", 0.15, 0.40),
+    ("screen deflections in P, then SQP over\nL = 10, 20, ... (Eqs. 13/17-18, 16)",
+     0.15, 0.24),
+    ("add the S* detour (Eq. 16);\nnone found: backtrack or fail", 0.15, 0.08),
+)
+
+
+def plot_procedure() -> Figure:
+    """The planning procedure as a flowchart (the paper's Fig. 11), as spmkit runs it."""
+    fig = _figure(1, 1, (9.0, 7.5))
+    ax = fig.axes[0]
+    ax.set_axis_off()
+    ax.set_xlim(-0.02, 0.82)
+    ax.set_ylim(0.0, 1.02)
+    box = {"boxstyle": "round,pad=0.4", "facecolor": "#eef3fa", "edgecolor": "#4a6fa5"}
+    boxes = [ax.text(x, y, text, ha="center", va="center", fontsize=8.5, bbox=box)
+             for text, x, y in _PROCEDURE]
+
+    def arrow(a: int, b: int, start: tuple[float, float] = (0.5, 0.0),
+              end: tuple[float, float] = (0.5, 1.0), style: str = "arc3",
+              label: str = "", at: tuple[float, float] = (0.0, 0.0)) -> None:
+        # points are fractions of the two boxes' frames: arrows run from edge to edge
+        ax.annotate("", xy=end, xycoords=boxes[b], xytext=start, textcoords=boxes[a],
+                    arrowprops={"arrowstyle": "-|>", "color": "#333", "shrinkA": 4,
+                                "shrinkB": 4, "connectionstyle": style})
+        if label:
+            ax.text(*at, label, fontsize=8, color="#a33", ha="center", va="center")
+
+    for k in range(3):
+        arrow(k, k + 1)
+    arrow(3, 4, label="none", at=(0.54, 0.48))
+    arrow(4, 5)
+    arrow(3, 6, start=(0.0, 0.5), style="angle,angleA=180,angleB=90,rad=0",
+          label="conflict", at=(0.25, 0.58))
+    arrow(6, 7)
+    arrow(7, 8)
+    arrow(8, 2, start=(1.0, 0.5), end=(0.15, 0.0), style="angle,angleA=0,angleB=-90,rad=0",
+          label="re-sample", at=(0.44, 0.12))
+    ax.set_title("Fig. 11: trajectory planning procedure (spmkit.planner.plan)")
+    return fig
+
+
 # ---------------------------------------------------------------- planner figures
 def _ball_wire(ax: Axes3D, center: tuple[float, float, float], radius: float,
                color: str) -> None:

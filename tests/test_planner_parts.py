@@ -1,0 +1,158 @@
+"""The planner's parts, each against an independent computation (each test kills a mutant).
+
+The mutants these tests were written against: the SLSQP call deleted, the plane
+equality of Eq. (14) removed, the plane grid's offset removed, the KCI
+preference rule dropped, Eq. (13) and Eqs. (17)-(18) swapped, overlapping windows
+allowed, the raw network's p99 margin dropped (and, in test_trust.py,
+verification at the planning rate).
+"""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from spmkit import AgileEye, Scenario
+from spmkit.planner import sqp
+from spmkit.planner.conflicts import PathEvaluator, find_conflicts
+from spmkit.planner.scenario import Ball, PlannerOptions, center_distances
+from spmkit.rotations import wrap_angle
+from spmkit.trajectory import Detour, JointTrajectory
+
+START, GOAL = np.array([1.3206, -0.0337, -1.1890]), np.array([1.3461, -0.1918, -0.3439])
+robot = AgileEye()
+vectors = st.lists(st.floats(-1, 1), min_size=3, max_size=3).map(np.array)
+
+
+def one_obstacle(t_ball=1.6, radius=0.04, **options):
+    tr = JointTrajectory(START, GOAL, 4.0)
+    c = robot.fk_path(tr.at(np.array([0.0, t_ball])), robot.fk(START)[0])[-1]
+    return Scenario(START, GOAL, 4.0, 1.0, obstacles=(Ball(tuple(c), radius, "ball"),),
+                    options=PlannerOptions(fk="exact", **options)).validate()
+
+
+def first_detour(scenario):
+    ev = PathEvaluator(scenario)
+    traj = JointTrajectory(scenario.start, scenario.goal, scenario.duration)
+    rate = scenario.options.rate
+    times = traj.times(rate)
+    conflicts = find_conflicts(ev, times, traj.at(times))
+    assert conflicts
+    sol = next(sqp.detour_candidates(ev, traj, conflicts[0], rate, conflicts))
+    return traj, sol
+
+
+# ------------------------------------------------------------------ the plane of Eq. (14)
+@given(vectors, vectors, vectors, st.floats(0.05, 0.6))
+def test_the_screen_grid_lies_in_the_plane(n, ref, base_c, shape_c):
+    if np.linalg.norm(n) < 1e-3:
+        return
+    n = n / np.linalg.norm(n)
+    grid = sqp.plane_grid(n, ref, base_c, shape_c)
+    assert grid.shape == (481, 3)
+    residual = (base_c + shape_c * grid - ref) @ n
+    np.testing.assert_allclose(residual, 0.0, atol=1e-12)
+    # it spans the plane: the offsets from row 0 have rank 2 and are normal to n
+    offsets = grid[1:] - grid[0]
+    assert np.linalg.matrix_rank(offsets, tol=1e-9) == 2
+
+
+def test_the_sqp_detour_meets_the_plane_at_the_closest_approach():
+    s = one_obstacle(kci_length_tolerance=0.0)  # the shortest detour: an SLSQP optimum
+    traj, sol = first_detour(s)
+    # independently: theta_ref = IK of the ball's centre next to the path, t_c the planning
+    # sample nearest to it in joint space, n the unit velocity there
+    times = traj.times(s.options.rate)
+    theta = traj.at(times)
+    ik = robot.ik(np.array(s.obstacles[0].center), s.working_mode)
+    k_near = int(np.argmin(np.linalg.norm(wrap_angle(theta - ik), axis=1)))
+    ref = theta[k_near] + wrap_angle(ik - theta[k_near])
+    t_c = times[int(np.argmin(np.linalg.norm(theta - ref, axis=1)))]
+    n = traj.at(t_c, 1) / np.linalg.norm(traj.at(t_c, 1))
+    new = traj.with_detours([sol.detour])
+    assert abs(n @ (new.at(t_c) - ref)) < 1e-6
+    assert sol.detour.start_time <= t_c <= sol.detour.end_time
+
+
+def test_sqp_improves_on_the_best_screened_deflection(monkeypatch):
+    s = one_obstacle(kci_length_tolerance=0.0)
+    _, with_sqp = first_detour(s)
+
+    class Unmoved:  # SLSQP that stays where it starts: the screen's grid points only
+        def __init__(self, x):
+            self.x = np.asarray(x, float)
+
+    monkeypatch.setattr(sqp, "minimize", lambda fun, x0, **kw: Unmoved(x0))
+    _, grid_only = first_detour(s)
+    assert with_sqp.detour.amplitude == grid_only.detour.amplitude
+    assert with_sqp.length < grid_only.length * (1 - 1e-4)
+
+
+# ------------------------------------------------------------------ objective and choice
+def test_the_two_objectives():
+    # two paths of 3 samples; crossing points and reference chosen by hand
+    paths = np.array([[[0, 0, 0], [3, 4, 0], [3, 4, 12]],
+                      [[1, 1, 1], [1, 1, 1], [1, 1, 2]]], dtype=float)
+    cross = np.array([[3, 0, 0], [1, 1, 1]], dtype=float)
+    ref = np.array([3.0, 0.0, 4.0])
+    # Eqs. (17)-(18): the sum of the chords
+    np.testing.assert_allclose(sqp.detour_objective("length", paths, cross, ref), [5 + 12, 1])
+    # Eq. (13): start -> crossing, crossing -> ref, crossing -> end
+    want = [3 + 4 + np.sqrt(16 + 144), 0 + np.sqrt(4 + 1 + 9) + 1]
+    np.testing.assert_allclose(sqp.detour_objective("three-segment", paths, cross, ref), want)
+
+
+def test_the_kci_preference_of_the_paper():
+    length = np.array([1.00, 1.05, 1.50, 1.08, 1.20])
+    kci = np.array([0.10, 0.30, 0.90, 0.20, 0.95])
+    # within 10 % of the shortest (1.00, 1.05, 1.08): highest KCI first; then by length
+    assert sqp.preference_order(length, kci, 0.10) == [1, 3, 0, 4, 2]
+    assert sqp.preference_order(length, kci, 0.0) == [0, 1, 3, 4, 2]
+
+
+# ------------------------------------------------------------------ windows
+busy_windows = st.lists(st.tuples(st.floats(0, 9.5), st.floats(0.1, 2.0)), max_size=4)
+
+
+@given(busy_windows, st.floats(0, 10), st.floats(0.05, 3.0))
+def test_a_placed_window_never_overlaps_an_existing_one(busy, centre, length):
+    detours = []
+    for start, dur in sorted(busy):
+        end = min(start + dur, 10.0)
+        if end - start > 1e-3 and all(start >= d.end_time or end <= d.start_time
+                                      for d in detours):
+            detours.append(Detour(start, end - start, 1.0))
+    traj = JointTrajectory(START, GOAL, 10.0, detours)
+    # the free gaps, computed here by brute force on a fine grid
+    grid = np.linspace(0, 10, 100_001)
+    free = np.ones(len(grid), bool)
+    for d in detours:
+        free &= ~((grid > d.start_time + 1e-9) & (grid < d.end_time - 1e-9))
+    try:
+        t0, t_len = sqp.place_window(centre, length, traj)
+    except ValueError:
+        # then no free run of the grid is as long as the window
+        runs = np.diff(np.flatnonzero(np.diff(np.r_[0, free.astype(int), 0])).reshape(-1, 2))
+        assert runs.size == 0 or runs.max() * 1e-4 < length + 2e-4
+        return
+    assert t_len == pytest.approx(min(length, 10.0))
+    assert 0 <= t0 and t0 + t_len <= 10 + 1e-9
+    for d in detours:
+        assert t0 + t_len <= d.start_time + 1e-9 or t0 >= d.end_time - 1e-9
+    traj.with_detours([*detours, Detour(t0, t_len, 1.0)])  # accepted: no overlap
+
+
+# ------------------------------------------------------------------ the raw network's margin
+def test_the_raw_network_adds_its_p99_error_to_every_margin():
+    from spmkit.neural import NeuralFK
+
+    model = NeuralFK.load_default("best")
+    p99_deg = model.metadata["accuracy"]["network"]["0"]["geodesic_deg"]["p99"]
+    s = one_obstacle(clearance=0.01)
+    poses = robot.fk(np.array([START, GOAL]))[:, 0]
+    exact = PathEvaluator(s).margins(poses)
+    raw = PathEvaluator(s.with_options(fk="network"), model=model).margins(poses)
+    plain = center_distances(poses, np.array([s.obstacles[0].center]), "euler") - 0.04 - 0.01
+    np.testing.assert_allclose(exact, plain, atol=1e-15)
+    np.testing.assert_allclose(exact - raw, np.deg2rad(p99_deg), atol=1e-15)
+    assert p99_deg > 0
