@@ -88,6 +88,27 @@ def test_sqp_improves_on_the_best_screened_deflection(monkeypatch):
     assert with_sqp.length < grid_only.length * (1 - 1e-4)
 
 
+def test_an_sqp_answer_off_the_plane_is_refused(monkeypatch):
+    s = one_obstacle(kci_length_tolerance=0.0)
+
+    class Answer:
+        def __init__(self, x):
+            self.x = np.asarray(x, float)
+
+    monkeypatch.setattr(sqp, "minimize", lambda fun, x0, **kw: Answer(x0))
+    _, grid_only = first_detour(s)
+    def off_plane(fun, x0, constraints, **kw):
+        # an "optimum" 2 % shorter than its start and 1e-3 off the plane of Eq. (14)
+        plane = next(c["fun"] for c in constraints if c["type"] == "eq")
+        x0 = np.asarray(x0, float)
+        grad = np.array([plane(x0 + h) - plane(x0 - h) for h in 1e-6 * np.eye(3)]) / 2e-6
+        return Answer(0.98 * x0 + 1e-3 * grad / np.linalg.norm(grad))
+
+    monkeypatch.setattr(sqp, "minimize", off_plane)
+    _, off_plane = first_detour(s)
+    np.testing.assert_array_equal(off_plane.detour.weights, grid_only.detour.weights)
+
+
 # ------------------------------------------------------------------ objective and choice
 def test_the_two_objectives():
     # two paths of 3 samples; crossing points and reference chosen by hand
