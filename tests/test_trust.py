@@ -441,3 +441,18 @@ def test_every_user_error_of_the_api_is_an_spmkit_error():
     # a few more: they are ValueErrors too, so generic callers keep working
     for exc in (InvalidInputError, ScenarioError, TrajectoryError, ModelFileError):
         assert issubclass(exc, SpmkitError) and issubclass(exc, ValueError)
+
+
+def test_warnings_of_a_run_are_shown_once_after_it(monkeypatch):
+    import warnings
+
+    import spmkit.cli as cli
+
+    def noisy(args):
+        warnings.warn("careful", UserWarning, stacklevel=1)
+        return 0
+
+    monkeypatch.setattr(cli, "cmd_view", noisy)
+    with pytest.warns(UserWarning, match="careful") as record:
+        assert main(["view", "anywhere"]) == 0
+    assert len(record) == 1

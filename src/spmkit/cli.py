@@ -545,27 +545,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = signal.signal(signal.SIGINT, on_sigint) if hook else None
     # warnings are held back until the end: an interrupted import makes some libraries
     # warn (matplotlib: "Unable to import Axes3D"), which must not add to the one line
-    with warnings.catch_warnings(record=True) as caught:
-        try:
-            parser = build_parser()
-            args = parser.parse_args(argv)
-            if args.command is None:
-                parser.print_help()
-                return EXIT_USAGE
-            return _run(args)
-        except BaseException:
-            # a library may also turn the KeyboardInterrupt into an error of its own
-            # (matplotlib does, inside an interrupted import): the flag tells what happened
-            if not interrupted.is_set() or "--debug" in argv:
-                raise
-            print("spmkit: interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
-        finally:
-            if hook:
-                signal.signal(signal.SIGINT, previous)
-            if not interrupted.is_set():
-                for w in caught:
-                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            try:
+                parser = build_parser()
+                args = parser.parse_args(argv)
+                if args.command is None:
+                    parser.print_help()
+                    return EXIT_USAGE
+                return _run(args)
+            except BaseException:
+                # a library may also turn the KeyboardInterrupt into an error of its own
+                # (matplotlib does, inside an interrupted import): the flag tells
+                if not interrupted.is_set() or "--debug" in argv:
+                    raise
+                print("spmkit: interrupted", file=sys.stderr)
+                return EXIT_INTERRUPTED
+    finally:
+        if hook:
+            signal.signal(signal.SIGINT, previous)
+        if not interrupted.is_set():  # outside the catch: showwarning is the real one again
+            for w in caught:
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -224,7 +224,11 @@ def plot_kci(result: PlanResult, samples: int = 800) -> Figure:
     ax.set_ylim(-0.05, 0.4)
     ax.set_ylabel("clearance [rad]")
     ax.set_xlabel("time [s]")
-    ax.legend(fontsize=6, ncol=3)
+    if s.balls:
+        ax.legend(fontsize=6, ncol=3)
+    else:
+        ax.text(0.5, 0.5, "no obstacles or singular points", transform=ax.transAxes,
+                ha="center", va="center", color="0.4")
     ax.grid(alpha=0.3)
     for a in fig.axes:
         for d in result.trajectory.detours:
