@@ -108,6 +108,9 @@ def test_figures_and_singularity_map(tmp_path, capsys):
     names = {Path(p).name for p in json.loads(out)["figures"]}
     for k in range(3, 13):
         assert any(n.startswith(f"fig{k:02d}") and n.endswith(".png") for n in names), k
+    # Fig. 11 of the paper is the procedure's flowchart; the joint curves are named as such
+    assert {"fig11_procedure.png", "joint_curves.png"} <= names
+    assert not any(n.startswith("fig11_joint") for n in names)
     code, out, _ = run(capsys, "singularities", "--out", tmp_path / "s", "--points", "41",
                        "--json", "--quiet")
     assert code == 0

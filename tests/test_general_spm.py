@@ -154,3 +154,25 @@ def test_unreachable_and_invalid_geometry():
         SphericalParallelManipulator(60, 0, 40, 50, degrees=True)
     with pytest.raises(InvalidInputError, match="NaN"):
         SphericalParallelManipulator(60, np.nan, 40, 50)
+
+
+def test_the_count_says_which_solutions_it_counts():
+    # a near-Agile-Eye geometry whose closure has 8 isolated real solutions, 3 of them with a
+    # nearly folded leg (normalised det K ~ 1e-12): the default count is the regular ones,
+    # include_singular counts all; the difference is exactly the nearly singular ones
+    spm = SphericalParallelManipulator(90.00768018, 89.999680206, 54.723715311, 54.740158923,
+                                       degrees=True)
+    theta = np.array([1.861963097056, -1.358395077689, 2.926220228072])
+    regular, n_regular = spm.fk(theta, return_count=True)
+    every, n_all = spm.fk(theta, return_count=True, include_singular=True)
+    every = every[np.isfinite(every).all(-1)]
+    assert len(every) == n_all == 8
+    assert np.isfinite(regular).all(-1).sum() == n_regular
+    # each of the 8 solves the closure equations (independent residual)
+    assert closure(spm, np.broadcast_to(theta, every.shape), every).max() < 1e-9
+    det_j, det_k = spm.determinants(every)
+    nearly_singular = (np.abs(det_j) < 1e-10) | (np.abs(det_k) < 1e-10)
+    assert n_all - n_regular == nearly_singular.sum() == 3
+    # and they are isolated: pairwise apart
+    d = geodesic_distance(every[:, None], every[None, :])
+    assert (d + np.eye(8) * 9).min() > 1e-3

@@ -8,6 +8,7 @@ import hashlib
 import json
 import os
 import shutil
+import signal
 import tempfile
 from collections.abc import Callable, Iterator
 from datetime import UTC, datetime
@@ -93,6 +94,8 @@ def output_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700
         lock = os.open(parent, os.O_RDONLY)
+        # the swap is two renames: Ctrl-C is held until both are done
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
         try:
             fcntl.flock(lock, fcntl.LOCK_EX)
             check_output_folder(out)  # another process may have put something there
@@ -106,6 +109,7 @@ def output_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
                 shutil.rmtree(old, ignore_errors=True)
         finally:
             os.close(lock)  # releases the lock
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

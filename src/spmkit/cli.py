@@ -40,26 +40,23 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(EXIT_USAGE)
 
 
-def _positive_float(text: str) -> float:
-    """argparse type: a finite number > 0 (argparse names the option in its error)."""
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return x
+def _number_type(*, positive: bool) -> Any:
+    """An argparse type: a finite number (> 0 if ``positive``); argparse names the option."""
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+        if not math.isfinite(x) or (positive and x <= 0):
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number{' > 0' if positive else ''}, got {text!r}")
+        return x
+
+    return parse
 
 
-def _finite_float(text: str) -> float:
-    """argparse type: a finite number."""
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(x):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    return x
+_positive_float = _number_type(positive=True)
+_finite_float = _number_type(positive=False)
 
 
 def _robot(name: str) -> Any:
