@@ -5,6 +5,22 @@ import pytest
 from hypothesis import settings
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def _share_the_imported_spmkit_with_subprocesses() -> None:
+    """Tests that start ``python -m spmkit.cli`` must run the spmkit these tests import
+    (under mutmut: the mutated copy, which no installation knows)."""
+    from pathlib import Path
+
+    import spmkit
+
+    here = str(Path(spmkit.__file__).resolve().parents[1])
+    paths = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    if here not in paths:
+        os.environ["PYTHONPATH"] = os.pathsep.join([here, *paths])
+
+
+_share_the_imported_spmkit_with_subprocesses()
 settings.register_profile("spmkit", max_examples=60, deadline=None, derandomize=True)
 settings.load_profile("spmkit")
 

@@ -177,3 +177,24 @@ def test_the_raw_network_adds_its_p99_error_to_every_margin():
     np.testing.assert_allclose(exact, plain, atol=1e-15)
     np.testing.assert_allclose(exact - raw, np.deg2rad(p99_deg), atol=1e-15)
     assert p99_deg > 0
+
+
+# ------------------------------------------------------------------ what the result says
+def test_the_amplitude_listing_is_short_and_exact():
+    from spmkit.planner import _listing
+
+    assert _listing((10.0, 20.0, 50.0)) == "10, 20, 50"
+    assert _listing(tuple(float(k) for k in range(1, 7))) == "1, 2, 3, 4, 5, 6"
+    assert _listing(tuple(float(k) for k in range(1, 8))) == "1, 2, 3, ..., 6, 7 (7 values)"
+
+
+def test_a_detour_report_names_every_field_of_plan_json():
+    from spmkit.planner.result import DetourReport
+
+    rep = DetourReport(0.5, 1.0, 20.0, (0.1, -0.02, 0.0), "ball", 0.9, 0.3,
+                       ((10.0, 2, 0), (20.0, 2, 3)))
+    assert rep.to_dict() == {
+        "t0": 0.5, "T_star": 1.0, "L": 20.0, "alpha": 0.1, "beta": -0.02, "gamma": 0.0,
+        "avoids": "ball", "objective": 0.9, "mean_kci_window": 0.3,
+        "tried": [{"L": 10.0, "starts": 2, "feasible": 0}, {"L": 20.0, "starts": 2,
+                                                           "feasible": 3}]}

@@ -279,3 +279,37 @@ def test_limits_report_with_detours_against_dense_sampling():
                        strict=True):
         dense = np.abs(tr.at(t, k)).max(axis=0)
         np.testing.assert_allclose(peak, dense, rtol=1e-6)
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: minimum_duration([0, 0, 0], [0, np.nan, 0], 1, 1, 1), "goal"),
+    (lambda: minimum_duration([0, np.inf, 0], [0, 0, 0], 1, 1, 1), "start"),
+    (lambda: minimum_duration([0, 0, 0], [1, 1, 1], 0, 1, 1), "max_velocity"),
+    (lambda: minimum_duration([0, 0, 0], [1, 1, 1], 1, -1, 1), "max_acceleration"),
+    (lambda: minimum_duration([0, 0, 0], [1, 1, 1], 1, 1, np.nan), "max_jerk"),
+    (lambda: JointTrajectory([0, 0, 0], [1, 1, 1], 1).limits_report(0, 1, 1), "max_velocity"),
+    (lambda: JointTrajectory([0, 0, 0], [1, 1, 1], 1).limits_report(1, 0, 1),
+     "max_acceleration"),
+    (lambda: JointTrajectory([0, 0, 0], [1, 1, 1], 1).limits_report(1, 1, 0), "max_jerk"),
+])
+def test_errors_name_the_argument(call, name):
+    with pytest.raises(TrajectoryError, match=rf"^{name} "):
+        call()
+
+
+def test_limit_ratios_are_peak_over_limit():
+    traj = JointTrajectory([0.0, 0.2, -0.1], [0.5, -0.4, 0.3], 2.0)
+    rep = traj.limits_report([1.0, 2.0, 3.0], 4.0, [5.0, 6.0, 7.0])
+    t = np.linspace(0, 2, 200_001)
+    ratios = rep.ratios()
+    assert set(ratios) == {"velocity", "acceleration", "jerk"}
+    for k, (key, lim) in enumerate((("velocity", [1, 2, 3]), ("acceleration", [4, 4, 4]),
+                                    ("jerk", [5, 6, 7])), start=1):
+        sampled = np.abs(traj.at(t, k)).max(axis=0) / np.array(lim, float)
+        np.testing.assert_allclose(ratios[key], sampled, rtol=1e-6)
+
+
+def test_a_detour_without_scaling_in_its_dict_is_the_papers():
+    d = Detour.from_dict({"start_time": 0.5, "duration": 1.0, "amplitude": 10.0,
+                          "weights": [0.1, 0.0, -0.1]})
+    assert d.scaling == "paper"
