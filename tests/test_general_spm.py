@@ -1,5 +1,7 @@
 """General symmetric 3-RRR SPM: IK per leg, numerical FK (all modes), Agile Eye equivalence."""
 
+import re
+
 import numpy as np
 import pytest
 from conftest import random_euler
@@ -176,3 +178,19 @@ def test_the_count_says_which_solutions_it_counts():
     # and they are isolated: pairwise apart
     d = geodesic_distance(every[:, None], every[None, :])
     assert (d + np.eye(8) * 9).min() > 1e-3
+
+
+def test_the_registry_builds_every_model_and_refuses_mistakes():
+    from spmkit import robots
+
+    assert set(robots.MODELS) == {"agile-eye", "spm"}
+    assert robots.get("agile-eye") == AgileEye()
+    spm = robots.get("spm", alpha1=60, alpha2=80, beta=40, gamma=50, degrees=True)
+    assert spm == SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+    for name, geometry, message in (("agile eye", {}, "unknown robot model"),
+                                    ("agile-eye", {"alpha1": 1.0}, "takes no 'alpha1'"),
+                                    ("spm", {"alpha1": 1.0}, "needs alpha2, beta, gamma"),
+                                    ("spm", {"alpha1": 1, "alpha2": 1, "beta": 1, "gamma": 4},
+                                     "(0, pi)")):
+        with pytest.raises(InvalidInputError, match=re.escape(message)):
+            robots.get(name, **geometry)

@@ -6,12 +6,11 @@ Conventions (everywhere): orientations are ZYX intrinsic Euler angles
 theta3]``; all angles in radians unless a ``degrees=`` flag says otherwise.
 """
 
-__version__ = "0.1.0"
-
-from . import errors  # noqa: I001 (the version must be defined before the submodules)
+from . import errors
+from ._version import __version__
+from .planner import PlanResult, Scenario, plan
 from .robots import AgileEye, SphericalManipulator, SphericalParallelManipulator
 from .singularities import SingularityType
-from .planner import PlanResult, Scenario, plan
 
 __all__ = [
     "AgileEye",

@@ -116,7 +116,7 @@ def output_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
 
 
 def _write_manifest(folder: Path) -> None:
-    from . import __version__
+    from ._version import __version__
 
     files = {}
     for p in sorted(folder.rglob("*")):

@@ -21,7 +21,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .errors import PlanningError, SpmkitError
 from .planner.scenario import CHOICES
 
@@ -60,11 +60,12 @@ _finite_float = _number_type(positive=False)
 
 
 def _robot(name: str) -> Any:
-    from .robots import AgileEye
+    from . import robots
 
-    if name != "agile-eye":
-        raise UsageError(f"unknown robot {name!r} (available: agile-eye)")
-    return AgileEye()
+    try:
+        return robots.get(name)
+    except SpmkitError as exc:  # "spm" needs a geometry, which no option gives yet
+        raise UsageError(f"--robot: {exc}") from None
 
 
 def _read_triples(args: argparse.Namespace, what: str) -> np.ndarray:

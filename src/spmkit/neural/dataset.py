@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import __version__
 from .._io import atomic_write
+from .._version import __version__
 from ..errors import InvalidInputError, ModelFileError
 from ..robots.base import SphericalManipulator
 

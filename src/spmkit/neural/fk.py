@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import __version__
 from .._io import atomic_write
 from .._validation import as_vectors, as_working_mode, mode_bits
+from .._version import __version__
 from ..errors import InvalidInputError, ModelFileError, SingularPoseError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator

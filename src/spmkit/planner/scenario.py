@@ -40,6 +40,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import robots
 from ..errors import ScenarioError, SpmkitError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
@@ -66,6 +67,10 @@ MAX_SAMPLE_BALLS = 50_000_000
 EXPORT_RATE = 100.0
 #: Largest |angle| (rad) accepted for joint angles and poses of a scenario.
 MAX_ANGLE = 1000.0
+
+#: The robot models a scenario may name (those of :data:`spmkit.robots.MODELS` that the
+#: planner supports).
+PLANNER_MODELS: tuple[str, ...] = tuple(m for m in robots.MODELS if m == AgileEye.name)
 
 #: The choices of the planner's string options (shared by the TOML parser and the CLI).
 CHOICES: dict[str, tuple[str, ...]] = {
@@ -378,8 +383,9 @@ class _Parser:
         self.choice(units, "units", ("rad", "deg"))
         self.scale = np.pi / 180 if units == "deg" else 1.0
         robot_t = self.table(top.get("robot", {}), "robot", _ROBOT)
-        self.choice(robot_t.get("model", "agile-eye"), "robot.model", ("agile-eye",))
-        robot = AgileEye()
+        # the planner needs fk_path (assembly-mode tracking), which only the Agile Eye has
+        name = self.choice(robot_t.get("model", AgileEye.name), "robot.model", PLANNER_MODELS)
+        robot = robots.get(name)
         mode = robot_t.get("working_mode", 0)
         if isinstance(mode, bool) or not isinstance(mode, int) or not 0 <= mode <= 7:
             raise self.fail("robot.working_mode", f"must be an integer in 0..7, got {mode!r}")

@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
 from .._io import atomic_write, output_transaction
+from .._version import __version__
 from ..planner.result import PlanResult
 from ..trajectory.export import write_csv, write_json, write_npz, write_ros_yaml
 

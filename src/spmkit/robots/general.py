@@ -41,7 +41,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import __version__
 from .._validation import (
     OnInvalid,
     as_vectors,
@@ -50,6 +49,7 @@ from .._validation import (
     fail_or_nan,
     mode_bits,
 )
+from .._version import __version__
 from ..errors import InvalidInputError, SingularPoseError, UnreachablePoseError
 from ..rotations import (
     euler_to_matrix,
