@@ -60,8 +60,7 @@ class PathEvaluator:
             self.extra_margin = float(np.deg2rad(p99)) if p99 is not None else 0.0
         robot = scenario.robot
         self.start_pose = robot.fk(scenario.start)[0]  # the box assembly mode
-        self.centers = np.array([b.center for b in scenario.balls]).reshape(-1, 3)
-        self.radii = np.array([b.radius for b in scenario.balls])
+        self.centers, self.radii = scenario.ball_centers, scenario.ball_radii
 
     def poses(self, theta: Array, first_pose: Array | None = None) -> Array:
         """Poses (..., N, 3) of joint paths (..., N, 3).

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
@@ -190,9 +191,24 @@ class Scenario:
     description: str = ""
     source: str = "<scenario>"
 
-    @property
+    @cached_property
     def balls(self) -> tuple[Ball, ...]:
+        """The obstacles, then the singular points."""
         return self.obstacles + self.singular_points
+
+    @cached_property
+    def ball_centers(self) -> Array:
+        """Centres (n_balls, 3) of :attr:`balls` (rad; read-only)."""
+        out = np.array([b.center for b in self.balls], dtype=np.float64).reshape(-1, 3)
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def ball_radii(self) -> Array:
+        """Radii (n_balls,) of :attr:`balls` (rad; read-only)."""
+        out = np.array([b.radius for b in self.balls], dtype=np.float64)
+        out.setflags(write=False)
+        return out
 
     def with_options(self, **changes: Any) -> Scenario:
         return replace(self, options=replace(self.options, **changes))

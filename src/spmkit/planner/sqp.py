@@ -50,6 +50,7 @@ __all__ = ["DetourSolution", "detour_candidates", "detour_objective", "place_win
 
 Array = NDArray[np.float64]
 SAFETY = 2e-3  # rad (and KCI units): extra margin at planning samples, for between-sample motion
+_BLOCK_ELEMENTS = 4_000_000  # margins (candidates x samples x balls) evaluated at once
 
 
 @dataclass(frozen=True)
@@ -285,7 +286,20 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
                 if min_kci is not None else None)
 
     def measure(deflections: Array) -> tuple[Array, Array, Array, Array]:
-        """For deflections (C, 3): constraint values (C, M), length, mean KCI, min margin."""
+        """For deflections (C, 3): constraint values (C, M), length, mean KCI, min margin.
+
+        In blocks of candidates whose (samples x balls) margins hold at most
+        ``_BLOCK_ELEMENTS`` values, so the memory does not grow with the clutter.
+        """
+        per = len(wt) * max(len(s.balls), 1)
+        step = max(1, _BLOCK_ELEMENTS // per)
+        if len(deflections) <= step:
+            return measure_block(deflections)
+        parts = [measure_block(deflections[i:i + step])
+                 for i in range(0, len(deflections), step)]
+        return tuple(np.concatenate(p) for p in zip(*parts, strict=True))  # type: ignore
+
+    def measure_block(deflections: Array) -> tuple[Array, Array, Array, Array]:
         nonlocal evaluations
         evaluations += len(deflections)
         paths = base + shape * deflections[:, None, :]  # (C, N, 3)

@@ -71,17 +71,21 @@ KCI_SLOPE_FACTOR = 2.0  # safety factor on the sampled KCI slope
 MAX_ROUNDS = 60  # bisection rounds
 MIN_INTERVAL = 1e-9  # s: an interval this short that is still not certified fails
 MAX_VERIFY_SAMPLES = 2_000_000
+_BLOCK_ELEMENTS = 4_000_000  # (samples x balls) margins measured at once on the first grid
 
 
 @dataclass
 class DenseCheck:
     """The samples of a certified (or failed) check and what was found.
 
-    ``times`` (N,), ``theta`` and ``poses`` (N, 3), ``margins`` (N, n_balls)
-    (``distance - radius - clearance``, rad), ``kci`` (N,); ``ok`` is True only
-    if every interval is certified; ``reason`` says why not.
-    ``certified_margin`` is the smallest lower bound of any ball's margin
-    between samples (inf without balls).
+    ``times`` (N,), ``theta`` and ``poses`` (N, 3), ``kci`` (N,); ``margins``
+    (N, len(near)) the margins (``distance - radius - clearance``, rad) of the
+    balls ``near`` (indices into ``scenario.balls``): the others were certified
+    on the first grid, and ``lowest`` / ``t_lowest`` (n_balls,) hold every
+    ball's smallest sampled margin and its time.  ``ok`` is True only if every
+    interval is certified; ``reason`` says why not.  ``certified_margin`` is
+    the smallest lower bound of any ball's margin between samples (inf without
+    balls).
     """
 
     ok: bool
@@ -91,27 +95,82 @@ class DenseCheck:
     poses: Array = field(default_factory=lambda: np.empty((0, 3)))
     margins: Array = field(default_factory=lambda: np.empty((0, 0)))
     kci: Array = field(default_factory=lambda: np.empty(0))
+    near: NDArray[np.int64] = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    lowest: Array = field(default_factory=lambda: np.empty(0))
+    t_lowest: Array = field(default_factory=lambda: np.empty(0))
     certified_margin: float = np.inf
     rounds: int = 0
+
+    def update_lowest(self) -> None:
+        """Fold the margins of the near balls into ``lowest`` / ``t_lowest``."""
+        if self.margins.shape[1]:
+            k = np.argmin(self.margins, axis=0)
+            low = self.margins[k, np.arange(len(k))]
+            better = low < self.lowest[self.near]
+            self.lowest[self.near[better]] = low[better]
+            self.t_lowest[self.near[better]] = self.times[k[better]]
 
 
 def _kci(scenario: Scenario, poses: Array) -> Array:
     return scenario.robot.kci(poses, scenario.working_mode)
 
 
-def _margins(scenario: Scenario, poses: Array) -> Array:
-    """``distance - radius - clearance`` (N, n_balls) of poses (N, 3) to every ball."""
-    o, balls = scenario.options, scenario.balls
-    if not balls:
+def _margins(scenario: Scenario, poses: Array, balls: NDArray[np.int64] | None = None
+             ) -> Array:
+    """``distance - radius - clearance`` (N, k) of poses (N, 3) to the balls ``balls``
+    (indices; default: all)."""
+    o = scenario.options
+    centers, radii = scenario.ball_centers, scenario.ball_radii
+    if balls is not None:
+        centers, radii = centers[balls], radii[balls]
+    if not len(radii):
         return np.empty((len(poses), 0))
-    centers = np.array([b.center for b in balls])
-    radii = np.array([b.radius for b in balls])
     return center_distances(poses, centers, o.distance) - radii - o.clearance
 
 
+
+
+
 def _evaluated(scenario: Scenario, t: Array, theta: Array, poses: Array) -> DenseCheck:
-    return DenseCheck(True, times=t, theta=theta, poses=poses,
-                      margins=_margins(scenario, poses), kci=_kci(scenario, poses))
+    """All balls' margins at the samples (no culling)."""
+    n = len(scenario.balls)
+    check = DenseCheck(True, times=t, theta=theta, poses=poses, kci=_kci(scenario, poses),
+                       margins=_margins(scenario, poses), near=np.arange(n),
+                       lowest=np.full(n, np.inf), t_lowest=np.zeros(n))
+    check.update_lowest()
+    return check
+
+
+def _culled(scenario: Scenario, t: Array, theta: Array, poses: Array) -> DenseCheck:
+    """The first grid's check, keeping the margins of only the balls that need them.
+
+    A ball whose lower bound ``(m_a + m_b - ARC_FACTOR c) / 2`` over every
+    interval of the grid is at least ``ARC_FACTOR POSE_STEP`` keeps that margin
+    everywhere on the path, so every refined interval (chord <= POSE_STEP) is
+    certified for it: it is dropped.  The balls are measured in blocks, so the
+    memory does not grow with the clutter.
+    """
+    n = len(scenario.balls)
+    chord = pose_distance(poses[:-1], poses[1:], scenario.options.distance)
+    lowest, t_lowest = np.full(n, np.inf), np.zeros(n)
+    near, columns, far_bound = [], [], np.inf
+    step = max(1, _BLOCK_ELEMENTS // len(t))
+    for lo in range(0, n, step):
+        idx = np.arange(lo, min(lo + step, n))
+        m = _margins(scenario, poses, idx)
+        k = np.argmin(m, axis=0)
+        lowest[idx], t_lowest[idx] = m[k, np.arange(len(idx))], t[k]
+        bound = 0.5 * (m[:-1] + m[1:] - ARC_FACTOR * chord[:, None]).min(axis=0)
+        keep = bound < ARC_FACTOR * POSE_STEP
+        near.append(idx[keep])
+        columns.append(m[:, keep])
+        if (~keep).any():
+            far_bound = min(far_bound, float(bound[~keep].min()))
+    near_idx = np.concatenate(near) if near else np.empty(0, dtype=np.int64)
+    margins = np.concatenate(columns, axis=1) if columns else np.empty((len(t), 0))
+    return DenseCheck(True, times=t, theta=theta, poses=poses, kci=_kci(scenario, poses),
+                      margins=margins, near=near_idx, lowest=lowest, t_lowest=t_lowest,
+                      certified_margin=far_bound)
 
 
 def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseCheck:
@@ -159,52 +218,56 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
         return DenseCheck(False, f"the assembly mode is not continuous: {exc}")
     min_kci = o.min_kci
 
-    check = _evaluated(scenario, t, theta, poses)
-    for rounds in range(MAX_ROUNDS + 1):
-        check.rounds = rounds
-        t, poses, margins, kci = check.times, check.poses, check.margins, check.kci
-        why = _violation(scenario, check)
-        if why:
-            check.ok, check.reason = False, why
-            return check
-        chord = pose_distance(poses[:-1], poses[1:], o.distance)
-        need = ~(chord <= POSE_STEP)
-        if margins.shape[1]:
-            low = 0.5 * ((margins[:-1] + margins[1:]).min(axis=1) - ARC_FACTOR * chord)
-            check.certified_margin = float(low.min())
-            need |= low < 0
-        if min_kci is not None:
-            slope = np.abs(np.diff(kci)) / np.maximum(chord, 1e-300)
-            local = np.maximum(slope, np.maximum(np.r_[slope[1:], 0.0], np.r_[0.0, slope[:-1]]))
-            low_kci = 0.5 * (kci[:-1] + kci[1:] - KCI_SLOPE_FACTOR * local * ARC_FACTOR * chord)
-            need |= low_kci < min_kci
-        if not need.any():
-            return check
-        stuck = need & (np.diff(t) < MIN_INTERVAL)
-        if stuck.any() or rounds == MAX_ROUNDS:
-            k = int(np.flatnonzero(stuck if stuck.any() else need)[0])
-            check.ok = False
-            check.reason = (f"cannot certify the path near t = {t[k]:.6f} s (a margin or the "
-                            f"KCI bound is touched there)")
-            return check
-        idx = np.flatnonzero(need)
-        if len(t) + len(idx) > MAX_VERIFY_SAMPLES:
-            check.ok, check.reason = False, "too many samples needed to certify the path"
-            return check
-        tm = 0.5 * (t[idx] + t[idx + 1])
-        th = traj.at(tm)
-        pm = robot.fk(th, near=poses[idx], on_invalid="nan")
-        if not np.isfinite(pm).all():
-            k = int(np.flatnonzero(~np.isfinite(pm).all(-1))[0])
-            check.ok = False
-            check.reason = f"the forward kinematics is degenerate at t = {tm[k]:.6f} s"
-            return check
-        at = idx + 1
-        check.times = np.insert(t, at, tm)
-        check.theta = np.insert(check.theta, at, th, axis=0)
-        check.poses = np.insert(poses, at, pm, axis=0)
-        check.margins = np.insert(margins, at, _margins(scenario, pm), axis=0)
-        check.kci = np.insert(kci, at, _kci(scenario, pm))
+    check = _culled(scenario, t, theta, poses)
+    far_bound = check.certified_margin
+    try:
+        for rounds in range(MAX_ROUNDS + 1):
+            check.rounds = rounds
+            t, poses, margins, kci = check.times, check.poses, check.margins, check.kci
+            why = _violation(scenario, check)
+            if why:
+                check.ok, check.reason = False, why
+                return check
+            chord = pose_distance(poses[:-1], poses[1:], o.distance)
+            need = ~(chord <= POSE_STEP)
+            if margins.shape[1]:
+                low = 0.5 * ((margins[:-1] + margins[1:]).min(axis=1) - ARC_FACTOR * chord)
+                check.certified_margin = min(far_bound, float(low.min()))
+                need |= low < 0
+            if min_kci is not None:
+                slope = np.abs(np.diff(kci)) / np.maximum(chord, 1e-300)
+                local = np.maximum(slope, np.maximum(np.r_[slope[1:], 0.0], np.r_[0.0, slope[:-1]]))
+                low_kci = 0.5 * (kci[:-1] + kci[1:] - KCI_SLOPE_FACTOR * local * ARC_FACTOR * chord)
+                need |= low_kci < min_kci
+            if not need.any():
+                return check
+            stuck = need & (np.diff(t) < MIN_INTERVAL)
+            if stuck.any() or rounds == MAX_ROUNDS:
+                k = int(np.flatnonzero(stuck if stuck.any() else need)[0])
+                check.ok = False
+                check.reason = (f"cannot certify the path near t = {t[k]:.6f} s (a margin or the "
+                                f"KCI bound is touched there)")
+                return check
+            idx = np.flatnonzero(need)
+            if len(t) + len(idx) > MAX_VERIFY_SAMPLES:
+                check.ok, check.reason = False, "too many samples needed to certify the path"
+                return check
+            tm = 0.5 * (t[idx] + t[idx + 1])
+            th = traj.at(tm)
+            pm = robot.fk(th, near=poses[idx], on_invalid="nan")
+            if not np.isfinite(pm).all():
+                k = int(np.flatnonzero(~np.isfinite(pm).all(-1))[0])
+                check.ok = False
+                check.reason = f"the forward kinematics is degenerate at t = {tm[k]:.6f} s"
+                return check
+            at = idx + 1
+            check.times = np.insert(t, at, tm)
+            check.theta = np.insert(check.theta, at, th, axis=0)
+            check.poses = np.insert(poses, at, pm, axis=0)
+            check.margins = np.insert(margins, at, _margins(scenario, pm, check.near), axis=0)
+            check.kci = np.insert(kci, at, _kci(scenario, pm))
+    finally:  # every way out: the near balls' smallest margins
+        check.update_lowest()
     return check  # pragma: no cover - the loop returns
 
 
@@ -214,10 +277,10 @@ def _violation(scenario: Scenario, check: DenseCheck) -> str:
     parts = []
     if check.margins.shape[1]:
         worst = check.margins.min(axis=0)
-        for b in np.flatnonzero(worst < 0):
-            k = int(np.argmin(check.margins[:, b]))
-            parts.append(f"{scenario.balls[b].label} violated by {-worst[b]:.3g} rad "
-                         f"at t = {check.times[k]:.4f} s")
+        for j in np.flatnonzero(worst < 0):
+            k = int(np.argmin(check.margins[:, j]))
+            parts.append(f"{scenario.balls[check.near[j]].label} violated by {-worst[j]:.3g} "
+                         f"rad at t = {check.times[k]:.4f} s")
     if o.min_kci is not None and (check.kci < o.min_kci).any():
         k = int(np.argmin(check.kci))
         parts.append(f"KCI {check.kci[k]:.4g} < min_kci {o.min_kci} at t = "
@@ -231,9 +294,9 @@ def statistics(scenario: Scenario, check: DenseCheck) -> dict[str, Any]:
     t, theta, poses, kci = check.times, check.theta, check.poses, check.kci
     clear = {}
     for k, b in enumerate(scenario.balls):
-        d = check.margins[:, k] + o.clearance
-        i = int(np.argmin(d))
-        clear[b.label] = {"kind": b.kind, "min_clearance": float(d[i]), "t_min": float(t[i])}
+        clear[b.label] = {"kind": b.kind,
+                          "min_clearance": float(check.lowest[k] + o.clearance),
+                          "t_min": float(check.t_lowest[k])}
     span = t[-1] - t[0]
     mean = (float(np.sum(0.5 * (kci[1:] + kci[:-1]) * np.diff(t)) / span) if span > 0
             else float(kci.mean()))
@@ -301,7 +364,7 @@ def verify(scenario: Scenario, traj: JointTrajectory) -> tuple[bool, str, dict[s
     checks["assembly_mode_continuous"] = True
     checks["certified"] = check.ok
     failures = [check.reason] if not check.ok else []
-    margins = check.margins.min(axis=0) if check.margins.shape[1] else np.empty(0)
+    margins = check.lowest
     checks["min_margin"] = float(margins.min()) if margins.size else None
     checks["certified_min_margin"] = (check.certified_margin if margins.size and check.ok
                                       else None)
