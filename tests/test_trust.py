@@ -456,3 +456,37 @@ def test_warnings_of_a_run_are_shown_once_after_it(monkeypatch):
     with pytest.warns(UserWarning, match="careful") as record:
         assert main(["view", "anywhere"]) == 0
     assert len(record) == 1
+
+
+def test_far_clutter_changes_no_verdict_and_no_margin():
+    # 2000 small balls far from the paper plan: the verification drops them after its
+    # first grid; the verdict, the samples and every margin are those without them
+    s = Scenario.from_file(PAPER).with_options(fk="exact")
+    traj = plan(s).trajectory
+    rng = np.random.default_rng(5)
+    far = tuple(Ball(tuple(c), 0.01, f"far {k}")
+                for k, c in enumerate(rng.uniform([-3, -1.5, -3], [3, -1.45, 3], (2000, 3))))
+    from dataclasses import replace
+
+    crowded = replace(s, obstacles=s.obstacles + far)
+    ok, _, checks, stats = verify(crowded, traj)
+    ok0, _, checks0, stats0 = verify(s, traj)
+    assert ok and ok0 and checks["samples"] == checks0["samples"]
+    assert checks["certified_min_margin"] == checks0["certified_min_margin"]
+    for label, v in stats0["clearance"].items():
+        assert stats["clearance"][label] == v
+    # and each far ball's reported clearance is its true distance from the path (exact FK)
+    t = np.linspace(0, 4, 20_001)
+    poses = robot.fk_path(traj.at(t), robot.fk(s.start)[0])
+    for b in far[:20]:
+        true = ball_distance(poses, b, "euler").min() - b.radius
+        assert abs(stats["clearance"][b.label]["min_clearance"] - true) < 0.01
+
+
+def test_a_tiny_ball_in_clutter_is_still_found():
+    c = straight_pose(2.5)
+    rng = np.random.default_rng(6)
+    balls = [(tuple(x), 0.01) for x in rng.uniform([-3, -1.5, -3], [3, -1.45, 3], (500, 3))]
+    s = scenario_with([*balls, (c, 1e-4)])
+    ok, why, _, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
+    assert not ok and "ball 501 violated" in why
