@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from spmkit import AgileEye, Scenario
+from spmkit import AgileEye, Scenario, plan
 from spmkit.planner import sqp
 from spmkit.planner.conflicts import PathEvaluator, find_conflicts
 from spmkit.planner.scenario import Ball, PlannerOptions, center_distances
@@ -24,9 +24,13 @@ robot = AgileEye()
 vectors = st.lists(st.floats(-1, 1), min_size=3, max_size=3).map(np.array)
 
 
-def one_obstacle(t_ball=1.6, radius=0.04, **options):
+def one_obstacle(t_ball=1.6, radius=0.04, offset=0.0, **options):
+    """One ball on the straight path at ``t_ball``, or ``offset`` (rad) beside it."""
     tr = JointTrajectory(START, GOAL, 4.0)
-    c = robot.fk_path(tr.at(np.array([0.0, t_ball])), robot.fk(START)[0])[-1]
+    p = robot.fk_path(tr.at(np.array([0.0, t_ball - 1e-3, t_ball, t_ball + 1e-3])),
+                      robot.fk(START)[0])
+    side = np.cross(p[3] - p[1], [0.0, 0.0, 1.0])
+    c = p[2] + offset * side / np.linalg.norm(side)
     return Scenario(START, GOAL, 4.0, 1.0, obstacles=(Ball(tuple(c), radius, "ball"),),
                     options=PlannerOptions(fk="exact", **options)).validate()
 
@@ -57,8 +61,10 @@ def test_the_screen_grid_lies_in_the_plane(n, ref, base_c, shape_c):
     assert np.linalg.matrix_rank(offsets, tol=1e-9) == 2
 
 
-def test_the_sqp_detour_meets_the_plane_at_the_closest_approach():
-    s = one_obstacle(kci_length_tolerance=0.0)  # the shortest detour: an SLSQP optimum
+@pytest.mark.parametrize("offset", [0.0, 0.025])
+def test_the_sqp_detour_meets_the_plane_at_the_closest_approach(offset):
+    # the shortest detour (an SLSQP optimum), for a ball on the path and one beside it
+    s = one_obstacle(offset=offset, kci_length_tolerance=0.0)
     traj, sol = first_detour(s)
     # independently: theta_ref = IK of the ball's centre next to the path, t_c the planning
     # sample nearest to it in joint space, n the unit velocity there
@@ -198,3 +204,65 @@ def test_a_detour_report_names_every_field_of_plan_json():
         "avoids": "ball", "objective": 0.9, "mean_kci_window": 0.3,
         "tried": [{"L": 10.0, "starts": 2, "feasible": 0}, {"L": 20.0, "starts": 2,
                                                            "feasible": 3}]}
+
+
+def test_the_windows_are_tried_in_the_documented_order():
+    from spmkit.planner.conflicts import Conflict
+
+    a, b, c, d = (Conflict(t0, t0 + 0.1, t0 + 0.05, 0, -0.01) for t0 in (1.0, 1.3, 1.6, 3.0))
+    got = sqp._placements(a, [a, b, c, d], 1.05, 1.0)
+    clusters = lambda n: [(1.35, n), (1.2, n), (1.05, n)]  # noqa: E731 (ends 1.7, 1.4, 1.1)
+    want = ([(1.05, 1.0), (0.8, 1.0), (1.3, 1.0)] + clusters(1.0)
+            + [(1.05, 0.5), (0.925, 0.5), (1.175, 0.5)]
+            + [(1.05, 0.25), (0.9875, 0.25), (1.1125, 0.25)]
+            + clusters(1.5) + [(1.05, 1.5)] + clusters(2.0) + [(1.05, 2.0)])
+    np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_conflicts_describe_what_they_are():
+    from spmkit.planner.conflicts import Conflict
+
+    s = one_obstacle(min_kci=0.02)
+    assert Conflict(1.0, 1.2, 1.1, 0, -0.01).describe(s) == "ball during [1.000, 1.200] s"
+    assert Conflict(1.0, 1.2, 1.1, None, -0.01).describe(s).startswith("KCI below 0.02")
+    assert "singularity" in Conflict(1.0, 1.2, 1.1, None, -np.inf, True).describe(s)
+
+
+def test_windows_far_from_the_start_track_their_own_assembly_mode():
+    # a long motion (the pose turns 2.2 rad) with a ball late on it: the window's paths must
+    # be tracked from the pose at the window's start, not from the start pose
+    a, b = np.array([-0.8, -0.6, -0.7]), np.array([0.8, 0.6, 0.7])
+    start, goal = robot.ik(a), robot.ik(b)
+    tr = JointTrajectory(start, goal, 4.0)
+    c = robot.fk_path(tr.at(np.linspace(0.0, 3.3, 331)), robot.fk(start)[0])[-1]
+    assert geodesic(a, c) > np.pi / 4
+    for scaling in ("paper", "absolute"):
+        s = Scenario(start, goal, 4.0, 1.0, obstacles=(Ball(tuple(c), 0.04, "late"),),
+                     options=PlannerOptions(fk="exact", scaling=scaling)).validate()
+        r = plan(s)
+        assert r.success, r.reason
+        assert r.detours and r.detours[0].start_time > 2.0
+
+
+def geodesic(a, b):
+    from spmkit.rotations import geodesic_distance
+
+    return float(geodesic_distance(a, b))
+
+
+def test_serialised_results_keep_their_keys():
+    s = one_obstacle()
+    r = plan(s)
+    doc = r.to_dict()
+    assert set(doc) == {"success", "reason", "fk", "iterations", "backtracks", "wall_time_s",
+                        "scenario", "trajectory", "detours", "initial_conflicts",
+                        "verification", "stats", "baseline", "kci_definition"}
+    assert set(doc["scenario"]) == {"name", "description", "robot", "motion", "obstacles",
+                                    "singular_points", "planner"}
+    assert doc["scenario"]["robot"] == {"model": "agile-eye", "working_mode": 0}
+    assert doc["scenario"]["obstacles"] == [{"name": "ball", "kind": "obstacle",
+                                             "center": list(s.obstacles[0].center),
+                                             "radius": 0.04}]
+    assert doc["reason"] == r.reason and doc["trajectory"] == r.trajectory.to_dict()
+    meta = robot.metadata()
+    assert meta["convention"].startswith("ZYX intrinsic Euler [phi, theta, psi]")

@@ -313,3 +313,53 @@ def test_a_detour_without_scaling_in_its_dict_is_the_papers():
     d = Detour.from_dict({"start_time": 0.5, "duration": 1.0, "amplitude": 10.0,
                           "weights": [0.1, 0.0, -0.1]})
     assert d.scaling == "paper"
+
+
+def test_the_basis_of_eq11_and_its_derivatives():
+    from spmkit.trajectory.profiles import _basis
+
+    tau = np.linspace(-0.3, 1.4, 37)
+    b = _basis(tau, 3)
+    assert b.shape == (4, 37, 9)
+    w = np.array([0.5, 1.0, 1.5, 2.0]) * np.pi
+    np.testing.assert_allclose(b[0, :, 0:8:2], np.sin(np.outer(tau, w)), atol=1e-15)
+    np.testing.assert_allclose(b[0, :, 1:8:2], np.cos(np.outer(tau, w)), atol=1e-15)
+    np.testing.assert_array_equal(b[0, :, 8], tau)
+    h = 1e-5  # every derivative row against a central difference of the row before
+    for n in (1, 2, 3):
+        fd = (_basis(tau + h, n - 1)[n - 1] - _basis(tau - h, n - 1)[n - 1]) / (2 * h)
+        np.testing.assert_allclose(b[n], fd, rtol=1e-6, atol=1e-6 * 40**n)
+
+
+def test_a_time_origin_survives_new_detours_and_dicts():
+    traj = JointTrajectory([0, 0, 0], [0.3, -0.2, 0.1], 2.0, t0=5.0)
+    moved = traj.with_detours([Detour(5.5, 1.0, 10.0, [0.1, 0.1, 0.1])])
+    assert moved.t0 == 5.0 and moved.end_time == 7.0
+    back = JointTrajectory.from_dict(moved.to_dict())
+    assert back.t0 == 5.0 and back.to_dict() == moved.to_dict()
+    assert set(moved.to_dict()) == {"start", "goal", "duration", "t0", "detours"}
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"start_time": np.nan}, "start_time"), ({"duration": -1.0}, "duration"),
+    ({"amplitude": np.inf}, "amplitude"), ({"weights": [1, 2]}, "weights"),
+])
+def test_detour_errors_name_the_field(kwargs, name):
+    args = {"start_time": 0.0, "duration": 1.0, "amplitude": 1.0, "weights": [1, 1, 1]} | kwargs
+    with pytest.raises(TrajectoryError, match=rf"^{name} "):
+        Detour(**args)
+
+
+def test_the_limits_report_refines_its_peaks_between_samples():
+    # few samples: the parabola through the largest sample and its neighbours finds the
+    # peak far better than the samples do (truth: 200 001 samples)
+    traj = JointTrajectory([0, 0, 0], [0.5, -0.3, 0.2], 2.0,
+                           [Detour(0.4, 1.1, 10.0, [0.05, -0.08, 0.02])])
+    rep = traj.limits_report(1.0, 1.0, 1.0, samples=61)
+    t = np.linspace(0, 2, 200_001)
+    t_coarse = np.linspace(0, 2, 61)
+    for k, peak in ((1, rep.peak_velocity), (2, rep.peak_acceleration), (3, rep.peak_jerk)):
+        truth = np.abs(traj.at(t, k)).max(axis=0)
+        coarse = np.abs(traj.at(t_coarse, k)).max(axis=0)
+        assert np.all(np.abs(peak - truth) <= 0.2 * np.abs(coarse - truth) + 1e-6 * truth), k
+        assert np.abs(coarse - truth).max() > 1e-3 * truth.max()  # there was something to do
