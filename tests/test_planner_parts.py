@@ -7,6 +7,8 @@ allowed, the raw network's p99 margin dropped (and, in test_trust.py,
 verification at the planning rate).
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -266,3 +268,109 @@ def test_serialised_results_keep_their_keys():
     assert doc["reason"] == r.reason and doc["trajectory"] == r.trajectory.to_dict()
     meta = robot.metadata()
     assert meta["convention"].startswith("ZYX intrinsic Euler [phi, theta, psi]")
+
+
+# ------------------------------------------------------------------ statistics and checks
+def test_statistics_against_a_dense_uniform_sampling():
+    from spmkit.planner.verification import verify
+    from spmkit.rotations import geodesic_distance
+
+    s = Scenario.from_file(Path(__file__).resolve().parents[1] / "examples" /
+                           "paper_scenario.toml").with_options(fk="exact")
+    r = plan(s)
+    ok, _, _, st = verify(s, r.trajectory)
+    assert ok
+    t = np.linspace(0, s.duration, 40_001)
+    theta = r.trajectory.at(t)
+    poses = robot.fk_path(theta, robot.fk(s.start)[0])
+    kci = robot.kci(poses)
+    assert st["mean_kci"] == pytest.approx(kci.mean(), rel=2e-3)
+    assert st["min_kci"] == pytest.approx(kci.min(), rel=1e-3)
+    assert st["joint_path_length"] == pytest.approx(
+        np.linalg.norm(np.diff(theta, axis=0), axis=1).sum(), rel=1e-4)
+    assert st["geodesic_path_length"] == pytest.approx(
+        geodesic_distance(poses[:-1], poses[1:]).sum(), rel=1e-4)
+    assert st["euler_path_length"] == pytest.approx(
+        np.linalg.norm(wrap_angle(np.diff(poses, axis=0)), axis=1).sum(), rel=1e-4)
+    assert st["min_distance_to_singularity"] == pytest.approx(
+        robot.distance_to_singularity(poses).min(), rel=1e-3)
+    for b in s.balls:
+        true = center_distances(poses, np.array([b.center]), "euler")[:, 0].min() - b.radius
+        # sampled (certified samples): at most a little above the true minimum
+        assert true - 1e-9 <= st["clearance"][b.label]["min_clearance"] <= true + 5e-5
+    # the plan's own record of the run
+    assert r.reason == "" and r.iterations == len(r.detours) == 3 and r.backtracks == 0
+    assert 0 < r.wall_time < 60
+    assert all(d.conflict.endswith(" s") and d.conflict.split(" during ")[0] in
+               {b.label for b in s.balls} for d in r.detours)
+
+
+def test_a_path_without_pose_path_is_reported_as_such():
+    from spmkit.planner.verification import measure_path, verify
+
+    # the straight path of this motion crosses a singular curve (see test_planner.py)
+    start = [-2.052371232921372, 1.1882847629361788, -0.8533749585650799]
+    goal = [-1.3091470595058448, 0.1062460195764321, 0.4745780731237814]
+    s = Scenario(np.array(start), np.array(goal), 4.0, 1.0, options=PlannerOptions(fk="exact"))
+    traj = JointTrajectory(start, goal, 4.0)
+    out = measure_path(s, traj)
+    assert out["verified"] is False and "assembly mode" in out["reason"]
+    ok, why, checks, stats = verify(s, traj)
+    assert not ok and checks["passed"] is False and stats == {} and why.startswith("verification")
+
+
+def test_c3_check_finds_a_small_jump_at_a_window_edge():
+    from spmkit.planner.verification import _c3_ok
+
+    class Jumpy(JointTrajectory):
+        def __init__(self, *args, jump, order, **kw):
+            super().__init__(*args, **kw)
+            self.jump, self.order = jump, order
+
+        def at(self, t, derivative=0):
+            out = super().at(t, derivative)
+            if derivative == self.order:
+                out = out + self.jump * (np.asarray(t)[..., None] > 1.5)
+            return out
+
+    detours = [Detour(0.5, 1.0, 10.0, [0.05, 0.02, -0.03])]
+    smooth = JointTrajectory(START, GOAL, 4.0, detours)
+    assert _c3_ok(smooth)[0]
+    for order in range(4):
+        assert not _c3_ok(Jumpy(START, GOAL, 4.0, detours, jump=1e-5, order=order))[0], order
+
+
+def test_a_failed_c3_check_is_a_failed_plan(monkeypatch):
+    from spmkit.planner import verification
+
+    monkeypatch.setattr(verification, "_c3_ok", lambda traj: (False, 0.25))
+    s = one_obstacle()
+    ok, why, checks, _ = verification.verify(s, JointTrajectory(START, GOAL, 4.0))
+    assert not ok and "derivative jump 0.25 at a window edge" in why
+    assert checks["c3_continuous"] is False and checks["passed"] is False
+
+
+def test_the_default_schedules_are_the_documented_ones():
+    assert PlannerOptions().amplitude_schedule() == (10.0, 20.0, 50.0, 100.0, 200.0, 500.0,
+                                                     1000.0, 2000.0, 5000.0)
+    assert PlannerOptions(scaling="absolute").amplitude_schedule() == (
+        0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0, 1.5)
+    assert PlannerOptions().weight_bound() == 0.1
+    assert PlannerOptions(scaling="absolute").weight_bound() == 1.0
+
+
+def test_a_window_is_centred_on_its_conflict_where_it_fits():
+    traj = JointTrajectory(START, GOAL, 4.0, [Detour(0.2, 0.6, 10.0, [0.1, 0.0, 0.0])])
+    assert sqp.place_window(2.0, 1.0, traj) == pytest.approx((1.5, 1.0))
+    assert sqp.place_window(3.9, 1.0, traj) == pytest.approx((3.0, 1.0))  # shifted inside
+    assert sqp.place_window(0.9, 1.0, traj) == pytest.approx((0.8, 1.0))  # beside the detour
+
+
+def test_the_grid_circles_start_along_the_offset_direction():
+    n = np.array([0.0, 0.0, 1.0])
+    ref, base_c = np.zeros(3), np.array([0.3, 0.0, 0.0])  # offset along x, in the plane
+    grid = sqp.plane_grid(n, ref, base_c, 0.5)
+    first_circle = grid[1:25] - grid[0]
+    angles = np.degrees(np.arctan2(first_circle[:, 1], first_circle[:, 0])) % 360
+    np.testing.assert_allclose(angles, np.arange(24) * 15.0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(first_circle, axis=1), 0.005)
