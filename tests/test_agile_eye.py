@@ -353,3 +353,29 @@ def test_degenerate_fk_raises_or_nans():
         robot.fk(theta)
     out = robot.fk(theta, on_invalid="nan")
     assert np.isfinite(out[0]).all() and np.isnan(out[1]).all()
+
+
+def test_fk_path_tracks_across_degenerate_samples():
+    # a path through the lock-up theta = (pi/2, 0, 0): the degenerate samples raise, or are
+    # NaN (mode -1) while the tracking goes on, from their valid neighbours
+    t = np.linspace(-0.05, 0.05, 41)[:, None]
+    theta = np.array([np.pi / 2, 0.0, 0.0]) + t * np.array([0.0, 1.0, 0.5])
+    theta = np.concatenate([theta[:20], np.tile([[np.pi / 2, 0.0, 0.0]], (2, 1)), theta[20:]])
+    start = robot.fk(theta[0])[2]  # begin in assembly mode 2
+    with pytest.raises(SingularPoseError, match="degenerate"):
+        robot.fk_path(theta, start)
+    got, modes = robot.fk_path(theta, start, on_invalid="nan", return_modes=True)
+    bad = ~np.isfinite(robot.fk(theta, on_invalid="nan")).all(axis=(-1, -2))
+    assert bad.sum() >= 2 and np.isnan(got[bad]).all() and (modes[bad] == -1).all()
+    good = ~bad
+    # every valid sample: the exact FK's mode nearest the previous valid pose (tracked here)
+    prev = start
+    for k in np.flatnonzero(good):
+        want = robot.fk(theta[k], near=prev)
+        np.testing.assert_allclose(got[k], want, atol=1e-12)
+        prev = want
+    # a degenerate first sample: the tracking starts at the first valid one
+    sub, sub_bad = theta[20:], bad[20:]
+    assert sub_bad[0] and not sub_bad.all()
+    got2 = robot.fk_path(sub, robot.fk(sub[~sub_bad][0])[1], on_invalid="nan")
+    assert np.isnan(got2[sub_bad]).all() and np.isfinite(got2[~sub_bad]).all()

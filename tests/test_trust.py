@@ -490,3 +490,67 @@ def test_a_tiny_ball_in_clutter_is_still_found():
     s = scenario_with([*balls, (c, 1e-4)])
     ok, why, _, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
     assert not ok and "ball 501 violated" in why
+
+
+# a motion whose KCI dips in the middle (0.354 at the start, 0.120 at t = 1.98 s, 0.407 at
+# the goal): the KCI bound is then tested between samples, away from the ends
+DIP_START, DIP_GOAL = np.array([0.939, 0.2691, -0.8432]), np.array([-0.851, -0.0749, -0.8974])
+
+
+def dip_scenario(min_kci=None, **kw):
+    s, g = robot.ik(DIP_START), robot.ik(DIP_GOAL)
+    return Scenario(s, g, 4.0, 1.0, options=PlannerOptions(fk="exact", min_kci=min_kci, **kw))
+
+
+def test_verification_finds_an_interior_kci_dip():
+    from scipy.optimize import minimize_scalar
+
+    s0 = dip_scenario()
+    tr = JointTrajectory(s0.start, s0.goal, 4.0)
+    t = np.linspace(0, 4, 4001)
+    poses = robot.fk_path(tr.at(t), robot.fk(s0.start)[0])
+    kci = robot.kci(poses)
+    i = int(np.argmin(kci))
+    assert 500 < i < 3500  # an interior minimum
+    res = minimize_scalar(lambda x: float(robot.kci(robot.fk(tr.at(x), near=poses[i]))),
+                          bounds=(t[i - 1], t[i + 1]), method="bounded",
+                          options={"xatol": 1e-12})
+    for rate in (0.5, 100.0):
+        ok, why, _, _ = verify(dip_scenario(res.fun + 1e-9, rate=rate), tr)
+        assert not ok and "KCI" in why
+        ok, why, _, _ = verify(dip_scenario(res.fun - 1e-5, rate=rate), tr)
+        assert ok, why
+
+
+def test_the_planner_detours_around_a_kci_dip():
+    s = dip_scenario(0.15).validate()
+    r = plan(s)
+    assert r.initial_conflicts and r.initial_conflicts[0].startswith("KCI below 0.15")
+    assert r.success, r.reason
+    assert r.stats["min_kci"] >= 0.15
+
+
+def test_the_first_grid_moves_the_joints_by_at_most_the_joint_step():
+    from spmkit.planner.verification import JOINT_STEP, dense_check
+
+    s = Scenario.from_file(PAPER).with_options(fk="exact")
+    for traj in (JointTrajectory(s.start, s.goal, s.duration), plan(s).trajectory):
+        check = dense_check(s.with_options(min_kci=None), traj)
+        steps = np.linalg.norm(np.diff(check.theta, axis=0), axis=1)
+        assert steps.max() <= JOINT_STEP
+        assert check.times[0] == 0.0 and check.times[-1] == s.duration
+
+
+def test_a_ball_that_touches_the_path_cannot_be_certified():
+    # the ball's surface 1e-13 rad from the path at one sample: no finite sampling proves
+    # the margin, so the plan is refused (not passed on a guess)
+    t_touch = 2.0
+    p = straight_pose(t_touch)
+    side = np.cross(straight_pose(t_touch + 1e-3) - straight_pose(t_touch - 1e-3), [0, 0, 1.0])
+    side /= np.linalg.norm(side)
+    c = p + 0.01 * side
+    radius = float(ball_distance(p, Ball(tuple(c), 0.0), "euler")) - 1e-13
+    s = scenario_with([(c, radius)])
+    ok, why, checks, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
+    assert not ok and ("cannot certify" in why or "violated" in why)
+    assert checks["passed"] is False
