@@ -554,3 +554,93 @@ def test_a_ball_that_touches_the_path_cannot_be_certified():
     ok, why, checks, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
     assert not ok and ("cannot certify" in why or "violated" in why)
     assert checks["passed"] is False
+
+
+# ------------------------------------------------------------------ every scenario message
+LIMITS = "\n[limits]\nmax_velocity = 0.5\nmax_acceleration = 1.0\nmax_jerk = 5.0\n"
+NO_DURATION = BASE_SCENARIO.replace("duration = 4.0\n", "")
+ON_PATH = straight_pose(2.0).tolist()
+
+
+@pytest.mark.parametrize("text, expected", [
+    ('units = "kelvin"\n' + BASE_SCENARIO, "units: must be one of 'rad', 'deg', got 'kelvin'"),
+    (BASE_SCENARIO + "\n[robot]\nbogus = 1\n", "robot.bogus: unknown key"),
+    (BASE_SCENARIO + '\n[robot]\nmodel = "x"\n', "robot.model: must be one of 'agile-eye'"),
+    ('name = "n"\n', "motion: is missing"),
+    (BASE_SCENARIO + LIMITS, "limits: give either motion.duration or [limits], not both"),
+    (NO_DURATION + LIMITS.replace("max_jerk = 5.0\n", ""), "limits.max_jerk: is missing"),
+    (NO_DURATION + LIMITS + "bogus = 1\n", "limits.bogus: unknown key"),
+    (BASE_SCENARIO + "\n[[obstacles]]\ncenter = [0, 0, 0]\n", "obstacles[0].radius: is missing"),
+    (BASE_SCENARIO + "\n[[obstacles]]\ncenter = [0, 0, 0]\nradius = 0.1\nname = 5\n",
+     "obstacles[0].name: must be a string"),
+    (BASE_SCENARIO + '\n[[obstacles]]\ncenter = [0, 0, 0]\nradius = "x"\n',
+     "obstacles[0].radius: must be a number, got 'x'"),
+    (BASE_SCENARIO + '\n[[obstacles]]\ncenter = [0, "y", 0]\nradius = 0.1\n',
+     "obstacles[0].center[1]: must be a number, got 'y'"),
+    (BASE_SCENARIO + "\n[[singular_points]]\ncenter = [0, 0, 0]\n",
+     "singular_points[0].radius: is missing"),
+    (BASE_SCENARIO + "\n[planner]\nmin_kci = -0.1\n", "planner.min_kci: must be >= 0, got -0.1"),
+    (BASE_SCENARIO + "\n[planner]\nmin_kci = 1.5\n", "planner.min_kci: must be < 1, got 1.5"),
+    (BASE_SCENARIO + "\n[planner]\nclearance = -1.0\n",
+     "planner.clearance: must be >= 0, got -1.0"),
+    (BASE_SCENARIO + "\n[planner]\nkci_length_tolerance = -1.0\n",
+     "planner.kci_length_tolerance: must be >= 0, got -1.0"),
+    (BASE_SCENARIO + "\n[planner]\nmax_iterations = 0\n",
+     "planner.max_iterations: must be an integer >= 1, got 0"),
+    (BASE_SCENARIO + "\n[planner]\nmax_backtracks = -1\n",
+     "planner.max_backtracks: must be an integer >= 0, got -1"),
+    (BASE_SCENARIO + "\n[planner]\namplitudes = []\n",
+     "planner.amplitudes: must be a non-empty list of numbers"),
+    (BASE_SCENARIO + '\n[planner]\namplitudes = [1.0, "x"]\n',
+     "planner.amplitudes[1]: must be a number, got 'x'"),
+    (BASE_SCENARIO + "\n[planner]\nrate = true\n", "planner.rate: must be a number, got True"),
+    (BASE_SCENARIO.replace("start = [1.3206", "start = [1000.5"),
+     "motion.start[0]: must be within +-1000 rad, got 1000.5 rad"),
+    (BASE_SCENARIO + f"\n[[obstacles]]\ncenter = {robot.fk(GOAL)[0].tolist()}\nradius = 0.05\n",
+     "motion.goal: the pose lies inside obstacles[0]"),
+    (BASE_SCENARIO + f"\n[[singular_points]]\ncenter = {robot.fk(START)[0].tolist()}\n"
+     "radius = 0.05\n", "motion.start: the pose lies inside singular_points[0]"),
+    ('name = 3\n' + BASE_SCENARIO, "name: must be a string"),
+])
+def test_every_scenario_mistake_names_its_field(tmp_path, text, expected):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    with pytest.raises(ScenarioError) as err:
+        Scenario.from_file(p)
+    assert f"{p}: {expected}" in str(err.value)
+
+
+def test_the_scenario_keeps_what_the_file_says(tmp_path):
+    pose = robot.fk(START)[0]
+    text = (f'name = "my <name>"\ndescription = "d"\n[robot]\nworking_mode = 5\n'
+            + BASE_SCENARIO.replace("start = [1.3206, -0.0337, -1.1890]",
+                                    f"start_pose = {pose.tolist()}")
+            + "\n[planner]\nmax_backtracks = 0\nmin_kci = 0.0\nkci_length_tolerance = 0.0\n"
+            f"\n[[singular_points]]\ncenter = {ON_PATH}\nradius = 0.01\n")
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    s = Scenario.from_file(p)
+    assert s.name == "my <name>" and s.description == "d" and s.working_mode == 5
+    np.testing.assert_allclose(s.start, robot.ik(pose, 5), atol=1e-12)  # the mode's joints
+    assert s.options.max_backtracks == 0 and s.options.min_kci == 0.0
+    assert s.singular_points[0].kind == "singular point"
+    assert s.singular_points[0].label == "singular point 1"
+    # an angle of exactly the limit is accepted
+    Scenario.from_file(_write(tmp_path, BASE_SCENARIO.replace("goal = [1.3461",
+                                                              "goal = [1000.0")))
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "t.toml"
+    p.write_text(text)
+    return p
+
+
+def test_planner_option_messages_say_the_bound():
+    with pytest.raises(ScenarioError, match=r"planner.rate: must be a finite number > 0"):
+        PlannerOptions(rate=0.0)
+    with pytest.raises(ScenarioError, match=r"planner.kci_length_tolerance: must be a finite "
+                                            r"number >= 0"):
+        PlannerOptions(kci_length_tolerance=-1e-3)
+    assert PlannerOptions(kci_length_tolerance=0.0).kci_length_tolerance == 0.0
+    assert PlannerOptions(min_kci=0.0).min_kci == 0.0
