@@ -612,7 +612,7 @@ def test_every_scenario_mistake_names_its_field(tmp_path, text, expected):
 
 def test_the_scenario_keeps_what_the_file_says(tmp_path):
     pose = robot.fk(START)[0]
-    text = (f'name = "my <name>"\ndescription = "d"\n[robot]\nworking_mode = 5\n'
+    text = ('name = "my <name>"\ndescription = "d"\n[robot]\nworking_mode = 5\n'
             + BASE_SCENARIO.replace("start = [1.3206, -0.0337, -1.1890]",
                                     f"start_pose = {pose.tolist()}")
             + "\n[planner]\nmax_backtracks = 0\nmin_kci = 0.0\nkci_length_tolerance = 0.0\n"
