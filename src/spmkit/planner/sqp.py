@@ -43,14 +43,13 @@ from ..rotations import wrap_angle
 from ..trajectory.joint import Detour, JointTrajectory
 from ..trajectory.profiles import avoidance_term
 from .conflicts import Conflict, PathEvaluator
-from .verification import dense_check
+from .verification import BLOCK_ELEMENTS, dense_check
 
 __all__ = ["DetourSolution", "detour_candidates", "detour_objective", "place_window",
            "plane_grid", "preference_order"]
 
 Array = NDArray[np.float64]
 SAFETY = 2e-3  # rad (and KCI units): extra margin at planning samples, for between-sample motion
-_BLOCK_ELEMENTS = 4_000_000  # margins (candidates x samples x balls) evaluated at once
 
 
 @dataclass(frozen=True)
@@ -289,10 +288,10 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         """For deflections (C, 3): constraint values (C, M), length, mean KCI, min margin.
 
         In blocks of candidates whose (samples x balls) margins hold at most
-        ``_BLOCK_ELEMENTS`` values, so the memory does not grow with the clutter.
+        ``BLOCK_ELEMENTS`` values, so the memory does not grow with the clutter.
         """
         per = len(wt) * max(len(s.balls), 1)
-        step = max(1, _BLOCK_ELEMENTS // per)
+        step = max(1, BLOCK_ELEMENTS // per)
         if len(deflections) <= step:
             return measure_block(deflections)
         parts = [measure_block(deflections[i:i + step])

@@ -71,7 +71,8 @@ KCI_SLOPE_FACTOR = 2.0  # safety factor on the sampled KCI slope
 MAX_ROUNDS = 60  # bisection rounds
 MIN_INTERVAL = 1e-9  # s: an interval this short that is still not certified fails
 MAX_VERIFY_SAMPLES = 2_000_000
-_BLOCK_ELEMENTS = 4_000_000  # (samples x balls) margins measured at once on the first grid
+#: Most margins (values) measured at once, by this check and by the detour screen.
+BLOCK_ELEMENTS = 4_000_000
 
 
 @dataclass
@@ -128,9 +129,6 @@ def _margins(scenario: Scenario, poses: Array, balls: NDArray[np.int64] | None =
     return center_distances(poses, centers, o.distance) - radii - o.clearance
 
 
-
-
-
 def _evaluated(scenario: Scenario, t: Array, theta: Array, poses: Array) -> DenseCheck:
     """All balls' margins at the samples (no culling)."""
     n = len(scenario.balls)
@@ -154,7 +152,7 @@ def _culled(scenario: Scenario, t: Array, theta: Array, poses: Array) -> DenseCh
     chord = pose_distance(poses[:-1], poses[1:], scenario.options.distance)
     lowest, t_lowest = np.full(n, np.inf), np.zeros(n)
     near, columns, far_bound = [], [], np.inf
-    step = max(1, _BLOCK_ELEMENTS // len(t))
+    step = max(1, BLOCK_ELEMENTS // len(t))
     for lo in range(0, n, step):
         idx = np.arange(lo, min(lo + step, n))
         m = _margins(scenario, poses, idx)
