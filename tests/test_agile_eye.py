@@ -379,3 +379,18 @@ def test_fk_path_tracks_across_degenerate_samples():
     assert sub_bad[0] and not sub_bad.all()
     got2 = robot.fk_path(sub, robot.fk(sub[~sub_bad][0])[1], on_invalid="nan")
     assert np.isnan(got2[sub_bad]).all() and np.isfinite(got2[~sub_bad]).all()
+
+
+def test_ik_takes_one_working_mode_per_pose(rng):
+    e = rng.uniform(-0.5, 0.5, (2, 4, 3))
+    modes = np.array([0, 3, 5, 7])
+    out = robot.ik(e, modes)
+    for i in range(2):
+        for j, m in enumerate(modes):
+            np.testing.assert_allclose(out[i, j], robot.ik(e[i, j], int(m)), atol=1e-12)
+
+
+def test_a_folded_leg_is_named_in_the_ik_error():
+    with pytest.raises(SingularPoseError, match=r"a leg is folded \(v_i = \+-u_i\), the joint "
+                                                r"angle is undetermined"):
+        robot.ik(np.array([[0.1, 0.2, 0.3], [np.pi / 2, 0.4, 0.0]]))

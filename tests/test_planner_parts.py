@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.planner import sqp
+from spmkit.planner import verification as ver
 from spmkit.planner.conflicts import PathEvaluator, find_conflicts
 from spmkit.planner.scenario import Ball, PlannerOptions, center_distances
 from spmkit.rotations import wrap_angle
@@ -374,3 +376,291 @@ def test_the_grid_circles_start_along_the_offset_direction():
     angles = np.degrees(np.arctan2(first_circle[:, 1], first_circle[:, 0])) % 360
     np.testing.assert_allclose(angles, np.arange(24) * 15.0, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(first_circle, axis=1), 0.005)
+
+
+# ------------------------------------------------------------------ the dense check's branches
+
+
+def test_a_path_too_long_to_verify_is_refused_with_its_bound():
+    s = one_obstacle()
+    tr = JointTrajectory([0.0, 0.0, 0.0], [6000.0, 0.0, 0.0], 2.0)
+    check = ver.dense_check(s, tr)
+    bound = tr.speed_bound()
+    assert 2.0 * bound / ver.JOINT_STEP > ver.MAX_VERIFY_SAMPLES  # the premise
+    assert check.ok is False
+    assert check.reason == (f"the joint path (speed bound {bound:.3g} rad/s over 2 s) "
+                            "is too long to verify")
+    assert len(check.times) == 0
+
+
+def test_a_late_time_origin_does_not_lengthen_the_check():
+    s = one_obstacle(offset=0.2)
+    tr = JointTrajectory(START, GOAL, 4.0, t0=20_000.0)
+    check = ver.dense_check(s, tr)
+    assert check.ok, check.reason
+    assert check.times[0] == 20_000.0 and check.times[-1] == 20_004.0
+
+
+def test_refined_samples_lie_between_their_neighbours_on_the_exact_path():
+    s = one_obstacle(offset=0.042)  # a ball beside the path: refinement near it
+    tr = JointTrajectory(START, GOAL, 4.0)
+    check = ver.dense_check(s, tr)
+    assert check.ok and check.rounds > 0
+    assert np.all(np.diff(check.times) > 0)
+    np.testing.assert_allclose(check.theta, tr.at(check.times), atol=1e-12)
+    np.testing.assert_allclose(check.poses, robot.fk_path(check.theta, robot.fk(START)[0]),
+                               atol=1e-9)
+    # the margins kept are the near balls' exact margins at every sample
+    m = center_distances(check.poses, s.ball_centers[check.near], "euler") - s.ball_radii[
+        check.near]
+    np.testing.assert_allclose(check.margins, m, atol=1e-12)
+
+
+def test_the_bisection_stops_after_max_rounds(monkeypatch):
+    monkeypatch.setattr(ver, "MAX_ROUNDS", 1)
+    s = one_obstacle(offset=0.042)
+    check = ver.dense_check(s, JointTrajectory(START, GOAL, 4.0))
+    assert check.ok is False and check.rounds == 1
+    assert check.reason.startswith("cannot certify the path near t = ")
+
+
+def test_too_many_refined_samples_are_refused(monkeypatch):
+    s = one_obstacle(offset=0.042)
+    tr = JointTrajectory(START, GOAL, 4.0)
+    first = len(ver.dense_check(s, tr).times)
+    n0 = int(np.ceil(4.0 * tr.speed_bound() / ver.JOINT_STEP)) + 1
+    assert first > n0  # the premise: refinement was needed
+    monkeypatch.setattr(ver, "MAX_VERIFY_SAMPLES", n0)
+    check = ver.dense_check(s, tr)
+    assert check.ok is False
+    assert check.reason == "too many samples needed to certify the path"
+
+
+def test_a_degenerate_refined_sample_is_reported_with_its_time(monkeypatch):
+    s = one_obstacle(offset=0.042)
+    tr = JointTrajectory(START, GOAL, 4.0)
+    fk = type(s.robot).fk
+    seen = {}
+
+    def nan_fk(self, theta, *a, near=None, **kw):
+        out = fk(self, theta, *a, near=near, **kw)
+        if near is not None and "t" not in seen:
+            out = np.array(out)
+            out[1] = np.nan
+            seen["t"] = theta[1]
+        return out
+
+    monkeypatch.setattr(type(s.robot), "fk", nan_fk)
+    check = ver.dense_check(s, tr)
+    assert check.ok is False
+    t_bad = check.reason.removeprefix("the forward kinematics is degenerate at t = ")
+    t_bad = float(t_bad.removesuffix(" s"))
+    np.testing.assert_allclose(tr.at(t_bad), seen["t"], atol=1e-5)
+
+
+def test_without_balls_a_sample_has_no_margins():
+    s = Scenario(START, GOAL, 4.0, 1.0, options=PlannerOptions(fk="exact")).validate()
+    check = ver.sampled(s, JointTrajectory(START, GOAL, 4.0), np.linspace(0, 4, 9))
+    assert check.margins.shape == (9, 0)
+
+
+def test_far_balls_are_culled_in_blocks_and_near_ones_kept(monkeypatch):
+    tr = JointTrajectory(START, GOAL, 4.0)
+    path = robot.fk_path(tr.at(np.linspace(0, 4, 9)), robot.fk(START)[0])
+    near = [Ball(tuple(p + [0.0, 0.0, 0.06]), 0.03, f"near {k}") for k, p in enumerate(path)]
+    far = [Ball(tuple(p + [0.0, 0.0, 1.5]), 0.01, f"far {k}") for k, p in enumerate(path)]
+    balls = tuple(b for pair in zip(near, far, strict=True) for b in pair)  # interleaved
+    s = Scenario(START, GOAL, 4.0, 1.0, obstacles=balls,
+                 options=PlannerOptions(fk="exact")).validate()
+    monkeypatch.setattr(ver, "BLOCK_ELEMENTS", 3 * 1000)  # a few balls per block
+    check = ver.dense_check(s, tr)
+    assert check.ok, check.reason
+    assert sorted(check.near.tolist()) == list(range(0, 18, 2))  # the near ones, once each
+    # every ball's lowest margin against an independent dense sampling
+    t = np.linspace(0, 4, 40_001)
+    poses = robot.fk_path(tr.at(t), robot.fk(START)[0])
+    m = center_distances(poses, s.ball_centers, "euler") - s.ball_radii
+    true_min = m.min(axis=0)
+    # a sampled minimum: never below the true one, and within one certified step of it
+    assert np.all(check.lowest >= true_min - 1e-9)
+    assert np.all(check.lowest <= true_min + ver.POSE_STEP)
+    assert 0 < check.certified_margin <= true_min.min()
+
+
+def test_two_failures_are_both_reported():
+    s = one_obstacle()
+    ok, why, checks, _ = ver.verify(s, JointTrajectory(START + 1e-6, GOAL, 4.0))
+    assert not ok and checks["passed"] is False
+    assert why.startswith("verification: ball violated by ")
+    assert "; endpoints off by 1e-06 rad" in why
+
+
+def test_geodesic_verification_measures_geodesic_margins():
+    s = one_obstacle(offset=0.07, distance="geodesic")
+    check = ver.dense_check(s, JointTrajectory(START, GOAL, 4.0))
+    assert check.ok, check.reason
+    r = Rotation.from_euler("ZYX", check.poses)
+    c = Rotation.from_euler("ZYX", np.array(s.balls[0].center))
+    d = (r.inv() * c).magnitude()
+    np.testing.assert_allclose(check.margins[:, 0], d - s.balls[0].radius, atol=1e-9)
+
+
+class _Fixed:
+    """An evaluator whose poses, margins and KCI are given (find_conflicts' inputs)."""
+
+    def __init__(self, poses, margins, kci, min_kci=None):
+        self.scenario = one_obstacle(min_kci=min_kci)
+        self._p, self._m, self._k = np.asarray(poses), np.asarray(margins), np.asarray(kci)
+
+    def poses(self, theta):
+        return self._p
+
+    def margins(self, poses):
+        return self._m
+
+    def kci(self, poses):
+        return self._k
+
+
+def test_a_conflict_is_located_at_its_deepest_sample():
+    t = np.arange(8.0)
+    m = np.array([[0.1], [-0.01], [-0.03], [-0.05], [-0.02], [0.1], [0.1], [0.1]])
+    (c,) = find_conflicts(_Fixed(np.zeros((8, 3)), m, np.ones(8)), t, np.zeros((8, 3)))
+    assert (c.t_start, c.t_end, c.t_worst, c.ball, c.depth) == (1.0, 4.0, 3.0, 0, -0.05)
+    assert not c.singular
+
+
+def test_a_singular_run_is_its_own_kind_of_conflict():
+    t = np.arange(6.0)
+    poses = np.zeros((6, 3))
+    poses[3:5] = np.nan
+    m = np.full((6, 1), 0.1)
+    m[3:5] = -np.inf
+    (c,) = find_conflicts(_Fixed(poses, m, np.ones(6), min_kci=0.03), t, np.zeros((6, 3)))
+    assert (c.t_start, c.t_end, c.t_worst, c.ball, c.depth, c.singular) == (
+        3.0, 4.0, 3.0, None, -np.inf, True)
+    assert "a singularity" in c.describe(one_obstacle())
+
+
+def test_a_kci_run_is_located_at_its_lowest_kci():
+    t = np.arange(6.0)
+    kci = np.array([0.5, 0.02, 0.01, 0.025, 0.5, 0.5])
+    (c,) = find_conflicts(_Fixed(np.zeros((6, 3)), np.full((6, 1), 0.1), kci, min_kci=0.03),
+                          t, np.zeros((6, 3)))
+    assert (c.t_start, c.t_end, c.t_worst, c.ball) == (1.0, 3.0, 2.0, None)
+    assert c.depth == pytest.approx(-0.02, abs=1e-15)
+
+
+class _Net:
+    """A network stand-in: answers with its working mode, records nothing else."""
+
+    def __init__(self, metadata):
+        self.metadata = metadata
+
+    def predict(self, theta, working_mode):
+        return np.full(np.shape(theta), float(working_mode))
+
+
+def test_the_raw_network_without_accuracy_metadata_adds_no_margin():
+    s = one_obstacle()
+    ev = PathEvaluator(s, "network", model=_Net({}))
+    assert ev.extra_margin == 0.0
+    ev = PathEvaluator(s, "network", model=_Net({"accuracy": {"network": {"0": {
+        "geodesic_deg": {"p99": 0.5}}}}}))
+    assert ev.extra_margin == pytest.approx(np.deg2rad(0.5), rel=1e-15)
+
+
+def test_the_raw_network_answers_in_the_scenarios_working_mode():
+    s = one_obstacle()
+    s = Scenario(s.start, s.goal, s.duration, s.avoidance_duration, obstacles=s.obstacles,
+                 working_mode=3, options=s.options)
+    out = PathEvaluator(s, "network", model=_Net({})).poses(np.zeros((4, 3)))
+    np.testing.assert_array_equal(out, np.full((4, 3), 3.0))
+
+
+# ------------------------------------------------------------------ the screen's bookkeeping
+def test_a_small_conflict_is_solved_at_the_smallest_amplitude():
+    s = one_obstacle(radius=0.01, amplitudes=(10.0, 20.0, 50.0))
+    _, sol = first_detour(s)
+    assert sol.detour.amplitude == 10.0
+    assert sol.tried[0][0] == 10.0 and sol.tried[0][1] >= 1
+    assert np.abs(sol.detour.weights).max() <= s.options.weight_bound()
+
+
+def test_what_was_tried_lists_each_amplitude_in_turn():
+    s = one_obstacle(radius=0.08, amplitudes=(0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0))
+    _, sol = first_detour(s)
+    L = [t[0] for t in sol.tried]
+    assert L == [0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0][:len(L)] and len(L) > 1
+    assert all(t[1:] == (0, 0) for t in sol.tried[:-1])  # nothing reachable below
+    assert sol.tried[-1][1] >= 1 and sol.tried[-1][2] >= sol.tried[-1][1]
+    assert sol.detour.amplitude == L[-1]
+
+
+def test_the_evaluations_count_every_deflection_measured(monkeypatch):
+    s = one_obstacle()
+    counted = []
+    poses = PathEvaluator.poses
+
+    def counting(self, theta, first_pose=None):
+        if np.ndim(theta) == 3:
+            counted.append(len(theta))
+        return poses(self, theta, first_pose)
+
+    monkeypatch.setattr(PathEvaluator, "poses", counting)
+    _, sol = first_detour(s)
+    assert sol.evaluations == sum(counted) > 481
+
+
+def test_an_infeasible_sqp_answer_is_refused(monkeypatch):
+    s = one_obstacle(kci_length_tolerance=0.0)
+
+    class Answer:
+        def __init__(self, x):
+            self.x = np.asarray(x, float)
+
+    def to_the_plane_origin(fun, x0, constraints, **kw):
+        # the plane's point nearest to no deflection: the closest approach at the ball's centre
+        plane = next(c["fun"] for c in constraints if c["type"] == "eq")
+        grad = np.array([plane(h) - plane(-h) for h in 1e-6 * np.eye(3)]) / 2e-6
+        return Answer(-plane(np.zeros(3)) * grad / (grad @ grad))
+
+    monkeypatch.setattr(sqp, "minimize", to_the_plane_origin)
+    _, sol = first_detour(s)
+    assert sol.tried[-1][2] == sol.tried[-1][1]  # only the grid points were kept
+
+
+def test_a_detour_that_fails_the_certified_check_is_not_accepted(monkeypatch):
+    from spmkit.planner.verification import DenseCheck
+
+    s = one_obstacle()
+    _, good = first_detour(s)
+    monkeypatch.setattr(sqp, "dense_check", lambda *a, **k: DenseCheck(False, "refused"))
+    ev = PathEvaluator(s)
+    traj = JointTrajectory(s.start, s.goal, s.duration)
+    times = traj.times(s.options.rate)
+    conflicts = find_conflicts(ev, times, traj.at(times))
+    assert next(sqp.detour_candidates(ev, traj, conflicts[0], s.options.rate, conflicts),
+                None) is None
+    t_c, ref, n = sqp._reference(ev, traj, conflicts[0], times, traj.at(times))
+    tried = sqp._solve_window(ev, traj, conflicts[0], s.options.rate,
+                              good.detour.start_time, good.detour.duration, t_c, ref, n, None)
+    assert isinstance(tried, list)
+    assert tried[-1] == (good.detour.amplitude, 0, 0)
+    assert tried[-2][0] == good.detour.amplitude and tried[-2][1] >= 1
+
+
+@pytest.mark.parametrize("edge", ["start", "end"])
+def test_a_window_with_an_edge_inside_the_ball_is_a_dead_end(edge):
+    s = one_obstacle(radius=0.04)
+    ev = PathEvaluator(s)
+    traj = JointTrajectory(s.start, s.goal, s.duration)
+    times = traj.times(s.options.rate)
+    (c,) = find_conflicts(ev, times, traj.at(times))
+    _, ref, n = sqp._reference(ev, traj, c, times, traj.at(times))
+    t0 = c.t_worst if edge == "start" else c.t_worst - 1.0  # that edge inside the ball
+    assert sqp._solve_window(ev, traj, c, s.options.rate, t0, 1.0, t0 + 0.5, ref, n,
+                             None) == []
+    # the window centred on the ball is searched
+    assert sqp._solve_window(ev, traj, c, s.options.rate, c.t_worst - 0.5, 1.0, c.t_worst,
+                             ref, n, None) != []

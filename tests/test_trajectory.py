@@ -363,3 +363,22 @@ def test_the_limits_report_refines_its_peaks_between_samples():
         coarse = np.abs(traj.at(t_coarse, k)).max(axis=0)
         assert np.all(np.abs(peak - truth) <= 0.2 * np.abs(coarse - truth) + 1e-6 * truth), k
         assert np.abs(coarse - truth).max() > 1e-3 * truth.max()  # there was something to do
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"start": [0.0, np.nan, 0.0]}, "start must be finite, got [0.0, nan, 0.0]"),
+    ({"start": "abc"}, "start must be 3 numbers, got 'abc'"),
+    ({"t0": np.nan}, "t0 must be finite"),
+    ({"detours": [Detour(0.2, 0.5, 1.0), Detour(1.0, 1.0, 1.0), Detour(1.5, 1.0, 1.0)]},
+     "detour windows overlap: [1, 2] and [1.5, 2.5] s"),
+])
+def test_trajectory_errors_name_the_argument(kwargs, message):
+    args = {"start": START, "goal": GOAL, "duration": 4.0, **kwargs}
+    with pytest.raises(TrajectoryError) as err:
+        JointTrajectory(**args)
+    assert message in str(err.value)
+
+
+def test_a_bad_sampling_rate_names_rate_hz():
+    with pytest.raises(TrajectoryError, match="rate_hz"):
+        JointTrajectory(START, GOAL, 4.0).times(0.0)
