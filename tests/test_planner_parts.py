@@ -515,7 +515,10 @@ class _Fixed:
     def poses(self, theta):
         return self._p
 
-    def margins(self, poses):
+    def near(self, poses, reach):
+        return np.arange(self._m.shape[1])
+
+    def margins(self, poses, balls=None):
         return self._m
 
     def kci(self, poses):

@@ -16,7 +16,7 @@ from ..trajectory.joint import JointTrajectory
 from .conflicts import Conflict, PathEvaluator, find_conflicts
 from .result import DetourReport, PlanResult
 from .scenario import Ball, PlannerOptions, Scenario
-from .sqp import DetourSolution, detour_candidates
+from .sqp import DetourSolution, cover_lengths, detour_candidates, free_time
 from .verification import measure_path, verify
 
 __all__ = ["Ball", "Conflict", "PlanResult", "PlannerOptions", "Scenario", "plan"]
@@ -91,6 +91,17 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
                       f"(windows of {t_star / 4:g} to {2 * t_star:g} s around it and "
                       f"around its cluster; tried L = {tried} with |weights| <= "
                       f"{o.weight_bound():g}; {backtracks} backtracks)")
+            span = conflict.t_end - conflict.t_start
+            if span > 0.9 * 2.0 * t_star:
+                free = free_time(traj, 0.5 * (conflict.t_start + conflict.t_end))
+                cover = cover_lengths(conflict, t_star, free)
+                reason += (f"; the conflict lasts {span:.3g} s, longer than windows of 2 T* = "
+                           f"{2 * t_star:g} s can clear"
+                           + (f" (windows covering it, up to {max(cover):.3g} s, were tried "
+                              "too)" if cover else
+                              f" (only {free:.3g} s around it are free of other windows)")
+                           + f"; the planner's 2 T* windows cover it from "
+                           f"motion.avoidance_duration >= {span / 1.8:.3g} s")
             break
         report = DetourReport(sol.detour.start_time, sol.detour.duration,
                               sol.detour.amplitude, tuple(sol.detour.weights.tolist()),

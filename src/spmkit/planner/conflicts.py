@@ -79,13 +79,32 @@ class PathEvaluator:
             return self.model.solve(theta, s.working_mode, on_invalid="nan")
         return self.model.predict(theta, s.working_mode)
 
-    def margins(self, poses: Array) -> Array:
-        """Clearance margins (N, n_balls): distance - radius - clearance (rad); < 0 violates."""
-        o = self.scenario.options
-        if not len(self.radii):
+    @property
+    def pad(self) -> float:
+        """What a margin subtracts besides the radius: clearance + the raw network's error."""
+        return self.scenario.options.clearance + self.extra_margin
+
+    def near(self, poses: Array, reach: float) -> NDArray[np.intp]:
+        """The balls (indices) whose margin may be ``< reach`` at one of ``poses`` (..., 3).
+
+        Every ball left out has a margin ``>= reach`` at every finite pose (see
+        :class:`~spmkit.planner.balls.BallIndex`).
+        """
+        return self.scenario.ball_index.near(poses, reach + self.pad)
+
+    def margins(self, poses: Array, balls: NDArray[np.intp] | None = None) -> Array:
+        """Clearance margins (N, k): distance - radius - clearance (rad); < 0 violates.
+
+        ``balls`` (k,) selects the balls (indices into ``scenario.balls``; default:
+        all). A pose without FK (NaN) has margin -inf.
+        """
+        centers, radii = self.centers, self.radii
+        if balls is not None:
+            centers, radii = centers[balls], radii[balls]
+        if not len(radii):
             return np.empty((len(poses), 0))
-        dist = center_distances(poses, self.centers, o.distance)  # all balls at once
-        out = dist - self.radii - o.clearance - self.extra_margin
+        dist = center_distances(poses, centers, self.scenario.options.distance)
+        out = dist - radii - self.pad
         return np.where(np.isfinite(out), out, -np.inf)
 
     def kci(self, poses: Array) -> Array:
@@ -99,7 +118,8 @@ class PathEvaluator:
 def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list[Conflict]:
     """Conflicts of a sampled path, in time order."""
     poses = evaluator.poses(theta)
-    margins = evaluator.margins(poses)
+    near = evaluator.near(poses, 0.0)  # the balls that can be violated; the others cannot
+    margins = evaluator.margins(poses, near)
     min_kci = evaluator.scenario.options.min_kci
     kci_margin = (evaluator.kci(poses) - min_kci if min_kci is not None
                   else np.full(len(times), np.inf))
@@ -123,7 +143,7 @@ def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list
         elif worst_ball is not None and ball_min[worst_ball] < 0 and (
                 min_kci is None or ball_min[worst_ball] <= kci_margin[seg].min()):
             i = k + int(np.argmin(margins[seg, worst_ball]))
-            conflicts.append(Conflict(times[k], times[j], times[i], worst_ball,
+            conflicts.append(Conflict(times[k], times[j], times[i], int(near[worst_ball]),
                                       float(ball_min[worst_ball])))
         else:
             i = k + int(np.argmin(kci_margin[seg]))

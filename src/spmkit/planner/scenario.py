@@ -47,6 +47,7 @@ from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
 from ..rotations import wrap_angle
 from ..trajectory.joint import minimum_duration
+from .balls import BallIndex
 
 __all__ = ["Ball", "PlannerOptions", "Scenario", "ball_distance", "center_distances",
            "pose_distance"]
@@ -68,6 +69,7 @@ MAX_SAMPLE_BALLS = 50_000_000
 EXPORT_RATE = 100.0
 #: Largest |angle| (rad) accepted for joint angles and poses of a scenario.
 MAX_ANGLE = 1000.0
+_TWO_PI = 2.0 * np.pi
 
 #: The robot models a scenario may name (those of :data:`spmkit.robots.MODELS` that the
 #: planner supports).
@@ -210,6 +212,11 @@ class Scenario:
         out.setflags(write=False)
         return out
 
+    @cached_property
+    def ball_index(self) -> BallIndex:
+        """A k-d tree over :attr:`balls` in the options' distance metric (see :mod:`.balls`)."""
+        return BallIndex(self.ball_centers, self.ball_radii, self.options.distance)
+
     def with_options(self, **changes: Any) -> Scenario:
         return replace(self, options=replace(self.options, **changes))
 
@@ -303,7 +310,8 @@ def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Ar
     p = np.asarray(poses, dtype=np.float64)[..., None, :]
     c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
     if metric == "euler":
-        diff = wrap_angle(p - c)
+        diff = p - c
+        diff -= _TWO_PI * np.round(diff * (1.0 / _TWO_PI))  # in [-pi, pi]: |.| as wrap_angle's
         return np.sqrt(np.einsum("...i,...i->...", diff, diff))
     from ..rotations import geodesic_distance
 

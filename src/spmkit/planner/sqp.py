@@ -43,13 +43,21 @@ from ..rotations import wrap_angle
 from ..trajectory.joint import Detour, JointTrajectory
 from ..trajectory.profiles import avoidance_term
 from .conflicts import Conflict, PathEvaluator
+from .scenario import MAX_WINDOW_SAMPLES
 from .verification import BLOCK_ELEMENTS, dense_check
 
-__all__ = ["DetourSolution", "detour_candidates", "detour_objective", "place_window",
-           "plane_grid", "preference_order"]
+__all__ = ["DetourSolution", "cover_lengths", "detour_candidates", "detour_objective",
+           "free_time", "place_window", "plane_grid", "preference_order"]
 
 Array = NDArray[np.float64]
 SAFETY = 2e-3  # rad (and KCI units): extra margin at planning samples, for between-sample motion
+#: rad: the screen measures the balls within this margin of a candidate path exactly; the
+#: farther ones cannot change a constraint below SCREEN_REACH - SAFETY
+SCREEN_REACH = 0.1
+#: the screen's first pass measures every candidate at every COARSE_STEP-th window sample
+COARSE_STEP = 4
+#: windows for a conflict longer than 0.9 x 2 T*: these multiples of its length
+COVER_FACTORS = (2.0, 3.0, 4.0)
 
 
 @dataclass(frozen=True)
@@ -60,7 +68,7 @@ class DetourSolution:
     conflict: Conflict
     length: float  # objective value (rad)
     mean_kci: float  # over the window samples
-    min_margin: float
+    min_margin: float  # over the balls within SCREEN_REACH of the window (inf if none)
     tried: tuple[tuple[float, int, int], ...]  # (L, starts run, feasible solutions)
     evaluations: int
 
@@ -92,6 +100,19 @@ def place_window(conflict_time: float, length: float, traj: JointTrajectory) -> 
     return best[1], length
 
 
+def free_time(traj: JointTrajectory, t: float) -> float:
+    """Length (s) of the interval around ``t`` free of ``traj``'s detour windows."""
+    lo, hi = traj.t0, traj.end_time
+    for d in traj.detours:
+        if d.end_time <= t:
+            lo = max(lo, d.end_time)
+        elif d.start_time >= t:
+            hi = min(hi, d.start_time)
+        else:
+            return 0.0
+    return max(hi - lo, 0.0)
+
+
 def _reference(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
                times: Array, theta: Array) -> tuple[float, Array, Array]:
     """(t_c, theta_ref, n): closest approach time, conflict position and path tangent."""
@@ -119,7 +140,7 @@ def _reference(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Confli
 
 
 def _placements(conflict: Conflict, conflicts: Sequence[Conflict], t_c: float,
-                t_star: float) -> list[tuple[float, float]]:
+                t_star: float, free: float = np.inf) -> list[tuple[float, float]]:
     """Candidate windows (centre, length) for ``conflict``, in the order they are tried.
 
     1. T* centred on the closest approach (the paper), then shifted by -T*/4, +T*/4;
@@ -127,7 +148,11 @@ def _placements(conflict: Conflict, conflicts: Sequence[Conflict], t_c: float,
        (their span at most 0.9 T*), so one hump clears them together;
     3. the same with T*/2 and T*/4 (conflicts taken one at a time);
     4. 1.5 T* and 2 T* on the clusters they can cover (the last resort: a wider
-       hump for balls crowded closer than one T* window can clear).
+       hump for balls crowded closer than one T* window can clear);
+    5. a conflict longer than ``0.9 x 2 T*`` (a slow motion through a ball): windows
+       of ``COVER_FACTORS`` times its length centred on it, then the whole free
+       time around it (``free``, s: between its neighbouring windows), each also on
+       the clusters it covers.
     """
     later = sorted({c.t_end for c in conflicts if c.t_start >= conflict.t_start - 1e-12}
                    | {conflict.t_end})
@@ -144,7 +169,25 @@ def _placements(conflict: Conflict, conflicts: Sequence[Conflict], t_c: float,
             out += clusters(length)
     for factor in (1.5, 2.0):
         out += clusters(t_star * factor) + [(t_c, t_star * factor)]
+    centre = 0.5 * (conflict.t_start + conflict.t_end)
+    for length in cover_lengths(conflict, t_star, free):
+        out += [(centre, length)] + clusters(length)
     return out
+
+
+def cover_lengths(conflict: Conflict, t_star: float, free: float) -> list[float]:
+    """Window lengths (s) tried to cover a conflict longer than ``0.9 x 2 T*`` ([] if shorter).
+
+    ``COVER_FACTORS`` times its length that fit in ``free`` (s, the time around it
+    free of other windows), then ``free`` itself if the longest of them does not.
+    """
+    span = conflict.t_end - conflict.t_start
+    if not span > 0.9 * 2.0 * t_star:
+        return []
+    lengths = [f * span for f in COVER_FACTORS if f * span <= free + 1e-9]
+    if span < free < COVER_FACTORS[-1] * span - 1e-9:
+        lengths.append(free)  # the longest do not fit: the whole free time around it
+    return lengths
 
 
 def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
@@ -161,7 +204,8 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
     t_c, ref, n = _reference(evaluator, traj, conflict, times, theta)
     poses = evaluator.poses(theta)  # the current path, tracked from the start
     seen: set[tuple[float, float]] = set()
-    for centre, length in _placements(conflict, conflicts, t_c, s.avoidance_duration):
+    free = free_time(traj, 0.5 * (conflict.t_start + conflict.t_end))
+    for centre, length in _placements(conflict, conflicts, t_c, s.avoidance_duration, free):
         try:
             t0, t_star = place_window(centre, length, traj)
         except ValueError:
@@ -254,7 +298,9 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     """
     s = evaluator.scenario
     o = s.options
-    wt = np.linspace(t0, t0 + t_star, max(int(np.ceil(t_star * rate)) + 1, 9))
+    # the planning rate, at most MAX_WINDOW_SAMPLES samples (a window covering a long conflict)
+    wt = np.linspace(t0, t0 + t_star,
+                     min(max(int(np.ceil(t_star * rate)) + 1, 9), MAX_WINDOW_SAMPLES))
     base = traj.at(wt)
     base_c = traj.at(t_c)
     shape = avoidance_term((wt - t0) / t_star)[:, None]  # S*(tau*) at the window samples
@@ -273,8 +319,13 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     # violation can never clear it (a dead end, refused at once). Inside, every sample
     # needs SAFETY of margin, except where the current path has less without violating
     # (near the edges S* cannot add any): there it must keep what it has.
+    # Only the balls within SAFETY of the current window path need less than SAFETY (the
+    # others need exactly SAFETY), and a ball farther than SCREEN_REACH from a candidate
+    # path enters its constraint as the cap SCREEN_REACH - SAFETY: the constraint is the
+    # exact one wherever it is below the cap, whatever the number of far balls.
     base_poses = evaluator.poses(base, first_pose)
-    base_margins = evaluator.margins(base_poses)  # (samples, balls)
+    base_near = evaluator.near(base_poses, SAFETY)
+    base_margins = evaluator.margins(base_poses, base_near)  # (samples, near balls)
     base_kci = evaluator.kci(base_poses) if min_kci is not None else np.ones(len(wt))
     edges = np.r_[base_margins[[0, -1]].ravel(), base_kci[[0, -1]] - (min_kci or 0.0)]
     if (edges < 0).any() or not np.isfinite(edges).all():
@@ -284,37 +335,51 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
                                    np.minimum(base_kci - min_kci, SAFETY))
                 if min_kci is not None else None)
 
-    def measure(deflections: Array) -> tuple[Array, Array, Array, Array]:
+    def measure(deflections: Array, rows: Array | None = None
+                ) -> tuple[Array, Array, Array, Array]:
         """For deflections (C, 3): constraint values (C, M), length, mean KCI, min margin.
 
-        In blocks of candidates whose (samples x balls) margins hold at most
-        ``BLOCK_ELEMENTS`` values, so the memory does not grow with the clutter.
+        ``rows`` selects window samples (default: all; the length is then that of the
+        selected samples' polyline). In blocks of candidates, and the margins in
+        blocks of at most ``BLOCK_ELEMENTS`` values, so the memory does not grow
+        with the clutter.
         """
-        per = len(wt) * max(len(s.balls), 1)
-        step = max(1, BLOCK_ELEMENTS // per)
+        step = max(1, BLOCK_ELEMENTS // len(wt))
         if len(deflections) <= step:
-            return measure_block(deflections)
-        parts = [measure_block(deflections[i:i + step])
+            return measure_block(deflections, rows)
+        parts = [measure_block(deflections[i:i + step], rows)
                  for i in range(0, len(deflections), step)]
         return tuple(np.concatenate(p) for p in zip(*parts, strict=True))  # type: ignore
 
-    def measure_block(deflections: Array) -> tuple[Array, Array, Array, Array]:
+    def measure_block(deflections: Array, rows: Array | None
+                      ) -> tuple[Array, Array, Array, Array]:
         nonlocal evaluations
         evaluations += len(deflections)
-        paths = base + shape * deflections[:, None, :]  # (C, N, 3)
+        r = slice(None) if rows is None else rows
+        paths = base[r] + shape[r] * deflections[:, None, :]  # (C, N, 3)
+        c, m = paths.shape[:2]
         poses = evaluator.poses(paths, first_pose)
-        margins = evaluator.margins(poses.reshape(-1, 3)).reshape(*paths.shape[:2], -1)
-        kci = evaluator.kci(poses.reshape(-1, 3)).reshape(paths.shape[:2])
-        blocks = [(margins - need_margin).min(axis=2) if margins.shape[2]
-                  else np.ones(paths.shape[:2])]
-        if need_kci is not None:
-            blocks.append(kci - need_kci)
+        near = evaluator.near(poses, SCREEN_REACH)
+        need = np.full((m, len(near)), SAFETY)
+        at = np.searchsorted(base_near, near)
+        hit = at < len(base_near)
+        hit[hit] = base_near[at[hit]] == near[hit]
+        need[:, hit] = need_margin[r][:, at[hit]]
+        cap = SCREEN_REACH - SAFETY
+        ball_c, low = np.full((c, m), cap), np.full(c, np.inf)
+        chunk = max(1, BLOCK_ELEMENTS // (m * max(len(near), 1)))
+        for i in range(0, c if len(near) else 0, chunk):
+            mg = evaluator.margins(poses[i:i + chunk].reshape(-1, 3), near).reshape(-1, m,
+                                                                                  len(near))
+            ball_c[i:i + chunk] = np.minimum((mg - need).min(axis=2), cap)
+            low[i:i + chunk] = mg.min(axis=(1, 2))
+        kci = evaluator.kci(poses.reshape(-1, 3)).reshape(c, m)
+        blocks = [ball_c] + ([kci - need_kci[r]] if need_kci is not None else [])
         # a sample without FK (a jump across a singularity, a failed refinement) violates
         has_fk = np.isfinite(poses).all(-1)
-        cons = np.concatenate([np.where(has_fk & np.isfinite(c), c, -10.0) for c in blocks],
+        cons = np.concatenate([np.where(has_fk & np.isfinite(b), b, -10.0) for b in blocks],
                               axis=1)
         length = detour_objective(o.objective, paths, base_c + shape_c * deflections, ref)
-        low = margins.min(axis=(1, 2)) if margins.shape[2] else np.full(len(paths), np.inf)
         return cons, length, kci.mean(axis=1), low
 
     def needed(deflections: Array) -> Array:
@@ -329,8 +394,15 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     cands = plane_grid(n, ref, base_c, shape_c)
     d0 = cands[0]
     reach = needed(cands)
-    cons, length, _, _ = measure(cands)
-    worst = cons.min(axis=1)
+    # coarse to fine: every candidate at every COARSE_STEP-th window sample (a violation
+    # there is one of the full window), then the candidates feasible there at every sample
+    coarse = np.unique(np.r_[np.arange(0, len(wt), COARSE_STEP), len(wt) - 1])
+    worst = measure(cands, coarse)[0].min(axis=1)
+    fine = np.flatnonzero(worst >= 0)
+    if len(fine):
+        worst[fine] = measure(cands[fine])[0].min(axis=1)
+    length = detour_objective(o.objective, base + shape * cands[:, None, :],
+                              base_c + shape_c * cands, ref)
 
     def sqp(d_start: Array, amplitude: float) -> Array | None:
         """SLSQP from a deflection at ``amplitude``: the feasible optimum, or None."""

@@ -71,6 +71,7 @@ KCI_SLOPE_FACTOR = 2.0  # safety factor on the sampled KCI slope
 MAX_ROUNDS = 60  # bisection rounds
 MIN_INTERVAL = 1e-9  # s: an interval this short that is still not certified fails
 MAX_VERIFY_SAMPLES = 2_000_000
+MAX_LISTED = 3  # violated balls named in a reason (the deepest); the others are counted
 #: Most margins (values) measured at once, by this check and by the detour screen.
 BLOCK_ELEMENTS = 4_000_000
 
@@ -142,22 +143,29 @@ def _evaluated(scenario: Scenario, t: Array, theta: Array, poses: Array) -> Dens
 def _culled(scenario: Scenario, t: Array, theta: Array, poses: Array) -> DenseCheck:
     """The first grid's check, keeping the margins of only the balls that need them.
 
-    A ball whose lower bound ``(m_a + m_b - ARC_FACTOR c) / 2`` over every
-    interval of the grid is at least ``ARC_FACTOR POSE_STEP`` keeps that margin
+    Every ball's smallest sampled margin comes from its nearest sample (a k-d
+    tree over the samples, :meth:`~spmkit.planner.balls.BallIndex.nearest`; the
+    distance itself is exact).  A ball's lower bound between samples,
+    ``(m_a + m_b - ARC_FACTOR c) / 2``, is at least ``lowest - ARC_FACTOR c_max / 2``;
+    a ball whose bound is at least ``ARC_FACTOR POSE_STEP`` keeps that margin
     everywhere on the path, so every refined interval (chord <= POSE_STEP) is
-    certified for it: it is dropped.  The balls are measured in blocks, so the
-    memory does not grow with the clutter.
+    certified for it: it is dropped.  The others are measured at every sample, in
+    blocks, so the memory does not grow with the clutter.
     """
-    n = len(scenario.balls)
-    chord = pose_distance(poses[:-1], poses[1:], scenario.options.distance)
-    lowest, t_lowest = np.full(n, np.inf), np.zeros(n)
-    near, columns, far_bound = [], [], np.inf
+    o = scenario.options
+    chord = pose_distance(poses[:-1], poses[1:], o.distance)
+    k, dist = scenario.ball_index.nearest(poses)
+    lowest = dist - scenario.ball_radii - o.clearance
+    t_lowest = t[k]
+    reach = lowest - 0.5 * ARC_FACTOR * (chord.max() if len(chord) else 0.0)
+    maybe = np.flatnonzero(~(reach >= ARC_FACTOR * POSE_STEP))
+    far = np.flatnonzero(reach >= ARC_FACTOR * POSE_STEP)
+    far_bound = float(reach[far].min()) if len(far) else np.inf
+    near, columns = [], []
     step = max(1, BLOCK_ELEMENTS // len(t))
-    for lo in range(0, n, step):
-        idx = np.arange(lo, min(lo + step, n))
+    for lo in range(0, len(maybe), step):
+        idx = maybe[lo:lo + step]
         m = _margins(scenario, poses, idx)
-        k = np.argmin(m, axis=0)
-        lowest[idx], t_lowest[idx] = m[k, np.arange(len(idx))], t[k]
         bound = 0.5 * (m[:-1] + m[1:] - ARC_FACTOR * chord[:, None]).min(axis=0)
         keep = bound < ARC_FACTOR * POSE_STEP
         near.append(idx[keep])
@@ -275,10 +283,14 @@ def _violation(scenario: Scenario, check: DenseCheck) -> str:
     parts = []
     if check.margins.shape[1]:
         worst = check.margins.min(axis=0)
-        for j in np.flatnonzero(worst < 0):
+        bad = np.flatnonzero(worst < 0)
+        bad = bad[np.argsort(worst[bad], kind="stable")]  # the deepest first
+        for j in bad[:MAX_LISTED]:
             k = int(np.argmin(check.margins[:, j]))
             parts.append(f"{scenario.balls[check.near[j]].label} violated by {-worst[j]:.3g} "
                          f"rad at t = {check.times[k]:.4f} s")
+        if len(bad) > MAX_LISTED:
+            parts.append(f"{len(bad) - MAX_LISTED} more balls violated")
     if o.min_kci is not None and (check.kci < o.min_kci).any():
         k = int(np.argmin(check.kci))
         parts.append(f"KCI {check.kci[k]:.4g} < min_kci {o.min_kci} at t = "
