@@ -117,8 +117,106 @@ def ompl_plan(s: Scenario, timeout: float = 2.0) -> dict:
             "c3": len(pts) <= 2}
 
 
-def ours(s: Scenario) -> dict:
-    r = plan(s)
+class Breakdown:
+    """Where the planner's time goes: exclusive phase times and FK/KCI time within them.
+
+    Phases (each excluding the phases nested in it): finding conflicts, the detour
+    screen, SLSQP, verification (the certified dense checks, of accepted windows
+    and of the whole plan); "other" is the rest of ``plan()``.  FK and KCI are the
+    time spent in the robot's forward kinematics and KCI across all phases.
+    """
+
+    PHASES = ("conflicts", "screen", "SLSQP", "verification", "other")
+
+    def __init__(self) -> None:
+        self.total = dict.fromkeys((*self.PHASES, "FK", "KCI"), 0.0)
+        self.stack: list[list] = []
+        self.depth = {"FK": 0, "KCI": 0}
+
+    def phase(self, fn, name):
+        def wrapped(*a, **k):
+            frame = [name, time.perf_counter(), 0.0]
+            self.stack.append(frame)
+            try:
+                return fn(*a, **k)
+            finally:
+                self.stack.pop()
+                dt = time.perf_counter() - frame[1]
+                self.total[name] += dt - frame[2]
+                if self.stack:
+                    self.stack[-1][2] += dt
+        return wrapped
+
+    def gen_phase(self, fn, name):  # a generator: time each resumption
+        def wrapped(*a, **k):
+            it = fn(*a, **k)
+            while True:
+                try:
+                    value = self.phase(lambda: next(it), name)()
+                except StopIteration:
+                    return
+                yield value
+        return wrapped
+
+    def counter(self, fn, name):
+        def wrapped(*a, **k):
+            self.depth[name] += 1
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.depth[name] -= 1
+                if not self.depth[name]:
+                    self.total[name] += time.perf_counter() - t0
+        return wrapped
+
+    def _patch(self, obj, name: str, wrap, category: str) -> None:
+        original = vars(obj)[name] if isinstance(obj, type) else getattr(obj, name)
+        self.saved.append((obj, name, original))
+        setattr(obj, name, wrap(original, category))
+
+    def install(self) -> None:
+        import spmkit.planner as planner
+        from spmkit.neural import NeuralFK
+        from spmkit.planner import sqp, verification
+        from spmkit.robots.base import SphericalManipulator
+
+        self.saved: list = []
+        self._patch(planner, "find_conflicts", self.phase, "conflicts")
+        self._patch(planner, "detour_candidates", self.gen_phase, "screen")
+        self._patch(sqp, "minimize", self.phase, "SLSQP")
+        for mod in (planner, sqp, verification):
+            for name in ("dense_check", "verify", "measure_path"):
+                if hasattr(mod, name):
+                    self._patch(mod, name, self.phase, "verification")
+        for cls in (type(robot), SphericalManipulator):
+            for name in ("fk", "fk_path"):
+                if name in vars(cls):
+                    self._patch(cls, name, self.counter, "FK")
+        self._patch(SphericalManipulator, "kci", self.counter, "KCI")
+        for name in ("solve", "predict"):
+            self._patch(NeuralFK, name, self.counter, "FK")
+        self.plan = self.phase(planner.plan, "other")
+
+    def uninstall(self) -> None:
+        for obj, name, original in reversed(self.saved):
+            setattr(obj, name, original)
+
+    def table(self, title: str) -> None:
+        total = sum(self.total[p] for p in self.PHASES)
+        print(f"\n### {title}\n")
+        print("| phase | time [s] | share |")
+        print("| --- | --- | --- |")
+        for p in self.PHASES:
+            print(f"| {p} | {self.total[p]:.3f} | {100 * self.total[p] / total:.0f} % |")
+        for p in ("FK", "KCI"):
+            print(f"| of which {p} (all phases) | {self.total[p]:.3f} | "
+                  f"{100 * self.total[p] / total:.0f} % |")
+        print(f"| total | {total:.3f} | 100 % |")
+
+
+def ours(s: Scenario, planner=plan) -> dict:
+    r = planner(s)
     out = {"success": r.success, "time": r.wall_time,
            "c3": r.verification.get("c3_continuous", False),
            "extended": r.backtracks > 0 or any(d.duration != s.avoidance_duration
@@ -139,18 +237,31 @@ def main() -> None:
     ou.setLogLevel(ou.LOG_WARN)  # OMPL's C++ info lines would drown the table
     ou.RNG.setSeed(args.seed + 1)  # OMPL seeds must be > 0
     paper = Scenario.from_file(os.path.join(ROOT, "examples", "paper_scenario.toml"))
-    t_exact = median_time(lambda: plan(paper, fk="exact"), repeats=5)
-    t_neural = median_time(lambda: plan(paper, fk="neural"), repeats=5)
+    t_exact = median_time(lambda: plan(paper, fk="exact"), repeats=7)
+    t_neural = median_time(lambda: plan(paper, fk="neural"), repeats=7)
     print_table("Planning the paper scenario", [
-        ("plan, fk=exact", f"{t_exact:.3f} s", "< 1 s", verdict(t_exact < 1)),
-        ("plan, fk=neural (network + refinement)", f"{t_neural:.3f} s", "< 2 s",
-         verdict(t_neural < 2))])
+        ("plan, fk=exact", f"{t_exact:.3f} s", "<= 0.1 s", verdict(t_exact <= 0.1)),
+        ("plan, fk=neural (network + refinement)", f"{t_neural:.3f} s", "<= 0.2 s",
+         verdict(t_neural <= 0.2))])
+    for fk in ("exact", "neural"):
+        b = Breakdown()
+        b.install()
+        for _ in range(5):
+            b.plan(paper, fk=fk)
+        b.table(f"Where the time goes: the paper scenario, fk={fk} (5 plans)")
+        b.uninstall()
     rng = np.random.default_rng(args.seed)
     res = {"spmkit": [], "OMPL RRT-Connect": []}
-    for _ in range(args.n):
-        s = random_scenario(rng)
+    scenarios = [random_scenario(rng) for _ in range(args.n)]
+    for s in scenarios:
         res["spmkit"].append(ours(s))
         res["OMPL RRT-Connect"].append(ompl_plan(s))
+    b = Breakdown()
+    b.install()
+    for s in scenarios:
+        b.plan(s)
+    b.table(f"Where the time goes: the {args.n} random scenarios (a second, instrumented run)")
+    b.uninstall()
     print(f"\n### spmkit vs OMPL on {args.n} random scenarios (1-6 balls, exact FK)\n")
     print("| planner | success | median time [s] | median joint path length [rad] "
           "| median min KCI | C3 |")
@@ -167,6 +278,21 @@ def main() -> None:
     ext = sum(r["extended"] for r in res["spmkit"])
     print(f"\nspmkit used backtracking or a window other than T* in {ext}/{args.n} scenarios; "
           f"slowest plan {max(r['time'] for r in res['spmkit']):.2f} s")
+    ours_rows, ompl_rows = res["spmkit"], res["OMPL RRT-Connect"]
+    t_ours = statistics.median(r["time"] for r in ours_rows)
+    t_ompl = statistics.median(r["time"] for r in ompl_rows)
+    n_ours = sum(r["success"] for r in ours_rows)
+    n_ompl = sum(r["success"] for r in ompl_rows)
+    l_ours = statistics.median(ours_rows[i]["length"] for i in both) if both else np.nan
+    l_ompl = statistics.median(ompl_rows[i]["length"] for i in both) if both else np.nan
+    slowest = max(r["time"] for r in ours_rows)
+    print_table(f"Targets on these {args.n} scenarios (seed {args.seed})", [
+        ("median time, spmkit / OMPL", f"{t_ours:.3f} / {t_ompl:.3f} s = "
+         f"{t_ours / t_ompl:.2f}", "<= 1/3", verdict(t_ours <= t_ompl / 3)),
+        ("success, spmkit vs OMPL", f"{n_ours} vs {n_ompl}", ">=", verdict(n_ours >= n_ompl)),
+        ("median joint path, spmkit vs OMPL", f"{l_ours:.3f} vs {l_ompl:.3f} rad", "<=",
+         verdict(l_ours <= l_ompl)),
+        ("slowest spmkit plan", f"{slowest:.3f} s", "<= 0.5 s", verdict(slowest <= 0.5))])
 
 
 if __name__ == "__main__":

@@ -394,3 +394,60 @@ def test_a_folded_leg_is_named_in_the_ik_error():
     with pytest.raises(SingularPoseError, match=r"a leg is folded \(v_i = \+-u_i\), the joint "
                                                 r"angle is undetermined"):
         robot.ik(np.array([[0.1, 0.2, 0.3], [np.pi / 2, 0.4, 0.0]]))
+
+
+LOCKUP = np.array([np.pi / 2, 0.0, 0.0])  # a degenerate FK (folded lock-up)
+
+
+def test_fk_path_with_no_valid_sample_is_all_nan():
+    theta = np.tile(LOCKUP, (5, 1))
+    got, lab = robot.fk_path(theta, [0.0, 0.0, 0.0], on_invalid="nan", return_modes=True)
+    assert np.isnan(got).all() and (lab == -1).all()
+
+
+def test_fk_path_fills_degenerate_samples_path_by_path():
+    # two paths, degenerate samples at the start of one and the end of the other: the
+    # batch gives what each path gives alone
+    rng = np.random.default_rng(3)
+    e = rng.uniform(-0.4, 0.4, 3)
+    ok = robot.ik(e + np.linspace(0, 0.2, 12)[:, None] * np.array([1.0, -0.5, 0.3]))
+    paths = np.stack([ok, ok[::-1]])
+    paths[0, :3] = LOCKUP
+    paths[1, -2:] = LOCKUP
+    starts = np.stack([robot.fk(ok[3])[0], robot.fk(ok[-1])[0]])
+    got, lab = robot.fk_path(paths, starts, on_invalid="nan", return_modes=True)
+    for i in range(2):
+        one, lab1 = robot.fk_path(paths[i], starts[i], on_invalid="nan", return_modes=True)
+        np.testing.assert_array_equal(got[i], one)
+        np.testing.assert_array_equal(lab[i], lab1)
+    assert np.isnan(got[0, :3]).all() and np.isfinite(got[0, 3:]).all()
+    assert np.isnan(got[1, -2:]).all() and np.isfinite(got[1, :-2]).all()
+    np.testing.assert_allclose(got[0, 3:], robot.fk(ok[3:])[:, 0], atol=1e-12)
+
+
+def test_fk_path_messages_name_the_argument_and_the_path():
+    theta = robot.ik(np.array([[0.1, 0.2, 0.3], [0.12, 0.2, 0.3]]))
+    with pytest.raises(InvalidInputError, match="theta_samples must have shape"):
+        robot.fk_path(theta[0], [0.1, 0.2, 0.3])
+    with pytest.raises(InvalidInputError, match="theta_samples"):
+        robot.fk_path([[np.nan, 0.0, 0.0]], [0.1, 0.2, 0.3])
+    with pytest.raises(InvalidInputError, match="start_pose"):
+        robot.fk_path(theta, [np.nan, 0.2, 0.3])
+    with pytest.raises(AssemblyModeJumpError,
+                       match=r"start_pose is [\d.]+ rad from every assembly mode of "
+                             r"theta_samples\[0\]$"):
+        robot.fk_path(theta, [0.1, 0.2, 0.3 + 1.2])
+    batch = np.stack([theta, theta])
+    starts = np.array([[0.1, 0.2, 0.3], [0.1, 0.2, 1.5]])
+    with pytest.raises(AssemblyModeJumpError,
+                       match=r"start_pose is [\d.]+ rad from every assembly mode of the first "
+                             r"sample of path \(1,\)$"):
+        robot.fk_path(batch, starts)
+
+
+def test_distance_to_singularity_in_degrees_and_its_errors(rng):
+    e = rng.uniform(-1, 1, (20, 3))
+    np.testing.assert_allclose(robot.distance_to_singularity(np.rad2deg(e), degrees=True),
+                               robot.distance_to_singularity(e), atol=1e-12)
+    with pytest.raises(InvalidInputError, match="euler"):
+        robot.distance_to_singularity([np.nan, 0.0, 0.0])

@@ -107,11 +107,14 @@ class PathEvaluator:
         out = dist - radii - self.pad
         return np.where(np.isfinite(out), out, -np.inf)
 
-    def kci(self, poses: Array) -> Array:
+    def kci(self, poses: Array, method: str = "svd") -> Array:
+        """KCI (N,) of poses (N, 3); 0 where a pose has no FK. ``method``: see
+        :func:`~spmkit.singularities.kci_from_jacobians` (the screen uses the closed form)."""
         ok = np.isfinite(poses).all(-1)
         out = np.zeros(len(poses))
         if ok.any():
-            out[ok] = self.scenario.robot.kci(poses[ok], self.scenario.working_mode)
+            out[ok] = self.scenario.robot.kci(poses[ok], self.scenario.working_mode,
+                                              method=method)
         return out
 
 

@@ -54,8 +54,11 @@ SAFETY = 2e-3  # rad (and KCI units): extra margin at planning samples, for betw
 #: rad: the screen measures the balls within this margin of a candidate path exactly; the
 #: farther ones cannot change a constraint below SCREEN_REACH - SAFETY
 SCREEN_REACH = 0.1
-#: the screen's first pass measures every candidate at every COARSE_STEP-th window sample
-COARSE_STEP = 4
+#: the screen's first pass measures every candidate at this many window samples (evenly
+#: spread, the ends included); the candidates feasible there are then measured at all
+COARSE_SAMPLES = 9
+FINE_BATCH = 16  #: candidates refined at once, in the order they are wanted
+FD_STEP = 1.5e-8  #: relative forward-difference step of SLSQP's gradients (sqrt(eps))
 #: windows for a conflict longer than 0.9 x 2 T*: these multiples of its length
 COVER_FACTORS = (2.0, 3.0, 4.0)
 
@@ -205,6 +208,7 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
     poses = evaluator.poses(theta)  # the current path, tracked from the start
     seen: set[tuple[float, float]] = set()
     free = free_time(traj, 0.5 * (conflict.t_start + conflict.t_end))
+    windows = []
     for centre, length in _placements(conflict, conflicts, t_c, s.avoidance_duration, free):
         try:
             t0, t_star = place_window(centre, length, traj)
@@ -221,7 +225,15 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
                  if np.isfinite(near).all() else None)
         if first is not None and not np.isfinite(first).all():
             first = None
+        windows.append((t0, t_star, first))
         sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n, first)
+        if isinstance(sol, DetourSolution):
+            yield sol
+    # the last resort, after every window's screen: SLSQP from the least infeasible grid
+    # point at the largest L (a detour no grid point of any window found)
+    for t0, t_star, first in windows:
+        sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n, first,
+                            polish=True)
         if isinstance(sol, DetourSolution):
             yield sol
 
@@ -284,9 +296,12 @@ def preference_order(length: Array, mean_kci: Array, tolerance: float) -> list[i
 
 def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
                   rate: float, t0: float, t_star: float, t_c: float, ref: Array,
-                  n: Array, first_pose: Array | None
+                  n: Array, first_pose: Array | None, polish: bool = False
                   ) -> DetourSolution | list[tuple[float, int, int]]:
     """Screen, then SQP over the L schedule in one window: the solution, or what was tried.
+
+    With ``polish``, the last resort instead (for a window whose screen found no
+    feasible grid point): SLSQP from the least infeasible grid point at the largest L.
 
     The window's path is ``base + S*(tau*) D`` with the peak deflection
     ``D = L w * gain`` (``gain`` = the stroke for the paper's scaling, ones for
@@ -335,23 +350,25 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
                                    np.minimum(base_kci - min_kci, SAFETY))
                 if min_kci is not None else None)
 
-    def measure(deflections: Array, rows: Array | None = None
+    def measure(deflections: Array, rows: Array | None = None, mean_kci: bool = False
                 ) -> tuple[Array, Array, Array, Array]:
         """For deflections (C, 3): constraint values (C, M), length, mean KCI, min margin.
 
         ``rows`` selects window samples (default: all; the length is then that of the
-        selected samples' polyline). In blocks of candidates, and the margins in
-        blocks of at most ``BLOCK_ELEMENTS`` values, so the memory does not grow
-        with the clutter.
+        selected samples' polyline). The KCI constraint uses the closed-form KCI;
+        ``mean_kci`` asks for the mean KCI by SVD (else it is NaN, unless the
+        constraint computed it). In blocks of candidates, and the margins in blocks
+        of at most ``BLOCK_ELEMENTS`` values, so the memory does not grow with the
+        clutter.
         """
         step = max(1, BLOCK_ELEMENTS // len(wt))
         if len(deflections) <= step:
-            return measure_block(deflections, rows)
-        parts = [measure_block(deflections[i:i + step], rows)
+            return measure_block(deflections, rows, mean_kci)
+        parts = [measure_block(deflections[i:i + step], rows, mean_kci)
                  for i in range(0, len(deflections), step)]
         return tuple(np.concatenate(p) for p in zip(*parts, strict=True))  # type: ignore
 
-    def measure_block(deflections: Array, rows: Array | None
+    def measure_block(deflections: Array, rows: Array | None, mean_kci: bool
                       ) -> tuple[Array, Array, Array, Array]:
         nonlocal evaluations
         evaluations += len(deflections)
@@ -373,8 +390,13 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
                                                                                   len(near))
             ball_c[i:i + chunk] = np.minimum((mg - need).min(axis=2), cap)
             low[i:i + chunk] = mg.min(axis=(1, 2))
-        kci = evaluator.kci(poses.reshape(-1, 3)).reshape(c, m)
-        blocks = [ball_c] + ([kci - need_kci[r]] if need_kci is not None else [])
+        blocks = [ball_c]
+        kci = np.full((c, m), np.nan)
+        if need_kci is not None or mean_kci:
+            method = "svd" if mean_kci else "closed-form"
+            kci = evaluator.kci(poses.reshape(-1, 3), method).reshape(c, m)
+            if need_kci is not None:
+                blocks.append(kci - need_kci[r])
         # a sample without FK (a jump across a singularity, a failed refinement) violates
         has_fk = np.isfinite(poses).all(-1)
         cons = np.concatenate([np.where(has_fk & np.isfinite(b), b, -10.0) for b in blocks],
@@ -394,37 +416,59 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     cands = plane_grid(n, ref, base_c, shape_c)
     d0 = cands[0]
     reach = needed(cands)
-    # coarse to fine: every candidate at every COARSE_STEP-th window sample (a violation
-    # there is one of the full window), then the candidates feasible there at every sample
-    coarse = np.unique(np.r_[np.arange(0, len(wt), COARSE_STEP), len(wt) - 1])
+    # coarse to fine: every candidate at COARSE_SAMPLES window samples (a violation
+    # there is one of the full window: ``worst`` is an upper bound), then, lazily and in
+    # the order they are wanted, the candidates feasible there at every sample
+    coarse = np.unique(np.linspace(0, len(wt) - 1, COARSE_SAMPLES).round().astype(np.intp))
     worst = measure(cands, coarse)[0].min(axis=1)
-    fine = np.flatnonzero(worst >= 0)
-    if len(fine):
-        worst[fine] = measure(cands[fine])[0].min(axis=1)
+    exact = np.zeros(len(cands), dtype=bool)
     length = detour_objective(o.objective, base + shape * cands[:, None, :],
                               base_c + shape_c * cands, ref)
 
-    def sqp(d_start: Array, amplitude: float) -> Array | None:
-        """SLSQP from a deflection at ``amplitude``: the feasible optimum, or None."""
-        bound = wmax * amplitude * gain
-        cache: dict[bytes, tuple[Array, Array]] = {}
+    def refine(idx: NDArray[np.intp]) -> None:
+        """Make ``worst`` exact (every window sample) for the candidates ``idx``."""
+        todo = idx[~exact[idx]]
+        if len(todo):
+            worst[todo] = measure(cands[todo])[0].min(axis=1)
+            exact[todo] = True
 
-        def ev(d: Array) -> tuple[Array, Array]:
-            key = np.asarray(d, float).tobytes()
+    def sqp(d_start: Array, amplitude: float) -> Array | None:
+        """SLSQP from a deflection at ``amplitude``: the feasible optimum, or None.
+
+        The objective's and the constraints' gradients are forward differences,
+        the point and its three steps measured in one batch.
+        """
+        bound = wmax * amplitude * gain
+        cache: dict[bytes, tuple[Array, Array, Array]] = {}
+
+        def ev(d: Array) -> tuple[Array, Array, Array]:
+            d = np.asarray(d, dtype=np.float64)
+            key = d.tobytes()
             if key not in cache:
-                c, ln, _, _ = measure(np.asarray(d, float)[None])
-                cache[key] = (c[0], ln)
+                h = FD_STEP * np.maximum(1.0, np.abs(d))
+                c, ln, _, _ = measure(np.vstack([d, d + np.diag(h)]))
+                cache[key] = (c, ln, h)
             return cache[key]
 
+        def jac(d: Array) -> Array:
+            _, ln, h = ev(d)
+            return (ln[1:] - ln[0]) / h
+
+        def cons_jac(d: Array) -> Array:
+            c, _, h = ev(d)
+            return ((c[1:] - c[0]) / h[:, None]).T
+
         res = minimize(lambda d: float(ev(d)[1][0]), np.clip(d_start, -bound, bound),
-                       method="SLSQP", bounds=list(zip(-bound, bound, strict=True)),
+                       jac=jac, method="SLSQP", bounds=list(zip(-bound, bound, strict=True)),
                        constraints=[{"type": "eq",
-                                     "fun": lambda d: float(n @ (base_c + shape_c * d - ref))},
-                                    {"type": "ineq", "fun": lambda d: ev(d)[0]}],
+                                     "fun": lambda d: float(n @ (base_c + shape_c * d - ref)),
+                                     "jac": lambda d: shape_c * n},
+                                    {"type": "ineq", "fun": lambda d: ev(d)[0][0],
+                                     "jac": cons_jac}],
                        options={"maxiter": 60, "ftol": 1e-10})
         d = np.clip(res.x, -bound, bound)
         plane_ok = abs(n @ (base_c + shape_c * d - ref)) < 1e-6 * (1 + np.linalg.norm(ref))
-        return d if plane_ok and np.all(ev(d)[0] >= -1e-9) else None
+        return d if plane_ok and np.all(ev(d)[0][0] >= -1e-9) else None
 
     def diverse(order: Array, k: int = 2) -> list[int]:
         """Up to ``k`` candidates from ``order``, at least 60 degrees apart in the plane."""
@@ -438,24 +482,38 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
                 break
         return chosen
 
+    def feasible_starts(pool: NDArray[np.intp], k: int = 2) -> list[int]:
+        """:func:`diverse` over the feasible candidates of ``pool`` (in its order),
+        refining them in batches of ``FINE_BATCH`` until ``k`` are chosen."""
+        chosen: list[int] = []
+        for lo in range(0, len(pool), FINE_BATCH):
+            batch = pool[lo:lo + FINE_BATCH]
+            refine(batch)
+            chosen = diverse(np.r_[chosen, batch[worst[batch] >= 0]].astype(np.intp), k)
+            if len(chosen) == k:
+                break
+        return chosen
+
     tried: list[tuple[float, int, int]] = []
     best = None
-    for amplitude in schedule:
-        ok = np.flatnonzero((worst >= 0) & (reach <= amplitude))
-        if not len(ok):
+    for amplitude in [] if polish else schedule:
+        pool = np.flatnonzero((worst >= 0) & (reach <= amplitude))
+        starts = feasible_starts(pool[np.argsort(length[pool], kind="stable")])
+        if not starts:
             tried.append((amplitude, 0, 0))
             continue
-        starts = diverse(ok[np.argsort(length[ok])])
         found = [cands[i] for i in starts]  # the grid points are feasible themselves
         found += [d for d in (sqp(cands[i], amplitude) for i in starts) if d is not None]
         tried.append((amplitude, len(starts), len(found)))
         best = (amplitude, np.array(found))
         break
+    if best is None and not polish:
+        return tried
     if best is None:
         # no grid point is feasible: polish the least infeasible ones at the largest L
         top = schedule[-1]
         ok = np.flatnonzero(reach <= top)
-        starts = diverse(ok[np.argsort(-worst[ok])], 1)
+        starts = diverse(ok[np.argsort(-worst[ok], kind="stable")], 1)
         found = [d for d in (sqp(cands[i], top) for i in starts) if d is not None]
         tried.append((top, len(starts), len(found)))
         if not found:
@@ -463,7 +521,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         need = needed(np.array(found))
         best = (float(need.min()), np.array(found)[need <= need.min()])
     amplitude, found_arr = best
-    _, f_len, f_kci, f_low = measure(found_arr)
+    _, f_len, f_kci, f_low = measure(found_arr, mean_kci=True)
     # the paper: among the detours at most kci_length_tolerance longer than the shortest,
     # prefer the higher mean KCI; then the others, shortest first
     order = preference_order(f_len, f_kci, o.kci_length_tolerance)

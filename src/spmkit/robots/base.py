@@ -18,6 +18,7 @@ from ..rotations import (
 )
 from ..singularities import (
     KCIMatrix,
+    KCIMethod,
     KCINorm,
     jacobians_from_legs,
     kci_from_jacobians,
@@ -102,10 +103,11 @@ class SphericalManipulator(ABC):
         matrix: KCIMatrix = "K^-1 J",
         norm: KCINorm = "2",
         degrees: bool = False,
+        method: KCIMethod = "svd",
     ) -> Array:
         """Kinematic conditioning index (...,) in [0, 1]; see :func:`kci_from_jacobians`."""
         J, K = self.jacobians(euler, working_mode, degrees=degrees)
-        return kci_from_jacobians(J, K, matrix=matrix, norm=norm)
+        return kci_from_jacobians(J, K, matrix=matrix, norm=norm, method=method)
 
     def determinants(
         self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False
