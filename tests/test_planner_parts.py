@@ -521,7 +521,7 @@ class _Fixed:
     def margins(self, poses, balls=None):
         return self._m
 
-    def kci(self, poses):
+    def kci(self, poses, *args):
         return self._k
 
 

@@ -27,6 +27,7 @@ __all__ = [
     "SingularityType",
     "jacobians_from_legs",
     "kci_from_jacobians",
+    "kci_of_matrix",
     "normalized_determinants",
     "singularity_type_from_jacobians",
 ]
@@ -88,23 +89,25 @@ def singularity_type_from_jacobians(J: Array, K: Array, tol: float = 1e-9) -> ND
 def _gram_extremes(a: Array) -> tuple[Array, Array]:
     """Largest and smallest eigenvalues (...,) of ``a a^T`` for a (..., 3, 3), closed form.
 
-    The trigonometric solution of the characteristic cubic (Smith, 1961), vectorised;
-    absolute error about ``1e-15 lambda_max`` (the smallest is clipped at 0).
+    The trigonometric solution of the characteristic cubic (Smith, 1961), vectorised
+    on contiguous component arrays; absolute error about ``1e-15 lambda_max`` (the
+    smallest is clipped at 0).
     """
-    g = a @ np.swapaxes(a, -1, -2)
-    q = np.trace(g, axis1=-2, axis2=-1) / 3.0
-    off = g[..., 0, 1] ** 2 + g[..., 0, 2] ** 2 + g[..., 1, 2] ** 2
-    d0, d1, d2 = g[..., 0, 0] - q, g[..., 1, 1] - q, g[..., 2, 2] - q
-    p = np.sqrt((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * off) / 6.0)
-    safe = np.where(p > 0, p, 1.0)
-    b00, b11, b22 = d0 / safe, d1 / safe, d2 / safe
-    b01, b02, b12 = g[..., 0, 1] / safe, g[..., 0, 2] / safe, g[..., 1, 2] / safe
-    det = (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
-           + b02 * (b01 * b12 - b11 * b02))
-    phi = np.arccos(np.clip(0.5 * det, -1.0, 1.0)) / 3.0
+    shape = a.shape[:-2]
+    g = np.ascontiguousarray((a @ np.swapaxes(a, -1, -2)).reshape(-1, 9).T)
+    g00, g01, g02, _, g11, g12, _, _, g22 = g
+    q = (g00 + g11 + g22) / 3.0
+    d0, d1, d2 = g00 - q, g11 - q, g22 - q
+    p = np.sqrt((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * (g01 * g01 + g02 * g02 + g12 * g12))
+                / 6.0)
+    inv = 1.0 / np.where(p > 0, p, 1.0)
+    # det((G - q I) / p) / 2, in [-1, 1]
+    det = (d0 * (d1 * d2 - g12 * g12) - g01 * (g01 * d2 - g12 * g02)
+           + g02 * (g01 * g12 - d1 * g02)) * (0.5 * inv * inv * inv)
+    phi = np.arccos(np.clip(det, -1.0, 1.0)) / 3.0
     big = q + 2.0 * p * np.cos(phi)
     small = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
-    return big, np.maximum(small, 0.0)
+    return big.reshape(shape), np.maximum(small, 0.0).reshape(shape)
 
 
 def kci_from_jacobians(
@@ -146,6 +149,16 @@ def kci_from_jacobians(
     elif matrix == "J":
         ok = np.ones(J.shape[:-2], dtype=bool)
         a = J
+    return np.where(ok, kci_of_matrix(a, norm, method), 0.0)
+
+
+def kci_of_matrix(a: Array, norm: KCINorm = "2", method: KCIMethod = "svd") -> Array:
+    """Inverse condition number (...,) of matrices a (..., 3, 3), in [0, 1] (0 if singular).
+
+    ``norm`` and ``method`` as in :func:`kci_from_jacobians`.
+    """
+    if norm not in ("2", "frobenius"):
+        raise InvalidInputError(f"norm must be '2' or 'frobenius', got {norm!r}")
     if method not in ("svd", "closed-form"):
         raise InvalidInputError(f"method must be 'svd' or 'closed-form', got {method!r}")
     if method == "closed-form":
@@ -153,7 +166,7 @@ def kci_from_jacobians(
             raise InvalidInputError("method='closed-form' computes the 2-norm KCI only")
         big, small = _gram_extremes(a)
         out = np.sqrt(np.where(big > 0, small / np.where(big > 0, big, 1.0), 0.0))
-        return np.where(ok, np.minimum(out, 1.0), 0.0)
+        return np.minimum(out, 1.0)
     s = np.linalg.svd(a, compute_uv=False)
     smax, smin = s[..., 0], s[..., -1]
     if norm == "2":
@@ -162,4 +175,4 @@ def kci_from_jacobians(
         ratio = np.where(s > 0, smin[..., None] / np.where(s > 0, s, 1.0), 1.0)
         denom = np.sqrt(np.sum(s**2, axis=-1) * np.sum(ratio**2, axis=-1))
         out = np.where(denom > 0, 3.0 * smin / np.where(denom > 0, denom, 1.0), 0.0)
-    return np.where(ok, out, 0.0)
+    return out

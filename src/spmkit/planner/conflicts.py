@@ -107,14 +107,20 @@ class PathEvaluator:
         out = dist - radii - self.pad
         return np.where(np.isfinite(out), out, -np.inf)
 
-    def kci(self, poses: Array, method: str = "svd") -> Array:
-        """KCI (N,) of poses (N, 3); 0 where a pose has no FK. ``method``: see
-        :func:`~spmkit.singularities.kci_from_jacobians` (the screen uses the closed form)."""
+    def kci(self, poses: Array, method: str = "svd", theta: Array | None = None) -> Array:
+        """KCI (N,) of poses (N, 3); 0 where a pose has no FK.
+
+        ``method``: see :func:`~spmkit.singularities.kci_from_jacobians` (the screen
+        uses the closed form). With the joint angles ``theta`` (N, 3) of the poses,
+        no inverse kinematics is needed (:meth:`kci_from_joints`).
+        """
         ok = np.isfinite(poses).all(-1)
         out = np.zeros(len(poses))
         if ok.any():
-            out[ok] = self.scenario.robot.kci(poses[ok], self.scenario.working_mode,
-                                              method=method)
+            robot = self.scenario.robot
+            out[ok] = (robot.kci(poses[ok], self.scenario.working_mode, method=method)
+                       if theta is None else
+                       robot.kci_from_joints(theta[ok], poses[ok], method=method))
         return out
 
 
@@ -124,7 +130,7 @@ def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list
     near = evaluator.near(poses, 0.0)  # the balls that can be violated; the others cannot
     margins = evaluator.margins(poses, near)
     min_kci = evaluator.scenario.options.min_kci
-    kci_margin = (evaluator.kci(poses) - min_kci if min_kci is not None
+    kci_margin = (evaluator.kci(poses, "closed-form", theta) - min_kci if min_kci is not None
                   else np.full(len(times), np.inf))
     undefined = ~np.isfinite(poses).all(-1)
     bad = (margins < 0).any(axis=1) | (kci_margin < 0) | undefined

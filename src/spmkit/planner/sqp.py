@@ -24,7 +24,13 @@ L = 0 and increases it while a collision remains),
   every window sample.
 
 SLSQP starts from the best points of a polar grid of deflections in the plane
-P, evaluated in one batch; the first L with a feasible detour ends the search.
+P, screened coarse to fine (every candidate at ``COARSE_SAMPLES`` window
+samples in one batch, then lazily, shortest first, the ones feasible there at
+every sample); the first L with a feasible detour ends the search.  Only after
+every window's screen found nothing does the last resort run, window by window:
+SLSQP from the least infeasible grid point at the largest L.  Far balls cost
+(almost) nothing: the screen measures only the balls within ``SCREEN_REACH`` of
+a candidate's poses (:mod:`.balls`).
 Among the feasible detours the planner keeps, as the paper, the one of highest
 mean KCI in the window among those at most ``kci_length_tolerance`` longer than
 the shortest.
@@ -58,6 +64,8 @@ SCREEN_REACH = 0.1
 #: spread, the ends included); the candidates feasible there are then measured at all
 COARSE_SAMPLES = 9
 FINE_BATCH = 16  #: candidates refined at once, in the order they are wanted
+POLISH_WINDOWS = 2  #: windows given the last resort (SLSQP from an infeasible start)
+SQP_FTOL = 1e-5  #: SLSQP's stopping precision on the objective (rad of window length)
 FD_STEP = 1.5e-8  #: relative forward-difference step of SLSQP's gradients (sqrt(eps))
 #: windows for a conflict longer than 0.9 x 2 T*: these multiples of its length
 COVER_FACTORS = (2.0, 3.0, 4.0)
@@ -74,6 +82,18 @@ class DetourSolution:
     min_margin: float  # over the balls within SCREEN_REACH of the window (inf if none)
     tried: tuple[tuple[float, int, int], ...]  # (L, starts run, feasible solutions)
     evaluations: int
+
+
+class Tried(list):
+    """What a window tried, ``(L, starts, feasible)`` per amplitude, when it found no detour.
+
+    ``least_infeasible`` is the largest (least negative) worst constraint value of
+    its grid points reachable at the largest L.
+    """
+
+    def __init__(self, entries: list[tuple[float, int, int]], least_infeasible: float) -> None:
+        super().__init__(entries)
+        self.least_infeasible = least_infeasible
 
 
 def place_window(conflict_time: float, length: float, traj: JointTrajectory) -> tuple[float, float]:
@@ -225,13 +245,16 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
                  if np.isfinite(near).all() else None)
         if first is not None and not np.isfinite(first).all():
             first = None
-        windows.append((t0, t_star, first))
         sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n, first)
         if isinstance(sol, DetourSolution):
             yield sol
+        elif isinstance(sol, Tried):
+            windows.append((sol.least_infeasible, t0, t_star, first))
     # the last resort, after every window's screen: SLSQP from the least infeasible grid
-    # point at the largest L (a detour no grid point of any window found)
-    for t0, t_star, first in windows:
+    # point at the largest L (a detour no grid point of any window found), in the
+    # POLISH_WINDOWS windows whose best grid point is the least infeasible
+    windows.sort(key=lambda w: -w[0])
+    for _, t0, t_star, first in windows[:POLISH_WINDOWS]:
         sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n, first,
                             polish=True)
         if isinstance(sol, DetourSolution):
@@ -394,7 +417,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         kci = np.full((c, m), np.nan)
         if need_kci is not None or mean_kci:
             method = "svd" if mean_kci else "closed-form"
-            kci = evaluator.kci(poses.reshape(-1, 3), method).reshape(c, m)
+            kci = evaluator.kci(poses.reshape(-1, 3), method, paths.reshape(-1, 3)).reshape(c, m)
             if need_kci is not None:
                 blocks.append(kci - need_kci[r])
         # a sample without FK (a jump across a singularity, a failed refinement) violates
@@ -432,8 +455,8 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
             worst[todo] = measure(cands[todo])[0].min(axis=1)
             exact[todo] = True
 
-    def sqp(d_start: Array, amplitude: float) -> Array | None:
-        """SLSQP from a deflection at ``amplitude``: the feasible optimum, or None.
+    def sqp(start: int, amplitude: float) -> Array | None:
+        """SLSQP from grid point ``start`` at ``amplitude``: the feasible optimum, or None.
 
         The objective's and the constraints' gradients are forward differences,
         the point and its three steps measured in one batch.
@@ -458,14 +481,14 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
             c, _, h = ev(d)
             return ((c[1:] - c[0]) / h[:, None]).T
 
-        res = minimize(lambda d: float(ev(d)[1][0]), np.clip(d_start, -bound, bound),
+        res = minimize(lambda d: float(ev(d)[1][0]), np.clip(cands[start], -bound, bound),
                        jac=jac, method="SLSQP", bounds=list(zip(-bound, bound, strict=True)),
                        constraints=[{"type": "eq",
                                      "fun": lambda d: float(n @ (base_c + shape_c * d - ref)),
                                      "jac": lambda d: shape_c * n},
                                     {"type": "ineq", "fun": lambda d: ev(d)[0][0],
                                      "jac": cons_jac}],
-                       options={"maxiter": 60, "ftol": 1e-10})
+                       options={"maxiter": 60, "ftol": SQP_FTOL})
         d = np.clip(res.x, -bound, bound)
         plane_ok = abs(n @ (base_c + shape_c * d - ref)) < 1e-6 * (1 + np.linalg.norm(ref))
         return d if plane_ok and np.all(ev(d)[0][0] >= -1e-9) else None
@@ -503,18 +526,19 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
             tried.append((amplitude, 0, 0))
             continue
         found = [cands[i] for i in starts]  # the grid points are feasible themselves
-        found += [d for d in (sqp(cands[i], amplitude) for i in starts) if d is not None]
+        found += [d for d in (sqp(i, amplitude) for i in starts) if d is not None]
         tried.append((amplitude, len(starts), len(found)))
         best = (amplitude, np.array(found))
         break
     if best is None and not polish:
-        return tried
+        reachable = reach <= schedule[-1]
+        return Tried(tried, float(worst[reachable].max()) if reachable.any() else -np.inf)
     if best is None:
         # no grid point is feasible: polish the least infeasible ones at the largest L
         top = schedule[-1]
         ok = np.flatnonzero(reach <= top)
         starts = diverse(ok[np.argsort(-worst[ok], kind="stable")], 1)
-        found = [d for d in (sqp(cands[i], top) for i in starts) if d is not None]
+        found = [d for d in (sqp(i, top) for i in starts) if d is not None]
         tried.append((top, len(starts), len(found)))
         if not found:
             return tried

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import as_vectors, as_working_mode
 from ..rotations import (
     cross_components,
+    euler_to_matrix,
     euler_to_quaternion,
     matrix_to_euler,
     quaternion_matrix_components,
@@ -22,6 +23,7 @@ from ..singularities import (
     KCINorm,
     jacobians_from_legs,
     kci_from_jacobians,
+    kci_of_matrix,
     normalized_determinants,
     singularity_type_from_jacobians,
 )
@@ -108,6 +110,26 @@ class SphericalManipulator(ABC):
         """Kinematic conditioning index (...,) in [0, 1]; see :func:`kci_from_jacobians`."""
         J, K = self.jacobians(euler, working_mode, degrees=degrees)
         return kci_from_jacobians(J, K, matrix=matrix, norm=norm, method=method)
+
+    def kci_from_joints(self, theta: ArrayLike, euler: ArrayLike, *,
+                        method: KCIMethod = "svd") -> Array:
+        """KCI (...,) of configurations given by their joint angles and pose together.
+
+        No inverse kinematics: the intermediate axes come from ``theta`` (...,
+        3), the platform axes from ``euler`` (..., 3), so the working mode is
+        the one ``theta`` is in.  Where ``euler`` is the FK of ``theta`` this is
+        :meth:`kci` of that pose and working mode (2-norm of ``K^-1 J``); the
+        planner's screen uses it, as it has both.
+        """
+        w = self._intermediate_from_theta(np.asarray(theta, dtype=np.float64))
+        v = self._platform_from_matrix(euler_to_matrix(np.asarray(euler, dtype=np.float64)))
+        w0, w1, w2 = w[..., 0], w[..., 1], w[..., 2]
+        v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+        j = np.stack([w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0], axis=-1)
+        k = np.einsum("...ij,ij->...i", j, self.base_axes_array)
+        ok = (k != 0).all(axis=-1)
+        a = j / np.where(k != 0, k, 1.0)[..., None]
+        return np.where(ok, kci_of_matrix(a, "2", method), 0.0)
 
     def determinants(
         self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False
