@@ -35,34 +35,19 @@ def _public(stats: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in stats.items() if not k.startswith("_")}
 
 
-def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> PlanResult:
-    """Plan a smooth (C3) trajectory that avoids the scenario's obstacles and singular points.
+_Stack = list[tuple[JointTrajectory, Iterator[DetourSolution], DetourReport]]
 
-    Parameters
-    ----------
-    scenario : Scenario
-    fk : {"neural", "network", "exact"}, optional
-        Overrides ``scenario.options.fk``.
-    model : NeuralFK, optional
-        The network for ``fk="neural"`` / ``"network"`` (default: the shipped one
-        named by ``scenario.options.model``).
 
-    Returns
-    -------
-    PlanResult
-        ``success`` is True only if the verification with the exact FK passed.
-    """
-    t_begin = time.perf_counter()
-    if fk is not None:
-        scenario = scenario.with_options(fk=fk)
+def _search(scenario: Scenario, evaluator: PathEvaluator, polish: bool
+            ) -> tuple[JointTrajectory, _Stack, str, int, int, list[str]]:
+    """The detour search: (trajectory, decisions, failure reason or '', iterations,
+    backtracks, the initial conflicts). ``polish``: see :func:`detour_candidates`."""
     o = scenario.options
-    evaluator = PathEvaluator(scenario, model=model)
     traj = JointTrajectory(scenario.start, scenario.goal, scenario.duration)
-    base_stats = _public(measure_path(scenario, traj))
     # depth-first over the detours: each conflict (in time order) takes the first window
     # that admits a detour; when a later conflict admits none, the planner goes back to the
     # latest decision and takes its next window (at most max_backtracks times)
-    stack: list[tuple[JointTrajectory, Iterator[DetourSolution], DetourReport]] = []
+    stack: _Stack = []
     initial: list[str] = []
     reason = ""
     iterations = backtracks = 0
@@ -78,7 +63,8 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
             break
         iterations += 1
         conflict = conflicts[0]
-        candidates = detour_candidates(evaluator, traj, conflict, o.rate, conflicts)
+        candidates = detour_candidates(evaluator, traj, conflict, o.rate, conflicts,
+                                       polish=polish)
         sol = next(candidates, None)
         while sol is None and stack and backtracks < o.max_backtracks:
             backtracks += 1
@@ -109,6 +95,39 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
                               sol.tried)
         stack.append((traj, candidates, report))
         traj = traj.with_detours([*traj.detours, sol.detour])
+    return traj, stack, reason, iterations, backtracks, initial
+
+
+def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> PlanResult:
+    """Plan a smooth (C3) trajectory that avoids the scenario's obstacles and singular points.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    fk : {"neural", "network", "exact"}, optional
+        Overrides ``scenario.options.fk``.
+    model : NeuralFK, optional
+        The network for ``fk="neural"`` / ``"network"`` (default: the shipped one
+        named by ``scenario.options.model``).
+
+    Returns
+    -------
+    PlanResult
+        ``success`` is True only if the verification with the exact FK passed.
+    """
+    t_begin = time.perf_counter()
+    if fk is not None:
+        scenario = scenario.with_options(fk=fk)
+    o = scenario.options
+    evaluator = PathEvaluator(scenario, model=model)
+    base_stats = _public(measure_path(scenario, JointTrajectory(
+        scenario.start, scenario.goal, scenario.duration)))
+    # the screens' grid points first, over every window and every backtrack; only if that
+    # fails, again with the last resort (SLSQP from infeasible grid points) in the search
+    found = _search(scenario, evaluator, polish=False)
+    if found[2]:
+        found = _search(scenario, evaluator, polish=True)
+    traj, stack, reason, iterations, backtracks, initial = found
     reports = [entry[2] for entry in stack]
     ok, why, checks, stats = verify(scenario, traj)
     success = ok and not reason

@@ -65,6 +65,7 @@ SCREEN_REACH = 0.1
 COARSE_SAMPLES = 9
 FINE_BATCH = 16  #: candidates refined at once, in the order they are wanted
 POLISH_WINDOWS = 2  #: windows given the last resort (SLSQP from an infeasible start)
+POLISH_MAXITER = 20  #: SLSQP iterations of the last resort
 SQP_FTOL = 1e-5  #: SLSQP's stopping precision on the objective (rad of window length)
 FD_STEP = 1.5e-8  #: relative forward-difference step of SLSQP's gradients (sqrt(eps))
 #: windows for a conflict longer than 0.9 x 2 T*: these multiples of its length
@@ -214,12 +215,17 @@ def cover_lengths(conflict: Conflict, t_star: float, free: float) -> list[float]
 
 
 def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Conflict,
-                      rate: float, conflicts: Sequence[Conflict] = ()) -> Iterator[DetourSolution]:
+                      rate: float, conflicts: Sequence[Conflict] = (), polish: bool = True
+                      ) -> Iterator[DetourSolution]:
     """The detours that remove ``conflict`` from ``traj``, one per window that admits one.
 
     Lazily, in the order of :func:`_placements` (``conflicts``, all the conflicts
     of ``traj``, define the clusters); the planner takes the first and comes
-    back for the next when a later conflict cannot be solved after it.
+    back for the next when a later conflict cannot be solved after it.  With
+    ``polish``, after every window's screen, the last resort: SLSQP from the least
+    infeasible grid point of the ``POLISH_WINDOWS`` least infeasible windows
+    (:func:`~spmkit.planner.plan` searches without it first, over every
+    backtrack, and with it only if that fails).
     """
     s = evaluator.scenario
     times = traj.times(rate)
@@ -250,11 +256,11 @@ def detour_candidates(evaluator: PathEvaluator, traj: JointTrajectory, conflict:
             yield sol
         elif isinstance(sol, Tried):
             windows.append((sol.least_infeasible, t0, t_star, first))
-    # the last resort, after every window's screen: SLSQP from the least infeasible grid
-    # point at the largest L (a detour no grid point of any window found), in the
-    # POLISH_WINDOWS windows whose best grid point is the least infeasible
+    # the last resort (``polish``), after every window's screen: SLSQP from the least
+    # infeasible grid point at the largest L (a detour no grid point of any window
+    # found), in the POLISH_WINDOWS windows whose best grid point is the least infeasible
     windows.sort(key=lambda w: -w[0])
-    for _, t0, t_star, first in windows[:POLISH_WINDOWS]:
+    for _, t0, t_star, first in windows[:POLISH_WINDOWS] if polish else []:
         sol = _solve_window(evaluator, traj, conflict, rate, t0, t_star, t_c, ref, n, first,
                             polish=True)
         if isinstance(sol, DetourSolution):
@@ -455,7 +461,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
             worst[todo] = measure(cands[todo])[0].min(axis=1)
             exact[todo] = True
 
-    def sqp(start: int, amplitude: float) -> Array | None:
+    def sqp(start: int, amplitude: float, maxiter: int = 60) -> Array | None:
         """SLSQP from grid point ``start`` at ``amplitude``: the feasible optimum, or None.
 
         The objective's and the constraints' gradients are forward differences,
@@ -488,7 +494,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
                                      "jac": lambda d: shape_c * n},
                                     {"type": "ineq", "fun": lambda d: ev(d)[0][0],
                                      "jac": cons_jac}],
-                       options={"maxiter": 60, "ftol": SQP_FTOL})
+                       options={"maxiter": maxiter, "ftol": SQP_FTOL})
         d = np.clip(res.x, -bound, bound)
         plane_ok = abs(n @ (base_c + shape_c * d - ref)) < 1e-6 * (1 + np.linalg.norm(ref))
         return d if plane_ok and np.all(ev(d)[0][0] >= -1e-9) else None
@@ -538,7 +544,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         top = schedule[-1]
         ok = np.flatnonzero(reach <= top)
         starts = diverse(ok[np.argsort(-worst[ok], kind="stable")], 1)
-        found = [d for d in (sqp(i, top) for i in starts) if d is not None]
+        found = [d for d in (sqp(i, top, POLISH_MAXITER) for i in starts) if d is not None]
         tried.append((top, len(starts), len(found)))
         if not found:
             return tried
