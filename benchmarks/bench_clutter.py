@@ -92,7 +92,7 @@ def corridor(seed: int = 0) -> Scenario:
 def toml_with_balls(n: int) -> str:
     lines = [f"[motion]\nstart = {START.tolist()}\ngoal = {GOAL.tolist()}\nduration = 5.0\n"
              "avoidance_duration = 1.2\n"]
-    lines += [f"[[obstacles]]\ncenter = {list(b.center)}\nradius = {b.radius}\n"
+    lines += [f"[[obstacles]]\ncenter = {[float(x) for x in b.center]}\nradius = {b.radius}\n"
               for b in far_balls(n)]
     return "\n".join(lines)
 
@@ -107,7 +107,7 @@ def main() -> None:
     rows = []
     base = None
     for n in counts:
-        t, ok, nd = timed(scenario(extra=far_balls(n)), reps if n <= 1000 else 1)
+        t, ok, nd = timed(scenario(extra=far_balls(n)), reps)
         base = t if n == 0 else base
         target = {1000: 1.5, 10_000: 3.0}.get(n)
         rows.append((f"{n} far balls ({nd} detours, {'ok' if ok else 'FAILED'})",

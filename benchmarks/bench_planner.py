@@ -193,7 +193,9 @@ class Breakdown:
             for name in ("fk", "fk_path"):
                 if name in vars(cls):
                     self._patch(cls, name, self.counter, "FK")
-        self._patch(SphericalManipulator, "kci", self.counter, "KCI")
+        for name in ("kci", "kci_from_joints"):
+            if name in vars(SphericalManipulator):
+                self._patch(SphericalManipulator, name, self.counter, "KCI")
         for name in ("solve", "predict"):
             self._patch(NeuralFK, name, self.counter, "FK")
         self.plan = self.phase(planner.plan, "other")

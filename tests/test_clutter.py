@@ -58,11 +58,22 @@ def test_near_is_a_superset_of_the_balls_within_reach(seed, n, m, reach, metric)
     margin = (center_distances(poses, centers, metric) - radii).min(axis=0)  # independent
     assert set(np.flatnonzero(margin < reach)) <= set(got.tolist())
     assert np.all(np.diff(got) > 0)
-    # and nearest: the smallest distance of every ball, exact
-    k, d = index.nearest(poses)
+    # and nearest: exact within the given distance, bounds elsewhere, on paths or scatter
     dense = center_distances(poses, centers, metric)
-    np.testing.assert_allclose(d, dense.min(axis=0), atol=1e-12)
+    true = dense.min(axis=0)
+    k, d, low = index.nearest(poses)  # exact everywhere
+    np.testing.assert_allclose(d, true, atol=1e-12)
     np.testing.assert_allclose(dense[k, np.arange(n)], d, atol=1e-12)
+    np.testing.assert_array_equal(low, d)
+    path = np.cumsum(rng.normal(scale=0.01, size=(m, 3)), axis=0) + rng.uniform(-3, 3, 3)
+    dense = center_distances(path, centers, metric)
+    true = dense.min(axis=0)
+    k, d, low = index.nearest(path, exact_within=reach)
+    np.testing.assert_allclose(dense[k, np.arange(n)], d, atol=1e-12)  # a row's distance
+    assert np.all(low <= true + 1e-12) and np.all(d >= true - 1e-12)
+    exact = low < reach
+    np.testing.assert_allclose(d[exact], true[exact], atol=1e-12)
+    np.testing.assert_array_equal(low[exact], d[exact])
 
 
 def test_the_euler_index_wraps_around_pi():
@@ -147,3 +158,40 @@ def test_a_long_conflict_that_cannot_be_cleared_says_what_it_needs():
             f"(windows covering it, up to {4 * span:.3g} s, were tried too); the planner's "
             f"2 T* windows cover it from motion.avoidance_duration >= {span / 1.8:.3g} s"
             ) in res.reason
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.03, 0.2])  # through, grazing, clear of a ball
+def test_a_verdict_only_check_agrees_with_the_complete_one(offset):
+    from spmkit.planner.verification import dense_check
+
+    p = straight(4.0)
+    side = np.cross(p[1001] - p[999], [0.0, 0.0, 1.0])
+    c = p[1000] + offset * side / np.linalg.norm(side)
+    s = Scenario(START, GOAL, 4.0, 1.0,
+                 obstacles=(Ball(tuple(c), 0.02, "near"), *far_balls(300)),
+                 options=PlannerOptions(fk="exact")).validate()
+    tr = JointTrajectory(START, GOAL, 4.0)
+    full, quick = dense_check(s, tr), dense_check(s, tr, complete=False)
+    assert full.ok == quick.ok and full.reason == quick.reason
+    np.testing.assert_array_equal(full.times, quick.times)
+    assert sorted(full.near.tolist()) == sorted(quick.near.tolist())
+    assert np.isfinite(full.lowest).all()
+    assert np.isinf(quick.lowest[1:]).sum() >= 290  # the far balls are not measured
+    assert quick.lowest[0] in (full.lowest[0], np.inf)  # measured, or certified far
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 9), st.sampled_from(["euler", "geodesic"]))
+def test_a_strided_query_of_paths_is_still_a_superset(seed, stride, metric):
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(-2, 2, (200, 3))
+    radii = rng.uniform(0, 0.1, 200)
+    paths = (np.cumsum(rng.normal(scale=0.02, size=(3, 120, 3)), axis=1)
+             + rng.uniform(-2, 2, (3, 1, 3)))
+    if rng.random() < 0.3:
+        paths[1, 50] = np.nan  # a sample without FK: every sample is queried
+    index = BallIndex(centers, radii, metric)
+    got = set(index.near(paths, 0.05, stride).tolist())
+    finite = paths[np.isfinite(paths).all(-1)]
+    margin = (center_distances(finite, centers, metric) - radii).min(axis=0)
+    assert set(np.flatnonzero(margin < 0.05)) <= got

@@ -515,7 +515,7 @@ class _Fixed:
     def poses(self, theta):
         return self._p
 
-    def near(self, poses, reach):
+    def near(self, poses, reach, *args):
         return np.arange(self._m.shape[1])
 
     def margins(self, poses, balls=None):

@@ -34,12 +34,13 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-__all__ = ["DENSE_BALLS", "BallIndex"]
+__all__ = ["DENSE_BALLS", "NEAREST_STRIDE", "BallIndex"]
 
 Array = NDArray[np.float64]
 Index = NDArray[np.intp]
 _TWO_PI = 2.0 * np.pi
 DENSE_BALLS = 48  #: up to this many balls, :meth:`BallIndex.near` returns them all
+NEAREST_STRIDE = 8  #: :meth:`BallIndex.nearest`: the far balls' search uses every 8th row
 _SLACK = 1e-9  # rad: the tree's radii are widened by this (rounding of the distances)
 
 
@@ -85,7 +86,7 @@ class BallIndex:
             return cKDTree(pts, boxsize=_TWO_PI)
         return cKDTree(np.concatenate([pts, -pts]))
 
-    def near(self, poses: Array, reach: float) -> Index:
+    def near(self, poses: Array, reach: float, stride: int = 1) -> Index:
         """Indices (sorted) of the balls whose margin may be ``< reach`` at one of ``poses``.
 
         Parameters
@@ -94,6 +95,11 @@ class BallIndex:
             ZYX Euler angles (rad); rows with a non-finite entry are ignored.
         reach : float
             Margin (rad) below which a ball is wanted: ``distance - radius < reach``.
+        stride : int
+            With ``stride > 1``, ``poses`` (..., N, 3) are paths (axis -2): only
+            every ``stride``-th sample (and the last) is queried, with ``reach``
+            widened by the largest distance of a sample from its nearest queried
+            one (the triangle inequality keeps the answer a superset).
 
         Returns
         -------
@@ -102,7 +108,24 @@ class BallIndex:
             >= reach`` at every (finite) pose.
         """
         n = len(self)
-        p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        p = np.asarray(poses, dtype=np.float64)
+        if stride > 1 and n > DENSE_BALLS and p.ndim >= 2 and p.shape[-2] > 2 * stride:
+            from .scenario import pose_distance
+
+            m = p.shape[-2]
+            keep = np.unique(np.r_[np.arange(0, m, stride), m - 1])
+            step = pose_distance(p[..., :-1, :], p[..., 1:, :], self.metric)
+            arc = np.concatenate([np.zeros(step.shape[:-1] + (1,)),
+                                  np.cumsum(np.where(np.isfinite(step), step, np.inf),
+                                            axis=-1)], axis=-1)
+            right = np.searchsorted(keep, np.arange(m))
+            with np.errstate(invalid="ignore"):  # inf - inf after a NaN sample
+                gap = np.minimum(arc[..., keep[right]] - arc,
+                                 arc - arc[..., keep[np.maximum(right - 1, 0)]])
+            widen = float(np.max(gap))
+            if np.isfinite(widen):  # a NaN sample breaks the path: query every sample
+                p, reach = p[..., keep, :], reach + widen
+        p = p.reshape(-1, 3)
         p = p[np.isfinite(p).all(axis=1)]
         if n <= DENSE_BALLS or not len(p):
             return np.arange(n) if len(p) else np.empty(0, dtype=np.intp)
@@ -123,32 +146,64 @@ class BallIndex:
             count = count + tree.query_ball_point(-q, r, return_length=True)
         return np.flatnonzero(count > 0)
 
-    def nearest(self, poses: Array) -> tuple[Index, Array]:
-        """For every ball, the pose nearest to its centre and that distance.
+    def nearest(self, poses: Array, exact_within: float = np.inf
+                ) -> tuple[Index, Array, Array]:
+        """For every ball, a pose near its centre, that distance, and a lower bound.
 
         Parameters
         ----------
         poses : ndarray, shape (m, 3)
-            Finite ZYX Euler angles (rad), m >= 1.
+            Finite ZYX Euler angles (rad) along a path (consecutive rows close), m >= 1.
+        exact_within : float
+            Balls whose lower bound is below this (rad) get the exact nearest pose.
 
         Returns
         -------
         index : ndarray of int, shape (n,)
-            Row of ``poses`` nearest to each ball's centre.
+            A row of ``poses``: the nearest to the ball's centre for every ball
+            within ``exact_within``; for the others, the nearest among the rows
+            around the nearest of every ``NEAREST_STRIDE``-th row.
         distance : ndarray, shape (n,)
-            That distance (rad), computed exactly in the metric (the tree only
-            finds the row).
+            The distance (rad) of that row, computed exactly in the metric: never
+            below the smallest distance of any row.
+        lower : ndarray, shape (n,)
+            A lower bound (rad) of the smallest distance of any row (equal to
+            ``distance`` where that is exact): every row lies within the path's
+            arc length ``h`` of a strided row, so no row is closer than the
+            strided rows' nearest minus ``h`` (the triangle inequality).
         """
         from .scenario import center_distances, pose_distance
 
         p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-        n = len(self)
-        if n <= DENSE_BALLS or len(p) < 2:
+        n, m = len(self), len(p)
+        if n <= DENSE_BALLS or m <= 2 * NEAREST_STRIDE:
             d = center_distances(p, self.centers, self.metric)  # (m, n)
             k = np.argmin(d, axis=0) if n else np.empty(0, dtype=np.intp)
-            return k, d[k, np.arange(n)]
+            dist = d[k, np.arange(n)]
+            return k, dist, dist.copy()
+        sub = np.unique(np.r_[np.arange(0, m, NEAREST_STRIDE), m - 1])
+        arc = np.r_[0.0, np.cumsum(pose_distance(p[:-1], p[1:], self.metric))]
+        right = np.searchsorted(sub, np.arange(m))  # the strided row at or after each row
+        h = float(np.max(np.minimum(arc[sub[right]] - arc,
+                                    arc - arc[sub[np.maximum(right - 1, 0)]])))
+        k = sub[self._tree_nearest(p[sub])]
+        lower = pose_distance(p[k], self.centers, self.metric) - h
+        window = np.clip(k[:, None] + np.arange(-NEAREST_STRIDE, NEAREST_STRIDE + 1), 0, m - 1)
+        dw = pose_distance(p[window], self.centers[:, None, :], self.metric)  # (n, 2S+1)
+        best = np.argmin(dw, axis=1)
+        k, dist = window[np.arange(n), best], dw[np.arange(n), best]
+        lower = np.minimum(lower, dist)
+        close = np.flatnonzero(lower < exact_within)
+        if len(close):  # exact: the nearest of every row
+            ke = self._tree_nearest(p, close)
+            de = pose_distance(p[ke], self.centers[close], self.metric)
+            k[close], dist[close], lower[close] = ke, de, de
+        return k, dist, lower
+
+    def _tree_nearest(self, p: Array, balls: Index | None = None) -> Index:
+        """Row of ``p`` (m, 3) nearest to each ball centre (of ``balls``; default all)."""
         pts = self._points(p)
-        q = self._points(self.centers)
+        q = self._points(self.centers if balls is None else self.centers[balls])
         if self.metric == "euler":
             _, k = cKDTree(pts, boxsize=_TWO_PI).query(q, k=1)
         else:
@@ -156,5 +211,4 @@ class BallIndex:
             d1, k1 = tree.query(q, k=1)
             d2, k2 = tree.query(-q, k=1)
             k = np.where(d2 < d1, k2, k1)
-        k = np.asarray(k, dtype=np.intp)
-        return k, pose_distance(p[k], self.centers, self.metric)
+        return np.asarray(k, dtype=np.intp)

@@ -22,6 +22,7 @@ from .scenario import Scenario, center_distances
 __all__ = ["Conflict", "PathEvaluator", "find_conflicts"]
 
 Array = NDArray[np.float64]
+NEAR_STRIDE = 8  #: paths are queried for near balls at every 8th sample (reach widened)
 
 
 @dataclass(frozen=True)
@@ -84,13 +85,13 @@ class PathEvaluator:
         """What a margin subtracts besides the radius: clearance + the raw network's error."""
         return self.scenario.options.clearance + self.extra_margin
 
-    def near(self, poses: Array, reach: float) -> NDArray[np.intp]:
+    def near(self, poses: Array, reach: float, stride: int = 1) -> NDArray[np.intp]:
         """The balls (indices) whose margin may be ``< reach`` at one of ``poses`` (..., 3).
 
         Every ball left out has a margin ``>= reach`` at every finite pose (see
-        :class:`~spmkit.planner.balls.BallIndex`).
+        :meth:`~spmkit.planner.balls.BallIndex.near`, and its ``stride`` for paths).
         """
-        return self.scenario.ball_index.near(poses, reach + self.pad)
+        return self.scenario.ball_index.near(poses, reach + self.pad, stride)
 
     def margins(self, poses: Array, balls: NDArray[np.intp] | None = None) -> Array:
         """Clearance margins (N, k): distance - radius - clearance (rad); < 0 violates.
@@ -127,7 +128,7 @@ class PathEvaluator:
 def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list[Conflict]:
     """Conflicts of a sampled path, in time order."""
     poses = evaluator.poses(theta)
-    near = evaluator.near(poses, 0.0)  # the balls that can be violated; the others cannot
+    near = evaluator.near(poses, 0.0, NEAR_STRIDE)  # the balls that can be violated
     margins = evaluator.margins(poses, near)
     min_kci = evaluator.scenario.options.min_kci
     kci_margin = (evaluator.kci(poses, "closed-form", theta) - min_kci if min_kci is not None

@@ -45,7 +45,6 @@ from .. import robots
 from ..errors import ScenarioError, SpmkitError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
-from ..rotations import wrap_angle
 from ..trajectory.joint import minimum_duration
 from .balls import BallIndex
 
@@ -321,7 +320,8 @@ def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Ar
 def pose_distance(a: Array, b: Array, metric: DistanceChoice) -> Array:
     """Distances (rad, (...,)) between poses a and b (..., 3) in the metric of the balls."""
     if metric == "euler":
-        diff = wrap_angle(np.asarray(b, dtype=np.float64) - a)
+        diff = np.asarray(b, dtype=np.float64) - a
+        diff -= _TWO_PI * np.round(diff * (1.0 / _TWO_PI))  # in [-pi, pi]: |.| as wrap_angle's
         return np.sqrt(np.einsum("...i,...i->...", diff, diff))
     from ..rotations import geodesic_distance
 

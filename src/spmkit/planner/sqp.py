@@ -48,7 +48,7 @@ from scipy.optimize import minimize
 from ..rotations import wrap_angle
 from ..trajectory.joint import Detour, JointTrajectory
 from ..trajectory.profiles import avoidance_term
-from .conflicts import Conflict, PathEvaluator
+from .conflicts import NEAR_STRIDE, Conflict, PathEvaluator
 from .scenario import MAX_WINDOW_SAMPLES
 from .verification import BLOCK_ELEMENTS, dense_check
 
@@ -368,7 +368,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
     # path enters its constraint as the cap SCREEN_REACH - SAFETY: the constraint is the
     # exact one wherever it is below the cap, whatever the number of far balls.
     base_poses = evaluator.poses(base, first_pose)
-    base_near = evaluator.near(base_poses, SAFETY)
+    base_near = evaluator.near(base_poses, SAFETY, NEAR_STRIDE)
     base_margins = evaluator.margins(base_poses, base_near)  # (samples, near balls)
     base_kci = evaluator.kci(base_poses) if min_kci is not None else np.ones(len(wt))
     edges = np.r_[base_margins[[0, -1]].ravel(), base_kci[[0, -1]] - (min_kci or 0.0)]
@@ -405,7 +405,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         paths = base[r] + shape[r] * deflections[:, None, :]  # (C, N, 3)
         c, m = paths.shape[:2]
         poses = evaluator.poses(paths, first_pose)
-        near = evaluator.near(poses, SCREEN_REACH)
+        near = evaluator.near(poses, SCREEN_REACH, NEAR_STRIDE)
         need = np.full((m, len(near)), SAFETY)
         at = np.searchsorted(base_near, near)
         hit = at < len(base_near)
@@ -562,7 +562,7 @@ def _solve_window(evaluator: PathEvaluator, traj: JointTrajectory, conflict: Con
         w = d * sign / (amplitude * np.where(gain > 0, gain, 1.0))
         detour = Detour(t0, t_star, amplitude, np.clip(w, -wmax, wmax), scaling=o.scaling)
         candidate = traj.with_detours([*traj.detours, detour])
-        if dense_check(s, candidate, t0, t0 + t_star, first_pose).ok:
+        if dense_check(s, candidate, t0, t0 + t_star, first_pose, complete=False).ok:
             break
     else:
         tried.append((amplitude, 0, 0))  # feasible at the samples only: not accepted

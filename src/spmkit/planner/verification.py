@@ -140,32 +140,47 @@ def _evaluated(scenario: Scenario, t: Array, theta: Array, poses: Array) -> Dens
     return check
 
 
-def _culled(scenario: Scenario, t: Array, theta: Array, poses: Array) -> DenseCheck:
+def _culled(scenario: Scenario, t: Array, theta: Array, poses: Array,
+            complete: bool = True) -> DenseCheck:
     """The first grid's check, keeping the margins of only the balls that need them.
 
-    Every ball's smallest sampled margin comes from its nearest sample (a k-d
-    tree over the samples, :meth:`~spmkit.planner.balls.BallIndex.nearest`; the
-    distance itself is exact).  A ball's lower bound between samples,
-    ``(m_a + m_b - ARC_FACTOR c) / 2``, is at least ``lowest - ARC_FACTOR c_max / 2``;
-    a ball whose bound is at least ``ARC_FACTOR POSE_STEP`` keeps that margin
-    everywhere on the path, so every refined interval (chord <= POSE_STEP) is
-    certified for it: it is dropped.  The others are measured at every sample, in
-    blocks, so the memory does not grow with the clutter.
+    Every ball gets a lower bound of its distance to the samples and a sample
+    near it (:meth:`~spmkit.planner.balls.BallIndex.nearest`, k-d trees; exact for
+    every ball that could need a sample, the distance itself always exact).  A
+    ball's lower bound between samples, ``(m_a + m_b - ARC_FACTOR c) / 2``, is at
+    least ``lower - radius - clearance - ARC_FACTOR c_max / 2``; a ball whose
+    bound is at least ``ARC_FACTOR POSE_STEP`` keeps that margin everywhere on
+    the path, so every refined interval (chord <= POSE_STEP) is certified for
+    it: it is dropped.  The others are measured at every sample, in blocks, so
+    the memory does not grow with the clutter.  ``lowest`` is a sampled margin:
+    the smallest one for every ball that is measured, and for a far ball that of
+    the sample :meth:`nearest` found (its smallest near that sample).
     """
     o = scenario.options
     chord = pose_distance(poses[:-1], poses[1:], o.distance)
-    k, dist = scenario.ball_index.nearest(poses)
-    lowest = dist - scenario.ball_radii - o.clearance
-    t_lowest = t[k]
-    reach = lowest - 0.5 * ARC_FACTOR * (chord.max() if len(chord) else 0.0)
-    maybe = np.flatnonzero(~(reach >= ARC_FACTOR * POSE_STEP))
-    far = np.flatnonzero(reach >= ARC_FACTOR * POSE_STEP)
-    far_bound = float(reach[far].min()) if len(far) else np.inf
+    half = 0.5 * ARC_FACTOR * (chord.max() if len(chord) else 0.0)
+    index = scenario.ball_index
+    if complete:
+        k, dist, lower = index.nearest(poses, ARC_FACTOR * POSE_STEP + half + index.r_max
+                                       + o.clearance + 1e-9)
+        lowest = dist - scenario.ball_radii - o.clearance
+        t_lowest = t[k]
+        reach = lower - scenario.ball_radii - o.clearance - half
+        maybe = np.flatnonzero(~(reach >= ARC_FACTOR * POSE_STEP))
+        far = np.flatnonzero(reach >= ARC_FACTOR * POSE_STEP)
+        far_bound = float(reach[far].min()) if len(far) else np.inf
+    else:  # only the verdict: the balls that can need a sample (their margins are exact)
+        n = len(index)
+        maybe = index.near(poses, ARC_FACTOR * POSE_STEP + half + o.clearance)
+        lowest, t_lowest = np.full(n, np.inf), np.zeros(n)
+        far_bound = ARC_FACTOR * POSE_STEP if len(maybe) < n else np.inf
     near, columns = [], []
     step = max(1, BLOCK_ELEMENTS // len(t))
     for lo in range(0, len(maybe), step):
         idx = maybe[lo:lo + step]
         m = _margins(scenario, poses, idx)
+        j = np.argmin(m, axis=0)
+        lowest[idx], t_lowest[idx] = m[j, np.arange(len(idx))], t[j]
         bound = 0.5 * (m[:-1] + m[1:] - ARC_FACTOR * chord[:, None]).min(axis=0)
         keep = bound < ARC_FACTOR * POSE_STEP
         near.append(idx[keep])
@@ -190,7 +205,8 @@ def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseChe
 
 
 def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = None,
-                t_hi: float | None = None, first_pose: Array | None = None) -> DenseCheck:
+                t_hi: float | None = None, first_pose: Array | None = None,
+                complete: bool = True) -> DenseCheck:
     """Certify ``traj`` on ``[t_lo, t_hi]`` against the scenario's balls and KCI bound.
 
     Parameters
@@ -202,6 +218,10 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
     first_pose : ndarray, shape (3,), optional
         The pose at ``t_lo``, which selects the assembly mode (default: the
         scenario's start pose, in the box mode).
+    complete : bool
+        Also every ball's smallest sampled margin (``lowest``, for the
+        statistics).  False: only the verdict, the same, with ``lowest`` inf for
+        the balls that cannot need a sample (the planner's window checks).
 
     Returns
     -------
@@ -224,7 +244,7 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
         return DenseCheck(False, f"the assembly mode is not continuous: {exc}")
     min_kci = o.min_kci
 
-    check = _culled(scenario, t, theta, poses)
+    check = _culled(scenario, t, theta, poses, complete)
     far_bound = check.certified_margin
     try:
         for rounds in range(MAX_ROUNDS + 1):
@@ -302,11 +322,9 @@ def statistics(scenario: Scenario, check: DenseCheck) -> dict[str, Any]:
     """Clearances, KCI and path lengths of a check's samples (time-weighted means)."""
     o = scenario.options
     t, theta, poses, kci = check.times, check.theta, check.poses, check.kci
-    clear = {}
-    for k, b in enumerate(scenario.balls):
-        clear[b.label] = {"kind": b.kind,
-                          "min_clearance": float(check.lowest[k] + o.clearance),
-                          "t_min": float(check.t_lowest[k])}
+    clear = {b.label: {"kind": b.kind, "min_clearance": c, "t_min": tm}
+             for b, c, tm in zip(scenario.balls, (check.lowest + o.clearance).tolist(),
+                                 check.t_lowest.tolist(), strict=True)}
     span = t[-1] - t[0]
     mean = (float(np.sum(0.5 * (kci[1:] + kci[:-1]) * np.diff(t)) / span) if span > 0
             else float(kci.mean()))
