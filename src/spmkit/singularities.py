@@ -89,14 +89,26 @@ def singularity_type_from_jacobians(J: Array, K: Array, tol: float = 1e-9) -> ND
 def _gram_extremes(a: Array) -> tuple[Array, Array]:
     """Largest and smallest eigenvalues (...,) of ``a a^T`` for a (..., 3, 3), closed form.
 
-    The trigonometric solution of the characteristic cubic (Smith, 1961), vectorised
-    on contiguous component arrays; absolute error about ``1e-15 lambda_max`` (the
-    smallest is clipped at 0).
+    The largest by the trigonometric solution of the characteristic cubic (Smith,
+    1961); the smallest from the two others' sum ``tr - lambda_max`` and product
+    ``det(a)^2 / lambda_max`` (the stable root of their quadratic), so it keeps its
+    relative accuracy where the small singular values coincide (the cubic alone
+    loses half the digits where two roots merge). Vectorised on contiguous
+    component arrays.
     """
     shape = a.shape[:-2]
-    g = np.ascontiguousarray((a @ np.swapaxes(a, -1, -2)).reshape(-1, 9).T)
-    g00, g01, g02, _, g11, g12, _, _, g22 = g
-    q = (g00 + g11 + g22) / 3.0
+    flat = np.ascontiguousarray(a.reshape(-1, 9).T)
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = flat
+    det_a = a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) \
+        + a02 * (a10 * a21 - a11 * a20)
+    g00 = a00 * a00 + a01 * a01 + a02 * a02
+    g11 = a10 * a10 + a11 * a11 + a12 * a12
+    g22 = a20 * a20 + a21 * a21 + a22 * a22
+    g01 = a00 * a10 + a01 * a11 + a02 * a12
+    g02 = a00 * a20 + a01 * a21 + a02 * a22
+    g12 = a10 * a20 + a11 * a21 + a12 * a22
+    trace = g00 + g11 + g22
+    q = trace / 3.0
     d0, d1, d2 = g00 - q, g11 - q, g22 - q
     p = np.sqrt((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * (g01 * g01 + g02 * g02 + g12 * g12))
                 / 6.0)
@@ -104,10 +116,13 @@ def _gram_extremes(a: Array) -> tuple[Array, Array]:
     # det((G - q I) / p) / 2, in [-1, 1]
     det = (d0 * (d1 * d2 - g12 * g12) - g01 * (g01 * d2 - g12 * g02)
            + g02 * (g01 * g12 - d1 * g02)) * (0.5 * inv * inv * inv)
-    phi = np.arccos(np.clip(det, -1.0, 1.0)) / 3.0
-    big = q + 2.0 * p * np.cos(phi)
-    small = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
-    return big.reshape(shape), np.maximum(small, 0.0).reshape(shape)
+    big = q + 2.0 * p * np.cos(np.arccos(np.clip(det, -1.0, 1.0)) / 3.0)
+    safe = np.where(big > 0, big, 1.0)
+    rest = np.maximum(trace - big, 0.0)  # the two other eigenvalues: sum and product
+    prod = np.maximum(det_a * det_a / safe, 0.0)
+    root = rest + np.sqrt(np.maximum(rest * rest - 4.0 * prod, 0.0))
+    small = np.where(root > 0, 2.0 * prod / np.where(root > 0, root, 1.0), 0.0)
+    return big.reshape(shape), np.minimum(small, big).reshape(shape)
 
 
 def kci_from_jacobians(
@@ -130,9 +145,9 @@ def kci_from_jacobians(
     method : {"svd", "closed-form"}
         ``"svd"``: batched LAPACK SVD (exact to rounding).  ``"closed-form"`` (2-norm
         only): the extreme eigenvalues of the 3x3 Gram matrix by the trigonometric
-        formula, faster, with an absolute error below 1e-9 (1e-12 measured over
-        2e5 random Agile Eye poses, see the tests); the planner's screen uses it, its
-        verification the SVD.
+        formula, faster, with an absolute error below 1e-7 (about 1e-8 where
+        singular values coincide; 1e-13 measured over 2e5 random Agile Eye poses,
+        see the tests); the planner's screen uses it, its verification the SVD.
 
     Returns
     -------
