@@ -43,7 +43,7 @@ def _search(scenario: Scenario, evaluator: PathEvaluator, polish: bool
     """The detour search: (trajectory, decisions, failure reason or '', iterations,
     backtracks, the initial conflicts). ``polish``: see :func:`detour_candidates`."""
     o = scenario.options
-    traj = JointTrajectory(scenario.start, scenario.goal, scenario.duration)
+    traj = scenario.trajectory()
     # depth-first over the detours: each conflict (in time order) takes the first window
     # that admits a detour; when a later conflict admits none, the planner goes back to the
     # latest decision and takes its next window (at most max_backtracks times)
@@ -120,8 +120,7 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
         scenario = scenario.with_options(fk=fk)
     o = scenario.options
     evaluator = PathEvaluator(scenario, model=model)
-    base_stats = _public(measure_path(scenario, JointTrajectory(
-        scenario.start, scenario.goal, scenario.duration)))
+    base_stats = _public(measure_path(scenario, scenario.trajectory()))
     # the screens' grid points first, over every window and every backtrack; only if that
     # fails, again with the last resort (SLSQP from infeasible grid points) in the search
     found = _search(scenario, evaluator, polish=False)

@@ -18,11 +18,28 @@ from ..trajectory.joint import JointTrajectory
 from .scenario import Scenario
 from .verification import sampled, statistics
 
-__all__ = ["KCI_DEFINITION", "DetourReport", "PlanResult", "path_statistics"]
+__all__ = ["KCI_DEFINITION", "DetourReport", "PlanResult", "path_statistics", "via_points"]
 
 Array = NDArray[np.float64]
 KCI_DEFINITION = ("KCI = 1/cond_2(K^-1 J) of Eq. (7), in [0, 1]; min over the certified "
                   "verification samples, mean weighted by time")
+
+
+def via_points(scenario: Scenario, traj: JointTrajectory) -> dict[str, Any]:
+    """The via points of a trajectory: ``times`` (K,) s, ``joints`` and ``poses`` (K, 3) rad.
+
+    The poses are the exact FK tracked from the start along the trajectory (the
+    assembly mode the robot is in when it passes them); empty lists without via
+    points.
+    """
+    if not len(traj.via):
+        return {"times": [], "joints": [], "poses": []}
+    t = np.r_[traj.t0, np.asarray(traj.via_times)]
+    dense = np.unique(np.r_[np.linspace(traj.t0, traj.via_times[-1], 2001), t])
+    poses = scenario.robot.fk_path(traj.at(dense), scenario.robot.fk(scenario.start)[0])
+    at = np.searchsorted(dense, traj.via_times)
+    return {"times": traj.via_times.tolist(), "joints": traj.via.tolist(),
+            "poses": poses[at].tolist()}
 
 
 @dataclass(frozen=True)

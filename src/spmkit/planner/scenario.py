@@ -11,6 +11,8 @@ A scenario file is TOML (see ``examples/paper_scenario.toml``)::
     goal  = [1.3461, -0.1918, -0.3439]   # or goal_pose
     duration = 4.0                       # T (s); or omit it and give [limits]
     avoidance_duration = 1.0             # T* (s)
+    via_poses = [[0.1, 0.2, 0.3]]        # optional: poses passed through (or via = joints)
+    via_times = [2.0]                    # optional: their times (s); default by distance
 
     [[obstacles]]                        # balls in Euler space (phi, theta, psi)
     center = [-0.95, 1.15, 0.60]
@@ -42,10 +44,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import robots
-from ..errors import ScenarioError, SpmkitError
+from ..errors import ScenarioError, SpmkitError, TrajectoryError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
-from ..trajectory.joint import minimum_duration
+from ..trajectory.joint import JointTrajectory, minimum_duration
+from ..trajectory.via import default_via_times, via_minimum_duration
 from .balls import BallIndex
 
 __all__ = ["Ball", "PlannerOptions", "Scenario", "ball_distance", "center_distances",
@@ -86,7 +89,9 @@ CHOICES: dict[str, tuple[str, ...]] = {
 _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
         "planner", "limits"}
 _ROBOT = {"model", "working_mode"}
-_MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration"}
+_MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
+           "via", "via_poses", "via_times"}
+MAX_VIA = 1000  # via points in one motion
 _BALL = {"center", "radius", "name"}
 _LIMITS = {"max_velocity", "max_acceleration", "max_jerk"}
 _PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
@@ -191,6 +196,19 @@ class Scenario:
     name: str = ""
     description: str = ""
     source: str = "<scenario>"
+    #: joint angles (K, 3) the motion passes through, and their times (K,) s (None: by
+    #: distance); ``via_field`` names them in messages (``motion.via`` or ``via_poses``)
+    via: Array = field(default_factory=lambda: np.empty((0, 3)))
+    via_times: Array | None = None
+    via_field: str = "motion.via"
+
+    def trajectory(self) -> JointTrajectory:
+        """The base motion: start to goal over the duration, through the via points."""
+        try:
+            return JointTrajectory(self.start, self.goal, self.duration, via=self.via,
+                                   via_times=self.via_times)
+        except TrajectoryError as exc:
+            raise ScenarioError(f"{self.source}: {self.via_field}: {exc}") from None
 
     @cached_property
     def balls(self) -> tuple[Ball, ...]:
@@ -247,7 +265,9 @@ class Scenario:
                       "working_mode": self.working_mode},
             "motion": {"start": self.start.tolist(), "goal": self.goal.tolist(),
                        "duration": self.duration,
-                       "avoidance_duration": self.avoidance_duration},
+                       "avoidance_duration": self.avoidance_duration}
+            | ({"via": np.asarray(self.via).tolist(),
+                "via_times": self.trajectory().via_times.tolist()} if len(self.via) else {}),
             "obstacles": [b.to_dict() for b in self.obstacles],
             "singular_points": [b.to_dict() for b in self.singular_points],
             "planner": self.options.to_dict(),
@@ -256,7 +276,20 @@ class Scenario:
     def validate(self) -> Scenario:
         """Check geometry against the robot: start and goal free, regular, reachable."""
         where = self.source
-        for label, theta in (("motion.start", self.start), ("motion.goal", self.goal)):
+        via = np.asarray(self.via, dtype=np.float64).reshape(-1, 3)
+        if len(via) > MAX_VIA:
+            raise ScenarioError(f"{where}: {self.via_field}: {len(via)} via points, more than "
+                                f"the limit of {MAX_VIA}")
+        points = np.vstack([self.start, via, self.goal])
+        same = np.flatnonzero(np.linalg.norm(np.diff(points, axis=0), axis=1) == 0)
+        if len(via) and len(same):
+            k = min(int(same[0]), len(via) - 1)
+            raise ScenarioError(f"{where}: {self.via_field}[{k}]: equals its neighbour (a via "
+                                f"point must move the joints)")
+        self.trajectory()  # the via times
+        labelled = [("motion.start", self.start), ("motion.goal", self.goal),
+                    *((f"{self.via_field}[{k}]", v) for k, v in enumerate(via))]
+        for label, theta in labelled:
             try:
                 pose = self.robot.fk(theta)[..., 0, :]
             except SpmkitError as exc:
@@ -430,6 +463,7 @@ class _Parser:
                     ends[end] = robot.ik(e, mode)
                 except SpmkitError as exc:
                     raise self.fail(f"motion.{end}_pose", str(exc)) from None
+        via_field, via = self.via_points(motion, robot, mode)
         if "avoidance_duration" not in motion:
             raise self.fail("motion.avoidance_duration", "is missing")
         t_star = self.number(motion["avoidance_duration"], "motion.avoidance_duration",
@@ -445,8 +479,20 @@ class _Parser:
                 if k not in lim:
                     raise self.fail(f"limits.{k}", "is missing")
                 vals[k] = self.number(lim[k], f"limits.{k}", positive=True, angle=True)
-            duration = minimum_duration(ends["start"], ends["goal"], vals["max_velocity"],
-                                        vals["max_acceleration"], vals["max_jerk"])
+            if "via_times" in motion:
+                raise self.fail("motion.via_times", "give it with motion.duration; with "
+                                "[limits], spmkit chooses the via times")
+            if len(via):
+                points = np.vstack([ends["start"], via, ends["goal"]])
+                try:
+                    frac = np.r_[0.0, default_via_times(points, 0.0, 1.0), 1.0]
+                    duration = via_minimum_duration(points, frac, vals["max_velocity"],
+                                                    vals["max_acceleration"], vals["max_jerk"])
+                except TrajectoryError as exc:
+                    raise self.fail(via_field, str(exc)) from None
+            else:
+                duration = minimum_duration(ends["start"], ends["goal"], vals["max_velocity"],
+                                            vals["max_acceleration"], vals["max_jerk"])
             if duration <= 0:
                 raise self.fail("motion", "start and goal are equal: nothing to plan")
         else:
@@ -493,5 +539,49 @@ class _Parser:
                                        "singular point"),
             working_mode=mode, options=PlannerOptions(**kw), robot=robot,
             name=top.get("name", ""), description=top.get("description", ""),
-            source=self.source)
+            source=self.source, via=via, via_field=via_field,
+            via_times=self.times(motion["via_times"], len(via), duration)
+            if "via_times" in motion else None)
         return scenario.validate()
+
+    def via_points(self, motion: dict[str, Any], robot: SphericalManipulator, mode: int
+                   ) -> tuple[str, Array]:
+        """The via points as joint angles (K, 3), and the field that gave them."""
+        if "via" in motion and "via_poses" in motion:
+            raise self.fail("motion.via", "give via (joint angles) or via_poses (Euler "
+                                          "angles), not both")
+        key = "via_poses" if "via_poses" in motion else "via"
+        fld = f"motion.{key}"
+        items = motion.get(key, [])
+        if not isinstance(items, list):
+            raise self.fail(fld, "must be a list of [a, b, c] lists")
+        if len(items) > MAX_VIA:
+            raise self.fail(fld, f"{len(items)} via points, more than the limit of {MAX_VIA}")
+        out = np.empty((len(items), 3))
+        for k, item in enumerate(items):
+            v = self.vector(item, f"{fld}[{k}]")
+            if key == "via_poses":
+                try:
+                    v = robot.ik(v, mode)
+                except SpmkitError as exc:
+                    raise self.fail(f"{fld}[{k}]", str(exc)) from None
+            out[k] = v
+        if "via_times" in motion and not len(items):
+            raise self.fail("motion.via_times", "given without via or via_poses")
+        return fld, out
+
+    def times(self, v: Any, count: int, duration: float) -> Array:
+        """``motion.via_times``: ``count`` strictly increasing times inside (0, duration)."""
+        if not isinstance(v, list) or len(v) != count:
+            n = len(v) if isinstance(v, list) else type(v).__name__
+            raise self.fail("motion.via_times", f"must be a list of {count} times (one per "
+                                                f"via point), got {n}")
+        t = np.array([self.number(x, f"motion.via_times[{i}]") for i, x in enumerate(v)])
+        for i, x in enumerate(t):
+            if not 0.0 < x < duration:
+                raise self.fail(f"motion.via_times[{i}]", f"must lie inside (0, {duration:g}) "
+                                                          f"s (the motion), got {x:g}")
+            if i and not x > t[i - 1]:
+                raise self.fail(f"motion.via_times[{i}]", f"must be later than via_times[{i - 1}]"
+                                                          f" = {t[i - 1]:g} s, got {x:g}")
+        return t

@@ -102,7 +102,9 @@ def place_window(conflict_time: float, length: float, traj: JointTrajectory) -> 
     and beside the existing windows. Returns (start, length); raises ValueError if none fits."""
     lo, hi = traj.t0, traj.end_time
     length = min(length, traj.duration)
-    busy = sorted((d.start_time, d.end_time) for d in traj.detours)
+    # a window may not contain a via time (it may end or start there)
+    busy = sorted([(d.start_time, d.end_time) for d in traj.detours]
+                  + [(float(t), float(t)) for t in traj.via_times])
     free = []
     cur = lo
     for a, b in busy:
@@ -125,13 +127,14 @@ def place_window(conflict_time: float, length: float, traj: JointTrajectory) -> 
 
 
 def free_time(traj: JointTrajectory, t: float) -> float:
-    """Length (s) of the interval around ``t`` free of ``traj``'s detour windows."""
+    """Length (s) of the interval around ``t`` free of ``traj``'s detour windows and via times."""
     lo, hi = traj.t0, traj.end_time
-    for d in traj.detours:
-        if d.end_time <= t:
-            lo = max(lo, d.end_time)
-        elif d.start_time >= t:
-            hi = min(hi, d.start_time)
+    for a, b in [(d.start_time, d.end_time) for d in traj.detours] + [
+            (float(v), float(v)) for v in traj.via_times]:
+        if b <= t:
+            lo = max(lo, b)
+        elif a >= t:
+            hi = min(hi, a)
         else:
             return 0.0
     return max(hi - lo, 0.0)

@@ -356,8 +356,9 @@ def measure_path(scenario: Scenario, traj: JointTrajectory) -> dict[str, Any]:
 
 
 def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
-    """One-sided limits of derivatives 0..3 agree at every window edge (see the tests)."""
-    edges = sorted({e for d in traj.detours for e in (d.start_time, d.end_time)})
+    """One-sided limits of derivatives 0..3 agree at every window edge and via time."""
+    edges = sorted({e for d in traj.detours for e in (d.start_time, d.end_time)}
+                   | {float(t) for t in traj.via_times})
     worst = 0.0
     for e in edges:
         for k in range(4):
@@ -407,6 +408,12 @@ def verify(scenario: Scenario, traj: JointTrajectory) -> tuple[bool, str, dict[s
     checks["endpoint_error"] = end_err
     if end_err > 1e-12:
         failures.append(f"endpoints off by {end_err:.3g} rad")
+    if len(scenario.via):
+        via_err = float(np.abs(traj.at(traj.via_times) - scenario.via).max()) if len(
+            traj.via) == len(scenario.via) else np.inf
+        checks["via_error"] = via_err
+        if not via_err <= 1e-9:
+            failures.append(f"via points off by {via_err:.3g} rad")
     checks["passed"] = not failures
     reason = "; ".join(failures)
     return not failures, (f"verification: {reason}" if reason else ""), checks, stats

@@ -97,11 +97,16 @@ def plot_joint_trajectory(traj: JointTrajectory, rate_hz: float = 500.0,
             ax.plot(s.time, data[:, j], color=_JOINT_COLORS[j], label=f"theta{j + 1}")
         for d in traj.detours:
             ax.axvspan(d.start_time, d.end_time, color="tab:red", alpha=0.08)
+        for tv in traj.via_times:
+            ax.axvline(tv, color="tab:green", ls=":", lw=1)
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(alpha=0.3)
     fig.axes[0].legend(loc="best", fontsize=8)
     fig.axes[-1].set_xlabel("time [s]")
-    fig.suptitle(title or "Joint trajectory (shaded: avoidance windows)")
+    if len(traj.via):
+        fig.axes[0].plot(traj.via_times, traj.via, "D", color="tab:green", ms=4)
+    fig.suptitle(title or "Joint trajectory (shaded: avoidance windows"
+                 + (", dotted: via times)" if len(traj.via) else ")"))
     return fig
 
 
@@ -166,7 +171,7 @@ def _ball_wire(ax: Axes3D, center: tuple[float, float, float], radius: float,
 
 def plot_path_3d(result: PlanResult, samples: int = 400) -> Figure:
     """The paper's Fig. 12: original and planned paths in Euler space, with all balls."""
-    from ..planner.result import path_statistics
+    from ..planner.result import path_statistics, via_points
 
     s = result.scenario
     fig = _figure(1, 1, (7.5, 6.5))
@@ -175,10 +180,14 @@ def plot_path_3d(result: PlanResult, samples: int = 400) -> Figure:
     rate = samples / s.duration
     base = path_statistics(s, result.trajectory.with_detours([]), rate)["_poses"]
     new = path_statistics(s, result.trajectory, rate)["_poses"]
-    ax.plot(*base.T, color="0.5", ls="--", label="straight 4-5-6-7 path")
+    ax.plot(*base.T, color="0.5", ls="--", label="base path through the via poses"
+            if len(result.trajectory.via) else "straight 4-5-6-7 path")
     ax.plot(*new.T, color="tab:blue", lw=2, label="planned path")
     ax.scatter(*new[0], color="k", marker="o", label="start")
     ax.scatter(*new[-1], color="k", marker="^", label="goal")
+    via = np.asarray(via_points(s, result.trajectory)["poses"]).reshape(-1, 3)
+    if len(via):
+        ax.scatter(*via.T, color="tab:green", marker="D", s=30, label="via poses")
     for b in s.obstacles:
         _ball_wire(ax, b.center, b.radius, "tab:red")
     for b in s.singular_points:
@@ -195,6 +204,9 @@ def plot_path_3d(result: PlanResult, samples: int = 400) -> Figure:
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title("Optimal path in Euler space (red: obstacles, purple: singular points)")
     return fig
+
+
+MAX_BALL_CURVES = 12  #: plot_kci draws the clearance of at most this many (the closest) balls
 
 
 def plot_kci(result: PlanResult, samples: int = 800) -> Figure:
@@ -217,9 +229,13 @@ def plot_kci(result: PlanResult, samples: int = 800) -> Figure:
     ax = fig.axes[1]
     from ..planner.scenario import ball_distance
 
-    for b in s.balls:
+    shown = sorted(s.balls, key=lambda b: float(
+        new["clearance"][b.label]["min_clearance"]))[:MAX_BALL_CURVES]
+    for b in shown:
         d = ball_distance(new["_poses"], b, s.options.distance) - b.radius
         ax.plot(new["_times"], d, lw=1, label=b.label)
+    if len(s.balls) > len(shown):
+        ax.set_title(f"the {len(shown)} closest of {len(s.balls)} balls", fontsize=8)
     ax.axhline(s.options.clearance, color="k", lw=0.8)
     ax.set_ylim(-0.05, 0.4)
     ax.set_ylabel("clearance [rad]")
@@ -233,6 +249,8 @@ def plot_kci(result: PlanResult, samples: int = 800) -> Figure:
     for a in fig.axes:
         for d in result.trajectory.detours:
             a.axvspan(d.start_time, d.end_time, color="tab:red", alpha=0.07)
+        for tv in result.trajectory.via_times:
+            a.axvline(tv, color="tab:green", ls=":", lw=1)
     return fig
 
 

@@ -16,7 +16,10 @@ __all__ = ["plan_document", "write_plan_outputs"]
 
 def plan_document(result: PlanResult) -> dict[str, Any]:
     """``plan.json``: every diagnostic of the result plus the metadata of the run."""
+    from ..planner.result import via_points
+
     doc = result.to_dict()
+    doc["via"] = via_points(result.scenario, result.trajectory)
     doc["metadata"] = {"spmkit_version": __version__, "robot": result.scenario.robot.metadata(),
                        "working_mode": result.scenario.working_mode,
                        "convention": "joint angles [theta1..3] rad; poses ZYX Euler "
@@ -44,7 +47,7 @@ def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
                viewer: bool) -> list[Path]:
     doc = plan_document(result)
     sample = result.trajectory.sample(rate)
-    meta = doc["metadata"] | {"rate_hz": rate, "success": result.success}
+    meta = doc["metadata"] | {"rate_hz": rate, "success": result.success, "via": doc["via"]}
     written = []
     write_csv(sample, out / "trajectory.csv")
     write_json(sample, out / "trajectory.json", meta)

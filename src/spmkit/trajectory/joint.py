@@ -5,6 +5,11 @@ A :class:`JointTrajectory` moves the joints from ``start`` to ``goal`` over
 
     theta(t) = start + S(tau) (goal - start) + sum_k detour_k(t),    tau = (t - t0) / T
 
+or, with via points, ``base(t) + sum_k detour_k(t)`` where ``base`` passes
+through every via point at its time without stopping (a minimum-snap chain of
+septic segments, :mod:`.via`; exactly Eq. 9 without via points).  No detour
+window may contain a via time, so the detours never move a via point.
+
 where each :class:`Detour` adds, inside its window ``[t0*, t0* + T*]``
 (``tau* = (t - t0*) / T*``), either
 
@@ -36,6 +41,7 @@ from .profiles import (
     normal_peak,
     normal_polynomials,
 )
+from .via import ViaProfile, default_via_times
 
 __all__ = [
     "MAX_SAMPLES",
@@ -180,6 +186,51 @@ def _limits(x: ArrayLike, name: str) -> Array:
     return arr
 
 
+def _via(traj: JointTrajectory, via: ArrayLike | None, via_times: ArrayLike | None
+         ) -> tuple[Array, Array, ViaProfile | None]:
+    """Validated via points (K, 3), times (K,) and the base profile (None without)."""
+    if via is None or np.size(via) == 0:
+        if via_times is not None and np.size(via_times):
+            raise TrajectoryError("via_times given without via points")
+        return np.empty((0, 3)), np.empty(0), None
+    try:
+        q = np.array(via, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TrajectoryError(f"via must be K x 3 joint angles, got {via!r}") from exc
+    if q.ndim != 2 or q.shape[1] != 3:
+        raise TrajectoryError(f"via must have shape (K, 3), got {q.shape}")
+    if not np.isfinite(q).all():
+        raise TrajectoryError("via must be finite")
+    points = np.vstack([traj.start, q, traj.goal])
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    if (step == 0).any():
+        i = int(np.flatnonzero(step == 0)[0])
+        raise TrajectoryError(f"via point {min(i, len(q) - 1)} equals its neighbour: "
+                              "a via point must move the joints")
+    if via_times is None:
+        t = default_via_times(points, traj.t0, traj.duration)
+    else:
+        try:
+            t = np.array(via_times, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise TrajectoryError(f"via_times must be numbers, got {via_times!r}") from exc
+        if t.shape != (len(q),):
+            raise TrajectoryError(f"via_times must have one time per via point ({len(q)}), "
+                                  f"got {t.size}")
+        if not np.isfinite(t).all():
+            raise TrajectoryError("via_times must be finite")
+        knots = np.r_[traj.t0, t, traj.end_time]
+        bad = np.flatnonzero(~(np.diff(knots) > 0))
+        if len(bad):
+            i = int(bad[0])
+            raise TrajectoryError(
+                f"via_times[{min(i, len(q) - 1)}] = {t[min(i, len(q) - 1)]:.6g} s: the via "
+                f"times must increase strictly inside ({traj.t0:.6g}, {traj.end_time:.6g}) s")
+    q.setflags(write=False)
+    t.setflags(write=False)
+    return q, t, ViaProfile(points, np.r_[traj.t0, t, traj.end_time])
+
+
 def minimum_duration(
     start: ArrayLike,
     goal: ArrayLike,
@@ -225,9 +276,15 @@ class JointTrajectory:
     duration : float
         T (s), > 0.
     detours : sequence of Detour
-        Non-overlapping windows inside ``[t0, t0 + duration]`` (they may touch).
+        Non-overlapping windows inside ``[t0, t0 + duration]`` (they may touch),
+        none containing a via time (a window may end or start at one).
     t0 : float
         Time origin (s).
+    via : array_like, shape (K, 3), optional
+        Joint angles (rad) the motion passes through, in order.
+    via_times : array_like, shape (K,), optional
+        Their times (s), strictly increasing inside ``(t0, t0 + duration)``;
+        default: in proportion to the joint-space distances between the points.
     """
 
     def __init__(
@@ -238,11 +295,14 @@ class JointTrajectory:
         detours: Sequence[Detour] = (),
         *,
         t0: float = 0.0,
+        via: ArrayLike | None = None,
+        via_times: ArrayLike | None = None,
     ) -> None:
         self.start = _finite_vector(start, "start")
         self.goal = _finite_vector(goal, "goal")
         self.duration = _finite_scalar(duration, "duration", positive=True)
         self.t0 = _finite_scalar(t0, "t0")
+        self.via, self.via_times, self._profile = _via(self, via, via_times)
         ds = list(detours)
         for d in ds:
             if not isinstance(d, Detour):
@@ -257,6 +317,13 @@ class JointTrajectory:
                 raise TrajectoryError(
                     f"detour windows overlap: [{ds[k - 1].start_time:.6g}, "
                     f"{ds[k - 1].end_time:.6g}] and [{d.start_time:.6g}, {d.end_time:.6g}] s")
+            inside = (self.via_times > d.start_time + _EDGE_TOL) & (
+                self.via_times < d.end_time - _EDGE_TOL)
+            if inside.any():
+                i = int(np.flatnonzero(inside)[0])
+                raise TrajectoryError(
+                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s contains via "
+                    f"point {i} (t = {self.via_times[i]:.6g} s): a detour would move it")
         self.detours: tuple[Detour, ...] = tuple(ds)
 
     @property
@@ -268,12 +335,14 @@ class JointTrajectory:
         return self.goal - self.start
 
     def __repr__(self) -> str:
+        via = f", via={len(self.via)}" if len(self.via) else ""
         return (f"JointTrajectory(start={self.start.tolist()}, goal={self.goal.tolist()}, "
-                f"duration={self.duration}, detours={len(self.detours)}, t0={self.t0})")
+                f"duration={self.duration}, detours={len(self.detours)}, t0={self.t0}{via})")
 
     def with_detours(self, detours: Sequence[Detour]) -> JointTrajectory:
-        """The same motion with other detours."""
-        return JointTrajectory(self.start, self.goal, self.duration, detours, t0=self.t0)
+        """The same motion (and via points) with other detours."""
+        return JointTrajectory(self.start, self.goal, self.duration, detours, t0=self.t0,
+                               via=self.via, via_times=self.via_times)
 
     def derivatives(self, t: ArrayLike, max_derivative: int = 3) -> Array:
         """Position and time derivatives 0..``max_derivative`` at ``t``.
@@ -288,10 +357,13 @@ class JointTrajectory:
             raise TrajectoryError(f"t must be numeric, got {t!r}") from exc
         if not np.isfinite(tt).all():
             raise TrajectoryError("t must be finite")
-        orders = np.arange(max_derivative + 1).reshape((-1,) + (1,) * (tt.ndim + 1))
-        s = normal_polynomials((tt - self.t0) / self.duration, max_derivative)
-        out = s[..., None] * (self.stroke / self.duration**orders)
-        out[0] += self.start
+        if self._profile is not None:
+            out = self._profile.derivatives(tt, max_derivative)
+        else:
+            orders = np.arange(max_derivative + 1).reshape((-1,) + (1,) * (tt.ndim + 1))
+            s = normal_polynomials((tt - self.t0) / self.duration, max_derivative)
+            out = s[..., None] * (self.stroke / self.duration**orders)
+            out[0] += self.start
         grid = tt.ndim == 1 and bool(np.all(np.diff(tt) >= 0))  # sorted: windows are slices
         for d in self.detours:
             ts = (tt - d.start_time) / d.duration
@@ -331,9 +403,11 @@ class JointTrajectory:
         ``|stroke| S'max / T + max_k |gain_k| S*'max / T*_k``: the profile's peak
         speed plus that of the fastest detour (windows do not overlap, so at most
         one S* moves at a time; where two touch, both have zero velocity).  The
-        peaks are those of the normalised profiles, so the bound is rigorous.
+        peaks are those of the normalised profiles, so the bound is rigorous.  With
+        via points the base's part is the norm of its exact per-joint peaks.
         """
-        v = float(np.linalg.norm(self.stroke)) * normal_peak(1) / self.duration
+        v = (self._profile.speed_bound() if self._profile is not None else
+             float(np.linalg.norm(self.stroke)) * normal_peak(1) / self.duration)
         v += max((float(np.linalg.norm(d.gain(self.stroke))) * avoidance_peak(1) / d.duration
                   for d in self.detours), default=0.0)
         return v
@@ -381,6 +455,8 @@ class JointTrajectory:
         lim = (_limits(max_velocity, "max_velocity"),
                _limits(max_acceleration, "max_acceleration"), _limits(max_jerk, "max_jerk"))
         if not self.detours:
+            if self._profile is not None:
+                return LimitsReport(*self._profile.peaks(), *lim, exact=True)
             peaks = [np.abs(self.stroke) * normal_peak(k) / self.duration**k for k in (1, 2, 3)]
             return LimitsReport(*peaks, *lim, exact=True)
         t = np.linspace(self.t0, self.end_time, int(samples))
@@ -397,11 +473,15 @@ class JointTrajectory:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable description (rad, s)."""
-        return {"start": self.start.tolist(), "goal": self.goal.tolist(),
-                "duration": self.duration, "t0": self.t0,
-                "detours": [d.to_dict() for d in self.detours]}
+        out = {"start": self.start.tolist(), "goal": self.goal.tolist(),
+               "duration": self.duration, "t0": self.t0,
+               "detours": [d.to_dict() for d in self.detours]}
+        if len(self.via):
+            out["via"], out["via_times"] = self.via.tolist(), self.via_times.tolist()
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> JointTrajectory:
         return cls(d["start"], d["goal"], d["duration"],
-                   [Detour.from_dict(x) for x in d.get("detours", [])], t0=d.get("t0", 0.0))
+                   [Detour.from_dict(x) for x in d.get("detours", [])], t0=d.get("t0", 0.0),
+                   via=d.get("via"), via_times=d.get("via_times"))

@@ -11,7 +11,7 @@ from importlib import resources
 
 import numpy as np
 
-from ...planner.result import KCI_DEFINITION, PlanResult, path_statistics
+from ...planner.result import KCI_DEFINITION, PlanResult, path_statistics, via_points
 from ..html import script_json
 
 __all__ = ["viewer_data", "viewer_section"]
@@ -26,11 +26,13 @@ def viewer_data(result: PlanResult, fps: int = FPS) -> dict[str, object]:
     st = path_statistics(s, result.trajectory, rate)
     base = path_statistics(s, result.trajectory.with_detours([]), rate)
     u, v, w = s.robot.leg_vectors(st["_poses"], s.working_mode)
+    via = via_points(s, result.trajectory)
     r6 = lambda a: np.round(np.asarray(a), 6).tolist()  # noqa: E731
     return {"fps": fps, "time": r6(st["_times"]), "u": r6(u[0]), "v": r6(v), "w": r6(w),
             "pose": r6(st["_poses"]), "base_pose": r6(base["_poses"]), "kci": r6(st["_kci"]),
             "base_kci": r6(base["_kci"]), "kci_definition": "1/cond2(K^-1 J)",
-            "balls": [b.to_dict() for b in s.balls], "definition": KCI_DEFINITION}
+            "balls": [b.to_dict() for b in s.balls], "definition": KCI_DEFINITION,
+            "via_time": r6(via["times"]), "via_pose": r6(via["poses"])}
 
 
 def viewer_section(result: PlanResult) -> str:

@@ -77,10 +77,17 @@
       D[key].forEach((q, k) => { const p = project(c, q, s, center); k ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1]); });
       ctx.stroke();
     }
+    for (const q of D.via_pose || []) {  // via poses: green diamonds
+      const p = project(c, q, s, center);
+      ctx.fillStyle = "#2ca02c"; ctx.beginPath();
+      ctx.moveTo(p[0], p[1] - 6); ctx.lineTo(p[0] + 6, p[1]); ctx.lineTo(p[0], p[1] + 6);
+      ctx.lineTo(p[0] - 6, p[1]); ctx.closePath(); ctx.fill();
+    }
     const cur = project(c, P[state.frame], s, center);
     ctx.fillStyle = "#000"; ctx.beginPath(); ctx.arc(cur[0], cur[1], 5, 0, 7); ctx.fill();
     ctx.fillStyle = "#222"; ctx.font = "12px sans-serif";
-    ctx.fillText("Euler space (phi, theta, psi): planned (blue), straight (grey)", 8, 16);
+    ctx.fillText("Euler space (phi, theta, psi): planned (blue), straight (grey)" +
+                 ((D.via_pose || []).length ? ", via poses (green)" : ""), 8, 16);
   }
   function drawKci() {
     const c = kciCanvas, ctx = c.getContext("2d"), K = D.kci, T = D.time;
@@ -93,6 +100,11 @@
       arr.forEach((k, i) => (i ? ctx.lineTo(x(T[i]), y(k)) : ctx.moveTo(x(T[i]), y(k))));
       ctx.stroke();
     }
+    ctx.strokeStyle = "#2ca02c"; ctx.setLineDash([4, 4]);
+    for (const tv of D.via_time || []) {
+      ctx.beginPath(); ctx.moveTo(x(tv), pad); ctx.lineTo(x(tv), c.height - pad); ctx.stroke();
+    }
+    ctx.setLineDash([]);
     ctx.strokeStyle = "#d62728"; ctx.beginPath();
     ctx.moveTo(x(T[state.frame]), pad); ctx.lineTo(x(T[state.frame]), c.height - pad); ctx.stroke();
     ctx.fillStyle = "#222"; ctx.font = "12px sans-serif";
