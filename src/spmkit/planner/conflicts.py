@@ -59,8 +59,7 @@ class PathEvaluator:
             acc = self.model.metadata.get("accuracy", {})
             p99 = acc.get("network", {}).get("0", {}).get("geodesic_deg", {}).get("p99")
             self.extra_margin = float(np.deg2rad(p99)) if p99 is not None else 0.0
-        robot = scenario.robot
-        self.start_pose = robot.fk(scenario.start)[0]  # the box assembly mode
+        self.start_pose = scenario.initial_pose  # selects the assembly mode
         self.centers, self.radii = scenario.ball_centers, scenario.ball_radii
 
     def poses(self, theta: Array, first_pose: Array | None = None) -> Array:

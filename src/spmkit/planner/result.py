@@ -36,7 +36,7 @@ def via_points(scenario: Scenario, traj: JointTrajectory) -> dict[str, Any]:
         return {"times": [], "joints": [], "poses": []}
     t = np.r_[traj.t0, np.asarray(traj.via_times)]
     dense = np.unique(np.r_[np.linspace(traj.t0, traj.via_times[-1], 2001), t])
-    poses = scenario.robot.fk_path(traj.at(dense), scenario.robot.fk(scenario.start)[0])
+    poses = scenario.robot.fk_path(traj.at(dense), scenario.initial_pose)
     at = np.searchsorted(dense, traj.via_times)
     return {"times": traj.via_times.tolist(), "joints": traj.via.tolist(),
             "poses": poses[at].tolist()}

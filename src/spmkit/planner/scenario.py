@@ -75,7 +75,7 @@ _TWO_PI = 2.0 * np.pi
 
 #: The robot models a scenario may name (those of :data:`spmkit.robots.MODELS` that the
 #: planner supports).
-PLANNER_MODELS: tuple[str, ...] = tuple(m for m in robots.MODELS if m == AgileEye.name)
+PLANNER_MODELS: tuple[str, ...] = robots.MODELS
 
 #: The choices of the planner's string options (shared by the TOML parser and the CLI).
 CHOICES: dict[str, tuple[str, ...]] = {
@@ -88,7 +88,8 @@ CHOICES: dict[str, tuple[str, ...]] = {
 
 _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
         "planner", "limits"}
-_ROBOT = {"model", "working_mode"}
+_ROBOT = {"model", "working_mode", "alpha1", "alpha2", "beta", "gamma"}
+_GEOMETRY = ("alpha1", "alpha2", "beta", "gamma")
 _MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
            "via", "via_poses", "via_times"}
 MAX_VIA = 1000  # via points in one motion
@@ -201,6 +202,19 @@ class Scenario:
     via: Array = field(default_factory=lambda: np.empty((0, 3)))
     via_times: Array | None = None
     via_field: str = "motion.via"
+    #: the pose (3,) at the start, which selects the assembly mode the robot is in;
+    #: default: the first solution of ``robot.fk(start)`` (the Agile Eye's box mode,
+    #: the general SPM's mode nearest the home orientation)
+    start_pose: Array | None = None
+    #: the pose (3,) the goal is given as (None: joint angles), for validation only
+    goal_pose: Array | None = None
+
+    @cached_property
+    def initial_pose(self) -> Array:
+        """The pose at the start (3,): :attr:`start_pose`, or the first FK solution."""
+        if self.start_pose is not None:
+            return np.asarray(self.start_pose, dtype=np.float64)
+        return self.robot.fk(self.start)[..., 0, :]
 
     def trajectory(self) -> JointTrajectory:
         """The base motion: start to goal over the duration, through the via points."""
@@ -261,8 +275,8 @@ class Scenario:
         """The scenario as a TOML-shaped dict (radians)."""
         return {
             "name": self.name, "description": self.description,
-            "robot": {"model": self.robot.metadata()["model"],
-                      "working_mode": self.working_mode},
+            "robot": {"model": self.robot.name, "working_mode": self.working_mode}
+            | {k: float(getattr(self.robot, k)) for k in _GEOMETRY if hasattr(self.robot, k)},
             "motion": {"start": self.start.tolist(), "goal": self.goal.tolist(),
                        "duration": self.duration,
                        "avoidance_duration": self.avoidance_duration}
@@ -289,11 +303,21 @@ class Scenario:
         self.trajectory()  # the via times
         labelled = [("motion.start", self.start), ("motion.goal", self.goal),
                     *((f"{self.via_field}[{k}]", v) for k, v in enumerate(via))]
+        if not isinstance(self.robot, AgileEye) and self.options.fk != "exact":
+            raise ScenarioError(f"{where}: planner.fk: {self.options.fk!r} needs a network "
+                                f"trained for this robot; the shipped ones are the Agile Eye's "
+                                f"(use fk = \"exact\")")
+        given = {"motion.start": self.start_pose, "motion.goal": self.goal_pose}
         for label, theta in labelled:
             try:
                 pose = self.robot.fk(theta)[..., 0, :]
             except SpmkitError as exc:
                 raise ScenarioError(f"{where}: {label}: {exc}") from None
+            if given.get(label) is not None:
+                pose = np.asarray(given[label], dtype=np.float64)
+            if not np.isfinite(pose).all():
+                raise ScenarioError(f"{where}: {label}: the forward kinematics has no regular "
+                                    "solution there")
             if hasattr(self.robot, "distance_to_singularity"):
                 d = float(self.robot.distance_to_singularity(pose))
                 if d < 1e-6:
@@ -442,14 +466,19 @@ class _Parser:
         robot_t = self.table(top.get("robot", {}), "robot", _ROBOT)
         # the planner needs fk_path (assembly-mode tracking), which only the Agile Eye has
         name = self.choice(robot_t.get("model", AgileEye.name), "robot.model", PLANNER_MODELS)
-        robot = robots.get(name)
+        geometry = {k: self.number(robot_t[k], f"robot.{k}", angle=True)
+                    for k in _GEOMETRY if k in robot_t}
+        try:
+            robot = robots.get(name, **geometry)
+        except SpmkitError as exc:
+            raise self.fail("robot", str(exc)) from None
         mode = robot_t.get("working_mode", 0)
         if isinstance(mode, bool) or not isinstance(mode, int) or not 0 <= mode <= 7:
             raise self.fail("robot.working_mode", f"must be an integer in 0..7, got {mode!r}")
         if "motion" not in top:
             raise self.fail("motion", "is missing")
         motion = self.table(top["motion"], "motion", _MOTION)
-        ends = {}
+        ends, given = {}, {}
         for end in ("start", "goal"):
             joint, pose = end in motion, f"{end}_pose" in motion
             if joint == pose:
@@ -459,6 +488,7 @@ class _Parser:
                 ends[end] = self.vector(motion[end], f"motion.{end}")
             else:
                 e = self.vector(motion[f"{end}_pose"], f"motion.{end}_pose")
+                given[end] = e
                 try:
                     ends[end] = robot.ik(e, mode)
                 except SpmkitError as exc:
@@ -502,6 +532,8 @@ class _Parser:
         for key, options in CHOICES.items():
             if key in popts:
                 kw[key] = self.choice(popts[key], f"planner.{key}", options)
+        if name != AgileEye.name and "fk" not in popts:
+            kw["fk"] = "exact"  # the shipped networks are the Agile Eye's
         if "min_kci" in popts:
             v = self.number(popts["min_kci"], "planner.min_kci", nonneg=True)
             if v >= 1:
@@ -540,6 +572,7 @@ class _Parser:
             working_mode=mode, options=PlannerOptions(**kw), robot=robot,
             name=top.get("name", ""), description=top.get("description", ""),
             source=self.source, via=via, via_field=via_field,
+            start_pose=given.get("start"), goal_pose=given.get("goal"),
             via_times=self.times(motion["via_times"], len(via), duration)
             if "via_times" in motion else None)
         return scenario.validate()

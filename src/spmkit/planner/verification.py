@@ -200,7 +200,7 @@ def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseChe
     Raises :class:`~spmkit.errors.AssemblyModeJumpError` where the path jumps.
     """
     theta = traj.at(times)
-    poses = scenario.robot.fk_path(theta, scenario.robot.fk(scenario.start)[0])
+    poses = scenario.robot.fk_path(theta, scenario.initial_pose)
     return _evaluated(scenario, times, theta, poses)
 
 
@@ -230,7 +230,7 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
     robot, o = scenario.robot, scenario.options
     lo = traj.t0 if t_lo is None else float(t_lo)
     hi = traj.end_time if t_hi is None else float(t_hi)
-    ref = robot.fk(scenario.start)[0] if first_pose is None else first_pose
+    ref = scenario.initial_pose if first_pose is None else first_pose
     bound = traj.speed_bound()
     n = (hi - lo) * bound / JOINT_STEP
     if not n <= MAX_VERIFY_SAMPLES:

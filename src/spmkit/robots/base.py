@@ -31,6 +31,7 @@ from ..singularities import (
 Array = NDArray[np.float64]
 _REFINE_BLOCK = 4096
 _MAX_STEP = 0.3  # rad, largest Newton step of refine_fk
+PATH_STRIDE = 8  # fk_path's sequential continuation visits every 8th sample
 
 
 class SphericalManipulator(ABC):
@@ -152,6 +153,106 @@ class SphericalManipulator(ABC):
         J, K = self.jacobians(euler, working_mode, degrees=degrees)
         return singularity_type_from_jacobians(J, K, tol)
 
+    def fk_path(
+        self,
+        theta_samples: ArrayLike,
+        start_pose: ArrayLike,
+        *,
+        max_step: float = np.pi / 4,
+        return_modes: bool = False,
+        on_invalid: str = "raise",
+    ) -> Array | tuple[Array, NDArray[np.int64]]:
+        """Forward kinematics along sampled joint paths, tracking one assembly mode.
+
+        Generic continuation: each sample's pose is the damped Newton solution of
+        the closure equations (as :meth:`refine_fk`) started from the previous
+        sample's pose, the first from ``start_pose``, so the assembly mode is the
+        one continuous with the start.  Models with a closed form override it
+        (:class:`~spmkit.AgileEye`).
+
+        Parameters
+        ----------
+        theta_samples : array_like, shape (..., N, 3)
+            Joint angles along each path, in order (leading dimensions: a batch).
+        start_pose : array_like, shape (..., 3)
+            Pose near the first sample of each path (broadcasts against the batch).
+        max_step : float
+            Largest platform rotation (rad) accepted between consecutive samples
+            (and from ``start_pose`` to the first): more means the path is sampled
+            too coarsely or crosses a singularity.
+        return_modes : bool
+            Also return, for every sample, the index (...,  N) of its pose among
+            the sorted solutions of :meth:`fk` (-1 where it has none).
+        on_invalid : {"raise", "nan"}
+            A sample where Newton does not converge to a regular solution, or that
+            jumps more than ``max_step``, raises
+            :class:`~spmkit.errors.AssemblyModeJumpError`, or is NaN (the tracking
+            goes on from the last valid pose).
+
+        Returns
+        -------
+        ndarray, shape (..., N, 3)
+            ZYX Euler angles of the continuous branch.
+        """
+        from .._validation import check_on_invalid, fail_or_nan
+        from ..errors import AssemblyModeJumpError, InvalidInputError
+        from ..rotations import matrix_geodesic_distance
+
+        check_on_invalid(on_invalid)
+        t = as_vectors(theta_samples, "theta_samples")
+        if t.ndim < 2 or t.shape[-2] < 1:
+            raise InvalidInputError(f"theta_samples must have shape (..., N, 3), got {t.shape}")
+        start = as_vectors(start_pose, "start_pose")
+        try:
+            start = np.broadcast_to(start, t.shape[:-2] + (3,))
+        except ValueError:
+            raise InvalidInputError(f"start_pose {start.shape} does not broadcast against the "
+                                    f"paths {t.shape[:-2]}") from None
+        batch, n = t.shape[:-2], t.shape[-2]
+        flat = t.reshape(-1, n, 3)
+        w = self._intermediate_from_theta(flat)  # (P, N, 3, 3)
+        prev = euler_to_matrix(start.reshape(-1, 3))  # (P, 3, 3)
+        q = euler_to_quaternion(start.reshape(-1, 3))
+        # 1. continuation, sequential, on every PATH_STRIDE-th sample (and the last)
+        coarse = np.unique(np.r_[np.arange(0, n, PATH_STRIDE), n - 1])
+        c_quat = np.empty((len(flat), len(coarse), 4))
+        c_good = np.zeros((len(flat), len(coarse)), dtype=bool)
+        for i, k in enumerate(coarse):
+            rot, err, det, k_rel, qk = self._newton_closure(w[:, k], q, 12, 1e-13)
+            ok = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+                  & (matrix_geodesic_distance(prev, rot) <= max_step * (
+                      1 if i == 0 else max(1, k - coarse[i - 1]))))
+            c_quat[:, i], c_good[:, i] = qk, ok
+            prev = np.where(ok[:, None, None], rot, prev)
+            q = np.where(ok[:, None], qk, q)
+        # 2. every sample at once, Newton from the tracked pose of the coarse sample
+        # before it; then each must stay within max_step of its neighbours
+        left = np.searchsorted(coarse, np.arange(n), side="right") - 1
+        guess = c_quat[:, left]
+        rots, err, det, k_rel, _ = self._newton_closure(w, guess, 12, 1e-13)
+        good = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6) & c_good[:, left])
+        ref0 = euler_to_matrix(start.reshape(-1, 3))
+        jump = np.zeros_like(good)
+        jump[:, 0] = matrix_geodesic_distance(ref0, rots[:, 0]) > max_step
+        if n > 1:
+            far = matrix_geodesic_distance(rots[:, :-1], rots[:, 1:]) > max_step
+            jump[:, :-1] |= far
+            jump[:, 1:] |= far
+        good &= ~jump
+        poses = np.where(good[..., None], matrix_to_euler(rots), np.nan)
+        poses = fail_or_nan(poses.reshape(batch + (n, 3)), ~good.reshape(batch + (n,)),
+                            on_invalid, AssemblyModeJumpError,
+                            "the path jumps or passes a degenerate forward kinematics "
+                            "(sample finer or avoid the singularity)")
+        if not return_modes:
+            return poses
+        every = self.fk(t, on_invalid="nan")  # (..., N, 8, 3)
+        d = matrix_geodesic_distance(euler_to_matrix(np.nan_to_num(poses))[..., None, :, :],
+                                     euler_to_matrix(np.nan_to_num(every)))
+        d = np.where(np.isfinite(every).all(-1), d, np.inf)
+        modes = np.where(good.reshape(batch + (n,)) & (d.min(-1) < 1e-6), d.argmin(-1), -1)
+        return poses, modes
+
     def refine_fk(
         self,
         theta: ArrayLike,
@@ -202,7 +303,7 @@ class SphericalManipulator(ABC):
 
     def _refine_block(self, t: Array, g0: Array, iterations: int,
                       tol: float) -> tuple[Array, NDArray[np.bool_]]:
-        rot, err, det, k_rel = self._newton_closure(self._intermediate_from_theta(t),
+        rot, err, det, k_rel, _ = self._newton_closure(self._intermediate_from_theta(t),
                                                     euler_to_quaternion(g0), iterations, tol)
         # a regular solution: J invertible and no leg folded (K regular); this rejects the
         # Agile Eye's folded lock-ups, which satisfy closure for every input
@@ -215,7 +316,8 @@ class SphericalManipulator(ABC):
 
         ``w`` (..., 3, 3) are the intermediate axes. Returns the rotations (..., 3, 3),
         the largest closure residual, det of the Newton matrix and the smallest
-        ``|K_ii| / |w_i x v_i|`` (0 for a folded leg), each (...,).
+        ``|K_ii| / |w_i x v_i|`` (0 for a folded leg), each (...,), and the
+        rotations' quaternions (..., 4) (x, y, z, w).
 
         Written on separate contiguous component arrays (x, y, z, w of q; the
         entries of R, w_i, v_i): 2-3x faster than strided (..., 3) arrays.
@@ -252,7 +354,8 @@ class SphericalManipulator(ABC):
             norm = np.sqrt(jac[i][0] ** 2 + jac[i][1] ** 2 + jac[i][2] ** 2)
             k_i = np.abs(jac[i][0] * u[i, 0] + jac[i][1] * u[i, 1] + jac[i][2] * u[i, 2])
             k_rel = np.minimum(k_rel, k_i / np.maximum(norm, 1e-300))
-        return rot, err.reshape(shape), det.reshape(shape), k_rel.reshape(shape)
+        quat = np.stack(q, axis=-1).reshape(*shape, 4)
+        return rot, err.reshape(shape), det.reshape(shape), k_rel.reshape(shape), quat
 
 
 def _dot_constant(arrays: list[Array], coefficients: Array) -> Array:

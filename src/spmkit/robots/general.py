@@ -87,21 +87,28 @@ class SphericalParallelManipulator(SphericalManipulator):
     beta : float
         Angle between the platform joint axes and the platform symmetry axis, in (0, pi).
     gamma : float
-        Angle between the base joint axes and the (downward) base symmetry axis, in (0, pi).
+        Angle between the base joint axes and the (downward) base symmetry axis, in
+        [0, pi).  ``gamma = 0`` is the *coaxial* SPM: the three base joints share one
+        axis (camera gimbals, wrists, Orbita-like heads), and turning all three
+        joints by the same angle turns the platform about it, without limit.
     degrees : bool
         The four angles are given in degrees.
     """
 
-    name = "general-spm"
+    name = "spm"
 
     def __init__(
         self, alpha1: float, alpha2: float, beta: float, gamma: float, *, degrees: bool = False
     ) -> None:
         vals = as_vectors([alpha1, alpha2, beta, gamma], "geometry", size=4, degrees=degrees)
         bad = (vals <= 0) | (vals >= np.pi)
+        bad[3] = not 0 <= vals[3] < np.pi  # gamma = 0: coaxial base joints (a camera gimbal)
         if bad.any():
             names = np.array(["alpha1", "alpha2", "beta", "gamma"])[bad]
-            raise InvalidInputError(f"geometry angles must lie in (0, pi): {', '.join(names)}")
+            raise InvalidInputError(
+                f"geometry angles must lie in (0, pi) (gamma in [0, pi)): {', '.join(names)}"
+                + (" (beta = 0: the platform joints would be coaxial and the platform turn "
+                   "freely about them)" if vals[2] == 0 else ""))
         self.alpha1, self.alpha2, self.beta, self.gamma = (float(x) for x in vals)
         self.closure_value = float(np.cos(self.alpha2))
         eta = 2.0 * np.pi * np.arange(3) / 3.0
@@ -303,7 +310,7 @@ class SphericalParallelManipulator(SphericalManipulator):
         triad = np.stack([v1, m, np.cross(v1, m)], axis=-1)  # columns
         rot = triad @ self._frame0.T
         # polish every candidate by the Newton steps of refine_fk
-        rot, closure, _, _ = self._newton_closure(np.broadcast_to(w[:, None], rot.shape),
+        rot, closure, _, _, _ = self._newton_closure(np.broadcast_to(w[:, None], rot.shape),
                                                   euler_to_quaternion(matrix_to_euler(rot)),
                                                   6, 1e-13)
         valid = on_circle & ~degenerate[:, None] & (closure < _CLOSURE_TOL)

@@ -32,7 +32,17 @@ def viewer_data(result: PlanResult, fps: int = FPS) -> dict[str, object]:
             "pose": r6(st["_poses"]), "base_pose": r6(base["_poses"]), "kci": r6(st["_kci"]),
             "base_kci": r6(base["_kci"]), "kci_definition": "1/cond2(K^-1 J)",
             "balls": [b.to_dict() for b in s.balls], "definition": KCI_DEFINITION,
-            "via_time": r6(via["times"]), "via_pose": r6(via["poses"])}
+            "via_time": r6(via["times"]), "via_pose": r6(via["poses"]),
+            "robot_label": _label(s.robot)}
+
+
+def _label(robot: object) -> str:
+    """A short name of the robot for the viewer: the model and its geometry."""
+    geometry = [getattr(robot, k) for k in ("alpha1", "alpha2", "beta", "gamma")
+                if hasattr(robot, k)]
+    if not geometry:
+        return "Agile Eye"
+    return "SPM ({}) deg".format(", ".join(f"{np.rad2deg(g):.4g}" for g in geometry))
 
 
 def viewer_section(result: PlanResult) -> str:

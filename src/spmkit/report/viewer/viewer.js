@@ -58,7 +58,7 @@
     for (let i = 0; i < 3; i++) { const p = project(c, v[i], s, [0, 0, 0]); i ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1]); }
     ctx.closePath(); ctx.fill();
     ctx.fillStyle = "#222"; ctx.font = "12px sans-serif";
-    ctx.fillText("Agile Eye (drag to rotate); base: grey, legs 1-3, platform: red", 8, 16);
+    ctx.fillText((D.robot_label || "Agile Eye") + " (drag to rotate); base: grey, legs 1-3, platform: red", 8, 16);
   }
   function drawPath() {
     const c = pathCanvas, ctx = c.getContext("2d"), P = D.pose;

@@ -1,0 +1,172 @@
+"""Any symmetric 3-RRR SPM through the planner: general and coaxial geometries."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+from spmkit import AgileEye, Scenario, SphericalParallelManipulator, plan
+from spmkit.errors import InvalidInputError, ScenarioError
+from spmkit.planner.scenario import Ball, PlannerOptions
+from spmkit.robots.base import SphericalManipulator
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERAL = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+COAXIAL = SphericalParallelManipulator(60, 75, 70, 0, degrees=True)
+
+
+def many_start_fk(robot, theta, starts=300, seed=0):
+    """Every regular assembly mode of ``theta`` by Newton (least squares) on the closure
+    equations from many random orientations: independent of spmkit's FK."""
+    w = robot._intermediate_from_theta(np.asarray(theta, float))
+    v0 = robot.platform_axes
+    target = np.cos(robot.alpha2)
+
+    def residual(r):
+        v = Rotation.from_rotvec(r).as_matrix() @ v0.T  # columns v_i
+        return np.einsum("ij,ji->i", w, v) - target
+
+    found = []
+    for r0 in Rotation.random(starts, random_state=seed).as_rotvec():
+        sol = least_squares(residual, r0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        if np.abs(sol.fun).max() > 1e-11:
+            continue
+        rot = Rotation.from_rotvec(sol.x)
+        e = rot.as_euler("ZYX")
+        if float(robot.kci(e, 0)) < 1e-6 and float(robot.kci(e, 7)) < 1e-6:
+            continue
+        if all((rot.inv() * Rotation.from_euler("ZYX", f)).magnitude() > 1e-6 for f in found):
+            found.append(e)
+    return np.array(found)
+
+
+@pytest.mark.parametrize("robot", [GENERAL, COAXIAL], ids=["general", "coaxial"])
+def test_fk_finds_every_mode_a_many_start_newton_finds(robot):
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        e = rng.uniform(-0.4, 0.4, 3)
+        theta = robot.ik(e, 0)
+        ours = robot.fk(theta)
+        ours = ours[np.isfinite(ours).all(-1)]
+        ref = many_start_fk(robot, theta)
+        assert len(ref) >= 1 and len(ours) >= len(ref)
+        for f in ref:  # each independent solution is one of ours, to 1e-8 rad
+            d = (Rotation.from_euler("ZYX", ours).inv() * Rotation.from_euler("ZYX", f))
+            assert d.magnitude().min() < 1e-8
+        np.testing.assert_allclose(robot.ik(ours[[np.argmin(np.abs(ours - e).sum(-1))]], 0),
+                                   theta[None], atol=1e-10)
+
+
+def test_the_generic_mode_tracking_is_the_agile_eyes_closed_form():
+    ae = AgileEye()
+    rng = np.random.default_rng(2)
+    e0, e1 = rng.uniform(-0.6, 0.6, (2, 3))
+    path = e0 + np.linspace(0, 1, 300)[:, None] * (e1 - e0)
+    theta = np.stack([ae.ik(path), ae.ik(path[::-1])])
+    starts = ae.fk(theta[:, 0])[:, 0]
+    np.testing.assert_allclose(SphericalManipulator.fk_path(ae, theta, starts),
+                               ae.fk_path(theta, starts), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("robot", [GENERAL, COAXIAL], ids=["general", "coaxial"])
+def test_tracking_a_path_of_a_general_spm(robot):
+    e0, e1 = np.array([0.1, 0.05, 0.0]), np.array([0.4, -0.15, 0.35])
+    path = e0 + np.linspace(0, 1, 257)[:, None] * (e1 - e0)
+    theta = robot.ik(path)
+    got = robot.fk_path(theta, e0)
+    np.testing.assert_allclose(got, path, rtol=0, atol=1e-10)  # the IK's own poses back
+    # a jump (a step of 2 rad in one joint) raises, or is NaN at both of its samples
+    bad = theta.copy()
+    bad[100:, 0] += 2.0
+    with pytest.raises(Exception, match="jumps"):
+        robot.fk_path(bad, e0)
+    nan = robot.fk_path(bad, e0, on_invalid="nan")
+    assert np.isnan(nan[99:101]).all() and np.isfinite(nan[:99]).all()
+
+
+def test_a_coaxial_spm_turns_beyond_pi_about_its_axis():
+    start = COAXIAL.ik(np.zeros(3))
+    turn = np.deg2rad(270)
+    theta = start - np.linspace(0, turn, 2001)[:, None]  # every joint: a turn about the axis
+    poses = COAXIAL.fk_path(theta, np.zeros(3))
+    yaw = np.unwrap(poses[:, 0])
+    np.testing.assert_allclose(yaw, np.linspace(0, turn, 2001), atol=1e-9)
+    np.testing.assert_allclose(poses[:, 1:], 0.0, atol=1e-9)
+    kci = COAXIAL.kci(poses)
+    np.testing.assert_allclose(kci, kci[0], atol=1e-12)  # the turn is a symmetry
+
+
+def test_geometry_limits():
+    SphericalParallelManipulator(60, 75, 70, 0, degrees=True)  # coaxial exists
+    with pytest.raises(InvalidInputError, match="beta = 0: the platform joints"):
+        SphericalParallelManipulator(60, 75, 0, 30, degrees=True)
+    with pytest.raises(InvalidInputError, match="gamma"):
+        SphericalParallelManipulator(60, 75, 70, 180, degrees=True)
+    with pytest.raises(InvalidInputError, match="alpha1"):
+        SphericalParallelManipulator(0, 75, 70, 30, degrees=True)
+
+
+# ------------------------------------------------------------------ planning
+def test_the_general_spm_scenario_file_plans_verified():
+    s = Scenario.from_file(ROOT / "examples" / "general_spm_scenario.toml")
+    assert isinstance(s.robot, SphericalParallelManipulator)
+    assert s.robot == GENERAL and s.options.fk == "exact" and s.options.min_kci == 0.3
+    np.testing.assert_allclose(s.initial_pose, np.deg2rad([17.189, 11.459, -22.918]))
+    res = plan(s)
+    assert res.success, res.reason
+    assert len(res.trajectory.detours) == 3 and res.verification["passed"]
+    assert res.stats["min_kci"] >= 0.3
+    assert all(c["min_clearance"] >= 0 for c in res.stats["clearance"].values())
+    assert res.scenario.to_dict()["robot"] == {"model": "spm", "working_mode": 0,
+                                               **{k: pytest.approx(np.deg2rad(v), abs=1e-12)
+                                                  for k, v in zip(("alpha1", "alpha2", "beta",
+                                                                   "gamma"), (60, 80, 40, 50),
+                                                                  strict=True)}}
+
+
+def test_a_coaxial_turn_around_obstacles_plans_verified():
+    start = COAXIAL.ik(np.zeros(3))
+    goal = start - np.deg2rad(150)
+    free = Scenario(start, goal, 5.0, 1.0, robot=COAXIAL, start_pose=np.zeros(3),
+                    options=PlannerOptions(fk="exact"))
+    t = np.linspace(0, 5, 501)
+    poses = COAXIAL.fk_path(free.trajectory().at(t), np.zeros(3))
+    balls = tuple(Ball(tuple(poses[i]), 0.05, f"o{k}") for k, i in enumerate((150, 250, 350)))
+    s = Scenario(start, goal, 5.0, 1.0, robot=COAXIAL, start_pose=np.zeros(3), obstacles=balls,
+                 options=PlannerOptions(fk="exact", min_kci=0.3)).validate()
+    res = plan(s)
+    assert res.success, res.reason
+    end = COAXIAL.fk_path(res.trajectory.at(t), np.zeros(3))[-1]
+    np.testing.assert_allclose(end, [np.deg2rad(150), 0, 0], atol=1e-9)
+
+
+@pytest.mark.parametrize("robot_table, expected", [
+    ('model = "spm"\nalpha1 = 1.0\nalpha2 = 1.4\nbeta = 0.7',
+     "robot: robot model 'spm' needs gamma"),
+    ('model = "spm"\nalpha1 = 1.0\nalpha2 = 1.4\nbeta = 0.0\ngamma = 0.5',
+     "robot: geometry angles must lie in (0, pi)"),
+    ('model = "agile-eye"\nalpha1 = 1.0', "robot: robot model 'agile-eye' takes no 'alpha1'"),
+    ('model = "spm"\nalpha1 = "x"\nalpha2 = 1.4\nbeta = 0.7\ngamma = 0.5',
+     "robot.alpha1: must be a number, got 'x'"),
+])
+def test_robot_geometry_mistakes_name_their_field(tmp_path, robot_table, expected):
+    p = tmp_path / "s.toml"
+    p.write_text(f"[robot]\n{robot_table}\n[motion]\nstart_pose = [0.1, 0.1, 0.0]\n"
+                 "goal_pose = [0.2, -0.1, 0.1]\nduration = 4.0\navoidance_duration = 1.0\n")
+    with pytest.raises(ScenarioError) as err:
+        Scenario.from_file(p)
+    assert f"{p}: {expected}" in str(err.value)
+
+
+def test_a_general_spm_needs_the_exact_fk_until_a_network_is_trained(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('[robot]\nmodel = "spm"\nalpha1 = 1.0472\nalpha2 = 1.3963\nbeta = 0.6981\n'
+                 'gamma = 0.8727\n[motion]\nstart_pose = [0.3, 0.2, -0.4]\n'
+                 'goal_pose = [-0.3, -0.25, 0.5]\nduration = 4.0\navoidance_duration = 1.0\n'
+                 '[planner]\nfk = "neural"\n')
+    with pytest.raises(ScenarioError, match=r"planner\.fk: 'neural' needs a network trained"):
+        Scenario.from_file(p)
+    p.write_text(p.read_text().replace('fk = "neural"', 'min_kci = 0.1'))
+    assert Scenario.from_file(p).options.fk == "exact"  # the default for a general SPM
