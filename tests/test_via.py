@@ -260,3 +260,27 @@ def test_via_times_with_limits_are_refused_and_the_cli_says_so_in_one_line(tmp_p
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "motion.via_times: give it with motion.duration" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_via_times_too_close_together_are_refused_with_the_speed():
+    s = Scenario(START, GOAL, 6.0, 1.0, via=VIA, via_times=np.array([2.0, 2.0 + 1e-9]))
+    with pytest.raises(ScenarioError, match=r"motion.via: the base motion would move the "
+                                            r"joints at up to .* via times too close"):
+        s.validate()
+
+
+def test_too_many_via_points_are_refused(tmp_path):
+    p = tmp_path / "s.toml"
+    many = [[0.01 * k, 0.0, 0.0] for k in range(101)]
+    p.write_text(BASE + f"via_poses = {many}\n")
+    with pytest.raises(ScenarioError, match=r"motion.via_poses: 101 via points, more than the "
+                                            r"limit of 100"):
+        Scenario.from_file(p)
+
+
+def test_a_start_pose_that_is_not_the_starts_pose_is_refused():
+    s = Scenario(START, GOAL, 6.0, 1.0, start_pose=np.array(START_POSE) + 0.1)
+    with pytest.raises(ScenarioError, match=r"motion.start_pose is [\d.]+ rad from every "
+                                            r"assembly mode of motion.start"):
+        s.validate()
+    Scenario(START, GOAL, 6.0, 1.0, start_pose=np.array(START_POSE)).validate()

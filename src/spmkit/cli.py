@@ -105,7 +105,7 @@ def _fmt(row: Sequence[float]) -> str:
 def cmd_ik(args: argparse.Namespace) -> int:
     robot = _robot(args.robot)
     euler = _read_triples(args, "Euler-angle")
-    modes = range(8) if args.mode == "all" else [int(args.mode)]
+    modes = range(robot.n_working_modes) if args.mode == "all" else [int(args.mode)]
     result = {m: robot.ik(euler, m, degrees=args.degrees) for m in modes}
     unit = "deg" if args.degrees else "rad"
     payload = {"euler": euler.tolist(), "unit": unit,

@@ -92,7 +92,9 @@ _ROBOT = {"model", "working_mode", "alpha1", "alpha2", "beta", "gamma"}
 _GEOMETRY = ("alpha1", "alpha2", "beta", "gamma")
 _MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
            "via", "via_poses", "via_times"}
-MAX_VIA = 1000  # via points in one motion
+MAX_VIA = 100  # via points in one motion
+#: rad: the largest joint travel bound (speed bound x duration) the verification can check
+MAX_JOINT_TRAVEL = 1e4
 _BALL = {"center", "radius", "name"}
 _LIMITS = {"max_velocity", "max_acceleration", "max_jerk"}
 _PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
@@ -300,7 +302,24 @@ class Scenario:
             k = min(int(same[0]), len(via) - 1)
             raise ScenarioError(f"{where}: {self.via_field}[{k}]: equals its neighbour (a via "
                                 f"point must move the joints)")
-        self.trajectory()  # the via times
+        travel = self.trajectory().speed_bound() * self.duration
+        if not travel <= MAX_JOINT_TRAVEL:
+            raise ScenarioError(
+                f"{where}: {self.via_field if len(via) else 'motion'}: the base motion would "
+                f"move the joints at up to {travel / self.duration:.3g} rad/s "
+                f"({travel:.3g} rad of travel bound, more than the verifiable "
+                f"{MAX_JOINT_TRAVEL:.0e}; via times too close together?)")
+        if self.start_pose is not None:
+            sols = self.robot.fk(self.start)
+            sols = np.asarray(sols).reshape(-1, 3)
+            sols = sols[np.isfinite(sols).all(-1)]
+            from ..rotations import geodesic_distance
+
+            gap = (float(geodesic_distance(sols, self.start_pose).min()) if len(sols)
+                   else np.inf)
+            if not gap <= 1e-6:
+                raise ScenarioError(f"{where}: motion.start_pose is {gap:.3g} rad from every "
+                                    f"assembly mode of motion.start (not its pose)")
         labelled = [("motion.start", self.start), ("motion.goal", self.goal),
                     *((f"{self.via_field}[{k}]", v) for k, v in enumerate(via))]
         if not isinstance(self.robot, AgileEye) and self.options.fk != "exact":
@@ -473,8 +492,10 @@ class _Parser:
         except SpmkitError as exc:
             raise self.fail("robot", str(exc)) from None
         mode = robot_t.get("working_mode", 0)
-        if isinstance(mode, bool) or not isinstance(mode, int) or not 0 <= mode <= 7:
-            raise self.fail("robot.working_mode", f"must be an integer in 0..7, got {mode!r}")
+        top_mode = robot.n_working_modes - 1
+        if isinstance(mode, bool) or not isinstance(mode, int) or not 0 <= mode <= top_mode:
+            raise self.fail("robot.working_mode",
+                            f"must be an integer in 0..{top_mode}, got {mode!r}")
         if "motion" not in top:
             raise self.fail("motion", "is missing")
         motion = self.table(top["motion"], "motion", _MOTION)
