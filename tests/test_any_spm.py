@@ -170,3 +170,20 @@ def test_a_general_spm_needs_the_exact_fk_until_a_network_is_trained(tmp_path):
         Scenario.from_file(p)
     p.write_text(p.read_text().replace('fk = "neural"', 'min_kci = 0.1'))
     assert Scenario.from_file(p).options.fk == "exact"  # the default for a general SPM
+
+
+def test_a_neural_override_on_a_general_spm_is_refused_in_one_line(tmp_path, capsys):
+    from spmkit.cli import main
+
+    s = Scenario.from_file(ROOT / "examples" / "general_spm_scenario.toml")
+    with pytest.raises(ScenarioError, match=r"planner\.fk: 'neural' needs a network"):
+        plan(s, fk="neural")
+    from spmkit.neural import NeuralFK
+
+    with pytest.raises(ScenarioError, match="the network was trained for AgileEye"):
+        plan(s, fk="neural", model=NeuralFK.load_default("best"))
+    code = main(["plan", str(ROOT / "examples" / "general_spm_scenario.toml"), "--fk", "neural",
+                 "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "needs a network" in err
+    assert not (tmp_path / "o").exists()

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ScenarioError
 from .scenario import Scenario, center_distances
 
 __all__ = ["Conflict", "PathEvaluator", "find_conflicts"]
@@ -53,8 +54,18 @@ class PathEvaluator:
         self.extra_margin = 0.0
         if self.fk in ("neural", "network") and self.model is None:
             from ..neural import NeuralFK
+            from ..robots import AgileEye
 
+            if not isinstance(scenario.robot, AgileEye):
+                raise ScenarioError(f"{scenario.source}: planner.fk: {self.fk!r} needs a network "
+                                    f"trained for this robot; the shipped ones are the Agile "
+                                    f"Eye's (use fk = \"exact\")")
             self.model = NeuralFK.load_default(scenario.options.model)
+        if self.model is not None and getattr(self.model, "robot", scenario.robot) != \
+                scenario.robot:
+            raise ScenarioError(f"{scenario.source}: the network was trained for "
+                                f"{self.model.robot!r}, the scenario's robot is "
+                                f"{scenario.robot!r}")
         if self.fk == "network":
             acc = self.model.metadata.get("accuracy", {})
             p99 = acc.get("network", {}).get("0", {}).get("geodesic_deg", {}).get("p99")
