@@ -58,3 +58,19 @@ def test_viewer_loads_animates_and_draws(tmp_path, browser):
     assert img.std() > 0.05  # not blank
     errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
     assert not errors, errors
+
+
+def test_viewer_of_a_general_spm_shows_its_robot(tmp_path, browser):
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "spm"
+    assert main(["plan", str(root / "examples" / "general_spm_scenario.toml"), "--out", str(out),
+                 "--no-figures", "--quiet"]) == 0
+    browser.get((out / "report.html").resolve().as_uri())
+    label = browser.execute_script("return window.SPMKIT_DATA.robot_label")
+    assert label == "SPM (60, 80, 40, 50) deg"
+    browser.execute_script("window.spmkitViewer.setFrame(10)")
+    assert browser.execute_script("return window.spmkitViewer.state.frame") == 10
+    errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    assert not errors, errors
