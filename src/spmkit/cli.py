@@ -168,6 +168,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise UsageError(f"{exc}") from None
     kinds = list(RECIPES) if args.trainer == "all" else [args.trainer]
     out_dir = Path(args.out)
+    if args.robot:
+        return _train_for_scenario(args, kinds, out_dir)
     summary = {}
     for kind in kinds:
         recipe = RECIPES[kind]
@@ -186,6 +188,29 @@ def cmd_train(args: argparse.Namespace) -> int:
         summary[kind] = {"path": str(path), "seconds": model.metadata["training_seconds"],
                          "rms_deg": acc["network"]["0"]["geodesic_deg"]["rms"],
                          "refined_max_rad": acc["refined"]["0"]["max_error_rad"]}
+    lines = [f"{k}: {v['path']}  {v['seconds']:.1f} s  network RMS {v['rms_deg']:.4f} deg  "
+             f"refined max {v['refined_max_rad']:.2e} rad" for k, v in summary.items()]
+    _emit(args, summary, "\n".join(lines))
+    return EXIT_OK
+
+
+def _train_for_scenario(args: argparse.Namespace, kinds: list[str], out_dir: Path) -> int:
+    """``spmkit train --robot SCENARIO.toml``: networks for that scenario's robot and mode."""
+    from .neural import NeuralFK
+    from .planner import Scenario
+
+    scenario = Scenario.from_file(args.robot)
+    summary = {}
+    for kind in kinds:
+        model = NeuralFK.train(scenario.robot, kind, args.seed,
+                               working_modes=(scenario.working_mode,))
+        path = model.save(out_dir / f"{Path(args.robot).stem}-{kind}.npz")
+        acc = model.metadata["accuracy"]
+        m = str(scenario.working_mode)
+        summary[kind] = {"path": str(path), "seconds": model.metadata["training_seconds"],
+                         "workspace": model.workspace.to_dict(),
+                         "rms_deg": acc["network"][m]["geodesic_deg"]["rms"],
+                         "refined_max_rad": acc["refined"][m]["max_error_rad"]}
     lines = [f"{k}: {v['path']}  {v['seconds']:.1f} s  network RMS {v['rms_deg']:.4f} deg  "
              f"refined max {v['refined_max_rad']:.2e} rad" for k, v in summary.items()]
     _emit(args, summary, "\n".join(lines))
@@ -519,6 +544,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="models", help="output folder (default: ./models)")
     p.add_argument("--per-mode", action="store_true",
                    help="train one network per working mode (8 trainings) instead of sharing one")
+    p.add_argument("--robot", metavar="SCENARIO.toml",
+                   help="train for this scenario's robot and working mode (any SPM) instead of "
+                        "reproducing the shipped Agile Eye models; writes OUT/<name>-<trainer>.npz "
+                        "for planner.model_file")
     p.set_defaults(func=cmd_train)
     return parser
 

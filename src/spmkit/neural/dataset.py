@@ -30,7 +30,8 @@ from .._version import __version__
 from ..errors import InvalidInputError, ModelFileError
 from ..robots.base import SphericalManipulator
 
-__all__ = ["DEFAULT_MARGIN", "Dataset", "Workspace", "load_dataset", "make_dataset"]
+__all__ = ["DEFAULT_MARGIN", "Dataset", "Workspace", "default_workspace", "load_dataset",
+           "make_dataset"]
 
 Array = NDArray[np.float64]
 DEFAULT_MARGIN = 0.3
@@ -161,3 +162,47 @@ def make_dataset(
     n_test = max(1, round(test_fraction * int(n)))
     return Dataset(euler, theta, np.sort(perm[n_test:]), np.sort(perm[:n_test]), ws, int(seed),
                    robot.metadata())
+
+
+#: Half-widths (rad) tried by :func:`default_workspace`, largest first.
+WORKSPACE_HALF_WIDTHS = (1.2, 1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
+#: The KCI every pose of a default workspace keeps (away from the singular set).
+WORKSPACE_MIN_KCI = 0.02
+
+
+def default_workspace(robot: SphericalManipulator, working_modes: tuple[int, ...] = (0,),
+                      n: int = 4000, seed: int = 0) -> Workspace:
+    """The default training workspace of ``robot`` (a cube of ZYX Euler angles, rad).
+
+    The Agile Eye: :meth:`Workspace.box`.  Any other robot: the largest cube
+    ``[-h, h]^3`` around the home orientation, ``h`` from
+    :data:`WORKSPACE_HALF_WIDTHS`, in which every one of ``n`` seeded sample
+    poses, the corners and the face centres has an IK solution in every mode
+    asked for with ``KCI >= WORKSPACE_MIN_KCI`` (reachable and regular there).
+
+    Raises
+    ------
+    InvalidInputError
+        Not even the smallest cube is reachable and regular.
+    """
+    from ..robots import AgileEye
+
+    if isinstance(robot, AgileEye):
+        return Workspace.box()
+    rng = np.random.default_rng(seed)
+    unit = np.r_[rng.uniform(-1, 1, (n, 3)),
+                 np.array(np.meshgrid(*[[-1, 0, 1]] * 3)).reshape(3, -1).T]
+    for h in WORKSPACE_HALF_WIDTHS:
+        e = h * unit
+        ok = True
+        for m in working_modes:
+            theta = robot.ik(e, m, on_invalid="nan")
+            good = np.isfinite(theta).all(-1)
+            if not good.all() or not (robot.kci(e, m) >= WORKSPACE_MIN_KCI).all():
+                ok = False
+                break
+        if ok:
+            return Workspace((-h, -h, -h), (h, h, h))
+    raise InvalidInputError(f"no cube of half-width >= {WORKSPACE_HALF_WIDTHS[-1]} rad around "
+                            f"the home orientation is reachable and regular in working modes "
+                            f"{list(working_modes)} of {robot!r}")

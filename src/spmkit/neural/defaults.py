@@ -15,12 +15,12 @@ from typing import Any
 import numpy as np
 
 from ..robots import AgileEye
-from .dataset import Workspace, make_dataset
+from .dataset import Workspace, default_workspace, make_dataset
 from .evaluation import accuracy, error_vs_singularity
 from .fk import NeuralFK, mode_chart
 from .symmetry import fold_data
 
-__all__ = ["RECIPES", "evaluate_default", "train_default"]
+__all__ = ["RECIPES", "evaluate_default", "train_default", "train_for"]
 
 #: Training recipes of the shipped models (all on the default workspace, shared across modes).
 RECIPES: dict[str, dict[str, Any]] = {
@@ -122,3 +122,63 @@ def evaluate_default(model: NeuralFK, seed: int = 0) -> dict[str, Any]:
         "grid_points": f"regular {GRID_POINTS}^3 grid of the workspace, faces included",
         "grid": accuracy(model, workspace.grid(GRID_POINTS), 0),
     }
+
+
+def train_for(robot: Any, recipe: str = "best", seed: int = 0,
+              workspace: Workspace | None = None, working_modes: tuple[int, ...] = (0,),
+              progress: Callable[[int, float], None] | None = None,
+              evaluate: bool = True) -> NeuralFK:
+    """Networks for any robot, one per working mode in ``working_modes`` (see
+    :meth:`NeuralFK.train`): IK data on the workspace, the mode's chart centred on
+    the workspace's centre, the recipe's training, accuracy on fresh poses."""
+    from ..errors import InvalidInputError
+    from ..rotations import wrap_angle
+    from .training import train_network  # JAX, only when training
+
+    if recipe not in RECIPES:
+        raise InvalidInputError(f"recipe must be one of {tuple(RECIPES)}, got {recipe!r}")
+    modes = tuple(sorted({int(m) for m in working_modes}))
+    if not modes or not all(0 <= m < robot.n_working_modes for m in modes):
+        raise InvalidInputError(f"working_modes must be modes 0..{robot.n_working_modes - 1}, "
+                                f"got {list(working_modes)}")
+    params = dict(RECIPES[recipe])
+    description = params.pop("description")
+    n = params.pop("n")
+    params.pop("symmetry", None)  # the Agile Eye's half-turn fold: not for any robot
+    ws = workspace or default_workspace(robot, modes, seed=seed)
+    rng = np.random.default_rng(seed)
+    centre = 0.5 * (np.asarray(ws.lower) + np.asarray(ws.upper))
+    nets, histories, offsets = {}, {}, {}
+    t0 = time.perf_counter()
+    for m in modes:
+        euler = ws.sample(int(n * 4 // 3), rng)
+        theta = robot.ik(euler, m, on_invalid="nan")
+        good = np.isfinite(theta).all(-1)
+        if good.mean() < 0.9:
+            raise InvalidInputError(f"only {100 * good.mean():.0f} % of the workspace is "
+                                    f"reachable in working mode {m}: give a smaller workspace")
+        euler, theta = euler[good], theta[good]
+        offsets[m] = robot.ik(centre, m)
+        chart = wrap_angle(theta - offsets[m])
+        cut = int(0.75 * len(euler))
+        net, hist = train_network(chart[:cut], euler[:cut], test=(chart[cut:], euler[cut:]),
+                                  seed=seed + m, progress=progress, **params)
+        nets[m], histories[m] = net, hist
+    meta: dict[str, Any] = {
+        "kind": recipe,
+        "recipe": {**params, "n": n, "description": description},
+        "dataset": {"n": n, "seed": seed, "working_modes": list(modes)},
+        "shared_across_modes": False, "training_seconds": round(time.perf_counter() - t0, 2),
+        "history": {str(m): {"train": _downsample(h.train_mse), "test": _downsample(h.test_mse),
+                             "stop_reason": h.stop_reason, "epochs": h.epochs}
+                    for m, h in histories.items()},
+    }
+    model = NeuralFK(robot, nets, ws, meta, "none", offsets)
+    if evaluate:
+        fresh = ws.sample(N_EVALUATION, np.random.default_rng(seed + 10_000))
+        model.metadata["accuracy"] = {
+            "poses": f"{N_EVALUATION} fresh uniform poses of the workspace (seed "
+                     f"{seed + 10_000})",
+            "network": {str(m): accuracy(model, fresh, m) for m in modes},
+            "refined": {str(m): accuracy(model, fresh, m, refine=True) for m in modes}}
+    return model

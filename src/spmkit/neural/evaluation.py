@@ -36,7 +36,9 @@ def accuracy(model: NeuralFK, euler: Array, working_mode: int = 0, *,
     (``newton_converged_fraction``; :meth:`NeuralFK.solve` falls back to the
     exact FK's nearest assembly mode elsewhere).
     """
-    theta = model.robot.ik(euler, working_mode)
+    theta = model.robot.ik(euler, working_mode, on_invalid="nan")
+    reach = np.isfinite(theta).all(-1)  # any robot: poses of the box it cannot reach
+    theta, euler = theta[reach], np.asarray(euler)[reach]
     if refine:
         pose, ok = model.solve(theta, working_mode, refine=True, on_invalid="nan",
                                return_converged=True)

@@ -65,6 +65,36 @@ def _geometry(meta: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in meta.items() if k not in ("spmkit_version", "convention")}
 
 
+def _same_geometry(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    """Equal keys, and equal values (numbers to 1e-9: degrees written as decimals)."""
+    if set(a) != set(b):
+        return False
+    for k in a:
+        x, y = a[k], b[k]
+        if isinstance(x, int | float) and isinstance(y, int | float) and not isinstance(
+                x, bool) and not isinstance(y, bool):
+            if abs(float(x) - float(y)) > 1e-9:
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def _robot_of(meta: Mapping[str, Any], name: str) -> SphericalManipulator:
+    """The robot a model's metadata describes (the Agile Eye, or an SPM's geometry)."""
+    from .. import robots
+
+    model = meta.get("model", AgileEye.name)
+    try:
+        if model == AgileEye.name:
+            return AgileEye()
+        return robots.get(str(model), degrees=True, **{
+            k: float(meta[f"{k}_deg"]) for k in ("alpha1", "alpha2", "beta", "gamma")})
+    except (KeyError, TypeError, ValueError, InvalidInputError) as exc:
+        raise ModelFileError(f"{name}: the metadata's robot {dict(meta)} is not a robot "
+                             f"spmkit knows ({exc})") from None
+
+
 class NeuralFK:
     """Forward kinematics of one robot by trained networks, one per working mode.
 
@@ -81,12 +111,23 @@ class NeuralFK:
     symmetry : {"none", "half-turns"}
         ``"half-turns"``: the networks were trained on joint angles folded by
         :func:`~spmkit.neural.symmetry.fold` (checked against ``robot``'s IK).
+    chart_offsets : mapping of int to array (3,), optional
+        Any robot: the networks see ``wrap(theta - offset[m])`` (the offset: the
+        joint angles of the workspace's centre in mode m), and only the modes
+        given have a network.  Default: the Agile Eye's charts ``wrap(theta - pi
+        bits(m))``, a network for every mode.
     """
 
     def __init__(self, robot: SphericalManipulator, networks: Mapping[int, CascadeNetwork],
                  workspace: Workspace, metadata: dict[str, Any] | None = None,
-                 symmetry: Symmetry = "none") -> None:
-        missing = sorted(set(range(robot.n_working_modes)) - set(networks))
+                 symmetry: Symmetry = "none",
+                 chart_offsets: Mapping[int, ArrayLike] | None = None) -> None:
+        self.chart_offsets = (None if chart_offsets is None else
+                              {int(m): np.asarray(v, dtype=np.float64).reshape(3)
+                               for m, v in chart_offsets.items()})
+        wanted = (set(range(robot.n_working_modes)) if self.chart_offsets is None
+                  else set(self.chart_offsets))
+        missing = sorted(wanted - set(networks))
         if missing:
             raise InvalidInputError(f"no network for working modes {missing}")
         for m, net in networks.items():
@@ -95,14 +136,15 @@ class NeuralFK:
         check_symmetry(robot, symmetry)
         self.symmetry = symmetry
         self.robot = robot
-        self.networks = {int(m): networks[m] for m in range(robot.n_working_modes)}
+        self.networks = {int(m): networks[m] for m in sorted(wanted)}
         self.workspace = workspace
         self.metadata = dict(metadata or {})
 
     @property
     def shared(self) -> bool:
-        """True when one network serves all working modes."""
-        return len({id(n) for n in self.networks.values()}) == 1
+        """True when one network serves all working modes (of the robot)."""
+        return (len(self.networks) == self.robot.n_working_modes
+                and len({id(n) for n in self.networks.values()}) == 1)
 
     def __repr__(self) -> str:
         net = self.networks[0]
@@ -123,7 +165,11 @@ class NeuralFK:
 
     def _network_input(self, theta: Array, m: int) -> tuple[Array, NDArray[np.int64] | None]:
         """The network's raw input for mode ``m``: the chart angles, folded if so trained."""
-        chart = mode_chart(theta, m)
+        if m not in self.networks:
+            raise InvalidInputError(f"no network for working mode {m} (trained for "
+                                    f"{sorted(self.networks)})")
+        chart = (mode_chart(theta, m) if self.chart_offsets is None
+                 else wrap_angle(theta - self.chart_offsets[m]))
         return (chart, None) if self.symmetry == "none" else fold(chart)
 
     def _predict_mode(self, m: int, theta: Array) -> Array:
@@ -266,6 +312,12 @@ class NeuralFK:
                               + "; output: ZYX Euler [phi, theta, psi] (rad) "
                                 "of the assembly mode in the workspace box",
                 "symmetry": self.symmetry,
+                **({} if self.chart_offsets is None else
+                   {"chart_offsets": {str(m): v.tolist() for m, v in self.chart_offsets.items()},
+                    "convention": "input: joint angles of the working mode in the chart "
+                                  "wrap(theta - chart_offsets[mode]); output: ZYX Euler [phi, "
+                                  "theta, psi] (rad) of the assembly mode at the workspace's "
+                                  "centre, tracked over the workspace"}),
                 "working_modes": {str(m): i for m, i in index.items()},
                 "networks": [n.describe() for n in nets],
                 "spmkit_version": __version__, **self.metadata}
@@ -313,12 +365,12 @@ class NeuralFK:
                                  f"(format {meta.get('format')!r})")
         if meta.get("format_version") != FORMAT_VERSION:
             raise ModelFileError(f"{name}: unsupported format version {meta.get('format_version')}")
-        robot = robot or AgileEye()
         if not isinstance(meta.get("robot"), dict):
             raise ModelFileError(f"{name}: the metadata's robot is not an object "
                                  f"(got {type(meta.get('robot')).__name__})")
+        robot = robot or _robot_of(meta["robot"], name)
         want, have = _geometry(robot.metadata()), _geometry(meta["robot"])
-        if want != have:
+        if not _same_geometry(want, have):
             raise ModelFileError(f"{name}: trained for robot {have}, not {want}")
         try:
             nets = [CascadeNetwork.from_arrays(arrays, f"net{i}_", d)
@@ -327,10 +379,45 @@ class NeuralFK:
             workspace = Workspace.from_dict(meta["workspace"])
             extra = {k: v for k, v in meta.items()
                      if k not in ("format", "format_version", "robot", "workspace", "convention",
-                                  "working_modes", "networks", "spmkit_version", "symmetry")}
-            return cls(robot, modes, workspace, extra, meta.get("symmetry", "none"))
+                                  "working_modes", "networks", "spmkit_version", "symmetry",
+                                  "chart_offsets")}
+            offsets = meta.get("chart_offsets")
+            return cls(robot, modes, workspace, extra, meta.get("symmetry", "none"),
+                       None if offsets is None else {int(m): v for m, v in offsets.items()})
         except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
             raise ModelFileError(f"{name}: inconsistent model ({exc})") from None
+
+    @classmethod
+    def train(cls, robot: SphericalManipulator, recipe: str = "best", seed: int = 0,
+              workspace: Workspace | None = None, working_modes: tuple[int, ...] = (0,),
+              progress: Any = None) -> NeuralFK:
+        """Train networks for any robot (JAX needed): one per working mode asked for.
+
+        Parameters
+        ----------
+        robot : SphericalManipulator
+        recipe : {"best", "levenberg-marquardt", "paper"}
+            The recipes of the shipped models (:data:`spmkit.neural.defaults.RECIPES`),
+            without the Agile Eye's half-turn fold.
+        seed : int
+            Seed of the data, the weights and the split.
+        workspace : Workspace, optional
+            Default :func:`~spmkit.neural.dataset.default_workspace` (the Agile Eye's
+            box; for another robot the largest cube around the home orientation in
+            which every mode asked for is reachable and regular).
+        working_modes : tuple of int
+            The modes that get a network (each trained on its own IK data).
+        progress : callable(epoch, mse), optional
+
+        Returns
+        -------
+        NeuralFK
+            With its recipe, history, workspace and accuracy (fresh poses) in its
+            metadata.
+        """
+        from .defaults import train_for
+
+        return train_for(robot, recipe, seed, workspace, tuple(working_modes), progress)
 
     @classmethod
     def load_default(cls, kind: str = "best") -> NeuralFK:

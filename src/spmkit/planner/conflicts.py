@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ScenarioError
+from ..errors import ModelFileError, ScenarioError
 from .scenario import Scenario, center_distances
 
 __all__ = ["Conflict", "PathEvaluator", "find_conflicts"]
@@ -52,6 +52,14 @@ class PathEvaluator:
         self.fk = fk or scenario.options.fk
         self.model = model
         self.extra_margin = 0.0
+        if (self.fk in ("neural", "network") and self.model is None
+                and scenario.options.model_file is not None):
+            from ..neural import NeuralFK
+
+            try:
+                self.model = NeuralFK.load(scenario.options.model_file, robot=scenario.robot)
+            except ModelFileError as exc:
+                raise ScenarioError(f"{scenario.source}: planner.model_file: {exc}") from None
         if self.fk in ("neural", "network") and self.model is None:
             from ..neural import NeuralFK
             from ..robots import AgileEye
@@ -68,7 +76,8 @@ class PathEvaluator:
                                 f"{scenario.robot!r}")
         if self.fk == "network":
             acc = self.model.metadata.get("accuracy", {})
-            p99 = acc.get("network", {}).get("0", {}).get("geodesic_deg", {}).get("p99")
+            p99 = acc.get("network", {}).get(str(scenario.working_mode), {}).get(
+                "geodesic_deg", {}).get("p99")
             self.extra_margin = float(np.deg2rad(p99)) if p99 is not None else 0.0
         self.start_pose = scenario.initial_pose  # selects the assembly mode
         self.centers, self.radii = scenario.ball_centers, scenario.ball_radii

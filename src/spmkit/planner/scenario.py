@@ -99,7 +99,7 @@ _BALL = {"center", "radius", "name"}
 _LIMITS = {"max_velocity", "max_acceleration", "max_jerk"}
 _PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
             "rate", "max_weight", "amplitudes", "kci_length_tolerance", "max_iterations",
-            "max_backtracks"}
+            "max_backtracks", "model_file"}
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,9 @@ class PlannerOptions:
     kci_length_tolerance: float = 0.10
     max_iterations: int = 12
     max_backtracks: int = 16
+    #: a model file (:meth:`NeuralFK.save`) for ``fk = "neural"``/``"network"`` instead of
+    #: the shipped ``model``: needed for any robot but the Agile Eye; its geometry is checked
+    model_file: str | None = None
 
     def __post_init__(self) -> None:
         for name, options in CHOICES.items():
@@ -322,10 +325,11 @@ class Scenario:
                                     f"assembly mode of motion.start (not its pose)")
         labelled = [("motion.start", self.start), ("motion.goal", self.goal),
                     *((f"{self.via_field}[{k}]", v) for k, v in enumerate(via))]
-        if not isinstance(self.robot, AgileEye) and self.options.fk != "exact":
+        if (not isinstance(self.robot, AgileEye) and self.options.fk != "exact"
+                and self.options.model_file is None):
             raise ScenarioError(f"{where}: planner.fk: {self.options.fk!r} needs a network "
-                                f"trained for this robot; the shipped ones are the Agile Eye's "
-                                f"(use fk = \"exact\")")
+                                f"trained for this robot (planner.model_file; the shipped ones "
+                                f"are the Agile Eye's), or fk = \"exact\"")
         given = {"motion.start": self.start_pose, "motion.goal": self.goal_pose}
         for label, theta in labelled:
             try:
@@ -553,7 +557,17 @@ class _Parser:
         for key, options in CHOICES.items():
             if key in popts:
                 kw[key] = self.choice(popts[key], f"planner.{key}", options)
-        if name != AgileEye.name and "fk" not in popts:
+        if "model_file" in popts:
+            mf = popts["model_file"]
+            if not isinstance(mf, str) or not mf:
+                raise self.fail("planner.model_file", "must be a file name (a string)")
+            base = Path(self.source).parent if self.source != "<scenario>" else Path(".")
+            path = (base / mf) if not Path(mf).is_absolute() else Path(mf)
+            if not path.is_file():
+                raise self.fail("planner.model_file", f"no such model file: {path}")
+            kw["model_file"] = str(path)
+            kw.setdefault("fk", "neural")
+        if name != AgileEye.name and "fk" not in kw:
             kw["fk"] = "exact"  # the shipped networks are the Agile Eye's
         if "min_kci" in popts:
             v = self.number(popts["min_kci"], "planner.min_kci", nonneg=True)
