@@ -96,3 +96,12 @@ def test_a_general_spm_without_a_model_file_says_what_to_give(tmp_path):
     p.write_text(text.replace('fk = "neural"', 'model_file = "missing.npz"'))
     with pytest.raises(ScenarioError, match=r"planner\.model_file: no such model file"):
         Scenario.from_file(p)
+
+
+def test_a_dataset_of_a_general_spm_uses_its_own_workspace():
+    from spmkit.neural.dataset import make_dataset
+
+    d = make_dataset(GENERAL, 200, seed=1)
+    ws = default_workspace(GENERAL, tuple(range(8)), seed=1)
+    assert d.workspace == ws and d.theta.shape == (8, 200, 3)
+    np.testing.assert_allclose(GENERAL.ik(d.euler, 5), d.theta[5], atol=1e-12)

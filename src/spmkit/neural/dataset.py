@@ -144,7 +144,8 @@ def make_dataset(
     n : int
         Number of poses (the paper: about 3000).
     workspace : Workspace, optional
-        Default :meth:`Workspace.box` with the 0.3 rad margin of the module docstring.
+        Default :func:`default_workspace` for all working modes (the Agile Eye:
+        :meth:`Workspace.box` with the 0.3 rad margin of the module docstring).
     seed : int
         Seed of the pose sampling and of the split.
     test_fraction : float
@@ -154,7 +155,7 @@ def make_dataset(
         raise InvalidInputError(f"n must be >= 4, got {n}")
     if not 0.0 < test_fraction < 1.0:
         raise InvalidInputError(f"test_fraction must be in (0, 1), got {test_fraction}")
-    ws = workspace or Workspace.box()
+    ws = workspace or default_workspace(robot, tuple(range(robot.n_working_modes)), seed=seed)
     rng = np.random.default_rng(seed)
     euler = ws.sample(int(n), rng)
     theta = np.stack([robot.ik(euler, m) for m in range(robot.n_working_modes)])
