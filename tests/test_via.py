@@ -202,6 +202,15 @@ def test_the_outputs_show_the_via_poses(tmp_path):
     np.testing.assert_allclose(meta["via"]["times"], plan_doc["via"]["times"])
     html = (tmp_path / "o" / "report.html").read_text()
     assert '"via_pose"' in html and "via poses (green)" in html
+    rows = np.loadtxt(tmp_path / "o" / "via_points.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(rows[:, 0], plan_doc["via"]["times"], rtol=1e-11)
+    np.testing.assert_allclose(rows[:, 1:4], VIA, atol=1e-11)
+    np.testing.assert_allclose(rows[:, 4:], VIA_POSES, atol=1e-9)
+    import yaml
+
+    text = (tmp_path / "o" / "trajectory_ros.yaml").read_text()
+    assert text.startswith("# via point 0: t = ") and text.count("# via point") == 2
+    assert len(yaml.safe_load(text)["points"]) > 100  # still the message
 
 
 # ------------------------------------------------------------------ bad scenario files

@@ -52,9 +52,19 @@ def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
     write_csv(sample, out / "trajectory.csv")
     write_json(sample, out / "trajectory.json", meta)
     write_npz(sample, out / "trajectory.npz", meta)
-    write_ros_yaml(sample, out / "trajectory_ros.yaml")
+    via = doc["via"]
+    notes = [f"via point {k}: t = {t:.9g} s, joints {list(q)} rad, pose {list(p)} rad"
+             for k, (t, q, p) in enumerate(zip(via["times"], via["joints"], via["poses"],
+                                               strict=True))]
+    write_ros_yaml(sample, out / "trajectory_ros.yaml", comments=notes)
     written += [out / n for n in ("trajectory.csv", "trajectory.json", "trajectory.npz",
                                   "trajectory_ros.yaml")]
+    if via["times"]:  # the CSV holds samples only: the via points get their own file
+        rows = ["time,theta1,theta2,theta3,phi,theta,psi"] + [
+            ",".join(f"{x:.12g}" for x in (t, *q, *p))
+            for t, q, p in zip(via["times"], via["joints"], via["poses"], strict=True)]
+        atomic_write(out / "via_points.csv", lambda f: f.write("\n".join(rows) + "\n"))
+        written.append(out / "via_points.csv")
     atomic_write(out / "plan.json", lambda f: json.dump(doc, f, indent=2))
     written.append(out / "plan.json")
     fig_paths: list[Path] = []

@@ -97,8 +97,15 @@ def ros_joint_trajectory(sample: TrajectorySample,
 
 
 def write_ros_yaml(sample: TrajectorySample, path: PathLike,
-                   joint_names: Sequence[str] = JOINT_NAMES) -> None:
-    """The :func:`ros_joint_trajectory` dict as YAML."""
+                   joint_names: Sequence[str] = JOINT_NAMES,
+                   comments: Sequence[str] = ()) -> None:
+    """The :func:`ros_joint_trajectory` dict as YAML, after ``comments`` as ``#`` lines
+    (the message has no field for them: e.g. the via poses)."""
     msg = ros_joint_trajectory(sample, joint_names)
-    atomic_write(path, lambda f: yaml.safe_dump(msg, f, sort_keys=False,
-                                                default_flow_style=None))
+
+    def write(f: IO[str]) -> None:
+        for line in comments:
+            f.write("# " + " ".join(str(line).splitlines()) + "\n")
+        yaml.safe_dump(msg, f, sort_keys=False, default_flow_style=None)
+
+    atomic_write(path, write)
