@@ -55,6 +55,13 @@ def _downsample(values: list[float], points: int = 1000) -> dict[str, list[float
     return {"epoch": (idx + 1).tolist(), "mse": [float(values[i]) for i in idx]}
 
 
+def _histories(histories: dict[int, Any]) -> dict[str, Any]:
+    """The training histories of a model's networks (by working mode), downsampled."""
+    return {str(m): {"train": _downsample(h.train_mse), "test": _downsample(h.test_mse),
+                     "stop_reason": h.stop_reason, "epochs": h.epochs}
+            for m, h in histories.items()}
+
+
 def train_default(kind: str, seed: int = 0, *, shared: bool = True,
                   progress: Callable[[int, float], None] | None = None,
                   evaluate: bool = True) -> NeuralFK:
@@ -100,9 +107,7 @@ def train_default(kind: str, seed: int = 0, *, shared: bool = True,
         "recipe": {**recipe, "n": n, "symmetry": symmetry, "description": description},
         "dataset": {"n": n, "seed": seed, "n_train": len(data.train), "n_test": len(data.test)},
         "shared_across_modes": shared, "training_seconds": round(time.perf_counter() - t0, 2),
-        "history": {str(m): {"train": _downsample(h.train_mse), "test": _downsample(h.test_mse),
-                             "stop_reason": h.stop_reason, "epochs": h.epochs}
-                    for m, h in histories.items()},
+        "history": _histories(histories),
     }
     model = NeuralFK(robot, nets, workspace, meta, symmetry)
     if evaluate:
@@ -169,9 +174,7 @@ def train_for(robot: Any, recipe: str = "best", seed: int = 0,
         "recipe": {**params, "n": n, "description": description},
         "dataset": {"n": n, "seed": seed, "working_modes": list(modes)},
         "shared_across_modes": False, "training_seconds": round(time.perf_counter() - t0, 2),
-        "history": {str(m): {"train": _downsample(h.train_mse), "test": _downsample(h.test_mse),
-                             "stop_reason": h.stop_reason, "epochs": h.epochs}
-                    for m, h in histories.items()},
+        "history": _histories(histories),
     }
     model = NeuralFK(robot, nets, ws, meta, "none", offsets)
     if evaluate:

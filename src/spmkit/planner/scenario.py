@@ -380,6 +380,13 @@ class Scenario:
         return self
 
 
+def _wrapped_norm(diff: Array) -> Array:
+    """The 2-norm (...,) of Euler-angle differences (..., 3) wrapped to [-pi, pi] (in place;
+    the same norm as with :func:`~spmkit.rotations.wrap_angle`, without its half-open fix)."""
+    diff -= _TWO_PI * np.round(diff * (1.0 / _TWO_PI))
+    return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+
+
 def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Array:
     """Distances (rad, (..., n_centers)) from poses (..., 3) to centers (n_centers, 3).
 
@@ -389,9 +396,7 @@ def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Ar
     p = np.asarray(poses, dtype=np.float64)[..., None, :]
     c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
     if metric == "euler":
-        diff = p - c
-        diff -= _TWO_PI * np.round(diff * (1.0 / _TWO_PI))  # in [-pi, pi]: |.| as wrap_angle's
-        return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+        return _wrapped_norm(p - c)
     from ..rotations import geodesic_distance
 
     return geodesic_distance(p, c)
@@ -400,9 +405,7 @@ def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Ar
 def pose_distance(a: Array, b: Array, metric: DistanceChoice) -> Array:
     """Distances (rad, (...,)) between poses a and b (..., 3) in the metric of the balls."""
     if metric == "euler":
-        diff = np.asarray(b, dtype=np.float64) - a
-        diff -= _TWO_PI * np.round(diff * (1.0 / _TWO_PI))  # in [-pi, pi]: |.| as wrap_angle's
-        return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+        return _wrapped_norm(np.asarray(b, dtype=np.float64) - a)
     from ..rotations import geodesic_distance
 
     return geodesic_distance(a, b)

@@ -97,14 +97,19 @@ class Tried(list):
         self.least_infeasible = least_infeasible
 
 
+def _busy(traj: JointTrajectory) -> list[tuple[float, float]]:
+    """The times (start, end) no new window may overlap, sorted: the detour windows, and
+    every via time as an empty interval (a window may end or start there)."""
+    return sorted([(d.start_time, d.end_time) for d in traj.detours]
+                  + [(float(t), float(t)) for t in traj.via_times])
+
+
 def place_window(conflict_time: float, length: float, traj: JointTrajectory) -> tuple[float, float]:
     """A window of ``length`` centred on ``conflict_time``, shifted to fit in the trajectory
     and beside the existing windows. Returns (start, length); raises ValueError if none fits."""
     lo, hi = traj.t0, traj.end_time
     length = min(length, traj.duration)
-    # a window may not contain a via time (it may end or start there)
-    busy = sorted([(d.start_time, d.end_time) for d in traj.detours]
-                  + [(float(t), float(t)) for t in traj.via_times])
+    busy = _busy(traj)
     free = []
     cur = lo
     for a, b in busy:
@@ -129,8 +134,7 @@ def place_window(conflict_time: float, length: float, traj: JointTrajectory) -> 
 def free_time(traj: JointTrajectory, t: float) -> float:
     """Length (s) of the interval around ``t`` free of ``traj``'s detour windows and via times."""
     lo, hi = traj.t0, traj.end_time
-    for a, b in [(d.start_time, d.end_time) for d in traj.detours] + [
-            (float(v), float(v)) for v in traj.via_times]:
+    for a, b in _busy(traj):
         if b <= t:
             lo = max(lo, b)
         elif a >= t:

@@ -50,7 +50,7 @@ from .._validation import (
     mode_bits,
 )
 from .._version import __version__
-from ..errors import AssemblyModeJumpError, InvalidInputError, SingularPoseError
+from ..errors import AssemblyModeJumpError, SingularPoseError
 from ..rotations import euler_to_matrix, matrix_geodesic_distance
 from . import _agile_eye_core as core
 from .base import SphericalManipulator
@@ -295,16 +295,7 @@ class AgileEye(SphericalManipulator):
         ndarray, shape (..., N, 3)
             The continuous branch of each path, in ZYX Euler angles.
         """
-        check_on_invalid(on_invalid)
-        t = as_vectors(theta_samples, "theta_samples")
-        if t.ndim < 2 or t.shape[-2] < 1:
-            raise InvalidInputError(f"theta_samples must have shape (..., N, 3), got {t.shape}")
-        start = as_vectors(start_pose, "start_pose")
-        try:
-            start = np.broadcast_to(start, t.shape[:-2] + (3,))
-        except ValueError:
-            raise InvalidInputError(f"start_pose {start.shape} does not broadcast against the "
-                                    f"paths {t.shape[:-2]}") from None
+        t, start = self._path_inputs(theta_samples, start_pose, on_invalid)
         box, bad = self._fk_box(t)
         if bad.any() and on_invalid == "raise":
             fail_or_nan(box, bad, "raise", SingularPoseError,

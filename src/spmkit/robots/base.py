@@ -8,11 +8,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import as_vectors, as_working_mode
+from .._validation import as_vectors, as_working_mode, check_on_invalid, fail_or_nan
+from ..errors import AssemblyModeJumpError, InvalidInputError
 from ..rotations import (
     cross_components,
     euler_to_matrix,
     euler_to_quaternion,
+    matrix_geodesic_distance,
     matrix_to_euler,
     quaternion_matrix_components,
     rotvec_compose_components,
@@ -194,24 +196,12 @@ class SphericalManipulator(ABC):
         ndarray, shape (..., N, 3)
             ZYX Euler angles of the continuous branch.
         """
-        from .._validation import check_on_invalid, fail_or_nan
-        from ..errors import AssemblyModeJumpError, InvalidInputError
-        from ..rotations import matrix_geodesic_distance
-
-        check_on_invalid(on_invalid)
-        t = as_vectors(theta_samples, "theta_samples")
-        if t.ndim < 2 or t.shape[-2] < 1:
-            raise InvalidInputError(f"theta_samples must have shape (..., N, 3), got {t.shape}")
-        start = as_vectors(start_pose, "start_pose")
-        try:
-            start = np.broadcast_to(start, t.shape[:-2] + (3,))
-        except ValueError:
-            raise InvalidInputError(f"start_pose {start.shape} does not broadcast against the "
-                                    f"paths {t.shape[:-2]}") from None
+        t, start = self._path_inputs(theta_samples, start_pose, on_invalid)
         batch, n = t.shape[:-2], t.shape[-2]
         flat = t.reshape(-1, n, 3)
         w = self._intermediate_from_theta(flat)  # (P, N, 3, 3)
-        prev = euler_to_matrix(start.reshape(-1, 3))  # (P, 3, 3)
+        ref0 = euler_to_matrix(start.reshape(-1, 3))  # (P, 3, 3)
+        prev = ref0
         q = euler_to_quaternion(start.reshape(-1, 3))
         # 1. continuation, sequential, on every PATH_STRIDE-th sample (and the last)
         coarse = np.unique(np.r_[np.arange(0, n, PATH_STRIDE), n - 1])
@@ -231,7 +221,6 @@ class SphericalManipulator(ABC):
         guess = c_quat[:, left]
         rots, err, det, k_rel, _ = self._newton_closure(w, guess, 12, 1e-13)
         good = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6) & c_good[:, left])
-        ref0 = euler_to_matrix(start.reshape(-1, 3))
         jump = np.zeros_like(good)
         jump[:, 0] = matrix_geodesic_distance(ref0, rots[:, 0]) > max_step
         if n > 1:
@@ -252,6 +241,22 @@ class SphericalManipulator(ABC):
         d = np.where(np.isfinite(every).all(-1), d, np.inf)
         modes = np.where(good.reshape(batch + (n,)) & (d.min(-1) < 1e-6), d.argmin(-1), -1)
         return poses, modes
+
+    @staticmethod
+    def _path_inputs(theta_samples: ArrayLike, start_pose: ArrayLike, on_invalid: str
+                     ) -> tuple[Array, Array]:
+        """:meth:`fk_path`'s validated inputs: paths (..., N, 3) and start poses (..., 3)."""
+        check_on_invalid(on_invalid)
+        t = as_vectors(theta_samples, "theta_samples")
+        if t.ndim < 2 or t.shape[-2] < 1:
+            raise InvalidInputError(f"theta_samples must have shape (..., N, 3), got {t.shape}")
+        start = as_vectors(start_pose, "start_pose")
+        try:
+            start = np.broadcast_to(start, t.shape[:-2] + (3,))
+        except ValueError:
+            raise InvalidInputError(f"start_pose {start.shape} does not broadcast against the "
+                                    f"paths {t.shape[:-2]}") from None
+        return t, start
 
     def refine_fk(
         self,

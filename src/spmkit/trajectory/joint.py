@@ -26,6 +26,7 @@ window edges; the 4th derivative jumps there.  Before ``t0`` and after
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -119,6 +120,31 @@ class Detour:
         object.__setattr__(self, "weights", _finite_vector(self.weights, "weights"))
         if self.scaling not in ("paper", "absolute"):
             raise TrajectoryError(f"scaling must be 'paper' or 'absolute', got {self.scaling!r}")
+
+    def _set_detours(self, detours: Sequence[Detour]) -> None:
+        """Validate ``detours`` against this motion and keep them, sorted."""
+        ds = list(detours)
+        for d in ds:
+            if not isinstance(d, Detour):
+                raise TrajectoryError(f"detours must be Detour objects, got {type(d).__name__}")
+        ds.sort(key=lambda d: d.start_time)
+        for k, d in enumerate(ds):
+            if d.start_time < self.t0 - _EDGE_TOL or d.end_time > self.end_time + _EDGE_TOL:
+                raise TrajectoryError(
+                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s is outside the "
+                    f"trajectory [{self.t0:.6g}, {self.end_time:.6g}] s")
+            if k and d.start_time < ds[k - 1].end_time - _EDGE_TOL:
+                raise TrajectoryError(
+                    f"detour windows overlap: [{ds[k - 1].start_time:.6g}, "
+                    f"{ds[k - 1].end_time:.6g}] and [{d.start_time:.6g}, {d.end_time:.6g}] s")
+            inside = (self.via_times > d.start_time + _EDGE_TOL) & (
+                self.via_times < d.end_time - _EDGE_TOL)
+            if inside.any():
+                i = int(np.flatnonzero(inside)[0])
+                raise TrajectoryError(
+                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s contains via "
+                    f"point {i} (t = {self.via_times[i]:.6g} s): a detour would move it")
+        self.detours: tuple[Detour, ...] = tuple(ds)
 
     @property
     def end_time(self) -> float:
@@ -303,28 +329,7 @@ class JointTrajectory:
         self.duration = _finite_scalar(duration, "duration", positive=True)
         self.t0 = _finite_scalar(t0, "t0")
         self.via, self.via_times, self._profile = _via(self, via, via_times)
-        ds = list(detours)
-        for d in ds:
-            if not isinstance(d, Detour):
-                raise TrajectoryError(f"detours must be Detour objects, got {type(d).__name__}")
-        ds.sort(key=lambda d: d.start_time)
-        for k, d in enumerate(ds):
-            if d.start_time < self.t0 - _EDGE_TOL or d.end_time > self.end_time + _EDGE_TOL:
-                raise TrajectoryError(
-                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s is outside the "
-                    f"trajectory [{self.t0:.6g}, {self.end_time:.6g}] s")
-            if k and d.start_time < ds[k - 1].end_time - _EDGE_TOL:
-                raise TrajectoryError(
-                    f"detour windows overlap: [{ds[k - 1].start_time:.6g}, "
-                    f"{ds[k - 1].end_time:.6g}] and [{d.start_time:.6g}, {d.end_time:.6g}] s")
-            inside = (self.via_times > d.start_time + _EDGE_TOL) & (
-                self.via_times < d.end_time - _EDGE_TOL)
-            if inside.any():
-                i = int(np.flatnonzero(inside)[0])
-                raise TrajectoryError(
-                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s contains via "
-                    f"point {i} (t = {self.via_times[i]:.6g} s): a detour would move it")
-        self.detours: tuple[Detour, ...] = tuple(ds)
+        self._set_detours(detours)
 
     @property
     def end_time(self) -> float:
@@ -340,9 +345,13 @@ class JointTrajectory:
                 f"duration={self.duration}, detours={len(self.detours)}, t0={self.t0}{via})")
 
     def with_detours(self, detours: Sequence[Detour]) -> JointTrajectory:
-        """The same motion (and via points) with other detours."""
-        return JointTrajectory(self.start, self.goal, self.duration, detours, t0=self.t0,
-                               via=self.via, via_times=self.via_times)
+        """The same motion (and via points) with other detours.
+
+        The base motion is shared, not rebuilt (its arrays are read-only).
+        """
+        new = copy.copy(self)
+        new._set_detours(detours)
+        return new
 
     def derivatives(self, t: ArrayLike, max_derivative: int = 3) -> Array:
         """Position and time derivatives 0..``max_derivative`` at ``t``.

@@ -144,6 +144,7 @@ class ViaProfile:
         self.knot_derivatives = x.reshape(k + 2, 4, 3)  # (knot, order 0..3, joint)
         d = self.knot_derivatives
         self.coefficients = _segment_coefficients(d[:-1], d[1:], h)  # (K+1, 8, 3)
+        self._peaks: Array | None = None
 
     @property
     def start(self) -> Array:
@@ -179,8 +180,13 @@ class ViaProfile:
         """Exact peaks (3, 3): ``max_t |q^(k)_j(t)|`` for k = 1, 2, 3 (rows) and joints j.
 
         From each segment's extrema: its ends and the real roots in [0, 1] of the
-        next derivative's polynomial.
+        next derivative's polynomial (computed once: the profile does not change).
         """
+        if self._peaks is None:
+            self._peaks = self._exact_peaks()
+        return self._peaks.copy()
+
+    def _exact_peaks(self) -> Array:
         h = np.diff(self.times)
         out = np.zeros((3, 3))
         for i, c in enumerate(self.coefficients):
