@@ -121,31 +121,6 @@ class Detour:
         if self.scaling not in ("paper", "absolute"):
             raise TrajectoryError(f"scaling must be 'paper' or 'absolute', got {self.scaling!r}")
 
-    def _set_detours(self, detours: Sequence[Detour]) -> None:
-        """Validate ``detours`` against this motion and keep them, sorted."""
-        ds = list(detours)
-        for d in ds:
-            if not isinstance(d, Detour):
-                raise TrajectoryError(f"detours must be Detour objects, got {type(d).__name__}")
-        ds.sort(key=lambda d: d.start_time)
-        for k, d in enumerate(ds):
-            if d.start_time < self.t0 - _EDGE_TOL or d.end_time > self.end_time + _EDGE_TOL:
-                raise TrajectoryError(
-                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s is outside the "
-                    f"trajectory [{self.t0:.6g}, {self.end_time:.6g}] s")
-            if k and d.start_time < ds[k - 1].end_time - _EDGE_TOL:
-                raise TrajectoryError(
-                    f"detour windows overlap: [{ds[k - 1].start_time:.6g}, "
-                    f"{ds[k - 1].end_time:.6g}] and [{d.start_time:.6g}, {d.end_time:.6g}] s")
-            inside = (self.via_times > d.start_time + _EDGE_TOL) & (
-                self.via_times < d.end_time - _EDGE_TOL)
-            if inside.any():
-                i = int(np.flatnonzero(inside)[0])
-                raise TrajectoryError(
-                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s contains via "
-                    f"point {i} (t = {self.via_times[i]:.6g} s): a detour would move it")
-        self.detours: tuple[Detour, ...] = tuple(ds)
-
     @property
     def end_time(self) -> float:
         return self.start_time + self.duration
@@ -330,6 +305,31 @@ class JointTrajectory:
         self.t0 = _finite_scalar(t0, "t0")
         self.via, self.via_times, self._profile = _via(self, via, via_times)
         self._set_detours(detours)
+
+    def _set_detours(self, detours: Sequence[Detour]) -> None:
+        """Validate ``detours`` against this motion and keep them, sorted."""
+        ds = list(detours)
+        for d in ds:
+            if not isinstance(d, Detour):
+                raise TrajectoryError(f"detours must be Detour objects, got {type(d).__name__}")
+        ds.sort(key=lambda d: d.start_time)
+        for k, d in enumerate(ds):
+            if d.start_time < self.t0 - _EDGE_TOL or d.end_time > self.end_time + _EDGE_TOL:
+                raise TrajectoryError(
+                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s is outside the "
+                    f"trajectory [{self.t0:.6g}, {self.end_time:.6g}] s")
+            if k and d.start_time < ds[k - 1].end_time - _EDGE_TOL:
+                raise TrajectoryError(
+                    f"detour windows overlap: [{ds[k - 1].start_time:.6g}, "
+                    f"{ds[k - 1].end_time:.6g}] and [{d.start_time:.6g}, {d.end_time:.6g}] s")
+            inside = (self.via_times > d.start_time + _EDGE_TOL) & (
+                self.via_times < d.end_time - _EDGE_TOL)
+            if inside.any():
+                i = int(np.flatnonzero(inside)[0])
+                raise TrajectoryError(
+                    f"detour window [{d.start_time:.6g}, {d.end_time:.6g}] s contains via "
+                    f"point {i} (t = {self.via_times[i]:.6g} s): a detour would move it")
+        self.detours: tuple[Detour, ...] = tuple(ds)
 
     @property
     def end_time(self) -> float:
