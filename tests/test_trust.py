@@ -344,8 +344,11 @@ def test_two_runs_into_one_folder_leave_one_complete_set(tmp_path):
 
 
 # ------------------------------------------------------------------ 7. Ctrl-C
-@pytest.mark.parametrize("when", ["planning", "writing"])
-def test_ctrl_c_prints_one_line_and_leaves_nothing(tmp_path, when):
+@pytest.mark.parametrize(("when", "signum", "code", "line"), [
+    ("planning", signal.SIGINT, 130, "spmkit: interrupted\n"),
+    ("writing", signal.SIGINT, 130, "spmkit: interrupted\n"),
+    ("writing", signal.SIGTERM, 143, "spmkit: terminated\n")])
+def test_ctrl_c_prints_one_line_and_leaves_nothing(tmp_path, when, signum, code, line):
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "spmkit.cli", "plan", "--out", str(out),
                              "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -356,12 +359,62 @@ def test_ctrl_c_prints_one_line_and_leaves_nothing(tmp_path, when):
     else:  # wait until the run writes its temporary folder
         while not list(tmp_path.glob(".o.*")) and time.monotonic() < deadline:
             time.sleep(0.01)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     err = proc.communicate(timeout=60)[1]
     if proc.returncode == 0:  # finished before the signal: nothing to test on this machine
-        pytest.skip("the run finished before SIGINT")
-    assert proc.returncode == 130 and err == "spmkit: interrupted\n", err
+        pytest.skip("the run finished before the signal")
+    assert proc.returncode == code and err == line, err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("where", ["folder", "file"])
+def test_a_ctrl_c_just_after_the_temporary_is_made_leaves_nothing(tmp_path, monkeypatch,
+                                                                   where):
+    # the signal lands right after mkdtemp/mkstemp made its entry, while Python code still
+    # runs before the clean-up is armed (the window a CI run once hit)
+    import tempfile
+
+    from spmkit._io import atomic_write, output_transaction
+
+    name = "mkdtemp" if where == "folder" else "mkstemp"
+    real = getattr(tempfile, name)
+
+    def make_then_signal(*args, **kwargs):
+        made = real(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # Python code: an unheld handler would raise here
+        return made
+
+    monkeypatch.setattr(tempfile, name, make_then_signal)
+    with pytest.raises(KeyboardInterrupt):
+        if where == "folder":
+            with output_transaction(tmp_path / "o") as tmp:
+                (tmp / "a.txt").write_text("x")
+        else:
+            atomic_write(tmp_path / "a.txt", lambda f: f.write("x"))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_ctrl_c_that_waits_at_the_swap_leaves_the_old_folder(tmp_path, monkeypatch):
+    # a signal that arrives while the swap waits for the lock acts before the commit
+    import fcntl
+
+    from spmkit import _io
+
+    with _io.output_transaction(tmp_path / "o") as tmp:
+        (tmp / "a.txt").write_text("old")
+    real = fcntl.flock
+
+    def flock_then_signal(fd, op):
+        real(fd, op)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(_io.fcntl, "flock", flock_then_signal)
+    with pytest.raises(KeyboardInterrupt):
+        with _io.output_transaction(tmp_path / "o") as tmp:
+            (tmp / "a.txt").write_text("new")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+    assert (tmp_path / "o" / "a.txt").read_text() == "old"
 
 
 # ------------------------------------------------------------------ 8. typed errors

@@ -25,11 +25,19 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], None],
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
+    # Ctrl-C is held from the file's creation until the clean-up below is armed
+    held = _HeldSignals()
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                   dir=target.parent)
+    except BaseException:
+        held.release()
+        raise
+    try:
+        held.release()
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
         with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as f:
             write(f)
             f.flush()
@@ -42,6 +50,47 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], None],
 
 
 MANIFEST = "manifest.json"
+_HELD = (signal.SIGINT, signal.SIGTERM)
+
+
+class _HeldSignals:
+    """SIGINT and SIGTERM noted, not acted on, until :meth:`release` (private).
+
+    A signal mask cannot do this: other threads (BLAS, JAX) take a signal that
+    the main thread blocks, and Python then runs the handler in the main thread
+    anyway.  So the Python-level handlers are swapped for ones that only note
+    the signal; ``release`` puts the old handlers back and runs them for what
+    was noted (so a Ctrl-C raises ``KeyboardInterrupt`` there).  Python's
+    handlers run only in the main thread, so elsewhere this does nothing.
+    """
+
+    def __init__(self) -> None:
+        import threading
+
+        self.caught: list[tuple[int, Any]] = []
+        self._previous: dict[int, Any] = {}
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for signum in _HELD:
+            handler = signal.getsignal(signum)
+            if handler not in (signal.SIG_IGN, None):
+                self._previous[signum] = signal.signal(signum, self._note)
+
+    def _note(self, signum: int, frame: Any) -> None:
+        self.caught.append((signum, frame))
+
+    def release(self) -> None:
+        """Restore the handlers, then act on the signals that came meanwhile (idempotent)."""
+        previous, self._previous = self._previous, {}
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        caught, self.caught = self.caught, []
+        for signum, frame in caught:
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, frame)
+            else:  # SIG_DFL: what the signal would have done
+                signal.raise_signal(signum)
 
 
 def _is_replaceable(folder: Path) -> bool:
@@ -86,19 +135,28 @@ def output_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
     out = check_output_folder(folder)
     parent = out.absolute().parent
     parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+    # Ctrl-C is held from the folder's creation until the clean-up below is armed
+    held = _HeldSignals()
     try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+    except BaseException:
+        held.release()
+        raise
+    try:
+        held.release()
         yield tmp
         _write_manifest(tmp)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700
-        lock = os.open(parent, os.O_RDONLY)
         # the swap is two renames: Ctrl-C is held until both are done
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        held = _HeldSignals()
+        lock = os.open(parent, os.O_RDONLY)
         try:
             fcntl.flock(lock, fcntl.LOCK_EX)
             check_output_folder(out)  # another process may have put something there
+            if held.caught:  # a Ctrl-C that came while waiting acts now, before the commit
+                held.release()
             old = None
             if out.exists():
                 old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old",
@@ -109,7 +167,7 @@ def output_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
                 shutil.rmtree(old, ignore_errors=True)
         finally:
             os.close(lock)  # releases the lock
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+            held.release()
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -26,6 +26,7 @@ from .errors import PlanningError, SpmkitError
 from .planner.scenario import CHOICES
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_TERMINATED = 143
 
 
 class UsageError(SpmkitError):
@@ -555,21 +556,24 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``spmkit`` console script; returns the exit code.
 
-    Ctrl-C (SIGINT) prints one line and returns 130, whatever the code it
-    interrupted made of it; an interrupted ``plan`` leaves its output folder as
-    it was (outputs are swapped in only when complete).
+    Ctrl-C (SIGINT) prints one line and returns 130, and SIGTERM (``kill``,
+    ``timeout``) returns 143, whatever the code it interrupted made of it; an
+    interrupted ``plan`` leaves its output folder as it was (outputs are
+    swapped in only when complete).
     """
     argv = sys.argv[1:] if argv is None else list(argv)
-    interrupted = threading.Event()
+    received: list[int] = []
 
-    def on_sigint(signum: int, frame: Any) -> None:
-        interrupted.set()
+    def on_signal(signum: int, frame: Any) -> None:
+        received.append(signum)
         raise KeyboardInterrupt
 
-    # (a SIGINT that the caller ignores, as for a background job, stays ignored)
-    hook = (threading.current_thread() is threading.main_thread()
-            and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN)
-    previous = signal.signal(signal.SIGINT, on_sigint) if hook else None
+    # (a signal that the caller ignores, as SIGINT for a background job, stays ignored)
+    hooked = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                hooked[signum] = signal.signal(signum, on_signal)
     # warnings are held back until the end: an interrupted import makes some libraries
     # warn (matplotlib: "Unable to import Axes3D"), which must not add to the one line
     try:
@@ -584,14 +588,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             except BaseException:
                 # a library may also turn the KeyboardInterrupt into an error of its own
                 # (matplotlib does, inside an interrupted import): the flag tells
-                if not interrupted.is_set() or "--debug" in argv:
+                if not received or "--debug" in argv:
                     raise
+                if received[0] == signal.SIGTERM:
+                    print("spmkit: terminated", file=sys.stderr)
+                    return EXIT_TERMINATED
                 print("spmkit: interrupted", file=sys.stderr)
                 return EXIT_INTERRUPTED
     finally:
-        if hook:
-            signal.signal(signal.SIGINT, previous)
-        if not interrupted.is_set():  # outside the catch: showwarning is the real one again
+        for signum, previous in hooked.items():
+            signal.signal(signum, previous)
+        if not received:  # outside the catch: showwarning is the real one again
             for w in caught:
                 warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
