@@ -220,12 +220,12 @@ class Breakdown:
 def ours(s: Scenario, planner=plan) -> dict:
     r = planner(s)
     out = {"success": r.success, "time": r.wall_time,
-           "c3": r.verification.get("c3_continuous", False),
+           "c3": r.verification.c3_continuous,
            "extended": r.backtracks > 0 or any(d.duration != s.avoidance_duration
                                                for d in r.detours)}
     if r.success:
-        out["length"] = r.stats["joint_path_length"]
-        out["min_kci"] = r.stats["min_kci"]
+        out["length"] = r.stats.joint_path_length
+        out["min_kci"] = r.stats.min_kci
     return out
 
 

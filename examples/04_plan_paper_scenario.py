@@ -11,5 +11,5 @@ for d in result.detours:
     a, b, g = d.weights
     print(f"t0* = {d.start_time:.2f} s  L = {d.amplitude:g}  alpha = {a:.4f}  beta = {b:.4f}  "
           f"gamma = {g:.5f}  mean KCI = {d.mean_kci:.4f}  ({d.conflict})")
-print("min KCI", round(result.stats["min_kci"], 4), "mean KCI", round(result.stats["mean_kci"], 4))
+print("min KCI", round(result.stats.min_kci, 4), "mean KCI", round(result.stats.mean_kci, 4))
 assert result.success

@@ -37,11 +37,11 @@ result = plan(scenario)
 end = robot.fk_path(result.trajectory.at(t), start_pose)[-1]
 print(f"{robot!r}")
 print(f"success: {result.success} | {result.wall_time:.2f} s | final yaw "
-      f"{np.rad2deg(end[0]):.1f} deg | min KCI {result.stats['min_kci']:.3f}")
+      f"{np.rad2deg(end[0]):.1f} deg | min KCI {result.stats.min_kci:.3f}")
 for d in result.detours:
     print(f"window [{d.start_time:.2f}, {d.start_time + d.duration:.2f}] s  L = {d.amplitude:g}"
           f"  ({d.conflict})")
-print("verified:", result.verification["passed"], "| C3:", result.verification["c3_continuous"])
+print("verified:", result.verification.passed, "| C3:", result.verification.c3_continuous)
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(".")
 save_figure(plot_path_3d(result), out / "06_coaxial_spm", formats=("png",))
 assert result.success and abs(np.rad2deg(end[0]) - 150) < 1e-6

@@ -40,7 +40,7 @@ for d in result.detours:
 hit = np.abs(traj.at(traj.via_times) - via).max()
 speed = np.linalg.norm(traj.at(traj.via_times, 1), axis=1)
 print(f"via poses hit to {hit:.1e} rad, joint speed there {np.round(speed, 3).tolist()} rad/s")
-print("verified:", result.verification["passed"], "| C3:", result.verification["c3_continuous"])
+print("verified:", result.verification.passed, "| C3:", result.verification.c3_continuous)
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(".")
 save_figure(plot_path_3d(result), out / "07_via_poses", formats=("png",))
 assert result.success and hit <= 1e-9 and speed.min() > 0.05

@@ -116,9 +116,9 @@ def test_the_general_spm_scenario_file_plans_verified():
     np.testing.assert_allclose(s.initial_pose, np.deg2rad([17.189, 11.459, -22.918]))
     res = plan(s)
     assert res.success, res.reason
-    assert len(res.trajectory.detours) == 3 and res.verification["passed"]
-    assert res.stats["min_kci"] >= 0.3
-    assert all(c["min_clearance"] >= 0 for c in res.stats["clearance"].values())
+    assert len(res.trajectory.detours) == 3 and res.verification.passed
+    assert res.stats.min_kci >= 0.3
+    assert all(c["min_clearance"] >= 0 for c in res.stats.clearance.values())
     assert res.scenario.to_dict()["robot"] == {"model": "spm", "working_mode": 0,
                                                **{k: pytest.approx(np.deg2rad(v), abs=1e-12)
                                                   for k, v in zip(("alpha1", "alpha2", "beta",
@@ -187,3 +187,65 @@ def test_a_neural_override_on_a_general_spm_is_refused_in_one_line(tmp_path, cap
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "needs a network" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_agile_eyes_singularity_distance_is_the_generic_one():
+    ae, spm = AgileEye(), SphericalParallelManipulator.agile_eye()
+    rng = np.random.default_rng(5)
+    e = rng.uniform(-np.pi, np.pi, (500, 3))
+    generic = SphericalManipulator.distance_to_singularity(ae, e)
+    np.testing.assert_allclose(ae.distance_to_singularity(e), generic, rtol=0, atol=1e-12)
+    # and the general model of the same geometry, in its own frames
+    qb, qp = _agile_frames_of(spm)
+    e_gen = Rotation.from_matrix(qb @ Rotation.from_euler("ZYX", e).as_matrix()
+                                 @ qp.T).as_euler("ZYX")
+    np.testing.assert_allclose(spm.distance_to_singularity(e_gen), generic, rtol=0,
+                               atol=1e-12)
+
+
+def _agile_frames_of(spm):
+    return -spm.base_axes.T, spm.platform_axes[[2, 0, 1]].T
+
+
+@pytest.mark.parametrize("robot", [GENERAL, COAXIAL], ids=["general", "coaxial"])
+def test_the_singularity_distance_is_the_distance_to_the_workspace_boundary(robot):
+    # independent of the formula: the IK (every working mode) exists for every rotation
+    # of the pose by less than the distance, and fails just past it along the best axis
+    rng = np.random.default_rng(8)
+    e = rng.normal(0, 0.4, (300, 3))
+    d = robot.distance_to_singularity(e)
+    inside = d > 1e-3
+    e, d = e[inside], d[inside]
+    assert len(e) > 100
+    start = Rotation.from_euler("ZYX", e)
+    for _ in range(4):  # random directions, 0.999 of the distance: still reachable
+        turn = Rotation.from_rotvec(0.999 * d[:, None] * Rotation.random(
+            len(e), random_state=rng).apply([1.0, 0.0, 0.0]))
+        moved = (turn * start).as_euler("ZYX")
+        for mode in (0, 5):
+            assert np.isfinite(robot.ik(moved, mode, on_invalid="nan")).all()
+    # along u_i x v_i of the nearest leg, one way, just past d: unreachable
+    v = start.as_matrix() @ robot.platform_axes.T  # columns v_i
+    u = robot.base_axes
+    a1, a2 = robot.alpha1, robot.alpha2
+    delta = np.arccos(np.clip(np.einsum("nji,ij->ni", v, u), -1, 1))
+    leg = np.argmin(np.minimum(delta - abs(a1 - a2), a1 + a2 - delta), axis=-1)
+    vi = v[np.arange(len(e)), :, leg]
+    axis = np.cross(u[leg], vi)
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    past = []
+    for sign in (1.0, -1.0):
+        turn = Rotation.from_rotvec(sign * (1 + 1e-6) * d[:, None] * axis)
+        past.append(~np.isfinite(robot.ik((turn * start).as_euler("ZYX"), 0,
+                                          on_invalid="nan")).all(-1))
+        near = Rotation.from_rotvec(sign * (1 - 1e-6) * d[:, None] * axis)
+        assert np.isfinite(robot.ik((near * start).as_euler("ZYX"), 0, on_invalid="nan")).all()
+    assert (past[0] | past[1]).all()
+
+
+def test_the_singularity_distance_is_negative_outside_the_workspace():
+    e = np.random.default_rng(9).normal(0, 1.5, (2000, 3))
+    d = GENERAL.distance_to_singularity(e)
+    reachable = np.isfinite(GENERAL.ik(e, 0, on_invalid="nan")).all(-1)
+    assert reachable.any() and (~reachable).any()
+    assert (d[reachable] >= -1e-12).all() and (d[~reachable] <= 1e-12).all()

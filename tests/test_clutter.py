@@ -106,8 +106,8 @@ def test_far_balls_change_neither_the_plan_nor_its_verification():
                                                               db.amplitude)
         np.testing.assert_allclose(da.weights, db.weights, atol=1e-12)
     for label in ("obstacle 1", "obstacle 2"):
-        assert a.stats["clearance"][label] == b.stats["clearance"][label]
-    assert len(b.stats["clearance"]) == 402  # every ball is reported
+        assert a.stats.clearance[label] == b.stats.clearance[label]
+    assert len(b.stats.clearance) == 402  # every ball is reported
 
 
 def test_many_violated_balls_are_counted_not_listed():
@@ -144,7 +144,7 @@ def test_a_slow_motion_with_a_long_conflict_plans_verified():
     s = two_obstacles(80.0)
     res = plan(s)
     assert res.success, res.reason
-    assert res.verification["passed"] is True
+    assert res.verification.passed is True
     for d in res.trajectory.detours:  # windows longer than 2 T*: covering the conflicts
         assert d.duration > 2 * s.avoidance_duration
 

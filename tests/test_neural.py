@@ -446,15 +446,21 @@ def test_load_default_rejects_unknown_kind():
         NeuralFK.load_default("huge")
 
 
-def test_spmkit_train_reproduces_the_shipped_lm_model_bit_for_bit():
+def test_spmkit_train_reproduces_the_shipped_lm_model():
+    # Bit for bit on the CPU that trained it; XLA's kernels round differently on other
+    # CPUs (AVX-512 vs AVX2), so across machines the weights agree to rounding amplified
+    # by the training (5.3e-6 measured on an AVX2 CPU), and the answers to 1.5e-6 deg.
     from spmkit.neural.defaults import train_default
 
     model = train_default("levenberg-marquardt", 0, evaluate=False)
     shipped = NeuralFK.load_default("levenberg-marquardt")
     for (w1, b1), (w2, b2) in zip(model.networks[0].params, shipped.networks[0].params,
                                   strict=True):
-        np.testing.assert_array_equal(w1, w2)
-        np.testing.assert_array_equal(b1, b2)
+        np.testing.assert_allclose(w1, w2, rtol=0, atol=1e-4)
+        np.testing.assert_allclose(b1, b2, rtol=0, atol=1e-4)
+    th = robot.ik(Workspace.box().sample(5000, np.random.default_rng(3)), 0)
+    diff = np.rad2deg(geodesic_distance(model.predict(th, 0), shipped.predict(th, 0)))
+    assert diff.max() < 1e-4  # deg; the network's own RMS error is ~0.1 deg
     recipe = {**model.metadata["recipe"], "hidden": list(model.metadata["recipe"]["hidden"])}
     assert recipe == shipped.metadata["recipe"]  # (JSON stores the tuple as a list)
 

@@ -62,7 +62,7 @@ def test_the_saved_network_loads_with_its_robot_and_plans(model, tmp_path):
     s = Scenario.from_file(p)
     assert s.options.fk == "neural" and s.options.model_file == str(path)
     res = plan(s)
-    assert res.success and res.verification["passed"], res.reason
+    assert res.success and res.verification.passed, res.reason
     exact = plan(s, fk="exact")
     assert len(res.trajectory.detours) == len(exact.trajectory.detours)
     # a model for another geometry: one line, exit 2

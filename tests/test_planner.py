@@ -116,7 +116,7 @@ def test_paper_plan_succeeds_and_is_independently_verified(paper_result):
     # test_planner_parts.py, against an independent computation of t_c, theta_ref and n)
     for d in r.detours:
         assert max(abs(w) for w in d.weights) <= s.options.weight_bound() + 1e-12
-    assert r.verification["passed"] and r.verification["c3_continuous"]
+    assert r.verification.passed and r.verification.c3_continuous
     json.dumps(r.to_dict())  # serialisable
 
 
@@ -132,7 +132,7 @@ def test_neural_planning_gives_the_same_plan(paper_result):
 def test_verification_rejects_a_colliding_trajectory(paper_result):
     s = paper_result.scenario
     ok, why, checks, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
-    assert not ok and "obstacle 1" in why and checks["min_margin"] < 0
+    assert not ok and "obstacle 1" in why and checks.min_margin < 0
 
 
 def test_infeasible_scenario_fails_with_a_reason(tmp_path):

@@ -316,9 +316,10 @@ def test_a_path_without_pose_path_is_reported_as_such():
     s = Scenario(np.array(start), np.array(goal), 4.0, 1.0, options=PlannerOptions(fk="exact"))
     traj = JointTrajectory(start, goal, 4.0)
     out = measure_path(s, traj)
-    assert out["verified"] is False and "assembly mode" in out["reason"]
+    assert out.verified is False and "assembly mode" in out.reason
     ok, why, checks, stats = verify(s, traj)
-    assert not ok and checks["passed"] is False and stats == {} and why.startswith("verification")
+    assert not ok and checks.passed is False and stats.samples == 0
+    assert why.startswith("verification")
 
 
 def test_c3_check_finds_a_small_jump_at_a_window_edge():
@@ -349,7 +350,7 @@ def test_a_failed_c3_check_is_a_failed_plan(monkeypatch):
     s = one_obstacle()
     ok, why, checks, _ = verification.verify(s, JointTrajectory(START, GOAL, 4.0))
     assert not ok and "derivative jump 0.25 at a window edge" in why
-    assert checks["c3_continuous"] is False and checks["passed"] is False
+    assert checks.c3_continuous is False and checks.passed is False
 
 
 def test_the_default_schedules_are_the_documented_ones():
@@ -490,7 +491,7 @@ def test_far_balls_are_culled_in_blocks_and_near_ones_kept(monkeypatch):
 def test_two_failures_are_both_reported():
     s = one_obstacle()
     ok, why, checks, _ = ver.verify(s, JointTrajectory(START + 1e-6, GOAL, 4.0))
-    assert not ok and checks["passed"] is False
+    assert not ok and checks.passed is False
     assert why.startswith("verification: ball violated by ")
     assert "; endpoints off by 1e-06 rad" in why
 
@@ -667,3 +668,47 @@ def test_a_window_with_an_edge_inside_the_ball_is_a_dead_end(edge):
     # the window centred on the ball is searched
     assert sqp._solve_window(ev, traj, c, s.options.rate, c.t_worst - 0.5, 1.0, c.t_worst,
                              ref, n, None) != []
+
+
+# ------------------------------------------------------------------ injected FK strategies
+def test_an_injected_fk_strategy_is_what_the_planner_asks():
+    from spmkit.planner import ExactFK, fk_strategy
+
+    s = one_obstacle()
+    calls = []
+
+    class Counting:
+        name, margin = "exact", 0.0
+
+        def __init__(self):
+            self.inner = ExactFK(s.robot, s.initial_pose)
+
+        def poses(self, theta, first_pose=None):
+            calls.append(np.shape(theta))
+            return self.inner.poses(theta, first_pose)
+
+    injected = plan(s, fk=Counting())
+    assert injected.success and calls  # every pose came through the strategy
+    reference = plan(s, fk="exact")
+    assert [d.to_dict()["L"] for d in injected.detours] == \
+        [d.to_dict()["L"] for d in reference.detours]
+    np.testing.assert_array_equal(injected.trajectory.at(np.linspace(0, 4, 50)),
+                                  reference.trajectory.at(np.linspace(0, 4, 50)))
+    assert isinstance(fk_strategy(s), ExactFK)
+
+
+def test_a_strategys_margin_widens_every_clearance():
+    from spmkit.planner import ExactFK
+
+    s = one_obstacle()
+    exact = ExactFK(s.robot, s.initial_pose)
+
+    class Wider:
+        name, margin = "exact", 0.01
+
+        def poses(self, theta, first_pose=None):
+            return exact.poses(theta, first_pose)
+
+    poses = exact.poses(JointTrajectory(START, GOAL, 4.0).at(np.linspace(0, 4, 30)))
+    np.testing.assert_allclose(PathEvaluator(s, strategy=Wider()).margins(poses),
+                               PathEvaluator(s).margins(poses) - 0.01, rtol=0, atol=1e-15)

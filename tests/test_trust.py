@@ -118,7 +118,7 @@ def test_no_planning_rate_turns_a_collision_into_a_verified_plan(rate):
 def test_verification_finds_a_tiny_ball_on_the_path(radius):
     s = scenario_with([(straight_pose(2.345678), radius)], clearance=1e-5)
     ok, why, checks, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
-    assert not ok and "ball 1" in why and not checks["passed"]
+    assert not ok and "ball 1" in why and not checks.passed
 
 
 @given(st.floats(0.05, 3.95), st.floats(1e-5, 0.05), st.floats(0.2, 0.99))
@@ -142,7 +142,7 @@ def test_verification_is_independent_of_the_planning_rate():
     assert all(ok for ok, *_ in runs)
     assert len({c["samples"] for _, _, c, _ in runs}) == 1
     stats = runs[0][3]
-    assert stats["max_pose_step"] <= POSE_STEP
+    assert stats.max_pose_step <= POSE_STEP
 
 
 def test_verification_certifies_a_path_that_grazes_a_ball():
@@ -154,7 +154,7 @@ def test_verification_certifies_a_path_that_grazes_a_ball():
     s = scenario_with([(c, 0.01)])
     ok, why, checks, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
     assert ok, why
-    assert 0 <= checks["certified_min_margin"] <= checks["min_margin"] <= 1e-3
+    assert 0 <= checks.certified_min_margin <= checks.min_margin <= 1e-3
 
 
 def test_verification_finds_a_kci_dip_between_samples():
@@ -171,7 +171,7 @@ def test_verification_finds_a_kci_dip_between_samples():
     base = Scenario(np.array(START), np.array(GOAL), 4.0, 1.0,
                     options=PlannerOptions(fk="exact"))
     _, _, _, stats = verify(base, tr)
-    t_min = stats["t_min_kci"]
+    t_min = stats.t_min_kci
     res = minimize_scalar(kci_at, bounds=(max(t_min - 0.05, 0), t_min + 0.05), method="bounded",
                           options={"xatol": 1e-10})
     true_min = min(res.fun, kci_at(0.0))
@@ -524,16 +524,16 @@ def test_far_clutter_changes_no_verdict_and_no_margin():
     crowded = replace(s, obstacles=s.obstacles + far)
     ok, _, checks, stats = verify(crowded, traj)
     ok0, _, checks0, stats0 = verify(s, traj)
-    assert ok and ok0 and checks["samples"] == checks0["samples"]
-    assert checks["certified_min_margin"] == checks0["certified_min_margin"]
+    assert ok and ok0 and checks.samples == checks0.samples
+    assert checks.certified_min_margin == checks0.certified_min_margin
     for label, v in stats0["clearance"].items():
-        assert stats["clearance"][label] == v
+        assert stats.clearance[label] == v
     # and each far ball's reported clearance is its true distance from the path (exact FK)
     t = np.linspace(0, 4, 20_001)
     poses = robot.fk_path(traj.at(t), robot.fk(s.start)[0])
     for b in far[:20]:
         true = ball_distance(poses, b, "euler").min() - b.radius
-        assert abs(stats["clearance"][b.label]["min_clearance"] - true) < 0.01
+        assert abs(stats.clearance[b.label]["min_clearance"] - true) < 0.01
 
 
 def test_a_tiny_ball_in_clutter_is_still_found():
@@ -580,7 +580,7 @@ def test_the_planner_detours_around_a_kci_dip():
     r = plan(s)
     assert r.initial_conflicts and r.initial_conflicts[0].startswith("KCI below 0.15")
     assert r.success, r.reason
-    assert r.stats["min_kci"] >= 0.15
+    assert r.stats.min_kci >= 0.15
 
 
 def test_the_first_grid_moves_the_joints_by_at_most_the_joint_step():
@@ -606,7 +606,7 @@ def test_a_ball_that_touches_the_path_cannot_be_certified():
     s = scenario_with([(c, radius)])
     ok, why, checks, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
     assert not ok and ("cannot certify" in why or "violated" in why)
-    assert checks["passed"] is False
+    assert checks.passed is False
 
 
 # ------------------------------------------------------------------ every scenario message

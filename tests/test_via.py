@@ -172,8 +172,8 @@ def test_a_scan_through_two_via_poses_around_two_obstacles_plans_verified():
     res = plan(s)
     assert res.success, res.reason
     tr = res.trajectory
-    assert len(tr.detours) >= 2 and res.verification["passed"]
-    assert res.verification["via_error"] <= 1e-9
+    assert len(tr.detours) >= 2 and res.verification.passed
+    assert res.verification.via_error <= 1e-9
     np.testing.assert_allclose(tr.at(tr.via_times), VIA, rtol=0, atol=1e-9)
     for d in tr.detours:
         assert not np.any((tr.via_times > d.start_time + 1e-9) & (tr.via_times < d.end_time - 1e-9))

@@ -266,14 +266,13 @@ def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
     scenario = _load_scenario(path, rate)
     result = plan(scenario, fk=fk)
     write_plan_outputs(result, out_dir, rate=max(scenario.options.rate, 100.0), figures=figures)
-    clearances = [v["min_clearance"] for v in result.stats.get("clearance", {}).values()]
     return {"scenario": str(path), "name": scenario.name or path.stem, "out": str(out_dir),
             "success": result.success, "reason": result.reason, "error": None, "fk": result.fk,
             "wall_time_s": result.wall_time,
             "detours": [d.to_dict() for d in result.detours],
-            "min_kci": result.stats.get("min_kci"), "mean_kci": result.stats.get("mean_kci"),
-            "min_clearance": min(clearances, default=None),
-            "joint_path_length": result.stats.get("joint_path_length")}
+            "min_kci": result.stats.min_kci, "mean_kci": result.stats.mean_kci,
+            "min_clearance": result.stats.min_clearance,
+            "joint_path_length": result.stats.joint_path_length}
 
 
 def _error_row(path: Path, out_dir: Path, exc: BaseException) -> dict[str, Any]:

@@ -14,12 +14,28 @@ from typing import Any
 
 from ..trajectory.joint import JointTrajectory
 from .conflicts import Conflict, PathEvaluator, find_conflicts
+from .fk_strategies import ExactFK, FKStrategy, RawNetworkFK, RefinedNetworkFK, fk_strategy
+from .measures import PathStats, Verification
 from .result import DetourReport, PlanResult
 from .scenario import Ball, PlannerOptions, Scenario
 from .sqp import DetourSolution, cover_lengths, detour_candidates, free_time
 from .verification import measure_path, verify
 
-__all__ = ["Ball", "Conflict", "PlanResult", "PlannerOptions", "Scenario", "plan"]
+__all__ = [
+    "Ball",
+    "Conflict",
+    "ExactFK",
+    "FKStrategy",
+    "PathStats",
+    "PlanResult",
+    "PlannerOptions",
+    "RawNetworkFK",
+    "RefinedNetworkFK",
+    "Scenario",
+    "Verification",
+    "fk_strategy",
+    "plan",
+]
 
 
 def _listing(values: tuple[float, ...], most: int = 6) -> str:
@@ -29,10 +45,6 @@ def _listing(values: tuple[float, ...], most: int = 6) -> str:
         text = [*text[:3], "...", *text[-2:]]
         return ", ".join(text) + f" ({len(values)} values)"
     return ", ".join(text)
-
-
-def _public(stats: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in stats.items() if not k.startswith("_")}
 
 
 _Stack = list[tuple[JointTrajectory, Iterator[DetourSolution], DetourReport]]
@@ -98,17 +110,21 @@ def _search(scenario: Scenario, evaluator: PathEvaluator, polish: bool
     return traj, stack, reason, iterations, backtracks, initial
 
 
-def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> PlanResult:
+def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
+         model: Any = None) -> PlanResult:
     """Plan a smooth (C3) trajectory that avoids the scenario's obstacles and singular points.
 
     Parameters
     ----------
     scenario : Scenario
-    fk : {"neural", "network", "exact"}, optional
-        Overrides ``scenario.options.fk``.
+    fk : {"neural", "network", "exact"} or FKStrategy, optional
+        Overrides ``scenario.options.fk``.  A strategy object
+        (:class:`ExactFK`, :class:`RefinedNetworkFK`, :class:`RawNetworkFK`, or
+        your own with ``name``, ``margin`` and ``poses``) is used as given.
     model : NeuralFK, optional
-        The network for ``fk="neural"`` / ``"network"`` (default: the shipped one
-        named by ``scenario.options.model``).
+        The network for ``fk="neural"`` / ``"network"`` (default: the file
+        ``planner.model_file``, else the shipped one named by
+        ``planner.model``).
 
     Returns
     -------
@@ -116,11 +132,12 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
         ``success`` is True only if the verification with the exact FK passed.
     """
     t_begin = time.perf_counter()
+    strategy = None if fk is None or isinstance(fk, str) else fk
     if fk is not None:
-        scenario = scenario.with_options(fk=fk)
+        scenario = scenario.with_options(fk=fk if strategy is None else strategy.name)
     o = scenario.options
-    evaluator = PathEvaluator(scenario, model=model)
-    base_stats = _public(measure_path(scenario, scenario.trajectory()))
+    evaluator = PathEvaluator(scenario, model=model, strategy=strategy)
+    base_stats = measure_path(scenario, scenario.trajectory())
     # the screens' grid points first, over every window and every backtrack; only if that
     # fails, again with the last resort (SLSQP from infeasible grid points) in the search
     found = _search(scenario, evaluator, polish=False)
@@ -135,5 +152,5 @@ def plan(scenario: Scenario, *, fk: str | None = None, model: Any = None) -> Pla
     return PlanResult(success=success, scenario=scenario, trajectory=traj, detours=reports,
                       reason=reason, iterations=iterations, backtracks=backtracks,
                       wall_time=time.perf_counter() - t_begin, fk=o.fk,
-                      initial_conflicts=initial, verification=checks, stats=_public(stats),
+                      initial_conflicts=initial, verification=checks, stats=stats,
                       baseline=base_stats)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ModelFileError, ScenarioError
+from .fk_strategies import FKStrategy, fk_strategy
 from .scenario import Scenario, center_distances
 
 __all__ = ["Conflict", "PathEvaluator", "find_conflicts"]
@@ -47,43 +47,17 @@ class Conflict:
 class PathEvaluator:
     """Poses, KCI and clearances of joint samples for one scenario and FK choice."""
 
-    def __init__(self, scenario: Scenario, fk: str | None = None, model: Any = None) -> None:
+    def __init__(self, scenario: Scenario, fk: str | None = None, model: Any = None, *,
+                 strategy: FKStrategy | None = None) -> None:
         self.scenario = scenario
-        self.fk = fk or scenario.options.fk
-        self.model = model
-        self.extra_margin = 0.0
-        if (self.fk in ("neural", "network") and self.model is None
-                and scenario.options.model_file is not None):
-            from ..neural import NeuralFK
-
-            try:
-                self.model = NeuralFK.load(scenario.options.model_file, robot=scenario.robot)
-            except ModelFileError as exc:
-                raise ScenarioError(f"{scenario.source}: planner.model_file: {exc}") from None
-        if self.fk in ("neural", "network") and self.model is None:
-            from ..neural import NeuralFK
-            from ..robots import AgileEye
-
-            if not isinstance(scenario.robot, AgileEye):
-                raise ScenarioError(f"{scenario.source}: planner.fk: {self.fk!r} needs a network "
-                                    f"trained for this robot; the shipped ones are the Agile "
-                                    f"Eye's (use fk = \"exact\")")
-            self.model = NeuralFK.load_default(scenario.options.model)
-        if self.model is not None and getattr(self.model, "robot", scenario.robot) != \
-                scenario.robot:
-            raise ScenarioError(f"{scenario.source}: the network was trained for "
-                                f"{self.model.robot!r}, the scenario's robot is "
-                                f"{scenario.robot!r}")
-        if self.fk == "network":
-            acc = self.model.metadata.get("accuracy", {})
-            p99 = acc.get("network", {}).get(str(scenario.working_mode), {}).get(
-                "geodesic_deg", {}).get("p99")
-            self.extra_margin = float(np.deg2rad(p99)) if p99 is not None else 0.0
-        self.start_pose = scenario.initial_pose  # selects the assembly mode
+        #: How joint paths become poses (see :mod:`spmkit.planner.fk_strategies`).
+        self.strategy = strategy if strategy is not None else fk_strategy(scenario, fk, model)
+        self.fk = self.strategy.name
+        self.extra_margin = self.strategy.margin
         self.centers, self.radii = scenario.ball_centers, scenario.ball_radii
 
     def poses(self, theta: Array, first_pose: Array | None = None) -> Array:
-        """Poses (..., N, 3) of joint paths (..., N, 3).
+        """Poses (..., N, 3) of joint paths (..., N, 3), from the FK strategy.
 
         ``first_pose`` (3,) is the pose at the paths' first sample, which selects
         the assembly mode the exact FK tracks (default: the scenario's start
@@ -91,13 +65,7 @@ class PathEvaluator:
         their trained mode.  Samples where the FK fails (refinement diverges, a
         degenerate lock-up) are NaN: they count as violations.
         """
-        s = self.scenario
-        if self.fk == "exact":  # NaN at a jump across a singularity or a degenerate sample
-            ref = self.start_pose if first_pose is None else first_pose
-            return s.robot.fk_path(theta, ref, on_invalid="nan")
-        if self.fk == "neural":
-            return self.model.solve(theta, s.working_mode, on_invalid="nan")
-        return self.model.predict(theta, s.working_mode)
+        return self.strategy.poses(theta, first_pose)
 
     @property
     def pad(self) -> float:

@@ -15,10 +15,12 @@ from numpy.typing import NDArray
 
 from ..errors import PlanningError
 from ..trajectory.joint import JointTrajectory
+from .measures import PathStats, Verification
 from .scenario import Scenario
 from .verification import sampled, statistics
 
-__all__ = ["KCI_DEFINITION", "DetourReport", "PlanResult", "path_statistics", "via_points"]
+__all__ = ["KCI_DEFINITION", "DetourReport", "PlanResult", "path_statistics", "report_paths",
+           "via_points"]
 
 Array = NDArray[np.float64]
 KCI_DEFINITION = ("KCI = 1/cond_2(K^-1 J) of Eq. (7), in [0, 1]; min over the certified "
@@ -77,9 +79,12 @@ class PlanResult:
     wall_time: float = 0.0
     fk: str = "exact"
     initial_conflicts: list[str] = field(default_factory=list)
-    verification: dict[str, Any] = field(default_factory=dict)
-    stats: dict[str, Any] = field(default_factory=dict)
-    baseline: dict[str, Any] = field(default_factory=dict)
+    #: Every check of the exact-FK verification.
+    verification: Verification | None = None
+    #: The planned trajectory measured on the verification's certified samples.
+    stats: PathStats = field(default_factory=lambda: PathStats(samples=0))
+    #: The base trajectory (no detours) measured the same way.
+    baseline: PathStats = field(default_factory=lambda: PathStats(samples=0))
 
     def raise_for_failure(self) -> PlanResult:
         if not self.success:
@@ -94,11 +99,13 @@ class PlanResult:
                 "trajectory": self.trajectory.to_dict(),
                 "detours": [d.to_dict() for d in self.detours],
                 "initial_conflicts": self.initial_conflicts,
-                "verification": self.verification, "stats": self.stats,
-                "baseline": self.baseline, "kci_definition": KCI_DEFINITION}
+                "verification": ({} if self.verification is None
+                                 else self.verification.to_dict()),
+                "stats": self.stats.to_dict(), "baseline": self.baseline.to_dict(),
+                "kci_definition": KCI_DEFINITION}
 
 
-def path_statistics(scenario: Scenario, traj: JointTrajectory, rate: float) -> dict[str, Any]:
+def path_statistics(scenario: Scenario, traj: JointTrajectory, rate: float) -> PathStats:
     """Exact-FK measures of a trajectory sampled at ``rate`` Hz (for the viewer and figures).
 
     The same measures as the plan's own statistics, which come from the
@@ -107,3 +114,22 @@ def path_statistics(scenario: Scenario, traj: JointTrajectory, rate: float) -> d
     continuous FK.
     """
     return statistics(scenario, sampled(scenario, traj, traj.times(rate)))
+
+
+#: The report's figures and viewer share one sampling of at least this many samples
+REPORT_SAMPLES = 800
+#: ... at least this rate (Hz; the viewer's frames) and at most this many samples
+REPORT_MIN_RATE, REPORT_MAX_SAMPLES = 25.0, 5000
+
+
+def report_paths(result: PlanResult) -> tuple[PathStats, PathStats]:
+    """The planned and the base (no detours) paths, sampled once for every figure and the viewer.
+
+    Uniform samples, ``max(REPORT_SAMPLES, 25 Hz x duration)`` of them, capped at
+    ``REPORT_MAX_SAMPLES``; exact FK tracked from the start.
+    """
+    s = result.scenario
+    n = int(min(max(REPORT_SAMPLES, REPORT_MIN_RATE * s.duration), REPORT_MAX_SAMPLES))
+    rate = (n - 1) / s.duration
+    return (path_statistics(s, result.trajectory, rate),
+            path_statistics(s, result.trajectory.with_detours([]), rate))

@@ -341,11 +341,9 @@ class Scenario:
             if not np.isfinite(pose).all():
                 raise ScenarioError(f"{where}: {label}: the forward kinematics has no regular "
                                     "solution there")
-            if hasattr(self.robot, "distance_to_singularity"):
-                d = float(self.robot.distance_to_singularity(pose))
-                if d < 1e-6:
-                    raise ScenarioError(f"{where}: {label}: the pose is singular")
             kci = float(self.robot.kci(pose, self.working_mode))
+            if float(self.robot.distance_to_singularity(pose)) < 1e-6 or kci < 1e-9:
+                raise ScenarioError(f"{where}: {label}: the pose is singular")
             if self.options.min_kci is not None and kci < self.options.min_kci:
                 raise ScenarioError(f"{where}: {label}: KCI {kci:.4g} is below "
                                     f"planner.min_kci = {self.options.min_kci}")

@@ -39,8 +39,7 @@ singularity, where the mode tracking and the KCI bound already fail it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +47,7 @@ from numpy.typing import NDArray
 from ..errors import AssemblyModeJumpError, SingularPoseError
 from ..rotations import geodesic_distance, wrap_angle
 from ..trajectory.joint import JointTrajectory
+from .measures import PathStats, Verification
 from .scenario import Scenario, center_distances, pose_distance
 
 __all__ = [
@@ -318,7 +318,7 @@ def _violation(scenario: Scenario, check: DenseCheck) -> str:
     return "; ".join(parts)
 
 
-def statistics(scenario: Scenario, check: DenseCheck) -> dict[str, Any]:
+def statistics(scenario: Scenario, check: DenseCheck) -> PathStats:
     """Clearances, KCI and path lengths of a check's samples (time-weighted means)."""
     o = scenario.options
     t, theta, poses, kci = check.times, check.theta, check.poses, check.kci
@@ -328,31 +328,29 @@ def statistics(scenario: Scenario, check: DenseCheck) -> dict[str, Any]:
     span = t[-1] - t[0]
     mean = (float(np.sum(0.5 * (kci[1:] + kci[:-1]) * np.diff(t)) / span) if span > 0
             else float(kci.mean()))
-    robot = scenario.robot
-    dist = (float(robot.distance_to_singularity(poses).min())
-            if hasattr(robot, "distance_to_singularity") else None)
-    return {"samples": len(t),
-            "max_pose_step": float(pose_distance(poses[:-1], poses[1:], o.distance).max()),
-            "clearance": clear, "min_kci": float(kci.min()), "mean_kci": mean,
-            "t_min_kci": float(t[int(np.argmin(kci))]),
-            "min_distance_to_singularity": dist,
-            "joint_path_length": float(np.sum(np.linalg.norm(np.diff(theta, axis=0), axis=1))),
-            "euler_path_length": float(np.sum(np.linalg.norm(
-                wrap_angle(np.diff(poses, axis=0)), axis=1))),
-            "geodesic_path_length": float(np.sum(geodesic_distance(poses[:-1], poses[1:]))),
-            "_poses": poses, "_times": t, "_kci": kci}
+    return PathStats(
+        samples=len(t), times=t, theta=theta, poses=poses, kci=kci, clearance=clear,
+        min_kci=float(kci.min()), mean_kci=mean, t_min_kci=float(t[int(np.argmin(kci))]),
+        min_distance_to_singularity=float(
+            scenario.robot.distance_to_singularity(poses).min()),
+        max_pose_step=float(pose_distance(poses[:-1], poses[1:], o.distance).max()
+                            if len(t) > 1 else 0.0),
+        joint_path_length=float(np.sum(np.linalg.norm(np.diff(theta, axis=0), axis=1))),
+        euler_path_length=float(np.sum(np.linalg.norm(
+            wrap_angle(np.diff(poses, axis=0)), axis=1))),
+        geodesic_path_length=float(np.sum(geodesic_distance(poses[:-1], poses[1:]))))
 
 
-def measure_path(scenario: Scenario, traj: JointTrajectory) -> dict[str, Any]:
+def measure_path(scenario: Scenario, traj: JointTrajectory) -> PathStats:
     """Exact-FK statistics of a whole trajectory on the certified samples of :func:`verify`.
 
-    Returns the statistics (see :func:`verify`) plus ``"verified"`` and
-    ``"reason"``; ``{"verified": False, "reason": ...}`` only if no pose path exists.
+    ``verified`` and ``reason`` say whether the samples were certified; a
+    result with ``samples == 0`` means no pose path exists (``reason`` says why).
     """
     check = dense_check(scenario, traj)
     if not len(check.times):
-        return {"verified": False, "reason": check.reason}
-    return statistics(scenario, check) | {"verified": check.ok, "reason": check.reason}
+        return PathStats(samples=0, verified=False, reason=check.reason)
+    return replace(statistics(scenario, check), verified=check.ok, reason=check.reason)
 
 
 def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
@@ -371,49 +369,48 @@ def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
     return worst <= 0.0, worst
 
 
-def verify(scenario: Scenario, traj: JointTrajectory) -> tuple[bool, str, dict[str, Any],
-                                                               dict[str, Any]]:
-    """Certify a trajectory with the exact FK; returns (ok, reason, checks, stats).
+def verify(scenario: Scenario, traj: JointTrajectory
+           ) -> tuple[bool, str, Verification, PathStats]:
+    """Certify a trajectory with the exact FK; returns (ok, reason, verification, stats).
 
-    ``checks`` holds every check's outcome; ``stats`` the clearances, KCI and
-    lengths on the certified samples (empty if the pose path does not exist).
+    ``verification`` holds every check's outcome; ``stats`` the clearances, KCI
+    and lengths on the certified samples (``samples == 0`` if the pose path does
+    not exist).
     """
     o = scenario.options
     check = dense_check(scenario, traj)
-    checks: dict[str, Any] = {
-        "method": (f"exact FK with mode tracking; samples refined until every interval is "
-                   f"certified (pose step <= {POSE_STEP} rad, margins and KCI bounded "
-                   f"between samples); independent of the planning rate"),
-        "samples": len(check.times), "refinement_rounds": check.rounds}
+    method = (f"exact FK with mode tracking; samples refined until every interval is "
+              f"certified (pose step <= {POSE_STEP} rad, margins and KCI bounded "
+              f"between samples); independent of the planning rate")
     if not len(check.times):
-        checks["assembly_mode_continuous"] = False
-        checks["passed"] = False
-        return False, f"verification: {check.reason}", checks, {}
+        return (False, f"verification: {check.reason}",
+                Verification(passed=False, method=method, samples=0,
+                             refinement_rounds=check.rounds,
+                             assembly_mode_continuous=False), PathStats(samples=0))
     stats = statistics(scenario, check)
-    checks["assembly_mode_continuous"] = True
-    checks["certified"] = check.ok
     failures = [check.reason] if not check.ok else []
     margins = check.lowest
-    checks["min_margin"] = float(margins.min()) if margins.size else None
-    checks["certified_min_margin"] = (check.certified_margin if margins.size and check.ok
-                                      else None)
-    if o.min_kci is not None:
-        checks["kci_bound"] = stats["min_kci"] >= o.min_kci
+    kci_bound = None if o.min_kci is None else bool(stats.min_kci >= o.min_kci)
     c3, excess = _c3_ok(traj)
-    checks["c3_continuous"], checks["c3_excess"] = c3, excess
     if not c3:
         failures.append(f"derivative jump {excess:.3g} at a window edge")
     end_err = float(max(np.abs(traj.at(traj.t0) - scenario.start).max(),
                         np.abs(traj.at(traj.end_time) - scenario.goal).max()))
-    checks["endpoint_error"] = end_err
     if end_err > 1e-12:
         failures.append(f"endpoints off by {end_err:.3g} rad")
+    via_err = None
     if len(scenario.via):
         via_err = float(np.abs(traj.at(traj.via_times) - scenario.via).max()) if len(
             traj.via) == len(scenario.via) else np.inf
-        checks["via_error"] = via_err
         if not via_err <= 1e-9:
             failures.append(f"via points off by {via_err:.3g} rad")
-    checks["passed"] = not failures
+    checks = Verification(
+        passed=not failures, method=method, samples=len(check.times),
+        refinement_rounds=check.rounds, assembly_mode_continuous=True, certified=check.ok,
+        min_margin=float(margins.min()) if margins.size else None,
+        certified_min_margin=(check.certified_margin if margins.size and check.ok
+                              else None),
+        kci_bound=kci_bound, c3_continuous=c3, c3_excess=excess, endpoint_error=end_err,
+        via_error=via_err)
     reason = "; ".join(failures)
     return not failures, (f"verification: {reason}" if reason else ""), checks, stats

@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from mpl_toolkits.mplot3d import Axes3D
 
     from ..neural.fk import NeuralFK
+    from ..planner.measures import PathStats
     from ..planner.result import PlanResult
 
 __all__ = [
@@ -169,17 +170,21 @@ def _ball_wire(ax: Axes3D, center: tuple[float, float, float], radius: float,
                       c[2] + radius * np.cos(v), color=color, linewidth=0.4, alpha=0.6)
 
 
-def plot_path_3d(result: PlanResult, samples: int = 400) -> Figure:
-    """The paper's Fig. 12: original and planned paths in Euler space, with all balls."""
-    from ..planner.result import path_statistics, via_points
+def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None = None
+                 ) -> Figure:
+    """The paper's Fig. 12: original and planned paths in Euler space, with all balls.
+
+    ``paths``: the planned and base paths' samples (default:
+    :func:`~spmkit.planner.result.report_paths`).
+    """
+    from ..planner.result import report_paths, via_points
 
     s = result.scenario
     fig = _figure(1, 1, (7.5, 6.5))
     fig.clf()
     ax = fig.add_subplot(projection="3d")
-    rate = samples / s.duration
-    base = path_statistics(s, result.trajectory.with_detours([]), rate)["_poses"]
-    new = path_statistics(s, result.trajectory, rate)["_poses"]
+    planned, baseline = paths if paths is not None else report_paths(result)
+    base, new = baseline.poses, planned.poses
     ax.plot(*base.T, color="0.5", ls="--", label="base path through the via poses"
             if len(result.trajectory.via) else "straight 4-5-6-7 path")
     ax.plot(*new.T, color="tab:blue", lw=2, label="planned path")
@@ -209,18 +214,20 @@ def plot_path_3d(result: PlanResult, samples: int = 400) -> Figure:
 MAX_BALL_CURVES = 12  #: plot_kci draws the clearance of at most this many (the closest) balls
 
 
-def plot_kci(result: PlanResult, samples: int = 800) -> Figure:
-    """KCI and clearance along the straight and the planned paths."""
-    from ..planner.result import path_statistics
+def plot_kci(result: PlanResult, paths: tuple[PathStats, PathStats] | None = None) -> Figure:
+    """KCI and clearance along the straight and the planned paths.
+
+    ``paths``: the planned and base paths' samples (default:
+    :func:`~spmkit.planner.result.report_paths`).
+    """
+    from ..planner.result import report_paths
 
     s = result.scenario
-    rate = samples / s.duration
-    base = path_statistics(s, result.trajectory.with_detours([]), rate)
-    new = path_statistics(s, result.trajectory, rate)
+    new, base = paths if paths is not None else report_paths(result)
     fig = _figure(2, 1, (8.0, 6.0))
     ax = fig.axes[0]
-    ax.plot(base["_times"], base["_kci"], color="0.5", ls="--", label="straight path")
-    ax.plot(new["_times"], new["_kci"], color="tab:blue", label="planned path")
+    ax.plot(base.times, base.kci, color="0.5", ls="--", label="straight path")
+    ax.plot(new.times, new.kci, color="tab:blue", label="planned path")
     if s.options.min_kci is not None:
         ax.axhline(s.options.min_kci, color="tab:red", lw=0.8, label="min_kci")
     ax.set_ylabel("KCI = 1/cond2(K^-1 J)")
@@ -230,10 +237,10 @@ def plot_kci(result: PlanResult, samples: int = 800) -> Figure:
     from ..planner.scenario import ball_distance
 
     shown = sorted(s.balls, key=lambda b: float(
-        new["clearance"][b.label]["min_clearance"]))[:MAX_BALL_CURVES]
+        new.clearance[b.label]["min_clearance"]))[:MAX_BALL_CURVES]
     for b in shown:
-        d = ball_distance(new["_poses"], b, s.options.distance) - b.radius
-        ax.plot(new["_times"], d, lw=1, label=b.label)
+        d = ball_distance(new.poses, b, s.options.distance) - b.radius
+        ax.plot(new.times, d, lw=1, label=b.label)
     if len(s.balls) > len(shown):
         ax.set_title(f"the {len(shown)} closest of {len(s.balls)} balls", fontsize=8)
     ax.axhline(s.options.clearance, color="k", lw=0.8)

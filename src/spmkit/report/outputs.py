@@ -8,7 +8,7 @@ from typing import Any
 
 from .._io import atomic_write, output_transaction
 from .._version import __version__
-from ..planner.result import PlanResult
+from ..planner.result import PlanResult, report_paths
 from ..trajectory.export import write_csv, write_json, write_npz, write_ros_yaml
 
 __all__ = ["plan_document", "write_plan_outputs"]
@@ -68,6 +68,7 @@ def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
     atomic_write(out / "plan.json", lambda f: json.dump(doc, f, indent=2))
     written.append(out / "plan.json")
     fig_paths: list[Path] = []
+    paths = report_paths(result) if figures or viewer else None  # one sampling for all
     if figures:
         from .figures import (
             plot_detour_geometry,
@@ -77,7 +78,8 @@ def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
             save_figure,
         )
 
-        figs = {"fig12_path_euler": plot_path_3d(result), "kci_clearance": plot_kci(result),
+        figs = {"fig12_path_euler": plot_path_3d(result, paths),
+                "kci_clearance": plot_kci(result, paths),
                 "joint_curves": plot_joint_trajectory(result.trajectory)}
         for k in range(len(result.trajectory.detours)):
             figs[f"fig10_detour_{k + 1}"] = plot_detour_geometry(result, k)
@@ -88,7 +90,7 @@ def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
     if viewer:
         from .viewer import viewer_section
 
-        viewer_html = viewer_section(result)
+        viewer_html = viewer_section(result, paths)
     from .html import render_report
 
     page = render_report(doc, fig_paths, viewer_html)

@@ -134,6 +134,38 @@ class SphericalManipulator(ABC):
         a = j / np.where(k != 0, k, 1.0)[..., None]
         return np.where(ok, kci_of_matrix(a, "2", method), 0.0)
 
+    @property
+    def link_arcs(self) -> tuple[float, float]:
+        """``(alpha1, alpha2)``: arcs (rad) of the proximal and distal links."""
+        return (np.pi / 2, np.pi / 2)
+
+    def distance_to_singularity(self, euler: ArrayLike, *, degrees: bool = False) -> Array:
+        """Angular distance (rad, (...,)) from the pose to the legs' singular set.
+
+        Leg i is singular (stretched or folded: ``u_i, w_i, v_i`` coplanar, its
+        two IK branches merge) exactly when the angle between its base and
+        platform axes, ``delta_i = angle(u_i, v_i)``, reaches ``alpha1 + alpha2``
+        or ``|alpha1 - alpha2|``.  A platform rotation by an angle ``a`` moves
+        ``v_i`` by at most ``a`` (and the rotation about ``u_i x v_i`` moves it by
+        exactly ``a``), so the geodesic distance in SO(3) from the pose to that
+        set is ``min_i min(delta_i - |alpha1 - alpha2|, alpha1 + alpha2 -
+        delta_i)``; it does not depend on the working mode.  Negative values:
+        the pose is outside the workspace (no IK), by that distance.
+
+        This is the boundary of every working mode's workspace.  The *parallel*
+        (type II) singularities inside it, where ``det J = 0``, depend on the
+        working mode: :meth:`kci` and :meth:`determinants` measure them.  For
+        the Agile Eye (alpha1 = alpha2 = 90 deg) the formula reads ``min_i
+        arccos|u_i . v_i|``.
+        """
+        e = as_vectors(euler, "euler", degrees=degrees)
+        v = self._platform_from_matrix(euler_to_matrix(e))
+        u = self.base_axes_array
+        cross = np.linalg.norm(np.cross(u, v), axis=-1)
+        delta = np.arctan2(cross, np.einsum("...ij,ij->...i", v, u))
+        a1, a2 = self.link_arcs
+        return np.min(np.minimum(delta - abs(a1 - a2), a1 + a2 - delta), axis=-1)
+
     def determinants(
         self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False
     ) -> tuple[Array, Array]:

@@ -181,6 +181,10 @@ class SphericalParallelManipulator(SphericalManipulator):
     def base_axes_array(self) -> Array:
         return self.base_axes
 
+    @property
+    def link_arcs(self) -> tuple[float, float]:
+        return (self.alpha1, self.alpha2)
+
     def _intermediate_from_theta(self, theta: Array) -> Array:
         return self._intermediate_axes(theta)
 

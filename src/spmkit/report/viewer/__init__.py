@@ -11,26 +11,30 @@ from importlib import resources
 
 import numpy as np
 
-from ...planner.result import KCI_DEFINITION, PlanResult, path_statistics, via_points
+from ...planner.measures import PathStats
+from ...planner.result import KCI_DEFINITION, PlanResult, report_paths, via_points
 from ..html import script_json
 
 __all__ = ["viewer_data", "viewer_section"]
 
-FPS = 25
 
 
-def viewer_data(result: PlanResult, fps: int = FPS) -> dict[str, object]:
-    """Frames of the planned motion: leg vectors, poses, KCI (exact FK, mode tracking)."""
+def viewer_data(result: PlanResult,
+                paths: tuple[PathStats, PathStats] | None = None) -> dict[str, object]:
+    """Frames of the planned motion: leg vectors, poses, KCI (exact FK, mode tracking).
+
+    ``paths``: the planned and base paths' samples, one per frame (default:
+    :func:`~spmkit.planner.result.report_paths`).
+    """
     s = result.scenario
-    rate = float(fps)
-    st = path_statistics(s, result.trajectory, rate)
-    base = path_statistics(s, result.trajectory.with_detours([]), rate)
-    u, v, w = s.robot.leg_vectors(st["_poses"], s.working_mode)
+    st, base = paths if paths is not None else report_paths(result)
+    u, v, w = s.robot.leg_vectors(st.poses, s.working_mode)
     via = via_points(s, result.trajectory)
     r6 = lambda a: np.round(np.asarray(a), 6).tolist()  # noqa: E731
-    return {"fps": fps, "time": r6(st["_times"]), "u": r6(u[0]), "v": r6(v), "w": r6(w),
-            "pose": r6(st["_poses"]), "base_pose": r6(base["_poses"]), "kci": r6(st["_kci"]),
-            "base_kci": r6(base["_kci"]), "kci_definition": "1/cond2(K^-1 J)",
+    fps = (len(st.times) - 1) / s.duration
+    return {"fps": fps, "time": r6(st.times), "u": r6(u[0]), "v": r6(v), "w": r6(w),
+            "pose": r6(st.poses), "base_pose": r6(base.poses), "kci": r6(st.kci),
+            "base_kci": r6(base.kci), "kci_definition": "1/cond2(K^-1 J)",
             "balls": [b.to_dict() for b in s.balls], "definition": KCI_DEFINITION,
             "via_time": r6(via["times"]), "via_pose": r6(via["poses"]),
             "robot_label": _label(s.robot)}
@@ -45,10 +49,11 @@ def _label(robot: object) -> str:
     return "SPM ({}) deg".format(", ".join(f"{np.rad2deg(g):.4g}" for g in geometry))
 
 
-def viewer_section(result: PlanResult) -> str:
+def viewer_section(result: PlanResult,
+                   paths: tuple[PathStats, PathStats] | None = None) -> str:
     """The HTML of the viewer: canvases, controls, data and script."""
     script = (resources.files(__package__) / "viewer.js").read_text(encoding="utf-8")
-    data = script_json(viewer_data(result))
+    data = script_json(viewer_data(result, paths))
     return f"""<div id="spmkit-viewer">
 <div><button id="spmkit-play" type="button">play</button>
 <input id="spmkit-slider" type="range" min="0" value="0" step="1" style="width:60%">

@@ -1,0 +1,154 @@
+"""Typed measures of a path and of a plan's verification (plain data, JSON via ``to_dict``).
+
+:class:`PathStats` holds what the exact FK says about one sampled path
+(clearances, KCI, distances to singularity, lengths) together with the samples
+themselves, so the report draws its figures and viewer from the same object
+the plan reports.  :class:`Verification` holds the outcome of every check of
+:func:`spmkit.planner.verification.verify`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["PathStats", "Verification"]
+
+Array = NDArray[np.float64]
+_EMPTY = np.empty(0)
+
+
+@dataclass(frozen=True)
+class PathStats:
+    """Exact-FK measures of one sampled path (angles in rad, times in s).
+
+    Attributes
+    ----------
+    samples : int
+        Number of samples (0: the path has no continuous FK; see ``reason``).
+    times : ndarray, shape (N,)
+    theta : ndarray, shape (N, 3)
+        Joint angles.
+    poses : ndarray, shape (N, 3)
+        ZYX Euler poses, tracked from the start in its assembly mode.
+    kci : ndarray, shape (N,)
+        KCI = 1/cond2(K^-1 J) in [0, 1] at each sample.
+    clearance : dict
+        Per ball label: ``{"kind", "min_clearance", "t_min"}`` (rad, s).
+    min_kci, mean_kci, t_min_kci : float
+        Smallest and time-weighted mean KCI, and when the smallest occurs.
+    min_distance_to_singularity : float
+        Smallest :meth:`~spmkit.robots.base.SphericalManipulator.distance_to_singularity`.
+    max_pose_step : float
+        Largest pose distance between two neighbouring samples.
+    joint_path_length, euler_path_length, geodesic_path_length : float
+        Lengths of the path in joint space, Euler space and SO(3).
+    verified : bool or None
+        For a whole trajectory measured on certified samples: the verdict.
+    reason : str
+        Why it is not verified, or why there are no samples.
+    """
+
+    samples: int
+    times: Array = field(default_factory=lambda: _EMPTY, repr=False, compare=False)
+    theta: Array = field(default_factory=lambda: _EMPTY.reshape(0, 3), repr=False,
+                         compare=False)
+    poses: Array = field(default_factory=lambda: _EMPTY.reshape(0, 3), repr=False,
+                         compare=False)
+    kci: Array = field(default_factory=lambda: _EMPTY, repr=False, compare=False)
+    clearance: dict[str, dict[str, Any]] = field(default_factory=dict)
+    min_kci: float | None = None
+    mean_kci: float | None = None
+    t_min_kci: float | None = None
+    min_distance_to_singularity: float | None = None
+    max_pose_step: float | None = None
+    joint_path_length: float | None = None
+    euler_path_length: float | None = None
+    geodesic_path_length: float | None = None
+    verified: bool | None = None
+    reason: str = ""
+
+    @property
+    def min_clearance(self) -> float | None:
+        """The smallest clearance over every ball (None without balls)."""
+        values = [c["min_clearance"] for c in self.clearance.values()]
+        return min(values) if values else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (no sample arrays): what ``plan.json`` holds."""
+        if not self.samples:
+            return {} if self.verified is None else {"verified": False, "reason": self.reason}
+        out: dict[str, Any] = {
+            "samples": self.samples, "max_pose_step": self.max_pose_step,
+            "clearance": self.clearance, "min_kci": self.min_kci, "mean_kci": self.mean_kci,
+            "t_min_kci": self.t_min_kci,
+            "min_distance_to_singularity": self.min_distance_to_singularity,
+            "joint_path_length": self.joint_path_length,
+            "euler_path_length": self.euler_path_length,
+            "geodesic_path_length": self.geodesic_path_length}
+        if self.verified is not None:
+            out |= {"verified": self.verified, "reason": self.reason}
+        return out
+
+
+@dataclass(frozen=True)
+class Verification:
+    """The outcome of every check of a plan's verification.
+
+    Attributes
+    ----------
+    passed : bool
+        Every check passed: the plan is a success only then.
+    method : str
+        How the samples were chosen and certified.
+    samples, refinement_rounds : int
+        Certified samples and refinement rounds used.
+    assembly_mode_continuous : bool
+        The exact FK follows one assembly mode along the whole path.
+    certified : bool or None
+        Every interval between samples was certified (None: no pose path).
+    min_margin, certified_min_margin : float or None
+        Smallest sampled ball margin (rad) and the margin certified between samples.
+    kci_bound : bool or None
+        ``min_kci`` holds (None: no bound asked).
+    c3_continuous : bool or None
+        Derivatives 0..3 are continuous at every window edge and via time.
+    c3_excess : float or None
+        Largest derivative jump beyond the finite-difference allowance.
+    endpoint_error, via_error : float or None
+        Largest joint error (rad) at the endpoints and at the via points.
+    """
+
+    passed: bool
+    method: str
+    samples: int
+    refinement_rounds: int
+    assembly_mode_continuous: bool
+    certified: bool | None = None
+    min_margin: float | None = None
+    certified_min_margin: float | None = None
+    kci_bound: bool | None = None
+    c3_continuous: bool | None = None
+    c3_excess: float | None = None
+    endpoint_error: float | None = None
+    via_error: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form: what ``plan.json`` holds (checks that were not made are absent)."""
+        out: dict[str, Any] = {"method": self.method, "samples": self.samples,
+                               "refinement_rounds": self.refinement_rounds,
+                               "assembly_mode_continuous": self.assembly_mode_continuous}
+        if self.certified is not None:
+            out |= {"certified": self.certified, "min_margin": self.min_margin,
+                    "certified_min_margin": self.certified_min_margin}
+            if self.kci_bound is not None:
+                out["kci_bound"] = self.kci_bound
+            out |= {"c3_continuous": self.c3_continuous, "c3_excess": self.c3_excess,
+                    "endpoint_error": self.endpoint_error}
+            if self.via_error is not None:
+                out["via_error"] = self.via_error
+        out["passed"] = self.passed
+        return out
