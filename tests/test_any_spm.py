@@ -249,3 +249,20 @@ def test_the_singularity_distance_is_negative_outside_the_workspace():
     reachable = np.isfinite(GENERAL.ik(e, 0, on_invalid="nan")).all(-1)
     assert reachable.any() and (~reachable).any()
     assert (d[reachable] >= -1e-12).all() and (d[~reachable] <= 1e-12).all()
+
+
+def test_conditioning_of_an_unreachable_pose_is_a_typed_error_or_nan():
+    from spmkit.errors import UnreachablePoseError
+
+    e = np.random.default_rng(10).normal(0, 1.5, (500, 3))
+    reachable = np.isfinite(GENERAL.ik(e, 0, on_invalid="nan")).all(-1)
+    assert reachable.any() and (~reachable).any()
+    for call in (GENERAL.kci, GENERAL.jacobians, GENERAL.determinants,
+                 GENERAL.singularity_type, GENERAL.leg_vectors):
+        with pytest.raises(UnreachablePoseError):
+            call(e, 0)
+    for method in ("svd", "closed-form"):
+        k = GENERAL.kci(e, 0, on_invalid="nan", method=method)
+        assert np.isnan(k[~reachable]).all()
+        np.testing.assert_allclose(k[reachable], GENERAL.kci(e[reachable], 0, method=method),
+                                   rtol=0, atol=0)

@@ -286,20 +286,20 @@ def test_statistics_against_a_dense_uniform_sampling():
     theta = r.trajectory.at(t)
     poses = robot.fk_path(theta, robot.fk(s.start)[0])
     kci = robot.kci(poses)
-    assert st["mean_kci"] == pytest.approx(kci.mean(), rel=2e-3)
-    assert st["min_kci"] == pytest.approx(kci.min(), rel=1e-3)
-    assert st["joint_path_length"] == pytest.approx(
+    assert st.mean_kci == pytest.approx(kci.mean(), rel=2e-3)
+    assert st.min_kci == pytest.approx(kci.min(), rel=1e-3)
+    assert st.joint_path_length == pytest.approx(
         np.linalg.norm(np.diff(theta, axis=0), axis=1).sum(), rel=1e-4)
-    assert st["geodesic_path_length"] == pytest.approx(
+    assert st.geodesic_path_length == pytest.approx(
         geodesic_distance(poses[:-1], poses[1:]).sum(), rel=1e-4)
-    assert st["euler_path_length"] == pytest.approx(
+    assert st.euler_path_length == pytest.approx(
         np.linalg.norm(wrap_angle(np.diff(poses, axis=0)), axis=1).sum(), rel=1e-4)
-    assert st["min_distance_to_singularity"] == pytest.approx(
+    assert st.min_distance_to_singularity == pytest.approx(
         robot.distance_to_singularity(poses).min(), rel=1e-3)
     for b in s.balls:
         true = center_distances(poses, np.array([b.center]), "euler")[:, 0].min() - b.radius
         # sampled (certified samples): at most a little above the true minimum
-        assert true - 1e-9 <= st["clearance"][b.label]["min_clearance"] <= true + 5e-5
+        assert true - 1e-9 <= st.clearance[b.label]["min_clearance"] <= true + 5e-5
     # the plan's own record of the run
     assert r.reason == "" and r.iterations == len(r.detours) == 3 and r.backtracks == 0
     assert 0 < r.wall_time < 60

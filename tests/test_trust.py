@@ -140,7 +140,7 @@ def test_verification_is_independent_of_the_planning_rate():
     traj = plan(s, fk="exact").trajectory
     runs = [verify(s.with_options(rate=rate), traj) for rate in (0.5, 100.0, 5000.0)]
     assert all(ok for ok, *_ in runs)
-    assert len({c["samples"] for _, _, c, _ in runs}) == 1
+    assert len({c.samples for _, _, c, _ in runs}) == 1
     stats = runs[0][3]
     assert stats.max_pose_step <= POSE_STEP
 
@@ -526,7 +526,7 @@ def test_far_clutter_changes_no_verdict_and_no_margin():
     ok0, _, checks0, stats0 = verify(s, traj)
     assert ok and ok0 and checks.samples == checks0.samples
     assert checks.certified_min_margin == checks0.certified_min_margin
-    for label, v in stats0["clearance"].items():
+    for label, v in stats0.clearance.items():
         assert stats.clearance[label] == v
     # and each far ball's reported clearance is its true distance from the path (exact FK)
     t = np.linspace(0, 4, 20_001)

@@ -260,33 +260,34 @@ def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
     returns the summary row (JSON-serialisable).  ``out_dir`` is replaced whole
     when the outputs are complete (see :func:`spmkit.report.outputs.write_plan_outputs`).
     """
+    from .batch import result_row
     from .planner import plan
     from .report.outputs import write_plan_outputs
 
     scenario = _load_scenario(path, rate)
     result = plan(scenario, fk=fk)
     write_plan_outputs(result, out_dir, rate=max(scenario.options.rate, 100.0), figures=figures)
-    return {"scenario": str(path), "name": scenario.name or path.stem, "out": str(out_dir),
-            "success": result.success, "reason": result.reason, "error": None, "fk": result.fk,
-            "wall_time_s": result.wall_time,
-            "detours": [d.to_dict() for d in result.detours],
-            "min_kci": result.stats.min_kci, "mean_kci": result.stats.mean_kci,
-            "min_clearance": result.stats.min_clearance,
-            "joint_path_length": result.stats.joint_path_length}
+    return result_row(path, out_dir, result)
 
 
-def _error_row(path: Path, out_dir: Path, exc: BaseException) -> dict[str, Any]:
-    return {"scenario": str(path), "name": path.stem, "out": str(out_dir), "success": False,
-            "reason": "", "error": str(exc), "fk": None, "wall_time_s": 0.0, "detours": []}
-
-
-def _plan_task(path: Path, out_dir: Path, fk: str | None, rate: float | None,
-               figures: bool) -> dict[str, Any]:
+def _plan_task(k: int, path: Path, out_dir: Path, fk: str | None, rate: float | None,
+               figures: bool) -> tuple[int, dict[str, Any]]:
     """:func:`plan_file` that reports a user mistake (or an I/O error) as its row."""
+    from .batch import error_row
+
     try:
-        return plan_file(path, out_dir, fk, rate, figures)
+        return k, plan_file(path, out_dir, fk, rate, figures)
     except (SpmkitError, OSError) as exc:
-        return _error_row(path, out_dir, exc)
+        return k, error_row(path, out_dir, exc)
+
+
+def _progress(args: argparse.Namespace, total: int, what: str = "planning",
+              unit: str = "scenario") -> Any:
+    """A progress bar on stderr counting finished scenarios (off with --quiet or --json)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=unit, desc=what, file=sys.stderr,
+                disable=args.quiet or args.json or total < 2, leave=False)
 
 
 def _num(x: float | None, spec: str) -> str:
@@ -335,37 +336,56 @@ def _worker_count(jobs: int, tasks: int) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from ._io import check_output_folder
+    from .batch import error_row
 
     paths = _scenario_paths(args.scenarios)
     out = check_output_folder(args.out)
     if len(paths) == 1:  # one scenario: its outputs go into --out itself
-        _load_scenario(paths[0], args.rate)  # every mistake before any work
-        rows = [plan_file(paths[0], out, args.fk, args.rate, not args.no_figures)]
+        folders = [out]
     else:
         names = [p.stem for p in paths]
         if len(set(names)) != len(names):
             raise UsageError("scenario file names must be unique within a batch")
-        for p in paths:
-            check_output_folder(out / p.stem)
-        rows_by_path: dict[Path, dict[str, Any]] = {}
-        todo = []
-        for p in paths:  # every scenario is validated first; a bad one is its own row
-            try:
-                _load_scenario(p, args.rate)
-                todo.append(p)
-            except SpmkitError as exc:
-                rows_by_path[p] = _error_row(p, out / p.stem, exc)
-        workers = _worker_count(args.jobs, max(len(todo), 1))
-        tasks = [(p, out / p.stem, args.fk, args.rate, not args.no_figures) for p in todo]
-        if workers == 1 or len(todo) <= 1:
-            done = [_plan_task(*t) for t in tasks]
-        else:
-            from joblib import Parallel, delayed
+        folders = [check_output_folder(out / p.stem) for p in paths]
+    rows_by_path: dict[Path, dict[str, Any]] = {}
+    todo = []
+    for p, folder in zip(paths, folders, strict=True):  # every scenario is validated first
+        try:
+            todo.append((p, folder, _load_scenario(p, args.rate)))
+        except SpmkitError as exc:
+            if len(paths) == 1:
+                raise
+            rows_by_path[p] = error_row(p, folder, exc)  # a bad one is its own row
+    figures = not args.no_figures
+    if args.scheduler is not None:
+        from .batch import connect, plan_on_dask
 
-            done = Parallel(n_jobs=workers, verbose=0 if args.quiet or args.json else 5)(
-                delayed(_plan_task)(*t) for t in tasks)
-        rows_by_path.update(zip(todo, done, strict=True))
-        rows = [rows_by_path[p] for p in paths]
+        client = connect(args.scheduler)  # no cluster: one line and exit 2, before any work
+        with _progress(args, len(todo)) as bar:
+            done = plan_on_dask(todo, args.scheduler, fk=args.fk, figures=figures,
+                                on_done=lambda row: bar.update(), client=client)
+        client.close()
+    elif len(paths) == 1:
+        done = [plan_file(paths[0], out, args.fk, args.rate, figures)]
+    else:
+        workers = _worker_count(args.jobs, max(len(todo), 1))
+        tasks = [(k, p, folder, args.fk, args.rate, figures)
+                 for k, (p, folder, _) in enumerate(todo)]
+        done_by_k: dict[int, dict[str, Any]] = {}
+        with _progress(args, len(tasks)) as bar:
+            if workers == 1 or len(todo) <= 1:
+                results: Any = (_plan_task(*t) for t in tasks)
+            else:
+                from joblib import Parallel, delayed
+
+                results = Parallel(n_jobs=workers, return_as="generator_unordered")(
+                    delayed(_plan_task)(*t) for t in tasks)
+            for k, row in results:
+                done_by_k[k] = row
+                bar.update()
+        done = [done_by_k[k] for k in range(len(tasks))]
+    rows_by_path.update(zip([t[0] for t in todo], done, strict=True))
+    rows = [rows_by_path[p] for p in paths]
     _emit(args, {"plans": rows}, _summary(rows))
     errors = [r for r in rows if r.get("error")]
     failed = [r for r in rows if not r["success"] and not r.get("error")]
@@ -384,6 +404,163 @@ def _short(text: str, limit: int = 400) -> str:
     """One line of at most ``limit`` characters."""
     line = " ".join(str(text).split())
     return line if len(line) <= limit else line[: limit - 3] + "..."
+
+
+def _sweep_spec(text: str, robot: Any) -> Any:
+    """The geometries (G, 4) rad of ``--sweep "alpha1=30:120:10,beta=40,..."`` (degrees).
+
+    ``key=lo:hi:n`` is n evenly spaced values from lo to hi, ``key=v`` one
+    value; keys not given keep the robot's value.
+    """
+    from .atlas import GEOMETRY_KEYS, sweep_grid
+    from .robots.general import SphericalParallelManipulator
+
+    if isinstance(robot, SphericalParallelManipulator):
+        own = robot
+    else:
+        own = SphericalParallelManipulator.agile_eye()
+    spec: dict[str, Any] = {k: np.rad2deg(getattr(own, k)) for k in GEOMETRY_KEYS}
+    seen = set()
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or key not in GEOMETRY_KEYS:
+            raise UsageError(f"--sweep: expected KEY=VALUE or KEY=LO:HI:N with KEY one of "
+                             f"{', '.join(GEOMETRY_KEYS)}, got {item!r}")
+        if key in seen:
+            raise UsageError(f"--sweep: {key} is given twice")
+        seen.add(key)
+        parts = value.split(":")
+        try:
+            if len(parts) == 1:
+                spec[key] = float(parts[0])
+            elif len(parts) == 3:
+                lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+                if not 1 <= n <= 100_000:
+                    raise ValueError(f"N must be in [1, 100000], got {n}")
+                spec[key] = np.linspace(lo, hi, n)
+            else:
+                raise ValueError("use VALUE or LO:HI:N")
+        except ValueError as exc:
+            raise UsageError(f"--sweep: {key}: {exc}") from None
+    if not seen:
+        raise UsageError("--sweep: give at least one KEY=LO:HI:N")
+    return sweep_grid(spec, degrees=True)
+
+
+def cmd_atlas(args: argparse.Namespace) -> int:
+    import time
+
+    from . import atlas
+    from ._io import atomic_write, check_output_folder, output_transaction
+
+    out = check_output_folder(args.out)
+    path = Path(args.scenario) if args.scenario else _bundled_scenario()
+    if not path.is_file():
+        raise UsageError(f"{path}: no such scenario file")
+    scenario = _load_scenario(path, None)
+    robot = scenario.robot
+    mode = scenario.working_mode if args.mode is None else args.mode
+    if not 0 <= mode < robot.n_working_modes:
+        raise UsageError(f"--mode must lie in [0, {robot.n_working_modes - 1}]")
+    geometry = _sweep_spec(args.sweep, robot) if args.sweep else None
+    if args.points is not None and not 3 <= args.points <= atlas.MAX_MAP_POINTS:
+        raise UsageError(f"--points must lie in [3, {atlas.MAX_MAP_POINTS}]")
+    if not 0 <= args.pairs <= atlas.MAX_PAIRS:
+        raise UsageError(f"--pairs must lie in [0, {atlas.MAX_PAIRS}]")
+    if not 0 < args.min_kci < 1:
+        raise UsageError("--min-kci must lie in (0, 1)")
+    if not 16 <= args.samples <= 1_000_000:
+        raise UsageError("--samples must lie in [16, 1000000]")
+    if not 0 <= args.kci_threshold < 1:
+        raise UsageError("--kci-threshold must lie in [0, 1)")
+    client = None
+    if args.scheduler is not None and geometry is not None:
+        from .batch import connect
+
+        client = connect(args.scheduler)
+    from .report.atlas_figures import plot_feasibility, plot_sweep, plot_workspace_map
+    from .report.figures import save_figure
+
+    summary: dict[str, Any] = atlas.atlas_metadata(
+        robot, working_mode=mode, seed=args.seed, scenario=str(path))
+    say = (lambda *a: None) if args.quiet or args.json else (
+        lambda *a: print(*a, file=sys.stderr))
+    try:
+        with output_transaction(out) as tmp:
+            if not args.no_maps:
+                t0 = time.perf_counter()
+                wmap = atlas.workspace_map(robot, mode, args.points or 41)
+                summary["workspace"] = wmap.summary(args.kci_threshold) | {
+                    "points": len(wmap.phi), "wall_time_s": time.perf_counter() - t0}
+                atomic_write(tmp / "workspace_map.npz", lambda f: np.savez_compressed(
+                    f, phi=wmap.phi, theta=wmap.theta, psi=wmap.psi,
+                    reachable=wmap.reachable, kci=wmap.kci, distance=wmap.distance,
+                    metadata=json.dumps(summary)), binary=True)
+                save_figure(plot_workspace_map(wmap, float(scenario.initial_pose[2])),
+                            tmp / "workspace_map")
+                say(f"workspace map: {len(wmap.phi)}^3 poses in "
+                    f"{summary['workspace']['wall_time_s']:.2f} s")
+                t0 = time.perf_counter()
+                with _progress(args, args.pairs, "planner pairs", "pair") as bar:
+                    pairs = atlas.feasibility(robot, mode, args.pairs, min_kci=args.min_kci,
+                                              seed=args.seed, progress=bar.update)
+                summary["feasibility"] = {
+                    "pairs": len(pairs), "feasible": sum(r["success"] for r in pairs),
+                    "min_kci": args.min_kci, "wall_time_s": time.perf_counter() - t0}
+                rows = ["start_phi,start_theta,start_psi,goal_phi,goal_theta,goal_psi,"
+                        "success,detours,wall_time_s"] + [
+                    ",".join([*(f"{x:.12g}" for x in (*r["start_pose"], *r["goal_pose"])),
+                              str(int(r["success"])), str(r["detours"]),
+                              f"{r['wall_time_s']:.4f}"]) for r in pairs]
+                atomic_write(tmp / "feasibility.csv", lambda f: f.write("\n".join(rows) + "\n"))
+                if pairs:
+                    save_figure(plot_feasibility(pairs), tmp / "feasibility")
+            if geometry is not None:
+                with _progress(args, len(geometry), "sweep", "geometry") as bar:
+                    sweep = atlas.geometry_sweep(
+                        geometry, working_mode=mode, samples=args.samples,
+                        kci_threshold=args.kci_threshold, seed=args.seed, client=client,
+                        jobs=_worker_count(args.jobs, len(geometry)), progress=bar.update)
+                summary["sweep"] = {"geometries": len(geometry), "samples": args.samples,
+                                    "valid": int(sweep.valid.sum()),
+                                    "kci_threshold": args.kci_threshold,
+                                    "scheduler": args.scheduler,
+                                    "wall_time_s": sweep.wall_time_s}
+                if sweep.valid.any():
+                    best = int(np.nanargmax(np.where(sweep.valid, sweep.gci, np.nan)))
+                    summary["sweep"]["best_gci"] = sweep.rows()[best]
+                table = sweep.rows()
+                head = list(table[0])
+                lines = [",".join(head)] + [",".join(
+                    f"{r[k]:.10g}" if isinstance(r[k], float) else str(int(r[k]))
+                    for k in head) for r in table]
+                atomic_write(tmp / "sweep.csv", lambda f: f.write("\n".join(lines) + "\n"))
+                save_figure(plot_sweep(sweep), tmp / "sweep")
+                say(f"sweep: {len(geometry)} geometries in {sweep.wall_time_s:.2f} s")
+            atomic_write(tmp / "atlas.json", lambda f: json.dump(summary, f, indent=2))
+    finally:
+        if client is not None:
+            client.close()
+    text = [f"atlas of {path.name} (working mode {mode}) -> {out}"]
+    if "workspace" in summary:
+        w = summary["workspace"]
+        text.append(f"  reachable {w['reachable_fraction']:.3f} of SO(3), GCI {w['gci']:.4f}, "
+                    f"singularity-free {w['singularity_free_fraction']:.3f}")
+        f = summary["feasibility"]
+        text.append(f"  planner: {f['feasible']}/{f['pairs']} start-goal pairs feasible "
+                    f"(min_kci {f['min_kci']})")
+    if "sweep" in summary:
+        sw = summary["sweep"]
+        text.append(f"  sweep: {sw['geometries']} geometries ({sw['valid']} exist) in "
+                    f"{sw['wall_time_s']:.2f} s")
+        if "best_gci" in sw:
+            b = sw["best_gci"]
+            text.append("  best GCI {:.4f} at alpha1 {:.4g}, alpha2 {:.4g}, beta {:.4g}, "
+                        "gamma {:.4g} deg".format(b["gci"], b["alpha1_deg"], b["alpha2_deg"],
+                                                  b["beta_deg"], b["gamma_deg"]))
+    _emit(args, summary, "\n".join(text))
+    return EXIT_OK
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -512,7 +689,39 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parallel workers for batches (default -1: all CPUs; capped by the "
                         "CPUs and the number of scenarios)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG/SVG figures")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run every scenario on this Dask cluster (dask scheduler + dask "
+                        "worker; needs spmkit[dask]) instead of local processes")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("atlas", parents=[common],
+                       help="workspace maps of a robot, and a sweep over geometries")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                   help="a TOML scenario whose robot and working mode to map (default: the "
+                        "bundled paper scenario, the Agile Eye)")
+    p.add_argument("--out", default="spmkit-atlas", help="output folder")
+    p.add_argument("--mode", type=int, help="working mode (default: the scenario's)")
+    p.add_argument("--points", type=int, help="workspace map grid points per axis "
+                                               "(default 41)")
+    p.add_argument("--pairs", type=int, default=40,
+                   help="random start/goal pairs the planner is run on (default 40)")
+    p.add_argument("--min-kci", type=float, default=0.1,
+                   help="the planner's KCI bound for the pairs (default 0.1)")
+    p.add_argument("--no-maps", action="store_true",
+                   help="only the sweep (no workspace map, no planner pairs)")
+    p.add_argument("--sweep", metavar="SPEC",
+                   help='geometries in degrees, e.g. "alpha1=40:100:10,alpha2=40:100:10,'
+                        'beta=30:80:10,gamma=30:80:10" (KEY=LO:HI:N or KEY=VALUE; keys '
+                        "not given keep the robot's value)")
+    p.add_argument("--samples", type=int, default=2048,
+                   help="uniform random rotations per geometry of the sweep (default 2048)")
+    p.add_argument("--kci-threshold", type=float, default=0.05,
+                   help="KCI below this counts as near-singular (default 0.05)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=-1, help="local processes for the sweep")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run the sweep's chunks on this Dask cluster")
+    p.set_defaults(func=cmd_atlas)
 
     p = sub.add_parser("view", parents=[common], help="open a plan's report.html and viewer")
     p.add_argument("dir", help="an output folder of spmkit plan")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 __all__ = [
     "AssemblyModeJumpError",
+    "ClusterError",
     "InvalidInputError",
     "ModelFileError",
     "OutputError",
@@ -61,3 +62,7 @@ class PlanningError(SpmkitError):
 
 class OutputError(SpmkitError):
     """An output folder cannot be written as asked (it holds files spmkit did not write)."""
+
+
+class ClusterError(SpmkitError):
+    """The Dask scheduler cannot be reached, or its workers cannot run spmkit."""

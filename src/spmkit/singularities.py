@@ -176,6 +176,11 @@ def kci_of_matrix(a: Array, norm: KCINorm = "2", method: KCIMethod = "svd") -> A
         raise InvalidInputError(f"norm must be '2' or 'frobenius', got {norm!r}")
     if method not in ("svd", "closed-form"):
         raise InvalidInputError(f"method must be 'svd' or 'closed-form', got {method!r}")
+    finite = np.isfinite(a).all(axis=(-2, -1))
+    if not finite.all():  # NaN matrices (unreachable poses) give NaN, the rest as usual
+        out = np.full(a.shape[:-2], np.nan)
+        out[finite] = kci_of_matrix(a[finite], norm, method)
+        return out
     if method == "closed-form":
         if norm != "2":
             raise InvalidInputError("method='closed-form' computes the 2-norm KCI only")

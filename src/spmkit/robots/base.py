@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_vectors, as_working_mode, check_on_invalid, fail_or_nan
-from ..errors import AssemblyModeJumpError, InvalidInputError
+from ..errors import AssemblyModeJumpError, InvalidInputError, UnreachablePoseError
 from ..rotations import (
     cross_components,
     euler_to_matrix,
@@ -79,26 +79,39 @@ class SphericalManipulator(ABC):
         """JSON-serialisable description of the geometry (saved with artifacts)."""
 
     def leg_vectors(
-        self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False
+        self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False,
+        on_invalid: str = "raise",
     ) -> tuple[Array, Array, Array]:
         """Unit joint axes ``u, v, w`` (each (..., 3, 3), row i = leg i+1) in the base frame.
 
         At a singular pose where a joint angle is undetermined (a folded leg),
-        the intermediate axis of that leg is the one of joint angle 0.
+        the intermediate axis of that leg is the one of joint angle 0.  Where
+        the pose is unreachable (no IK in the working mode):
+        :class:`~spmkit.errors.UnreachablePoseError` (``on_invalid="raise"``)
+        or NaN ``w`` (``"nan"``).
         """
+        check_on_invalid(on_invalid)
         e = as_vectors(euler, "euler", degrees=degrees)
-        return self._legs(e, as_working_mode(working_mode, e.shape[:-1]))
+        u, v, w = self._legs(e, as_working_mode(working_mode, e.shape[:-1]))
+        bad = ~np.isfinite(w).all(axis=(-2, -1))
+        w = fail_or_nan(w, bad, on_invalid, UnreachablePoseError,
+                        "the pose is unreachable in this working mode (a leg has no IK "
+                        "solution)")
+        return u, v, w
 
     def jacobians(
-        self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False
+        self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False,
+        on_invalid: str = "raise",
     ) -> tuple[Array, Array]:
         """Jacobians J and K of Eq. (7), each shape (..., 3, 3).
 
         They satisfy ``J @ omega = K @ theta_dot`` with ``omega`` the platform
         angular velocity in the base frame (verified by finite differences in
-        the test suite; the paper's Eq. (6) has the opposite sign).
+        the test suite; the paper's Eq. (6) has the opposite sign).  Unreachable
+        poses: see :meth:`leg_vectors` (NaN matrices with ``on_invalid="nan"``).
         """
-        return jacobians_from_legs(*self.leg_vectors(euler, working_mode, degrees=degrees))
+        return jacobians_from_legs(*self.leg_vectors(euler, working_mode, degrees=degrees,
+                                                     on_invalid=on_invalid))
 
     def kci(
         self,
@@ -109,9 +122,14 @@ class SphericalManipulator(ABC):
         norm: KCINorm = "2",
         degrees: bool = False,
         method: KCIMethod = "svd",
+        on_invalid: str = "raise",
     ) -> Array:
-        """Kinematic conditioning index (...,) in [0, 1]; see :func:`kci_from_jacobians`."""
-        J, K = self.jacobians(euler, working_mode, degrees=degrees)
+        """Kinematic conditioning index (...,) in [0, 1]; see :func:`kci_from_jacobians`.
+
+        Unreachable poses (no IK in the working mode): :class:`~spmkit.errors.
+        UnreachablePoseError`, or NaN with ``on_invalid="nan"``.
+        """
+        J, K = self.jacobians(euler, working_mode, degrees=degrees, on_invalid=on_invalid)
         return kci_from_jacobians(J, K, matrix=matrix, norm=norm, method=method)
 
     def kci_from_joints(self, theta: ArrayLike, euler: ArrayLike, *,

@@ -1,0 +1,361 @@
+"""Workspace atlases: maps of one geometry's orientation workspace, and sweeps over geometries.
+
+* :func:`workspace_map` -- on a grid of ZYX Euler angles covering SO(3): where
+  the working mode is reachable, its KCI, and the distance to the legs'
+  singular set;
+* :func:`feasibility` -- the planner's verdict between seeded random start and
+  goal poses of the geometry's default workspace (no obstacles, a KCI bound);
+* :func:`geometry_sweep` -- over a grid of geometries (alpha1, alpha2, beta,
+  gamma): the reachable fraction of SO(3), the global conditioning index and
+  the singularity-free fraction, chunked over local processes or a Dask
+  cluster.
+
+Definitions (every measure uses the Haar measure of SO(3), in which a uniformly
+random rotation is uniform):
+
+* *reachable fraction*: the share of SO(3) where the working mode's IK exists;
+* *GCI* (global conditioning index, Gosselin & Angeles 1991): the
+  workspace average of the KCI, ``int_W KCI dW / int_W dW`` over the reachable
+  set W;
+* *singularity-free fraction*: the share of SO(3) that is reachable with
+  ``KCI >= kci_threshold`` (default 0.05), i.e. at a distance from every
+  singularity, serial or parallel.
+
+The sweep's integrals are Monte-Carlo means over one seeded set of uniform
+random rotations shared by every geometry (so geometries are compared on the
+same samples); with ``samples = 2048`` the standard error of a fraction is at
+most 0.011 and that of the GCI about 0.005.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._version import __version__
+from .errors import InvalidInputError, SpmkitError
+from .robots.base import SphericalManipulator
+
+__all__ = ["GEOMETRY_KEYS", "MAX_GEOMETRIES", "SweepResult", "WorkspaceMap",
+           "feasibility", "geometry_sweep", "workspace_map"]
+
+Array = NDArray[np.float64]
+GEOMETRY_KEYS = ("alpha1", "alpha2", "beta", "gamma")
+MAX_GEOMETRIES = 1_000_000  #: a sweep of more geometries is refused at once
+MAX_MAP_POINTS = 201  #: grid points per Euler axis of a workspace map
+MAX_PAIRS = 10_000
+
+
+def _haar_weights(theta: Array) -> Array:
+    """Haar density of ZYX Euler angles: ``cos(theta)`` (theta the middle angle)."""
+    return np.cos(theta)
+
+
+@dataclass(frozen=True)
+class WorkspaceMap:
+    """One working mode's orientation workspace on a ZYX Euler grid.
+
+    Attributes
+    ----------
+    phi, theta, psi : ndarray, shapes (P,), (Q,), (R,)
+        The grid axes (rad): phi and psi over [-pi, pi), theta cell centres in
+        (-pi/2, pi/2).
+    reachable : ndarray of bool, shape (P, Q, R)
+        The working mode's IK exists.
+    kci : ndarray, shape (P, Q, R)
+        KCI where reachable, 0 elsewhere.
+    distance : ndarray, shape (P, Q, R)
+        :meth:`~spmkit.robots.base.SphericalManipulator.distance_to_singularity`
+        (rad; negative outside the workspace).
+    working_mode : int
+    robot : dict
+        The robot's metadata.
+    """
+
+    phi: Array
+    theta: Array
+    psi: Array
+    reachable: NDArray[np.bool_]
+    kci: Array
+    distance: Array
+    working_mode: int
+    robot: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self, kci_threshold: float = 0.05) -> dict[str, float]:
+        """Haar-weighted reachable and singularity-free fractions of SO(3), and the GCI."""
+        w = np.broadcast_to(_haar_weights(self.theta)[None, :, None], self.kci.shape)
+        total = float(w.sum())
+        reach = float(w[self.reachable].sum())
+        return {"reachable_fraction": reach / total,
+                "gci": float((w * self.kci)[self.reachable].sum() / reach) if reach else 0.0,
+                "singularity_free_fraction": float(
+                    w[self.reachable & (self.kci >= kci_threshold)].sum() / total),
+                "kci_threshold": kci_threshold}
+
+
+def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: int = 41
+                  ) -> WorkspaceMap:
+    """Reachability, KCI and distance to singularity on a ``points``^3 ZYX Euler grid.
+
+    ``points`` (3..201) per axis: phi and psi over [-pi, pi) (periodic, no
+    duplicate), theta at the centres of ``points`` equal cells of [-pi/2, pi/2]
+    (never at the poles, where ZYX angles are degenerate).  "Reachable": the
+    working mode's IK exists and is determined there.
+    """
+    if isinstance(points, bool) or not isinstance(points, int | np.integer) or not (
+            3 <= points <= MAX_MAP_POINTS):
+        raise InvalidInputError(f"points must be an integer in [3, {MAX_MAP_POINTS}], "
+                                f"got {points!r}")
+    mode = _mode(robot, working_mode)
+    ang = np.linspace(-np.pi, np.pi, points, endpoint=False)
+    edges = np.linspace(-np.pi / 2, np.pi / 2, points + 1)
+    pitch = 0.5 * (edges[:-1] + edges[1:])  # cell centres: no pole, the midpoint rule
+    e = np.stack(np.meshgrid(ang, pitch, ang, indexing="ij"), axis=-1)
+    theta = robot.ik(e, mode, on_invalid="nan")
+    reachable = np.isfinite(theta).all(axis=-1)
+    kci = np.zeros(e.shape[:-1])
+    kci[reachable] = robot.kci(e[reachable], mode)
+    return WorkspaceMap(ang, pitch, ang, reachable, kci, robot.distance_to_singularity(e),
+                        mode, robot.metadata())
+
+
+def _mode(robot: SphericalManipulator, working_mode: int) -> int:
+    if isinstance(working_mode, bool) or not isinstance(working_mode, int | np.integer) or not (
+            0 <= working_mode < robot.n_working_modes):
+        raise InvalidInputError(f"working_mode must be an integer in [0, "
+                                f"{robot.n_working_modes - 1}], got {working_mode!r}")
+    return int(working_mode)
+
+
+def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int = 40, *,
+                min_kci: float = 0.1, duration: float = 4.0, seed: int = 0,
+                progress: Callable[[], None] | None = None) -> list[dict[str, Any]]:
+    """The planner (exact FK) between ``pairs`` seeded random start/goal poses.
+
+    Start and goal are drawn uniformly from the robot's default workspace
+    (:func:`spmkit.neural.dataset.default_workspace`) among the poses where the
+    working mode is reachable with ``KCI >= min_kci``; the scenario has no
+    obstacles, ``planner.min_kci = min_kci`` and the given duration (s), so a
+    plan is feasible when the planner finds a verified motion that keeps the
+    KCI bound.  Returns one row per pair: ``start_pose``, ``goal_pose`` (rad),
+    ``success``, ``detours``, ``reason``, ``wall_time_s``.
+    """
+    from .neural.dataset import default_workspace
+    from .planner import PlannerOptions, Scenario, plan
+
+    if isinstance(pairs, bool) or not isinstance(pairs, int | np.integer) or not (
+            0 <= pairs <= MAX_PAIRS):
+        raise InvalidInputError(f"pairs must be an integer in [0, {MAX_PAIRS}], got {pairs!r}")
+    if not (isinstance(min_kci, int | float) and 0 < min_kci < 1):
+        raise InvalidInputError(f"min_kci must lie in (0, 1), got {min_kci!r}")
+    mode = _mode(robot, working_mode)
+    box = default_workspace(robot, (mode,))
+    rng = np.random.default_rng(seed)
+    poses = np.empty((0, 3))
+    for _ in range(50):  # rejection sampling of regular poses
+        cand = box.sample(max(4 * pairs, 64), rng)
+        th = robot.ik(cand, mode, on_invalid="nan")
+        ok = np.isfinite(th).all(axis=-1)
+        ok[ok] = robot.kci(cand[ok], mode) >= min_kci
+        poses = np.r_[poses, cand[ok]]
+        if len(poses) >= 2 * pairs:
+            break
+    if len(poses) < 2 * pairs:
+        raise InvalidInputError(f"the default workspace has too few poses with KCI >= "
+                                f"{min_kci} in working mode {mode}")
+    rows = []
+    options = PlannerOptions(fk="exact", min_kci=float(min_kci))
+    for k in range(pairs):
+        a, b = poses[2 * k], poses[2 * k + 1]
+        start, goal = robot.ik(a, mode), robot.ik(b, mode)
+        t0 = time.perf_counter()
+        try:
+            scenario = Scenario(start, goal, duration, 0.25 * duration, working_mode=mode,
+                                options=options, robot=robot, start_pose=a, goal_pose=b,
+                                name=f"pair {k}").validate()
+            result = plan(scenario)
+            row = {"success": bool(result.success), "detours": len(result.detours),
+                   "reason": result.reason}
+        except SpmkitError as exc:
+            row = {"success": False, "detours": 0, "reason": str(exc)}
+        rows.append({"start_pose": a.tolist(), "goal_pose": b.tolist(), **row,
+                     "wall_time_s": time.perf_counter() - t0})
+        if progress is not None:
+            progress()
+    return rows
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Measures over a grid of geometries (one row per geometry).
+
+    Attributes
+    ----------
+    geometry : ndarray, shape (G, 4)
+        alpha1, alpha2, beta, gamma (rad).
+    valid : ndarray of bool, shape (G,)
+        The geometry exists (the others' measures are NaN).
+    reachable_fraction, gci, singularity_free_fraction : ndarray, shape (G,)
+        See the module docstring.
+    samples, working_mode, seed : int
+    kci_threshold : float
+    wall_time_s : float
+    """
+
+    geometry: Array
+    valid: NDArray[np.bool_]
+    reachable_fraction: Array
+    gci: Array
+    singularity_free_fraction: Array
+    samples: int
+    working_mode: int
+    kci_threshold: float
+    seed: int
+    wall_time_s: float = 0.0
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per geometry (angles in degrees), for CSV and JSON."""
+        deg = np.rad2deg(self.geometry)
+        return [{**{f"{k}_deg": float(deg[i, j]) for j, k in enumerate(GEOMETRY_KEYS)},
+                 "valid": bool(self.valid[i]),
+                 "reachable_fraction": float(self.reachable_fraction[i]),
+                 "gci": float(self.gci[i]),
+                 "singularity_free_fraction": float(self.singularity_free_fraction[i])}
+                for i in range(len(self.valid))]
+
+
+def sweep_grid(spec: Mapping[str, Sequence[float] | float], *, degrees: bool = False) -> Array:
+    """The geometries (G, 4) (rad) of a grid: every combination of the values per key.
+
+    ``spec`` maps each of alpha1, alpha2, beta, gamma to a value or a list of
+    values; all four are needed.
+    """
+    unknown = set(spec) - set(GEOMETRY_KEYS)
+    missing = set(GEOMETRY_KEYS) - set(spec)
+    if unknown or missing:
+        raise InvalidInputError(
+            "a sweep needs exactly the keys alpha1, alpha2, beta, gamma"
+            + (f"; unknown: {', '.join(sorted(unknown))}" if unknown else "")
+            + (f"; missing: {', '.join(sorted(missing))}" if missing else ""))
+    axes = []
+    for k in GEOMETRY_KEYS:
+        v = np.atleast_1d(np.asarray(spec[k], dtype=np.float64))
+        if v.ndim != 1 or not len(v) or not np.isfinite(v).all():
+            raise InvalidInputError(f"sweep values of {k} must be finite numbers")
+        axes.append(np.deg2rad(v) if degrees else v)
+    count = int(np.prod([len(a) for a in axes], dtype=np.float64))
+    if count > MAX_GEOMETRIES:
+        raise InvalidInputError(f"the sweep has {count} geometries, more than "
+                                f"{MAX_GEOMETRIES}")
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
+
+
+def _uniform_rotations(samples: int, seed: int) -> Array:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(samples, random_state=np.random.default_rng(seed)).as_euler("ZYX")
+
+
+def sweep_chunk(geometry: Array, working_mode: int, samples: int, kci_threshold: float,
+                seed: int) -> Array:
+    """The measures (G, 4) of geometries (G, 4): valid, reachable, GCI, singularity-free.
+
+    The unit of work of :func:`geometry_sweep` (runs on a worker).
+    """
+    from .robots.general import SphericalParallelManipulator
+
+    e = _uniform_rotations(samples, seed)
+    out = np.full((len(geometry), 4), np.nan)
+    out[:, 0] = 0.0
+    for i, g in enumerate(np.asarray(geometry, dtype=np.float64)):
+        try:
+            robot = SphericalParallelManipulator(*g)
+        except InvalidInputError:
+            continue
+        th = robot.ik(e, working_mode, on_invalid="nan")
+        ok = np.isfinite(th).all(axis=-1)
+        # the KCI from the joints and the pose (no second IK), closed-form eigenvalues
+        # (absolute error < 1e-7, far below the Monte-Carlo error of the averages)
+        kci = (robot.kci_from_joints(th[ok], e[ok], method="closed-form") if ok.any()
+               else np.empty(0))
+        out[i] = (1.0, ok.mean(), kci.mean() if len(kci) else 0.0,
+                  np.count_nonzero(kci >= kci_threshold) / samples)
+    return out
+
+
+def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 2048,
+                   kci_threshold: float = 0.05, seed: int = 0, chunk: int = 250,
+                   jobs: int = 1, client: Any = None,
+                   progress: Callable[[int], None] | None = None) -> SweepResult:
+    """Reachable fraction, GCI and singularity-free fraction of every geometry (G, 4) (rad).
+
+    The geometries are cut into chunks of ``chunk``; they run on the Dask
+    ``client`` if given (a lost worker's chunk is re-run), else on ``jobs``
+    local processes (joblib).  ``progress(n)`` is called with the number of
+    geometries of each finished chunk.  The result does not depend on how it
+    was run: every chunk uses the same seeded rotations.
+    """
+    g = np.asarray(geometry, dtype=np.float64)
+    if g.ndim != 2 or g.shape[1] != 4 or not len(g):
+        raise InvalidInputError(f"geometry must have shape (G, 4) with G >= 1, got {g.shape}")
+    if len(g) > MAX_GEOMETRIES:
+        raise InvalidInputError(f"the sweep has {len(g)} geometries, more than "
+                                f"{MAX_GEOMETRIES}")
+    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or not (
+            16 <= samples <= 1_000_000):
+        raise InvalidInputError(f"samples must be an integer in [16, 1e6], got {samples!r}")
+    if not (isinstance(kci_threshold, int | float) and 0 <= kci_threshold < 1):
+        raise InvalidInputError(f"kci_threshold must lie in [0, 1), got {kci_threshold!r}")
+    if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 1:
+        raise InvalidInputError(f"chunk must be a positive integer, got {chunk!r}")
+    if not (isinstance(working_mode, int | np.integer) and 0 <= working_mode < 8):
+        raise InvalidInputError(f"working_mode must be an integer in [0, 7], got "
+                                f"{working_mode!r}")
+    t0 = time.perf_counter()
+    pieces = [g[i:i + chunk] for i in range(0, len(g), chunk)]
+    args = (int(working_mode), int(samples), float(kci_threshold), int(seed))
+    results: list[Array | None] = [None] * len(pieces)
+    if client is not None:
+        from distributed import as_completed
+
+        futures = [client.submit(sweep_chunk, p, *args, retries=2, pure=False)
+                   for p in pieces]
+        index = {f.key: k for k, f in enumerate(futures)}
+        for f in as_completed(futures, loop=client.loop):
+            k = index[f.key]
+            results[k] = f.result()
+            f.release()
+            if progress is not None:
+                progress(len(pieces[k]))
+    elif jobs == 1 or len(pieces) == 1:
+        for k, p in enumerate(pieces):
+            results[k] = sweep_chunk(p, *args)
+            if progress is not None:
+                progress(len(p))
+    else:
+        from joblib import Parallel, delayed
+
+        def run(k: int, p: Array) -> tuple[int, Array]:
+            return k, sweep_chunk(p, *args)
+
+        for k, r in Parallel(n_jobs=jobs, return_as="generator_unordered")(
+                delayed(run)(k, p) for k, p in enumerate(pieces)):
+            results[k] = r
+            if progress is not None:
+                progress(len(pieces[k]))
+    out = np.concatenate([r for r in results if r is not None])
+    return SweepResult(g, out[:, 0] == 1.0, out[:, 1], out[:, 2], out[:, 3], int(samples),
+                       int(working_mode), float(kci_threshold), int(seed),
+                       time.perf_counter() - t0)
+
+
+def atlas_metadata(robot: SphericalManipulator, **extra: Any) -> dict[str, Any]:
+    """What every atlas file carries: spmkit version, robot, conventions, parameters."""
+    return {"spmkit_version": __version__, "robot": robot.metadata(),
+            "convention": "ZYX intrinsic Euler [phi, theta, psi], rad; geometry in deg",
+            "measure": "Haar measure of SO(3)", **extra}

@@ -1,0 +1,176 @@
+"""Running many scenarios: locally (joblib processes) or on a Dask cluster.
+
+The unit of work is one scenario: plan it, render every output file.  Locally
+the workers write into the output folders themselves.  On Dask
+(``--scheduler tcp://HOST:PORT``) the workers need no shared file system:
+each returns its files as bytes and this process writes them, each scenario's
+set swapped in whole (see :func:`spmkit._io.output_transaction`).  A worker
+that dies mid-task loses nothing: the scheduler runs the task again
+elsewhere.  A scenario that fails is its own row; the others complete.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from ._io import output_transaction
+from ._version import __version__
+from .errors import ClusterError, SpmkitError
+
+__all__ = ["CONNECT_TIMEOUT", "TASK_RETRIES", "plan_on_dask", "plan_remote", "result_row"]
+
+#: Seconds to wait for the scheduler before giving up (a clear error, exit 2).
+CONNECT_TIMEOUT = 5.0
+#: Times Dask re-runs a task that raised an unexpected error (a lost worker is re-run
+#: by the scheduler anyway, up to its ``allowed-failures``).
+TASK_RETRIES = 2
+
+
+def result_row(path: Path, out_dir: Path, result: Any) -> dict[str, Any]:
+    """The JSON-serialisable summary row of one planned scenario."""
+    return {"scenario": str(path), "name": result.scenario.name or path.stem,
+            "out": str(out_dir), "success": result.success, "reason": result.reason,
+            "error": None, "fk": result.fk, "wall_time_s": result.wall_time,
+            "detours": [d.to_dict() for d in result.detours],
+            "min_kci": result.stats.min_kci, "mean_kci": result.stats.mean_kci,
+            "min_clearance": result.stats.min_clearance,
+            "joint_path_length": result.stats.joint_path_length}
+
+
+def error_row(path: Path, out_dir: Path, exc: BaseException) -> dict[str, Any]:
+    """The row of a scenario that could not be planned (a user mistake, an I/O error)."""
+    return {"scenario": str(path), "name": path.stem, "out": str(out_dir), "success": False,
+            "reason": "", "error": str(exc), "fk": None, "wall_time_s": 0.0, "detours": []}
+
+
+def plan_remote(path: str, scenario: Any, fk: str | None, figures: bool
+                ) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """Plan ``scenario`` and render its outputs in memory: (row, {relative path: bytes}).
+
+    Runs on a Dask worker.  The row's ``out`` is filled in by the caller; a
+    user mistake is returned as an error row (no retry: it would fail again).
+    """
+    from .planner import plan
+    from .report.outputs import _write_all
+
+    tmp = Path(tempfile.mkdtemp(prefix="spmkit-task-"))
+    try:
+        try:
+            result = plan(scenario, fk=fk)
+            _write_all(result, tmp, rate=max(scenario.options.rate, 100.0), figures=figures,
+                       viewer=True)
+        except (SpmkitError, OSError) as exc:
+            return error_row(Path(path), Path(""), exc), {}
+        files = {p.relative_to(tmp).as_posix(): p.read_bytes()
+                 for p in sorted(tmp.rglob("*")) if p.is_file()}
+        return result_row(Path(path), Path(""), result), files
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _worker_version() -> str:
+    return __version__
+
+
+def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address`` whose workers run spmkit.
+
+    Raises
+    ------
+    ClusterError
+        dask.distributed is not installed, the scheduler does not answer within
+        ``timeout`` s, it has no worker, or a worker cannot import this spmkit
+        version.
+    """
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ClusterError("--scheduler needs dask.distributed: pip install "
+                           "'spmkit[dask]'") from None
+    if not isinstance(address, str) or not address.strip():
+        raise ClusterError("the scheduler address is empty (give tcp://HOST:PORT)")
+    try:
+        client = Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler at {address} within "
+                           f"{timeout:g} s ({type(exc).__name__}: "
+                           f"{' '.join(str(exc).split())[:200]})") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+        versions = client.run(_worker_version)
+    except (OSError, TimeoutError) as exc:
+        client.close()
+        raise ClusterError(f"the Dask scheduler at {address} has no worker "
+                           f"({type(exc).__name__})") from None
+    except Exception as exc:  # a worker cannot unpickle the function: no spmkit there
+        client.close()
+        raise ClusterError(f"the Dask workers cannot run spmkit ({type(exc).__name__}: "
+                           f"{str(exc)[:200]}); install spmkit {__version__} on every "
+                           "worker") from None
+    wrong = {w: v for w, v in versions.items() if v != __version__}
+    if wrong:
+        client.close()
+        worker, version = next(iter(wrong.items()))
+        raise ClusterError(f"the Dask worker {worker} runs spmkit {version}, this is "
+                           f"{__version__}: install the same version everywhere")
+    return client
+
+
+def plan_on_dask(tasks: Sequence[tuple[Path, Path, Any]], address: str, *,
+                 fk: str | None, figures: bool,
+                 on_done: Callable[[dict[str, Any]], None] | None = None,
+                 client: Any = None) -> list[dict[str, Any]]:
+    """Plan ``(path, out_dir, scenario)`` tasks on the Dask cluster at ``address``.
+
+    Each scenario's files are written into its ``out_dir`` (replaced whole) as
+    its task finishes; ``on_done(row)`` is called then (a progress bar).
+    Returns the rows in the order of ``tasks``.  ``client``: an existing
+    ``distributed.Client`` to use instead of connecting.
+    """
+    from distributed import as_completed
+
+    own = client is None
+    client = connect(address) if own else client
+    try:
+        futures = [client.submit(plan_remote, str(path), scenario, fk, figures,
+                                 key=f"spmkit-plan-{k}-{path.stem}-{id(tasks)}",
+                                 retries=TASK_RETRIES, pure=False)
+                   for k, (path, _, scenario) in enumerate(tasks)]
+        index = {f.key: k for k, f in enumerate(futures)}
+        rows: list[dict[str, Any] | None] = [None] * len(tasks)
+        for future in as_completed(futures, loop=client.loop):
+            k = index[future.key]
+            path, out_dir, _ = tasks[k]
+            try:
+                row, files = future.result()
+            except Exception as exc:  # the task itself crashed TASK_RETRIES + 1 times
+                row, files = error_row(path, out_dir, exc), {}
+            row["out"] = str(out_dir)
+            if files:
+                try:
+                    _write_files(out_dir, files)
+                except (SpmkitError, OSError) as exc:
+                    row = error_row(path, out_dir, exc)
+            rows[k] = row
+            future.release()
+            if on_done is not None:
+                on_done(row)
+        return [r for r in rows if r is not None]
+    finally:
+        if own:
+            client.close()
+
+
+def _write_files(out_dir: Path, files: dict[str, bytes]) -> None:
+    """Write a task's files into ``out_dir`` (swapped in whole, with its manifest)."""
+    with output_transaction(out_dir) as tmp:
+        for name, data in files.items():
+            target = (tmp / name).resolve()
+            if tmp.resolve() not in target.parents:  # a file name from elsewhere
+                raise ClusterError(f"a worker returned a file outside its folder: {name!r}")
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
