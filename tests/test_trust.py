@@ -277,10 +277,11 @@ def test_names_cannot_break_the_report_scripts(tmp_path):
     write_plan_outputs(plan(s), tmp_path / "o", figures=False)
     page = (tmp_path / "o" / "report.html").read_text()
     scripts = re.findall(r"<script>(.*?)</script>", page, re.S)
-    assert len(scripts) == 2  # the data and the viewer: no script was opened by a name
+    # the data, three.js and the viewer: no script was opened by a name
+    assert len(scripts) == 3 and scripts[1].startswith("/* three.js")
     data = re.fullmatch(r"window\.SPMKIT_DATA = (.*);", scripts[0], re.S).group(1)
     assert not set(data) & {"<", ">", "&", "\u2028", "\u2029"}
-    assert [b["name"] for b in json.loads(data)["balls"]] == HOSTILE
+    assert sorted(b["name"] for b in json.loads(data)["balls"]) == sorted(HOSTILE)
     assert "<script>document" not in page and "<!--<script>" not in page
 
 

@@ -21,7 +21,9 @@ def browser():
 
     opts = webdriver.ChromeOptions()
     opts.binary_location = CHROMIUM
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
+    # WebGL without a GPU: SwiftShader, Chromium's software renderer
+    for flag in ("--headless=new", "--no-sandbox", "--use-angle=swiftshader",
+                 "--enable-unsafe-swiftshader", "--disable-quic",
                  "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--window-size=1200,1400"):
         opts.add_argument(flag)
@@ -31,33 +33,59 @@ def browser():
     drv.quit()
 
 
-def test_viewer_loads_animates_and_draws(tmp_path, browser):
+def _canvas_image(browser):
+    """The WebGL canvas's pixels (H, W, 4) in [0, 1], read back from the page."""
+    import base64
+    import io
+
+    from matplotlib.image import imread
+
+    url = browser.execute_script(
+        "return document.getElementById('spmkit-robot').toDataURL('image/png')")
+    return imread(io.BytesIO(base64.b64decode(url.split(",", 1)[1])), format="png")
+
+
+def _severe(browser):
+    return [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+
+
+def test_viewer_draws_the_mechanism_in_webgl_and_animates(tmp_path, browser):
+    import numpy as np
     from matplotlib.image import imread
     from selenium.webdriver.common.by import By
 
     out = tmp_path / "plan"
     assert main(["plan", "--out", str(out), "--no-figures", "--quiet", "--fk", "exact"]) == 0
+    page = (out / "report.html").read_text()
+    assert "http://" not in page.replace("http://www.w3.org/", "") and "https://" not in page
     browser.get((out / "report.html").resolve().as_uri())
     assert browser.execute_script("return typeof window.spmkitViewer") == "object"
+    # a real WebGL context on the canvas with the id the API promises
+    assert browser.execute_script("return window.spmkitViewer.state.webgl") is True
+    assert browser.execute_script(
+        "const c = document.getElementById('spmkit-robot');"
+        "return c.tagName === 'CANVAS' && !!window.spmkitViewer.renderer.getContext()"
+        " && window.spmkitViewer.renderer.getContext() instanceof WebGL2RenderingContext")
     frames = browser.execute_script("return window.spmkitViewer.frames")
     assert frames > 50
     assert browser.execute_script("return window.spmkitViewer.state.frame") == 0
-    # the robot drawing changes as the animation advances
-    shot0 = browser.find_element(By.ID, "spmkit-robot").screenshot_as_png
+    first = _canvas_image(browser)
+    # not blank: the mechanism covers part of the white background
+    assert first[..., :3].std() > 0.05 and (first[..., :3].mean(axis=-1) < 0.5).mean() > 0.002
     browser.find_element(By.ID, "spmkit-play").click()
     time.sleep(1.0)
-    frame = browser.execute_script("return window.spmkitViewer.state.frame")
-    assert frame > 5
+    assert browser.execute_script("return window.spmkitViewer.state.frame") > 5
     browser.find_element(By.ID, "spmkit-play").click()  # pause
     browser.execute_script("window.spmkitViewer.setFrame(Math.floor(window.spmkitViewer.frames/2))")
-    shot1 = browser.find_element(By.ID, "spmkit-robot").screenshot_as_png
-    assert shot0 != shot1
-    page = tmp_path / "page.png"
-    page.write_bytes(browser.get_screenshot_as_png())
-    img = imread(page)
-    assert img.std() > 0.05  # not blank
-    errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
-    assert not errors, errors
+    middle = _canvas_image(browser)
+    # two frames differ: the legs and the platform moved
+    assert np.abs(middle - first).max() > 0.5 and (np.abs(middle - first) > 0.1).mean() > 1e-3
+    browser.execute_script("window.spmkitViewer.setFrame(0)")
+    np.testing.assert_array_equal(_canvas_image(browser), first)  # a frame is a pure function
+    shot = tmp_path / "page.png"
+    shot.write_bytes(browser.get_screenshot_as_png())
+    assert imread(shot).std() > 0.05
+    assert not _severe(browser), _severe(browser)
 
 
 def test_viewer_of_a_general_spm_shows_its_robot(tmp_path, browser):
@@ -72,5 +100,5 @@ def test_viewer_of_a_general_spm_shows_its_robot(tmp_path, browser):
     assert label == "SPM (60, 80, 40, 50) deg"
     browser.execute_script("window.spmkitViewer.setFrame(10)")
     assert browser.execute_script("return window.spmkitViewer.state.frame") == 10
-    errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
-    assert not errors, errors
+    assert browser.execute_script("return window.spmkitViewer.state.webgl") is True
+    assert not _severe(browser), _severe(browser)

@@ -12,6 +12,25 @@ from .._version import __version__
 
 __all__ = ["render_report", "script_json"]
 
+MAX_TABLE_BALLS = 50  #: the report's clearance table lists at most this many (the closest)
+_VERIFICATION_LABELS = {
+    "samples": "certified samples", "refinement_rounds": "refinement rounds",
+    "assembly_mode_continuous": "one assembly mode along the path",
+    "certified": "every interval certified", "min_margin": "smallest sampled margin [rad]",
+    "certified_min_margin": "margin certified between samples [rad]",
+    "kci_bound": "KCI >= min_kci", "c3_continuous": "C3 at window edges and via times",
+    "c3_excess": "largest derivative jump beyond tolerance",
+    "endpoint_error": "endpoint error [rad]", "via_error": "via point error [rad]",
+    "passed": "passed"}
+_CAPTIONS = {
+    "fig12_path_euler": "The base and planned paths in ZYX Euler space with every obstacle "
+                        "(red) and singular (purple) ball (the paper's Fig. 12).",
+    "kci_clearance": "KCI (top) and each ball's clearance (bottom) along the base and planned "
+                     "paths; shaded: the detour windows.",
+    "joint_curves": "Joint angles, speeds and accelerations of the planned trajectory.",
+    "fig10_detour": "The detour in joint space with the plane P of Eq. (14) "
+                    "(the paper's Fig. 10)",
+}
 _SCRIPT_ESCAPES = {ord("<"): "\\u003c", ord(">"): "\\u003e", ord("&"): "\\u0026",
                    0x2028: "\\u2028", 0x2029: "\\u2029"}
 
@@ -50,23 +69,46 @@ def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = 
                       ("euler_path_length", "Euler path length [rad]"),
                       ("min_distance_to_singularity", "min distance to singularity [rad]")):
         measures.append([name, _fmt(base.get(key, "")), _fmt(st.get(key, ""))])
+    by_clearance = sorted(st.get("clearance", {}).items(),
+                          key=lambda kv: kv[1]["min_clearance"])
     clear = [[k, v["kind"], _fmt(base.get("clearance", {}).get(k, {}).get("min_clearance", "")),
-              _fmt(v["min_clearance"])] for k, v in st.get("clearance", {}).items()]
+              _fmt(v["min_clearance"])] for k, v in by_clearance[:MAX_TABLE_BALLS]]
+    more = len(by_clearance) - len(clear)
+    clear_note = (f"<p>The {len(clear)} closest of {len(by_clearance)} balls; every ball's "
+                  f"clearance is in plan.json.</p>" if more > 0 else "")
+    verification = [[_VERIFICATION_LABELS.get(k, k), _fmt(v)]
+                    for k, v in plan.get("verification", {}).items() if k != "method"]
+    method = plan.get("verification", {}).get("method", "")
     imgs = []
     for p in figures:
         if p.suffix == ".png" and p.is_file():
             data = base64.b64encode(p.read_bytes()).decode("ascii")
-            imgs.append(f'<figure><img alt="{html.escape(p.stem)}" src="data:image/png;base64,'
-                        f'{data}"><figcaption>{html.escape(p.stem)}</figcaption></figure>')
+            caption = _CAPTIONS.get(p.stem.split("_detour_")[0] if "_detour_" in p.stem
+                                    else p.stem, p.stem)
+            if "_detour_" in p.stem:
+                caption = f"{caption} (detour {p.stem.rsplit('_', 1)[-1]})"
+            imgs.append(f'<figure><img alt="{html.escape(caption)}" '
+                        f'src="data:image/png;base64,{data}"><figcaption>'
+                        f'{html.escape(caption)}</figcaption></figure>')
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>spmkit plan: {html.escape(sc.get("name") or "scenario")}</title>
 <style>
-body {{ font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }}
+body {{ font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1160px;
+       padding: 0 1em; color: #222; }}
 table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; }}
 td, th {{ border: 1px solid #ccc; padding: 3px 8px; font-size: 0.9em; text-align: left; }}
 th {{ background: #f0f0f0; }}
-figure {{ display: inline-block; margin: 0.5em; }} img {{ max-width: 520px; }}
+figure {{ display: inline-block; margin: 0.5em; max-width: 520px; vertical-align: top; }}
+img {{ max-width: 520px; width: 100%; }}
+figcaption {{ font-size: 0.85em; color: #444; }}
+.spmkit-controls {{ margin: 0.4em 0; }} #spmkit-slider {{ width: 55%; vertical-align: middle; }}
+.spmkit-stage {{ display: flex; gap: 1em; align-items: flex-start; }}
+#spmkit-robot {{ width: 100%; max-width: 900px; height: auto; border: 1px solid #ddd; }}
+#spmkit-kci {{ width: 100%; max-width: 900px; height: auto; }}
+#spmkit-legend {{ font-size: 0.85em; min-width: 170px; }}
+.spmkit-swatch {{ display: inline-block; width: 12px; height: 12px; vertical-align: middle; }}
+.spmkit-note {{ margin-top: 0.6em; color: #555; max-width: 200px; }}
 .ok {{ color: #1a7f37; }} .bad {{ color: #cf222e; }}
 </style></head><body>
 <h1>spmkit plan: {html.escape(sc.get("name") or "scenario")}</h1>
@@ -78,11 +120,14 @@ FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_
 {_table(detours, ["#", "t0* [s]", "T* [s]", "L", "alpha", "beta", "gamma", "mean KCI (window)",
                   "avoids"])}
 <h2>Straight path vs planned path</h2>
-<p>{html.escape(plan["kci_definition"])}. Verified densely with the exact FK:
-{html.escape(json.dumps(plan["verification"]))}</p>
+<p>{html.escape(plan["kci_definition"])}.</p>
 {_table(measures, ["measure", "straight 4-5-6-7 path", "planned path"])}
 {_table(clear, ["ball", "kind", "straight path: min clearance [rad]",
                 "planned: min clearance [rad]"])}
+{clear_note}
+<h2>Verification</h2>
+<p>{html.escape(method)}.</p>
+{_table(verification, ["check", "result"])}
 <h2>Viewer</h2>
 {viewer_html or "<p>(viewer not included)</p>"}
 <h2>Figures</h2>

@@ -1,43 +1,100 @@
-"""The interactive 3D viewer embedded in ``report.html`` (plain JavaScript on a canvas).
+"""The interactive WebGL view of the mechanism embedded in ``report.html`` (three.js).
 
-It needs no server, no library and no network: the page carries its data as
-JSON and the script inline.  ``window.spmkitViewer`` exposes the state
-(``state.frame``, ``play()``, ``pause()``, ``setFrame(k)``) for tests.
+The page stays one file that opens offline: three.js (vendored, MIT, see
+``vendor/``), the viewer script and the data (JSON) are inlined; nothing is
+fetched.  Every vector is computed here with the exact kinematics (in the base
+frame, unit sphere centred on the rotation centre); the script only draws:
+
+* the base, the three actuators on their axes ``u_i``, the proximal links as
+  arcs from ``u_i`` to ``w_i`` (arc alpha1) and the distal links from ``w_i`` to
+  ``v_i`` (arc alpha2), the moving platform on the ``v_i`` and its pointer (the
+  platform's symmetry axis, a camera's optical axis);
+* the pointer's path (planned, and the base path as a grey ghost) on an outer
+  sphere, with the obstacle and singular balls as keep-out circles of the
+  pointing direction (each ball's centre pose's pointer, with the ball's radius
+  as angular radius: the pointing-direction shadow of a 3-D ball of
+  orientations);
+* the KCI along the path, with the current time.
+
+``window.spmkitViewer = {frames, setFrame(i), play(), pause(), state}``; the
+WebGL canvas has the id ``spmkit-robot``.
 """
 
 from __future__ import annotations
 
 from importlib import resources
+from typing import Any
 
 import numpy as np
 
 from ...planner.measures import PathStats
 from ...planner.result import KCI_DEFINITION, PlanResult, report_paths, via_points
+from ...rotations import euler_to_matrix
 from ..html import script_json
 
-__all__ = ["viewer_data", "viewer_section"]
+__all__ = ["MAX_DRAWN_BALLS", "pointer_directions", "viewer_data", "viewer_section"]
 
+#: At most this many balls are drawn (the closest to the planned path): a 10^4-ball
+#: scenario stays readable and light.
+MAX_DRAWN_BALLS = 200
+
+
+def _platform_axis(robot: Any) -> np.ndarray:
+    """The platform's symmetry axis in the moving frame (3,): the mean of the v_i0, unit."""
+    v0 = robot._platform_from_matrix(np.eye(3))  # (3, 3), rows v_i at the home pose
+    s = v0.sum(axis=0)
+    if np.linalg.norm(s) < 1e-9:  # beta = 90 deg: the normal of the platform plane
+        s = np.cross(v0[1] - v0[0], v0[2] - v0[0])
+    return s / np.linalg.norm(s)
+
+
+def pointer_directions(robot: Any, poses: np.ndarray) -> np.ndarray:
+    """Unit pointer directions (..., 3) of ZYX Euler poses (..., 3): the platform's axis."""
+    return euler_to_matrix(np.asarray(poses, dtype=np.float64)) @ _platform_axis(robot)
+
+
+def _mode_text(mode: int) -> str:
+    bits = [(mode >> i) & 1 for i in range(3)]
+    return f"working mode {mode} (legs {' '.join('+-'[b] for b in bits)})"
 
 
 def viewer_data(result: PlanResult,
                 paths: tuple[PathStats, PathStats] | None = None) -> dict[str, object]:
-    """Frames of the planned motion: leg vectors, poses, KCI (exact FK, mode tracking).
+    """Frames of the planned motion: joint axes, pointer, KCI (exact FK, mode tracking).
 
     ``paths``: the planned and base paths' samples, one per frame (default:
-    :func:`~spmkit.planner.result.report_paths`).
+    :func:`~spmkit.planner.result.report_paths`).  Vectors are unit, in the base
+    frame; ``u`` (3, 3), ``w`` and ``v`` (N, 3, 3) with row i = leg i+1.
     """
     s = result.scenario
     st, base = paths if paths is not None else report_paths(result)
     u, v, w = s.robot.leg_vectors(st.poses, s.working_mode)
     via = via_points(s, result.trajectory)
-    r6 = lambda a: np.round(np.asarray(a), 6).tolist()  # noqa: E731
-    fps = (len(st.times) - 1) / s.duration
-    return {"fps": fps, "time": r6(st.times), "u": r6(u[0]), "v": r6(v), "w": r6(w),
-            "pose": r6(st.poses), "base_pose": r6(base.poses), "kci": r6(st.kci),
-            "base_kci": r6(base.kci), "kci_definition": "1/cond2(K^-1 J)",
-            "balls": [b.to_dict() for b in s.balls], "definition": KCI_DEFINITION,
-            "via_time": r6(via["times"]), "via_pose": r6(via["poses"]),
-            "robot_label": _label(s.robot)}
+    r5 = lambda a: np.round(np.asarray(a, dtype=np.float64), 5).tolist()  # noqa: E731
+    balls = []
+    if s.balls:
+        order = sorted(range(len(s.balls)), key=lambda k: float(
+            st.clearance[s.balls[k].label]["min_clearance"]))[:MAX_DRAWN_BALLS]
+        centers = np.array([s.balls[k].center for k in order])
+        dirs = pointer_directions(s.robot, centers)
+        balls = [{"name": s.balls[k].label, "kind": s.balls[k].kind,
+                  "radius": float(s.balls[k].radius), "dir": r5(d),
+                  "clearance": float(st.clearance[s.balls[k].label]["min_clearance"])}
+                 for k, d in zip(order, dirs, strict=True)]
+    a1, a2 = s.robot.link_arcs
+    return {"fps": (len(st.times) - 1) / s.duration, "time": r5(st.times),
+            "u": r5(u[0]), "v": r5(v), "w": r5(w),
+            "pointer": r5(pointer_directions(s.robot, st.poses)),
+            "base_pointer": r5(pointer_directions(s.robot, base.poses)),
+            "pose": r5(st.poses), "kci": r5(st.kci), "base_kci": r5(base.kci),
+            "kci_definition": "1/cond2(K^-1 J)", "definition": KCI_DEFINITION,
+            "balls": balls, "balls_total": len(s.balls),
+            "via_time": r5(via["times"]),
+            "via_pointer": r5(pointer_directions(s.robot, np.reshape(via["poses"], (-1, 3)))),
+            "detours": [[d.start_time, d.end_time] for d in result.trajectory.detours],
+            "min_kci": s.options.min_kci, "arcs_deg": [float(np.rad2deg(a1)),
+                                                      float(np.rad2deg(a2))],
+            "mode_text": _mode_text(s.working_mode), "robot_label": _label(s.robot)}
 
 
 def _label(robot: object) -> str:
@@ -49,18 +106,26 @@ def _label(robot: object) -> str:
     return "SPM ({}) deg".format(", ".join(f"{np.rad2deg(g):.4g}" for g in geometry))
 
 
+def _asset(name: str) -> str:
+    return (resources.files(__package__) / name).read_text(encoding="utf-8")
+
+
 def viewer_section(result: PlanResult,
                    paths: tuple[PathStats, PathStats] | None = None) -> str:
-    """The HTML of the viewer: canvases, controls, data and script."""
-    script = (resources.files(__package__) / "viewer.js").read_text(encoding="utf-8")
+    """The HTML of the viewer: WebGL canvas, controls, KCI strip, data and scripts."""
     data = script_json(viewer_data(result, paths))
+    three = _asset("vendor/three-spmkit.min.js")
+    if "</script" in three.lower() or "<!--" in three:  # pragma: no cover - checked by tests
+        raise RuntimeError("the vendored three.js cannot be inlined")
     return f"""<div id="spmkit-viewer">
-<div><button id="spmkit-play" type="button">play</button>
-<input id="spmkit-slider" type="range" min="0" value="0" step="1" style="width:60%">
-<span id="spmkit-time"></span></div>
-<canvas id="spmkit-robot" width="460" height="460"></canvas>
-<canvas id="spmkit-path" width="460" height="460"></canvas>
-<canvas id="spmkit-kci" width="930" height="220"></canvas>
+<div class="spmkit-controls"><button id="spmkit-play" type="button">play</button>
+<input id="spmkit-slider" type="range" min="0" value="0" step="1" aria-label="time">
+<span id="spmkit-time"></span> <span id="spmkit-mode"></span></div>
+<div class="spmkit-stage"><canvas id="spmkit-robot" width="900" height="560"></canvas>
+<div id="spmkit-legend"></div></div>
+<canvas id="spmkit-kci" width="900" height="170"></canvas>
 <script>window.SPMKIT_DATA = {data};</script>
-<script>{script}</script>
+<script>/* three.js r187, MIT licence (c) 2010-2026 three.js authors */
+{three}</script>
+<script>{_asset("viewer.js")}</script>
 </div>"""

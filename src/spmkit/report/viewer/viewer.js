@@ -1,138 +1,276 @@
-// spmkit viewer: the Agile Eye on its sphere, the Euler-space path, and the KCI along time.
-// Self-contained (no libraries, no network). Data: window.SPMKIT_DATA (see viewer/__init__.py).
+// spmkit report viewer: the mechanism in WebGL (three.js, inlined as SPMKIT_THREE).
+// Every vector comes from window.SPMKIT_DATA (exact kinematics, base frame, unit sphere).
 (function () {
   "use strict";
+  const T = window.SPMKIT_THREE;
   const D = window.SPMKIT_DATA;
   const n = D.time.length;
-  const legColors = ["#1f77b4", "#ff7f0e", "#2ca02c"];
-  const state = { frame: 0, playing: false, yaw: 0.8, pitch: 0.5, timer: null };
-  const $ = (id) => document.getElementById(id);
-  const robotCanvas = $("spmkit-robot"), pathCanvas = $("spmkit-path"), kciCanvas = $("spmkit-kci");
-  const slider = $("spmkit-slider"), button = $("spmkit-play"), label = $("spmkit-time");
-  slider.max = String(n - 1);
+  const LEG = [0xd62728, 0x2ca02c, 0x1f77b4];
+  const R_PROX = 1.25, R_DIST = 1.05, R_PLAT = 0.85, R_MOTOR = 1.6, R_POINT = 1.9;
+  const canvas = document.getElementById("spmkit-robot");
+  const slider = document.getElementById("spmkit-slider");
+  const button = document.getElementById("spmkit-play");
+  const label = document.getElementById("spmkit-time");
+  const state = { frame: 0, playing: false, webgl: false };
 
-  function rotate(p) { // camera: yaw about z, then pitch about x
-    const cy = Math.cos(state.yaw), sy = Math.sin(state.yaw);
-    const cp = Math.cos(state.pitch), sp = Math.sin(state.pitch);
-    const x = cy * p[0] - sy * p[1], y = sy * p[0] + cy * p[1], z = p[2];
-    return [x, cp * y - sp * z, sp * y + cp * z];
-  }
-  function project(canvas, p, scale, center) {
-    const q = rotate([p[0] - center[0], p[1] - center[1], p[2] - center[2]]);
-    return [canvas.width / 2 + scale * q[0], canvas.height / 2 - scale * q[2]];
-  }
-  function slerp(a, b, t) {
-    const dot = Math.max(-1, Math.min(1, a[0] * b[0] + a[1] * b[1] + a[2] * b[2]));
-    const om = Math.acos(dot);
-    if (om < 1e-9) return a.slice();
-    const s0 = Math.sin((1 - t) * om) / Math.sin(om), s1 = Math.sin(t * om) / Math.sin(om);
-    return [s0 * a[0] + s1 * b[0], s0 * a[1] + s1 * b[1], s0 * a[2] + s1 * b[2]];
-  }
-  function arc(ctx, canvas, a, b, scale, width, color) {
-    ctx.strokeStyle = color; ctx.lineWidth = width; ctx.beginPath();
-    for (let k = 0; k <= 24; k++) {
-      const p = project(canvas, slerp(a, b, k / 24), scale, [0, 0, 0]);
-      if (k === 0) ctx.moveTo(p[0], p[1]); else ctx.lineTo(p[0], p[1]);
+  const vec = (a) => new T.Vector3(a[0], a[1], a[2]);
+  // points of the great arc from unit a to unit b at radius r
+  function arc(a, b, r, steps) {
+    const pa = vec(a).normalize(), pb = vec(b).normalize();
+    const ang = Math.acos(Math.max(-1, Math.min(1, pa.dot(pb))));
+    const pts = [];
+    for (let k = 0; k <= steps; k++) {
+      const t = k / steps;
+      let p;
+      if (ang < 1e-9) p = pa.clone();
+      else {
+        const s = Math.sin(ang);
+        p = pa.clone().multiplyScalar(Math.sin((1 - t) * ang) / s)
+          .add(pb.clone().multiplyScalar(Math.sin(t * ang) / s));
+      }
+      pts.push(p.multiplyScalar(r));
     }
-    ctx.stroke();
+    return pts;
   }
-  function drawRobot() {
-    const c = robotCanvas, ctx = c.getContext("2d"), s = 0.38 * Math.min(c.width, c.height);
-    const f = state.frame, u = D.u, v = D.v[f], w = D.w[f];
-    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, c.width, c.height);
-    ctx.strokeStyle = "#ddd"; ctx.lineWidth = 1; ctx.beginPath();
-    ctx.arc(c.width / 2, c.height / 2, s, 0, 2 * Math.PI); ctx.stroke();
-    const o = project(c, [0, 0, 0], s, [0, 0, 0]);
+  class Polyline extends T.Curve {
+    constructor(points) { super(); this.points = points; }
+    getPoint(t, target) {
+      const out = target || new T.Vector3();
+      const x = t * (this.points.length - 1), i = Math.min(Math.floor(x), this.points.length - 2);
+      return out.copy(this.points[i]).lerp(this.points[i + 1], x - i);
+    }
+  }
+  const tube = (points, radius) => new T.TubeGeometry(new Polyline(points), 32, radius, 8, false);
+  // a cylinder of radius rad along the unit direction d, from radius r0 to r1
+  function placeRod(mesh, d, r0, r1) {
+    const dir = vec(d).normalize();
+    mesh.position.copy(dir.clone().multiplyScalar(0.5 * (r0 + r1)));
+    mesh.quaternion.setFromUnitVectors(new T.Vector3(0, 1, 0), dir);
+    mesh.scale.set(1, r1 - r0, 1);
+  }
+  function circleOnSphere(dir, angle, r, steps) {
+    const c = vec(dir).normalize();
+    const helper = Math.abs(c.x) < 0.9 ? new T.Vector3(1, 0, 0) : new T.Vector3(0, 1, 0);
+    const e1 = helper.clone().cross(c).normalize(), e2 = c.clone().cross(e1);
+    const pts = [];
+    for (let k = 0; k < steps; k++) {
+      const t = 2 * Math.PI * k / steps;
+      pts.push(c.clone().multiplyScalar(Math.cos(angle)).add(
+        e1.clone().multiplyScalar(Math.sin(angle) * Math.cos(t))).add(
+        e2.clone().multiplyScalar(Math.sin(angle) * Math.sin(t))).multiplyScalar(r));
+    }
+    return pts;
+  }
+
+  let renderer = null;
+  try {
+    renderer = new T.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+    state.webgl = !!renderer.getContext();
+  } catch (err) {
+    const p = document.createElement("p");
+    p.textContent = "This browser has no WebGL: the 3D view is not available (" + err.message + ").";
+    canvas.replaceWith(p);
+  }
+  const scene = new T.Scene();
+  scene.background = new T.Color(0xffffff);
+  const width = canvas.width, height = canvas.height;
+  const camera = new T.PerspectiveCamera(38, width / height, 0.05, 50);
+  const up = vec(D.pointer[0]).normalize();
+  const side = new T.Vector3(1, 0, 0).cross(up).lengthSq() > 1e-6
+    ? new T.Vector3(1, 0, 0).cross(up).normalize() : new T.Vector3(0, 1, 0);
+  camera.up.copy(up);
+  const target = up.clone().multiplyScalar(0.55);
+  camera.position.copy(up.clone().multiplyScalar(4.6).add(side.clone().multiplyScalar(4.4))
+    .add(up.clone().cross(side).multiplyScalar(2.6)));
+  camera.lookAt(target);
+  scene.add(new T.AmbientLight(0xffffff, 0.55));
+  const sun = new T.DirectionalLight(0xffffff, 1.6);
+  sun.position.copy(camera.position).add(up.clone().multiplyScalar(3));
+  scene.add(sun);
+
+  // the static parts: reference sphere, centre, actuators, paths, keep-out circles
+  scene.add(new T.Mesh(new T.SphereGeometry(1, 32, 20),
+    new T.MeshBasicMaterial({ color: 0x999999, wireframe: true, transparent: true, opacity: 0.10 })));
+  scene.add(new T.Mesh(new T.SphereGeometry(0.045, 16, 12),
+    new T.MeshStandardMaterial({ color: 0x222222 })));
+  const grey = new T.MeshStandardMaterial({ color: 0x555555, metalness: 0.3, roughness: 0.5 });
+  const rodGeom = new T.CylinderGeometry(1, 1, 1, 16);
+  const motorRing = [];
+  for (let i = 0; i < 3; i++) {
+    const motor = new T.Mesh(new T.CylinderGeometry(0.075, 0.075, 1, 24), grey);
+    placeRod(motor, D.u[i], R_PROX + 0.03, R_MOTOR);
+    scene.add(motor);
+    const shaft = new T.Mesh(rodGeom, new T.MeshStandardMaterial({ color: LEG[i] }));
+    shaft.scale.set(0.03, 1, 0.03);
+    placeRod(shaft, D.u[i], 0.0, R_PROX);
+    shaft.scale.x = shaft.scale.z = 0.022;
+    scene.add(shaft);
+    motorRing.push(vec(D.u[i]).multiplyScalar(R_MOTOR));
+  }
+  const baseGeom = new T.BufferGeometry().setFromPoints(motorRing);
+  baseGeom.computeVertexNormals();
+  scene.add(new T.Mesh(baseGeom, new T.MeshBasicMaterial({ color: 0x777777, side: T.DoubleSide,
+    transparent: true, opacity: 0.18 })));
+  const line = (pts, material) => new T.Line(new T.BufferGeometry().setFromPoints(pts), material);
+  const ghost = line(D.base_pointer.map((p) => vec(p).multiplyScalar(R_POINT)),
+    new T.LineDashedMaterial({ color: 0x888888, dashSize: 0.04, gapSize: 0.03 }));
+  ghost.computeLineDistances();
+  scene.add(ghost);
+  scene.add(line(D.pointer.map((p) => vec(p).multiplyScalar(R_POINT)),
+    new T.LineBasicMaterial({ color: 0x1f77b4 })));
+  for (const b of D.balls) {
+    const color = b.kind === "singular" ? 0x9467bd : 0xd62728;
+    const angle = Math.min(b.radius, Math.PI / 2);
+    scene.add(new T.LineLoop(new T.BufferGeometry().setFromPoints(
+      circleOnSphere(b.dir, angle, R_POINT, 48)), new T.LineBasicMaterial({ color })));
+  }
+  for (const p of D.via_pointer) {
+    const m = new T.Mesh(new T.SphereGeometry(0.03, 12, 8), new T.MeshStandardMaterial({ color: 0x2ca02c }));
+    m.position.copy(vec(p).multiplyScalar(R_POINT));
+    scene.add(m);
+  }
+
+  // the moving parts, rebuilt or moved at each frame
+  const legMats = LEG.map((c) => new T.MeshStandardMaterial({ color: c, metalness: 0.2, roughness: 0.45 }));
+  const prox = [], dist = [], jw = [], jv = [];
+  for (let i = 0; i < 3; i++) {
+    prox.push(new T.Mesh(new T.BufferGeometry(), legMats[i]));
+    dist.push(new T.Mesh(new T.BufferGeometry(), legMats[i]));
+    jw.push(new T.Mesh(rodGeom, grey));
+    jv.push(new T.Mesh(rodGeom, grey));
+    scene.add(prox[i], dist[i], jw[i], jv[i]);
+  }
+  const platGeom = new T.BufferGeometry();
+  platGeom.setAttribute("position", new T.Float32BufferAttribute(new Float32Array(9), 3));
+  const platform = new T.Mesh(platGeom, new T.MeshStandardMaterial({
+    color: 0xe0b000, side: T.DoubleSide, transparent: true, opacity: 0.85 }));
+  scene.add(platform);
+  const pointerRod = new T.Mesh(rodGeom, new T.MeshStandardMaterial({ color: 0x333333 }));
+  const pointerTip = new T.Mesh(new T.ConeGeometry(0.06, 0.16, 20), new T.MeshStandardMaterial({ color: 0x1f77b4 }));
+  const tipDot = new T.Mesh(new T.SphereGeometry(0.035, 16, 12), new T.MeshBasicMaterial({ color: 0x1f77b4 }));
+  scene.add(pointerRod, pointerTip, tipDot);
+
+  let controls = null;
+  if (renderer) {
+    renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+    renderer.setSize(width, height, false);
+    controls = new T.OrbitControls(camera, canvas);
+    controls.enableDamping = false;
+    controls.target.copy(target);
+    controls.update();
+    controls.minDistance = 2.2;
+    controls.maxDistance = 12;
+    controls.addEventListener("change", () => renderer.render(scene, camera));
+  }
+
+  function pose(k) {
     for (let i = 0; i < 3; i++) {
-      const pu = project(c, u[i], s, [0, 0, 0]);
-      ctx.strokeStyle = "#999"; ctx.lineWidth = 1; ctx.beginPath();
-      ctx.moveTo(o[0], o[1]); ctx.lineTo(pu[0], pu[1]); ctx.stroke();
-      ctx.fillStyle = "#555"; ctx.fillRect(pu[0] - 4, pu[1] - 4, 8, 8);      // base joint
-      arc(ctx, c, u[i], w[i], s, 4, legColors[i]);                          // proximal link
-      arc(ctx, c, w[i], v[i], s, 2.5, legColors[i]);                        // distal link
-      const pw = project(c, w[i], s, [0, 0, 0]);
-      ctx.fillStyle = legColors[i]; ctx.beginPath(); ctx.arc(pw[0], pw[1], 4, 0, 7); ctx.fill();
+      prox[i].geometry.dispose();
+      prox[i].geometry = tube(arc(D.u[i], D.w[k][i], R_PROX, 24), 0.032);
+      dist[i].geometry.dispose();
+      dist[i].geometry = tube(arc(D.w[k][i], D.v[k][i], R_DIST, 24), 0.032);
+      placeRod(jw[i], D.w[k][i], R_DIST - 0.02, R_PROX + 0.02);
+      jw[i].scale.x = jw[i].scale.z = 0.04;
+      placeRod(jv[i], D.v[k][i], R_PLAT, R_DIST + 0.02);
+      jv[i].scale.x = jv[i].scale.z = 0.04;
+      const p = vec(D.v[k][i]).multiplyScalar(R_PLAT);
+      platGeom.attributes.position.setXYZ(i, p.x, p.y, p.z);
     }
-    for (let i = 0; i < 3; i++) arc(ctx, c, v[i], v[(i + 1) % 3], s, 2, "#d62728"); // platform
-    ctx.fillStyle = "rgba(214,39,40,0.15)"; ctx.beginPath();
-    for (let i = 0; i < 3; i++) { const p = project(c, v[i], s, [0, 0, 0]); i ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1]); }
-    ctx.closePath(); ctx.fill();
-    ctx.fillStyle = "#222"; ctx.font = "12px sans-serif";
-    ctx.fillText((D.robot_label || "Agile Eye") + " (drag to rotate); base: grey, legs 1-3, platform: red", 8, 16);
+    platGeom.attributes.position.needsUpdate = true;
+    platGeom.computeVertexNormals();
+    platGeom.computeBoundingSphere();
+    const d = vec(D.pointer[k]).normalize();
+    placeRod(pointerRod, D.pointer[k], 0.0, R_POINT - 0.12);
+    pointerRod.scale.x = pointerRod.scale.z = 0.018;
+    pointerTip.position.copy(d.clone().multiplyScalar(R_POINT - 0.08));
+    pointerTip.quaternion.setFromUnitVectors(new T.Vector3(0, 1, 0), d);
+    tipDot.position.copy(d.clone().multiplyScalar(R_POINT));
   }
-  function drawPath() {
-    const c = pathCanvas, ctx = c.getContext("2d"), P = D.pose;
-    const lo = [0, 1, 2].map((j) => Math.min(...P.map((p) => p[j])));
-    const hi = [0, 1, 2].map((j) => Math.max(...P.map((p) => p[j])));
-    const center = lo.map((x, j) => (x + hi[j]) / 2);
-    const span = Math.max(...hi.map((x, j) => x - lo[j])) + 0.3, s = 0.8 * Math.min(c.width, c.height) / span;
-    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, c.width, c.height);
-    for (const b of D.balls) {
-      const p = project(c, b.center, s, center);
-      ctx.strokeStyle = b.kind === "obstacle" ? "#d62728" : "#9467bd"; ctx.lineWidth = 1;
-      ctx.beginPath(); ctx.arc(p[0], p[1], Math.max(1, s * b.radius), 0, 7); ctx.stroke();
+
+  // the KCI strip (2-D canvas): planned (blue), base path (grey), bound, detours, cursor
+  const kc = document.getElementById("spmkit-kci");
+  const kctx = kc.getContext("2d");
+  function drawKci(k) {
+    const W = kc.width, H = kc.height, L = 46, R = 10, TOP = 12, B = 24;
+    kctx.clearRect(0, 0, W, H);
+    const t0 = D.time[0], t1 = D.time[n - 1] || 1;
+    const top = Math.max(0.05, ...D.kci, ...D.base_kci);
+    const X = (t) => L + (W - L - R) * (t - t0) / ((t1 - t0) || 1);
+    const Y = (v) => H - B - (H - B - TOP) * v / top;
+    kctx.fillStyle = "rgba(214,39,40,0.08)";
+    for (const [a, b] of D.detours) kctx.fillRect(X(a), TOP, X(b) - X(a), H - B - TOP);
+    kctx.strokeStyle = "#bbb"; kctx.lineWidth = 1;
+    kctx.strokeRect(L, TOP, W - L - R, H - B - TOP);
+    const curve = (ys, color, dash) => {
+      kctx.strokeStyle = color; kctx.setLineDash(dash); kctx.lineWidth = 1.5;
+      kctx.beginPath();
+      ys.forEach((v, j) => (j ? kctx.lineTo(X(D.time[j]), Y(v)) : kctx.moveTo(X(D.time[j]), Y(v))));
+      kctx.stroke(); kctx.setLineDash([]);
+    };
+    curve(D.base_kci, "#999", [5, 4]);
+    curve(D.kci, "#1f77b4", []);
+    if (D.min_kci !== null) {
+      kctx.strokeStyle = "#d62728"; kctx.beginPath();
+      kctx.moveTo(L, Y(D.min_kci)); kctx.lineTo(W - R, Y(D.min_kci)); kctx.stroke();
     }
-    for (const [key, color, width] of [["base_pose", "#aaa", 1], ["pose", "#1f77b4", 2]]) {
-      ctx.strokeStyle = color; ctx.lineWidth = width; ctx.beginPath();
-      D[key].forEach((q, k) => { const p = project(c, q, s, center); k ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1]); });
-      ctx.stroke();
-    }
-    for (const q of D.via_pose || []) {  // via poses: green diamonds
-      const p = project(c, q, s, center);
-      ctx.fillStyle = "#2ca02c"; ctx.beginPath();
-      ctx.moveTo(p[0], p[1] - 6); ctx.lineTo(p[0] + 6, p[1]); ctx.lineTo(p[0], p[1] + 6);
-      ctx.lineTo(p[0] - 6, p[1]); ctx.closePath(); ctx.fill();
-    }
-    const cur = project(c, P[state.frame], s, center);
-    ctx.fillStyle = "#000"; ctx.beginPath(); ctx.arc(cur[0], cur[1], 5, 0, 7); ctx.fill();
-    ctx.fillStyle = "#222"; ctx.font = "12px sans-serif";
-    ctx.fillText("Euler space (phi, theta, psi): planned (blue), straight (grey)" +
-                 ((D.via_pose || []).length ? ", via poses (green)" : ""), 8, 16);
+    kctx.strokeStyle = "#000"; kctx.beginPath();
+    kctx.moveTo(X(D.time[k]), TOP); kctx.lineTo(X(D.time[k]), H - B); kctx.stroke();
+    kctx.fillStyle = "#333"; kctx.font = "12px system-ui, sans-serif";
+    kctx.fillText("KCI " + D.kci_definition, L + 6, TOP + 14);
+    kctx.fillText(top.toFixed(2), 4, TOP + 8);
+    kctx.fillText("0", 30, H - B);
+    kctx.fillText(t0.toFixed(1) + " s", L, H - 6);
+    kctx.fillText(t1.toFixed(1) + " s", W - R - 40, H - 6);
   }
-  function drawKci() {
-    const c = kciCanvas, ctx = c.getContext("2d"), K = D.kci, T = D.time;
-    const kmax = Math.max(...K, ...D.base_kci) * 1.1, pad = 30;
-    const x = (t) => pad + (c.width - 2 * pad) * (t - T[0]) / (T[n - 1] - T[0]);
-    const y = (k) => c.height - pad - (c.height - 2 * pad) * k / kmax;
-    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, c.width, c.height);
-    for (const [arr, color] of [[D.base_kci, "#aaa"], [K, "#1f77b4"]]) {
-      ctx.strokeStyle = color; ctx.lineWidth = 1.5; ctx.beginPath();
-      arr.forEach((k, i) => (i ? ctx.lineTo(x(T[i]), y(k)) : ctx.moveTo(x(T[i]), y(k))));
-      ctx.stroke();
-    }
-    ctx.strokeStyle = "#2ca02c"; ctx.setLineDash([4, 4]);
-    for (const tv of D.via_time || []) {
-      ctx.beginPath(); ctx.moveTo(x(tv), pad); ctx.lineTo(x(tv), c.height - pad); ctx.stroke();
-    }
-    ctx.setLineDash([]);
-    ctx.strokeStyle = "#d62728"; ctx.beginPath();
-    ctx.moveTo(x(T[state.frame]), pad); ctx.lineTo(x(T[state.frame]), c.height - pad); ctx.stroke();
-    ctx.fillStyle = "#222"; ctx.font = "12px sans-serif";
-    ctx.fillText("KCI along the path (" + D.kci_definition + ")", 8, 16);
-    ctx.fillText("KCI = " + K[state.frame].toFixed(4), x(T[state.frame]) + 4, pad + 12);
+
+  function setFrame(k) {
+    k = Math.max(0, Math.min(n - 1, Math.floor(Number(k)) || 0));
+    state.frame = k;
+    slider.value = String(k);
+    label.textContent = "t = " + D.time[k].toFixed(3) + " s, KCI " + D.kci[k].toFixed(3);
+    pose(k);
+    drawKci(k);
+    if (renderer) renderer.render(scene, camera);
   }
-  function draw() {
-    drawRobot(); drawPath(); drawKci();
-    slider.value = String(state.frame);
-    label.textContent = "t = " + D.time[state.frame].toFixed(3) + " s";
+  let startWall = 0, startFrame = 0;
+  function tick(now) {
+    if (!state.playing) return;
+    if (!startWall) startWall = now;
+    const k = (startFrame + Math.floor((now - startWall) / 1000 * D.fps)) % n;
+    if (k !== state.frame) setFrame(k);
+    requestAnimationFrame(tick);
   }
-  function setFrame(f) { state.frame = Math.max(0, Math.min(n - 1, f | 0)); draw(); }
   function play() {
     if (state.playing) return;
-    state.playing = true; button.textContent = "pause";
-    state.timer = setInterval(() => { setFrame((state.frame + 1) % n); }, 1000 / D.fps);
+    state.playing = true; startWall = 0; startFrame = state.frame;
+    button.textContent = "pause";
+    requestAnimationFrame(tick);
   }
-  function pause() { state.playing = false; button.textContent = "play"; clearInterval(state.timer); }
+  function pause() {
+    state.playing = false;
+    button.textContent = "play";
+  }
   button.addEventListener("click", () => (state.playing ? pause() : play()));
-  slider.addEventListener("input", () => { pause(); setFrame(Number(slider.value)); });
-  let drag = null;
-  robotCanvas.addEventListener("mousedown", (e) => { drag = [e.clientX, e.clientY]; });
-  window.addEventListener("mouseup", () => { drag = null; });
-  window.addEventListener("mousemove", (e) => {
-    if (!drag) return;
-    state.yaw += 0.01 * (e.clientX - drag[0]); state.pitch += 0.01 * (e.clientY - drag[1]);
-    drag = [e.clientX, e.clientY]; draw();
-  });
-  window.spmkitViewer = { state, setFrame, play, pause, frames: n };
-  draw();
+  slider.max = String(n - 1);
+  slider.addEventListener("input", () => { pause(); setFrame(slider.value); });
+  document.getElementById("spmkit-mode").textContent = "| " + D.robot_label + ", " + D.mode_text;
+  const legend = document.getElementById("spmkit-legend");
+  const items = [["#d62728", "leg 1"], ["#2ca02c", "leg 2"], ["#1f77b4", "leg 3"],
+    ["#e0b000", "platform"], ["#1f77b4", "pointer path (planned)"], ["#888", "base path (dashed)"],
+    ["#d62728", "obstacle keep-out"], ["#9467bd", "singular keep-out"]];
+  for (const [color, text] of items) {
+    const row = document.createElement("div");
+    const sw = document.createElement("span");
+    sw.className = "spmkit-swatch"; sw.style.background = color;
+    row.append(sw, document.createTextNode(" " + text));
+    legend.append(row);
+  }
+  const note = document.createElement("div");
+  note.className = "spmkit-note";
+  note.textContent = "links: arcs of " + D.arcs_deg[0].toFixed(1) + " and " + D.arcs_deg[1].toFixed(1)
+    + " deg; circles: each ball's pointing-direction shadow (" + D.balls.length + " of "
+    + D.balls_total + " balls, the closest); drag to orbit, wheel to zoom";
+  legend.append(note);
+  window.spmkitViewer = { state, setFrame, play, pause, frames: n, renderer };
+  setFrame(0);
 })();
