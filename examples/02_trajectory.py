@@ -1,4 +1,11 @@
-"""02 - A jerk-continuous joint trajectory with one avoidance detour, sampled and exported."""
+"""
+A jerk-continuous joint trajectory
+==================================
+
+The 4-5-6-7 polynomial of Eq. (9) with one S* avoidance detour (Eqs. 15-16),
+sampled and exported as CSV and ROS-style YAML; the figure shows the joint
+angles and their derivatives.
+"""
 
 import tempfile
 from pathlib import Path
@@ -19,3 +26,7 @@ out = Path(tempfile.mkdtemp())
 write_csv(sample, out / "trajectory.csv")
 write_ros_yaml(sample, out / "trajectory.yaml")
 print("written to", out)
+
+from spmkit.report.figures import plot_joint_trajectory  # noqa: E402
+
+fig = plot_joint_trajectory(traj)

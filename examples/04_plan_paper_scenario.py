@@ -1,4 +1,11 @@
-"""04 - Plan the paper's example (Sec. 8) and print the detours of Eq. (16)."""
+"""
+Plan the paper's example
+========================
+
+The bundled scenario of the paper's Sec. 8: three obstacles and singular
+points on the straight path; the planner's detours of Eq. (16), and the base
+and planned paths in Euler space (the paper's Fig. 12).
+"""
 
 from importlib import resources
 
@@ -13,3 +20,8 @@ for d in result.detours:
           f"gamma = {g:.5f}  mean KCI = {d.mean_kci:.4f}  ({d.conflict})")
 print("min KCI", round(result.stats.min_kci, 4), "mean KCI", round(result.stats.mean_kci, 4))
 assert result.success
+
+from spmkit.report.figures import plot_kci, plot_path_3d  # noqa: E402
+
+fig = plot_path_3d(result)
+fig_kci = plot_kci(result)

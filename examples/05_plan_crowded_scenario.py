@@ -1,10 +1,12 @@
-"""05 - Plan through three crowded balls, built in code: windows, backtracking, verification.
+"""
+Plan through crowded balls, with backtracking
+=============================================
 
-The balls lie across the straight path within less than T* of each other. The
-first conflict's own window leaves a later one unsolvable; the planner goes
-back, moves the first window and clears all three (``result.backtracks``).
-With ``max_backtracks = 0`` (the greedy, time-ordered planner) it fails and
-says why.
+Three balls across the straight path, built in code, lie within less than T*
+of each other. The first conflict's own window leaves a later one unsolvable;
+the planner goes back, moves the first window and clears all three
+(``result.backtracks``). With ``max_backtracks = 0`` (the greedy, time-ordered
+planner) it fails and says why.
 """
 
 import numpy as np
@@ -33,3 +35,7 @@ for name, c in result.stats.clearance.items():
     print(f"{name}: min clearance {c['min_clearance']:+.4f} rad at t = {c['t_min']:.2f} s")
 print("verified:", result.verification.passed, "| C3:", result.verification.c3_continuous)
 assert result.success and not greedy.success
+
+from spmkit.report.figures import plot_kci  # noqa: E402
+
+fig = plot_kci(result)

@@ -1,23 +1,22 @@
-"""06 - A coaxial SPM (a camera gimbal) turning 150 degrees in yaw around three obstacles.
-
-A coaxial SPM has its three base joints on one axis (gamma = 0): turning the
-three joints by the same angle turns the platform about that axis, without
-limit. Here link arcs alpha1 = 60, alpha2 = 75 deg and platform axes at beta =
-70 deg from the platform's axis. The motion turns the platform 150 degrees
-about the base axis (joint angles given directly: poses alone could not say
-which way round), with three obstacles on the way and min_kci = 0.3; the
-planner works with the exact FK of the general SPM, tracking the assembly mode
-from the start pose. Writes ``06_coaxial_spm.png`` (or into the folder given).
 """
+A coaxial SPM turning 150 degrees around obstacles
+==================================================
 
-import sys
-from pathlib import Path
+A coaxial SPM (a camera gimbal) has its three base joints on one axis
+(gamma = 0): turning the three joints by the same angle turns the platform
+about that axis, without limit. Here link arcs alpha1 = 60, alpha2 = 75 deg and
+platform axes at beta = 70 deg from the platform's axis. The motion turns the
+platform 150 degrees about the base axis (joint angles given directly: poses
+alone could not say which way round), with three obstacles on the way and
+min_kci = 0.3; the planner works with the exact FK of the general SPM,
+tracking the assembly mode from the start pose.
+"""
 
 import numpy as np
 
 from spmkit import Scenario, SphericalParallelManipulator, plan
 from spmkit.planner import Ball, PlannerOptions
-from spmkit.report.figures import plot_path_3d, save_figure
+from spmkit.report.figures import plot_path_3d
 
 robot = SphericalParallelManipulator(60, 75, 70, 0, degrees=True)  # gamma = 0: coaxial
 start_pose = np.zeros(3)  # the home orientation (KCI 0.69 for this geometry)
@@ -42,6 +41,5 @@ for d in result.detours:
     print(f"window [{d.start_time:.2f}, {d.start_time + d.duration:.2f}] s  L = {d.amplitude:g}"
           f"  ({d.conflict})")
 print("verified:", result.verification.passed, "| C3:", result.verification.c3_continuous)
-out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(".")
-save_figure(plot_path_3d(result), out / "06_coaxial_spm", formats=("png",))
+fig = plot_path_3d(result)
 assert result.success and abs(np.rad2deg(end[0]) - 150) < 1e-6

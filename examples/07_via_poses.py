@@ -1,21 +1,19 @@
-"""07 - A camera head scanning three directions without stopping: via poses and detours.
+"""
+Via poses: a camera head scanning without stopping
+==================================================
 
 The motion passes through two via poses (a scan) on its way from the start to
 the goal; between them two small obstacles lie on the base path. The base
 trajectory is a minimum-snap chain of septic segments, C3 (jerk-continuous) and
 at rest only at the ends; the planner's S* detours are added in windows that
-never contain a via time, so every via pose is still hit exactly. Writes the
-Euler-space figure to ``07_via_poses.png`` (or to the folder given as argument).
+never contain a via time, so every via pose is still hit exactly.
 """
-
-import sys
-from pathlib import Path
 
 import numpy as np
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.planner import Ball, PlannerOptions
-from spmkit.report.figures import plot_path_3d, save_figure
+from spmkit.report.figures import plot_path_3d
 
 robot = AgileEye()
 start, goal = robot.ik([0.3, 0.1, -0.2]), robot.ik([-0.3, -0.1, 0.4])
@@ -41,6 +39,5 @@ hit = np.abs(traj.at(traj.via_times) - via).max()
 speed = np.linalg.norm(traj.at(traj.via_times, 1), axis=1)
 print(f"via poses hit to {hit:.1e} rad, joint speed there {np.round(speed, 3).tolist()} rad/s")
 print("verified:", result.verification.passed, "| C3:", result.verification.c3_continuous)
-out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(".")
-save_figure(plot_path_3d(result), out / "07_via_poses", formats=("png",))
+fig = plot_path_3d(result)
 assert result.success and hit <= 1e-9 and speed.min() > 0.05

@@ -157,7 +157,7 @@ def test_a_missing_scheduler_is_one_line_and_exit_2_within_seconds(tmp_path):
                           timeout=60)
     took = time.monotonic() - start
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
-    assert "cannot reach the Dask scheduler" in proc.stderr and took < 20
+    assert "cannot reach a Dask scheduler" in proc.stderr and took < 20
     assert not (tmp_path / "o").exists()
 
 
@@ -206,3 +206,40 @@ def test_a_worker_killed_mid_batch_loses_no_scenario(cluster, tmp_path):
     for p in paths:
         assert json.loads((tmp_path / "o" / p.stem / "plan.json").read_text())["success"]
     cluster.add_worker("w-replacement")  # leave the cluster as it was for other tests
+
+
+@pytest.mark.parametrize("address", ["nonsense", "http://127.0.0.1:1", "tcp://host:port", " "])
+def test_a_malformed_scheduler_address_is_one_line(tmp_path, capsys, address):
+    assert main(["plan", "--out", str(tmp_path / "o"), "--scheduler", address]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "scheduler" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_server_that_is_not_a_scheduler_is_one_line_and_exit_2(tmp_path):
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    port = server.getsockname()[1]
+
+    def answer_garbage():
+        server.settimeout(30)
+        try:
+            while True:
+                conn, _ = server.accept()
+                conn.sendall(b"HTTP/1.1 200 OK\r\n\r\n" + b"\xff" * 64)
+                conn.close()
+        except OSError:
+            pass
+
+    threading.Thread(target=answer_garbage, daemon=True).start()
+    try:
+        proc = subprocess.run([sys.executable, "-m", "spmkit.cli", "plan", "--out",
+                               str(tmp_path / "o"), "--scheduler", f"tcp://127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=60)
+    finally:
+        server.close()
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert proc.stderr.startswith("spmkit: error: cannot connect to")

@@ -201,7 +201,9 @@ def test_the_outputs_show_the_via_poses(tmp_path):
     meta = json.loads((tmp_path / "o" / "trajectory.json").read_text())["metadata"]
     np.testing.assert_allclose(meta["via"]["times"], plan_doc["via"]["times"])
     html = (tmp_path / "o" / "report.html").read_text()
-    assert '"via_pose"' in html and "via poses (green)" in html
+    assert '"via_pointer"' in html and "via poses (green)" in html
+    data = json.loads(html.split("window.SPMKIT_DATA = ", 1)[1].split(";</script>", 1)[0])
+    assert len(data["via_pointer"]) == 2 and len(data["via_time"]) == 2
     rows = np.loadtxt(tmp_path / "o" / "via_points.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(rows[:, 0], plan_doc["via"]["times"], rtol=1e-11)
     np.testing.assert_allclose(rows[:, 1:4], VIA, atol=1e-11)

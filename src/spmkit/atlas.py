@@ -100,7 +100,7 @@ class WorkspaceMap:
 
 def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: int = 41
                   ) -> WorkspaceMap:
-    """Reachability, KCI and distance to singularity on a ``points``^3 ZYX Euler grid.
+    """Reachability, KCI and distance to singularity on a cubic grid of ZYX Euler angles.
 
     ``points`` (3..201) per axis: phi and psi over [-pi, pi) (periodic, no
     duplicate), theta at the centres of ``points`` equal cells of [-pi/2, pi/2]

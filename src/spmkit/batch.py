@@ -93,12 +93,16 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
                            "'spmkit[dask]'") from None
     if not isinstance(address, str) or not address.strip():
         raise ClusterError("the scheduler address is empty (give tcp://HOST:PORT)")
+    _probe(address, timeout)  # nothing listening: fail fast, before dask's own retries
     try:
         client = Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise ClusterError(f"cannot reach the Dask scheduler at {address} within "
-                           f"{timeout:g} s ({type(exc).__name__}: "
-                           f"{' '.join(str(exc).split())[:200]})") from None
+    except Exception as exc:  # refused, timed out, or a server that is not a scheduler
+        _discard_failed_client(exc)
+        why = (f"no Dask scheduler answered within {timeout:g} s"
+               if isinstance(exc, OSError | TimeoutError)
+               else "the server there does not speak the Dask protocol")
+        raise ClusterError(f"cannot connect to {address}: {why} ({type(exc).__name__}: "
+                           f"{' '.join(str(exc).split())[:160]})") from None
     try:
         client.wait_for_workers(1, timeout=timeout)
         versions = client.run(_worker_version)
@@ -118,6 +122,46 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
         raise ClusterError(f"the Dask worker {worker} runs spmkit {version}, this is "
                            f"{__version__}: install the same version everywhere")
     return client
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Refuse at once a ``tcp://HOST:PORT`` address where nothing accepts connections."""
+    import socket
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(address if "://" in address else f"tcp://{address}")
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        raise ClusterError(f"{address!r} is not a scheduler address (tcp://HOST:PORT): "
+                           f"{exc}") from None
+    if parts.scheme not in ("tcp", "tls") or not host or port is None:
+        raise ClusterError(f"{address!r} is not a scheduler address (tcp://HOST:PORT)")
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise ClusterError(f"cannot reach a Dask scheduler at {address} "
+                           f"({type(exc).__name__}: {exc})") from None
+
+
+def _discard_failed_client(exc: BaseException) -> None:
+    """Close the half-built Client a failed ``Client(...)`` left in its traceback.
+
+    Its ``__del__`` would otherwise try to close it at exit, wait 10 s and
+    print a traceback of its own.
+    """
+    from distributed import Client
+
+    tb = exc.__traceback__
+    while tb is not None:
+        obj = tb.tb_frame.f_locals.get("self")
+        if isinstance(obj, Client):
+            try:
+                obj.close(timeout=1)
+            except Exception:
+                pass
+            obj.status = "closed"
+        tb = tb.tb_next
 
 
 def plan_on_dask(tasks: Sequence[tuple[Path, Path, Any]], address: str, *,

@@ -25,6 +25,9 @@ from ._version import __version__
 from .errors import PlanningError, SpmkitError
 from .planner.scenario import CHOICES
 
+__all__ = ["EXIT_INFEASIBLE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_TERMINATED", "EXIT_USAGE",
+           "UsageError", "build_parser", "main", "plan_file"]
+
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 EXIT_TERMINATED = 143
 
@@ -650,6 +653,7 @@ def _add_triple(p: argparse.ArgumentParser, what: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``spmkit`` command and its sub-commands."""
     parser = _Parser(
         prog="spmkit",
         description="Kinematics and trajectory planning for spherical parallel manipulators.")

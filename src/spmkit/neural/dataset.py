@@ -12,7 +12,7 @@ curves lie on its boundary (``cos(theta) = 0``; ``phi = +-pi/2, psi = 0``;
 0.3 rad margin keeps every pose at least 0.0874 rad from the singular set (the
 minimum, at the box corners such as ``(-0.2873, -1.2708, -1.2708)``; KCI >= 0.0235
 there), and still contains the straight path of the paper's example, whose
-largest |theta| is 1.212 rad.
+largest absolute joint angle is 1.212 rad.
 """
 
 from __future__ import annotations

@@ -53,9 +53,12 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+#: ``"cascade"`` (MATLAB ``newcf``: the input feeds every layer) or ``"feedforward"``.
 Architecture = Literal["cascade", "feedforward"]
+#: The input layer: raw ``"angles"``, their ``"sincos"``, or ``"sincos2"`` (and products).
 Features = Literal["angles", "sincos", "sincos2"]
 FEATURES = ("angles", "sincos", "sincos2")
+#: The output layer: ``"linear"`` Euler angles, or ``"atan2"`` of sine/cosine pairs.
 Outputs = Literal["linear", "atan2"]
 OUTPUTS = ("linear", "atan2")
 _BLOCK = 8192  # rows evaluated at a time by CascadeNetwork.__call__

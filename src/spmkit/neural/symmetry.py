@@ -50,6 +50,7 @@ __all__ = ["EULER_SIGNS", "JOINT_SIGNS", "SYMMETRIES", "Symmetry", "check_symmet
            "fold_data", "unfold"]
 
 Array = NDArray[np.float64]
+#: ``"half-turns"``: fold the data by the Agile Eye's half-turn symmetry; ``"none"``.
 Symmetry = Literal["none", "half-turns"]
 SYMMETRIES = ("none", "half-turns")
 

@@ -67,7 +67,35 @@ class DetourReport:
 
 @dataclass
 class PlanResult:
-    """Everything the planner found, measured on the verified trajectory."""
+    """Everything the planner found, measured on the verified trajectory.
+
+    Attributes
+    ----------
+    success : bool
+        The plan passed the exact-FK verification (and the search found no failure).
+    scenario : Scenario
+        The scenario planned (with any ``fk`` override applied).
+    trajectory : JointTrajectory
+        The planned motion (base motion plus detours).
+    detours : list of DetourReport
+        One per detour, in time order.
+    reason : str
+        Why the plan failed ('' on success).
+    iterations, backtracks : int
+        Detours tried and returns to an earlier window choice.
+    wall_time : float
+        Planning time (s).
+    fk : str
+        The FK the planner used: "exact", "neural" or "network".
+    initial_conflicts : list of str
+        The base motion's conflicts.
+    verification : Verification or None
+        Every check of the exact-FK verification.
+    stats : PathStats
+        The planned trajectory measured on the verification's certified samples.
+    baseline : PathStats
+        The base trajectory (no detours) measured the same way.
+    """
 
     success: bool
     scenario: Scenario
@@ -79,14 +107,12 @@ class PlanResult:
     wall_time: float = 0.0
     fk: str = "exact"
     initial_conflicts: list[str] = field(default_factory=list)
-    #: Every check of the exact-FK verification.
     verification: Verification | None = None
-    #: The planned trajectory measured on the verification's certified samples.
     stats: PathStats = field(default_factory=lambda: PathStats(samples=0))
-    #: The base trajectory (no detours) measured the same way.
     baseline: PathStats = field(default_factory=lambda: PathStats(samples=0))
 
     def raise_for_failure(self) -> PlanResult:
+        """Return ``self``, or raise :class:`~spmkit.errors.PlanningError` with the reason."""
         if not self.success:
             raise PlanningError(self.reason)
         return self

@@ -69,7 +69,7 @@ MAX_WINDOW_SAMPLES = 20_000
 MAX_SAMPLE_BALLS = 50_000_000
 #: The rate (Hz) of the exported trajectory files when the planning rate is lower.
 EXPORT_RATE = 100.0
-#: Largest |angle| (rad) accepted for joint angles and poses of a scenario.
+#: Largest absolute angle (rad) accepted for joint angles and poses of a scenario.
 MAX_ANGLE = 1000.0
 _TWO_PI = 2.0 * np.pi
 
@@ -137,8 +137,8 @@ class PlannerOptions:
     kci_length_tolerance: float = 0.10
     max_iterations: int = 12
     max_backtracks: int = 16
-    #: a model file (:meth:`NeuralFK.save`) for ``fk = "neural"``/``"network"`` instead of
-    #: the shipped ``model``: needed for any robot but the Agile Eye; its geometry is checked
+    # a model file (:meth:`NeuralFK.save`) for ``fk = "neural"``/``"network"`` instead of
+    # the shipped ``model``: needed for any robot but the Agile Eye; its geometry is checked
     model_file: str | None = None
 
     def __post_init__(self) -> None:
@@ -162,7 +162,7 @@ class PlannerOptions:
             raise ScenarioError(f"planner.clearance: must be >= 0, got {self.clearance!r}")
 
     def weight_bound(self) -> float:
-        """Bound on |alpha|, |beta|, |gamma| (0.1 for paper scaling, 1 for absolute)."""
+        """Bound on the absolute weights alpha, beta, gamma (0.1 paper scaling, 1 absolute)."""
         if self.max_weight is not None:
             return self.max_weight
         return 0.1 if self.scaling == "paper" else 1.0
@@ -202,16 +202,16 @@ class Scenario:
     name: str = ""
     description: str = ""
     source: str = "<scenario>"
-    #: joint angles (K, 3) the motion passes through, and their times (K,) s (None: by
-    #: distance); ``via_field`` names them in messages (``motion.via`` or ``via_poses``)
+    # joint angles (K, 3) the motion passes through, and their times (K,) s (None: by
+    # distance); ``via_field`` names them in messages (``motion.via`` or ``via_poses``)
     via: Array = field(default_factory=lambda: np.empty((0, 3)))
     via_times: Array | None = None
     via_field: str = "motion.via"
-    #: the pose (3,) at the start, which selects the assembly mode the robot is in;
-    #: default: the first solution of ``robot.fk(start)`` (the Agile Eye's box mode,
-    #: the general SPM's mode nearest the home orientation)
+    # the pose (3,) at the start, which selects the assembly mode the robot is in;
+    # default: the first solution of ``robot.fk(start)`` (the Agile Eye's box mode,
+    # the general SPM's mode nearest the home orientation)
     start_pose: Array | None = None
-    #: the pose (3,) the goal is given as (None: joint angles), for validation only
+    # the pose (3,) the goal is given as (None: joint angles), for validation only
     goal_pose: Array | None = None
 
     @cached_property

@@ -1,1 +1,3 @@
 """Figures and reports (matplotlib, safe under MPLBACKEND=Agg)."""
+
+__all__: list[str] = []

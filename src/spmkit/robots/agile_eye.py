@@ -55,6 +55,8 @@ from ..rotations import euler_to_matrix, matrix_geodesic_distance
 from . import _agile_eye_core as core
 from .base import SphericalManipulator
 
+__all__ = ["KLEIN", "AgileEye"]
+
 Array = NDArray[np.float64]
 
 #: The Klein four-group {I, Rx(pi), Ry(pi), Rz(pi)} that relates the assembly modes.
@@ -111,6 +113,7 @@ class AgileEye(SphericalManipulator):
     name = "agile-eye"
 
     def metadata(self) -> dict[str, Any]:
+        """JSON-serialisable description of the robot (saved with every artifact)."""
         return {
             "model": self.name,
             "alpha1_deg": 90.0,
@@ -345,6 +348,7 @@ class AgileEye(SphericalManipulator):
     # ----------------------------------------------------------- leg vectors
     @property
     def base_axes_array(self) -> Array:
+        """Base joint axes u (3, 3), row i = leg i+1: ``e1, e2, e3``."""
         return np.eye(3)
 
     def _intermediate_from_theta(self, theta: Array) -> Array:

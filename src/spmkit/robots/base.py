@@ -30,6 +30,8 @@ from ..singularities import (
     singularity_type_from_jacobians,
 )
 
+__all__ = ["PATH_STRIDE", "SphericalManipulator"]
+
 Array = NDArray[np.float64]
 _REFINE_BLOCK = 4096
 _MAX_STEP = 0.3  # rad, largest Newton step of refine_fk

@@ -61,6 +61,8 @@ from ..rotations import (
 from ..singularities import jacobians_from_legs, normalized_determinants
 from .base import SphericalManipulator
 
+__all__ = ["SphericalParallelManipulator"]
+
 Array = NDArray[np.float64]
 
 _N_SAMPLES = 16  # samples of F(phi1); F has trigonometric degree 4
@@ -138,6 +140,7 @@ class SphericalParallelManipulator(SphericalManipulator):
         return cls(np.pi / 2, np.pi / 2, g, g)
 
     def metadata(self) -> dict[str, Any]:
+        """JSON-serialisable description of the geometry (degrees; saved with artifacts)."""
         return {
             "model": self.name,
             "alpha1_deg": float(np.rad2deg(self.alpha1)),
@@ -179,10 +182,12 @@ class SphericalParallelManipulator(SphericalManipulator):
 
     @property
     def base_axes_array(self) -> Array:
+        """Base joint axes u (3, 3), row i = leg i+1."""
         return self.base_axes
 
     @property
     def link_arcs(self) -> tuple[float, float]:
+        """``(alpha1, alpha2)``: arcs (rad) of the proximal and distal links."""
         return (self.alpha1, self.alpha2)
 
     def _intermediate_from_theta(self, theta: Array) -> Array:

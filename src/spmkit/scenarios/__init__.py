@@ -1,1 +1,3 @@
 """Bundled scenario files (the paper's example)."""
+
+__all__: list[str] = []

@@ -157,7 +157,7 @@ class TrajectorySample:
 
 @dataclass(frozen=True)
 class LimitsReport:
-    """Peak |velocity|, |acceleration|, |jerk| per joint (each (3,)) against limits."""
+    """Peak absolute velocity, acceleration and jerk per joint (each (3,)) against limits."""
 
     peak_velocity: Array
     peak_acceleration: Array
@@ -454,10 +454,10 @@ class JointTrajectory:
         *,
         samples: int = 20001,
     ) -> LimitsReport:
-        """Peak |v|, |a|, |j| per joint against limits (scalars or one per joint).
+        """Peak absolute velocity, acceleration, jerk per joint against limits (scalar or (3,)).
 
         Without detours the peaks are exact (normalised peaks of S times
-        |stroke| / T^k).  With detours they come from ``samples`` equally spaced
+        ``|stroke| / T^k``).  With detours they come from ``samples`` equally spaced
         samples plus the window edges, refined by a parabola through the largest
         sample and its neighbours.
         """

@@ -196,7 +196,7 @@ def avoidance_term(tau_star: ArrayLike, derivative: int = 0) -> Array:
 
 @cache
 def normal_peak(derivative: int) -> float:
-    """max over [0, 1] of |d^n S / d tau^n| (n = 1, 2, 3), at the roots of the next derivative."""
+    """Max over [0, 1] of ``|d^n S / d tau^n|`` (n = 1, 2, 3), at the next derivative's roots."""
     if derivative not in (1, 2, 3):
         raise InvalidInputError(f"derivative must be 1, 2 or 3, got {derivative!r}")
     p = _NORMAL_DERIVS[derivative]
@@ -208,7 +208,7 @@ def normal_peak(derivative: int) -> float:
 
 @cache
 def avoidance_peak(derivative: int) -> float:
-    """max over [0, 1] of |d^n S* / d tau*^n| (n = 0..3), to about 1e-12 relative.
+    """Max over [0, 1] of ``|d^n S* / d tau*^n|`` (n = 0..3), to about 1e-12 relative.
 
     A grid of 20 001 points brackets every local extremum (S* has at most a few
     dozen); each bracketing maximum is polished by ``scipy.optimize.minimize_scalar``.

@@ -119,7 +119,7 @@
   scene.add(line(D.pointer.map((p) => vec(p).multiplyScalar(R_POINT)),
     new T.LineBasicMaterial({ color: 0x1f77b4 })));
   for (const b of D.balls) {
-    const color = b.kind === "singular" ? 0x9467bd : 0xd62728;
+    const color = b.kind === "singular point" ? 0x9467bd : 0xd62728;
     const angle = Math.min(b.radius, Math.PI / 2);
     scene.add(new T.LineLoop(new T.BufferGeometry().setFromPoints(
       circleOnSphere(b.dir, angle, R_POINT, 48)), new T.LineBasicMaterial({ color })));
@@ -258,6 +258,7 @@
   const items = [["#d62728", "leg 1"], ["#2ca02c", "leg 2"], ["#1f77b4", "leg 3"],
     ["#e0b000", "platform"], ["#1f77b4", "pointer path (planned)"], ["#888", "base path (dashed)"],
     ["#d62728", "obstacle keep-out"], ["#9467bd", "singular keep-out"]];
+  if (D.via_pointer.length) items.push(["#2ca02c", "via poses (green)"]);
   for (const [color, text] of items) {
     const row = document.createElement("div");
     const sw = document.createElement("span");
