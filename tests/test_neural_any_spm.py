@@ -20,9 +20,23 @@ GENERAL = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    m = NeuralFK.train(GENERAL, "best", seed=0, working_modes=(0,))
-    path = tmp_path_factory.mktemp("model") / "general-best.npz"
-    m.save(path)
+    # trained through the command line: spmkit train --robot SCENARIO.toml
+    import contextlib
+    import io
+    import json
+
+    out = tmp_path_factory.mktemp("model")
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["train", "--robot", str(SCENARIO), "--trainer", "best", "--seed", "0",
+                     "--out", str(out), "--json", "--quiet"])
+    assert code == 0
+    summary = json.loads(buf.getvalue())["best"]
+    path = Path(summary["path"])
+    assert path == out / "general_spm_scenario-best.npz" and path.is_file()
+    m = NeuralFK.load(path)
+    assert summary["rms_deg"] == m.metadata["accuracy"]["network"]["0"]["geodesic_deg"]["rms"]
+    assert m.robot == GENERAL and summary["workspace"] == m.workspace.to_dict()
     return m, path
 
 
