@@ -87,7 +87,19 @@ class WorkspaceMap:
     robot: dict[str, Any] = field(default_factory=dict)
 
     def summary(self, kci_threshold: float = 0.05) -> dict[str, float]:
-        """Haar-weighted reachable and singularity-free fractions of SO(3), and the GCI."""
+        """Haar-weighted reachable and singularity-free fractions of SO(3), and the GCI.
+
+        Parameters
+        ----------
+        kci_threshold : float
+            KCI below this counts as near-singular.
+
+        Returns
+        -------
+        dict
+            ``reachable_fraction``, ``gci`` (the workspace-averaged KCI),
+            ``singularity_free_fraction`` and ``kci_threshold``.
+        """
         w = np.broadcast_to(_haar_weights(self.theta)[None, :, None], self.kci.shape)
         total = float(w.sum())
         reach = float(w[self.reachable].sum())
@@ -106,6 +118,18 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
     duplicate), theta at the centres of ``points`` equal cells of [-pi/2, pi/2]
     (never at the poles, where ZYX angles are degenerate).  "Reachable": the
     working mode's IK exists and is determined there.
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+    working_mode : int
+        0 .. ``robot.n_working_modes - 1``.
+    points : int
+        Grid points per axis, 3..201.
+
+    Returns
+    -------
+    WorkspaceMap
     """
     if isinstance(points, bool) or not isinstance(points, int | np.integer) or not (
             3 <= points <= MAX_MAP_POINTS):
@@ -142,8 +166,29 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
     working mode is reachable with ``KCI >= min_kci``; the scenario has no
     obstacles, ``planner.min_kci = min_kci`` and the given duration (s), so a
     plan is feasible when the planner finds a verified motion that keeps the
-    KCI bound.  Returns one row per pair: ``start_pose``, ``goal_pose`` (rad),
-    ``success``, ``detours``, ``reason``, ``wall_time_s``.
+    KCI bound.
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+    working_mode : int
+        The mode planned in.
+    pairs : int
+        Number of start/goal pairs, 0..10 000.
+    min_kci : float
+        The planner's KCI bound, in (0, 1); also the bound the poses are drawn with.
+    duration : float
+        Motion time T (s); the detour window T* is a quarter of it.
+    seed : int
+        Seed of the poses.
+    progress : callable(), optional
+        Called after each pair.
+
+    Returns
+    -------
+    list of dict
+        One per pair: ``start_pose``, ``goal_pose`` (rad), ``success``,
+        ``detours``, ``reason``, ``wall_time_s``.
     """
     from .neural.dataset import default_workspace
     from .planner import PlannerOptions, Scenario, plan
@@ -219,7 +264,14 @@ class SweepResult:
     wall_time_s: float = 0.0
 
     def rows(self) -> list[dict[str, Any]]:
-        """One dict per geometry (angles in degrees), for CSV and JSON."""
+        """One dict per geometry (angles in degrees), for CSV and JSON.
+
+        Returns
+        -------
+        list of dict
+            ``alpha1_deg`` .. ``gamma_deg``, ``valid``, ``reachable_fraction``,
+            ``gci``, ``singularity_free_fraction``.
+        """
         deg = np.rad2deg(self.geometry)
         return [{**{f"{k}_deg": float(deg[i, j]) for j, k in enumerate(GEOMETRY_KEYS)},
                  "valid": bool(self.valid[i]),
@@ -232,8 +284,18 @@ class SweepResult:
 def sweep_grid(spec: Mapping[str, Sequence[float] | float], *, degrees: bool = False) -> Array:
     """The geometries (G, 4) (rad) of a grid: every combination of the values per key.
 
-    ``spec`` maps each of alpha1, alpha2, beta, gamma to a value or a list of
-    values; all four are needed.
+    Parameters
+    ----------
+    spec : mapping
+        Each of alpha1, alpha2, beta, gamma to a value or a list of values;
+        all four are needed.
+    degrees : bool
+        The values are in degrees.
+
+    Returns
+    -------
+    ndarray, shape (G, 4)
+        alpha1, alpha2, beta, gamma (rad); G at most :data:`MAX_GEOMETRIES`.
     """
     unknown = set(spec) - set(GEOMETRY_KEYS)
     missing = set(GEOMETRY_KEYS) - set(spec)
@@ -296,9 +358,33 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
 
     The geometries are cut into chunks of ``chunk``; they run on the Dask
     ``client`` if given (a lost worker's chunk is re-run), else on ``jobs``
-    local processes (joblib).  ``progress(n)`` is called with the number of
-    geometries of each finished chunk.  The result does not depend on how it
-    was run: every chunk uses the same seeded rotations.
+    local processes (joblib).  The result does not depend on how it was run:
+    every chunk uses the same seeded rotations.
+
+    Parameters
+    ----------
+    geometry : array_like, shape (G, 4)
+        alpha1, alpha2, beta, gamma (rad), e.g. from :func:`sweep_grid`.
+    working_mode : int
+        The working mode measured.
+    samples : int
+        Uniform random rotations per geometry (16..1e6).
+    kci_threshold : float
+        KCI below this counts as near-singular, in [0, 1).
+    seed : int
+        Seed of the rotations.
+    chunk : int
+        Geometries per task.
+    jobs : int
+        Local processes (without ``client``).
+    client : distributed.Client, optional
+        Run the chunks on this Dask cluster.
+    progress : callable(int), optional
+        Called with the number of geometries of each finished chunk.
+
+    Returns
+    -------
+    SweepResult
     """
     g = np.asarray(geometry, dtype=np.float64)
     if g.ndim != 2 or g.shape[1] != 4 or not len(g):

@@ -76,10 +76,12 @@ class Workspace:
         return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
 
     def to_dict(self) -> dict[str, Any]:
+        """The box as ``{"lower": [3 floats], "upper": [3 floats]}`` (rad)."""
         return {"lower": list(self.lower), "upper": list(self.upper)}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Workspace:
+        """The workspace of :meth:`to_dict`'s form."""
         return cls(tuple(d["lower"]), tuple(d["upper"]))
 
 
@@ -101,6 +103,7 @@ class Dataset:
         return self.theta[working_mode, idx], self.euler[idx]
 
     def metadata(self) -> dict[str, Any]:
+        """JSON-serialisable description: robot, workspace, seed, sizes (saved with it)."""
         return {"kind": "spmkit-ik-dataset", "robot": self.robot,
                 "workspace": self.workspace.to_dict(), "seed": self.seed,
                 "n": len(self.euler), "n_train": len(self.train), "n_test": len(self.test),

@@ -179,7 +179,22 @@ class NeuralFK:
 
     def predict(self, theta: ArrayLike, working_mode: ArrayLike = 0, *,
                 degrees: bool = False) -> Array:
-        """The networks' poses (..., 3) for joint angles (..., 3) (no refinement)."""
+        """The networks' poses for joint angles (no refinement).
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 3)
+            Joint angles (rad, or deg with ``degrees``).
+        working_mode : int or array_like of int, broadcastable to (...)
+            The working mode the joint angles are in (a network must exist for it).
+        degrees : bool
+            Input and output in degrees.
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+            ZYX Euler poses of the trained assembly mode.
+        """
         t = as_vectors(theta, "theta", degrees=degrees)
         mode = as_working_mode(working_mode, t.shape[:-1])
         if mode.ndim == 0:
@@ -190,11 +205,24 @@ class NeuralFK:
 
     def in_domain(self, theta: ArrayLike, working_mode: ArrayLike = 0, *,
                   tol: float = 1e-9) -> NDArray[np.bool_]:
-        """Whether joint angles (..., 3) give network inputs inside the range it was trained on.
+        """Whether joint angles give network inputs inside the range it was trained on.
 
-        The test is on the network's own inputs (after its fixed feature
-        layer, e.g. the sines and cosines), against the per-input minimum and
-        maximum of its training data, widened by ``tol``.
+        The test is on the network's own inputs (after its fixed feature layer,
+        e.g. the sines and cosines), against the per-input minimum and maximum of
+        its training data, widened by ``tol``.
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 3)
+            Joint angles (rad).
+        working_mode : int or array_like of int, broadcastable to (...)
+            Their working mode.
+        tol : float
+            Widening of the training range.
+
+        Returns
+        -------
+        ndarray of bool, shape (...)
         """
         t = as_vectors(theta, "theta")
 
@@ -222,7 +250,9 @@ class NeuralFK:
         Parameters
         ----------
         theta : array_like, shape (..., 3)
+            Joint angles (rad, or deg with ``degrees``).
         working_mode : int or array_like of int, broadcastable to (...)
+            The working mode the joint angles are in (a network must exist for it).
         refine : bool
             Newton-refine the network's answer on the exact closure equations.
             Where Newton does not converge from the network's answer (a rare
@@ -242,6 +272,8 @@ class NeuralFK:
             :class:`~spmkit.errors.SingularPoseError`, or return NaN there.
         return_converged : bool
             Also return the convergence mask (...,).
+        degrees : bool
+            Input and output in degrees.
 
         Returns
         -------
@@ -292,6 +324,7 @@ class NeuralFK:
         return exact, ok & take
 
     def to_metadata(self) -> tuple[dict[str, Any], dict[str, Array]]:
+        """The JSON metadata and the weight arrays that :meth:`save` writes."""
         nets: list[CascadeNetwork] = []
         index: dict[int, int] = {}
         for m, net in self.networks.items():
@@ -324,7 +357,18 @@ class NeuralFK:
         return meta, arrays
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the model as one NPZ (weights plus a JSON ``metadata`` entry), atomically."""
+        """Write the model as one NPZ (weights plus a JSON ``metadata`` entry), atomically.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file to write (replaced whole, never left half written).
+
+        Returns
+        -------
+        pathlib.Path
+            The path written.
+        """
         meta, arrays = self.to_metadata()
         text = np.array(json.dumps(meta))
         return atomic_write(path, lambda f: np.savez(f, metadata=text, **arrays), binary=True)
@@ -333,6 +377,17 @@ class NeuralFK:
     def load(cls, path: str | os.PathLike[str] | Any,
              robot: SphericalManipulator | None = None) -> NeuralFK:
         """Load and validate a model written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str, path-like or file-like
+            The NPZ file.
+        robot : SphericalManipulator, optional
+            The robot the model must have been trained for.
+
+        Returns
+        -------
+        NeuralFK
 
         Raises
         ------

@@ -235,6 +235,7 @@ class CascadeNetwork:
 
     @property
     def n_params(self) -> int:
+        """Number of trainable weights and biases."""
         return sum(w.size + b.size for w, b in self.params)
 
     def __call__(self, x: ArrayLike) -> Array:
@@ -272,6 +273,7 @@ class CascadeNetwork:
         return out
 
     def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description: layer sizes, architecture, features, outputs."""
         return {"layer_sizes": list(self.layer_sizes), "architecture": self.architecture,
                 "features": self.features, "outputs": self.outputs,
                 "hidden_activation": "tansig",
@@ -281,6 +283,7 @@ class CascadeNetwork:
 
     @classmethod
     def from_arrays(cls, arrays: Any, prefix: str, description: dict[str, Any]) -> CascadeNetwork:
+        """The network stored under ``prefix`` in ``arrays`` (an NPZ), as :meth:`describe` says."""
         sizes = tuple(description["layer_sizes"])
         params = [(arrays[f"{prefix}W{k}"], arrays[f"{prefix}b{k}"])
                   for k in range(len(sizes) - 1)]

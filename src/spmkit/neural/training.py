@@ -89,6 +89,7 @@ class TrainingHistory:
 
     @property
     def epochs(self) -> int:
+        """Number of epochs trained."""
         return len(self.train_mse)
 
 

@@ -38,6 +38,7 @@ class Conflict:
     singular: bool = False  # the FK has no continuous branch there (crossing a singularity)
 
     def describe(self, scenario: Scenario) -> str:
+        """One line: what is violated (a ball's label, a KCI bound or a singularity) and when."""
         what = (scenario.balls[self.ball].label if self.ball is not None
                 else "a singularity (no continuous forward kinematics)" if self.singular
                 else f"KCI below {scenario.options.min_kci}")

@@ -58,6 +58,7 @@ class ExactFK:
     margin: float = field(default=0.0, init=False)
 
     def poses(self, theta: Array, first_pose: Array | None = None) -> Array:
+        """Poses (..., N, 3) of joint paths (..., N, 3), the mode tracked from ``first_pose``."""
         ref = self.start_pose if first_pose is None else first_pose
         # NaN at a jump across a singularity or at a degenerate sample
         return self.robot.fk_path(theta, ref, on_invalid="nan")
@@ -73,6 +74,7 @@ class RefinedNetworkFK:
     margin: float = field(default=0.0, init=False)
 
     def poses(self, theta: Array, first_pose: Array | None = None) -> Array:
+        """Poses (..., N, 3) of joint paths (..., N, 3): network + Newton; NaN where it fails."""
         return self.model.solve(theta, self.working_mode, on_invalid="nan")
 
 
@@ -94,6 +96,7 @@ class RawNetworkFK:
         return cls(model, working_mode, float(np.deg2rad(p99)) if p99 is not None else 0.0)
 
     def poses(self, theta: Array, first_pose: Array | None = None) -> Array:
+        """Poses (..., N, 3) of joint paths (..., N, 3): the raw network's answers."""
         return self.model.predict(theta, self.working_mode)
 
 

@@ -58,6 +58,7 @@ class DetourReport:
     tried: tuple[tuple[float, int, int], ...]
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form: window ``t0`` and ``T_star`` (s), ``L``, the weights, what it avoids."""
         return {"t0": self.start_time, "T_star": self.duration, "L": self.amplitude,
                 "alpha": self.weights[0], "beta": self.weights[1], "gamma": self.weights[2],
                 "avoids": self.conflict, "objective": self.length,
@@ -118,6 +119,7 @@ class PlanResult:
         return self
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form of the result (what ``plan.json`` holds, without the run metadata)."""
         return {"success": self.success, "reason": self.reason, "fk": self.fk,
                 "iterations": self.iterations, "backtracks": self.backtracks,
                 "wall_time_s": self.wall_time,

@@ -113,9 +113,11 @@ class Ball:
 
     @property
     def label(self) -> str:
+        """The ball's name, or its kind when it has none."""
         return self.name or self.kind
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form: name, kind, center (3 floats, rad) and radius (rad)."""
         return {"name": self.name, "kind": self.kind, "center": list(self.center),
                 "radius": self.radius}
 
@@ -176,6 +178,7 @@ class PlannerOptions:
         return (0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0, 1.5)
 
     def to_dict(self) -> dict[str, Any]:
+        """Every option as a JSON-serialisable dict (the amplitude schedule resolved)."""
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d["amplitudes"] = list(self.amplitude_schedule())
         d["max_weight"] = self.weight_bound()
@@ -254,12 +257,31 @@ class Scenario:
         return BallIndex(self.ball_centers, self.ball_radii, self.options.distance)
 
     def with_options(self, **changes: Any) -> Scenario:
+        """A copy with some planner options changed (``fk="exact"``, ``rate=50.0``, ...)."""
         return replace(self, options=replace(self.options, **changes))
 
     # ---------------------------------------------------------------- loading
     @classmethod
     def from_file(cls, path: str | Path) -> Scenario:
-        """Read and validate a TOML scenario file."""
+        """Read and validate a TOML scenario file.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The ``.toml`` file (its angles in radians, or degrees with
+            ``units = "deg"``).
+
+        Returns
+        -------
+        Scenario
+            Validated; its ``source`` is the path (errors name it).
+
+        Raises
+        ------
+        ScenarioError
+            The file is missing, not TOML, or any field is wrong (the message
+            names the file and the field).
+        """
         p = Path(path)
         if not p.is_file():
             raise ScenarioError(f"{p}: no such scenario file")
@@ -273,7 +295,19 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<scenario>") -> Scenario:
-        """Validate a scenario given as a dict (the TOML structure)."""
+        """Validate a scenario given as a dict (the TOML structure).
+
+        Parameters
+        ----------
+        data : dict
+            The scenario's tables, as :func:`tomllib.loads` gives them.
+        source : str
+            What error messages call it.
+
+        Returns
+        -------
+        Scenario
+        """
         return _Parser(source).parse(data)
 
     def to_dict(self) -> dict[str, Any]:

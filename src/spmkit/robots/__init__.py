@@ -32,6 +32,13 @@ def get(name: str, **geometry: Any) -> SphericalManipulator:
         ``"agile-eye"`` takes no geometry; ``"spm"`` takes ``alpha1, alpha2,
         beta, gamma`` (rad, or deg with ``degrees=True``), see
         :class:`SphericalParallelManipulator`.
+    **geometry : float or bool
+        The model's geometry keywords.
+
+    Returns
+    -------
+    SphericalManipulator
+        A new model.
 
     Raises
     ------

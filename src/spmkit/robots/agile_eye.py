@@ -371,11 +371,25 @@ class AgileEye(SphericalManipulator):
         return u, v, w
 
     def distance_to_singularity(self, euler: ArrayLike, *, degrees: bool = False) -> Array:
-        """Exact angular distance (rad, (...,)) from the pose to the singular set.
+        """Exact angular distance from the pose to the singular set.
 
         The singular set of the Agile Eye is the six curves ``v_i = +-u_i`` (leg
         i folded); the distance is ``min_i arccos|u_i . v_i|``, computed as
-        ``atan2(|u_i x v_i|, |u_i . v_i|)`` for accuracy near 0.
+        ``atan2(|u_i x v_i|, |u_i . v_i|)`` for accuracy near 0 (the generic
+        formula of :meth:`SphericalManipulator.distance_to_singularity`, in closed
+        form).
+
+        Parameters
+        ----------
+        euler : array_like, shape (..., 3)
+            ZYX Euler poses (rad, or deg with ``degrees``).
+        degrees : bool
+            ``euler`` is in degrees (the distance is in radians either way).
+
+        Returns
+        -------
+        ndarray, shape (...)
+            Radians, in [0, pi/2].
         """
         e = as_vectors(euler, "euler", degrees=degrees)
         r = euler_to_matrix(e)

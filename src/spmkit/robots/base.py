@@ -84,13 +84,27 @@ class SphericalManipulator(ABC):
         self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False,
         on_invalid: str = "raise",
     ) -> tuple[Array, Array, Array]:
-        """Unit joint axes ``u, v, w`` (each (..., 3, 3), row i = leg i+1) in the base frame.
+        """Unit joint axes ``u, v, w`` in the base frame.
 
         At a singular pose where a joint angle is undetermined (a folded leg),
-        the intermediate axis of that leg is the one of joint angle 0.  Where
-        the pose is unreachable (no IK in the working mode):
-        :class:`~spmkit.errors.UnreachablePoseError` (``on_invalid="raise"``)
-        or NaN ``w`` (``"nan"``).
+        the intermediate axis of that leg is the one of joint angle 0.
+
+        Parameters
+        ----------
+        euler : array_like, shape (..., 3)
+            ZYX Euler poses ``[phi, theta, psi]`` (rad, or deg with ``degrees``).
+        working_mode : int or array_like of int, broadcastable to (...)
+            The IK branch of every leg, 0..7.
+        degrees : bool
+            ``euler`` is in degrees.
+        on_invalid : {"raise", "nan"}
+            Where the pose is unreachable (no IK in the working mode): raise
+            :class:`~spmkit.errors.UnreachablePoseError`, or give NaN ``w``.
+
+        Returns
+        -------
+        u, v, w : ndarray, each shape (..., 3, 3)
+            Base, platform and intermediate joint axes; row i is leg i+1.
         """
         check_on_invalid(on_invalid)
         e = as_vectors(euler, "euler", degrees=degrees)
@@ -105,12 +119,21 @@ class SphericalManipulator(ABC):
         self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False,
         on_invalid: str = "raise",
     ) -> tuple[Array, Array]:
-        """Jacobians J and K of Eq. (7), each shape (..., 3, 3).
+        """Jacobians J and K of Eq. (7).
 
         They satisfy ``J @ omega = K @ theta_dot`` with ``omega`` the platform
         angular velocity in the base frame (verified by finite differences in
-        the test suite; the paper's Eq. (6) has the opposite sign).  Unreachable
-        poses: see :meth:`leg_vectors` (NaN matrices with ``on_invalid="nan"``).
+        the test suite; the paper's Eq. (6) has the opposite sign).
+
+        Parameters
+        ----------
+        euler, working_mode, degrees, on_invalid
+            As in :meth:`leg_vectors` (NaN matrices with ``on_invalid="nan"``).
+
+        Returns
+        -------
+        J, K : ndarray, each shape (..., 3, 3)
+            Row i of J is ``(w_i x v_i)^T``; K is diagonal, ``K_ii = (u_i x w_i) . v_i``.
         """
         return jacobians_from_legs(*self.leg_vectors(euler, working_mode, degrees=degrees,
                                                      on_invalid=on_invalid))
@@ -126,23 +149,59 @@ class SphericalManipulator(ABC):
         method: KCIMethod = "svd",
         on_invalid: str = "raise",
     ) -> Array:
-        """Kinematic conditioning index (...,) in [0, 1]; see :func:`kci_from_jacobians`.
+        """Kinematic conditioning index: the inverse condition number, in [0, 1].
 
-        Unreachable poses (no IK in the working mode): :class:`~spmkit.errors.
-        UnreachablePoseError`, or NaN with ``on_invalid="nan"``.
+        Parameters
+        ----------
+        euler : array_like, shape (..., 3)
+            ZYX Euler poses (rad, or deg with ``degrees``).
+        working_mode : int or array_like of int, broadcastable to (...)
+            The IK branch of every leg, 0..7.
+        matrix : {"K^-1 J", "J"}
+            The matrix whose conditioning is measured (default: the dimensionless
+            input-output Jacobian).
+        norm : {"2", "frobenius"}
+            ``sigma_min / sigma_max``, or Gosselin and Angeles' weighted Frobenius
+            form; see :func:`~spmkit.singularities.kci_from_jacobians`.
+        degrees : bool
+            ``euler`` is in degrees.
+        method : {"svd", "closed-form"}
+            Batched SVD (exact to rounding), or the closed-form Gram eigenvalues
+            (2-norm only, absolute error below 1e-7).
+        on_invalid : {"raise", "nan"}
+            Unreachable poses: :class:`~spmkit.errors.UnreachablePoseError`, or NaN.
+
+        Returns
+        -------
+        ndarray, shape (...)
+            1 at isotropy, 0 at a singularity.
         """
         J, K = self.jacobians(euler, working_mode, degrees=degrees, on_invalid=on_invalid)
         return kci_from_jacobians(J, K, matrix=matrix, norm=norm, method=method)
 
     def kci_from_joints(self, theta: ArrayLike, euler: ArrayLike, *,
                         method: KCIMethod = "svd") -> Array:
-        """KCI (...,) of configurations given by their joint angles and pose together.
+        """KCI of configurations given by their joint angles and pose together.
 
-        No inverse kinematics: the intermediate axes come from ``theta`` (...,
-        3), the platform axes from ``euler`` (..., 3), so the working mode is
-        the one ``theta`` is in.  Where ``euler`` is the FK of ``theta`` this is
-        :meth:`kci` of that pose and working mode (2-norm of ``K^-1 J``); the
-        planner's screen uses it, as it has both.
+        No inverse kinematics: the intermediate axes come from ``theta``, the
+        platform axes from ``euler``, so the working mode is the one ``theta`` is
+        in.  Where ``euler`` is the FK of ``theta`` this is :meth:`kci` of that
+        pose and working mode (2-norm of ``K^-1 J``); the planner's screen uses it,
+        as it has both.
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 3)
+            Joint angles (rad).
+        euler : array_like, shape (..., 3)
+            The ZYX Euler poses of those joint angles (rad).
+        method : {"svd", "closed-form"}
+            As in :meth:`kci`.
+
+        Returns
+        -------
+        ndarray, shape (...)
+            The KCI in [0, 1].
         """
         w = self._intermediate_from_theta(np.asarray(theta, dtype=np.float64))
         v = self._platform_from_matrix(euler_to_matrix(np.asarray(euler, dtype=np.float64)))
@@ -160,7 +219,7 @@ class SphericalManipulator(ABC):
         return (np.pi / 2, np.pi / 2)
 
     def distance_to_singularity(self, euler: ArrayLike, *, degrees: bool = False) -> Array:
-        """Angular distance (rad, (...,)) from the pose to the legs' singular set.
+        """Angular distance from the pose to the legs' singular set.
 
         Leg i is singular (stretched or folded: ``u_i, w_i, v_i`` coplanar, its
         two IK branches merge) exactly when the angle between its base and
@@ -169,14 +228,25 @@ class SphericalManipulator(ABC):
         ``v_i`` by at most ``a`` (and the rotation about ``u_i x v_i`` moves it by
         exactly ``a``), so the geodesic distance in SO(3) from the pose to that
         set is ``min_i min(delta_i - |alpha1 - alpha2|, alpha1 + alpha2 -
-        delta_i)``; it does not depend on the working mode.  Negative values:
-        the pose is outside the workspace (no IK), by that distance.
+        delta_i)``; it does not depend on the working mode.
 
         This is the boundary of every working mode's workspace.  The *parallel*
         (type II) singularities inside it, where ``det J = 0``, depend on the
         working mode: :meth:`kci` and :meth:`determinants` measure them.  For
         the Agile Eye (alpha1 = alpha2 = 90 deg) the formula reads ``min_i
         arccos|u_i . v_i|``.
+
+        Parameters
+        ----------
+        euler : array_like, shape (..., 3)
+            ZYX Euler poses (rad, or deg with ``degrees``).
+        degrees : bool
+            ``euler`` is in degrees (the distance is in radians either way).
+
+        Returns
+        -------
+        ndarray, shape (...)
+            Radians; negative outside the workspace (no IK), by that distance.
         """
         e = as_vectors(euler, "euler", degrees=degrees)
         v = self._platform_from_matrix(euler_to_matrix(e))
@@ -189,7 +259,18 @@ class SphericalManipulator(ABC):
     def determinants(
         self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False
     ) -> tuple[Array, Array]:
-        """Row-normalized ``det J`` and ``det K`` (each (...,), in [-1, 1])."""
+        """Row-normalized determinants of J and K.
+
+        Parameters
+        ----------
+        euler, working_mode, degrees
+            As in :meth:`kci`.
+
+        Returns
+        -------
+        det_J, det_K : ndarray, each shape (...)
+            In [-1, 1]; 0 at a parallel (J) or serial (K) singularity.
+        """
         return normalized_determinants(*self.jacobians(euler, working_mode, degrees=degrees))
 
     def singularity_type(
@@ -200,9 +281,21 @@ class SphericalManipulator(ABC):
         tol: float = 1e-9,
         degrees: bool = False,
     ) -> NDArray[np.int64]:
-        """:class:`~spmkit.singularities.SingularityType` values (...,) (0 none, 1 I, 2 II, 3 III).
+        """Singularity classification of poses.
 
-        ``tol`` bounds the row-normalized determinants of J and K.
+        Parameters
+        ----------
+        euler, working_mode, degrees
+            As in :meth:`kci`.
+        tol : float
+            Bound on the row-normalized determinants of J and K below which the
+            pose counts as singular.
+
+        Returns
+        -------
+        ndarray of int, shape (...)
+            :class:`~spmkit.singularities.SingularityType` values: 0 none, 1 type I
+            (serial, det K = 0), 2 type II (parallel, det J = 0), 3 type III (both).
         """
         J, K = self.jacobians(euler, working_mode, degrees=degrees)
         return singularity_type_from_jacobians(J, K, tol)
@@ -337,6 +430,8 @@ class SphericalManipulator(ABC):
             Maximum Newton steps (all batch elements stop once every residual <= tol).
         tol : float
             Closure residual (max over legs) counted as converged.
+        degrees : bool
+            ``theta``, ``guess`` and the result in degrees.
 
         Returns
         -------

@@ -123,6 +123,7 @@ class Detour:
 
     @property
     def end_time(self) -> float:
+        """Time (s) the detour's window ends."""
         return self.start_time + self.duration
 
     def gain(self, stroke: Array) -> Array:
@@ -131,12 +132,14 @@ class Detour:
         return g * stroke if self.scaling == "paper" else g
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form: start time and duration (s), amplitude, weights, scaling."""
         return {"start_time": self.start_time, "duration": self.duration,
                 "amplitude": self.amplitude, "weights": self.weights.tolist(),
                 "scaling": self.scaling}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Detour:
+        """The detour of :meth:`to_dict`'s form."""
         return cls(d["start_time"], d["duration"], d["amplitude"], d["weights"],
                    d.get("scaling", "paper"))
 
@@ -169,6 +172,7 @@ class LimitsReport:
 
     @property
     def within_limits(self) -> bool:
+        """Every peak is within its limit (to a relative 1e-9)."""
         return bool((self.peak_velocity <= self.max_velocity * (1 + 1e-9)).all()
                     and (self.peak_acceleration <= self.max_acceleration * (1 + 1e-9)).all()
                     and (self.peak_jerk <= self.max_jerk * (1 + 1e-9)).all())
@@ -333,10 +337,12 @@ class JointTrajectory:
 
     @property
     def end_time(self) -> float:
+        """Time (s) the motion ends: ``t0 + duration``."""
         return self.t0 + self.duration
 
     @property
     def stroke(self) -> Array:
+        """``goal - start`` (3,) rad: the joints' travel."""
         return self.goal - self.start
 
     def __repr__(self) -> str:
@@ -424,8 +430,21 @@ class JointTrajectory:
     def times(self, rate_hz: float) -> Array:
         """Sample times at ``rate_hz``: ``t0 + k / rate_hz``, plus the end time if off-grid.
 
-        Raises :class:`~spmkit.errors.TrajectoryError` if ``duration * rate_hz``
-        exceeds :data:`MAX_SAMPLES` (before allocating anything).
+        Parameters
+        ----------
+        rate_hz : float
+            Samples per second (> 0).
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            Times (s), from ``t0`` to the end time.
+
+        Raises
+        ------
+        TrajectoryError
+            ``duration * rate_hz`` exceeds :data:`MAX_SAMPLES` (checked before
+            allocating anything).
         """
         rate = _finite_scalar(rate_hz, "rate_hz", positive=True)
         count = self.duration * rate
@@ -442,7 +461,19 @@ class JointTrajectory:
         return t
 
     def sample(self, rate_hz: float) -> TrajectorySample:
-        """Position, velocity, acceleration and jerk on the grid of :meth:`times`."""
+        """Position, velocity, acceleration and jerk on the grid of :meth:`times`.
+
+        Parameters
+        ----------
+        rate_hz : float
+            Samples per second (> 0).
+
+        Returns
+        -------
+        TrajectorySample
+            ``time`` (N,) s and ``position``, ``velocity``, ``acceleration``,
+            ``jerk`` (N, 3) in rad, rad/s, rad/s^2, rad/s^3.
+        """
         t = self.times(rate_hz)
         return TrajectorySample(t, *self.derivatives(t, 3))
 
@@ -491,6 +522,7 @@ class JointTrajectory:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> JointTrajectory:
+        """The trajectory of :meth:`to_dict`'s form."""
         return cls(d["start"], d["goal"], d["duration"],
                    [Detour.from_dict(x) for x in d.get("detours", [])], t0=d.get("t0", 0.0),
                    via=d.get("via"), via_times=d.get("via_times"))

@@ -148,10 +148,12 @@ class ViaProfile:
 
     @property
     def start(self) -> Array:
+        """Joint angles (3,) rad at the start."""
         return self.points[0]
 
     @property
     def goal(self) -> Array:
+        """Joint angles (3,) rad at the goal."""
         return self.points[-1]
 
     def derivatives(self, t: Array, max_derivative: int) -> Array:
