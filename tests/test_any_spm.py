@@ -207,7 +207,10 @@ def _agile_frames_of(spm):
     return -spm.base_axes.T, spm.platform_axes[[2, 0, 1]].T
 
 
-@pytest.mark.parametrize("robot", [GENERAL, COAXIAL], ids=["general", "coaxial"])
+WIDE = SphericalParallelManipulator(120, 120, 54.7, 54.7, degrees=True)  # alpha1+alpha2 > pi
+
+
+@pytest.mark.parametrize("robot", [GENERAL, COAXIAL, WIDE], ids=["general", "coaxial", "wide"])
 def test_the_singularity_distance_is_the_distance_to_the_workspace_boundary(robot):
     # independent of the formula: the IK (every working mode) exists for every rotation
     # of the pose by less than the distance, and fails just past it along the best axis
@@ -229,7 +232,8 @@ def test_the_singularity_distance_is_the_distance_to_the_workspace_boundary(robo
     u = robot.base_axes
     a1, a2 = robot.alpha1, robot.alpha2
     delta = np.arccos(np.clip(np.einsum("nji,ij->ni", v, u), -1, 1))
-    leg = np.argmin(np.minimum(delta - abs(a1 - a2), a1 + a2 - delta), axis=-1)
+    stretched = min(a1 + a2, 2 * np.pi - a1 - a2)
+    leg = np.argmin(np.minimum(delta - abs(a1 - a2), stretched - delta), axis=-1)
     vi = v[np.arange(len(e)), :, leg]
     axis = np.cross(u[leg], vi)
     axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
@@ -240,13 +244,20 @@ def test_the_singularity_distance_is_the_distance_to_the_workspace_boundary(robo
                                           on_invalid="nan")).all(-1))
         near = Rotation.from_rotvec(sign * (1 - 1e-6) * d[:, None] * axis)
         assert np.isfinite(robot.ik((near * start).as_euler("ZYX"), 0, on_invalid="nan")).all()
-    assert (past[0] | past[1]).all()
+    # (with alpha1 = alpha2 the folded boundary is one pose, v_i = u_i: a singular point
+    # the motion passes through, not a wall; the stretched one is a wall either way)
+    folded = (delta[np.arange(len(e)), leg] - abs(a1 - a2)
+              < stretched - delta[np.arange(len(e)), leg])
+    wall = ~folded | (abs(a1 - a2) > 1e-9)
+    assert wall.sum() > 50
+    assert (past[0] | past[1])[wall].all()
 
 
-def test_the_singularity_distance_is_negative_outside_the_workspace():
-    e = np.random.default_rng(9).normal(0, 1.5, (2000, 3))
-    d = GENERAL.distance_to_singularity(e)
-    reachable = np.isfinite(GENERAL.ik(e, 0, on_invalid="nan")).all(-1)
+@pytest.mark.parametrize("robot", [GENERAL, WIDE], ids=["general", "wide"])
+def test_the_singularity_distance_is_negative_outside_the_workspace(robot):
+    e = np.random.default_rng(9).normal(0, 1.5, (4000, 3))
+    d = robot.distance_to_singularity(e)
+    reachable = np.isfinite(robot.ik(e, 0, on_invalid="nan")).all(-1)
     assert reachable.any() and (~reachable).any()
     assert (d[reachable] >= -1e-12).all() and (d[~reachable] <= 1e-12).all()
 

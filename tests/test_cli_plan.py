@@ -1,6 +1,7 @@
 """spmkit plan / view / figures / singularities end to end, and every error path."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -118,11 +119,21 @@ def test_figures_and_singularity_map(tmp_path, capsys):
     assert z["kci"].shape == (41, 41) and 0 <= z["kci"].min() < z["kci"].max() <= 1
 
 
-def test_the_readme_scenario_plans(tmp_path, capsys):
+def test_the_readme_tour_runs():
     import re
 
     readme = (ROOT / "README.md").read_text()
-    toml = re.search(r"```toml\n(.*?)```", readme, re.S).group(1)
+    code = re.search(r"```python\n(.*?)```", readme, re.S).group(1)
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert res.returncode == 0, res.stderr
+
+
+def test_the_user_guides_scenario_plans(tmp_path, capsys):
+    import re
+
+    guide = (ROOT / "docs" / "user_guide" / "scenarios.md").read_text()
+    toml = re.search(r"```toml\n(.*?)```", guide, re.S).group(1)
     p = tmp_path / "readme.toml"
     p.write_text(toml)
     code, out, _ = run(capsys, "plan", p, "--out", tmp_path / "o", "--no-figures", "--json")

@@ -52,3 +52,34 @@ def test_every_example_has_a_gallery_page_with_a_figure(site, script):
     page = (site / "auto_examples" / f"{script.stem}.html").read_text()
     assert f"sphx_glr_{script.stem}_001.png" in page
     assert (site / "_images" / f"sphx_glr_{script.stem}_001.png").stat().st_size > 10_000
+
+
+#: The core of the public API: these docstrings must have every numpydoc section that
+#: applies (each parameter documented, a Returns section), beyond what the build checks
+#: for every public name (a docstring, a summary line, no wrong type names).
+CORE = [
+    "spmkit.robots.get",
+    *[f"spmkit.robots.base.SphericalManipulator.{m}" for m in (
+        "leg_vectors", "jacobians", "kci", "kci_from_joints", "distance_to_singularity",
+        "determinants", "singularity_type", "fk_path", "refine_fk")],
+    "spmkit.robots.agile_eye.AgileEye.ik", "spmkit.robots.agile_eye.AgileEye.fk",
+    "spmkit.robots.agile_eye.AgileEye.distance_to_singularity",
+    "spmkit.robots.general.SphericalParallelManipulator.ik",
+    "spmkit.robots.general.SphericalParallelManipulator.fk",
+    "spmkit.planner.plan",
+    "spmkit.planner.scenario.Scenario.from_file", "spmkit.planner.scenario.Scenario.from_dict",
+    "spmkit.trajectory.joint.JointTrajectory.sample",
+    "spmkit.trajectory.joint.JointTrajectory.times",
+    *[f"spmkit.neural.fk.NeuralFK.{m}" for m in ("predict", "solve", "in_domain", "save",
+                                                   "load", "train")],
+    *[f"spmkit.atlas.{f}" for f in ("workspace_map", "feasibility", "sweep_grid",
+                                     "geometry_sweep")],
+]
+
+
+@pytest.mark.parametrize("name", CORE)
+def test_core_docstrings_document_every_parameter_and_the_result(name):
+    numpydoc_validate = pytest.importorskip("numpydoc.validate")
+    errors = [(code, msg) for code, msg in numpydoc_validate.validate(name)["errors"]
+              if code in ("GL08", "PR01", "PR02", "RT01", "SS01", "PR06")]
+    assert not errors, errors

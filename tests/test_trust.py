@@ -698,3 +698,112 @@ def test_planner_option_messages_say_the_bound():
         PlannerOptions(kci_length_tolerance=-1e-3)
     assert PlannerOptions(kci_length_tolerance=0.0).kci_length_tolerance == 0.0
     assert PlannerOptions(min_kci=0.0).min_kci == 0.0
+
+
+# ------------------------------------------------------------------ review findings
+def test_a_folder_with_someone_elses_manifest_or_added_files_is_not_replaced(tmp_path):
+    from spmkit._io import check_output_folder, output_transaction
+    from spmkit.errors import OutputError
+
+    web = tmp_path / "web"
+    web.mkdir()
+    (web / "manifest.json").write_text("{}")  # a web app's, not spmkit's
+    (web / "index.html").write_text("precious")
+    with pytest.raises(OutputError, match="not one spmkit wrote"):
+        check_output_folder(web)
+    out = tmp_path / "o"
+    with output_transaction(out) as tmp:
+        (tmp / "a.txt").write_text("x")
+    check_output_folder(out)  # spmkit's own folder: replaceable
+    (out / "notes.txt").write_text("mine")  # added by the user since
+    with pytest.raises(OutputError, match="does not list"):
+        check_output_folder(out)
+    assert main(["atlas", "--no-maps", "--sweep", "alpha1=90", "--samples", "16",
+                 "--out", str(web)]) == 2
+    assert (web / "index.html").read_text() == "precious"
+
+
+def test_a_batch_runs_again_into_the_same_folder(tmp_path, capsys):
+    src = tmp_path / "in"
+    src.mkdir()
+    for k in range(2):
+        (src / f"s{k}.toml").write_text(FREE)
+    (tmp_path / "res").mkdir()
+    (tmp_path / "res" / "README.txt").write_text("the user's own notes")
+    for _ in range(2):
+        assert main(["plan", str(src), "--out", str(tmp_path / "res"), "--no-figures",
+                     "--quiet", "--jobs", "1"]) == 0
+    assert (tmp_path / "res" / "README.txt").read_text() == "the user's own notes"
+    assert {p.name for p in (tmp_path / "res").iterdir()} == {"README.txt", "s0", "s1"}
+
+
+def test_a_scenario_file_whose_name_is_dots_is_refused(tmp_path, capsys):
+    src = tmp_path / "in"
+    src.mkdir()
+    (src / "..toml").write_text(FREE)
+    (src / "a.toml").write_text(FREE)
+    assert main(["plan", str(src / "..toml"), str(src / "a.toml"), "--out",
+                 str(tmp_path / "o")]) == 2
+    assert "folder name" in capsys.readouterr().err
+
+
+def test_a_bug_in_one_scenario_of_a_batch_is_its_own_row(tmp_path, capsys, monkeypatch):
+    import spmkit.cli as cli
+
+    src = tmp_path / "in"
+    src.mkdir()
+    for name in ("a", "b"):
+        (src / f"{name}.toml").write_text(FREE)
+    real = cli.plan_file
+
+    def buggy(path, *args):
+        if path.stem == "a":
+            raise ZeroDivisionError("boom")
+        return real(path, *args)
+
+    monkeypatch.setattr(cli, "plan_file", buggy)
+    assert main(["plan", str(src), "--out", str(tmp_path / "o"), "--json", "--jobs", "1",
+                 "--no-figures"]) == 2
+    rows = {Path(r["scenario"]).stem: r for r in json.loads(capsys.readouterr().out)["plans"]}
+    assert "internal error (ZeroDivisionError: boom)" in rows["a"]["error"]
+    assert rows["b"]["success"]
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["atlas", "--seed", "-1", "--no-maps", "--sweep", "alpha1=90"], "--seed"),
+    (["train", "--seed", "-5"], "--seed"),
+    (["atlas", "--jobs", "0"], "--jobs"),
+    (["atlas", "--scheduler", "tcp://127.0.0.1:1"], "give --sweep"),
+])
+def test_bad_seeds_jobs_and_a_lone_scheduler_are_one_line(tmp_path, capsys, argv, message):
+    try:
+        code = main([*argv, "--out", str(tmp_path / "o")])
+    except SystemExit as exc:  # argparse's own errors exit (with our one-line message)
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_ctrl_c_while_waiting_for_the_folder_lock_acts_at_once(tmp_path):
+    import fcntl
+
+    lock = os.open(tmp_path, os.O_RDONLY)
+    fcntl.flock(lock, fcntl.LOCK_EX)  # another run is swapping its folder in
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "spmkit.cli", "plan", "--out",
+                                 str(tmp_path / "o"), "--no-figures", "--quiet", "--fk",
+                                 "exact"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                text=True)
+        deadline = time.monotonic() + 120
+        # the manifest is the last file written before the swap waits for the lock
+        while not list(tmp_path.glob(".o.*/manifest.json")) and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()[1]
+            time.sleep(0.02)
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        err = proc.communicate(timeout=10)[1]  # acts at once, with the lock still held
+    finally:
+        os.close(lock)
+    assert proc.returncode == 130 and err == "spmkit: interrupted\n", err
+    assert list(tmp_path.iterdir()) == []

@@ -61,7 +61,10 @@ class _HeldSignals:
     anyway.  So the Python-level handlers are swapped for ones that only note
     the signal; ``release`` puts the old handlers back and runs them for what
     was noted (so a Ctrl-C raises ``KeyboardInterrupt`` there).  Python's
-    handlers run only in the main thread, so elsewhere this does nothing.
+    handlers run only in the main thread, so elsewhere this does nothing.  A
+    signal whose action is the default (SIGTERM in a program that installs no
+    handler) ends the process at release, as it would have at once; the CLI
+    installs handlers for both, so there every temporary is removed.
     """
 
     def __init__(self) -> None:
@@ -93,19 +96,60 @@ class _HeldSignals:
                 signal.raise_signal(signum)
 
 
-def _is_replaceable(folder: Path) -> bool:
-    """True if ``folder`` is absent, an empty folder, or a folder spmkit wrote (a manifest)."""
+def _foreign_entry(folder: Path) -> str | None:
+    """Why ``folder`` is not one spmkit may replace, or None if it may.
+
+    It may if it is absent, empty, or holds a complete spmkit ``manifest.json``
+    that lists every file in it (a file added since, or any other
+    ``manifest.json``, protects the folder).
+    """
     if not folder.exists():
-        return True
-    return folder.is_dir() and (not any(folder.iterdir()) or (folder / MANIFEST).is_file())
+        return None
+    if not folder.is_dir():
+        return "exists and is not a folder"
+    present = {p.relative_to(folder).as_posix() for p in folder.rglob("*")
+               if p.is_file() or p.is_symlink()}
+    if not present and not any(folder.iterdir()):
+        return None
+    if not present:  # only empty sub-folders: spmkit never writes those
+        return "the folder holds sub-folders that spmkit did not write"
+    try:
+        doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return (f"the folder holds files that spmkit did not write (no {MANIFEST} of "
+                f"spmkit's)")
+    if not (isinstance(doc, dict) and doc.get("complete") is True and "spmkit_version" in doc
+            and isinstance(doc.get("files"), dict)):
+        return f"its {MANIFEST} is not one spmkit wrote"
+    extra = sorted(present - set(doc["files"]) - {MANIFEST})
+    if extra:
+        return (f"the folder holds {len(extra)} file(s) its {MANIFEST} does not list "
+                f"(e.g. {extra[0]!r}), which spmkit did not write")
+    return None
 
 
 def check_output_folder(folder: str | os.PathLike[str]) -> Path:
     """Refuse an output folder that spmkit must not replace; returns it as a Path.
 
     A run replaces its output folder whole, so the folder must be absent,
-    empty, or one that spmkit wrote (it holds ``manifest.json``).
+    empty, or one that spmkit wrote: its ``manifest.json`` lists every file in
+    it (see :func:`_foreign_entry`).
     """
+    from .errors import OutputError
+
+    if str(folder).strip() == "":
+        raise OutputError("the output folder name is empty")
+    out = Path(folder)
+    why = _foreign_entry(out)
+    if why is not None:
+        raise OutputError(f"{out}: {why}; choose another output folder or empty it")
+    if out.resolve() == Path.cwd().resolve() or out.resolve() == Path(out.resolve().anchor):
+        raise OutputError(f"{out}: refusing to replace the current or the root folder")
+    return out
+
+
+def check_batch_folder(folder: str | os.PathLike[str]) -> Path:
+    """The folder a batch writes its scenarios' folders into (never replaced itself)."""
     from .errors import OutputError
 
     if str(folder).strip() == "":
@@ -113,11 +157,6 @@ def check_output_folder(folder: str | os.PathLike[str]) -> Path:
     out = Path(folder)
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: exists and is not a folder")
-    if not _is_replaceable(out):
-        raise OutputError(f"{out}: the folder holds files that spmkit did not write (no "
-                          f"{MANIFEST}); choose another output folder or empty it")
-    if out.resolve() == Path.cwd().resolve() or out.resolve() == Path(out.resolve().anchor):
-        raise OutputError(f"{out}: refusing to replace the current or the root folder")
     return out
 
 
@@ -149,25 +188,27 @@ def output_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700
-        # the swap is two renames: Ctrl-C is held until both are done
-        held = _HeldSignals()
         lock = os.open(parent, os.O_RDONLY)
         try:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            check_output_folder(out)  # another process may have put something there
-            if held.caught:  # a Ctrl-C that came while waiting acts now, before the commit
+            fcntl.flock(lock, fcntl.LOCK_EX)  # Ctrl-C while waiting here acts at once
+            # the swap is two renames: Ctrl-C is held until both are done
+            held = _HeldSignals()
+            try:
+                check_output_folder(out)  # another process may have put something there
+                if held.caught:  # a Ctrl-C that came meanwhile acts now, before the commit
+                    held.release()
+                old = None
+                if out.exists():
+                    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old",
+                                                dir=parent))
+                    os.replace(out, old / "previous")
+                os.replace(tmp, out)
+                if old is not None:
+                    shutil.rmtree(old, ignore_errors=True)
+            finally:
                 held.release()
-            old = None
-            if out.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old",
-                                            dir=parent))
-                os.replace(out, old / "previous")
-            os.replace(tmp, out)
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
         finally:
             os.close(lock)  # releases the lock
-            held.release()
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -41,8 +41,8 @@ from ._version import __version__
 from .errors import InvalidInputError, SpmkitError
 from .robots.base import SphericalManipulator
 
-__all__ = ["GEOMETRY_KEYS", "MAX_GEOMETRIES", "SweepResult", "WorkspaceMap",
-           "feasibility", "geometry_sweep", "workspace_map"]
+__all__ = ["GEOMETRY_KEYS", "MAX_GEOMETRIES", "SweepResult", "WorkspaceMap", "atlas_metadata",
+           "feasibility", "geometry_sweep", "sweep_chunk", "sweep_grid", "workspace_map"]
 
 Array = NDArray[np.float64]
 GEOMETRY_KEYS = ("alpha1", "alpha2", "beta", "gamma")
@@ -71,7 +71,7 @@ class WorkspaceMap:
         KCI where reachable, 0 elsewhere.
     distance : ndarray, shape (P, Q, R)
         :meth:`~spmkit.robots.base.SphericalManipulator.distance_to_singularity`
-        (rad; negative outside the workspace).
+        (rad; negative where the pose is outside the workspace).
     working_mode : int
     robot : dict
         The robot's metadata.
@@ -139,13 +139,23 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
     ang = np.linspace(-np.pi, np.pi, points, endpoint=False)
     edges = np.linspace(-np.pi / 2, np.pi / 2, points + 1)
     pitch = 0.5 * (edges[:-1] + edges[1:])  # cell centres: no pole, the midpoint rule
-    e = np.stack(np.meshgrid(ang, pitch, ang, indexing="ij"), axis=-1)
-    theta = robot.ik(e, mode, on_invalid="nan")
-    reachable = np.isfinite(theta).all(axis=-1)
-    kci = np.zeros(e.shape[:-1])
-    kci[reachable] = robot.kci(e[reachable], mode)
-    return WorkspaceMap(ang, pitch, ang, reachable, kci, robot.distance_to_singularity(e),
-                        mode, robot.metadata())
+    shape = (points, points, points)
+    reachable = np.zeros(shape, dtype=bool)
+    kci, distance = np.zeros(shape), np.zeros(shape)
+    for i, phi in enumerate(ang):  # one phi slice at a time: memory ~ points^2
+        e = np.stack(np.meshgrid([phi], pitch, ang, indexing="ij"), axis=-1)[0]
+        th = robot.ik(e, mode, on_invalid="nan")
+        ok = np.isfinite(th).all(axis=-1)
+        reachable[i] = ok
+        if ok.any():
+            kci[i][ok] = robot.kci_from_joints(th[ok], e[ok])
+        distance[i] = robot.distance_to_singularity(e)
+    return WorkspaceMap(ang, pitch, ang, reachable, kci, distance, mode, robot.metadata())
+
+
+def _check_seed(seed: int) -> None:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InvalidInputError(f"seed must be a non-negative integer, got {seed!r}")
 
 
 def _mode(robot: SphericalManipulator, working_mode: int) -> int:
@@ -199,6 +209,7 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
     if not (isinstance(min_kci, int | float) and 0 < min_kci < 1):
         raise InvalidInputError(f"min_kci must lie in (0, 1), got {min_kci!r}")
     mode = _mode(robot, working_mode)
+    _check_seed(seed)
     box = default_workspace(robot, (mode,))
     rng = np.random.default_rng(seed)
     poses = np.empty((0, 3))
@@ -402,19 +413,29 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
     if not (isinstance(working_mode, int | np.integer) and 0 <= working_mode < 8):
         raise InvalidInputError(f"working_mode must be an integer in [0, 7], got "
                                 f"{working_mode!r}")
+    _check_seed(seed)
     t0 = time.perf_counter()
     pieces = [g[i:i + chunk] for i in range(0, len(g), chunk)]
     args = (int(working_mode), int(samples), float(kci_threshold), int(seed))
     results: list[Array | None] = [None] * len(pieces)
     if client is not None:
+        import uuid
+
         from distributed import as_completed
 
-        futures = [client.submit(sweep_chunk, p, *args, retries=2, pure=False)
-                   for p in pieces]
+        run = uuid.uuid4().hex
+        futures = [client.submit(sweep_chunk, p, *args, key=f"spmkit-sweep-{run}-{k}",
+                                 retries=2, pure=False) for k, p in enumerate(pieces)]
         index = {f.key: k for k, f in enumerate(futures)}
         for f in as_completed(futures, loop=client.loop):
             k = index[f.key]
-            results[k] = f.result()
+            try:
+                results[k] = f.result()
+            except Exception as exc:  # a chunk that failed its retries (e.g. KilledWorker)
+                from .errors import ClusterError
+
+                raise ClusterError(f"a sweep chunk failed on the cluster "
+                                   f"({type(exc).__name__}: {exc})") from None
             f.release()
             if progress is not None:
                 progress(len(pieces[k]))

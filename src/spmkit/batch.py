@@ -7,12 +7,17 @@ each returns its files as bytes and this process writes them, each scenario's
 set swapped in whole (see :func:`spmkit._io.output_transaction`).  A worker
 that dies mid-task loses nothing: the scheduler runs the task again
 elsewhere.  A scenario that fails is its own row; the others complete.
+
+The cluster must be trusted: Dask moves tasks and results as pickles, so a
+hostile scheduler or worker can run code in this process (the file names a
+worker returns are still checked to stay inside their output folder).
 """
 
 from __future__ import annotations
 
 import shutil
 import tempfile
+import uuid
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -180,9 +185,10 @@ def plan_on_dask(tasks: Sequence[tuple[Path, Path, Any]], address: str, *,
     own = client is None
     client = connect(address) if own else client
     try:
+        run = uuid.uuid4().hex  # keys of this run only, never an earlier run's futures
         futures = [client.submit(plan_remote, str(path), scenario, fk, figures,
-                                 key=f"spmkit-plan-{k}-{path.stem}-{id(tasks)}",
-                                 retries=TASK_RETRIES, pure=False)
+                                 key=f"spmkit-plan-{run}-{k}", retries=TASK_RETRIES,
+                                 pure=False)
                    for k, (path, _, scenario) in enumerate(tasks)]
         index = {f.key: k for k, f in enumerate(futures)}
         rows: list[dict[str, Any] | None] = [None] * len(tasks)

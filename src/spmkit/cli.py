@@ -63,6 +63,17 @@ _positive_float = _number_type(positive=True)
 _finite_float = _number_type(positive=False)
 
 
+def _seed(text: str) -> int:
+    """An argparse type: a seed, an integer in [0, 2**63)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text!r}")
+    return value
+
+
 def _robot(name: str) -> Any:
     from . import robots
 
@@ -282,6 +293,9 @@ def _plan_task(k: int, path: Path, out_dir: Path, fk: str | None, rate: float | 
         return k, plan_file(path, out_dir, fk, rate, figures)
     except (SpmkitError, OSError) as exc:
         return k, error_row(path, out_dir, exc)
+    except Exception as exc:  # a bug shows in its own row; the other scenarios go on
+        return k, error_row(path, out_dir, RuntimeError(
+            f"internal error ({type(exc).__name__}: {exc}); please report it"))
 
 
 def _progress(args: argparse.Namespace, total: int, what: str = "planning",
@@ -338,17 +352,22 @@ def _worker_count(jobs: int, tasks: int) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from ._io import check_output_folder
+    from ._io import check_batch_folder, check_output_folder
     from .batch import error_row
 
     paths = _scenario_paths(args.scenarios)
-    out = check_output_folder(args.out)
     if len(paths) == 1:  # one scenario: its outputs go into --out itself
+        out = check_output_folder(args.out)
         folders = [out]
-    else:
+    else:  # a batch: each scenario's outputs go into --out/<file stem>, replaced alone
+        out = check_batch_folder(args.out)
         names = [p.stem for p in paths]
         if len(set(names)) != len(names):
             raise UsageError("scenario file names must be unique within a batch")
+        bad = [p for p in paths if p.stem.strip(". ") == ""]
+        if bad:
+            raise UsageError(f"{bad[0]}: a scenario file name must give a folder name "
+                             "(its stem is empty or dots)")
         folders = [check_output_folder(out / p.stem) for p in paths]
     rows_by_path: dict[Path, dict[str, Any]] = {}
     todo = []
@@ -467,6 +486,9 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     if not 0 <= mode < robot.n_working_modes:
         raise UsageError(f"--mode must lie in [0, {robot.n_working_modes - 1}]")
     geometry = _sweep_spec(args.sweep, robot) if args.sweep else None
+    jobs = _worker_count(args.jobs, len(geometry) if geometry is not None else 1)
+    if args.scheduler is not None and geometry is None:
+        raise UsageError("--scheduler runs the sweep's chunks on Dask: give --sweep too")
     if args.points is not None and not 3 <= args.points <= atlas.MAX_MAP_POINTS:
         raise UsageError(f"--points must lie in [3, {atlas.MAX_MAP_POINTS}]")
     if not 0 <= args.pairs <= atlas.MAX_PAIRS:
@@ -524,7 +546,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
                     sweep = atlas.geometry_sweep(
                         geometry, working_mode=mode, samples=args.samples,
                         kci_threshold=args.kci_threshold, seed=args.seed, client=client,
-                        jobs=_worker_count(args.jobs, len(geometry)), progress=bar.update)
+                        jobs=jobs, progress=bar.update)
                 summary["sweep"] = {"geometries": len(geometry), "samples": args.samples,
                                     "valid": int(sweep.valid.sum()),
                                     "kci_threshold": args.kci_threshold,
@@ -721,7 +743,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="uniform random rotations per geometry of the sweep (default 2048)")
     p.add_argument("--kci-threshold", type=float, default=0.05,
                    help="KCI below this counts as near-singular (default 0.05)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--jobs", type=int, default=-1, help="local processes for the sweep")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="run the sweep's chunks on this Dask cluster")
@@ -753,7 +775,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trainer", default="best",
                    choices=["paper", "levenberg-marquardt", "best", "all"],
                    help="which shipped recipe to reproduce (default: best)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--out", default="models", help="output folder (default: ./models)")
     p.add_argument("--per-mode", action="store_true",
                    help="train one network per working mode (8 trainings) instead of sharing one")

@@ -223,12 +223,14 @@ class SphericalManipulator(ABC):
 
         Leg i is singular (stretched or folded: ``u_i, w_i, v_i`` coplanar, its
         two IK branches merge) exactly when the angle between its base and
-        platform axes, ``delta_i = angle(u_i, v_i)``, reaches ``alpha1 + alpha2``
-        or ``|alpha1 - alpha2|``.  A platform rotation by an angle ``a`` moves
-        ``v_i`` by at most ``a`` (and the rotation about ``u_i x v_i`` moves it by
-        exactly ``a``), so the geodesic distance in SO(3) from the pose to that
-        set is ``min_i min(delta_i - |alpha1 - alpha2|, alpha1 + alpha2 -
-        delta_i)``; it does not depend on the working mode.
+        platform axes, ``delta_i = angle(u_i, v_i)``, reaches ``|alpha1 -
+        alpha2|`` (folded) or ``s = min(alpha1 + alpha2, 2 pi - alpha1 -
+        alpha2)`` (stretched; an angle between axes is at most pi).  A
+        platform rotation by an angle ``a`` moves ``v_i`` by at most ``a`` (and
+        the rotation about ``u_i x v_i`` moves it by exactly ``a``), so the
+        geodesic distance in SO(3) from the pose to that
+        set is ``min_i min(delta_i - |alpha1 - alpha2|, s - delta_i)``; it does
+        not depend on the working mode.
 
         This is the boundary of every working mode's workspace.  The *parallel*
         (type II) singularities inside it, where ``det J = 0``, depend on the
@@ -254,7 +256,9 @@ class SphericalManipulator(ABC):
         cross = np.linalg.norm(np.cross(u, v), axis=-1)
         delta = np.arctan2(cross, np.einsum("...ij,ij->...i", v, u))
         a1, a2 = self.link_arcs
-        return np.min(np.minimum(delta - abs(a1 - a2), a1 + a2 - delta), axis=-1)
+        # the stretched leg: u_i and v_i at a1 + a2, or at 2 pi - a1 - a2 the other way round
+        stretched = min(a1 + a2, 2.0 * np.pi - a1 - a2)
+        return np.min(np.minimum(delta - abs(a1 - a2), stretched - delta), axis=-1)
 
     def determinants(
         self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False
