@@ -74,6 +74,16 @@ CORE = [
                                                    "load", "train")],
     *[f"spmkit.atlas.{f}" for f in ("workspace_map", "feasibility", "sweep_grid",
                                      "geometry_sweep")],
+    *[f"spmkit.rotations.{f}" for f in ("wrap_angle", "wrap_half_angle", "euler_to_matrix",
+                                         "matrix_to_euler", "matrix_geodesic_distance",
+                                         "geodesic_distance", "axis_angle_matrix", "cross",
+                                         "euler_to_quaternion", "quaternion_to_matrix",
+                                         "rotvec_compose")],
+    *[f"spmkit.planner.scenario.{f}" for f in ("ball_distance", "center_distances",
+                                                "pose_distance")],
+    *[f"spmkit.planner.result.{f}" for f in ("via_points", "path_statistics", "report_paths")],
+    *[f"spmkit.trajectory.joint.JointTrajectory.{m}" for m in ("derivatives", "with_detours")],
+    "spmkit.trajectory.joint.Detour.gain",
 ]
 
 

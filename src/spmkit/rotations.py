@@ -54,7 +54,18 @@ def wrap_angle(x: ArrayLike) -> Array:
 
 
 def wrap_half_angle(x: ArrayLike) -> Array:
-    """Wrap angles modulo pi to the half-open interval (-pi/2, pi/2]."""
+    """Wrap angles modulo pi to the half-open interval (-pi/2, pi/2].
+
+    Parameters
+    ----------
+    x : array_like
+        Angles (rad), any shape.
+
+    Returns
+    -------
+    ndarray
+        The same shape, in (-pi/2, pi/2].
+    """
     x = np.asarray(x, dtype=np.float64)
     return 0.5 * np.pi - np.mod(0.5 * np.pi - x, np.pi)
 
@@ -116,6 +127,16 @@ def matrix_geodesic_distance(a: ArrayLike, b: ArrayLike) -> Array:
     """Angle (rad, in [0, pi]) of the relative rotation ``a^T b``; broadcasts.
 
     Uses ``atan2(|axis|, cos)`` of the relative rotation, accurate near 0 and pi.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (..., 3, 3)
+        Rotation matrices (broadcast against each other).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        The geodesic distance in SO(3).
     """
     m = np.swapaxes(np.asarray(a, dtype=np.float64), -1, -2) @ np.asarray(b, dtype=np.float64)
     sin_vec = 0.5 * np.stack(
@@ -142,7 +163,19 @@ def geodesic_distance(euler_a: ArrayLike, euler_b: ArrayLike) -> Array:
 
 
 def axis_angle_matrix(axis: ArrayLike, angle: ArrayLike) -> Array:
-    """Rotation matrices about unit ``axis`` (..., 3) by ``angle`` (...) (Rodrigues)."""
+    """Rotation matrices about a unit axis by an angle (Rodrigues' formula).
+
+    Parameters
+    ----------
+    axis : array_like, shape (..., 3)
+        Unit rotation axes.
+    angle : array_like, shape (...)
+        Angles (rad), right-handed about ``axis``; broadcast against it.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
     k = np.asarray(axis, dtype=np.float64)
     a = np.asarray(angle, dtype=np.float64)[..., None, None]
     kx = np.zeros(np.broadcast_shapes(k.shape[:-1], a.shape[:-2]) + (3, 3))
@@ -153,7 +186,17 @@ def axis_angle_matrix(axis: ArrayLike, angle: ArrayLike) -> Array:
 
 
 def cross(a: ArrayLike, b: ArrayLike) -> Array:
-    """Cross product over the last axis (size 3), component-wise (faster than ``np.cross``)."""
+    """Cross product over the last axis (size 3), component-wise (faster than ``np.cross``).
+
+    Parameters
+    ----------
+    a, b : array_like, shape (..., 3)
+        Vectors (broadcast against each other).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
@@ -169,7 +212,19 @@ def cross_components(a: list[Array], b: list[Array]) -> list[Array]:
 
 
 def euler_to_quaternion(euler: ArrayLike) -> Array:
-    """Unit quaternions ``[x, y, z, w]`` (scalar last, as scipy) of ZYX Euler angles (..., 3)."""
+    """Unit quaternions ``[x, y, z, w]`` (scalar last, as scipy) of ZYX Euler angles.
+
+    Parameters
+    ----------
+    euler : array_like, shape (..., 3)
+        ZYX intrinsic Euler angles ``[phi, theta, psi]`` (rad).
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``[x, y, z, w]``; the sign is the one of the closed form (``q`` and ``-q``
+        are the same rotation).
+    """
     e = 0.5 * np.asarray(euler, dtype=np.float64)
     cf, sf = np.cos(e[..., 0]), np.sin(e[..., 0])
     ct, st = np.cos(e[..., 1]), np.sin(e[..., 1])
@@ -179,7 +234,17 @@ def euler_to_quaternion(euler: ArrayLike) -> Array:
 
 
 def quaternion_to_matrix(q: ArrayLike) -> Array:
-    """Rotation matrices (..., 3, 3) of unit quaternions ``[x, y, z, w]`` (..., 4)."""
+    """Rotation matrices of unit quaternions ``[x, y, z, w]``.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Unit quaternions, scalar last.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
     q = np.asarray(q, dtype=np.float64)
     out = np.empty(q.shape[:-1] + (3, 3))
     for i, row in enumerate(quaternion_matrix_components(*(q[..., k] for k in range(4)))):
@@ -198,7 +263,20 @@ def quaternion_matrix_components(x: Array, y: Array, z: Array, w: Array) -> list
 
 
 def rotvec_compose(rotvec: ArrayLike, q: ArrayLike) -> Array:
-    """Quaternion of ``exp([rotvec]x) @ R(q)``: a base-frame rotation applied to ``q`` (..., 4)."""
+    """Quaternion of ``exp([rotvec]x) @ R(q)``: a base-frame rotation applied to ``q``.
+
+    Parameters
+    ----------
+    rotvec : array_like, shape (..., 3)
+        Rotation vectors (axis times angle, rad) in the base frame.
+    q : array_like, shape (..., 4)
+        Unit quaternions ``[x, y, z, w]``.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        Unit quaternions of the composed rotations.
+    """
     r = np.asarray(rotvec, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
     return np.stack(rotvec_compose_components([r[..., k] for k in range(3)],

@@ -31,8 +31,19 @@ def via_points(scenario: Scenario, traj: JointTrajectory) -> dict[str, Any]:
     """The via points of a trajectory: ``times`` (K,) s, ``joints`` and ``poses`` (K, 3) rad.
 
     The poses are the exact FK tracked from the start along the trajectory (the
-    assembly mode the robot is in when it passes them); empty lists without via
-    points.
+    assembly mode the robot is in when it passes them).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives the robot and the start pose.
+    traj : JointTrajectory
+        The trajectory through the via points.
+
+    Returns
+    -------
+    dict
+        ``times``, ``joints``, ``poses`` as lists (empty without via points).
     """
     if not len(traj.via):
         return {"times": [], "joints": [], "poses": []}
@@ -138,8 +149,24 @@ def path_statistics(scenario: Scenario, traj: JointTrajectory, rate: float) -> P
 
     The same measures as the plan's own statistics, which come from the
     certified samples of :func:`spmkit.planner.verification.verify` instead.
-    Raises :class:`~spmkit.errors.AssemblyModeJumpError` where the path has no
-    continuous FK.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives the robot, the balls and the start pose.
+    traj : JointTrajectory
+        The trajectory measured.
+    rate : float
+        Samples per second.
+
+    Returns
+    -------
+    PathStats
+
+    Raises
+    ------
+    AssemblyModeJumpError
+        The path has no continuous FK.
     """
     return statistics(scenario, sampled(scenario, traj, traj.times(rate)))
 
@@ -155,6 +182,14 @@ def report_paths(result: PlanResult) -> tuple[PathStats, PathStats]:
 
     Uniform samples, ``max(REPORT_SAMPLES, 25 Hz x duration)`` of them, capped at
     ``REPORT_MAX_SAMPLES``; exact FK tracked from the start.
+
+    Parameters
+    ----------
+    result : PlanResult
+
+    Returns
+    -------
+    planned, base : PathStats
     """
     s = result.scenario
     n = int(min(max(REPORT_SAMPLES, REPORT_MIN_RATE * s.duration), REPORT_MAX_SAMPLES))

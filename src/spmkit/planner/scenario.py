@@ -422,8 +422,20 @@ def _wrapped_norm(diff: Array) -> Array:
 def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Array:
     """Distances (rad, (..., n_centers)) from poses (..., 3) to centers (n_centers, 3).
 
-    ``"euler"``: the 2-norm of the wrapped difference of ZYX Euler angles (the
-    paper's); ``"geodesic"``: the rotation angle between the orientations.
+    Parameters
+    ----------
+    poses : ndarray, shape (..., 3)
+        ZYX Euler poses (rad).
+    centers : ndarray, shape (n_centers, 3)
+        Ball centres (rad).
+    metric : {"euler", "geodesic"}
+        ``"euler"``: the 2-norm of the wrapped difference of ZYX Euler angles
+        (the paper's); ``"geodesic"``: the rotation angle between the
+        orientations.
+
+    Returns
+    -------
+    ndarray, shape (..., n_centers)
     """
     p = np.asarray(poses, dtype=np.float64)[..., None, :]
     c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
@@ -435,7 +447,19 @@ def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Ar
 
 
 def pose_distance(a: Array, b: Array, metric: DistanceChoice) -> Array:
-    """Distances (rad, (...,)) between poses a and b (..., 3) in the metric of the balls."""
+    """Distances (rad) between poses in the metric of the balls.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (..., 3)
+        ZYX Euler poses (rad), broadcast against each other.
+    metric : {"euler", "geodesic"}
+        See :func:`center_distances`.
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
     if metric == "euler":
         return _wrapped_norm(np.asarray(b, dtype=np.float64) - a)
     from ..rotations import geodesic_distance
@@ -444,7 +468,20 @@ def pose_distance(a: Array, b: Array, metric: DistanceChoice) -> Array:
 
 
 def ball_distance(pose: Array, ball: Ball, metric: DistanceChoice) -> Array:
-    """Distance (rad) from poses (..., 3) to a ball's center, in Euler space or geodesic."""
+    """Distance (rad) from poses to a ball's center, in Euler space or geodesic.
+
+    Parameters
+    ----------
+    pose : ndarray, shape (..., 3)
+        ZYX Euler poses (rad).
+    ball : Ball
+    metric : {"euler", "geodesic"}
+        See :func:`center_distances`.
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
     return center_distances(pose, np.array(ball.center), metric)[..., 0]
 
 

@@ -127,7 +127,18 @@ class Detour:
         return self.start_time + self.duration
 
     def gain(self, stroke: Array) -> Array:
-        """Per-joint factor (3,) multiplying S*(tau*): L * weights (* stroke for "paper")."""
+        """Per-joint factor multiplying S*(tau*): L * weights (* stroke for "paper").
+
+        Parameters
+        ----------
+        stroke : ndarray, shape (3,)
+            ``goal - start`` of the motion (rad).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            rad.
+        """
         g = self.amplitude * self.weights
         return g * stroke if self.scaling == "paper" else g
 
@@ -354,6 +365,15 @@ class JointTrajectory:
         """The same motion (and via points) with other detours.
 
         The base motion is shared, not rebuilt (its arrays are read-only).
+
+        Parameters
+        ----------
+        detours : sequence of Detour
+            The new detours (an empty list: the base motion).
+
+        Returns
+        -------
+        JointTrajectory
         """
         new = copy.copy(self)
         new._set_detours(detours)
@@ -362,8 +382,19 @@ class JointTrajectory:
     def derivatives(self, t: ArrayLike, max_derivative: int = 3) -> Array:
         """Position and time derivatives 0..``max_derivative`` at ``t``.
 
-        Returns an array of shape (max_derivative + 1, ..., 3); each profile's
-        trigonometry is evaluated once for all orders.
+        Each profile's trigonometry is evaluated once for all orders.
+
+        Parameters
+        ----------
+        t : array_like, shape (...)
+            Times (s); outside the motion the joints rest at the ends.
+        max_derivative : int
+            The highest order (0 position, 1 velocity, 2 acceleration, 3 jerk, ...).
+
+        Returns
+        -------
+        ndarray, shape (max_derivative + 1, ..., 3)
+            rad, rad/s, rad/s^2, ...
         """
         _check_derivative(max_derivative)
         try:
