@@ -163,7 +163,7 @@ def _discard_failed_client(exc: BaseException) -> None:
         if isinstance(obj, Client):
             try:
                 obj.close(timeout=1)
-            except Exception:
+            except Exception:  # it is being thrown away
                 pass
             obj.status = "closed"
         tb = tb.tb_next
