@@ -69,7 +69,17 @@ def jacobians_from_legs(u: Array, v: Array, w: Array) -> tuple[Array, Array]:
 
 
 def normalized_determinants(J: Array, K: Array) -> tuple[Array, Array]:
-    """det J and det K with every row scaled by ``|w_i x v_i|`` (dimensionless, in [-1, 1])."""
+    """det J and det K with every row scaled by ``|w_i x v_i|`` (dimensionless, in [-1, 1]).
+
+    Parameters
+    ----------
+    J, K : ndarray, shape (..., 3, 3)
+        The Jacobians of Eq. (7).
+
+    Returns
+    -------
+    det_J, det_K : ndarray, each shape (...)
+    """
     norms = np.linalg.norm(J, axis=-1)
     safe = np.where(norms > 0, norms, 1.0)
     det_j = np.linalg.det(J / safe[..., None]) * (norms > 0).all(axis=-1)
@@ -78,9 +88,19 @@ def normalized_determinants(J: Array, K: Array) -> tuple[Array, Array]:
 
 
 def singularity_type_from_jacobians(J: Array, K: Array, tol: float = 1e-9) -> NDArray[np.int64]:
-    """Classify configurations as :class:`SingularityType` values (int array, shape (...)).
+    """Classify configurations as :class:`SingularityType` values.
 
-    ``tol`` applies to the normalized determinants of :func:`normalized_determinants`.
+    Parameters
+    ----------
+    J, K : ndarray, shape (..., 3, 3)
+        The Jacobians of Eq. (7).
+    tol : float
+        Bound on the normalized determinants of :func:`normalized_determinants`.
+
+    Returns
+    -------
+    ndarray of int, shape (...)
+        0 none, 1 type I (det K = 0), 2 type II (det J = 0), 3 type III (both).
     """
     det_j, det_k = normalized_determinants(J, K)
     return (np.abs(det_k) <= tol).astype(np.int64) + 2 * (np.abs(det_j) <= tol).astype(np.int64)
@@ -168,9 +188,20 @@ def kci_from_jacobians(
 
 
 def kci_of_matrix(a: Array, norm: KCINorm = "2", method: KCIMethod = "svd") -> Array:
-    """Inverse condition number (...,) of matrices a (..., 3, 3), in [0, 1] (0 if singular).
+    """Inverse condition number of 3 x 3 matrices, in [0, 1] (0 if singular).
 
-    ``norm`` and ``method`` as in :func:`kci_from_jacobians`.
+    Parameters
+    ----------
+    a : ndarray, shape (..., 3, 3)
+        The matrices (NaN matrices give NaN).
+    norm : {"2", "frobenius"}
+        As in :func:`kci_from_jacobians`.
+    method : {"svd", "closed-form"}
+        As in :func:`kci_from_jacobians`.
+
+    Returns
+    -------
+    ndarray, shape (...)
     """
     if norm not in ("2", "frobenius"):
         raise InvalidInputError(f"norm must be '2' or 'frobenius', got {norm!r}")

@@ -197,7 +197,22 @@ def _culled(scenario: Scenario, t: Array, theta: Array, poses: Array,
 def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseCheck:
     """The samples of ``traj`` at ``times`` (exact FK tracked from the start), unrefined.
 
-    Raises :class:`~spmkit.errors.AssemblyModeJumpError` where the path jumps.
+    Parameters
+    ----------
+    scenario : Scenario
+    traj : JointTrajectory
+    times : ndarray, shape (N,)
+        Increasing times (s).
+
+    Returns
+    -------
+    DenseCheck
+        Poses, margins and KCI at those times.
+
+    Raises
+    ------
+    AssemblyModeJumpError
+        The path jumps between assembly modes.
     """
     theta = traj.at(times)
     poses = scenario.robot.fk_path(theta, scenario.initial_pose)
@@ -319,7 +334,18 @@ def _violation(scenario: Scenario, check: DenseCheck) -> str:
 
 
 def statistics(scenario: Scenario, check: DenseCheck) -> PathStats:
-    """Clearances, KCI and path lengths of a check's samples (time-weighted means)."""
+    """Clearances, KCI and path lengths of a check's samples (time-weighted means).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    check : DenseCheck
+        Samples with their poses, margins and KCI.
+
+    Returns
+    -------
+    PathStats
+    """
     o = scenario.options
     t, theta, poses, kci = check.times, check.theta, check.poses, check.kci
     clear = {b.label: {"kind": b.kind, "min_clearance": c, "t_min": tm}
@@ -344,8 +370,16 @@ def statistics(scenario: Scenario, check: DenseCheck) -> PathStats:
 def measure_path(scenario: Scenario, traj: JointTrajectory) -> PathStats:
     """Exact-FK statistics of a whole trajectory on the certified samples of :func:`verify`.
 
-    ``verified`` and ``reason`` say whether the samples were certified; a
-    result with ``samples == 0`` means no pose path exists (``reason`` says why).
+    Parameters
+    ----------
+    scenario : Scenario
+    traj : JointTrajectory
+
+    Returns
+    -------
+    PathStats
+        ``verified`` and ``reason`` say whether the samples were certified;
+        ``samples == 0`` means no pose path exists (``reason`` says why).
     """
     check = dense_check(scenario, traj)
     if not len(check.times):
@@ -371,11 +405,26 @@ def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
 
 def verify(scenario: Scenario, traj: JointTrajectory
            ) -> tuple[bool, str, Verification, PathStats]:
-    """Certify a trajectory with the exact FK; returns (ok, reason, verification, stats).
+    """Certify a trajectory with the exact FK.
 
-    ``verification`` holds every check's outcome; ``stats`` the clearances, KCI
-    and lengths on the certified samples (``samples == 0`` if the pose path does
-    not exist).
+    Parameters
+    ----------
+    scenario : Scenario
+        The balls, the KCI bound and the start pose (the assembly mode).
+    traj : JointTrajectory
+        The trajectory to certify.
+
+    Returns
+    -------
+    ok : bool
+        Every check passed.
+    reason : str
+        What failed ('' if ok).
+    verification : Verification
+        Every check's outcome.
+    stats : PathStats
+        The clearances, KCI and lengths on the certified samples
+        (``samples == 0`` if the pose path does not exist).
     """
     o = scenario.options
     check = dense_check(scenario, traj)

@@ -51,7 +51,23 @@ def _figure(rows: int, cols: int, size: tuple[float, float]) -> Figure:
 
 def save_figure(fig: Figure, stem: str | os.PathLike[str],
                 formats: Iterable[str] = ("png", "svg"), dpi: int = 130) -> list[Path]:
-    """Write ``fig`` to ``stem.png`` / ``stem.svg`` atomically; returns the paths."""
+    """Write ``fig`` to ``stem.png`` / ``stem.svg`` atomically.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    stem : str or path-like
+        The files' path without the suffix.
+    formats : iterable of str
+        Matplotlib formats, each one file.
+    dpi : int
+        Resolution of raster formats.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     out = []
     for fmt in formats:
         buf = io.BytesIO()
@@ -67,8 +83,15 @@ def plot_avoidance_term(which: str = "both", samples: int = 1001) -> Figure:
     Parameters
     ----------
     which : {"fig8", "fig9", "both"}
+        Which of the paper's figures.
     samples : int
         Points on tau* in [0, 1].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not managed by pyplot (safe in threads and servers); save it with
+        :func:`save_figure`.
     """
     panels = {"fig8": (0, 1), "fig9": (2, 3), "both": (0, 1, 2, 3)}[which]
     names = ["displacement S*", "velocity dS*/dtau*", "acceleration d2S*/dtau*2",
@@ -87,7 +110,23 @@ def plot_avoidance_term(which: str = "both", samples: int = 1001) -> Figure:
 
 def plot_joint_trajectory(traj: JointTrajectory, rate_hz: float = 500.0,
                           title: str | None = None) -> Figure:
-    """Joint position, velocity, acceleration and jerk over time; detour windows shaded."""
+    """Joint position, velocity, acceleration and jerk over time; detour windows shaded.
+
+    Parameters
+    ----------
+    traj : JointTrajectory
+        The motion.
+    rate_hz : float
+        Samples per second of the curves.
+    title : str, optional
+        The figure's title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not managed by pyplot (safe in threads and servers); save it with
+        :func:`save_figure`.
+    """
     s = traj.sample(rate_hz)
     fig = _figure(4, 1, (8.0, 8.5))
     labels = [("position", "rad"), ("velocity", "rad/s"), ("acceleration", "rad/s^2"),
@@ -174,8 +213,18 @@ def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None =
                  ) -> Figure:
     """The paper's Fig. 12: original and planned paths in Euler space, with all balls.
 
-    ``paths``: the planned and base paths' samples (default:
-    :func:`~spmkit.planner.result.report_paths`).
+    Parameters
+    ----------
+    result : PlanResult
+        The plan.
+    paths : (PathStats, PathStats), optional
+        The planned and base paths' samples (default:
+        :func:`~spmkit.planner.result.report_paths`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not managed by pyplot; save it with :func:`save_figure`.
     """
     from ..planner.result import report_paths, via_points
 
@@ -217,8 +266,18 @@ MAX_BALL_CURVES = 12  #: plot_kci draws the clearance of at most this many (the 
 def plot_kci(result: PlanResult, paths: tuple[PathStats, PathStats] | None = None) -> Figure:
     """KCI and clearance along the straight and the planned paths.
 
-    ``paths``: the planned and base paths' samples (default:
-    :func:`~spmkit.planner.result.report_paths`).
+    Parameters
+    ----------
+    result : PlanResult
+        The plan.
+    paths : (PathStats, PathStats), optional
+        The planned and base paths' samples (default:
+        :func:`~spmkit.planner.result.report_paths`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not managed by pyplot; save it with :func:`save_figure`.
     """
     from ..planner.result import report_paths
 
@@ -262,7 +321,21 @@ def plot_kci(result: PlanResult, paths: tuple[PathStats, PathStats] | None = Non
 
 
 def plot_detour_geometry(result: PlanResult, index: int = 0) -> Figure:
-    """The paper's Fig. 10: one detour in joint space, with the plane P of Eq. (14)."""
+    """The paper's Fig. 10: one detour in joint space, with the plane P of Eq. (14).
+
+    Parameters
+    ----------
+    result : PlanResult
+        A plan with at least ``index + 1`` detours.
+    index : int
+        Which detour.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not managed by pyplot (safe in threads and servers); save it with
+        :func:`save_figure`.
+    """
     traj = result.trajectory
     d = traj.detours[index]
     t = np.linspace(d.start_time, d.end_time, 200)
@@ -305,6 +378,19 @@ def plot_singular_set(limit: float = np.pi, samples: int = 200) -> Figure:
     It is the six curves v_i = +-u_i; in Euler coordinates: {cos(phi) = 0,
     sin(psi) = 0} and {sin(phi) = 0, cos(psi) = 0} (lines along theta), and the
     planes cos(theta) = 0 (where the ZYX chart itself degenerates).
+
+    Parameters
+    ----------
+    limit : float
+        Half-width (rad) of the Euler box drawn.
+    samples : int
+        Points along each curve.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not managed by pyplot (safe in threads and servers); save it with
+        :func:`save_figure`.
     """
     fig = _figure(1, 1, (7.0, 6.0))
     fig.clf()
@@ -334,7 +420,24 @@ def plot_singular_set(limit: float = np.pi, samples: int = 200) -> Figure:
 # ---------------------------------------------------------------- neural figures
 def plot_neural_comparison(model: NeuralFK, n: int = 300, seed: int = 1,
                            working_mode: int = 0) -> list[Figure]:
-    """The paper's Figs. 3, 4 and 5: exact vs network poses in 3D, (phi, theta), (phi, psi)."""
+    """The paper's Figs. 3, 4 and 5: exact vs network poses in 3D, (phi, theta), (phi, psi).
+
+    Parameters
+    ----------
+    model : NeuralFK
+        The networks compared with the exact FK.
+    n : int
+        Random poses of the model's workspace.
+    seed : int
+        Seed of the poses.
+    working_mode : int
+        The working mode compared.
+
+    Returns
+    -------
+    list of matplotlib.figure.Figure
+        Figs. 3, 4 and 5.
+    """
     rng = np.random.default_rng(seed)
     exact = model.workspace.sample(n, rng)
     net = model.predict(model.robot.ik(exact, working_mode), working_mode)
@@ -364,7 +467,19 @@ def plot_neural_comparison(model: NeuralFK, n: int = 300, seed: int = 1,
 
 
 def plot_training_performance(model: NeuralFK) -> Figure:
-    """The paper's Fig. 6: training and test MSE per epoch (from the model's metadata)."""
+    """The paper's Fig. 6: training and test MSE per epoch (from the model's metadata).
+
+    Parameters
+    ----------
+    model : NeuralFK
+        A model whose metadata holds its training history.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not managed by pyplot (safe in threads and servers); save it with
+        :func:`save_figure`.
+    """
     hist = model.metadata["history"]["0"]
     fig = _figure(1, 1, (6.5, 4.5))
     ax = fig.axes[0]

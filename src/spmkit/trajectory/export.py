@@ -42,7 +42,17 @@ def csv_header(joint_names: Sequence[str] = JOINT_NAMES) -> list[str]:
 
 def write_csv(sample: TrajectorySample, path: PathLike,
               joint_names: Sequence[str] = JOINT_NAMES) -> None:
-    """One row per sample: time, then positions, velocities, accelerations, jerks of each joint."""
+    """One row per sample: time, then positions, velocities, accelerations, jerks of each joint.
+
+    Parameters
+    ----------
+    sample : TrajectorySample
+        From :meth:`JointTrajectory.sample` (s, rad, rad/s, rad/s^2, rad/s^3).
+    path : str or path-like
+        The CSV file (written atomically).
+    joint_names : sequence of str
+        The joints' names in the header (:func:`csv_header`).
+    """
     data = np.column_stack([sample.time] + [getattr(sample, f) for f, _ in _FIELDS])
 
     def write(f: IO[str]) -> None:
@@ -55,7 +65,17 @@ def write_csv(sample: TrajectorySample, path: PathLike,
 
 def write_npz(sample: TrajectorySample, path: PathLike, metadata: dict[str, Any] | None = None,
               ) -> None:
-    """Arrays ``time, position, velocity, acceleration, jerk`` plus ``metadata`` as JSON text."""
+    """Arrays ``time, position, velocity, acceleration, jerk`` plus ``metadata`` as JSON text.
+
+    Parameters
+    ----------
+    sample : TrajectorySample
+        From :meth:`JointTrajectory.sample` (s, rad, rad/s, rad/s^2, rad/s^3).
+    path : str or path-like
+        The NPZ file (written atomically).
+    metadata : dict, optional
+        JSON-serialisable (robot geometry, working mode, conventions, version).
+    """
     arrays = {f: getattr(sample, f) for f in ("time", "position", "velocity", "acceleration",
                                              "jerk")}
     meta = json.dumps(metadata or {})
@@ -63,7 +83,18 @@ def write_npz(sample: TrajectorySample, path: PathLike, metadata: dict[str, Any]
 
 
 def read_npz(path: PathLike) -> tuple[TrajectorySample, dict[str, Any]]:
-    """Inverse of :func:`write_npz`."""
+    """Inverse of :func:`write_npz`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        An NPZ file of :func:`write_npz`.
+
+    Returns
+    -------
+    sample : TrajectorySample
+    metadata : dict
+    """
     with np.load(path, allow_pickle=False) as z:
         sample = TrajectorySample(*(z[f] for f in ("time", "position", "velocity",
                                                    "acceleration", "jerk")))
@@ -72,7 +103,17 @@ def read_npz(path: PathLike) -> tuple[TrajectorySample, dict[str, Any]]:
 
 def write_json(sample: TrajectorySample, path: PathLike,
                metadata: dict[str, Any] | None = None) -> None:
-    """``{"metadata": ..., "units": ..., "time": [...], "position": [[...], ...], ...}``."""
+    """``{"metadata": ..., "units": ..., "time": [...], "position": [[...], ...], ...}``.
+
+    Parameters
+    ----------
+    sample : TrajectorySample
+        From :meth:`JointTrajectory.sample` (s, rad, rad/s, rad/s^2, rad/s^3).
+    path : str or path-like
+        The JSON file (written atomically).
+    metadata : dict, optional
+        JSON-serialisable run metadata.
+    """
     doc = {"metadata": metadata or {}, "units": {"time": "s", **dict(_FIELDS)},
            "time": sample.time.tolist()}
     doc.update({f: getattr(sample, f).tolist() for f, _ in _FIELDS})
@@ -82,7 +123,23 @@ def write_json(sample: TrajectorySample, path: PathLike,
 def ros_joint_trajectory(sample: TrajectorySample,
                          joint_names: Sequence[str] = JOINT_NAMES,
                          frame_id: str = "base") -> dict[str, Any]:
-    """A dict shaped like ``trajectory_msgs/msg/JointTrajectory`` (times from the first sample)."""
+    """A dict shaped like ``trajectory_msgs/msg/JointTrajectory`` (times from the first sample).
+
+    Parameters
+    ----------
+    sample : TrajectorySample
+        From :meth:`JointTrajectory.sample` (s, rad, rad/s, rad/s^2, rad/s^3).
+    joint_names : sequence of str
+        The message's ``joint_names``.
+    frame_id : str
+        The header's frame.
+
+    Returns
+    -------
+    dict
+        ``header``, ``joint_names`` and ``points`` (positions, velocities,
+        accelerations, ``time_from_start`` as ``sec``/``nanosec``).
+    """
     rel = sample.time - sample.time[0]
     sec = np.floor(rel).astype(np.int64)
     nanosec = np.minimum(np.round((rel - sec) * 1e9).astype(np.int64), 999_999_999)
@@ -99,8 +156,21 @@ def ros_joint_trajectory(sample: TrajectorySample,
 def write_ros_yaml(sample: TrajectorySample, path: PathLike,
                    joint_names: Sequence[str] = JOINT_NAMES,
                    comments: Sequence[str] = ()) -> None:
-    """The :func:`ros_joint_trajectory` dict as YAML, after ``comments`` as ``#`` lines
-    (the message has no field for them: e.g. the via poses)."""
+    """The :func:`ros_joint_trajectory` dict as YAML, after ``comments`` as ``#`` lines.
+
+    The message has no field for comments: the via poses go there.
+
+    Parameters
+    ----------
+    sample : TrajectorySample
+        From :meth:`JointTrajectory.sample` (s, rad, rad/s, rad/s^2, rad/s^3).
+    path : str or path-like
+        The YAML file (written atomically).
+    joint_names : sequence of str
+        The message's ``joint_names``.
+    comments : sequence of str
+        Lines written first, each as one ``#`` line.
+    """
     msg = ros_joint_trajectory(sample, joint_names)
 
     def write(f: IO[str]) -> None:
