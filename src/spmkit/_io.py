@@ -97,7 +97,7 @@ class _HeldSignals:
 
 
 def _foreign_entry(folder: Path) -> str | None:
-    """Why ``folder`` is not one spmkit may replace, or None if it may.
+    """Why ``folder`` (absent, or a folder) is not one spmkit may replace, or None if it may.
 
     It may if it is absent, empty, or holds a complete spmkit ``manifest.json``
     that lists every file in it (a file added since, or any other
@@ -105,8 +105,6 @@ def _foreign_entry(folder: Path) -> str | None:
     """
     if not folder.exists():
         return None
-    if not folder.is_dir():
-        return "exists and is not a folder"
     present = {p.relative_to(folder).as_posix() for p in folder.rglob("*")
                if p.is_file() or p.is_symlink()}
     if not present and not any(folder.iterdir()):
@@ -137,9 +135,7 @@ def check_output_folder(folder: str | os.PathLike[str]) -> Path:
     """
     from .errors import OutputError
 
-    if str(folder).strip() == "":
-        raise OutputError("the output folder name is empty")
-    out = Path(folder)
+    out = check_batch_folder(folder)
     why = _foreign_entry(out)
     if why is not None:
         raise OutputError(f"{out}: {why}; choose another output folder or empty it")
@@ -149,7 +145,11 @@ def check_output_folder(folder: str | os.PathLike[str]) -> Path:
 
 
 def check_batch_folder(folder: str | os.PathLike[str]) -> Path:
-    """The folder a batch writes its scenarios' folders into (never replaced itself)."""
+    """A folder to write into, absent or a folder; returns it as a Path.
+
+    A batch writes its scenarios' folders into it and never replaces it
+    itself; :func:`check_output_folder` adds what a folder replaced whole needs.
+    """
     from .errors import OutputError
 
     if str(folder).strip() == "":

@@ -49,6 +49,7 @@ GEOMETRY_KEYS = ("alpha1", "alpha2", "beta", "gamma")
 MAX_GEOMETRIES = 1_000_000  #: a sweep of more geometries is refused at once
 MAX_MAP_POINTS = 201  #: grid points per Euler axis of a workspace map
 MAX_PAIRS = 10_000
+MAX_SAMPLES = 1_000_000  #: uniform rotations per geometry of a sweep, at most
 
 
 def _haar_weights(theta: Array) -> Array:
@@ -131,10 +132,7 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
     -------
     WorkspaceMap
     """
-    if isinstance(points, bool) or not isinstance(points, int | np.integer) or not (
-            3 <= points <= MAX_MAP_POINTS):
-        raise InvalidInputError(f"points must be an integer in [3, {MAX_MAP_POINTS}], "
-                                f"got {points!r}")
+    points = _integer("points", points, 3, MAX_MAP_POINTS)
     mode = _mode(robot, working_mode)
     ang = np.linspace(-np.pi, np.pi, points, endpoint=False)
     edges = np.linspace(-np.pi / 2, np.pi / 2, points + 1)
@@ -153,17 +151,17 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
     return WorkspaceMap(ang, pitch, ang, reachable, kci, distance, mode, robot.metadata())
 
 
-def _check_seed(seed: int) -> None:
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise InvalidInputError(f"seed must be a non-negative integer, got {seed!r}")
+def _integer(name: str, value: Any, lo: int, hi: int | None = None) -> int:
+    """``value`` as an int in ``[lo, hi]`` (no upper bound if ``hi`` is None), else an error."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo or (
+            hi is not None and value > hi):
+        bound = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
+        raise InvalidInputError(f"{name} must be an integer {bound}, got {value!r}")
+    return int(value)
 
 
 def _mode(robot: SphericalManipulator, working_mode: int) -> int:
-    if isinstance(working_mode, bool) or not isinstance(working_mode, int | np.integer) or not (
-            0 <= working_mode < robot.n_working_modes):
-        raise InvalidInputError(f"working_mode must be an integer in [0, "
-                                f"{robot.n_working_modes - 1}], got {working_mode!r}")
-    return int(working_mode)
+    return _integer("working_mode", working_mode, 0, robot.n_working_modes - 1)
 
 
 def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int = 40, *,
@@ -203,13 +201,11 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
     from .neural.dataset import default_workspace
     from .planner import PlannerOptions, Scenario, plan
 
-    if isinstance(pairs, bool) or not isinstance(pairs, int | np.integer) or not (
-            0 <= pairs <= MAX_PAIRS):
-        raise InvalidInputError(f"pairs must be an integer in [0, {MAX_PAIRS}], got {pairs!r}")
+    pairs = _integer("pairs", pairs, 0, MAX_PAIRS)
     if not (isinstance(min_kci, int | float) and 0 < min_kci < 1):
         raise InvalidInputError(f"min_kci must lie in (0, 1), got {min_kci!r}")
     mode = _mode(robot, working_mode)
-    _check_seed(seed)
+    seed = _integer("seed", seed, 0)
     box = default_workspace(robot, (mode,))
     rng = np.random.default_rng(seed)
     poses = np.empty((0, 3))
@@ -403,20 +399,15 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
     if len(g) > MAX_GEOMETRIES:
         raise InvalidInputError(f"the sweep has {len(g)} geometries, more than "
                                 f"{MAX_GEOMETRIES}")
-    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or not (
-            16 <= samples <= 1_000_000):
-        raise InvalidInputError(f"samples must be an integer in [16, 1e6], got {samples!r}")
+    samples = _integer("samples", samples, 16, MAX_SAMPLES)
     if not (isinstance(kci_threshold, int | float) and 0 <= kci_threshold < 1):
         raise InvalidInputError(f"kci_threshold must lie in [0, 1), got {kci_threshold!r}")
-    if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 1:
-        raise InvalidInputError(f"chunk must be a positive integer, got {chunk!r}")
-    if not (isinstance(working_mode, int | np.integer) and 0 <= working_mode < 8):
-        raise InvalidInputError(f"working_mode must be an integer in [0, 7], got "
-                                f"{working_mode!r}")
-    _check_seed(seed)
+    chunk = _integer("chunk", chunk, 1)
+    working_mode = _integer("working_mode", working_mode, 0, 7)  # every symmetric SPM: 8
+    seed = _integer("seed", seed, 0)
     t0 = time.perf_counter()
     pieces = [g[i:i + chunk] for i in range(0, len(g), chunk)]
-    args = (int(working_mode), int(samples), float(kci_threshold), int(seed))
+    args = (working_mode, samples, float(kci_threshold), seed)
     results: list[Array | None] = [None] * len(pieces)
     if client is not None:
         import uuid
@@ -456,8 +447,8 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
             if progress is not None:
                 progress(len(pieces[k]))
     out = np.concatenate([r for r in results if r is not None])
-    return SweepResult(g, out[:, 0] == 1.0, out[:, 1], out[:, 2], out[:, 3], int(samples),
-                       int(working_mode), float(kci_threshold), int(seed),
+    return SweepResult(g, out[:, 0] == 1.0, out[:, 1], out[:, 2], out[:, 3], samples,
+                       working_mode, float(kci_threshold), seed,
                        time.perf_counter() - t0)
 
 

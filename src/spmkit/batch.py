@@ -60,14 +60,15 @@ def plan_remote(path: str, scenario: Any, fk: str | None, figures: bool
     user mistake is returned as an error row (no retry: it would fail again).
     """
     from .planner import plan
+    from .planner.scenario import EXPORT_RATE
     from .report.outputs import _write_all
 
     tmp = Path(tempfile.mkdtemp(prefix="spmkit-task-"))
     try:
         try:
             result = plan(scenario, fk=fk)
-            _write_all(result, tmp, rate=max(scenario.options.rate, 100.0), figures=figures,
-                       viewer=True)
+            _write_all(result, tmp, rate=max(scenario.options.rate, EXPORT_RATE),
+                       figures=figures, viewer=True)
         except (SpmkitError, OSError) as exc:
             return error_row(Path(path), Path(""), exc), {}
         files = {p.relative_to(tmp).as_posix(): p.read_bytes()

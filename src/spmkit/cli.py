@@ -23,7 +23,7 @@ import numpy as np
 
 from ._version import __version__
 from .errors import PlanningError, SpmkitError
-from .planner.scenario import CHOICES
+from .planner.scenario import CHOICES, EXPORT_RATE
 
 __all__ = ["EXIT_INFEASIBLE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_TERMINATED", "EXIT_USAGE",
            "UsageError", "build_parser", "main", "plan_file"]
@@ -280,7 +280,8 @@ def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
 
     scenario = _load_scenario(path, rate)
     result = plan(scenario, fk=fk)
-    write_plan_outputs(result, out_dir, rate=max(scenario.options.rate, 100.0), figures=figures)
+    write_plan_outputs(result, out_dir, rate=max(scenario.options.rate, EXPORT_RATE),
+                       figures=figures)
     return result_row(path, out_dir, result)
 
 
@@ -383,10 +384,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
         from .batch import connect, plan_on_dask
 
         client = connect(args.scheduler)  # no cluster: one line and exit 2, before any work
-        with _progress(args, len(todo)) as bar:
-            done = plan_on_dask(todo, args.scheduler, fk=args.fk, figures=figures,
-                                on_done=lambda row: bar.update(), client=client)
-        client.close()
+        try:
+            with _progress(args, len(todo)) as bar:
+                done = plan_on_dask(todo, args.scheduler, fk=args.fk, figures=figures,
+                                    on_done=lambda row: bar.update(), client=client)
+        finally:
+            client.close()
     elif len(paths) == 1:
         done = [plan_file(paths[0], out, args.fk, args.rate, figures)]
     else:
@@ -495,8 +498,8 @@ def cmd_atlas(args: argparse.Namespace) -> int:
         raise UsageError(f"--pairs must lie in [0, {atlas.MAX_PAIRS}]")
     if not 0 < args.min_kci < 1:
         raise UsageError("--min-kci must lie in (0, 1)")
-    if not 16 <= args.samples <= 1_000_000:
-        raise UsageError("--samples must lie in [16, 1000000]")
+    if not 16 <= args.samples <= atlas.MAX_SAMPLES:
+        raise UsageError(f"--samples must lie in [16, {atlas.MAX_SAMPLES}]")
     if not 0 <= args.kci_threshold < 1:
         raise UsageError("--kci-threshold must lie in [0, 1)")
     client = None
@@ -552,10 +555,10 @@ def cmd_atlas(args: argparse.Namespace) -> int:
                                     "kci_threshold": args.kci_threshold,
                                     "scheduler": args.scheduler,
                                     "wall_time_s": sweep.wall_time_s}
+                table = sweep.rows()
                 if sweep.valid.any():
                     best = int(np.nanargmax(np.where(sweep.valid, sweep.gci, np.nan)))
-                    summary["sweep"]["best_gci"] = sweep.rows()[best]
-                table = sweep.rows()
+                    summary["sweep"]["best_gci"] = table[best]
                 head = list(table[0])
                 lines = [",".join(head)] + [",".join(
                     f"{r[k]:.10g}" if isinstance(r[k], float) else str(int(r[k]))

@@ -8,6 +8,7 @@ fails it is reported with ``success=False``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -122,6 +123,11 @@ class PlanResult:
     verification: Verification | None = None
     stats: PathStats = field(default_factory=lambda: PathStats(samples=0))
     baseline: PathStats = field(default_factory=lambda: PathStats(samples=0))
+
+    @cached_property
+    def via(self) -> dict[str, Any]:
+        """The planned trajectory's via points (:func:`via_points`), computed once."""
+        return via_points(self.scenario, self.trajectory)
 
     def raise_for_failure(self) -> PlanResult:
         """Return ``self``, or raise :class:`~spmkit.errors.PlanningError` with the reason."""

@@ -226,7 +226,7 @@ def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None =
     matplotlib.figure.Figure
         Not managed by pyplot; save it with :func:`save_figure`.
     """
-    from ..planner.result import report_paths, via_points
+    from ..planner.result import report_paths
 
     s = result.scenario
     fig = _figure(1, 1, (7.5, 6.5))
@@ -239,7 +239,7 @@ def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None =
     ax.plot(*new.T, color="tab:blue", lw=2, label="planned path")
     ax.scatter(*new[0], color="k", marker="o", label="start")
     ax.scatter(*new[-1], color="k", marker="^", label="goal")
-    via = np.asarray(via_points(s, result.trajectory)["poses"]).reshape(-1, 3)
+    via = np.asarray(result.via["poses"]).reshape(-1, 3)
     if len(via):
         ax.scatter(*via.T, color="tab:green", marker="D", s=30, label="via poses")
     for b in s.obstacles:

@@ -16,10 +16,8 @@ __all__ = ["plan_document", "write_plan_outputs"]
 
 def plan_document(result: PlanResult) -> dict[str, Any]:
     """``plan.json``: every diagnostic of the result plus the metadata of the run."""
-    from ..planner.result import via_points
-
     doc = result.to_dict()
-    doc["via"] = via_points(result.scenario, result.trajectory)
+    doc["via"] = result.via
     doc["metadata"] = {"spmkit_version": __version__, "robot": result.scenario.robot.metadata(),
                        "working_mode": result.scenario.working_mode,
                        "convention": "joint angles [theta1..3] rad; poses ZYX Euler "

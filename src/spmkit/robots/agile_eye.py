@@ -347,6 +347,11 @@ class AgileEye(SphericalManipulator):
 
     # ----------------------------------------------------------- leg vectors
     @property
+    def link_arcs(self) -> tuple[float, float]:
+        """``(alpha1, alpha2) = (pi/2, pi/2)``: the Agile Eye's orthogonal joint axes."""
+        return (np.pi / 2, np.pi / 2)
+
+    @property
     def base_axes_array(self) -> Array:
         """Base joint axes u (3, 3), row i = leg i+1: ``e1, e2, e3``."""
         return np.eye(3)

@@ -214,9 +214,9 @@ class SphericalManipulator(ABC):
         return np.where(ok, kci_of_matrix(a, "2", method), 0.0)
 
     @property
+    @abstractmethod
     def link_arcs(self) -> tuple[float, float]:
         """``(alpha1, alpha2)``: arcs (rad) of the proximal and distal links."""
-        return (np.pi / 2, np.pi / 2)
 
     def distance_to_singularity(self, euler: ArrayLike, *, degrees: bool = False) -> Array:
         """Angular distance from the pose to the legs' singular set.

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from ...planner.measures import PathStats
-from ...planner.result import KCI_DEFINITION, PlanResult, report_paths, via_points
+from ...planner.result import KCI_DEFINITION, PlanResult, report_paths
 from ...rotations import euler_to_matrix
 from ..html import script_json
 
@@ -69,7 +69,7 @@ def viewer_data(result: PlanResult,
     s = result.scenario
     st, base = paths if paths is not None else report_paths(result)
     u, v, w = s.robot.leg_vectors(st.poses, s.working_mode)
-    via = via_points(s, result.trajectory)
+    via = result.via
     r5 = lambda a: np.round(np.asarray(a, dtype=np.float64), 5).tolist()  # noqa: E731
     balls = []
     if s.balls:
