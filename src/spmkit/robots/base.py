@@ -11,13 +11,10 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import as_vectors, as_working_mode, check_on_invalid, fail_or_nan
 from ..errors import AssemblyModeJumpError, InvalidInputError, UnreachablePoseError
 from ..rotations import (
-    cross_components,
     euler_to_matrix,
     euler_to_quaternion,
     matrix_geodesic_distance,
     matrix_to_euler,
-    quaternion_matrix_components,
-    rotvec_compose_components,
 )
 from ..singularities import (
     KCIMatrix,
@@ -29,6 +26,7 @@ from ..singularities import (
     normalized_determinants,
     singularity_type_from_jacobians,
 )
+from ._closure import newton_closure
 
 __all__ = ["PATH_STRIDE", "SphericalManipulator"]
 
@@ -68,8 +66,21 @@ class SphericalManipulator(ABC):
     def _platform_from_matrix(self, rot: Array) -> Array:
         """Platform axes v (..., 3, 3) of platform rotation matrices (..., 3, 3)."""
 
-    #: cos(alpha2): the closure w_i . v_i = cos(alpha2) (0 for the Agile Eye).
-    closure_value: float = 0.0
+    @property
+    def closure_values(self) -> Array:
+        """``cos(alpha2_i)`` (3,): the closure ``w_i . v_i = cos(alpha2_i)`` (0 for the Agile
+        Eye)."""
+        return np.cos(self.arcs[:, 1])
+
+    @property
+    def arcs(self) -> Array:
+        """``(alpha1_i, alpha2_i)`` of every leg (3, 2), rad."""
+        return np.tile(np.asarray(self.link_arcs, dtype=np.float64), (3, 1))
+
+    @property
+    def joint_directions(self) -> Array:
+        """Encoder directions (3,): +1 or -1 per joint (the joint value's sense about u_i)."""
+        return np.ones(3)
 
     @property
     @abstractmethod
@@ -135,8 +146,10 @@ class SphericalManipulator(ABC):
         J, K : ndarray, each shape (..., 3, 3)
             Row i of J is ``(w_i x v_i)^T``; K is diagonal, ``K_ii = (u_i x w_i) . v_i``.
         """
-        return jacobians_from_legs(*self.leg_vectors(euler, working_mode, degrees=degrees,
+        j, k = jacobians_from_legs(*self.leg_vectors(euler, working_mode, degrees=degrees,
                                                      on_invalid=on_invalid))
+        d = self.joint_directions
+        return j, (k if np.all(d == 1) else k * d)
 
     def kci(
         self,
@@ -229,8 +242,8 @@ class SphericalManipulator(ABC):
         platform rotation by an angle ``a`` moves ``v_i`` by at most ``a`` (and
         the rotation about ``u_i x v_i`` moves it by exactly ``a``), so the
         geodesic distance in SO(3) from the pose to that
-        set is ``min_i min(delta_i - |alpha1 - alpha2|, s - delta_i)``; it does
-        not depend on the working mode.
+        set is ``min_i min(delta_i - |alpha1 - alpha2|, s - delta_i)`` (with every
+        leg's own arcs); it does not depend on the working mode.
 
         This is the boundary of every working mode's workspace.  The *parallel*
         (type II) singularities inside it, where ``det J = 0``, depend on the
@@ -255,10 +268,10 @@ class SphericalManipulator(ABC):
         u = self.base_axes_array
         cross = np.linalg.norm(np.cross(u, v), axis=-1)
         delta = np.arctan2(cross, np.einsum("...ij,ij->...i", v, u))
-        a1, a2 = self.link_arcs
+        a1, a2 = self.arcs[:, 0], self.arcs[:, 1]
         # the stretched leg: u_i and v_i at a1 + a2, or at 2 pi - a1 - a2 the other way round
-        stretched = min(a1 + a2, 2.0 * np.pi - a1 - a2)
-        return np.min(np.minimum(delta - abs(a1 - a2), stretched - delta), axis=-1)
+        stretched = np.minimum(a1 + a2, 2.0 * np.pi - a1 - a2)
+        return np.min(np.minimum(delta - np.abs(a1 - a2), stretched - delta), axis=-1)
 
     def determinants(
         self, euler: ArrayLike, working_mode: ArrayLike = 0, *, degrees: bool = False
@@ -352,24 +365,30 @@ class SphericalManipulator(ABC):
         ref0 = euler_to_matrix(start.reshape(-1, 3))  # (P, 3, 3)
         prev = ref0
         q = euler_to_quaternion(start.reshape(-1, 3))
-        # 1. continuation, sequential, on every PATH_STRIDE-th sample (and the last)
+        # 1. continuation, sequential, on every PATH_STRIDE-th sample (and the last); the
+        # sign of det J is fixed along a path that crosses no parallel singularity, so a
+        # sample whose sign differs from the first one's has switched to another branch
         coarse = np.unique(np.r_[np.arange(0, n, PATH_STRIDE), n - 1])
         c_quat = np.empty((len(flat), len(coarse), 4))
         c_good = np.zeros((len(flat), len(coarse)), dtype=bool)
+        sign = None
         for i, k in enumerate(coarse):
             rot, err, det, k_rel, qk = self._newton_closure(w[:, k], q, 12, 1e-13)
+            if sign is None:
+                sign = np.sign(det)
             ok = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
-                  & (matrix_geodesic_distance(prev, rot) <= max_step * (
-                      1 if i == 0 else max(1, k - coarse[i - 1]))))
+                  & (np.sign(det) == sign) & (matrix_geodesic_distance(prev, rot) <= max_step))
             c_quat[:, i], c_good[:, i] = qk, ok
             prev = np.where(ok[:, None, None], rot, prev)
             q = np.where(ok[:, None], qk, q)
         # 2. every sample at once, Newton from the tracked pose of the coarse sample
-        # before it; then each must stay within max_step of its neighbours
+        # before it; then each must stay within max_step of its neighbours, on the branch
+        # (the sign of det J) of the first sample
         left = np.searchsorted(coarse, np.arange(n), side="right") - 1
         guess = c_quat[:, left]
         rots, err, det, k_rel, _ = self._newton_closure(w, guess, 12, 1e-13)
-        good = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6) & c_good[:, left])
+        good = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6) & c_good[:, left]
+                & (np.sign(det) == sign[:, None]))
         jump = np.zeros_like(good)
         jump[:, 0] = matrix_geodesic_distance(ref0, rots[:, 0]) > max_step
         if n > 1:
@@ -467,59 +486,16 @@ class SphericalManipulator(ABC):
         return matrix_to_euler(rot), converged
 
     def _newton_closure(self, w: Array, q: Array, iterations: int,
-                        tol: float) -> tuple[Array, Array, Array, Array]:
-        """Damped Newton steps on ``w_i . v_i(R) = cos(alpha2)`` from quaternions q (..., 4).
+                        tol: float) -> tuple[Array, Array, Array, Array, Array]:
+        """Damped Newton steps on ``w_i . v_i(R) = cos(alpha2_i)`` from quaternions q (..., 4).
 
         ``w`` (..., 3, 3) are the intermediate axes. Returns the rotations (..., 3, 3),
         the largest closure residual, det of the Newton matrix and the smallest
         ``|K_ii| / |w_i x v_i|`` (0 for a folded leg), each (...,), and the
-        rotations' quaternions (..., 4) (x, y, z, w).
-
-        Written on separate contiguous component arrays (x, y, z, w of q; the
-        entries of R, w_i, v_i): 2-3x faster than strided (..., 3) arrays.
+        rotations' quaternions (..., 4) (x, y, z, w); see
+        :func:`spmkit.robots._closure.newton_closure`.
         """
-        shape = q.shape[:-1]
-        wc = [[np.ascontiguousarray(w[..., i, k]).ravel() for k in range(3)] for i in range(3)]
-        q = [np.ascontiguousarray(q[..., k]).ravel() for k in range(4)]
-        # v_i(R) = R p_i is linear in R: p_i are the platform axes in the platform frame
-        p_axes = self._platform_from_matrix(np.eye(3))
-        for step in range(max(1, int(iterations)) + 1):
-            rm = quaternion_matrix_components(*q)
-            v = [[_dot_constant([rm[r][k] for k in range(3)], p_axes[i]) for r in range(3)]
-                 for i in range(3)]
-            res = [wc[i][0] * v[i][0] + wc[i][1] * v[i][1] + wc[i][2] * v[i][2]
-                   - self.closure_value for i in range(3)]
-            jac = [cross_components(wc[i], v[i]) for i in range(3)]
-            bc = cross_components(jac[1], jac[2])
-            det = jac[0][0] * bc[0] + jac[0][1] * bc[1] + jac[0][2] * bc[2]
-            err = np.maximum(np.maximum(np.abs(res[0]), np.abs(res[1])), np.abs(res[2]))
-            if step == iterations or np.max(err, initial=0.0) <= tol:
-                break  # res, jac and det describe the returned rotation
-            ca, ab = cross_components(jac[2], jac[0]), cross_components(jac[0], jac[1])
-            ok = np.abs(det) > 1e-10  # no step where J is (nearly) singular
-            inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-            d = [(bc[k] * res[0] + ca[k] * res[1] + ab[k] * res[2]) * inv for k in range(3)]
-            # damped: a step is at most MAX_STEP rad, so a poor guess cannot overshoot
-            norm = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-            scale = np.minimum(1.0, _MAX_STEP / np.where(norm > 0, norm, 1.0))
-            q = rotvec_compose_components([c * scale for c in d], q)
-        rot = np.stack([np.stack(row, axis=-1) for row in rm], axis=-2).reshape(*shape, 3, 3)
-        u = self.base_axes_array
-        k_rel = np.full(err.shape, np.inf)
-        for i in range(3):
-            norm = np.sqrt(jac[i][0] ** 2 + jac[i][1] ** 2 + jac[i][2] ** 2)
-            k_i = np.abs(jac[i][0] * u[i, 0] + jac[i][1] * u[i, 1] + jac[i][2] * u[i, 2])
-            k_rel = np.minimum(k_rel, k_i / np.maximum(norm, 1e-300))
-        quat = np.stack(q, axis=-1).reshape(*shape, 4)
-        return rot, err.reshape(shape), det.reshape(shape), k_rel.reshape(shape), quat
-
-
-def _dot_constant(arrays: list[Array], coefficients: Array) -> Array:
-    """sum_k coefficients[k] * arrays[k], skipping zero coefficients (constant axes)."""
-    out = None
-    for a, c in zip(arrays, coefficients, strict=True):
-        if c == 0.0:
-            continue
-        term = a if c == 1.0 else c * a
-        out = term if out is None else out + term
-    return out if out is not None else np.zeros_like(arrays[0])
+        rot, err, det, k_rel, _, quat = newton_closure(
+            w, q, self._platform_from_matrix(np.eye(3)), self.closure_values, iterations, tol,
+            self.base_axes_array)
+        return rot, err, det, k_rel, quat
