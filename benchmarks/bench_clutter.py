@@ -29,7 +29,8 @@ import numpy as np
 from _common import print_table, verdict
 
 from spmkit import AgileEye, Scenario, plan
-from spmkit.planner.scenario import Ball, PlannerOptions, center_distances
+from spmkit.planner.metrics import center_distances
+from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.trajectory import JointTrajectory
 
 robot = AgileEye()

@@ -25,7 +25,8 @@ from _common import median_time, print_table, verdict
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.neural import Workspace
-from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
+from spmkit.planner.metrics import ball_distance
+from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.trajectory import JointTrajectory
 from spmkit.trajectory.profiles import normal_polynomial
 

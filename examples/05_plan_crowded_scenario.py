@@ -31,8 +31,9 @@ print(f"success: {result.success} | {result.wall_time:.2f} s | {result.backtrack
 for d in result.detours:
     print(f"window [{d.start_time:.2f}, {d.start_time + d.duration:.2f}] s  L = {d.amplitude:g}"
           f"  weights = {np.round(d.weights, 4).tolist()}  ({d.conflict})")
-for name, c in result.stats.clearance.items():
-    print(f"{name}: min clearance {c['min_clearance']:+.4f} rad at t = {c['t_min']:.2f} s")
+for c in result.stats.clearance:  # one row per ball, in the scenario's order
+    print(f"{c['name']} ({c['field']}): min clearance {c['min_clearance']:+.4f} rad at "
+          f"t = {c['t_min']:.2f} s")
 print("verified:", result.verification.passed, "| C3:", result.verification.c3_continuous)
 assert result.success and not greedy.success
 

@@ -118,7 +118,7 @@ def test_the_general_spm_scenario_file_plans_verified():
     assert res.success, res.reason
     assert len(res.trajectory.detours) == 3 and res.verification.passed
     assert res.stats.min_kci >= 0.3
-    assert all(c["min_clearance"] >= 0 for c in res.stats.clearance.values())
+    assert all(c["min_clearance"] >= 0 for c in res.stats.clearance)
     assert res.scenario.to_dict()["robot"] == {"model": "spm", "working_mode": 0,
                                                **{k: pytest.approx(np.deg2rad(v), abs=1e-12)
                                                   for k, v in zip(("alpha1", "alpha2", "beta",
@@ -147,7 +147,7 @@ def test_a_coaxial_turn_around_obstacles_plans_verified():
      "robot: robot model 'spm' needs gamma"),
     ('model = "spm"\nalpha1 = 1.0\nalpha2 = 1.4\nbeta = 0.0\ngamma = 0.5',
      "robot: geometry angles must lie in (0, pi)"),
-    ('model = "agile-eye"\nalpha1 = 1.0', "robot: robot model 'agile-eye' takes no 'alpha1'"),
+    ('model = "agile-eye"\nalpha1 = 1.0', "robot.alpha1: is not a key of robot model 'agile-eye'"),
     ('model = "spm"\nalpha1 = "x"\nalpha2 = 1.4\nbeta = 0.7\ngamma = 0.5',
      "robot.alpha1: must be a number, got 'x'"),
 ])

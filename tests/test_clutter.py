@@ -11,7 +11,8 @@ from spmkit import AgileEye, Scenario, plan
 from spmkit.planner import sqp
 from spmkit.planner.balls import DENSE_BALLS, BallIndex
 from spmkit.planner.conflicts import Conflict
-from spmkit.planner.scenario import Ball, PlannerOptions, center_distances
+from spmkit.planner.metrics import center_distances
+from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.planner.verification import verify
 from spmkit.trajectory import Detour, JointTrajectory
 
@@ -105,8 +106,8 @@ def test_far_balls_change_neither_the_plan_nor_its_verification():
         assert (da.start_time, da.duration, da.amplitude) == (db.start_time, db.duration,
                                                               db.amplitude)
         np.testing.assert_allclose(da.weights, db.weights, atol=1e-12)
-    for label in ("obstacle 1", "obstacle 2"):
-        assert a.stats.clearance[label] == b.stats.clearance[label]
+    for k in (0, 1):  # obstacle 1 and 2, the same in both (the far ones come after them)
+        assert a.stats.clearance[k] == b.stats.clearance[k]
     assert len(b.stats.clearance) == 402  # every ball is reported
 
 

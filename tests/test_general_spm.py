@@ -183,7 +183,7 @@ def test_the_count_says_which_solutions_it_counts():
 def test_the_registry_builds_every_model_and_refuses_mistakes():
     from spmkit import robots
 
-    assert set(robots.MODELS) == {"agile-eye", "spm"}
+    assert set(robots.MODELS) == {"agile-eye", "spm", "spm-axes"}
     assert robots.get("agile-eye") == AgileEye()
     spm = robots.get("spm", alpha1=60, alpha2=80, beta=40, gamma=50, degrees=True)
     assert spm == SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
@@ -191,6 +191,7 @@ def test_the_registry_builds_every_model_and_refuses_mistakes():
                                     ("agile-eye", {"alpha1": 1.0}, "takes no 'alpha1'"),
                                     ("spm", {"alpha1": 1.0}, "needs alpha2, beta, gamma"),
                                     ("spm", {"alpha1": 1, "alpha2": 1, "beta": 1, "gamma": 4},
-                                     "(0, pi)")):
+                                     "(0, pi)"),
+                                    ("spm-axes", {"base_axes": np.eye(3)}, "needs platform_axes")):
         with pytest.raises(InvalidInputError, match=re.escape(message)):
             robots.get(name, **geometry)

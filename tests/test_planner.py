@@ -9,7 +9,8 @@ from conftest import BASE_SCENARIO
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.errors import AssemblyModeJumpError, PlanningError, ScenarioError
-from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
+from spmkit.planner.metrics import ball_distance
+from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.planner.verification import verify
 from spmkit.trajectory import JointTrajectory
 

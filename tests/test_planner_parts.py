@@ -16,10 +16,12 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from spmkit import AgileEye, Scenario, plan
-from spmkit.planner import sqp
+from spmkit.planner import sqp, window
 from spmkit.planner import verification as ver
 from spmkit.planner.conflicts import PathEvaluator, find_conflicts
-from spmkit.planner.scenario import Ball, PlannerOptions, center_distances
+from spmkit.planner.constraints import PathConstraint
+from spmkit.planner.metrics import center_distances
+from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.rotations import wrap_angle
 from spmkit.trajectory import Detour, JointTrajectory
 
@@ -92,7 +94,7 @@ def test_sqp_improves_on_the_best_screened_deflection(monkeypatch):
         def __init__(self, x):
             self.x = np.asarray(x, float)
 
-    monkeypatch.setattr(sqp, "minimize", lambda fun, x0, **kw: Unmoved(x0))
+    monkeypatch.setattr(window, "minimize", lambda fun, x0, **kw: Unmoved(x0))
     _, grid_only = first_detour(s)
     assert with_sqp.detour.amplitude == grid_only.detour.amplitude
     assert with_sqp.length < grid_only.length * (1 - 1e-4)
@@ -105,7 +107,7 @@ def test_an_sqp_answer_off_the_plane_is_refused(monkeypatch):
         def __init__(self, x):
             self.x = np.asarray(x, float)
 
-    monkeypatch.setattr(sqp, "minimize", lambda fun, x0, **kw: Answer(x0))
+    monkeypatch.setattr(window, "minimize", lambda fun, x0, **kw: Answer(x0))
     _, grid_only = first_detour(s)
     def off_plane(fun, x0, constraints, **kw):
         # an "optimum" 2 % shorter than its start and 1e-3 off the plane of Eq. (14)
@@ -114,7 +116,7 @@ def test_an_sqp_answer_off_the_plane_is_refused(monkeypatch):
         grad = np.array([plane(x0 + h) - plane(x0 - h) for h in 1e-6 * np.eye(3)]) / 2e-6
         return Answer(0.98 * x0 + 1e-3 * grad / np.linalg.norm(grad))
 
-    monkeypatch.setattr(sqp, "minimize", off_plane)
+    monkeypatch.setattr(window, "minimize", off_plane)
     _, off_plane = first_detour(s)
     np.testing.assert_array_equal(off_plane.detour.weights, grid_only.detour.weights)
 
@@ -227,7 +229,8 @@ def test_conflicts_describe_what_they_are():
     from spmkit.planner.conflicts import Conflict
 
     s = one_obstacle(min_kci=0.02)
-    assert Conflict(1.0, 1.2, 1.1, 0, -0.01).describe(s) == "ball during [1.000, 1.200] s"
+    assert (Conflict(1.0, 1.2, 1.1, 0, -0.01).describe(s)
+            == "ball (obstacles[0]) during [1.000, 1.200] s")
     assert Conflict(1.0, 1.2, 1.1, None, -0.01).describe(s).startswith("KCI below 0.02")
     assert "singularity" in Conflict(1.0, 1.2, 1.1, None, -np.inf, True).describe(s)
 
@@ -296,15 +299,17 @@ def test_statistics_against_a_dense_uniform_sampling():
         np.linalg.norm(wrap_angle(np.diff(poses, axis=0)), axis=1).sum(), rel=1e-4)
     assert st.min_distance_to_singularity == pytest.approx(
         robot.distance_to_singularity(poses).min(), rel=1e-3)
-    for b in s.balls:
+    for k, b in enumerate(s.balls):
         true = center_distances(poses, np.array([b.center]), "euler")[:, 0].min() - b.radius
         # sampled (certified samples): at most a little above the true minimum
-        assert true - 1e-9 <= st.clearance[b.label]["min_clearance"] <= true + 5e-5
+        row = st.clearance[k]
+        assert row["index"] == k and row["name"] == b.label and row["kind"] == b.kind
+        assert true - 1e-9 <= row["min_clearance"] <= true + 5e-5
     # the plan's own record of the run
     assert r.reason == "" and r.iterations == len(r.detours) == 3 and r.backtracks == 0
     assert 0 < r.wall_time < 60
     assert all(d.conflict.endswith(" s") and d.conflict.split(" during ")[0] in
-               {b.label for b in s.balls} for d in r.detours)
+               {s.ball_label(k) for k in range(len(s.balls))} for d in r.detours)
 
 
 def test_a_path_without_pose_path_is_reported_as_such():
@@ -492,7 +497,7 @@ def test_two_failures_are_both_reported():
     s = one_obstacle()
     ok, why, checks, _ = ver.verify(s, JointTrajectory(START + 1e-6, GOAL, 4.0))
     assert not ok and checks.passed is False
-    assert why.startswith("verification: ball violated by ")
+    assert why.startswith("verification: ball (obstacles[0]) violated by ")
     assert "; endpoints off by 1e-06 rad" in why
 
 
@@ -506,24 +511,38 @@ def test_geodesic_verification_measures_geodesic_margins():
     np.testing.assert_allclose(check.margins[:, 0], d - s.balls[0].radius, atol=1e-9)
 
 
+class _Given(PathConstraint):
+    """A constraint whose margins (N, k) are given."""
+
+    def __init__(self, key, margins, safety=2e-3):
+        self.key, self._m, self.safety = key, np.asarray(margins, float), safety
+
+    @property
+    def size(self):
+        return self._m.shape[1]
+
+    def margins(self, theta, poses, cols, fast=False):
+        return self._m[:, cols]
+
+    def slack(self, *args):
+        raise NotImplementedError
+
+    def label(self, col):
+        return f"{self.key} {col}"
+
+
 class _Fixed:
-    """An evaluator whose poses, margins and KCI are given (find_conflicts' inputs)."""
+    """An evaluator whose poses, ball margins and KCI are given (find_conflicts' inputs)."""
 
     def __init__(self, poses, margins, kci, min_kci=None):
         self.scenario = one_obstacle(min_kci=min_kci)
-        self._p, self._m, self._k = np.asarray(poses), np.asarray(margins), np.asarray(kci)
+        self._p = np.asarray(poses)
+        self.constraints = [_Given("balls", margins)]
+        if min_kci is not None:
+            self.constraints.append(_Given("kci", (np.asarray(kci) - min_kci)[:, None]))
 
     def poses(self, theta):
         return self._p
-
-    def near(self, poses, reach, *args):
-        return np.arange(self._m.shape[1])
-
-    def margins(self, poses, balls=None):
-        return self._m
-
-    def kci(self, poses, *args):
-        return self._k
 
 
 def test_a_conflict_is_located_at_its_deepest_sample():
@@ -629,7 +648,7 @@ def test_an_infeasible_sqp_answer_is_refused(monkeypatch):
         grad = np.array([plane(h) - plane(-h) for h in 1e-6 * np.eye(3)]) / 2e-6
         return Answer(-plane(np.zeros(3)) * grad / (grad @ grad))
 
-    monkeypatch.setattr(sqp, "minimize", to_the_plane_origin)
+    monkeypatch.setattr(window, "minimize", to_the_plane_origin)
     _, sol = first_detour(s)
     assert sol.tried[-1][2] == sol.tried[-1][1]  # only the grid points were kept
 
@@ -639,7 +658,7 @@ def test_a_detour_that_fails_the_certified_check_is_not_accepted(monkeypatch):
 
     s = one_obstacle()
     _, good = first_detour(s)
-    monkeypatch.setattr(sqp, "dense_check", lambda *a, **k: DenseCheck(False, "refused"))
+    monkeypatch.setattr(window, "dense_check", lambda *a, **k: DenseCheck(False, "refused"))
     ev = PathEvaluator(s)
     traj = JointTrajectory(s.start, s.goal, s.duration)
     times = traj.times(s.options.rate)

@@ -30,7 +30,8 @@ from spmkit.errors import (
     TrajectoryError,
 )
 from spmkit.neural import NeuralFK
-from spmkit.planner.scenario import Ball, PlannerOptions, ball_distance
+from spmkit.planner.metrics import ball_distance
+from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.planner.verification import POSE_STEP, verify
 from spmkit.trajectory import JointTrajectory
 
@@ -132,7 +133,7 @@ def test_verification_never_passes_a_path_through_a_ball(t_ball, radius, depth):
             < radius:
         return  # the start or goal itself is inside
     ok, why, _, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
-    assert not ok and "b violated" in why
+    assert not ok and "b (obstacles[0]) violated" in why
 
 
 def test_verification_is_independent_of_the_planning_rate():
@@ -527,14 +528,16 @@ def test_far_clutter_changes_no_verdict_and_no_margin():
     ok0, _, checks0, stats0 = verify(s, traj)
     assert ok and ok0 and checks.samples == checks0.samples
     assert checks.certified_min_margin == checks0.certified_min_margin
-    for label, v in stats0.clearance.items():
-        assert stats.clearance[label] == v
+    by_field = {row["field"]: row for row in stats.clearance}
+    for v in stats0.clearance:
+        assert by_field[v["field"]] | {"index": v["index"]} == v
     # and each far ball's reported clearance is its true distance from the path (exact FK)
     t = np.linspace(0, 4, 20_001)
     poses = robot.fk_path(traj.at(t), robot.fk(s.start)[0])
-    for b in far[:20]:
+    for k, b in enumerate(far[:20]):
         true = ball_distance(poses, b, "euler").min() - b.radius
-        assert abs(stats.clearance[b.label]["min_clearance"] - true) < 0.01
+        row = stats.clearance[len(s.obstacles) + k]  # the far ones follow the obstacles
+        assert row["name"] == b.label and abs(row["min_clearance"] - true) < 0.01
 
 
 def test_a_tiny_ball_in_clutter_is_still_found():
@@ -543,7 +546,7 @@ def test_a_tiny_ball_in_clutter_is_still_found():
     balls = [(tuple(x), 0.01) for x in rng.uniform([-3, -1.5, -3], [3, -1.45, 3], (500, 3))]
     s = scenario_with([*balls, (c, 1e-4)])
     ok, why, _, _ = verify(s, JointTrajectory(s.start, s.goal, s.duration))
-    assert not ok and "ball 501 violated" in why
+    assert not ok and "ball 501 (obstacles[500]) violated" in why
 
 
 # a motion whose KCI dips in the middle (0.354 at the start, 0.120 at t = 1.98 s, 0.407 at
@@ -621,8 +624,9 @@ ON_PATH = straight_pose(2.0).tolist()
     (BASE_SCENARIO + "\n[robot]\nbogus = 1\n", "robot.bogus: unknown key"),
     (BASE_SCENARIO + '\n[robot]\nmodel = "x"\n', "robot.model: must be one of 'agile-eye'"),
     ('name = "n"\n', "motion: is missing"),
-    (BASE_SCENARIO + LIMITS, "limits: give either motion.duration or [limits], not both"),
-    (NO_DURATION + LIMITS.replace("max_jerk = 5.0\n", ""), "limits.max_jerk: is missing"),
+    (NO_DURATION + "\n[limits]\n", "limits: give at least one of max_velocity"),
+    (NO_DURATION + LIMITS.replace("max_jerk = 5.0", "max_jerk = 0"),
+     "limits.max_jerk: must be > 0, got 0"),
     (NO_DURATION + LIMITS + "bogus = 1\n", "limits.bogus: unknown key"),
     (BASE_SCENARIO + "\n[[obstacles]]\ncenter = [0, 0, 0]\n", "obstacles[0].radius: is missing"),
     (BASE_SCENARIO + "\n[[obstacles]]\ncenter = [0, 0, 0]\nradius = 0.1\nname = 5\n",

@@ -4,16 +4,21 @@ Conventions (everywhere): orientations are ZYX intrinsic Euler angles
 ``[phi, theta, psi]`` (``R = Rz(phi) Ry(theta) Rx(psi)``, as scipy's
 ``Rotation.from_euler("ZYX", ...)``); joint angles are ``[theta1, theta2,
 theta3]``; all angles in radians unless a ``degrees=`` flag says otherwise.
+
+The names below are imported on first use (``import spmkit`` itself is
+instant, so the command line can take Ctrl-C from its first moment).
 """
 
-from . import errors
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
 from ._version import __version__
-from .planner import PlanResult, Scenario, plan
-from .robots import AgileEye, SphericalManipulator, SphericalParallelManipulator
-from .singularities import SingularityType
 
 __all__ = [
     "AgileEye",
+    "AxesSPM",
     "PlanResult",
     "Scenario",
     "SingularityType",
@@ -23,3 +28,29 @@ __all__ = [
     "errors",
     "plan",
 ]
+
+_LAZY = {
+    "AgileEye": ("robots", "AgileEye"),
+    "AxesSPM": ("robots", "AxesSPM"),
+    "SphericalManipulator": ("robots", "SphericalManipulator"),
+    "SphericalParallelManipulator": ("robots", "SphericalParallelManipulator"),
+    "PlanResult": ("planner", "PlanResult"),
+    "Scenario": ("planner", "Scenario"),
+    "plan": ("planner", "plan"),
+    "SingularityType": ("singularities", "SingularityType"),
+    "errors": ("errors", None),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module 'spmkit' has no attribute {name!r}")
+    module, attr = _LAZY[name]
+    mod = import_module(f".{module}", __name__)
+    value = mod if attr is None else getattr(mod, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

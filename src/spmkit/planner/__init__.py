@@ -10,22 +10,29 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 from typing import Any
 
+import numpy as np
+
+from ..errors import ScenarioError
 from ..trajectory.joint import JointTrajectory
-from .conflicts import Conflict, PathEvaluator, find_conflicts
+from .conflicts import Conflict, PathEvaluator, conflicts_from_check, find_conflicts
+from .constraints import PathConstraint, scenario_constraints
 from .fk_strategies import ExactFK, FKStrategy, RawNetworkFK, RefinedNetworkFK, fk_strategy
 from .measures import PathStats, Verification
 from .result import DetourReport, PlanResult
-from .scenario import Ball, PlannerOptions, Scenario
+from .scenario import Ball, Limits, PlannerOptions, Scenario
 from .sqp import DetourSolution, cover_lengths, detour_candidates, free_time
-from .verification import measure_path, verify
+from .verification import dense_check, measure_path, verify
 
 __all__ = [
     "Ball",
     "Conflict",
     "ExactFK",
     "FKStrategy",
+    "Limits",
+    "PathConstraint",
     "PathStats",
     "PlanResult",
     "PlannerOptions",
@@ -35,6 +42,7 @@ __all__ = [
     "Verification",
     "fk_strategy",
     "plan",
+    "scenario_constraints",
 ]
 
 
@@ -68,6 +76,13 @@ def _search(scenario: Scenario, evaluator: PathEvaluator, polish: bool
         conflicts = find_conflicts(evaluator, times, traj.at(times))
         if iterations == 0:
             initial = [c.describe(scenario) for c in conflicts]
+        if not conflicts:
+            # free at the planning samples: the verification's own dense check may still
+            # find a constraint violated between them; such a conflict is detoured too
+            check = dense_check(scenario, traj, complete=False)
+            conflicts = [] if check.ok else conflicts_from_check(scenario, check)
+            if iterations == 0:
+                initial += [c.describe(scenario) for c in conflicts]
         if not conflicts:
             break
         if len(stack) >= o.max_iterations:
@@ -132,9 +147,17 @@ def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
         ``success`` is True only if the verification with the exact FK passed.
     """
     t_begin = time.perf_counter()
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"plan() needs a Scenario, got {type(scenario).__name__}")
+    scenario.validate()
     strategy = None if fk is None or isinstance(fk, str) else fk
     if fk is not None:
+        if strategy is None and fk not in ("neural", "network", "exact"):
+            raise ScenarioError(f"fk must be 'neural', 'network', 'exact' or a strategy, got "
+                                f"{fk!r}")
+        # only the FK changes: fk_strategy below checks that a network exists for it
         scenario = scenario.with_options(fk=fk if strategy is None else strategy.name)
+        object.__setattr__(scenario, "_validated", True)
     o = scenario.options
     evaluator = PathEvaluator(scenario, model=model, strategy=strategy)
     base_stats = measure_path(scenario, scenario.trajectory())
@@ -145,6 +168,9 @@ def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
         found = _search(scenario, evaluator, polish=True)
     traj, stack, reason, iterations, backtracks, initial = found
     reports = [entry[2] for entry in stack]
+    scenario, traj, why_limits = _time_law(scenario, traj, reports)
+    if why_limits:
+        reason = "; ".join(filter(None, [reason, why_limits]))
     ok, why, checks, stats = verify(scenario, traj)
     success = ok and not reason
     if not ok:
@@ -154,3 +180,39 @@ def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
                       wall_time=time.perf_counter() - t_begin, fk=o.fk,
                       initial_conflicts=initial, verification=checks, stats=stats,
                       baseline=base_stats)
+
+
+def _time_law(scenario: Scenario, traj: JointTrajectory, reports: list[DetourReport]
+              ) -> tuple[Scenario, JointTrajectory, str]:
+    """The plan within the motion limits: (scenario, trajectory, failure or '').
+
+    With a duration chosen from the limits, the whole plan (detours and via
+    chain included) is slowed down uniformly by the least factor that brings every
+    exact peak within its limit: the path, and so its verification, is unchanged.
+    With a duration given, the limits are hard: a plan beyond them fails, naming
+    the limit and the shortest duration that would respect them.
+    """
+    limits = scenario.limits
+    if limits is None:
+        return scenario, traj, ""
+    factor = limits.stretch(traj.peaks())
+    if factor <= 1.0 + 1e-12:
+        return scenario, traj, ""
+    if scenario.duration_from_limits:
+        factor *= 1.0 + 1e-9  # the rounding of the peaks of the slower motion
+        slow = traj.scaled(factor)
+        for r in reports:  # the detour windows, on the new clock
+            object.__setattr__(r, "start_time", traj.t0 + (r.start_time - traj.t0) * factor)
+            object.__setattr__(r, "duration", r.duration * factor)
+        return (replace(scenario, duration=slow.duration,
+                        avoidance_duration=min(scenario.avoidance_duration * factor,
+                                               slow.duration)).validate(), slow, "")
+    peaks = traj.peaks()
+    worst = max(limits.items(), key=lambda item: float(np.max(peaks[item[1] - 1] / item[2])))
+    name, k, lim = worst
+    j = int(np.argmax(peaks[k - 1] / lim))
+    unit = ("rad/s", "rad/s^2", "rad/s^3")[k - 1]
+    return scenario, traj, (
+        f"limits.{name}: the plan reaches {peaks[k - 1][j]:.4g} {unit} on joint {j + 1} "
+        f"(limit {lim[j]:.4g}); the shortest duration within the limits is "
+        f"{traj.duration * factor:.6g} s (motion.duration = {traj.duration:g} s)")

@@ -1,12 +1,14 @@
-"""Forward kinematics along a path, clearances, and the conflicts of a trajectory.
+"""Forward kinematics along a path, the constraints' margins, and the conflicts of a trajectory.
 
-A *conflict* is a maximal run of samples where the platform is inside an
-obstacle or singular-point ball (distance < radius + clearance) or where the
-KCI is below ``min_kci``.  Poses are those of the assembly mode the robot
-starts in (the one in the Euler box): with ``fk="exact"`` the closed form with
+A *conflict* is a maximal run of planning samples where some constraint of the
+scenario (:mod:`spmkit.planner.constraints`: a ball, the KCI bound, a joint
+range, the legs' interference) is violated, or where the path has no
+continuous forward kinematics (it crosses a singularity).  Poses are those of
+the assembly mode the robot starts in: with ``fk="exact"`` the exact FK with
 continuous assembly-mode tracking, with ``fk="neural"`` the network refined by
 Newton steps (exact, the field's practice), with ``fk="network"`` the raw
-network (the paper's literal method; its stated error is added to the margin).
+network (the paper's literal method; its stated error is added to the balls'
+margins).
 """
 
 from __future__ import annotations
@@ -17,36 +19,52 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .constraints import BallConstraint, PathConstraint, scenario_constraints
 from .fk_strategies import FKStrategy, fk_strategy
-from .scenario import Scenario, center_distances
+from .scenario import Scenario
 
 __all__ = ["Conflict", "PathEvaluator", "find_conflicts"]
 
 Array = NDArray[np.float64]
+Index = NDArray[np.intp]
 NEAR_STRIDE = 8  #: paths are queried for near balls at every 8th sample (reach widened)
 
 
 @dataclass(frozen=True)
 class Conflict:
-    """A run of violating samples: times (s), the worst ball (or None for KCI) and depth."""
+    """A run of violating samples: times (s), what is violated and how deeply.
+
+    ``constraint`` is the key of the constraint (``"balls"``, ``"kci"``,
+    ``"joint_range"``, ``"interference"``; ``""`` for a singularity crossing),
+    ``column`` its column (a ball's index into ``scenario.balls``, a joint, a
+    pair of links), ``depth`` the most negative margin (in the constraint's unit).
+    """
 
     t_start: float
     t_end: float
     t_worst: float
-    ball: int | None  # index into scenario.balls, None for a KCI violation or a singularity
-    depth: float  # most negative margin (rad, or KCI units for a KCI violation)
+    ball: int | None  # index into scenario.balls, None for any other constraint
+    depth: float
     singular: bool = False  # the FK has no continuous branch there (crossing a singularity)
+    constraint: str = "balls"
+    column: int | None = None
+    what: str = ""
 
     def describe(self, scenario: Scenario) -> str:
-        """One line: what is violated (a ball's label, a KCI bound or a singularity) and when."""
-        what = (scenario.balls[self.ball].label if self.ball is not None
-                else "a singularity (no continuous forward kinematics)" if self.singular
-                else f"KCI below {scenario.options.min_kci}")
+        """One line: what is violated (a ball, a bound, a singularity) and when."""
+        if self.singular:
+            what = "a singularity (no continuous forward kinematics)"
+        elif self.what:
+            what = self.what
+        elif self.ball is not None:
+            what = scenario.ball_label(self.ball)
+        else:
+            what = f"KCI below {scenario.options.min_kci}"
         return f"{what} during [{self.t_start:.3f}, {self.t_end:.3f}] s"
 
 
 class PathEvaluator:
-    """Poses, KCI and clearances of joint samples for one scenario and FK choice."""
+    """Poses and the constraints' margins of joint samples for one scenario and FK choice."""
 
     def __init__(self, scenario: Scenario, fk: str | None = None, model: Any = None, *,
                  strategy: FKStrategy | None = None) -> None:
@@ -55,6 +73,10 @@ class PathEvaluator:
         self.strategy = strategy if strategy is not None else fk_strategy(scenario, fk, model)
         self.fk = self.strategy.name
         self.extra_margin = self.strategy.margin
+        #: The scenario's constraints; the balls' margins include the strategy's margin.
+        self.constraints: list[PathConstraint] = scenario_constraints(scenario,
+                                                                      self.extra_margin)
+        self.balls: BallConstraint = self.constraints[0]  # type: ignore[assignment]
         self.centers, self.radii = scenario.ball_centers, scenario.ball_radii
 
     def poses(self, theta: Array, first_pose: Array | None = None) -> Array:
@@ -70,39 +92,20 @@ class PathEvaluator:
 
     @property
     def pad(self) -> float:
-        """What a margin subtracts besides the radius: clearance + the raw network's error."""
-        return self.scenario.options.clearance + self.extra_margin
+        """What a ball's margin subtracts besides its radius: clearance + the network's error."""
+        return self.balls.pad
 
-    def near(self, poses: Array, reach: float, stride: int = 1) -> NDArray[np.intp]:
-        """The balls (indices) whose margin may be ``< reach`` at one of ``poses`` (..., 3).
+    def near(self, poses: Array, reach: float, stride: int = 1) -> Index:
+        """The balls (indices) whose margin may be ``< reach`` at one of ``poses`` (..., 3)."""
+        return self.balls.active(poses, reach, stride)
 
-        Every ball left out has a margin ``>= reach`` at every finite pose (see
-        :meth:`~spmkit.planner.balls.BallIndex.near`, and its ``stride`` for paths).
-        """
-        return self.scenario.ball_index.near(poses, reach + self.pad, stride)
-
-    def margins(self, poses: Array, balls: NDArray[np.intp] | None = None) -> Array:
-        """Clearance margins (N, k): distance - radius - clearance (rad); < 0 violates.
-
-        ``balls`` (k,) selects the balls (indices into ``scenario.balls``; default:
-        all). A pose without FK (NaN) has margin -inf.
-        """
-        centers, radii = self.centers, self.radii
-        if balls is not None:
-            centers, radii = centers[balls], radii[balls]
-        if not len(radii):
-            return np.empty((len(poses), 0))
-        dist = center_distances(poses, centers, self.scenario.options.distance)
-        out = dist - radii - self.pad
-        return np.where(np.isfinite(out), out, -np.inf)
+    def margins(self, poses: Array, balls: Index | None = None) -> Array:
+        """Ball margins (N, k): distance - radius - clearance (rad); -inf where no FK."""
+        cols = np.arange(self.balls.size) if balls is None else np.asarray(balls)
+        return self.balls.margins(None, poses, cols)  # type: ignore[arg-type]
 
     def kci(self, poses: Array, method: str = "svd", theta: Array | None = None) -> Array:
-        """KCI (N,) of poses (N, 3); 0 where a pose has no FK.
-
-        ``method``: see :func:`~spmkit.singularities.kci_from_jacobians` (the screen
-        uses the closed form). With the joint angles ``theta`` (N, 3) of the poses,
-        no inverse kinematics is needed (:meth:`kci_from_joints`).
-        """
+        """KCI (N,) of poses (N, 3); 0 where a pose has no FK (closed form from ``theta``)."""
         ok = np.isfinite(poses).all(-1)
         out = np.zeros(len(poses))
         if ok.any():
@@ -113,39 +116,87 @@ class PathEvaluator:
         return out
 
 
+def _runs(bad: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """The maximal runs ``(first, last)`` of True samples."""
+    if not bad.any():
+        return []
+    d = np.diff(np.r_[0, bad.astype(np.int8), 0])
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
 def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list[Conflict]:
-    """Conflicts of a sampled path, in time order."""
+    """Conflicts of a sampled path (joint values (N, 3) at ``times`` (N,)), in time order.
+
+    Each run of samples where some constraint is violated is one conflict,
+    attributed to the deepest violation (margins of different constraints are
+    compared in their own units, each relative to its ``safety``).
+    """
     poses = evaluator.poses(theta)
-    near = evaluator.near(poses, 0.0, NEAR_STRIDE)  # the balls that can be violated
-    margins = evaluator.margins(poses, near)
-    min_kci = evaluator.scenario.options.min_kci
-    kci_margin = (evaluator.kci(poses, "closed-form", theta) - min_kci if min_kci is not None
-                  else np.full(len(times), np.inf))
     undefined = ~np.isfinite(poses).all(-1)
-    bad = (margins < 0).any(axis=1) | (kci_margin < 0) | undefined
-    conflicts = []
-    k = 0
-    while k < len(times):
-        if not bad[k]:
-            k += 1
+    worst_rel = np.full(len(times), np.inf)  # per sample: the deepest relative violation
+    owner = np.full((len(times), 2), -1, dtype=np.intp)  # (constraint, column)
+    margins_by: list[tuple[PathConstraint, Index, Array]] = []
+    for ci, c in enumerate(evaluator.constraints):
+        cols = c.active(poses, 0.0, NEAR_STRIDE) if c.key == "balls" else np.arange(c.size)
+        if not len(cols):
             continue
-        j = k
-        while j + 1 < len(times) and bad[j + 1]:
-            j += 1
+        m = c.margins(theta, poses, cols, fast=True)
+        margins_by.append((c, cols, m))
+        rel = m.min(axis=1) / c.safety
+        col = cols[np.argmin(m, axis=1)]
+        better = rel < worst_rel
+        worst_rel = np.where(better, rel, worst_rel)
+        owner[better] = np.stack([np.full(better.sum(), ci), col[better]], axis=1)
+    bad = (worst_rel < 0) | undefined
+    conflicts = []
+    for k, j in _runs(bad):
         seg = slice(k, j + 1)
-        ball_min = margins[seg].min(axis=0) if margins.shape[1] else np.array([])
-        worst_ball = int(np.argmin(ball_min)) if ball_min.size else None
         if undefined[seg].any():  # a singularity: its own kind of conflict
             i = k + int(np.argmax(undefined[seg]))
-            conflicts.append(Conflict(times[k], times[j], times[i], None, -np.inf, True))
-        elif worst_ball is not None and ball_min[worst_ball] < 0 and (
-                min_kci is None or ball_min[worst_ball] <= kci_margin[seg].min()):
-            i = k + int(np.argmin(margins[seg, worst_ball]))
-            conflicts.append(Conflict(times[k], times[j], times[i], int(near[worst_ball]),
-                                      float(ball_min[worst_ball])))
-        else:
-            i = k + int(np.argmin(kci_margin[seg]))
-            conflicts.append(Conflict(times[k], times[j], times[i], None,
-                                      float(kci_margin[seg].min())))
-        k = j + 1
+            conflicts.append(Conflict(times[k], times[j], times[i], None, -np.inf, True,
+                                      constraint=""))
+            continue
+        i = k + int(np.argmin(worst_rel[seg]))
+        ci, col = int(owner[i, 0]), int(owner[i, 1])
+        c = evaluator.constraints[ci]
+        # the deepest sample of that column over the run
+        _, cols, m = next(x for x in margins_by if x[0] is c)
+        jcol = int(np.flatnonzero(cols == col)[0])
+        i = k + int(np.argmin(m[seg, jcol]))
+        depth = float(m[seg, jcol].min())
+        conflicts.append(Conflict(times[k], times[j], times[i],
+                                  col if c.key == "balls" else None, depth,
+                                  constraint=c.key, column=col,
+                                  what="" if c.key == "balls" else c.label(col)))
     return conflicts
+
+
+def conflicts_from_check(scenario: Scenario, check: Any) -> list[Conflict]:
+    """The conflicts a failed dense check found between the planning samples.
+
+    ``check`` is a :class:`~spmkit.planner.verification.DenseCheck`: every run of
+    its samples where a constraint is violated becomes a conflict (attributed to
+    the deepest column), so the planner can detour what its own samples missed
+    (a ball smaller than the planning step).  A check that failed for another
+    reason (no continuous FK, an interval it could not certify) gives none.
+    """
+    out = []
+    t = check.times
+    for part in check.parts:
+        if not part.margins.shape[1]:
+            continue
+        c = part.constraint
+        worst = part.margins.min(axis=1)
+        for k, j in _runs(worst < 0):
+            seg = slice(k, j + 1)
+            col_i = int(np.argmin(part.margins[seg].min(axis=0)))
+            i = k + int(np.argmin(part.margins[seg, col_i]))
+            col = int(part.cols[col_i])
+            # the run spans to the neighbouring (free) samples: its true extent
+            lo, hi = t[max(k - 1, 0)], t[min(j + 1, len(t) - 1)]
+            out.append(Conflict(float(lo), float(hi), float(t[i]),
+                                col if c.key == "balls" else None,
+                                float(part.margins[seg, col_i].min()), constraint=c.key,
+                                column=col, what="" if c.key == "balls" else c.label(col)))
+    return sorted(out, key=lambda x: x.t_start)

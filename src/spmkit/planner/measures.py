@@ -36,8 +36,10 @@ class PathStats:
         ZYX Euler poses, tracked from the start in its assembly mode.
     kci : ndarray, shape (N,)
         KCI = 1/cond2(K^-1 J) in [0, 1] at each sample.
-    clearance : dict
-        Per ball label: ``{"kind", "min_clearance", "t_min"}`` (rad, s).
+    clearance : list of dict
+        One row per ball, in the scenario's order (obstacles, then singular
+        points): ``{"index", "field", "name", "kind", "min_clearance", "t_min"}``
+        (rad, s); names may repeat, the index and field identify the ball.
     min_kci, mean_kci, t_min_kci : float
         Smallest and time-weighted mean KCI, and when the smallest occurs.
     min_distance_to_singularity : float
@@ -46,6 +48,16 @@ class PathStats:
         Largest pose distance between two neighbouring samples.
     joint_path_length, euler_path_length, geodesic_path_length : float
         Lengths of the path in joint space, Euler space and SO(3).
+    min_joint_margin : float or None
+        Smallest distance (rad) of a joint to its nearer stop (None without ranges).
+    min_interference_distance : float or None
+        Smallest interference distance of the legs (the body's length unit; None
+        without a body).
+    constraints : dict
+        Per constraint key other than the balls: its summary row (smallest margin,
+        when, and which column).
+    final_pose : list of float or None
+        The pose (3,) at the last sample, in the tracked assembly mode.
     verified : bool or None
         For a whole trajectory measured on certified samples: the verdict.
     reason : str
@@ -59,7 +71,7 @@ class PathStats:
     poses: Array = field(default_factory=lambda: _EMPTY.reshape(0, 3), repr=False,
                          compare=False)
     kci: Array = field(default_factory=lambda: _EMPTY, repr=False, compare=False)
-    clearance: dict[str, dict[str, Any]] = field(default_factory=dict)
+    clearance: list[dict[str, Any]] = field(default_factory=list)
     min_kci: float | None = None
     mean_kci: float | None = None
     t_min_kci: float | None = None
@@ -68,14 +80,22 @@ class PathStats:
     joint_path_length: float | None = None
     euler_path_length: float | None = None
     geodesic_path_length: float | None = None
+    min_joint_margin: float | None = None
+    min_interference_distance: float | None = None
+    constraints: dict[str, dict[str, Any]] = field(default_factory=dict)
+    final_pose: list[float] | None = None
     verified: bool | None = None
     reason: str = ""
 
     @property
     def min_clearance(self) -> float | None:
         """The smallest clearance over every ball (None without balls)."""
-        values = [c["min_clearance"] for c in self.clearance.values()]
+        values = [c["min_clearance"] for c in self.clearance]
         return min(values) if values else None
+
+    def closest_balls(self, count: int) -> list[dict[str, Any]]:
+        """The ``count`` rows of :attr:`clearance` with the smallest clearance, closest first."""
+        return sorted(self.clearance, key=lambda c: c["min_clearance"])[:count]
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (no sample arrays): what ``plan.json`` holds."""
@@ -88,7 +108,10 @@ class PathStats:
             "min_distance_to_singularity": self.min_distance_to_singularity,
             "joint_path_length": self.joint_path_length,
             "euler_path_length": self.euler_path_length,
-            "geodesic_path_length": self.geodesic_path_length}
+            "geodesic_path_length": self.geodesic_path_length,
+            "min_joint_margin": self.min_joint_margin,
+            "min_interference_distance": self.min_interference_distance,
+            "constraints": self.constraints, "final_pose": self.final_pose}
         if self.verified is not None:
             out |= {"verified": self.verified, "reason": self.reason}
         return out
@@ -120,6 +143,15 @@ class Verification:
         Largest derivative jump beyond the finite-difference allowance.
     endpoint_error, via_error : float or None
         Largest joint error (rad) at the endpoints and at the via points.
+    goal_pose_error, via_pose_error : float or None
+        Geodesic distance (rad) between the poses reached (the tracked assembly
+        mode) and the goal and via poses given (None: not given as poses).
+    constraints : dict
+        Per constraint key: ``title``, ``unit``, ``min_margin`` (sampled) and
+        ``certified_min_margin`` (between samples).
+    limits : dict
+        Per motion limit: the limit and the exact peak per joint, the certified
+        bound, the largest ratio and ``ok`` (empty without limits).
     """
 
     passed: bool
@@ -135,6 +167,10 @@ class Verification:
     c3_excess: float | None = None
     endpoint_error: float | None = None
     via_error: float | None = None
+    goal_pose_error: float | None = None
+    via_pose_error: float | None = None
+    constraints: dict[str, dict[str, Any]] = field(default_factory=dict)
+    limits: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form: what ``plan.json`` holds (checks that were not made are absent)."""
@@ -150,5 +186,11 @@ class Verification:
                     "endpoint_error": self.endpoint_error}
             if self.via_error is not None:
                 out["via_error"] = self.via_error
+            for key in ("goal_pose_error", "via_pose_error"):
+                if getattr(self, key) is not None:
+                    out[key] = getattr(self, key)
+            out["constraints"] = self.constraints
+        if self.limits:
+            out["limits"] = self.limits
         out["passed"] = self.passed
         return out

@@ -1,40 +1,24 @@
-"""Planning scenarios: start and goal, timing, obstacles and singular points, options.
+"""Planning scenarios: the robot and its machine, the motion, the constraints, the options.
 
-A scenario file is TOML (see ``examples/paper_scenario.toml``)::
+A :class:`Scenario` is plain data, validated by :meth:`Scenario.validate` (every
+field's type and range, then the geometry against the robot); the TOML form
+is read by :meth:`Scenario.from_file` (see :mod:`.scenario_file` and
+``docs/user_guide/scenarios.md`` for every key).  All angles are radians.
 
-    [robot]
-    model = "agile-eye"
-    working_mode = 0
+The constraints a plan must keep over its whole motion:
 
-    [motion]
-    start = [1.3206, -0.0337, -1.1890]   # joint angles; or start_pose = [phi, theta, psi]
-    goal  = [1.3461, -0.1918, -0.3439]   # or goal_pose
-    duration = 4.0                       # T (s); or omit it and give [limits]
-    avoidance_duration = 1.0             # T* (s)
-    via_poses = [[0.1, 0.2, 0.3]]        # optional: poses passed through (or via = joints)
-    via_times = [2.0]                    # optional: their times (s); default by distance
-
-    [[obstacles]]                        # balls in Euler space (phi, theta, psi)
-    center = [-0.95, 1.15, 0.60]
-    radius = 0.05
-
-    [[singular_points]]                  # points to keep away from, same form
-    center = [-1.5708, 1.3, 0.0]
-    radius = 0.05
-
-    [planner]
-    fk = "neural"                        # "neural", "network" or "exact"
-    min_kci = 0.02
-    clearance = 0.0
-
-Angles are radians unless ``units = "deg"`` at the top level.  Every problem is
-reported with the file, the field and what is wrong.
+* the balls (obstacles and singular points, :class:`Ball`), in the options'
+  distance metric, with ``planner.clearance``;
+* ``planner.min_kci``;
+* the joint ranges (:class:`~spmkit.robots.joint_range.JointRange`);
+* the legs' interference distance (:class:`~spmkit.robots.body.LegBody`) with
+  ``planner.interference_clearance``;
+* the motion limits (:class:`Limits`: velocity, acceleration, jerk).
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -44,19 +28,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import robots
+from .._checks import Checker, is_number
 from ..errors import ScenarioError, SpmkitError, TrajectoryError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
-from ..trajectory.joint import JointTrajectory, minimum_duration
-from ..trajectory.via import default_via_times, via_minimum_duration
+from ..robots.body import LegBody
+from ..robots.description import describe
+from ..robots.joint_range import JointRange
+from ..trajectory.joint import JointTrajectory
 from .balls import BallIndex
+from .metrics import DistanceChoice, principal_euler
 
-__all__ = ["Ball", "PlannerOptions", "Scenario", "ball_distance", "center_distances",
-           "pose_distance"]
+__all__ = ["CHOICES", "EXPORT_RATE", "MAX_ANGLE", "Ball", "Limits", "PlannerOptions",
+           "Scenario"]
 
 Array = NDArray[np.float64]
 FKChoice = Literal["neural", "network", "exact"]
-DistanceChoice = Literal["euler", "geodesic"]
 ObjectiveChoice = Literal["length", "three-segment"]
 ScalingChoice = Literal["paper", "absolute"]
 
@@ -71,10 +58,15 @@ MAX_SAMPLE_BALLS = 50_000_000
 EXPORT_RATE = 100.0
 #: Largest absolute angle (rad) accepted for joint angles and poses of a scenario.
 MAX_ANGLE = 1000.0
-_TWO_PI = 2.0 * np.pi
+MAX_VIA = 100  #: via points in one motion
+#: rad: the largest joint travel bound (speed bound x duration) the verification can check
+MAX_JOINT_TRAVEL = 1e4
+#: Most balls in one scenario.
+MAX_BALLS = 1_000_000
+#: rad: a given pose must be this close to the pose the robot is in (FK, tracked mode)
+POSE_TOL = 1e-6
 
-#: The robot models a scenario may name (those of :data:`spmkit.robots.MODELS` that the
-#: planner supports).
+#: The robot models a scenario may name (those of :data:`spmkit.robots.MODELS`).
 PLANNER_MODELS: tuple[str, ...] = robots.MODELS
 
 #: The choices of the planner's string options (shared by the TOML parser and the CLI).
@@ -85,31 +77,40 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "objective": ("length", "three-segment"),
     "scaling": ("paper", "absolute"),
 }
-
-_TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
-        "planner", "limits"}
-_ROBOT = {"model", "working_mode", "alpha1", "alpha2", "beta", "gamma"}
-_GEOMETRY = ("alpha1", "alpha2", "beta", "gamma")
-_MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
-           "via", "via_poses", "via_times"}
-MAX_VIA = 100  # via points in one motion
-#: rad: the largest joint travel bound (speed bound x duration) the verification can check
-MAX_JOINT_TRAVEL = 1e4
-_BALL = {"center", "radius", "name"}
-_LIMITS = {"max_velocity", "max_acceleration", "max_jerk"}
-_PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
-            "rate", "max_weight", "amplitudes", "kci_length_tolerance", "max_iterations",
-            "max_backtracks", "model_file"}
+_KINDS = ("obstacle", "singular point")
+#: The motion limits and the derivative order each bounds.
+LIMIT_ORDERS = {"max_velocity": 1, "max_acceleration": 2, "max_jerk": 3}
 
 
 @dataclass(frozen=True)
 class Ball:
-    """A ball in Euler space: an obstacle, or a singular point to keep ``radius`` away from."""
+    """A ball in Euler space: an obstacle, or a singular point to keep ``radius`` away from.
+
+    Parameters
+    ----------
+    center : sequence of 3 floats
+        ZYX Euler angles (rad); kept in the principal form (theta in [-pi/2, pi/2],
+        phi and psi in (-pi, pi]: :func:`~spmkit.planner.metrics.principal_euler`),
+        so ``(phi + pi, pi - theta, psi + pi)``, the same rotation, is the same ball.
+    radius : float
+        rad, >= 0.
+    name : str
+        Free text (names may repeat: results are kept by index).
+    kind : {"obstacle", "singular point"}
+    """
 
     center: tuple[float, float, float]
     radius: float
     name: str = ""
     kind: Literal["obstacle", "singular point"] = "obstacle"
+
+    def __post_init__(self) -> None:
+        ck = Checker("Ball")
+        c = principal_euler(ck.vector(self.center, "center"))
+        object.__setattr__(self, "center", tuple(float(x) for x in c))
+        object.__setattr__(self, "radius", ck.number(self.radius, "radius", nonneg=True))
+        ck.text(self.name, "name")
+        ck.choice(self.kind, "kind", _KINDS)
 
     @property
     def label(self) -> str:
@@ -120,6 +121,62 @@ class Ball:
         """The JSON form: name, kind, center (3 floats, rad) and radius (rad)."""
         return {"name": self.name, "kind": self.kind, "center": list(self.center),
                 "radius": self.radius}
+
+
+@dataclass(frozen=True, eq=False)
+class Limits:
+    """Motion limits of the joints: each None (no limit), a number, or one per joint (3,).
+
+    ``max_velocity`` rad/s, ``max_acceleration`` rad/s^2, ``max_jerk`` rad/s^3,
+    each > 0.  A plan keeps ``|theta^(k)(t)| <= limit`` at every time (the exact
+    maxima of its derivatives, :meth:`~spmkit.trajectory.JointTrajectory.peaks`).
+    """
+
+    max_velocity: Any = None
+    max_acceleration: Any = None
+    max_jerk: Any = None
+
+    def __post_init__(self) -> None:
+        ck = Checker("limits")
+        given = 0
+        for name in LIMIT_ORDERS:
+            v = getattr(self, name)
+            if v is not None:
+                arr = ck.per_joint(v, name, positive=True)
+                arr.setflags(write=False)
+                object.__setattr__(self, name, arr)
+                given += 1
+        if not given:
+            raise ck.fail("", "give at least one of max_velocity, max_acceleration, max_jerk")
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Limits) and all(
+            (a is None and b is None) or (a is not None and b is not None
+                                          and np.array_equal(a, b))
+            for a, b in ((getattr(self, n), getattr(other, n)) for n in LIMIT_ORDERS))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def items(self) -> list[tuple[str, int, Array]]:
+        """``(name, derivative order, limit (3,))`` of every limit given."""
+        return [(n, k, getattr(self, n)) for n, k in LIMIT_ORDERS.items()
+                if getattr(self, n) is not None]
+
+    def stretch(self, peaks: Array) -> float:
+        """The factor >= 0 by which a motion with these ``peaks`` (3, 3) (rows: |velocity|,
+        |acceleration|, |jerk| per joint) must be slowed down uniformly to respect the
+        limits: ``max(peak_k / limit_k) ** (1 / k)`` (below 1: it could go faster)."""
+        return max(float(np.max(peaks[k - 1] / lim)) ** (1.0 / k)
+                   for _, k, lim in self.items())
+
+    def minimum_duration(self, traj: JointTrajectory) -> float:
+        """The shortest duration (s) of ``traj``'s path, uniformly time-scaled, within the
+        limits."""
+        return traj.duration * self.stretch(traj.peaks())
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (rad/s^k per joint; absent limits omitted)."""
+        return {n: lim.tolist() for n, _, lim in self.items()}
 
 
 @dataclass(frozen=True)
@@ -142,26 +199,59 @@ class PlannerOptions:
     # a model file (:meth:`NeuralFK.save`) for ``fk = "neural"``/``"network"`` instead of
     # the shipped ``model``: needed for any robot but the Agile Eye; its geometry is checked
     model_file: str | None = None
+    #: length (the body's unit): the least interference distance kept (with a body)
+    interference_clearance: float = 0.0
 
     def __post_init__(self) -> None:
+        ck = Checker("planner")
+        ck.source = "planner"
         for name, options in CHOICES.items():
-            if getattr(self, name) not in options:
+            v = getattr(self, name)
+            if not isinstance(v, str) or v not in options:
                 raise ScenarioError(f"planner.{name}: must be one of "
-                                    f"{', '.join(map(repr, options))}, got {getattr(self, name)!r}")
+                                    f"{', '.join(map(repr, options))}, got {v!r}")
         for name, least in (("rate", 0.0), ("max_weight", 0.0), ("kci_length_tolerance", None)):
             v = getattr(self, name)
             if v is None and name == "max_weight":
                 continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                    math.isfinite(v) and (v > least if least is not None else v >= 0)):
-                bound = f"> {least:g}" if least is not None else ">= 0"
+            bound = f"> {least:g}" if least is not None else ">= 0"
+            if not is_number(v):
+                raise ScenarioError(f"planner.{name}: must be a finite number {bound}, got "
+                                    f"{v!r}")
+            try:
+                x = float(v)
+            except OverflowError:
+                x = math.inf
+            if not (math.isfinite(x) and (x > least if least is not None else x >= 0)):
                 raise ScenarioError(f"planner.{name}: must be a finite number {bound}, got {v!r}")
-        if self.min_kci is not None and not (isinstance(self.min_kci, int | float)
-                                             and 0 <= self.min_kci < 1):
-            raise ScenarioError(f"planner.min_kci: must be in [0, 1), got {self.min_kci!r}")
-        if not (isinstance(self.clearance, int | float) and math.isfinite(self.clearance)
-                and self.clearance >= 0):
-            raise ScenarioError(f"planner.clearance: must be >= 0, got {self.clearance!r}")
+            object.__setattr__(self, name, x)
+        if self.min_kci is not None:
+            if not is_number(self.min_kci) or not 0 <= float(self.min_kci) < 1:
+                raise ScenarioError(f"planner.min_kci: must be in [0, 1), got {self.min_kci!r}")
+            object.__setattr__(self, "min_kci", float(self.min_kci))
+        for name in ("clearance", "interference_clearance"):
+            v = getattr(self, name)
+            ok = is_number(v) and math.isfinite(float(v)) and float(v) >= 0
+            if not ok:
+                raise ScenarioError(f"planner.{name}: must be >= 0, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        for name, least in (("max_iterations", 1), ("max_backtracks", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < least:
+                raise ScenarioError(f"planner.{name}: must be an integer >= {least}, got {v!r}")
+            object.__setattr__(self, name, int(v))
+        if self.amplitudes is not None:
+            a = self.amplitudes
+            if isinstance(a, str | bytes) or not isinstance(a, tuple | list) or not a:
+                raise ScenarioError(f"planner.amplitudes: must be a non-empty list of numbers, "
+                                    f"got {a!r}")
+            vals = tuple(sorted(ck.number(x, f"amplitudes[{i}]", positive=True)
+                                for i, x in enumerate(a)))
+            object.__setattr__(self, "amplitudes", vals)
+        if self.model_file is not None and (not isinstance(self.model_file, str)
+                                            or not self.model_file):
+            raise ScenarioError(f"planner.model_file: must be a file name (a string), got "
+                                f"{self.model_file!r}")
 
     def weight_bound(self) -> float:
         """Bound on the absolute weights alpha, beta, gamma (0.1 paper scaling, 1 absolute)."""
@@ -187,10 +277,11 @@ class PlannerOptions:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated planning problem (all angles in radians).
+    """A planning problem (all angles in radians).
 
     Build it with :meth:`from_file` / :meth:`from_dict` (validated), or
-    directly and then call :meth:`validate`.
+    directly and then call :meth:`validate` (:func:`~spmkit.planner.plan` calls
+    it too).
     """
 
     start: Array
@@ -214,8 +305,18 @@ class Scenario:
     # default: the first solution of ``robot.fk(start)`` (the Agile Eye's box mode,
     # the general SPM's mode nearest the home orientation)
     start_pose: Array | None = None
-    # the pose (3,) the goal is given as (None: joint angles), for validation only
+    # the poses the goal (3,) and the via points (K, 3) are given as (None: joint
+    # angles): the motion must reach them in the assembly mode it tracks
     goal_pose: Array | None = None
+    via_poses: Array | None = None
+    #: the motion limits (None: none)
+    limits: Limits | None = None
+    #: the duration was chosen from the limits (the planner may lengthen it); False: given
+    duration_from_limits: bool = False
+    #: the actuated joints' ranges (None: unbounded)
+    joint_range: JointRange | None = None
+    #: the legs' link tubes, for the interference distance (None: not modelled)
+    body: LegBody | None = None
 
     @cached_property
     def initial_pose(self) -> Array:
@@ -235,7 +336,16 @@ class Scenario:
     @cached_property
     def balls(self) -> tuple[Ball, ...]:
         """The obstacles, then the singular points."""
-        return self.obstacles + self.singular_points
+        return tuple(self.obstacles) + tuple(self.singular_points)
+
+    def ball_field(self, k: int) -> str:
+        """The field of ball ``k`` of :attr:`balls`: ``obstacles[i]`` or ``singular_points[i]``."""
+        n = len(self.obstacles)
+        return f"obstacles[{k}]" if k < n else f"singular_points[{k - n}]"
+
+    def ball_label(self, k: int) -> str:
+        """Ball ``k``'s name and field, e.g. ``"camera mount (obstacles[2])"``."""
+        return f"{self.balls[k].label} ({self.ball_field(k)})"
 
     @cached_property
     def ball_centers(self) -> Array:
@@ -282,16 +392,9 @@ class Scenario:
             The file is missing, not TOML, or any field is wrong (the message
             names the file and the field).
         """
-        p = Path(path)
-        if not p.is_file():
-            raise ScenarioError(f"{p}: no such scenario file")
-        try:
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
-        except RecursionError:
-            raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
-        return cls.from_dict(data, source=str(p))
+        from .scenario_file import read_scenario
+
+        return read_scenario(path)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<scenario>") -> Scenario:
@@ -308,37 +411,150 @@ class Scenario:
         -------
         Scenario
         """
-        return _Parser(source).parse(data)
+        from .scenario_file import parse_scenario
+
+        return parse_scenario(data, source)
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as a TOML-shaped dict (radians)."""
-        return {
-            "name": self.name, "description": self.description,
-            "robot": {"model": self.robot.name, "working_mode": self.working_mode}
-            | {k: float(getattr(self.robot, k)) for k in _GEOMETRY if hasattr(self.robot, k)},
+        robot = {"model": self.robot.name, "working_mode": self.working_mode}
+        robot |= describe(self.robot)
+        if self.joint_range is not None:
+            robot |= {"joint_min": self.joint_range.lower.tolist(),
+                      "joint_max": self.joint_range.upper.tolist()}
+        if self.body is not None:
+            robot["body"] = self.body.to_dict()
+        out = {
+            "name": self.name, "description": self.description, "robot": robot,
             "motion": {"start": self.start.tolist(), "goal": self.goal.tolist(),
                        "duration": self.duration,
                        "avoidance_duration": self.avoidance_duration}
             | ({"via": np.asarray(self.via).tolist(),
-                "via_times": self.trajectory().via_times.tolist()} if len(self.via) else {}),
+                "via_times": self.trajectory().via_times.tolist()} if len(self.via) else {})
+            | ({"start_pose": np.asarray(self.start_pose).tolist()}
+               if self.start_pose is not None else {})
+            | ({"goal_pose": np.asarray(self.goal_pose).tolist()}
+               if self.goal_pose is not None else {})
+            | ({"via_poses": np.asarray(self.via_poses).tolist()}
+               if self.via_poses is not None else {}),
             "obstacles": [b.to_dict() for b in self.obstacles],
             "singular_points": [b.to_dict() for b in self.singular_points],
             "planner": self.options.to_dict(),
         }
+        if self.limits is not None:
+            out["limits"] = self.limits.to_dict() | {
+                "duration_from_limits": self.duration_from_limits}
+        return out
 
+    # ---------------------------------------------------------------- validation
     def validate(self) -> Scenario:
-        """Check geometry against the robot: start and goal free, regular, reachable."""
+        """Check every field, then the geometry against the robot; returns ``self``.
+
+        Types and ranges first (each a :class:`~spmkit.errors.ScenarioError`
+        naming the field), then: start, goal and via points reachable, regular,
+        inside the joint ranges, outside every ball and with the KCI and the
+        interference distance asked for; given poses (``start_pose``,
+        ``goal_pose``, ``via_poses``) are poses of their joints, and the motion from
+        the start's assembly mode reaches them in that mode (else the message says
+        which mode the pose is in).
+
+        Raises
+        ------
+        ScenarioError
+        """
+        if self.__dict__.get("_validated") is True:
+            return self
+        self._check_types()
+        self._check_geometry()
+        object.__setattr__(self, "_validated", True)
+        return self
+
+    def _check_types(self) -> None:
+        ck = Checker(self.source if isinstance(self.source, str) else "<scenario>")
+        ck.text(self.source, "source")
+        ck.text(self.name, "name")
+        ck.text(self.description, "description")
+        if not isinstance(self.robot, SphericalManipulator):
+            raise ck.fail("robot", f"must be a robot model (spmkit.robots), got "
+                                   f"{type(self.robot).__name__}")
+        if not isinstance(self.options, PlannerOptions):
+            raise ck.fail("planner", f"must be PlannerOptions, got {type(self.options).__name__}")
+        ck.integer(self.working_mode, "robot.working_mode", 0, self.robot.n_working_modes - 1)
+        for name in ("start", "goal"):
+            object.__setattr__(self, name, ck.vector(getattr(self, name), f"motion.{name}",
+                                                     max_abs=MAX_ANGLE))
+        for name in ("duration", "avoidance_duration"):
+            object.__setattr__(self, name, ck.number(getattr(self, name), f"motion.{name}",
+                                                     positive=True))
+        if self.avoidance_duration > self.duration:
+            raise ck.fail("motion.avoidance_duration",
+                          f"({self.avoidance_duration:g} s) is longer than motion.duration "
+                          f"({self.duration:g} s)")
+        via = ck.matrix(self.via, self.via_field, max_rows=MAX_VIA, max_abs=MAX_ANGLE)
+        object.__setattr__(self, "via", via)
+        if self.via_times is not None:
+            vt = self.via_times
+            if isinstance(vt, np.ndarray):
+                vt = vt.tolist() if vt.ndim == 1 else vt
+            if not isinstance(vt, list | tuple) or len(vt) != len(via):
+                n = len(vt) if isinstance(vt, list | tuple) else type(vt).__name__
+                raise ck.fail("motion.via_times", f"must be a list of {len(via)} times (one per "
+                                                  f"via point), got {n}")
+            t = ck.vector(vt, "motion.via_times", len(via))
+            for i, x in enumerate(t):
+                if not 0.0 < x < self.duration:
+                    raise ck.fail(f"motion.via_times[{i}]", f"must lie inside (0, "
+                                  f"{self.duration:g}) s (the motion), got {x:g}")
+                if i and not x > t[i - 1]:
+                    raise ck.fail(f"motion.via_times[{i}]", f"must be later than via_times["
+                                  f"{i - 1}] = {t[i - 1]:g} s, got {x:g}")
+            object.__setattr__(self, "via_times", t)
+        for name in ("start_pose", "goal_pose"):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, ck.vector(v, f"motion.{name}",
+                                                         max_abs=MAX_ANGLE))
+        if self.via_poses is not None:
+            vp = ck.matrix(self.via_poses, "motion.via_poses", max_rows=MAX_VIA,
+                           max_abs=MAX_ANGLE)
+            if len(vp) != len(via):
+                raise ck.fail("motion.via_poses", f"{len(vp)} poses for {len(via)} via points")
+            object.__setattr__(self, "via_poses", vp)
+        for name, kinds in (("obstacles", "obstacle"), ("singular_points", "singular point")):
+            items = getattr(self, name)
+            if isinstance(items, str | bytes | dict) or not isinstance(items, tuple | list):
+                raise ck.fail(name, f"must be a tuple of Ball, got {type(items).__name__}")
+            if len(items) > MAX_BALLS:
+                raise ck.fail(name, f"{len(items)} balls, more than the limit of {MAX_BALLS}")
+            for k, b in enumerate(items):
+                if not isinstance(b, Ball):
+                    raise ck.fail(f"{name}[{k}]", f"must be a Ball, got {type(b).__name__}")
+                if b.kind != kinds:
+                    raise ck.fail(f"{name}[{k}]", f"is a {b.kind!r} ball among the {name}")
+            object.__setattr__(self, name, tuple(items))
+        if self.limits is not None and not isinstance(self.limits, Limits):
+            raise ck.fail("limits", f"must be Limits, got {type(self.limits).__name__}")
+        ck.boolean(self.duration_from_limits, "duration_from_limits")
+        if self.duration_from_limits and self.limits is None:
+            raise ck.fail("duration_from_limits", "needs limits")
+        if self.joint_range is not None and not isinstance(self.joint_range, JointRange):
+            raise ck.fail("robot.joint_min", f"must be a JointRange, got "
+                                             f"{type(self.joint_range).__name__}")
+        if self.body is not None and not isinstance(self.body, LegBody):
+            raise ck.fail("robot.body", f"must be a LegBody, got {type(self.body).__name__}")
+        ck.text(self.via_field, "via_field")
+
+    def _check_geometry(self) -> None:
         where = self.source
-        via = np.asarray(self.via, dtype=np.float64).reshape(-1, 3)
-        if len(via) > MAX_VIA:
-            raise ScenarioError(f"{where}: {self.via_field}: {len(via)} via points, more than "
-                                f"the limit of {MAX_VIA}")
+        via = self.via
         points = np.vstack([self.start, via, self.goal])
         same = np.flatnonzero(np.linalg.norm(np.diff(points, axis=0), axis=1) == 0)
         if len(via) and len(same):
             k = min(int(same[0]), len(via) - 1)
             raise ScenarioError(f"{where}: {self.via_field}[{k}]: equals its neighbour (a via "
                                 f"point must move the joints)")
+        if not len(via) and len(same):
+            raise ScenarioError(f"{where}: motion: start and goal are equal: nothing to plan")
         travel = self.trajectory().speed_bound() * self.duration
         if not travel <= MAX_JOINT_TRAVEL:
             raise ScenarioError(
@@ -346,50 +562,11 @@ class Scenario:
                 f"move the joints at up to {travel / self.duration:.3g} rad/s "
                 f"({travel:.3g} rad of travel bound, more than the verifiable "
                 f"{MAX_JOINT_TRAVEL:.0e}; via times too close together?)")
-        if self.start_pose is not None:
-            sols = self.robot.fk(self.start)
-            sols = np.asarray(sols).reshape(-1, 3)
-            sols = sols[np.isfinite(sols).all(-1)]
-            from ..rotations import geodesic_distance
-
-            gap = (float(geodesic_distance(sols, self.start_pose).min()) if len(sols)
-                   else np.inf)
-            if not gap <= 1e-6:
-                raise ScenarioError(f"{where}: motion.start_pose is {gap:.3g} rad from every "
-                                    f"assembly mode of motion.start (not its pose)")
-        labelled = [("motion.start", self.start), ("motion.goal", self.goal),
-                    *((f"{self.via_field}[{k}]", v) for k, v in enumerate(via))]
         if (not isinstance(self.robot, AgileEye) and self.options.fk != "exact"
                 and self.options.model_file is None):
             raise ScenarioError(f"{where}: planner.fk: {self.options.fk!r} needs a network "
                                 f"trained for this robot (planner.model_file; the shipped ones "
                                 f"are the Agile Eye's), or fk = \"exact\"")
-        given = {"motion.start": self.start_pose, "motion.goal": self.goal_pose}
-        for label, theta in labelled:
-            try:
-                pose = self.robot.fk(theta)[..., 0, :]
-            except SpmkitError as exc:
-                raise ScenarioError(f"{where}: {label}: {exc}") from None
-            if given.get(label) is not None:
-                pose = np.asarray(given[label], dtype=np.float64)
-            if not np.isfinite(pose).all():
-                raise ScenarioError(f"{where}: {label}: the forward kinematics has no regular "
-                                    "solution there")
-            kci = float(self.robot.kci(pose, self.working_mode))
-            if float(self.robot.distance_to_singularity(pose)) < 1e-6 or kci < 1e-9:
-                raise ScenarioError(f"{where}: {label}: the pose is singular")
-            if self.options.min_kci is not None and kci < self.options.min_kci:
-                raise ScenarioError(f"{where}: {label}: KCI {kci:.4g} is below "
-                                    f"planner.min_kci = {self.options.min_kci}")
-            for k, ball in enumerate(self.balls):
-                d = ball_distance(pose, ball, self.options.distance)
-                if d < ball.radius + self.options.clearance:
-                    kind = "obstacles" if ball.kind == "obstacle" else "singular_points"
-                    idx = k if ball.kind == "obstacle" else k - len(self.obstacles)
-                    raise ScenarioError(
-                        f"{where}: {label}: the pose lies inside {kind}[{idx}] "
-                        f"({ball.label}: distance {d:.4g} < radius {ball.radius:.4g}"
-                        f"{' + clearance' if self.options.clearance else ''})")
         o = self.options
         samples = self.duration * max(o.rate, EXPORT_RATE)
         if not samples <= MAX_PLAN_SAMPLES:
@@ -406,322 +583,119 @@ class Scenario:
             raise ScenarioError(
                 f"{where}: obstacles: {len(self.balls)} balls x {samples:.3g} samples is more "
                 f"than the planner's limit of {MAX_SAMPLE_BALLS:.0e} (lower planner.rate)")
-        if self.avoidance_duration > self.duration:
-            raise ScenarioError(f"{where}: motion.avoidance_duration ({self.avoidance_duration}"
-                                f" s) is longer than motion.duration ({self.duration} s)")
-        return self
+        labelled = [("motion.start", self.start, self.start_pose, "motion.start_pose"),
+                    ("motion.goal", self.goal, self.goal_pose, "motion.goal_pose"),
+                    *((f"{self.via_field}[{k}]", v,
+                       None if self.via_poses is None else self.via_poses[k],
+                       f"motion.via_poses[{k}]") for k, v in enumerate(via))]
+        for label, theta, given, pose_field in labelled:
+            self._check_point(label, theta, given, pose_field)
+        self._check_reached()
 
-
-def _wrapped_norm(diff: Array) -> Array:
-    """The 2-norm (...,) of Euler-angle differences (..., 3) wrapped to [-pi, pi] (in place;
-    the same norm as with :func:`~spmkit.rotations.wrap_angle`, without its half-open fix)."""
-    diff -= _TWO_PI * np.round(diff * (1.0 / _TWO_PI))
-    return np.sqrt(np.einsum("...i,...i->...", diff, diff))
-
-
-def center_distances(poses: Array, centers: Array, metric: DistanceChoice) -> Array:
-    """Distances (rad, (..., n_centers)) from poses (..., 3) to centers (n_centers, 3).
-
-    Parameters
-    ----------
-    poses : ndarray, shape (..., 3)
-        ZYX Euler poses (rad).
-    centers : ndarray, shape (n_centers, 3)
-        Ball centres (rad).
-    metric : {"euler", "geodesic"}
-        ``"euler"``: the 2-norm of the wrapped difference of ZYX Euler angles
-        (the paper's); ``"geodesic"``: the rotation angle between the
-        orientations.
-
-    Returns
-    -------
-    ndarray, shape (..., n_centers)
-    """
-    p = np.asarray(poses, dtype=np.float64)[..., None, :]
-    c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
-    if metric == "euler":
-        return _wrapped_norm(p - c)
-    from ..rotations import geodesic_distance
-
-    return geodesic_distance(p, c)
-
-
-def pose_distance(a: Array, b: Array, metric: DistanceChoice) -> Array:
-    """Distances (rad) between poses in the metric of the balls.
-
-    Parameters
-    ----------
-    a, b : ndarray, shape (..., 3)
-        ZYX Euler poses (rad), broadcast against each other.
-    metric : {"euler", "geodesic"}
-        See :func:`center_distances`.
-
-    Returns
-    -------
-    ndarray, shape (...)
-    """
-    if metric == "euler":
-        return _wrapped_norm(np.asarray(b, dtype=np.float64) - a)
-    from ..rotations import geodesic_distance
-
-    return geodesic_distance(a, b)
-
-
-def ball_distance(pose: Array, ball: Ball, metric: DistanceChoice) -> Array:
-    """Distance (rad) from poses to a ball's center, in Euler space or geodesic.
-
-    Parameters
-    ----------
-    pose : ndarray, shape (..., 3)
-        ZYX Euler poses (rad).
-    ball : Ball
-    metric : {"euler", "geodesic"}
-        See :func:`center_distances`.
-
-    Returns
-    -------
-    ndarray, shape (...)
-    """
-    return center_distances(pose, np.array(ball.center), metric)[..., 0]
-
-
-class _Parser:
-    """Validation of the TOML structure, with file/field/problem messages."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-        self.scale = 1.0
-
-    def fail(self, fld: str, msg: str) -> ScenarioError:
-        return ScenarioError(f"{self.source}: {fld}: {msg}")
-
-    def table(self, data: Any, fld: str, allowed: set[str]) -> dict[str, Any]:
-        if not isinstance(data, dict):
-            raise self.fail(fld, f"must be a table, got {type(data).__name__}")
-        unknown = sorted(set(data) - allowed)
-        if unknown:
-            raise self.fail(f"{fld}.{unknown[0]}" if fld else unknown[0],
-                            f"unknown key (allowed: {', '.join(sorted(allowed))})")
-        return data
-
-    def number(self, v: Any, fld: str, *, positive: bool = False, nonneg: bool = False,
-               angle: bool = False) -> float:
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise self.fail(fld, f"must be a number, got {v!r}")
-        x = float(v)
-        if not math.isfinite(x):
-            raise self.fail(fld, f"must be finite, got {x}")
-        if positive and x <= 0:
-            raise self.fail(fld, f"must be > 0, got {x}")
-        if nonneg and x < 0:
-            raise self.fail(fld, f"must be >= 0, got {x}")
-        return x * self.scale if angle else x
-
-    def vector(self, v: Any, fld: str) -> Array:
-        if not isinstance(v, list) or len(v) != 3:
-            n = len(v) if isinstance(v, list) else type(v).__name__
-            raise self.fail(fld, f"must be a list of 3 numbers, got {n}")
-        out = np.array([self.number(x, f"{fld}[{i}]", angle=True) for i, x in enumerate(v)])
-        big = np.flatnonzero(np.abs(out) > MAX_ANGLE)
-        if big.size:
-            raise self.fail(f"{fld}[{big[0]}]", f"must be within +-{MAX_ANGLE:g} rad, got "
-                                                f"{out[big[0]]:.6g} rad")
-        return out
-
-    def choice(self, v: Any, fld: str, options: tuple[str, ...]) -> str:
-        if v not in options:
-            raise self.fail(fld, f"must be one of {', '.join(map(repr, options))}, got {v!r}")
-        return str(v)
-
-    def balls(self, items: Any, fld: str, kind: str) -> tuple[Ball, ...]:
-        if not isinstance(items, list):
-            raise self.fail(fld, "must be an array of tables ([[...]])")
-        out = []
-        for k, item in enumerate(items):
-            f = f"{fld}[{k}]"
-            t = self.table(item, f, _BALL)
-            for req in ("center", "radius"):
-                if req not in t:
-                    raise self.fail(f"{f}.{req}", "is missing")
-            name = t.get("name", "")
-            if not isinstance(name, str):
-                raise self.fail(f"{f}.name", "must be a string")
-            r = self.number(t["radius"], f"{f}.radius", angle=True)
-            if r < 0:
-                raise self.fail(f"{f}.radius", f"must be >= 0, got {r}")
-            out.append(Ball(tuple(self.vector(t["center"], f"{f}.center")), r,
-                            name or f"{kind} {k + 1}", kind))  # type: ignore[arg-type]
-        return tuple(out)
-
-    def parse(self, data: dict[str, Any]) -> Scenario:
-        top = self.table(data, "", _TOP)
-        units = top.get("units", "rad")
-        self.choice(units, "units", ("rad", "deg"))
-        self.scale = np.pi / 180 if units == "deg" else 1.0
-        robot_t = self.table(top.get("robot", {}), "robot", _ROBOT)
-        # the planner needs fk_path (assembly-mode tracking), which only the Agile Eye has
-        name = self.choice(robot_t.get("model", AgileEye.name), "robot.model", PLANNER_MODELS)
-        geometry = {k: self.number(robot_t[k], f"robot.{k}", angle=True)
-                    for k in _GEOMETRY if k in robot_t}
+    def _check_point(self, label: str, theta: Array, given: Array | None,
+                     pose_field: str) -> Array:
+        """One of start, goal, via points: its pose (3,), checked against every constraint."""
+        where, robot, o = self.source, self.robot, self.options
+        if self.joint_range is not None:
+            m = self.joint_range.margins(theta)
+            if (m < 0).any():
+                j = int(np.argmin(m))
+                raise ScenarioError(
+                    f"{where}: {label}: joint {j + 1} is {theta[j]:.6g} rad, outside its "
+                    f"range [{self.joint_range.lower[j]:.6g}, {self.joint_range.upper[j]:.6g}] "
+                    "rad (robot.joint_min / joint_max)")
         try:
-            robot = robots.get(name, **geometry)
+            sols = np.asarray(robot.fk(theta)).reshape(-1, 3)
         except SpmkitError as exc:
-            raise self.fail("robot", str(exc)) from None
-        mode = robot_t.get("working_mode", 0)
-        top_mode = robot.n_working_modes - 1
-        if isinstance(mode, bool) or not isinstance(mode, int) or not 0 <= mode <= top_mode:
-            raise self.fail("robot.working_mode",
-                            f"must be an integer in 0..{top_mode}, got {mode!r}")
-        if "motion" not in top:
-            raise self.fail("motion", "is missing")
-        motion = self.table(top["motion"], "motion", _MOTION)
-        ends, given = {}, {}
-        for end in ("start", "goal"):
-            joint, pose = end in motion, f"{end}_pose" in motion
-            if joint == pose:
-                raise self.fail(f"motion.{end}", f"give exactly one of {end} (joint angles) "
-                                                 f"or {end}_pose (Euler angles)")
-            if joint:
-                ends[end] = self.vector(motion[end], f"motion.{end}")
-            else:
-                e = self.vector(motion[f"{end}_pose"], f"motion.{end}_pose")
-                given[end] = e
-                try:
-                    ends[end] = robot.ik(e, mode)
-                except SpmkitError as exc:
-                    raise self.fail(f"motion.{end}_pose", str(exc)) from None
-        via_field, via = self.via_points(motion, robot, mode)
-        if "avoidance_duration" not in motion:
-            raise self.fail("motion.avoidance_duration", "is missing")
-        t_star = self.number(motion["avoidance_duration"], "motion.avoidance_duration",
-                             positive=True)
-        if "duration" in motion:
-            if "limits" in top:
-                raise self.fail("limits", "give either motion.duration or [limits], not both")
-            duration = self.number(motion["duration"], "motion.duration", positive=True)
-        elif "limits" in top:
-            lim = self.table(top["limits"], "limits", _LIMITS)
-            vals = {}
-            for k in sorted(_LIMITS):
-                if k not in lim:
-                    raise self.fail(f"limits.{k}", "is missing")
-                vals[k] = self.number(lim[k], f"limits.{k}", positive=True, angle=True)
-            if "via_times" in motion:
-                raise self.fail("motion.via_times", "give it with motion.duration; with "
-                                "[limits], spmkit chooses the via times")
-            if len(via):
-                points = np.vstack([ends["start"], via, ends["goal"]])
-                try:
-                    frac = np.r_[0.0, default_via_times(points, 0.0, 1.0), 1.0]
-                    duration = via_minimum_duration(points, frac, vals["max_velocity"],
-                                                    vals["max_acceleration"], vals["max_jerk"])
-                except TrajectoryError as exc:
-                    raise self.fail(via_field, str(exc)) from None
-            else:
-                duration = minimum_duration(ends["start"], ends["goal"], vals["max_velocity"],
-                                            vals["max_acceleration"], vals["max_jerk"])
-            if duration <= 0:
-                raise self.fail("motion", "start and goal are equal: nothing to plan")
+            raise ScenarioError(f"{where}: {label}: {exc}") from None
+        sols = sols[np.isfinite(sols).all(-1)]
+        if not len(sols):
+            raise ScenarioError(f"{where}: {label}: the forward kinematics has no regular "
+                                "solution there")
+        if given is not None:
+            from ..rotations import geodesic_distance
+
+            gap = geodesic_distance(sols, given)
+            if not gap.min() <= POSE_TOL:
+                raise ScenarioError(f"{where}: {pose_field} is {gap.min():.3g} rad from every "
+                                    f"assembly mode of {label} (not its pose)")
+            pose = np.asarray(given, dtype=np.float64)
         else:
-            raise self.fail("motion.duration", "is missing (or give a [limits] table)")
-        popts = self.table(top.get("planner", {}), "planner", _PLANNER)
-        kw: dict[str, Any] = {}
-        for key, options in CHOICES.items():
-            if key in popts:
-                kw[key] = self.choice(popts[key], f"planner.{key}", options)
-        if "model_file" in popts:
-            mf = popts["model_file"]
-            if not isinstance(mf, str) or not mf:
-                raise self.fail("planner.model_file", "must be a file name (a string)")
-            base = Path(self.source).parent if self.source != "<scenario>" else Path(".")
-            path = (base / mf) if not Path(mf).is_absolute() else Path(mf)
-            if not path.is_file():
-                raise self.fail("planner.model_file", f"no such model file: {path}")
-            kw["model_file"] = str(path)
-            kw.setdefault("fk", "neural")
-        if name != AgileEye.name and "fk" not in kw:
-            kw["fk"] = "exact"  # the shipped networks are the Agile Eye's
-        if "min_kci" in popts:
-            v = self.number(popts["min_kci"], "planner.min_kci", nonneg=True)
-            if v >= 1:
-                raise self.fail("planner.min_kci", f"must be < 1, got {v}")
-            kw["min_kci"] = v
-        if "clearance" in popts:
-            kw["clearance"] = self.number(popts["clearance"], "planner.clearance", nonneg=True,
-                                          angle=True)
-        for key in ("rate", "max_weight"):
-            if key in popts:
-                kw[key] = self.number(popts[key], f"planner.{key}", positive=True)
-        if "kci_length_tolerance" in popts:
-            kw["kci_length_tolerance"] = self.number(popts["kci_length_tolerance"],
-                                                     "planner.kci_length_tolerance", nonneg=True)
-        for key, least in (("max_iterations", 1), ("max_backtracks", 0)):
-            if key in popts:
-                v = popts[key]
-                if isinstance(v, bool) or not isinstance(v, int) or v < least:
-                    raise self.fail(f"planner.{key}", f"must be an integer >= {least}, got {v!r}")
-                kw[key] = v
-        if "amplitudes" in popts:
-            a = popts["amplitudes"]
-            if not isinstance(a, list) or not a:
-                raise self.fail("planner.amplitudes", "must be a non-empty list of numbers")
-            kw["amplitudes"] = tuple(sorted(self.number(x, f"planner.amplitudes[{i}]",
-                                                        positive=True) for i, x in enumerate(a)))
-        for key in ("name", "description"):
-            if key in top and not isinstance(top[key], str):
-                raise self.fail(key, "must be a string")
-        scenario = Scenario(
-            start=ends["start"], goal=ends["goal"], duration=duration,
-            avoidance_duration=t_star,
-            obstacles=self.balls(top.get("obstacles", []), "obstacles", "obstacle"),
-            singular_points=self.balls(top.get("singular_points", []), "singular_points",
-                                       "singular point"),
-            working_mode=mode, options=PlannerOptions(**kw), robot=robot,
-            name=top.get("name", ""), description=top.get("description", ""),
-            source=self.source, via=via, via_field=via_field,
-            start_pose=given.get("start"), goal_pose=given.get("goal"),
-            via_times=self.times(motion["via_times"], len(via), duration)
-            if "via_times" in motion else None)
-        return scenario.validate()
+            pose = sols[0]
+        kci = float(robot.kci(pose, self.working_mode, on_invalid="nan"))
+        if not np.isfinite(kci) or float(robot.distance_to_singularity(pose)) < 1e-6 or (
+                kci < 1e-9):
+            raise ScenarioError(f"{where}: {label}: the pose is singular")
+        if o.min_kci is not None and kci < o.min_kci:
+            raise ScenarioError(f"{where}: {label}: KCI {kci:.4g} is below "
+                                f"planner.min_kci = {o.min_kci}")
+        if len(self.balls):
+            from .metrics import center_distances
 
-    def via_points(self, motion: dict[str, Any], robot: SphericalManipulator, mode: int
-                   ) -> tuple[str, Array]:
-        """The via points as joint angles (K, 3), and the field that gave them."""
-        if "via" in motion and "via_poses" in motion:
-            raise self.fail("motion.via", "give via (joint angles) or via_poses (Euler "
-                                          "angles), not both")
-        key = "via_poses" if "via_poses" in motion else "via"
-        fld = f"motion.{key}"
-        items = motion.get(key, [])
-        if not isinstance(items, list):
-            raise self.fail(fld, "must be a list of [a, b, c] lists")
-        if len(items) > MAX_VIA:
-            raise self.fail(fld, f"{len(items)} via points, more than the limit of {MAX_VIA}")
-        out = np.empty((len(items), 3))
-        for k, item in enumerate(items):
-            v = self.vector(item, f"{fld}[{k}]")
-            if key == "via_poses":
-                try:
-                    v = robot.ik(v, mode)
-                except SpmkitError as exc:
-                    raise self.fail(f"{fld}[{k}]", str(exc)) from None
-            out[k] = v
-        if "via_times" in motion and not len(items):
-            raise self.fail("motion.via_times", "given without via or via_poses")
-        return fld, out
+            d = center_distances(pose, self.ball_centers, o.distance)
+            inside = np.flatnonzero(d < self.ball_radii + o.clearance)
+            if len(inside):
+                k = int(inside[np.argmin((d - self.ball_radii)[inside])])
+                ball = self.balls[k]
+                raise ScenarioError(
+                    f"{where}: {label}: the pose lies inside {self.ball_field(k)} "
+                    f"({ball.label}: distance {d[k]:.4g} < radius {ball.radius:.4g}"
+                    f"{' + clearance' if o.clearance else ''})")
+        if self.body is not None:
+            d_int = self.body.interference_distance(robot, pose, self.working_mode,
+                                                    on_invalid="nan")
+            if not d_int >= o.interference_clearance:
+                raise ScenarioError(
+                    f"{where}: {label}: the legs interfere (interference distance "
+                    f"{float(d_int):.4g} < planner.interference_clearance = "
+                    f"{o.interference_clearance:g} {self.body.unit})".replace(" )", ")"))
+        return pose
 
-    def times(self, v: Any, count: int, duration: float) -> Array:
-        """``motion.via_times``: ``count`` strictly increasing times inside (0, duration)."""
-        if not isinstance(v, list) or len(v) != count:
-            n = len(v) if isinstance(v, list) else type(v).__name__
-            raise self.fail("motion.via_times", f"must be a list of {count} times (one per "
-                                                f"via point), got {n}")
-        t = np.array([self.number(x, f"motion.via_times[{i}]") for i, x in enumerate(v)])
-        for i, x in enumerate(t):
-            if not 0.0 < x < duration:
-                raise self.fail(f"motion.via_times[{i}]", f"must lie inside (0, {duration:g}) "
-                                                          f"s (the motion), got {x:g}")
-            if i and not x > t[i - 1]:
-                raise self.fail(f"motion.via_times[{i}]", f"must be later than via_times[{i - 1}]"
-                                                          f" = {t[i - 1]:g} s, got {x:g}")
-        return t
+    def _check_reached(self) -> None:
+        """The motion from the start pose, tracked, reaches the given goal and via poses."""
+        given = [(1, "motion.goal_pose", self.goal_pose)]
+        if self.via_poses is not None:
+            given += [(2 + k, f"motion.via_poses[{k}]", p) for k, p in enumerate(self.via_poses)]
+        if all(p is None for _, _, p in given):
+            return
+        traj = self.trajectory()
+        knots = np.r_[traj.via_times, traj.end_time]  # via points, then the goal
+        step = 0.02 / max(traj.speed_bound(), 1e-9)  # at most 0.02 rad of joint motion
+        n = int(min(max(np.ceil(traj.duration / step), 50), 200_000))
+        t = np.unique(np.r_[np.linspace(traj.t0, traj.end_time, n + 1), knots])
+        try:
+            tracked = self.robot.fk_path(traj.at(t), self.initial_pose)
+        except SpmkitError:
+            return  # the base motion crosses a singularity: the planner's detours decide
+        at = np.searchsorted(t, knots)
+        reached = dict(zip([*range(2, 2 + len(traj.via_times)), 1], tracked[at], strict=True))
+        from ..rotations import geodesic_distance
+
+        for idx, label, pose in given:
+            if pose is None:
+                continue
+            arrive = reached[idx]
+            gap = float(geodesic_distance(arrive, pose))
+            if gap > POSE_TOL:
+                theta = traj.at(knots[idx - 2] if idx >= 2 else traj.end_time)
+                raise ScenarioError(
+                    f"{self.source}: {label}: the motion from the start's assembly mode "
+                    f"arrives at {_deg(arrive)} deg ({_mode_name(self.robot, theta, arrive)}), "
+                    f"{gap:.3g} rad from the pose given ({_mode_name(self.robot, theta, pose)}"
+                    "): give the pose of the mode the robot arrives in, or a start_pose in "
+                    "the given pose's mode")
+
+
+def _deg(pose: Array) -> str:
+    return "[" + ", ".join(f"{x:.6g}" for x in np.rad2deg(pose)) + "]"
+
+
+def _mode_name(robot: SphericalManipulator, theta: Array, pose: Array) -> str:
+    """``"assembly mode 2 of 6"``: the index of ``pose`` among ``robot.fk(theta)``."""
+    from ..rotations import geodesic_distance
+
+    sols = np.asarray(robot.fk(theta, on_invalid="nan")).reshape(-1, 3)
+    ok = np.isfinite(sols).all(-1)
+    d = np.where(ok, geodesic_distance(np.nan_to_num(sols), pose), np.inf)
+    k = int(np.argmin(d))
+    return f"assembly mode {k} of {int(ok.sum())}" if d[k] <= POSE_TOL else "no assembly mode"

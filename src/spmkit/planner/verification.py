@@ -1,62 +1,75 @@
-"""Verification of a trajectory: exact FK, certified between samples, whatever the planning rate.
+"""Verification of a trajectory: exact FK, every constraint certified between samples.
 
 Every plan passes :func:`verify` before it is returned.  The samples are not
 the planner's: the check builds its own grid and refines it until every
-interval between two samples is *certified*:
+interval between two samples is *certified* for every constraint of the
+scenario (:mod:`spmkit.planner.constraints`):
 
 1. **Initial grid.** ``theta_dot`` is bounded on the whole motion by
    :meth:`~spmkit.trajectory.JointTrajectory.speed_bound` (rigorous: the
    normalised peaks of S and S*), so a grid of spacing ``JOINT_STEP / bound``
    moves the joints at most ``JOINT_STEP`` rad between samples.  The planning
    rate plays no part.
-2. **Poses** come from the exact closed-form FK with assembly-mode tracking
-   (:meth:`fk_path` on the grid; a refined sample takes the mode nearest its
-   left neighbour).  A jump or a degenerate FK fails the check.
-3. **Certificate of an interval** ``[a, b]`` with pose chord ``c`` (the
-   scenario's distance metric between the two poses):
+2. **Poses** come from the exact FK with assembly-mode tracking (:meth:`fk_path`
+   on the grid; a refined sample takes the mode nearest its left neighbour).  A
+   jump or a degenerate FK fails the check.
+3. **Certificate of an interval** ``[a, b]`` with pose chord ``c``: ``c <=
+   POSE_STEP`` (0.02 rad), and for every constraint and column its margin
+   stays ``>= (m_a + m_b) / 2 - slack >= 0`` (each constraint's bound:
+   1-Lipschitz balls over a pose arc of at most ``ARC_FACTOR c``; the joints'
+   certified speed for the ranges; the links' rotations for the interference;
+   a sampled-slope estimate for the KCI).  An interval that is not certified is
+   bisected (a new exact-FK sample at its midpoint) until it is, or until it is
+   shorter than ``MIN_INTERVAL``; a sample that violates fails the check at once.
+   So no ball, however small, can lie between two samples.
 
-   * ``c <= POSE_STEP`` (0.02 rad);
-   * every ball: its margin ``m = distance - radius - clearance`` is
-     1-Lipschitz along the pose path (a distance to a point), so on an arc of
-     length ``l`` it stays ``>= (m_a + m_b - l) / 2``.  With ``l <=
-     ARC_FACTOR c`` the interval is certified for the ball when
-     ``m_a + m_b >= ARC_FACTOR c``;
-   * the KCI, with a Lipschitz estimate ``KCI_SLOPE_FACTOR`` times the largest
-     KCI slope (per rad of pose) of the interval and its two neighbours:
-     ``KCI_a + KCI_b - slope ARC_FACTOR c >= 2 min_kci``.
-
-   An interval that is not certified is bisected (a new exact-FK sample at its
-   midpoint) until it is, or until it is shorter than ``MIN_INTERVAL``; a sample
-   that violates fails the check at once.  So no ball, however small, can lie
-   between two samples: a ball of radius 0 on the chord's midpoint makes
-   ``m_a + m_b ~ c < ARC_FACTOR c`` and forces a sample onto it.
+Besides the path: the motion limits against the exact maxima of the
+derivatives (:meth:`~spmkit.trajectory.JointTrajectory.peaks`), C3 continuity,
+the joint values at the ends and via points, the poses reached there against
+the poses given (the assembly mode the robot is in), and the assembly mode's
+continuity (the sign of det J never changes along the samples, and every sample
+is the Newton continuation of the one before it).
 
 The one assumption, written down: between two samples whose poses are at
-most ``POSE_STEP`` apart, the pose path is at most ``ARC_FACTOR = 2`` times
-longer than its chord.  A smooth path doubles back within 0.02 rad only at a
-singularity, where the mode tracking and the KCI bound already fail it.
+most ``POSE_STEP`` apart, the pose path (and any distal link's rotation) is at
+most ``ARC_FACTOR = 2`` times longer than its chord.  A smooth path doubles back
+within 0.02 rad only at a singularity, where the mode tracking and the KCI bound
+already fail it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import AssemblyModeJumpError, SingularPoseError
-from ..rotations import geodesic_distance, wrap_angle
+from ..rotations import euler_to_quaternion, geodesic_distance, wrap_angle
 from ..trajectory.joint import JointTrajectory
+from .constraints import (
+    ARC_FACTOR,
+    BLOCK_ELEMENTS,
+    POSE_STEP,
+    BallConstraint,
+    PathConstraint,
+    scenario_constraints,
+)
 from .measures import PathStats, Verification
-from .scenario import Scenario, center_distances, pose_distance
+from .metrics import pose_distance
+from .scenario import POSE_TOL, Scenario
 
 __all__ = [
     "ARC_FACTOR",
+    "BLOCK_ELEMENTS",
     "JOINT_STEP",
     "MAX_VERIFY_SAMPLES",
     "POSE_STEP",
+    "CheckPart",
     "DenseCheck",
     "dense_check",
+    "limit_rows",
     "measure_path",
     "sampled",
     "statistics",
@@ -64,30 +77,51 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+Index = NDArray[np.intp]
 JOINT_STEP = 0.005  # rad of joint motion between samples of the initial grid
-POSE_STEP = 0.02  # rad: the largest pose chord of a certified interval
-ARC_FACTOR = 2.0  # the pose arc of an interval is at most this times its chord
-KCI_SLOPE_FACTOR = 2.0  # safety factor on the sampled KCI slope
 MAX_ROUNDS = 60  # bisection rounds
 MIN_INTERVAL = 1e-9  # s: an interval this short that is still not certified fails
 MAX_VERIFY_SAMPLES = 2_000_000
-MAX_LISTED = 3  # violated balls named in a reason (the deepest); the others are counted
-#: Most margins (values) measured at once, by this check and by the detour screen.
-BLOCK_ELEMENTS = 4_000_000
+MAX_LISTED = 3  # violated columns named in a reason (the deepest); the others are counted
+LIMIT_TOL = 1e-9  # relative: a peak this much above its limit still respects it
+
+
+@dataclass
+class CheckPart:
+    """One constraint's share of a check: its columns measured at every sample.
+
+    ``cols`` (k,) the columns kept (for the balls: those near the path; the
+    others were certified on the first grid with ``far_bound``); ``margins``
+    (N, k) at the samples; ``lowest`` / ``t_lowest`` (size,) every column's
+    smallest sampled margin and its time; ``certified`` the smallest lower bound
+    of any column's margin between samples.
+    """
+
+    constraint: PathConstraint
+    cols: Index
+    margins: Array
+    lowest: Array
+    t_lowest: Array
+    far_bound: float = np.inf
+    certified: float = np.inf
+
+    def update_lowest(self, times: Array) -> None:
+        """Fold the measured columns' margins into ``lowest`` / ``t_lowest``."""
+        if self.margins.shape[1] and len(times):
+            k = np.argmin(self.margins, axis=0)
+            low = self.margins[k, np.arange(len(k))]
+            better = low < self.lowest[self.cols]
+            self.lowest[self.cols[better]] = low[better]
+            self.t_lowest[self.cols[better]] = times[k[better]]
 
 
 @dataclass
 class DenseCheck:
     """The samples of a certified (or failed) check and what was found.
 
-    ``times`` (N,), ``theta`` and ``poses`` (N, 3), ``kci`` (N,); ``margins``
-    (N, len(near)) the margins (``distance - radius - clearance``, rad) of the
-    balls ``near`` (indices into ``scenario.balls``): the others were certified
-    on the first grid, and ``lowest`` / ``t_lowest`` (n_balls,) hold every
-    ball's smallest sampled margin and its time.  ``ok`` is True only if every
-    interval is certified; ``reason`` says why not.  ``certified_margin`` is
-    the smallest lower bound of any ball's margin between samples (inf without
-    balls).
+    ``times`` (N,), ``theta`` and ``poses`` (N, 3), ``kci`` (N,) (SVD, for the
+    statistics); ``parts``: one :class:`CheckPart` per constraint.  ``ok`` is
+    True only if every interval is certified; ``reason`` says why not.
     """
 
     ok: bool
@@ -95,107 +129,77 @@ class DenseCheck:
     times: Array = field(default_factory=lambda: np.empty(0))
     theta: Array = field(default_factory=lambda: np.empty((0, 3)))
     poses: Array = field(default_factory=lambda: np.empty((0, 3)))
-    margins: Array = field(default_factory=lambda: np.empty((0, 0)))
     kci: Array = field(default_factory=lambda: np.empty(0))
-    near: NDArray[np.int64] = field(default_factory=lambda: np.empty(0, dtype=np.int64))
-    lowest: Array = field(default_factory=lambda: np.empty(0))
-    t_lowest: Array = field(default_factory=lambda: np.empty(0))
-    certified_margin: float = np.inf
+    parts: list[CheckPart] = field(default_factory=list)
     rounds: int = 0
 
+    def part(self, key: str) -> CheckPart | None:
+        """The part of the constraint ``key`` ("balls", "kci", ...), or None."""
+        return next((p for p in self.parts if p.constraint.key == key), None)
+
+    # the balls' part, as before the constraints were general
+    @property
+    def margins(self) -> Array:
+        """The near balls' margins (N, k)."""
+        p = self.part("balls")
+        return p.margins if p is not None else np.empty((len(self.times), 0))
+
+    @property
+    def near(self) -> Index:
+        """The balls measured at every sample (indices into ``scenario.balls``)."""
+        p = self.part("balls")
+        return p.cols if p is not None else np.empty(0, dtype=np.intp)
+
+    @property
+    def lowest(self) -> Array:
+        """Every ball's smallest sampled margin (n_balls,)."""
+        p = self.part("balls")
+        return p.lowest if p is not None else np.empty(0)
+
+    @property
+    def t_lowest(self) -> Array:
+        """When each ball's smallest margin was sampled (n_balls,)."""
+        p = self.part("balls")
+        return p.t_lowest if p is not None else np.empty(0)
+
+    @property
+    def certified_margin(self) -> float:
+        """The smallest lower bound of any ball's margin between samples (inf without)."""
+        p = self.part("balls")
+        return p.certified if p is not None and p.constraint.size else np.inf
+
     def update_lowest(self) -> None:
-        """Fold the margins of the near balls into ``lowest`` / ``t_lowest``."""
-        if self.margins.shape[1]:
-            k = np.argmin(self.margins, axis=0)
-            low = self.margins[k, np.arange(len(k))]
-            better = low < self.lowest[self.near]
-            self.lowest[self.near[better]] = low[better]
-            self.t_lowest[self.near[better]] = self.times[k[better]]
+        """Fold every part's measured margins into its ``lowest``."""
+        for p in self.parts:
+            p.update_lowest(self.times)
 
 
 def _kci(scenario: Scenario, poses: Array) -> Array:
-    return scenario.robot.kci(poses, scenario.working_mode)
+    return np.nan_to_num(scenario.robot.kci(poses, scenario.working_mode, on_invalid="nan"))
 
 
-def _margins(scenario: Scenario, poses: Array, balls: NDArray[np.int64] | None = None
-             ) -> Array:
-    """``distance - radius - clearance`` (N, k) of poses (N, 3) to the balls ``balls``
-    (indices; default: all)."""
-    o = scenario.options
-    centers, radii = scenario.ball_centers, scenario.ball_radii
-    if balls is not None:
-        centers, radii = centers[balls], radii[balls]
-    if not len(radii):
-        return np.empty((len(poses), 0))
-    return center_distances(poses, centers, o.distance) - radii - o.clearance
-
-
-def _evaluated(scenario: Scenario, t: Array, theta: Array, poses: Array) -> DenseCheck:
-    """All balls' margins at the samples (no culling)."""
-    n = len(scenario.balls)
-    check = DenseCheck(True, times=t, theta=theta, poses=poses, kci=_kci(scenario, poses),
-                       margins=_margins(scenario, poses), near=np.arange(n),
-                       lowest=np.full(n, np.inf), t_lowest=np.zeros(n))
-    check.update_lowest()
-    return check
-
-
-def _culled(scenario: Scenario, t: Array, theta: Array, poses: Array,
-            complete: bool = True) -> DenseCheck:
-    """The first grid's check, keeping the margins of only the balls that need them.
-
-    Every ball gets a lower bound of its distance to the samples and a sample
-    near it (:meth:`~spmkit.planner.balls.BallIndex.nearest`, k-d trees; exact for
-    every ball that could need a sample, the distance itself always exact).  A
-    ball's lower bound between samples, ``(m_a + m_b - ARC_FACTOR c) / 2``, is at
-    least ``lower - radius - clearance - ARC_FACTOR c_max / 2``; a ball whose
-    bound is at least ``ARC_FACTOR POSE_STEP`` keeps that margin everywhere on
-    the path, so every refined interval (chord <= POSE_STEP) is certified for
-    it: it is dropped.  The others are measured at every sample, in blocks, so
-    the memory does not grow with the clutter.  ``lowest`` is a sampled margin:
-    the smallest one for every ball that is measured, and for a far ball that of
-    the sample :meth:`nearest` found (its smallest near that sample).
-    """
-    o = scenario.options
-    chord = pose_distance(poses[:-1], poses[1:], o.distance)
-    half = 0.5 * ARC_FACTOR * (chord.max() if len(chord) else 0.0)
-    index = scenario.ball_index
-    if complete:
-        k, dist, lower = index.nearest(poses, ARC_FACTOR * POSE_STEP + half + index.r_max
-                                       + o.clearance + 1e-9)
-        lowest = dist - scenario.ball_radii - o.clearance
-        t_lowest = t[k]
-        reach = lower - scenario.ball_radii - o.clearance - half
-        maybe = np.flatnonzero(~(reach >= ARC_FACTOR * POSE_STEP))
-        far = np.flatnonzero(reach >= ARC_FACTOR * POSE_STEP)
-        far_bound = float(reach[far].min()) if len(far) else np.inf
-    else:  # only the verdict: the balls that can need a sample (their margins are exact)
-        n = len(index)
-        maybe = index.near(poses, ARC_FACTOR * POSE_STEP + half + o.clearance)
-        lowest, t_lowest = np.full(n, np.inf), np.zeros(n)
-        far_bound = ARC_FACTOR * POSE_STEP if len(maybe) < n else np.inf
-    near, columns = [], []
-    step = max(1, BLOCK_ELEMENTS // len(t))
-    for lo in range(0, len(maybe), step):
-        idx = maybe[lo:lo + step]
-        m = _margins(scenario, poses, idx)
-        j = np.argmin(m, axis=0)
-        lowest[idx], t_lowest[idx] = m[j, np.arange(len(idx))], t[j]
-        bound = 0.5 * (m[:-1] + m[1:] - ARC_FACTOR * chord[:, None]).min(axis=0)
-        keep = bound < ARC_FACTOR * POSE_STEP
-        near.append(idx[keep])
-        columns.append(m[:, keep])
-        if (~keep).any():
-            far_bound = min(far_bound, float(bound[~keep].min()))
-    near_idx = np.concatenate(near) if near else np.empty(0, dtype=np.int64)
-    margins = np.concatenate(columns, axis=1) if columns else np.empty((len(t), 0))
-    return DenseCheck(True, times=t, theta=theta, poses=poses, kci=_kci(scenario, poses),
-                      margins=margins, near=near_idx, lowest=lowest, t_lowest=t_lowest,
-                      certified_margin=far_bound)
+def _parts(scenario: Scenario, constraints: list[PathConstraint], t: Array, theta: Array,
+           poses: Array, complete: bool) -> list[CheckPart]:
+    """The first grid's parts: the balls culled (far ones certified at once), the others
+    measured in full."""
+    parts = []
+    for c in constraints:
+        if isinstance(c, BallConstraint):
+            cols, m, lowest, t_lowest, far = c.cull(t, poses, complete)
+            parts.append(CheckPart(c, cols, m, lowest, t_lowest, far, far))
+        else:
+            cols = np.arange(c.size)
+            m = c.margins(theta, poses, cols)
+            parts.append(CheckPart(c, cols, m, np.full(c.size, np.inf), np.zeros(c.size)))
+    return parts
 
 
 def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseCheck:
     """The samples of ``traj`` at ``times`` (exact FK tracked from the start), unrefined.
+
+    Bounded memory whatever the number of balls: every ball's smallest margin
+    comes from the k-d tree of :mod:`spmkit.planner.balls` (exact for the balls
+    near the path), only the near ones are measured at every sample.
 
     Parameters
     ----------
@@ -207,7 +211,7 @@ def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseChe
     Returns
     -------
     DenseCheck
-        Poses, margins and KCI at those times.
+        Poses, the constraints' margins and KCI at those times.
 
     Raises
     ------
@@ -216,13 +220,18 @@ def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseChe
     """
     theta = traj.at(times)
     poses = scenario.robot.fk_path(theta, scenario.initial_pose)
-    return _evaluated(scenario, times, theta, poses)
+    check = DenseCheck(True, times=times, theta=theta, poses=poses,
+                       kci=_kci(scenario, poses),
+                       parts=_parts(scenario, scenario_constraints(scenario), times, theta,
+                                    poses, True))
+    check.update_lowest()
+    return check
 
 
 def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = None,
                 t_hi: float | None = None, first_pose: Array | None = None,
                 complete: bool = True) -> DenseCheck:
-    """Certify ``traj`` on ``[t_lo, t_hi]`` against the scenario's balls and KCI bound.
+    """Certify ``traj`` on ``[t_lo, t_hi]`` against every constraint of the scenario.
 
     Parameters
     ----------
@@ -232,17 +241,16 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
         The interval (s); default: the whole motion.
     first_pose : ndarray, shape (3,), optional
         The pose at ``t_lo``, which selects the assembly mode (default: the
-        scenario's start pose, in the box mode).
+        scenario's start pose).
     complete : bool
         Also every ball's smallest sampled margin (``lowest``, for the
-        statistics).  False: only the verdict, the same, with ``lowest`` inf for
-        the balls that cannot need a sample (the planner's window checks).
+        statistics).  False: only the verdict (the planner's window checks).
 
     Returns
     -------
     DenseCheck
     """
-    robot, o = scenario.robot, scenario.options
+    robot = scenario.robot
     lo = traj.t0 if t_lo is None else float(t_lo)
     hi = traj.end_time if t_hi is None else float(t_hi)
     ref = scenario.initial_pose if first_pose is None else first_pose
@@ -257,37 +265,36 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
         poses = robot.fk_path(theta, ref)
     except (AssemblyModeJumpError, SingularPoseError) as exc:
         return DenseCheck(False, f"the assembly mode is not continuous: {exc}")
-    min_kci = o.min_kci
-
-    check = _culled(scenario, t, theta, poses, complete)
-    far_bound = check.certified_margin
+    constraints = scenario_constraints(scenario)
+    check = DenseCheck(True, times=t, theta=theta, poses=poses, kci=_kci(scenario, poses),
+                       parts=_parts(scenario, constraints, t, theta, poses, complete))
+    metric = scenario.options.distance
     try:
         for rounds in range(MAX_ROUNDS + 1):
             check.rounds = rounds
-            t, poses, margins, kci = check.times, check.poses, check.margins, check.kci
-            why = _violation(scenario, check)
+            t, poses, theta = check.times, check.poses, check.theta
+            why = _violation(check)
             if why:
                 check.ok, check.reason = False, why
                 return check
-            chord = pose_distance(poses[:-1], poses[1:], o.distance)
+            chord = pose_distance(poses[:-1], poses[1:], metric)
             need = ~(chord <= POSE_STEP)
-            if margins.shape[1]:
-                low = 0.5 * ((margins[:-1] + margins[1:]).min(axis=1) - ARC_FACTOR * chord)
-                check.certified_margin = min(far_bound, float(low.min()))
-                need |= low < 0
-            if min_kci is not None:
-                slope = np.abs(np.diff(kci)) / np.maximum(chord, 1e-300)
-                local = np.maximum(slope, np.maximum(np.r_[slope[1:], 0.0], np.r_[0.0, slope[:-1]]))
-                low_kci = 0.5 * (kci[:-1] + kci[1:] - KCI_SLOPE_FACTOR * local * ARC_FACTOR * chord)
-                need |= low_kci < min_kci
+            for part in check.parts:
+                if not part.margins.shape[1]:
+                    continue
+                c = part.constraint
+                low = (0.5 * (part.margins[:-1] + part.margins[1:])
+                       - c.slack(theta, poses, t, part.margins, part.cols, traj))
+                part.certified = min(part.far_bound, float(low.min()))
+                need |= (low < 0).any(axis=1)
             if not need.any():
                 return check
             stuck = need & (np.diff(t) < MIN_INTERVAL)
             if stuck.any() or rounds == MAX_ROUNDS:
                 k = int(np.flatnonzero(stuck if stuck.any() else need)[0])
                 check.ok = False
-                check.reason = (f"cannot certify the path near t = {t[k]:.6f} s (a margin or the "
-                                f"KCI bound is touched there)")
+                check.reason = (f"cannot certify the path near t = {t[k]:.6f} s ("
+                                + _closest(check, k) + " is within its bound there)")
                 return check
             idx = np.flatnonzero(need)
             if len(t) + len(idx) > MAX_VERIFY_SAMPLES:
@@ -303,38 +310,54 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
                 return check
             at = idx + 1
             check.times = np.insert(t, at, tm)
-            check.theta = np.insert(check.theta, at, th, axis=0)
+            check.theta = np.insert(theta, at, th, axis=0)
             check.poses = np.insert(poses, at, pm, axis=0)
-            check.margins = np.insert(margins, at, _margins(scenario, pm, check.near), axis=0)
-            check.kci = np.insert(kci, at, _kci(scenario, pm))
-    finally:  # every way out: the near balls' smallest margins
+            check.kci = np.insert(check.kci, at, _kci(scenario, pm))
+            for part in check.parts:
+                part.margins = np.insert(part.margins, at,
+                                         part.constraint.margins(th, pm, part.cols), axis=0)
+    finally:  # every way out: the measured columns' smallest margins
         check.update_lowest()
     return check  # pragma: no cover - the loop returns
 
 
-def _violation(scenario: Scenario, check: DenseCheck) -> str:
-    """What the samples violate (the worst ball, or the KCI bound), or ''."""
-    o = scenario.options
+def _closest(check: DenseCheck, k: int) -> str:
+    """Which constraint is nearest to its bound on interval ``k`` (for a message)."""
+    best, what = np.inf, "a margin"
+    for part in check.parts:
+        if part.margins.shape[1]:
+            m = np.minimum(part.margins[k], part.margins[k + 1])
+            j = int(np.argmin(m))
+            rel = m[j] / part.constraint.safety
+            if rel < best:
+                best, what = rel, part.constraint.label(int(part.cols[j]))
+    if what == "a margin":
+        return "the pose step"
+    return what
+
+
+def _violation(check: DenseCheck) -> str:
+    """What the samples violate (the deepest columns of every constraint), or ''."""
     parts = []
-    if check.margins.shape[1]:
-        worst = check.margins.min(axis=0)
+    for part in check.parts:
+        if not part.margins.shape[1]:
+            continue
+        worst = part.margins.min(axis=0)
         bad = np.flatnonzero(worst < 0)
         bad = bad[np.argsort(worst[bad], kind="stable")]  # the deepest first
+        c = part.constraint
+        unit = f" {c.unit}" if c.unit else ""
         for j in bad[:MAX_LISTED]:
-            k = int(np.argmin(check.margins[:, j]))
-            parts.append(f"{scenario.balls[check.near[j]].label} violated by {-worst[j]:.3g} "
-                         f"rad at t = {check.times[k]:.4f} s")
+            k = int(np.argmin(part.margins[:, j]))
+            parts.append(f"{c.label(int(part.cols[j]))} violated by {-worst[j]:.3g}{unit} at "
+                         f"t = {check.times[k]:.4f} s")
         if len(bad) > MAX_LISTED:
-            parts.append(f"{len(bad) - MAX_LISTED} more balls violated")
-    if o.min_kci is not None and (check.kci < o.min_kci).any():
-        k = int(np.argmin(check.kci))
-        parts.append(f"KCI {check.kci[k]:.4g} < min_kci {o.min_kci} at t = "
-                     f"{check.times[k]:.4f} s")
+            parts.append(f"{len(bad) - MAX_LISTED} more {c.noun} violated")
     return "; ".join(parts)
 
 
 def statistics(scenario: Scenario, check: DenseCheck) -> PathStats:
-    """Clearances, KCI and path lengths of a check's samples (time-weighted means).
+    """Clearances, KCI, the constraints' margins and path lengths of a check's samples.
 
     Parameters
     ----------
@@ -345,15 +368,26 @@ def statistics(scenario: Scenario, check: DenseCheck) -> PathStats:
     Returns
     -------
     PathStats
+        Means are time-weighted; every ball's row is kept by its index (names
+        may repeat).
     """
     o = scenario.options
     t, theta, poses, kci = check.times, check.theta, check.poses, check.kci
-    clear = {b.label: {"kind": b.kind, "min_clearance": c, "t_min": tm}
-             for b, c, tm in zip(scenario.balls, (check.lowest + o.clearance).tolist(),
-                                 check.t_lowest.tolist(), strict=True)}
+    balls = check.part("balls")
+    clear = []
+    if balls is not None:
+        for k, (b, c, tm) in enumerate(zip(scenario.balls,
+                                           (balls.lowest + o.clearance).tolist(),
+                                           balls.t_lowest.tolist(), strict=True)):
+            clear.append({"index": k, "field": scenario.ball_field(k), "name": b.label,
+                          "kind": b.kind, "min_clearance": c, "t_min": tm})
     span = t[-1] - t[0]
     mean = (float(np.sum(0.5 * (kci[1:] + kci[:-1]) * np.diff(t)) / span) if span > 0
             else float(kci.mean()))
+    summaries = {p.constraint.key: p.constraint.summary(p.lowest, p.t_lowest)
+                 for p in check.parts if p.constraint.key != "balls"}
+    joint = check.part("joint_range")
+    inter = check.part("interference")
     return PathStats(
         samples=len(t), times=t, theta=theta, poses=poses, kci=kci, clearance=clear,
         min_kci=float(kci.min()), mean_kci=mean, t_min_kci=float(t[int(np.argmin(kci))]),
@@ -364,7 +398,11 @@ def statistics(scenario: Scenario, check: DenseCheck) -> PathStats:
         joint_path_length=float(np.sum(np.linalg.norm(np.diff(theta, axis=0), axis=1))),
         euler_path_length=float(np.sum(np.linalg.norm(
             wrap_angle(np.diff(poses, axis=0)), axis=1))),
-        geodesic_path_length=float(np.sum(geodesic_distance(poses[:-1], poses[1:]))))
+        geodesic_path_length=float(np.sum(geodesic_distance(poses[:-1], poses[1:]))),
+        min_joint_margin=(float(joint.lowest.min()) if joint is not None else None),
+        min_interference_distance=(float(inter.lowest.min() + o.interference_clearance)
+                                   if inter is not None else None),
+        constraints=summaries, final_pose=poses[-1].tolist())
 
 
 def measure_path(scenario: Scenario, traj: JointTrajectory) -> PathStats:
@@ -403,14 +441,64 @@ def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
     return worst <= 0.0, worst
 
 
+def limit_rows(scenario: Scenario, traj: JointTrajectory) -> dict[str, dict[str, Any]]:
+    """The motion limits against the exact maxima of the trajectory's derivatives.
+
+    Returns
+    -------
+    dict
+        Per limit name (``max_velocity``, ...): ``limit`` and ``peak`` (3,) per
+        joint, ``peak_bound`` (the certified bound), ``ratio`` (peak / limit, the
+        largest) and ``ok``.  Empty without limits.
+    """
+    if scenario.limits is None:
+        return {}
+    peaks, bounds = traj.peaks(), traj.peak_bounds()
+    rows = {}
+    for name, k, lim in scenario.limits.items():
+        ratio = peaks[k - 1] / lim
+        rows[name] = {"limit": lim.tolist(), "peak": peaks[k - 1].tolist(),
+                      "peak_bound": bounds[k - 1].tolist(), "ratio": float(ratio.max()),
+                      "joint": int(np.argmax(ratio)) + 1,
+                      "ok": bool((ratio <= 1 + LIMIT_TOL).all())}
+    return rows
+
+
+def _continuity(scenario: Scenario, check: DenseCheck) -> tuple[bool, str]:
+    """The assembly mode is one along the samples: det J keeps its sign, and each sample
+    is the Newton continuation of the one before it."""
+    robot = scenario.robot
+    theta, poses = check.theta, check.poses
+    if len(theta) < 2:
+        return True, ""
+    j, _ = robot.jacobians(poses, scenario.working_mode, on_invalid="nan")
+    det = np.linalg.det(j)
+    sign = np.sign(det)
+    if not (np.isfinite(det).all() and (sign == sign[0]).all() and sign[0] != 0):
+        k = int(np.flatnonzero(~np.isfinite(det) | (sign != sign[0]))[0])
+        return False, f"det J changes sign near t = {check.times[k]:.6f} s"
+    w = robot._intermediate_from_theta(theta[1:])
+    rot, err, _, _, _ = robot._newton_closure(w, euler_to_quaternion(poses[:-1]), 12, 1e-13)
+    from ..rotations import matrix_to_euler
+
+    gap = geodesic_distance(matrix_to_euler(rot), poses[1:])
+    bad = ~((err <= 1e-12) & (gap <= 1e-7))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        return False, (f"the pose at t = {check.times[k + 1]:.6f} s is not the continuation "
+                       "of the one before it")
+    return True, ""
+
+
 def verify(scenario: Scenario, traj: JointTrajectory
            ) -> tuple[bool, str, Verification, PathStats]:
-    """Certify a trajectory with the exact FK.
+    """Certify a trajectory with the exact FK against every constraint of the scenario.
 
     Parameters
     ----------
     scenario : Scenario
-        The balls, the KCI bound and the start pose (the assembly mode).
+        The constraints, the limits, the start pose (the assembly mode) and the
+        given goal and via poses.
     traj : JointTrajectory
         The trajectory to certify.
 
@@ -423,21 +511,29 @@ def verify(scenario: Scenario, traj: JointTrajectory
     verification : Verification
         Every check's outcome.
     stats : PathStats
-        The clearances, KCI and lengths on the certified samples
+        The clearances, KCI, margins and lengths on the certified samples
         (``samples == 0`` if the pose path does not exist).
     """
     o = scenario.options
     check = dense_check(scenario, traj)
     method = (f"exact FK with mode tracking; samples refined until every interval is "
-              f"certified (pose step <= {POSE_STEP} rad, margins and KCI bounded "
-              f"between samples); independent of the planning rate")
+              f"certified for every constraint (pose step <= {POSE_STEP} rad, each "
+              f"constraint's margin bounded between samples); independent of the planning "
+              f"rate")
+    limits = limit_rows(scenario, traj)
     if not len(check.times):
-        return (False, f"verification: {check.reason}",
+        failures = [check.reason] + [f"limits.{n}: peak {r['ratio']:.3g} x the limit (joint "
+                                     f"{r['joint']})" for n, r in limits.items() if not r["ok"]]
+        return (False, "verification: " + "; ".join(failures),
                 Verification(passed=False, method=method, samples=0,
                              refinement_rounds=check.rounds,
-                             assembly_mode_continuous=False), PathStats(samples=0))
+                             assembly_mode_continuous=False, limits=limits),
+                PathStats(samples=0))
     stats = statistics(scenario, check)
     failures = [check.reason] if not check.ok else []
+    continuous, why = _continuity(scenario, check)
+    if not continuous:
+        failures.append(f"the assembly mode is not continuous: {why}")
     margins = check.lowest
     kci_bound = None if o.min_kci is None else bool(stats.min_kci >= o.min_kci)
     c3, excess = _c3_ok(traj)
@@ -453,13 +549,49 @@ def verify(scenario: Scenario, traj: JointTrajectory
             traj.via) == len(scenario.via) else np.inf
         if not via_err <= 1e-9:
             failures.append(f"via points off by {via_err:.3g} rad")
+    goal_pose_err = via_pose_err = None
+    if scenario.goal_pose is not None:  # the pose reached, in the tracked mode
+        goal_pose_err = float(geodesic_distance(check.poses[-1], scenario.goal_pose))
+        if not goal_pose_err <= POSE_TOL:
+            failures.append(f"the motion ends {goal_pose_err:.3g} rad from motion.goal_pose "
+                            "(another assembly mode)")
+    if scenario.via_poses is not None and len(traj.via) == len(scenario.via):
+        at = _pose_at(scenario, check, traj, traj.via_times)
+        gaps = geodesic_distance(at, scenario.via_poses)
+        via_pose_err = float(gaps.max())
+        if not via_pose_err <= POSE_TOL:
+            k = int(np.argmax(gaps))
+            failures.append(f"the motion passes {via_pose_err:.3g} rad from "
+                            f"motion.via_poses[{k}] (another assembly mode)")
+    for name, row in limits.items():
+        if not row["ok"]:
+            failures.append(f"limits.{name}: the motion reaches {row['ratio']:.4g} x the "
+                            f"limit on joint {row['joint']}")
+    rows = {p.constraint.key: {"title": p.constraint.title, "unit": p.constraint.unit,
+                               "min_margin": (float(p.lowest.min()) if p.constraint.size
+                                              else None),
+                               "certified_min_margin": (float(p.certified)
+                                                        if check.ok and p.constraint.size
+                                                        else None)}
+            for p in check.parts}
     checks = Verification(
         passed=not failures, method=method, samples=len(check.times),
-        refinement_rounds=check.rounds, assembly_mode_continuous=True, certified=check.ok,
+        refinement_rounds=check.rounds, assembly_mode_continuous=continuous,
+        certified=check.ok,
         min_margin=float(margins.min()) if margins.size else None,
         certified_min_margin=(check.certified_margin if margins.size and check.ok
                               else None),
         kci_bound=kci_bound, c3_continuous=c3, c3_excess=excess, endpoint_error=end_err,
-        via_error=via_err)
+        via_error=via_err, goal_pose_error=goal_pose_err, via_pose_error=via_pose_err,
+        constraints=rows, limits=limits)
     reason = "; ".join(failures)
     return not failures, (f"verification: {reason}" if reason else ""), checks, stats
+
+
+def _pose_at(scenario: Scenario, check: DenseCheck, traj: JointTrajectory,
+             times: Array) -> Array:
+    """The tracked poses (K, 3) at ``times``: the FK solution nearest the pose of the
+    certified sample just before each (the samples are 0.02 rad apart at most)."""
+    k = np.clip(np.searchsorted(check.times, times, side="right") - 1, 0,
+                len(check.times) - 1)
+    return scenario.robot.fk(traj.at(times), near=check.poses[k], on_invalid="nan")

@@ -41,6 +41,16 @@ __all__ = [
 _JOINT_COLORS = ("tab:blue", "tab:orange", "tab:green")
 
 
+def _text(label: str, limit: int = 40) -> str:
+    """A user's text (a ball's name) for matplotlib: its mathtext marker ``$`` escaped,
+    control characters shown as escapes, shortened to ``limit`` characters."""
+    from .._text import printable
+
+    text = printable(label)
+    text = text if len(text) <= limit else text[: limit - 3] + "..."
+    return text.replace("$", r"\$")
+
+
 def _figure(rows: int, cols: int, size: tuple[float, float]) -> Figure:
     from matplotlib.figure import Figure
 
@@ -242,11 +252,12 @@ def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None =
     via = np.asarray(result.via["poses"]).reshape(-1, 3)
     if len(via):
         ax.scatter(*via.T, color="tab:green", marker="D", s=30, label="via poses")
-    for b in s.obstacles:
-        _ball_wire(ax, b.center, b.radius, "tab:red")
-    for b in s.singular_points:
-        _ball_wire(ax, b.center, b.radius, "tab:purple")
-        ax.scatter(*b.center, color="tab:purple", marker="x")
+    shown = [s.balls[row["index"]] for row in planned.closest_balls(MAX_BALL_WIRES)]
+    for b in shown:
+        color = "tab:red" if b.kind == "obstacle" else "tab:purple"
+        _ball_wire(ax, b.center, b.radius, color)
+        if b.kind != "obstacle":
+            ax.scatter(*b.center, color=color, marker="x")
     lo = np.minimum(base.min(0), new.min(0)) - 0.15
     hi = np.maximum(base.max(0), new.max(0)) + 0.15
     ax.set_xlim(lo[0], hi[0])
@@ -256,11 +267,15 @@ def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None =
     ax.set_ylabel("theta [rad]")
     ax.set_zlabel("psi [rad]")
     ax.legend(loc="upper left", fontsize=8)
-    ax.set_title("Optimal path in Euler space (red: obstacles, purple: singular points)")
+    more = len(s.balls) - len(shown)
+    ax.set_title("Optimal path in Euler space (red: obstacles, purple: singular points)"
+                 + (f"\nthe {len(shown)} balls closest to the path of {len(s.balls)}" if more
+                    else ""), fontsize=10 if more else None)
     return fig
 
 
 MAX_BALL_CURVES = 12  #: plot_kci draws the clearance of at most this many (the closest) balls
+MAX_BALL_WIRES = 100  #: plot_path_3d draws at most this many balls (the closest to the path)
 
 
 def plot_kci(result: PlanResult, paths: tuple[PathStats, PathStats] | None = None) -> Figure:
@@ -293,13 +308,13 @@ def plot_kci(result: PlanResult, paths: tuple[PathStats, PathStats] | None = Non
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     ax = fig.axes[1]
-    from ..planner.scenario import ball_distance
+    from ..planner.metrics import ball_distance
 
-    shown = sorted(s.balls, key=lambda b: float(
-        new.clearance[b.label]["min_clearance"]))[:MAX_BALL_CURVES]
-    for b in shown:
+    shown = new.closest_balls(MAX_BALL_CURVES)
+    for row in shown:
+        b = s.balls[row["index"]]
         d = ball_distance(new.poses, b, s.options.distance) - b.radius
-        ax.plot(new.times, d, lw=1, label=b.label)
+        ax.plot(new.times, d, lw=1, label=_text(s.ball_label(row["index"])))
     if len(s.balls) > len(shown):
         ax.set_title(f"the {len(shown)} closest of {len(s.balls)} balls", fontsize=8)
     ax.axhline(s.options.clearance, color="k", lw=0.8)

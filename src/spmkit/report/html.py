@@ -69,10 +69,11 @@ def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = 
                       ("euler_path_length", "Euler path length [rad]"),
                       ("min_distance_to_singularity", "min distance to singularity [rad]")):
         measures.append([name, _fmt(base.get(key, "")), _fmt(st.get(key, ""))])
-    by_clearance = sorted(st.get("clearance", {}).items(),
-                          key=lambda kv: kv[1]["min_clearance"])
-    clear = [[k, v["kind"], _fmt(base.get("clearance", {}).get(k, {}).get("min_clearance", "")),
-              _fmt(v["min_clearance"])] for k, v in by_clearance[:MAX_TABLE_BALLS]]
+    by_clearance = sorted(st.get("clearance", []), key=lambda row: row["min_clearance"])
+    base_rows = {row["index"]: row for row in base.get("clearance", [])}
+    clear = [[f"{v['name']} ({v['field']})", v["kind"],
+              _fmt(base_rows.get(v["index"], {}).get("min_clearance", "")),
+              _fmt(v["min_clearance"])] for v in by_clearance[:MAX_TABLE_BALLS]]
     more = len(by_clearance) - len(clear)
     clear_note = (f"<p>The {len(clear)} closest of {len(by_clearance)} balls; every ball's "
                   f"clearance is in plan.json.</p>" if more > 0 else "")

@@ -27,6 +27,7 @@ window edges; the 4th derivative jumps there.  Before ``t0`` and after
 from __future__ import annotations
 
 import copy
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -37,9 +38,11 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import TrajectoryError
 from .profiles import (
     _check_derivative,
+    avoidance_bound,
     avoidance_peak,
     avoidance_window_terms,
     normal_peak,
+    normal_peak_any,
     normal_polynomials,
 )
 from .via import ViaProfile, default_via_times
@@ -53,6 +56,8 @@ __all__ = [
     "minimum_duration",
 ]
 
+#: Grid cells per smooth piece on which :meth:`JointTrajectory.peaks` brackets extrema
+_PEAK_GRID = 512
 #: Most samples :meth:`JointTrajectory.times` makes (duration x rate): 10^7 samples are
 #: 0.96 GB of position..jerk; beyond that a request is an input mistake, refused at once.
 MAX_SAMPLES = 10_000_000
@@ -323,6 +328,7 @@ class JointTrajectory:
 
     def _set_detours(self, detours: Sequence[Detour]) -> None:
         """Validate ``detours`` against this motion and keep them, sorted."""
+        self._peak_cache: tuple[Array, Array] | None = None
         ds = list(detours)
         for d in ds:
             if not isinstance(d, Detour):
@@ -507,6 +513,147 @@ class JointTrajectory:
         """
         t = self.times(rate_hz)
         return TrajectorySample(t, *self.derivatives(t, 3))
+
+    def scaled(self, factor: float) -> JointTrajectory:
+        """The same path, ``factor`` times slower: every time from ``t0`` scaled by it.
+
+        The joint path (the curve in joint space) is unchanged, so are the poses
+        along it and every constraint on them; the k-th derivative scales by
+        ``factor**-k``.
+
+        Parameters
+        ----------
+        factor : float
+            > 0 (above 1: slower).
+
+        Returns
+        -------
+        JointTrajectory
+        """
+        s = _finite_scalar(factor, "factor", positive=True)
+        t0 = self.t0
+        detours = [Detour(t0 + (d.start_time - t0) * s, d.duration * s, d.amplitude,
+                          d.weights, d.scaling) for d in self.detours]
+        via_times = t0 + (np.asarray(self.via_times) - t0) * s if len(self.via) else None
+        return JointTrajectory(self.start, self.goal, self.duration * s, detours, t0=t0,
+                               via=self.via if len(self.via) else None, via_times=via_times)
+
+    def peaks(self) -> Array:
+        """Exact maxima (3, 3) of ``|velocity|``, ``|acceleration|``, ``|jerk|`` (rows) per joint.
+
+        Every extremum of the k-th derivative is an end of a piece (the motion's
+        ends, the detour windows' edges, the via times) or a root of the
+        (k+1)-th derivative: those are bracketed on a grid of each piece and
+        solved (bisection and secant steps to 1e-13 s).  :meth:`peak_bounds` gives
+        certified upper bounds.
+
+        Returns
+        -------
+        ndarray, shape (3, 3)
+            rad/s, rad/s^2, rad/s^3; row k-1 for the k-th derivative.
+        """
+        return self._peaks()[0].copy()
+
+    def peak_bounds(self) -> Array:
+        """Certified upper bounds (3, 3) of :meth:`peaks`.
+
+        On every grid cell ``[a, b]`` the k-th derivative's magnitude is at most
+        ``max(|f(a)|, |f(b)|, |f(root)|) + h^2 / 8 max|f''|`` (the error of linear
+        interpolation), with ``max|f''|`` bounded by the profiles' exact peaks of
+        the (k+2)-th derivative and ``sum |coefficient| omega^(k+2)`` for S*.
+        """
+        return self._peaks()[1].copy()
+
+    def _pieces(self) -> Array:
+        """Boundaries of the pieces on which the motion is smooth (C-infinity)."""
+        edges = [self.t0, self.end_time, *self.via_times.tolist()]
+        for d in self.detours:
+            edges += [d.start_time, d.end_time]
+        e = np.unique(np.clip(edges, self.t0, self.end_time))
+        return e
+
+    def _peaks(self) -> tuple[Array, Array]:
+        cached = getattr(self, "_peak_cache", None)
+        if cached is not None:
+            return cached
+        if not self.detours:  # closed form
+            if self._profile is not None:
+                exact = self._profile.peaks()
+            else:
+                exact = np.stack([np.abs(self.stroke) * normal_peak(k) / self.duration**k
+                                  for k in (1, 2, 3)])
+            result = (exact, exact.copy())
+            self._peak_cache = result
+            return result
+        edges = self._pieces()
+        best = np.zeros((3, 3))
+        bound = np.zeros((3, 3))
+        curv = self._curvature_bounds()  # (5,): bounds of |f^(k)| for k = 1..5, all joints
+        for a, b in itertools.pairwise(edges):
+            if b - a <= 0:
+                continue
+            n = _PEAK_GRID
+            t = np.linspace(a, b, n + 1)
+            # one-sided: evaluate just inside the piece, the derivatives jump at its edges
+            eps = 1e-12 * max(1.0, abs(b))
+            tt = t.copy()
+            tt[0] = min(a + eps, b)
+            tt[-1] = max(b - eps, a)
+            der = self.derivatives(tt, 4)  # (5, n + 1, 3)
+            h = (b - a) / n
+            for k in (1, 2, 3):
+                f, g = der[k], der[k + 1]  # the k-th derivative and its slope
+                vals = np.abs(f)
+                top = vals.max(axis=0)
+                change = np.sign(g[:-1]) * np.sign(g[1:]) < 0  # (n, 3)
+                cells, joints = np.nonzero(change)
+                if len(cells):
+                    roots = self._bracket_roots(tt[cells], tt[cells + 1], joints, k + 1,
+                                                g[cells, joints], g[cells + 1, joints])
+                    at = np.abs(self.derivatives(roots, k)[k][np.arange(len(roots)), joints])
+                    np.maximum.at(top, joints, at)
+                best[k - 1] = np.maximum(best[k - 1], top)
+                cell_top = np.maximum(vals[:-1], vals[1:]).max(axis=0)
+                bound[k - 1] = np.maximum(bound[k - 1], np.maximum(top, cell_top)
+                                          + h * h / 8 * curv[k + 1])
+        result = (best, np.maximum(bound, best))
+        self._peak_cache = result
+        return result
+
+    def _bracket_roots(self, lo: Array, hi: Array, joints: NDArray[np.intp], order: int,
+                       f_lo: Array, f_hi: Array) -> Array:
+        """Roots (m,) of the ``order``-th derivative of joint ``joints`` in brackets (Illinois)."""
+        lo, hi, f_lo, f_hi = lo.copy(), hi.copy(), f_lo.copy(), f_hi.copy()
+        rows = np.arange(len(lo))
+        x = 0.5 * (lo + hi)
+        for _ in range(100):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = np.where(f_hi != f_lo, hi - f_hi * (hi - lo) / (f_hi - f_lo), 0.5 * (lo + hi))
+            x = np.where((x > lo) & (x < hi), x, 0.5 * (lo + hi))
+            fx = self.derivatives(x, order)[order][rows, joints]
+            left = np.sign(fx) == np.sign(f_lo)
+            # Illinois: halve the value kept at the end that did not move
+            f_hi = np.where(left, f_hi * 0.5, fx)
+            hi = np.where(left, hi, x)
+            f_lo = np.where(left, fx, f_lo * 0.5)
+            lo = np.where(left, x, lo)
+            if np.all(hi - lo <= 1e-13 * np.maximum(1.0, np.abs(x))):
+                break
+        return 0.5 * (lo + hi)
+
+    def _curvature_bounds(self) -> Array:
+        """Bounds (6,) of ``max_t |theta_j^(k)(t)|`` over joints, k = 0..5 (index k)."""
+        base = np.zeros(6)
+        if self._profile is not None:
+            base[1:6] = self._profile.derivative_bounds(5)
+        else:
+            d = float(np.abs(self.stroke).max())
+            base[1:6] = [d * normal_peak_any(k) / self.duration**k for k in range(1, 6)]
+        extra = np.zeros(6)
+        for d in self.detours:
+            g = float(np.abs(d.gain(self.stroke)).max())
+            extra = np.maximum(extra, [g * avoidance_bound(k) / d.duration**k for k in range(6)])
+        return base + extra
 
     def limits_report(
         self,

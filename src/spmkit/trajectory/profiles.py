@@ -26,11 +26,13 @@ __all__ = [
     "AVOIDANCE_COEFFICIENTS",
     "AVOIDANCE_FREQUENCIES",
     "NORMAL_POLYNOMIAL",
+    "avoidance_bound",
     "avoidance_peak",
     "avoidance_system",
     "avoidance_term",
     "avoidance_terms",
     "normal_peak",
+    "normal_peak_any",
     "normal_polynomial",
     "normal_polynomials",
 ]
@@ -227,3 +229,31 @@ def avoidance_peak(derivative: int) -> float:
             bounds=(grid[k - 1], grid[k + 1]), method="bounded", options={"xatol": 1e-12})
         best = max(best, -float(res.fun))
     return best
+
+
+@cache
+def normal_peak_any(derivative: int) -> float:
+    """Max over [0, 1] of ``|d^n S / d tau^n|`` for any n in 0..7 (exact, polynomial roots)."""
+    if derivative not in range(8):
+        raise InvalidInputError(f"derivative must be in 0..7, got {derivative!r}")
+    p = NORMAL_POLYNOMIAL.deriv(derivative) if derivative else NORMAL_POLYNOMIAL
+    q = p.deriv()
+    crit = q.roots() if q.degree() > 0 else np.array([])
+    crit = np.real(crit[np.abs(np.imag(crit)) < 1e-12])
+    crit = crit[(crit >= 0) & (crit <= 1)]
+    return float(np.max(np.abs(p(np.concatenate([crit, [0.0, 1.0]])))))
+
+
+@cache
+def avoidance_bound(derivative: int) -> float:
+    """An upper bound of ``max |d^n S* / d tau*^n|`` over [0, 1], any n >= 0.
+
+    The exact peak (:func:`avoidance_peak`) for n <= 3; above,
+    ``sum_j (|A_j| + |B_j|) omega_j^n`` (the linear term has no such derivative).
+    """
+    if not isinstance(derivative, int) or derivative < 0:
+        raise InvalidInputError(f"derivative must be an integer >= 0, got {derivative!r}")
+    if derivative <= 3:
+        return avoidance_peak(derivative) * (1 + 1e-9)
+    c = np.abs(AVOIDANCE_COEFFICIENTS[:8])
+    return float(np.sum((c[0::2] + c[1::2]) * AVOIDANCE_FREQUENCIES**derivative))

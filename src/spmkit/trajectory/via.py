@@ -202,6 +202,23 @@ class ViaProfile:
                     out[k - 1, j] = max(out[k - 1, j], float(np.abs(pk(s)).max()) / h[i] ** k)
         return out
 
+    def derivative_bounds(self, highest: int) -> Array:
+        """Exact maxima (highest,) over the joints and the motion of ``|q^(k)|``, k = 1..highest
+        (the extrema of every segment's polynomial), for k <= 7."""
+        h = np.diff(self.times)
+        out = np.zeros(highest)
+        for i, c in enumerate(self.coefficients):
+            for j in range(3):
+                p = np.polynomial.Polynomial(c[:, j])
+                for k in range(1, highest + 1):
+                    pk = p.deriv(k)
+                    q = pk.deriv()
+                    roots = q.roots() if q.degree() > 0 else np.array([])
+                    s = np.r_[0.0, 1.0, roots.real[(np.abs(roots.imag) < 1e-12)
+                                                   & (roots.real >= 0) & (roots.real <= 1)]]
+                    out[k - 1] = max(out[k - 1], float(np.abs(pk(s)).max()) / h[i] ** k)
+        return out
+
     def speed_bound(self) -> float:
         """An upper bound (rad/s) of ``|q'(t)|_2``: the norm of the per-joint velocity peaks."""
         return float(np.linalg.norm(self.peaks()[0]))

@@ -73,14 +73,13 @@ def viewer_data(result: PlanResult,
     r5 = lambda a: np.round(np.asarray(a, dtype=np.float64), 5).tolist()  # noqa: E731
     balls = []
     if s.balls:
-        order = sorted(range(len(s.balls)), key=lambda k: float(
-            st.clearance[s.balls[k].label]["min_clearance"]))[:MAX_DRAWN_BALLS]
-        centers = np.array([s.balls[k].center for k in order])
+        rows = st.closest_balls(MAX_DRAWN_BALLS)
+        centers = np.array([s.balls[r["index"]].center for r in rows])
         dirs = pointer_directions(s.robot, centers)
-        balls = [{"name": s.balls[k].label, "kind": s.balls[k].kind,
-                  "radius": float(s.balls[k].radius), "dir": r5(d),
-                  "clearance": float(st.clearance[s.balls[k].label]["min_clearance"])}
-                 for k, d in zip(order, dirs, strict=True)]
+        balls = [{"name": r["name"], "field": r["field"], "kind": r["kind"],
+                  "radius": float(s.balls[r["index"]].radius), "dir": r5(d),
+                  "clearance": float(r["min_clearance"])}
+                 for r, d in zip(rows, dirs, strict=True)]
     a1, a2 = s.robot.link_arcs
     return {"fps": (len(st.times) - 1) / s.duration, "time": r5(st.times),
             "u": r5(u[0]), "v": r5(v), "w": r5(w),

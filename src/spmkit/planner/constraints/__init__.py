@@ -1,0 +1,50 @@
+"""The constraints a plan keeps over its whole motion, each a :class:`PathConstraint`.
+
+* :class:`BallConstraint`: obstacles and singular points (``planner.clearance``);
+* :class:`KCIConstraint`: ``planner.min_kci``;
+* :class:`JointRangeConstraint`: ``[robot] joint_min`` / ``joint_max``;
+* :class:`InterferenceConstraint`: ``[robot.body]`` with ``planner.interference_clearance``.
+
+The motion limits (velocity, acceleration, jerk) bound the time law, not the
+path: :mod:`spmkit.planner.limits`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .balls import BLOCK_ELEMENTS, BallConstraint
+from .base import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY, SCREEN_REACH, PathConstraint
+from .interference import InterferenceConstraint
+from .joints import JointRangeConstraint
+from .kci import KCIConstraint
+
+__all__ = ["ARC_FACTOR", "BLOCK_ELEMENTS", "KCI_SLOPE_FACTOR", "POSE_STEP", "SAFETY",
+           "SCREEN_REACH", "BallConstraint",
+           "InterferenceConstraint", "JointRangeConstraint", "KCIConstraint", "PathConstraint",
+           "scenario_constraints"]
+
+
+def scenario_constraints(scenario: Any, pad: float = 0.0) -> list[PathConstraint]:
+    """The constraints of a scenario, in a fixed order: balls, KCI, joint ranges, interference.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    pad : float
+        Extra ball margin (rad): the raw network's stated error.
+
+    Returns
+    -------
+    list of PathConstraint
+        Only the kinds the scenario declares (the balls always: their column set
+        may be empty).
+    """
+    out: list[PathConstraint] = [BallConstraint(scenario, pad)]
+    if scenario.options.min_kci is not None:
+        out.append(KCIConstraint(scenario))
+    if scenario.joint_range is not None:
+        out.append(JointRangeConstraint(scenario))
+    if scenario.body is not None:
+        out.append(InterferenceConstraint(scenario))
+    return out

@@ -1,0 +1,75 @@
+"""The conditioning bound as a constraint: ``KCI >= planner.min_kci``.
+
+The KCI is smooth away from singularities but has no global Lipschitz
+constant, so its bound between two samples is an estimate, written down:
+``KCI_SLOPE_FACTOR`` times the largest sampled slope (per rad of pose) of the
+interval and its two neighbours, over a pose arc of at most ``ARC_FACTOR``
+times the chord.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..metrics import pose_distance
+from .base import ARC_FACTOR, KCI_SLOPE_FACTOR, SAFETY, PathConstraint
+
+__all__ = ["KCIConstraint"]
+
+Array = NDArray[np.float64]
+Index = NDArray[np.intp]
+
+
+class KCIConstraint(PathConstraint):
+    """``KCI - min_kci >= 0`` (one column); KCI = 1/cond2(K^-1 J)."""
+
+    key = "kci"
+    noun = "KCI bounds"
+    unit = ""
+
+    def __init__(self, scenario: Any) -> None:
+        self.scenario = scenario
+        self.min_kci = float(scenario.options.min_kci)
+        self.title = f"KCI >= {self.min_kci:g}"
+        self.safety = SAFETY
+
+    @property
+    def size(self) -> int:
+        """One column."""
+        return 1
+
+    def kci(self, theta: Array | None, poses: Array, *, fast: bool = False) -> Array:
+        """KCI (N,) of samples; 0 where a pose has no FK.  ``fast``: the closed form from the
+        joints and poses (no IK); else the SVD of the working mode's Jacobians."""
+        s = self.scenario
+        ok = np.isfinite(poses).all(-1)
+        out = np.zeros(len(poses))
+        if ok.any():
+            if fast and theta is not None:
+                out[ok] = s.robot.kci_from_joints(theta[ok], poses[ok], method="closed-form")
+            else:
+                out[ok] = np.nan_to_num(s.robot.kci(poses[ok], s.working_mode,
+                                                    on_invalid="nan"))
+        return out
+
+    def margins(self, theta: Array, poses: Array, cols: Index, *, fast: bool = False) -> Array:
+        """``KCI - min_kci`` (N, 1); -inf where a pose has no FK."""
+        m = self.kci(theta, poses, fast=fast) - self.min_kci
+        m = np.where(np.isfinite(poses).all(-1), m, -np.inf)
+        return m[:, None][:, : len(cols)]
+
+    def slack(self, theta: Array, poses: Array, times: Array, margins: Array, cols: Index,
+              traj: Any) -> Array:
+        """``KCI_SLOPE_FACTOR x local slope x ARC_FACTOR c / 2`` (N-1, 1)."""
+        chord = pose_distance(poses[:-1], poses[1:], self.scenario.options.distance)
+        k = margins[:, 0]
+        slope = np.abs(np.diff(k)) / np.maximum(chord, 1e-300)
+        local = np.maximum(slope, np.maximum(np.r_[slope[1:], 0.0], np.r_[0.0, slope[:-1]]))
+        return (0.5 * KCI_SLOPE_FACTOR * local * ARC_FACTOR * chord)[:, None]
+
+    def label(self, col: int) -> str:
+        """``"KCI below 0.02"``."""
+        return f"KCI below {self.min_kci:g}"

@@ -1,0 +1,294 @@
+"""The TOML form of a scenario (see ``examples/paper_scenario.toml``)::
+
+    units = "rad"                        # or "deg" (every angle of the file)
+    [robot]                              # see spmkit.robots.description
+    model = "agile-eye"
+    working_mode = 0
+
+    [motion]
+    start = [1.3206, -0.0337, -1.1890]   # joint angles; or start_pose = [phi, theta, psi]
+    goal  = [1.3461, -0.1918, -0.3439]   # or goal_pose
+    duration = 4.0                       # T (s); or omit it and give [limits]
+    avoidance_duration = 1.0             # T* (s)
+    via_poses = [[0.1, 0.2, 0.3]]        # optional: poses passed through (or via = joints)
+    via_times = [2.0]                    # optional: their times (s); default by distance
+
+    [limits]                             # optional: any of the three, a number or one per joint
+    max_velocity = 1.0                   # rad/s (units/s)
+    max_acceleration = 4.0
+    max_jerk = 20.0
+
+    [[obstacles]]                        # balls in Euler space (phi, theta, psi)
+    center = [-0.95, 1.15, 0.60]
+    radius = 0.05
+
+    [[singular_points]]                  # points to keep away from, same form
+    center = [-1.5708, 1.3, 0.0]
+    radius = 0.05
+
+    [planner]
+    fk = "neural"                        # "neural", "network" or "exact"
+    min_kci = 0.02
+    clearance = 0.0
+
+A pose given for the goal or a via point (``goal_pose``, ``via_poses``) is
+reached the short way: each joint's value is the inverse kinematics' angle plus
+the multiple of 2 pi nearest to the previous point's value (joint angles given
+as such are taken as they are).  Without ``motion.duration`` the duration is the
+shortest for which the base motion keeps ``[limits]`` (the planner lengthens it
+if its detours need more); with both, the limits are hard.  Every problem is
+reported with the file, the field and what is wrong.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._checks import Checker
+from ..errors import ScenarioError, SpmkitError, TrajectoryError
+from ..robots.description import parse_robot
+from ..trajectory.joint import JointTrajectory
+from .scenario import (
+    CHOICES,
+    MAX_ANGLE,
+    MAX_BALLS,
+    MAX_VIA,
+    Ball,
+    Limits,
+    PlannerOptions,
+    Scenario,
+)
+
+__all__ = ["parse_scenario", "read_scenario"]
+
+Array = NDArray[np.float64]
+_TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
+        "planner", "limits"}
+_MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
+           "via", "via_poses", "via_times"}
+_BALL = {"center", "radius", "name"}
+_LIMITS = {"max_velocity", "max_acceleration", "max_jerk"}
+_PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
+            "rate", "max_weight", "amplitudes", "kci_length_tolerance", "max_iterations",
+            "max_backtracks", "model_file", "interference_clearance"}
+_TWO_PI = 2.0 * np.pi
+
+
+def read_scenario(path: str | Path) -> Scenario:
+    """Read and validate a TOML scenario file (see :meth:`Scenario.from_file`)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"{p}: no such scenario file")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
+    return parse_scenario(data, source=str(p))
+
+
+def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
+    """Validate a scenario given as a dict (see :meth:`Scenario.from_dict`)."""
+    return _Parser(source).parse(data)
+
+
+def _nearest_turn(value: Array, previous: Array) -> Array:
+    """``value + 2 pi k`` per joint, the nearest to ``previous`` (the short way)."""
+    return value + _TWO_PI * np.round((previous - value) / _TWO_PI)
+
+
+class _Parser:
+    """Validation of the TOML structure, with file/field/problem messages."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.ck = Checker(source)
+        self.scale = 1.0
+
+    def fail(self, fld: str, msg: str) -> ScenarioError:
+        return self.ck.fail(fld, msg)
+
+    def angle_vector(self, v: Any, fld: str) -> Array:
+        return self.ck.vector(v, fld, scale=self.scale, max_abs=MAX_ANGLE)
+
+    def balls(self, items: Any, fld: str, kind: str) -> tuple[Ball, ...]:
+        if not isinstance(items, list):
+            raise self.fail(fld, "must be an array of tables ([[...]])")
+        if len(items) > MAX_BALLS:
+            raise self.fail(fld, f"{len(items)} balls, more than the limit of {MAX_BALLS}")
+        out = []
+        for k, item in enumerate(items):
+            f = f"{fld}[{k}]"
+            t = self.ck.table(item, f, _BALL)
+            for req in ("center", "radius"):
+                if req not in t:
+                    raise self.fail(f"{f}.{req}", "is missing")
+            name = self.ck.text(t.get("name", ""), f"{f}.name")
+            r = self.ck.number(t["radius"], f"{f}.radius", nonneg=True, scale=self.scale)
+            out.append(Ball(tuple(self.angle_vector(t["center"], f"{f}.center")), r,
+                            name or f"{kind} {k + 1}", kind))  # type: ignore[arg-type]
+        return tuple(out)
+
+    def parse(self, data: Any) -> Scenario:
+        ck = self.ck
+        top = ck.table(data, "", _TOP)
+        units = top.get("units", "rad")
+        ck.choice(units, "units", ("rad", "deg"))
+        self.scale = np.pi / 180 if units == "deg" else 1.0
+        spec = parse_robot(top.get("robot", {}), self.source, self.scale)
+        robot, mode = spec.robot, spec.working_mode
+        if "motion" not in top:
+            raise self.fail("motion", "is missing")
+        motion = ck.table(top["motion"], "motion", _MOTION)
+        ends: dict[str, Array] = {}
+        given: dict[str, Array] = {}
+        for end in ("start", "goal"):
+            joint, pose = end in motion, f"{end}_pose" in motion
+            if joint == pose:
+                raise self.fail(f"motion.{end}", f"give exactly one of {end} (joint angles) "
+                                                 f"or {end}_pose (Euler angles)")
+            if joint:
+                ends[end] = self.angle_vector(motion[end], f"motion.{end}")
+            else:
+                e = self.angle_vector(motion[f"{end}_pose"], f"motion.{end}_pose")
+                given[end] = e
+                try:
+                    ends[end] = robot.ik(e, mode)
+                except SpmkitError as exc:
+                    raise self.fail(f"motion.{end}_pose", str(exc)) from None
+        via_field, via, via_poses = self.via_points(motion, robot, mode, ends["start"])
+        if "goal" in given:  # the short way from the last point before it
+            ends["goal"] = _nearest_turn(ends["goal"], via[-1] if len(via) else ends["start"])
+        if "avoidance_duration" not in motion:
+            raise self.fail("motion.avoidance_duration", "is missing")
+        t_star = ck.number(motion["avoidance_duration"], "motion.avoidance_duration",
+                           positive=True)
+        limits = None
+        if "limits" in top:
+            lim = ck.table(top["limits"], "limits", _LIMITS)
+            vals = {k: ck.per_joint(lim[k], f"limits.{k}", positive=True, scale=self.scale)
+                    for k in sorted(_LIMITS) if k in lim}
+            if not vals:
+                raise self.fail("limits", "give at least one of max_velocity, "
+                                          "max_acceleration, max_jerk")
+            limits = Limits(**vals)
+        from_limits = False
+        if "duration" in motion:
+            duration = ck.number(motion["duration"], "motion.duration", positive=True)
+        elif limits is not None:
+            if "via_times" in motion:
+                raise self.fail("motion.via_times", "give it with motion.duration; with "
+                                "[limits] alone, spmkit chooses the via times")
+            if np.array_equal(ends["start"], ends["goal"]) and not len(via):
+                raise self.fail("motion", "start and goal are equal: nothing to plan")
+            try:
+                unit = JointTrajectory(ends["start"], ends["goal"], 1.0, via=via)
+            except TrajectoryError as exc:
+                raise self.fail(via_field if len(via) else "motion", str(exc)) from None
+            duration = limits.minimum_duration(unit)
+            from_limits = True
+        else:
+            raise self.fail("motion.duration", "is missing (or give a [limits] table)")
+        popts = ck.table(top.get("planner", {}), "planner", _PLANNER)
+        kw = self.planner_options(popts, robot)
+        for key in ("name", "description"):
+            if key in top:
+                ck.text(top[key], key)
+        via_times = None
+        if "via_times" in motion:
+            if not len(via):
+                raise self.fail("motion.via_times", "given without via or via_poses")
+            via_times = motion["via_times"]  # checked by the scenario (one time per point)
+        scenario = Scenario(
+            start=ends["start"], goal=ends["goal"], duration=duration,
+            avoidance_duration=t_star,
+            obstacles=self.balls(top.get("obstacles", []), "obstacles", "obstacle"),
+            singular_points=self.balls(top.get("singular_points", []), "singular_points",
+                                       "singular point"),
+            working_mode=mode, options=PlannerOptions(**kw), robot=robot,
+            name=top.get("name", ""), description=top.get("description", ""),
+            source=self.source, via=via, via_field=via_field, via_times=via_times,
+            start_pose=given.get("start"), goal_pose=given.get("goal"), via_poses=via_poses,
+            limits=limits, duration_from_limits=from_limits,
+            joint_range=spec.joint_range, body=spec.body)
+        return scenario.validate()
+
+    def planner_options(self, popts: dict[str, Any], robot: Any) -> dict[str, Any]:
+        ck = self.ck
+        kw: dict[str, Any] = {}
+        for key, options in CHOICES.items():
+            if key in popts:
+                kw[key] = ck.choice(popts[key], f"planner.{key}", options)
+        if "model_file" in popts:
+            mf = popts["model_file"]
+            if not isinstance(mf, str) or not mf:
+                raise self.fail("planner.model_file", "must be a file name (a string)")
+            base = Path(self.source).parent if self.source != "<scenario>" else Path(".")
+            path = (base / mf) if not Path(mf).is_absolute() else Path(mf)
+            if not path.is_file():
+                raise self.fail("planner.model_file", f"no such model file: {path}")
+            kw["model_file"] = str(path)
+            kw.setdefault("fk", "neural")
+        if robot.name != "agile-eye" and "fk" not in kw:
+            kw["fk"] = "exact"  # the shipped networks are the Agile Eye's
+        if "min_kci" in popts:
+            kw["min_kci"] = ck.number(popts["min_kci"], "planner.min_kci", nonneg=True,
+                                      below=1.0)
+        if "clearance" in popts:
+            kw["clearance"] = ck.number(popts["clearance"], "planner.clearance", nonneg=True,
+                                        scale=self.scale)
+        if "interference_clearance" in popts:
+            kw["interference_clearance"] = ck.number(popts["interference_clearance"],
+                                                     "planner.interference_clearance",
+                                                     nonneg=True)
+        for key in ("rate", "max_weight"):
+            if key in popts:
+                kw[key] = ck.number(popts[key], f"planner.{key}", positive=True)
+        if "kci_length_tolerance" in popts:
+            kw["kci_length_tolerance"] = ck.number(popts["kci_length_tolerance"],
+                                                   "planner.kci_length_tolerance", nonneg=True)
+        for key, least in (("max_iterations", 1), ("max_backtracks", 0)):
+            if key in popts:
+                kw[key] = ck.integer(popts[key], f"planner.{key}", least)
+        if "amplitudes" in popts:
+            a = popts["amplitudes"]
+            if not isinstance(a, list) or not a:
+                raise self.fail("planner.amplitudes", "must be a non-empty list of numbers")
+            kw["amplitudes"] = tuple(sorted(ck.number(x, f"planner.amplitudes[{i}]",
+                                                      positive=True) for i, x in enumerate(a)))
+        return kw
+
+    def via_points(self, motion: dict[str, Any], robot: Any, mode: int, start: Array
+                   ) -> tuple[str, Array, Array | None]:
+        """The via points as joint angles (K, 3), the field that gave them, and the poses
+        (K, 3) they were given as (None: joint angles)."""
+        if "via" in motion and "via_poses" in motion:
+            raise self.fail("motion.via", "give via (joint angles) or via_poses (Euler "
+                                          "angles), not both")
+        key = "via_poses" if "via_poses" in motion else "via"
+        fld = f"motion.{key}"
+        items = motion.get(key, [])
+        if not isinstance(items, list):
+            raise self.fail(fld, "must be a list of [a, b, c] lists")
+        if len(items) > MAX_VIA:
+            raise self.fail(fld, f"{len(items)} via points, more than the limit of {MAX_VIA}")
+        out = np.empty((len(items), 3))
+        poses = np.empty((len(items), 3))
+        previous = start
+        for k, item in enumerate(items):
+            v = self.angle_vector(item, f"{fld}[{k}]")
+            if key == "via_poses":
+                poses[k] = v
+                try:
+                    v = _nearest_turn(robot.ik(v, mode), previous)
+                except SpmkitError as exc:
+                    raise self.fail(f"{fld}[{k}]", str(exc)) from None
+            out[k] = v
+            previous = v
+        return fld, out, (poses if key == "via_poses" else None)
