@@ -68,7 +68,7 @@ def test_argparse_errors_are_one_line(capsys):
 
 
 def test_console_script_version_and_no_traceback():
-    exe = [sys.executable, "-m", "spmkit.cli"]
+    exe = [sys.executable, "-m", "spmkit"]
     res = subprocess.run([*exe, "--version"], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == f"spmkit {__version__}"
     res = subprocess.run([*exe, "fk", "0", "inf", "0"], capture_output=True, text=True)

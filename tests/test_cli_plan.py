@@ -80,7 +80,7 @@ def test_error_paths_one_line_no_traceback(tmp_path, text, code, message):
     p = tmp_path / "bad.toml"
     p.write_text(text)
     out = tmp_path / "out"
-    res = subprocess.run([sys.executable, "-m", "spmkit.cli", "plan", str(p), "--out", str(out),
+    res = subprocess.run([sys.executable, "-m", "spmkit", "plan", str(p), "--out", str(out),
                           "--no-figures", "--quiet"], capture_output=True, text=True)
     assert res.returncode == code, res.stderr
     assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1

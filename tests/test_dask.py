@@ -151,7 +151,7 @@ def test_a_scenario_that_fails_on_a_worker_is_its_own_row(cluster, tmp_path, cap
 
 def test_a_missing_scheduler_is_one_line_and_exit_2_within_seconds(tmp_path):
     start = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "spmkit.cli", "plan", "--out",
+    proc = subprocess.run([sys.executable, "-m", "spmkit", "plan", "--out",
                            str(tmp_path / "o"), "--scheduler",
                            f"tcp://127.0.0.1:{_free_port()}"], capture_output=True, text=True,
                           timeout=60)
@@ -236,7 +236,7 @@ def test_a_server_that_is_not_a_scheduler_is_one_line_and_exit_2(tmp_path):
 
     threading.Thread(target=answer_garbage, daemon=True).start()
     try:
-        proc = subprocess.run([sys.executable, "-m", "spmkit.cli", "plan", "--out",
+        proc = subprocess.run([sys.executable, "-m", "spmkit", "plan", "--out",
                                str(tmp_path / "o"), "--scheduler", f"tcp://127.0.0.1:{port}"],
                               capture_output=True, text=True, timeout=60)
     finally:

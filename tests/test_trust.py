@@ -49,7 +49,7 @@ def run(capsys, *argv):
 
 
 def cli(*argv, timeout=120, **kw):
-    return subprocess.run([sys.executable, "-m", "spmkit.cli", *map(str, argv)],
+    return subprocess.run([sys.executable, "-m", "spmkit", *map(str, argv)],
                           capture_output=True, text=True, timeout=timeout, **kw)
 
 
@@ -333,7 +333,7 @@ def test_two_runs_into_one_folder_leave_one_complete_set(tmp_path):
     a.write_text(FREE)
     b.write_text(FREE.replace("duration = 4.0", "duration = 3.0"))
     out = tmp_path / "o"
-    procs = [subprocess.Popen([sys.executable, "-m", "spmkit.cli", "plan", str(p), "--out",
+    procs = [subprocess.Popen([sys.executable, "-m", "spmkit", "plan", str(p), "--out",
                                str(out), "--quiet"], stdout=subprocess.DEVNULL,
                               stderr=subprocess.PIPE, text=True) for p in (a, b)]
     errs = [pr.communicate(timeout=180)[1] for pr in procs]
@@ -352,7 +352,7 @@ def test_two_runs_into_one_folder_leave_one_complete_set(tmp_path):
     ("writing", signal.SIGTERM, 143, "spmkit: terminated\n")])
 def test_ctrl_c_prints_one_line_and_leaves_nothing(tmp_path, when, signum, code, line):
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "spmkit.cli", "plan", "--out", str(out),
+    proc = subprocess.Popen([sys.executable, "-m", "spmkit", "plan", "--out", str(out),
                              "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.monotonic() + 120
@@ -795,7 +795,7 @@ def test_ctrl_c_while_waiting_for_the_folder_lock_acts_at_once(tmp_path):
     lock = os.open(tmp_path, os.O_RDONLY)
     fcntl.flock(lock, fcntl.LOCK_EX)  # another run is swapping its folder in
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "spmkit.cli", "plan", "--out",
+        proc = subprocess.Popen([sys.executable, "-m", "spmkit", "plan", "--out",
                                  str(tmp_path / "o"), "--no-figures", "--quiet", "--fk",
                                  "exact"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                 text=True)

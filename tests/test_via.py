@@ -51,10 +51,57 @@ def test_the_via_points_are_hit_at_their_times_without_stopping():
                                [START, START, GOAL, GOAL], atol=1e-12)
 
 
-def test_default_via_times_follow_the_joint_distances():
+def test_default_via_times_are_the_least_snap_allocation():
+    from spmkit.trajectory.via import distance_via_times, snap_cost
+
     tr = traj()
-    d = np.linalg.norm(np.diff(np.vstack([START, VIA, GOAL]), axis=0), axis=1)
-    np.testing.assert_allclose(tr.via_times, 6.0 * np.cumsum(d)[:-1] / d.sum(), rtol=1e-15)
+    points = np.vstack([START, VIA, GOAL])
+    h = np.diff(np.r_[0.0, tr.via_times, 6.0])
+    cost, grad = snap_cost(points, h)
+    # the gradient is exact (finite differences), and along the simplex (sum h fixed) it
+    # vanishes at the chosen times: no other split of the 6 s has less snap
+    fd = np.array([(snap_cost(points, h + e)[0] - snap_cost(points, h - e)[0]) / 2e-7
+                   for e in 1e-7 * np.eye(len(h))])
+    np.testing.assert_allclose(grad, fd, rtol=1e-5)
+    tangent = grad - grad.mean()
+    assert np.abs(tangent).max() < 1e-5 * np.abs(grad).max()
+    by_distance = np.diff(np.r_[0.0, distance_via_times(points, 0.0, 6.0), 6.0])
+    assert cost <= snap_cost(points, by_distance)[0]
+    rng = np.random.default_rng(2)
+    for _ in range(20):  # and it is the minimum among nearby allocations
+        x = h * np.exp(rng.normal(0, 0.05, len(h)))
+        assert cost <= snap_cost(points, x * 6.0 / x.sum())[0] * (1 + 1e-9)
+
+
+def test_a_via_chain_does_not_overshoot_its_points():
+    # modest via poses in a 40-degree box of a coaxial SPM: with distance-based times the
+    # minimum-snap chain swung a joint to 351 deg (issue: trust round 3, item 15); the
+    # least-snap allocation keeps every joint within 30 % of the points' range of it (a C3
+    # chain passes a via point moving, so it goes a little beyond an extreme one)
+    from spmkit import SphericalParallelManipulator
+    from spmkit.trajectory.via import distance_via_times
+
+    robot = SphericalParallelManipulator(60, 75, 70, 0, degrees=True)
+    rng = np.random.default_rng(3)
+    new, old_excess = [], []
+    for _ in range(15):
+        poses = np.deg2rad(rng.uniform(-20, 20, (5, 3)))
+        poses[0] = 0.0
+        points = robot.ik(poses, 0)
+        points = points[0] + np.angle(np.exp(1j * (points - points[0])))  # the short way
+        span = (points.max(0) - points.min(0)).max()
+
+        def excess(tr, points=points):
+            th = tr.at(np.linspace(0, 6, 3001))
+            return max((th.max(0) - points.max(0)).max(), (points.min(0) - th.min(0)).max())
+
+        tr = JointTrajectory(points[0], points[-1], 6.0, via=points[1:-1])
+        new.append(excess(tr) / span)
+        old = JointTrajectory(points[0], points[-1], 6.0, via=points[1:-1],
+                              via_times=distance_via_times(points, 0.0, 6.0))
+        old_excess.append(excess(old) / span)
+    assert max(new) <= 0.3
+    assert max(old_excess) > 0.9 and np.mean(new) < np.mean(old_excess) / 4
 
 
 def test_the_base_is_c3_by_finite_differences_and_one_sided_limits():

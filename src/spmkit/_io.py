@@ -101,29 +101,65 @@ def _foreign_entry(folder: Path) -> str | None:
 
     It may if it is absent, empty, or holds a complete spmkit ``manifest.json``
     that lists every file in it (a file added since, or any other
-    ``manifest.json``, protects the folder).
+    ``manifest.json``, protects the folder).  The manifest is read first: a
+    folder without one is refused at its first entry, never walked whole (a large
+    system folder costs nothing); with one, the walk stops at the first file it
+    does not list.
     """
+    if folder.is_symlink():
+        return "it is a symbolic link (spmkit replaces a real folder, never a link's target)"
     if not folder.exists():
         return None
-    present = {p.relative_to(folder).as_posix() for p in folder.rglob("*")
-               if p.is_file() or p.is_symlink()}
-    if not present and not any(folder.iterdir()):
-        return None
-    if not present:  # only empty sub-folders: spmkit never writes those
-        return "the folder holds sub-folders that spmkit did not write"
     try:
         doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
+        doc = None
+    if doc is None:
+        try:
+            with os.scandir(folder) as it:
+                first = next(it, None)
+        except OSError as exc:
+            return f"it cannot be read ({exc.strerror or exc})"
+        if first is None:
+            return None
+        if first.is_dir(follow_symlinks=False) and _only_empty_dirs(Path(first.path)) and \
+                not any(e.name != first.name for e in os.scandir(folder)):
+            return "the folder holds sub-folders that spmkit did not write"
         return (f"the folder holds files that spmkit did not write (no {MANIFEST} of "
                 f"spmkit's)")
     if not (isinstance(doc, dict) and doc.get("complete") is True and "spmkit_version" in doc
             and isinstance(doc.get("files"), dict)):
         return f"its {MANIFEST} is not one spmkit wrote"
-    extra = sorted(present - set(doc["files"]) - {MANIFEST})
-    if extra:
-        return (f"the folder holds {len(extra)} file(s) its {MANIFEST} does not list "
-                f"(e.g. {extra[0]!r}), which spmkit did not write")
+    listed = set(doc["files"]) | {MANIFEST}
+    stack = [(folder, "")]
+    while stack:
+        here, prefix = stack.pop()
+        try:
+            entries = list(os.scandir(here))
+        except OSError as exc:
+            return f"it cannot be read ({exc.strerror or exc})"
+        for e in entries:
+            rel = prefix + e.name
+            if e.is_dir(follow_symlinks=False):
+                stack.append((Path(e.path), rel + "/"))
+            elif rel not in listed:
+                return (f"the folder holds a file its {MANIFEST} does not list ({rel!r}), "
+                        "which spmkit did not write")
     return None
+
+
+def _only_empty_dirs(folder: Path) -> bool:
+    """``folder`` holds only (empty) sub-folders, at most 1000 entries deep."""
+    seen = 0
+    stack = [folder]
+    while stack:
+        here = stack.pop()
+        for e in os.scandir(here):
+            seen += 1
+            if seen > 1000 or not e.is_dir(follow_symlinks=False):
+                return False
+            stack.append(Path(e.path))
+    return True
 
 
 def check_output_folder(folder: str | os.PathLike[str]) -> Path:
@@ -136,11 +172,11 @@ def check_output_folder(folder: str | os.PathLike[str]) -> Path:
     from .errors import OutputError
 
     out = check_batch_folder(folder)
+    if out.resolve() == Path.cwd().resolve() or out.resolve() == Path(out.resolve().anchor):
+        raise OutputError(f"{out}: refusing to replace the current or the root folder")
     why = _foreign_entry(out)
     if why is not None:
         raise OutputError(f"{out}: {why}; choose another output folder or empty it")
-    if out.resolve() == Path.cwd().resolve() or out.resolve() == Path(out.resolve().anchor):
-        raise OutputError(f"{out}: refusing to replace the current or the root folder")
     return out
 
 

@@ -144,10 +144,25 @@ def _probe(address: str, timeout: float) -> None:
     if parts.scheme not in ("tcp", "tls") or not host or port is None:
         raise ClusterError(f"{address!r} is not a scheduler address (tcp://HOST:PORT)")
     try:
-        socket.create_connection((host, port), timeout=timeout).close()
+        sock = socket.create_connection((host, port), timeout=timeout)
     except OSError as exc:
         raise ClusterError(f"cannot reach a Dask scheduler at {address} "
                            f"({type(exc).__name__}: {exc})") from None
+    # over plain TCP a Dask server speaks first (its handshake): a server that accepts and
+    # stays silent is not one, and Client() would wait on it without a timeout (over TLS
+    # the client speaks first)
+    first = b"tls"
+    try:
+        if parts.scheme == "tcp":
+            sock.settimeout(timeout)
+            first = sock.recv(1)
+    except OSError:
+        first = b""
+    finally:
+        sock.close()
+    if not first:
+        raise ClusterError(f"the server at {address} accepted the connection but sent no Dask "
+                           f"handshake within {timeout:g} s (not a Dask scheduler?)")
 
 
 def _discard_failed_client(exc: BaseException) -> None:

@@ -21,6 +21,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from ._text import printable
 from ._version import __version__
 from .errors import PlanningError, SpmkitError
 from .planner.scenario import CHOICES, EXPORT_RATE
@@ -40,7 +41,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line usage errors (exit code 2), like every other user mistake."""
 
     def error(self, message: str) -> NoReturn:
-        print(f"spmkit: error: {message} (see '{self.prog} --help')", file=sys.stderr)
+        print(f"spmkit: error: {_short(message)} (see '{self.prog} --help')", file=sys.stderr)
         sys.exit(EXIT_USAGE)
 
 
@@ -74,13 +75,26 @@ def _seed(text: str) -> int:
     return value
 
 
-def _robot(name: str) -> Any:
+def _robot_spec(spec: str) -> Any:
+    """``--robot``: a model name without geometry (``agile-eye``) or a robot file (TOML)."""
     from . import robots
 
-    try:
-        return robots.get(name)
-    except SpmkitError as exc:  # "spm" needs a geometry, which no option gives yet
-        raise UsageError(f"--robot: {exc}") from None
+    if not spec.strip():
+        raise UsageError("--robot: empty (give a model name or a robot file, FILE.toml)")
+    if spec in robots.MODELS:
+        try:
+            return robots.RobotSpec(robots.get(spec))
+        except SpmkitError as exc:  # "spm" needs a geometry: a file gives it
+            raise UsageError(f"--robot: {exc}") from None
+    if not Path(spec).is_file():
+        raise UsageError(f"--robot: {spec!r} is neither a robot model ({', '.join(robots.MODELS)})"
+                         " nor a robot file")
+    return robots.load_spec(spec)
+
+
+def _robot(spec: str) -> Any:
+    """The robot (kinematics) of ``--robot``."""
+    return _robot_spec(spec).robot
 
 
 def _read_triples(args: argparse.Namespace, what: str) -> np.ndarray:
@@ -91,26 +105,38 @@ def _read_triples(args: argparse.Namespace, what: str) -> np.ndarray:
         path = Path(args.csv)
         if not path.is_file():
             raise UsageError(f"{path}: no such file")
-        try:
-            data = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
-        except ValueError as exc:
-            raise UsageError(f"{path}: not a CSV of numbers ({exc})") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy warns of an empty file: the check says it
+            try:
+                data = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
+            except (ValueError, UnicodeDecodeError) as exc:
+                raise UsageError(f"{path}: not a CSV of numbers ({_short(str(exc), 120)})"
+                                 ) from None
+        if data.size == 0:
+            raise UsageError(f"{path}: no rows (a CSV of 3 numbers per line)")
         if data.shape[1] != 3:
             raise UsageError(f"{path}: expected 3 columns, found {data.shape[1]}")
+        if not np.isfinite(data).all():
+            raise UsageError(f"{path}: a value is NaN or infinite")
         return data
     if len(args.values) != 3:
         raise UsageError(f"expected 3 {what} values, got {len(args.values)}")
     try:
-        return np.array([float(v) for v in args.values])
+        out = np.array([float(v) for v in args.values])
     except ValueError as exc:
         raise UsageError(f"{what} values must be numbers ({exc})") from None
+    if not np.isfinite(out).all():
+        raise UsageError(f"{what} values must be finite, got a NaN or inf")
+    return out
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
+    """Print the JSON payload, or the text (whose user strings the commands escape with
+    :func:`~spmkit._text.printable`: a name cannot clear the screen or forge a line)."""
     if args.json:
-        print(json.dumps(payload, indent=2))
+        print(json.dumps(payload, indent=2))  # JSON escapes control characters itself
     else:
-        print(text)
+        print(text)  # every user string in it went through printable()
 
 
 def _fmt(row: Sequence[float]) -> str:
@@ -136,17 +162,24 @@ def cmd_ik(args: argparse.Namespace) -> int:
 def cmd_fk(args: argparse.Namespace) -> int:
     robot = _robot(args.robot)
     theta = _read_triples(args, "joint-angle")
-    modes = robot.fk(theta, degrees=args.degrees)
+    modes = robot.fk(theta, degrees=args.degrees, on_invalid="nan")
+    count = modes.shape[-2]
+    names = robot.assembly_mode_names(count)
     unit = "deg" if args.degrees else "rad"
-    payload = {"joint_angles": theta.tolist(), "unit": unit,
-               "assembly_modes": modes.tolist(),
-               "order": ["box", "box*Rx(pi)", "box*Ry(pi)", "box*Rz(pi)"]}
-    names = ["box       ", "box*Rx(pi)", "box*Ry(pi)", "box*Rz(pi)"]
-    lines = [f"# FK of joint angles ({unit}): ZYX Euler [phi, theta, psi] of the 4 assembly modes"]
-    for k, block in enumerate(np.reshape(modes, (-1, 4, 3))):
+    payload = {"joint_angles": theta.tolist(), "unit": unit, "robot": robot.metadata(),
+               "assembly_modes": np.where(np.isfinite(modes), modes, np.nan).tolist(),
+               "order": names}
+    payload = json.loads(json.dumps(payload).replace("NaN", "null"))
+    width = max(len(n) for n in names)
+    lines = [f"# FK of joint angles ({unit}): ZYX Euler [phi, theta, psi] of every assembly "
+             f"mode ({robot.assembly_mode_order})"]
+    for k, block in enumerate(np.reshape(modes, (-1, count, 3))):
         if theta.ndim == 2:
             lines.append(f"row {k}:")
-        lines += [f"{names[i]}  {_fmt(block[i])}" for i in range(4)]
+        found = [i for i in range(count) if np.isfinite(block[i]).all()]
+        lines += [f"{names[i]:<{width}}  {_fmt(block[i])}" for i in found]
+        if not found:
+            lines.append("no regular assembly mode")
     _emit(args, payload, "\n".join(lines))
     return EXIT_OK
 
@@ -182,8 +215,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise UsageError(f"{exc}") from None
     kinds = list(RECIPES) if args.trainer == "all" else [args.trainer]
-    out_dir = Path(args.out)
-    if args.robot:
+    out_dir = _writable_folder(args.out)  # checked before minutes of training
+    if args.robot is not None:
+        if args.per_mode:
+            raise UsageError("--per-mode trains the shipped Agile Eye models mode by mode; with "
+                             "--robot the network is for the robot file's working mode")
         return _train_for_scenario(args, kinds, out_dir)
     summary = {}
     for kind in kinds:
@@ -209,19 +245,35 @@ def cmd_train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _train_for_scenario(args: argparse.Namespace, kinds: list[str], out_dir: Path) -> int:
-    """``spmkit train --robot SCENARIO.toml``: networks for that scenario's robot and mode."""
-    from .neural import NeuralFK
-    from .planner import Scenario
+def _writable_folder(folder: str) -> Path:
+    """A folder files can be written into (made if absent), checked before any work."""
+    import tempfile
 
-    scenario = Scenario.from_file(args.robot)
+    if not str(folder).strip():
+        raise UsageError("--out: the folder name is empty")
+    out = Path(folder)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {out} exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=out).close()
+    except OSError as exc:
+        raise UsageError(f"--out: cannot write into {out} ({exc.strerror or exc})") from None
+    return out
+
+
+def _train_for_scenario(args: argparse.Namespace, kinds: list[str], out_dir: Path) -> int:
+    """``spmkit train --robot FILE.toml``: networks for that file's robot and working mode."""
+    from .neural import NeuralFK
+
+    spec = _robot_spec(args.robot)
+    stem = Path(args.robot).stem if Path(args.robot).is_file() else args.robot
     summary = {}
     for kind in kinds:
-        model = NeuralFK.train(scenario.robot, kind, args.seed,
-                               working_modes=(scenario.working_mode,))
-        path = model.save(out_dir / f"{Path(args.robot).stem}-{kind}.npz")
+        model = NeuralFK.train(spec.robot, kind, args.seed, working_modes=(spec.working_mode,))
+        path = model.save(out_dir / f"{stem}-{kind}.npz")
         acc = model.metadata["accuracy"]
-        m = str(scenario.working_mode)
+        m = str(spec.working_mode)
         summary[kind] = {"path": str(path), "seconds": model.metadata["training_seconds"],
                          "workspace": model.workspace.to_dict(),
                          "rms_deg": acc["network"][m]["geodesic_deg"]["rms"],
@@ -256,18 +308,18 @@ def _scenario_paths(items: list[str]) -> list[Path]:
     return out
 
 
-def _load_scenario(path: Path, rate: float | None) -> Any:
-    """The validated scenario of ``path``, with the ``--rate`` override applied."""
+def _load_scenario(path: Path, rate: float | None, robot: str | None = None) -> Any:
+    """The validated scenario of ``path``, with the ``--rate`` and ``--robot`` overrides."""
     from .planner import Scenario
 
-    scenario = Scenario.from_file(path)
+    scenario = Scenario.from_file(path, robot=None if robot is None else _robot_spec(robot))
     if rate is not None:
         scenario = scenario.with_options(rate=rate).validate()
     return scenario
 
 
 def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
-              figures: bool) -> dict[str, Any]:
+              figures: bool, robot: str | None = None) -> dict[str, Any]:
     """Plan the scenario file ``path`` and write all outputs into ``out_dir``.
 
     The unit of work of ``spmkit plan`` (one task per scenario in a batch);
@@ -278,7 +330,7 @@ def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
     from .planner import plan
     from .report.outputs import write_plan_outputs
 
-    scenario = _load_scenario(path, rate)
+    scenario = _load_scenario(path, rate, robot)
     result = plan(scenario, fk=fk)
     write_plan_outputs(result, out_dir, rate=max(scenario.options.rate, EXPORT_RATE),
                        figures=figures)
@@ -286,12 +338,12 @@ def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
 
 
 def _plan_task(k: int, path: Path, out_dir: Path, fk: str | None, rate: float | None,
-               figures: bool) -> tuple[int, dict[str, Any]]:
+               figures: bool, robot: str | None = None) -> tuple[int, dict[str, Any]]:
     """:func:`plan_file` that reports a user mistake (or an I/O error) as its row."""
     from .batch import error_row
 
     try:
-        return k, plan_file(path, out_dir, fk, rate, figures)
+        return k, plan_file(path, out_dir, fk, rate, figures, robot)
     except (SpmkitError, OSError) as exc:
         return k, error_row(path, out_dir, exc)
     except Exception as exc:  # a bug shows in its own row; the other scenarios go on
@@ -315,14 +367,15 @@ def _num(x: float | None, spec: str) -> str:
 def _summary(rows: list[dict[str, Any]]) -> str:
     lines = []
     for r in rows:
+        name = printable(r["name"])  # user text: its control characters escaped
         if r.get("error"):
-            lines.append(f"{r['name']}: ERROR: {r['error']}")
+            lines.append(f"{name}: ERROR: {_short(r['error'], 2000)}")
             continue
-        head = (f"{r['name']}: {'feasible, verified' if r['success'] else 'NO FEASIBLE PLAN'} "
-                f"(fk={r['fk']}, {r['wall_time_s']:.2f} s) -> {r['out']}")
+        head = (f"{name}: {'feasible, verified' if r['success'] else 'NO FEASIBLE PLAN'} "
+                f"(fk={r['fk']}, {r['wall_time_s']:.2f} s) -> {printable(r['out'])}")
         lines.append(head)
         if not r["success"]:
-            lines.append(f"  reason: {r['reason']}")
+            lines.append(f"  reason: {_short(r['reason'], 2000)}")
             continue
         if r["detours"]:
             lines.append("  detour  t0*[s]  T*[s]       L     alpha      beta     gamma  "
@@ -332,7 +385,7 @@ def _summary(rows: list[dict[str, Any]]) -> str:
         for k, d in enumerate(r["detours"], 1):
             lines.append(f"  {k:6d}  {d['t0']:6.3f}  {d['T_star']:5.2f}  {d['L']:6g}  "
                          f"{d['alpha']:8.4f}  {d['beta']:8.4f}  {d['gamma']:8.4f}  "
-                         f"{d['mean_kci_window']:7.4f}  {d['avoids']}")
+                         f"{d['mean_kci_window']:7.4f}  {printable(d['avoids'])}")
         clearance = ("no obstacles or singular points" if r["min_clearance"] is None
                      else f"min clearance {r['min_clearance']:.4f} rad")
         lines.append(f"  {clearance}, KCI min {_num(r['min_kci'], '.4f')} "
@@ -357,10 +410,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from .batch import error_row
 
     paths = _scenario_paths(args.scenarios)
-    if len(paths) == 1:  # one scenario: its outputs go into --out itself
+    if args.robot is not None:
+        _robot_spec(args.robot)  # a wrong --robot: one line, before any work
+    # one scenario file: its outputs go into --out itself; a folder of scenarios or several
+    # files (a batch): each scenario's into --out/<file stem>, replaced alone
+    batch = len(paths) > 1 or any(Path(item).is_dir() for item in args.scenarios)
+    if not batch:
         out = check_output_folder(args.out)
         folders = [out]
-    else:  # a batch: each scenario's outputs go into --out/<file stem>, replaced alone
+    else:
         out = check_batch_folder(args.out)
         names = [p.stem for p in paths]
         if len(set(names)) != len(names):
@@ -374,9 +432,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     todo = []
     for p, folder in zip(paths, folders, strict=True):  # every scenario is validated first
         try:
-            todo.append((p, folder, _load_scenario(p, args.rate)))
+            todo.append((p, folder, _load_scenario(p, args.rate, args.robot)))
         except SpmkitError as exc:
-            if len(paths) == 1:
+            if not batch:
                 raise
             rows_by_path[p] = error_row(p, folder, exc)  # a bad one is its own row
     figures = not args.no_figures
@@ -390,11 +448,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
                                     on_done=lambda row: bar.update(), client=client)
         finally:
             client.close()
-    elif len(paths) == 1:
-        done = [plan_file(paths[0], out, args.fk, args.rate, figures)]
+    elif not batch:
+        done = [plan_file(paths[0], out, args.fk, args.rate, figures, args.robot)]
     else:
         workers = _worker_count(args.jobs, max(len(todo), 1))
-        tasks = [(k, p, folder, args.fk, args.rate, figures)
+        tasks = [(k, p, folder, args.fk, args.rate, figures, args.robot)
                  for k, (p, folder, _) in enumerate(todo)]
         done_by_k: dict[int, dict[str, Any]] = {}
         with _progress(args, len(tasks)) as bar:
@@ -418,16 +476,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if bad:
         first = bad[0]
         what = f"error in {first['scenario']}: {first['error']}" if errors else (
-            f"no feasible plan for {first['name']}: {_short(first['reason'])}")
-        print(f"spmkit: {what}" + (f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""),
-              file=sys.stderr)
+            f"no feasible plan for {first['name']}: {first['reason']}")
+        print(f"spmkit: {_short(what)}" + (f" (and {len(bad) - 1} more)" if len(bad) > 1
+                                           else ""), file=sys.stderr)
         return EXIT_USAGE if errors else EXIT_INFEASIBLE
     return EXIT_OK
 
 
 def _short(text: str, limit: int = 400) -> str:
-    """One line of at most ``limit`` characters."""
-    line = " ".join(str(text).split())
+    """One line of at most ``limit`` characters, its control characters escaped."""
+    line = printable(" ".join(str(text).split()))
     return line if len(line) <= limit else line[: limit - 3] + "..."
 
 
@@ -483,7 +541,9 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     path = Path(args.scenario) if args.scenario else _bundled_scenario()
     if not path.is_file():
         raise UsageError(f"{path}: no such scenario file")
-    scenario = _load_scenario(path, None)
+    if args.no_maps and not args.sweep:
+        raise UsageError("--no-maps leaves nothing to do without --sweep")
+    scenario = _load_scenario(path, None, args.robot)
     robot = scenario.robot
     mode = scenario.working_mode if args.mode is None else args.mode
     if not 0 <= mode < robot.n_working_modes:
@@ -604,11 +664,12 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
+    from ._io import check_output_folder, output_transaction
     from .neural import NeuralFK
     from .planner import Scenario, plan
     from .report import figures as F
 
-    out = Path(args.out)
+    out = check_output_folder(args.out)  # replaced whole, with a manifest, never mixed
     result = plan(Scenario.from_file(_bundled_scenario()), fk="exact")
     model = NeuralFK.load_default(args.model)
     figs = dict(zip(("fig03_exact_vs_network_3d", "fig04_phi_theta", "fig05_phi_psi"),
@@ -624,22 +685,22 @@ def cmd_figures(args: argparse.Namespace) -> int:
     figs["fig12_path_euler"] = F.plot_path_3d(result)
     figs["kci_clearance"] = F.plot_kci(result)
     written = []
-    for name, fig in figs.items():
-        written += [str(p) for p in F.save_figure(fig, out / name)]
-    _emit(args, {"figures": written}, "\n".join(written))
+    with output_transaction(out) as tmp:
+        for name, fig in figs.items():
+            written += [str(out / p.name) for p in F.save_figure(fig, tmp / name)]
+    _emit(args, {"figures": written}, "\n".join(printable(w) for w in written))
     return EXIT_OK
 
 
 def cmd_singularities(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from ._io import atomic_write
+    from ._io import atomic_write, check_output_folder, output_transaction
     from .report.figures import _figure, save_figure
 
     robot = _robot(args.robot)
     n = args.points
     if n < 2 or n > 2000:
         raise UsageError("--points must be in 2..2000")
+    out = check_output_folder(args.out)
     lim = np.deg2rad(args.limit) if args.degrees else args.limit
     axis = np.linspace(-lim, lim, n)
     phi, theta = np.meshgrid(axis, axis, indexing="ij")
@@ -651,12 +712,8 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     dist = np.empty(phi.shape)
     for i in tqdm(range(n), desc="KCI map", disable=args.quiet or args.json, file=sys.stderr,
                   leave=False):
-        kci[i] = robot.kci(euler[i])
+        kci[i] = robot.kci(euler[i], on_invalid="nan")  # NaN: no IK (outside the workspace)
         dist[i] = robot.distance_to_singularity(euler[i])
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write(out / "kci_map.npz", lambda f: np.savez(f, phi=phi, theta=theta, psi=psi,
-                 kci=kci, distance_to_singularity=dist), binary=True)
     fig = _figure(1, 1, (6.5, 5.5))
     ax = fig.axes[0]
     im = ax.pcolormesh(phi, theta, kci, shading="auto", cmap="viridis")
@@ -665,8 +722,15 @@ def cmd_singularities(args: argparse.Namespace) -> int:
     ax.set_xlabel("phi [rad]")
     ax.set_ylabel("theta [rad]")
     ax.set_title(f"KCI map at psi = {psi.flat[0]:.3f} rad (red: 0.05 rad from singular)")
-    paths = [str(p) for p in save_figure(fig, out / "kci_map")] + [str(out / "kci_map.npz")]
-    _emit(args, {"files": paths, "min_kci": float(kci.min())}, "\n".join(paths))
+    with output_transaction(out) as tmp:
+        atomic_write(tmp / "kci_map.npz", lambda f: np.savez(
+            f, phi=phi, theta=theta, psi=psi, kci=kci, distance_to_singularity=dist,
+            robot=json.dumps(robot.metadata())), binary=True)
+        saved = save_figure(fig, tmp / "kci_map")
+    paths = [str(out / p.name) for p in saved] + [str(out / "kci_map.npz")]
+    payload = {"files": paths, "min_kci": float(np.nanmin(kci)) if np.isfinite(kci).any()
+               else None}
+    _emit(args, payload, "\n".join(printable(p) for p in paths))
     return EXIT_OK
 
 
@@ -674,7 +738,9 @@ def _add_triple(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("values", nargs="*", metavar="X", help=f"three {what} (rad unless --degrees)")
     p.add_argument("--csv", metavar="FILE", help="a CSV file with one row of 3 values per line")
     p.add_argument("--degrees", action="store_true", help="angles in degrees (input and output)")
-    p.add_argument("--robot", default="agile-eye", help="robot model (default: agile-eye)")
+    p.add_argument("--robot", default="agile-eye",
+                   help="a robot file (TOML with a [robot] table: a scenario or a robot "
+                        "description) or the model name agile-eye (the default)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -721,6 +787,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="run every scenario on this Dask cluster (dask scheduler + dask "
                         "worker; needs spmkit[dask]) instead of local processes")
+    p.add_argument("--robot", metavar="FILE.toml",
+                   help="plan for this file's robot (its [robot] table replaces the "
+                        "scenarios')")
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("atlas", parents=[common],
@@ -729,6 +798,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a TOML scenario whose robot and working mode to map (default: the "
                         "bundled paper scenario, the Agile Eye)")
     p.add_argument("--out", default="spmkit-atlas", help="output folder")
+    p.add_argument("--robot", metavar="FILE.toml",
+                   help="map this file's robot (its [robot] table replaces the scenario's)")
     p.add_argument("--mode", type=int, help="working mode (default: the scenario's)")
     p.add_argument("--points", type=int, help="workspace map grid points per axis "
                                                "(default 41)")
@@ -770,7 +841,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=_positive_float, default=np.pi / 2, help="grid half-width")
     p.add_argument("--psi", type=_finite_float, default=0.3, help="the fixed psi of the map")
     p.add_argument("--degrees", action="store_true")
-    p.add_argument("--robot", default="agile-eye")
+    p.add_argument("--robot", default="agile-eye",
+                   help="a robot file (TOML with a [robot] table) or agile-eye (the default)")
     p.set_defaults(func=cmd_singularities)
 
     p = sub.add_parser("train", parents=[common],
@@ -782,10 +854,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="models", help="output folder (default: ./models)")
     p.add_argument("--per-mode", action="store_true",
                    help="train one network per working mode (8 trainings) instead of sharing one")
-    p.add_argument("--robot", metavar="SCENARIO.toml",
-                   help="train for this scenario's robot and working mode (any SPM) instead of "
-                        "reproducing the shipped Agile Eye models; writes OUT/<name>-<trainer>.npz "
-                        "for planner.model_file")
+    p.add_argument("--robot", metavar="FILE.toml",
+                   help="train for this file's robot and working mode (a scenario or robot "
+                        "file: any SPM) instead of reproducing the shipped Agile Eye models; "
+                        "writes OUT/<name>-<trainer>.npz for planner.model_file")
     p.set_defaults(func=cmd_train)
     return parser
 

@@ -372,7 +372,7 @@ class Scenario:
 
     # ---------------------------------------------------------------- loading
     @classmethod
-    def from_file(cls, path: str | Path) -> Scenario:
+    def from_file(cls, path: str | Path, *, robot: Any = None) -> Scenario:
         """Read and validate a TOML scenario file.
 
         Parameters
@@ -380,6 +380,9 @@ class Scenario:
         path : str or path-like
             The ``.toml`` file (its angles in radians, or degrees with
             ``units = "deg"``).
+        robot : RobotSpec, optional
+            Replaces the file's ``[robot]`` table (``spmkit plan --robot FILE``;
+            :func:`spmkit.robots.load_spec`).
 
         Returns
         -------
@@ -394,7 +397,7 @@ class Scenario:
         """
         from .scenario_file import read_scenario
 
-        return read_scenario(path)
+        return read_scenario(path, robot)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<scenario>") -> Scenario:

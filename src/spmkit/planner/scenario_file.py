@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 
 from .._checks import Checker
 from ..errors import ScenarioError, SpmkitError, TrajectoryError
-from ..robots.description import parse_robot
+from ..robots.description import RobotSpec, parse_robot
 from ..trajectory.joint import JointTrajectory
 from .scenario import (
     CHOICES,
@@ -79,8 +79,9 @@ _PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "sca
 _TWO_PI = 2.0 * np.pi
 
 
-def read_scenario(path: str | Path) -> Scenario:
-    """Read and validate a TOML scenario file (see :meth:`Scenario.from_file`)."""
+def read_scenario(path: str | Path, robot: RobotSpec | None = None) -> Scenario:
+    """Read and validate a TOML scenario file (see :meth:`Scenario.from_file`); ``robot``
+    replaces the file's ``[robot]`` table."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(f"{p}: no such scenario file")
@@ -90,12 +91,14 @@ def read_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
     except RecursionError:
         raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
-    return parse_scenario(data, source=str(p))
+    return parse_scenario(data, source=str(p), robot=robot)
 
 
-def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
-    """Validate a scenario given as a dict (see :meth:`Scenario.from_dict`)."""
-    return _Parser(source).parse(data)
+def parse_scenario(data: Any, source: str = "<scenario>", robot: RobotSpec | None = None
+                   ) -> Scenario:
+    """Validate a scenario given as a dict (see :meth:`Scenario.from_dict`); ``robot``
+    replaces its ``[robot]`` table."""
+    return _Parser(source, robot).parse(data)
 
 
 def _nearest_turn(value: Array, previous: Array) -> Array:
@@ -106,10 +109,11 @@ def _nearest_turn(value: Array, previous: Array) -> Array:
 class _Parser:
     """Validation of the TOML structure, with file/field/problem messages."""
 
-    def __init__(self, source: str) -> None:
+    def __init__(self, source: str, robot: RobotSpec | None = None) -> None:
         self.source = source
         self.ck = Checker(source)
         self.scale = 1.0
+        self.robot = robot
 
     def fail(self, fld: str, msg: str) -> ScenarioError:
         return self.ck.fail(fld, msg)
@@ -141,7 +145,8 @@ class _Parser:
         units = top.get("units", "rad")
         ck.choice(units, "units", ("rad", "deg"))
         self.scale = np.pi / 180 if units == "deg" else 1.0
-        spec = parse_robot(top.get("robot", {}), self.source, self.scale)
+        spec = (self.robot if self.robot is not None
+                else parse_robot(top.get("robot", {}), self.source, self.scale))
         robot, mode = spec.robot, spec.working_mode
         if "motion" not in top:
             raise self.fail("motion", "is missing")

@@ -122,6 +122,12 @@ class AgileEye(SphericalManipulator):
             "spmkit_version": __version__,
         }
 
+    assembly_mode_order = "box, box Rx(pi), box Ry(pi), box Rz(pi)"
+
+    def assembly_mode_names(self, count: int = 4) -> list[str]:
+        """The canonical order of :meth:`fk`: the Euler-box mode and its Klein twins."""
+        return ["box", "box*Rx(pi)", "box*Ry(pi)", "box*Rz(pi)"][:count]
+
     def __repr__(self) -> str:
         return "AgileEye()"
 

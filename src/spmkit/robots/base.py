@@ -87,6 +87,13 @@ class SphericalManipulator(ABC):
     def base_axes_array(self) -> Array:
         """Base joint axes u (3, 3), row i = leg i+1."""
 
+    #: How :meth:`fk` orders the assembly modes (for reports).
+    assembly_mode_order: str = "sorted by rotation angle from the home orientation"
+
+    def assembly_mode_names(self, count: int) -> list[str]:
+        """Labels of the ``count`` assembly modes :meth:`fk` returns, in its order."""
+        return [f"mode {k}" for k in range(count)]
+
     @abstractmethod
     def metadata(self) -> dict[str, Any]:
         """JSON-serialisable description of the geometry (saved with artifacts)."""

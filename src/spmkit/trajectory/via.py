@@ -29,7 +29,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import TrajectoryError
 
-__all__ = ["ViaProfile", "default_via_times", "via_minimum_duration"]
+__all__ = ["ViaProfile", "default_via_times", "distance_via_times", "snap_cost",
+           "via_minimum_duration"]
 
 Array = NDArray[np.float64]
 
@@ -90,7 +91,7 @@ def _snap_quadratic(h: Array) -> Array:
     return np.einsum("nki,kl,nlj->nij", high, _snap_gram(), high) / h[:, None, None] ** 7
 
 
-def default_via_times(points: Array, t0: float, duration: float) -> Array:
+def distance_via_times(points: Array, t0: float, duration: float) -> Array:
     """Via times (K,) spread in proportion to the joint-space distances between the points.
 
     ``points`` (K + 2, 3): start, via points, goal (rad).
@@ -100,6 +101,99 @@ def default_via_times(points: Array, t0: float, duration: float) -> Array:
     if not cum[-1] > 0:
         raise TrajectoryError("the via points and the ends are all the same joint angles")
     return t0 + duration * cum[:-1] / cum[-1]
+
+
+@cache
+def _unit_snap() -> Array:
+    """(8, 8): the snap cost of a segment of length 1 as a quadratic form of its
+    boundary vector ``(q0, v0, a0, j0, q1, v1, a1, j1)``."""
+    return _snap_quadratic(np.array([1.0]))[0]
+
+
+def snap_cost(points: Array, h: Array) -> tuple[float, Array]:
+    """The least total snap of the chain through ``points`` (K + 2, 3) with segment
+    durations ``h`` (K + 1,), and its gradient (K + 1,) with respect to ``h``.
+
+    The total snap is the integral of the squared 4th derivative, minimised over
+    the via knots' velocities, accelerations and jerks.  A segment of length h
+    has the quadratic form ``S Q1 S / h^7`` with ``S = diag(1, h, h^2, h^3, 1, h,
+    h^2, h^3)`` (time scaling of the unit segment's ``Q1``); the gradient follows
+    from the envelope theorem (the optimal knot derivatives are stationary):
+    ``dJ/dh_i = x_i^T (dQ_i/dh_i) x_i``.
+    """
+    q = np.asarray(points, dtype=np.float64)
+    h = np.asarray(h, dtype=np.float64)
+    k = len(q) - 2
+    powers = np.array([0, 1, 2, 3, 0, 1, 2, 3])
+    q1 = _unit_snap()
+    sc = h[:, None] ** powers  # (K+1, 8)
+    qs = sc[:, :, None] * q1 * sc[:, None, :] / h[:, None, None] ** 7
+    n_vals = 4 * (k + 2)
+    big = np.zeros((n_vals, n_vals))
+    for i in range(k + 1):
+        big[4 * i:4 * i + 8, 4 * i:4 * i + 8] += qs[i]
+    x = np.zeros((n_vals, 3))
+    x[0::4] = q
+    if k:
+        free = np.array([4 * i + d for i in range(1, k + 1) for d in (1, 2, 3)], dtype=int)
+        known = np.setdiff1d(np.arange(n_vals), free)
+        x[free] = np.linalg.solve(big[np.ix_(free, free)], -big[np.ix_(free, known)] @ x[known])
+    seg = np.stack([x[4 * i:4 * i + 8] for i in range(k + 1)])  # (K+1, 8, 3)
+    cost = float(np.einsum("nai,nab,nbi->", seg, qs, seg))
+    # each entry of Q(h) scales as h^(p_a + p_b - 7)
+    expo = powers[:, None] + powers[None, :] - 7
+    dq = qs * expo[None] / h[:, None, None]
+    grad = np.einsum("nai,nab,nbi->n", seg, dq, seg)
+    return cost, grad
+
+
+def default_via_times(points: Array, t0: float, duration: float) -> Array:
+    """Via times (K,): the time allocation of least snap for the whole motion.
+
+    With the duration fixed, the fractions of it spent on each segment are chosen
+    to minimise the total squared snap (L-BFGS over the segments' log-weights,
+    with the exact gradient of :func:`snap_cost`), starting from times in
+    proportion to the joint-space distances (:func:`distance_via_times`).  A
+    minimum-snap chain with distance-based times overshoots its via points badly
+    where segments differ in length (joints swinging far beyond every point, even
+    through a singularity); the least-snap allocation keeps the chain close to
+    the polygon of its points.
+
+    Parameters
+    ----------
+    points : ndarray, shape (K + 2, 3)
+        Start, via points, goal (rad).
+    t0, duration : float
+        The motion (s).
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Strictly increasing times inside ``(t0, t0 + duration)``.
+    """
+    from scipy.optimize import minimize
+
+    times = distance_via_times(points, t0, duration)
+    if len(times) == 0:
+        return times
+    d = np.diff(np.r_[t0, times, t0 + duration])
+    z0 = np.log(d / duration)
+
+    def fun(z: Array) -> tuple[float, Array]:
+        w = np.exp(z - z.max())
+        w /= w.sum()
+        cost, grad = snap_cost(points, w)  # over a duration of 1: the fractions are the same
+        gw = grad * w
+        return float(np.log(cost)), (gw - w * gw.sum()) / cost
+
+    res = minimize(fun, z0, jac=True, method="L-BFGS-B",
+                   options={"maxiter": 300, "gtol": 1e-9})
+    z = res.x if np.all(np.isfinite(res.x)) else z0
+    w = np.exp(z - z.max())
+    w /= w.sum()
+    w = np.maximum(w, 1e-6)  # no vanishing segment
+    w /= w.sum()
+    return t0 + duration * np.cumsum(w)[:-1]
 
 
 class ViaProfile:

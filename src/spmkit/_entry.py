@@ -1,0 +1,41 @@
+"""The ``spmkit`` console script (private): Ctrl-C is handled from the first moment.
+
+Importing the command line takes a while (NumPy, SciPy, matplotlib); a Ctrl-C
+or SIGTERM in that time must give one line, not a traceback of the import
+machinery.  So this module, which imports nothing heavy, installs the signal
+handlers first, then imports and runs :func:`spmkit.cli.main`; once that has
+returned, the outputs are complete and a late signal is ignored.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Any, NoReturn
+
+_CODES = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}
+
+
+def main() -> NoReturn:
+    """Run the command line (``sys.argv``) and exit with its code."""
+    received: list[int] = []
+
+    def early(signum: int, frame: Any) -> None:
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    for signum in _CODES:
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            signal.signal(signum, early)
+    try:
+        from .cli import main as cli_main
+
+        code = cli_main()  # it installs its own handlers (a signal before: caught here)
+    except KeyboardInterrupt:
+        code, word = _CODES[received[0] if received else signal.SIGINT]
+        print(f"spmkit: {word}", file=sys.stderr)
+        sys.exit(code)
+    for signum in _CODES:  # done: the outputs are complete, a late signal changes nothing
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            signal.signal(signum, signal.SIG_IGN)
+    sys.exit(code)
