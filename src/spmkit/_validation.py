@@ -27,13 +27,34 @@ def _brief(x: object, limit: int = 80) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def _has_bool_or_text(x: list | tuple, depth: int = 0) -> bool:
+    """A nested list holds a bool or a string (NumPy would take True for 1.0)."""
+    for v in x:
+        if isinstance(v, bool | np.bool_ | str | bytes):
+            return True
+        if isinstance(v, list | tuple) and depth < 8 and _has_bool_or_text(v, depth + 1):
+            return True
+    return False
+
+
 def check_on_invalid(on_invalid: str) -> None:
     if on_invalid not in ("raise", "nan"):
         raise InvalidInputError(f"on_invalid must be 'raise' or 'nan', got {on_invalid!r}")
 
 
+#: Largest magnitude (rad) of an angle: beyond it sin and cos keep no digit of it.
+MAX_ANGLE = 1e6
+
+
+def check_flag(value: object, name: str) -> bool:
+    """A true bool (``degrees="yes"`` or ``1`` is a mistake, not a yes)."""
+    if not isinstance(value, bool | np.bool_):
+        raise InvalidInputError(f"{name} must be True or False, got {_brief(value)}")
+    return bool(value)
+
+
 def as_vectors(
-    x: ArrayLike, name: str, *, size: int = 3, degrees: bool = False
+    x: ArrayLike, name: str, *, size: int = 3, degrees: bool = False, angle: bool = True
 ) -> NDArray[np.float64]:
     """Return ``x`` as a float64 array of shape ``(..., size)`` with only finite values.
 
@@ -44,7 +65,15 @@ def as_vectors(
         Argument name used in error messages.
     degrees : bool
         Convert from degrees to radians.
+    angle : bool
+        The values are angles: at most ``MAX_ANGLE`` rad in magnitude.
     """
+    check_flag(degrees, "degrees")
+    if isinstance(x, str | bytes) or (isinstance(x, np.ndarray) and x.dtype.kind in "SUOb"):
+        raise InvalidInputError(f"{name} must be numeric, got {_brief(x)}")
+    if isinstance(x, list | tuple) and _has_bool_or_text(x):
+        raise InvalidInputError(f"{name} must be numbers, got {_brief(x)} (a bool or a string "
+                                "is not an angle)")
     if np.iscomplexobj(x):
         raise InvalidInputError(f"{name} must be real, got a complex value")
     try:
@@ -60,6 +89,11 @@ def as_vectors(
         raise InvalidInputError(f"{name} has a NaN or inf value at {_where(bad)}")
     if degrees:
         arr = np.deg2rad(arr)
+    if angle:
+        big = (np.abs(arr) > MAX_ANGLE).any(axis=-1)
+        if big.any():
+            raise InvalidInputError(f"{name} has an angle beyond +-{MAX_ANGLE:.0e} rad at "
+                                    f"{_where(big)} (no digit of it survives in sin and cos)")
     return arr
 
 

@@ -319,18 +319,20 @@ def _load_scenario(path: Path, rate: float | None, robot: str | None = None) -> 
 
 
 def plan_file(path: Path, out_dir: Path, fk: str | None, rate: float | None,
-              figures: bool, robot: str | None = None) -> dict[str, Any]:
+              figures: bool, robot: str | None = None, scenario: Any = None) -> dict[str, Any]:
     """Plan the scenario file ``path`` and write all outputs into ``out_dir``.
 
     The unit of work of ``spmkit plan`` (one task per scenario in a batch);
     returns the summary row (JSON-serialisable).  ``out_dir`` is replaced whole
     when the outputs are complete (see :func:`spmkit.report.outputs.write_plan_outputs`).
+    ``scenario``: the file's scenario, already loaded (with the overrides).
     """
     from .batch import result_row
     from .planner import plan
     from .report.outputs import write_plan_outputs
 
-    scenario = _load_scenario(path, rate, robot)
+    if scenario is None:
+        scenario = _load_scenario(path, rate, robot)
     result = plan(scenario, fk=fk)
     write_plan_outputs(result, out_dir, rate=max(scenario.options.rate, EXPORT_RATE),
                        figures=figures)
@@ -449,7 +451,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         finally:
             client.close()
     elif not batch:
-        done = [plan_file(paths[0], out, args.fk, args.rate, figures, args.robot)]
+        done = [plan_file(paths[0], out, args.fk, args.rate, figures, args.robot, todo[0][2])]
     else:
         workers = _worker_count(args.jobs, max(len(todo), 1))
         tasks = [(k, p, folder, args.fk, args.rate, figures, args.robot)

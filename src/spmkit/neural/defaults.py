@@ -129,6 +129,43 @@ def evaluate_default(model: NeuralFK, seed: int = 0) -> dict[str, Any]:
     }
 
 
+def check_train_arguments(robot: Any, recipe: Any, seed: Any, workspace: Any,
+                          working_modes: Any, progress: Any) -> tuple[int, ...]:
+    """Validate :meth:`NeuralFK.train`'s arguments before any work; the modes, sorted.
+
+    Raises :class:`~spmkit.errors.InvalidInputError` naming the argument.
+    """
+    from ..errors import InvalidInputError
+    from ..robots.base import SphericalManipulator
+
+    if not isinstance(robot, SphericalManipulator):
+        raise InvalidInputError(f"robot must be a robot model (spmkit.robots), got "
+                                f"{type(robot).__name__}")
+    if not isinstance(recipe, str) or recipe not in RECIPES:
+        raise InvalidInputError(f"recipe must be one of {tuple(RECIPES)}, got {recipe!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
+            0 <= int(seed) < 2**63):
+        raise InvalidInputError(f"seed must be an integer in [0, 2**63), got {seed!r}")
+    if workspace is not None and not isinstance(workspace, Workspace):
+        raise InvalidInputError(f"workspace must be a Workspace or None, got "
+                                f"{type(workspace).__name__}")
+    if isinstance(working_modes, str | bytes) or not isinstance(working_modes,
+                                                                tuple | list | range):
+        raise InvalidInputError(f"working_modes must be a tuple of mode numbers, got "
+                                f"{working_modes!r}")
+    top = robot.n_working_modes - 1
+    for m in working_modes:
+        if isinstance(m, bool | np.bool_) or not isinstance(m, int | np.integer) or not (
+                0 <= int(m) <= top):
+            raise InvalidInputError(f"working_modes must be integers in 0..{top}, got {m!r}")
+    if not len(working_modes):
+        raise InvalidInputError("working_modes is empty: give at least one mode")
+    if progress is not None and not callable(progress):
+        raise InvalidInputError(f"progress must be a callable(epoch, mse) or None, got "
+                                f"{progress!r}")
+    return tuple(sorted({int(m) for m in working_modes}))
+
+
 def train_for(robot: Any, recipe: str = "best", seed: int = 0,
               workspace: Workspace | None = None, working_modes: tuple[int, ...] = (0,),
               progress: Callable[[int, float], None] | None = None,
@@ -140,12 +177,7 @@ def train_for(robot: Any, recipe: str = "best", seed: int = 0,
     from ..rotations import wrap_angle
     from .training import train_network  # JAX, only when training
 
-    if recipe not in RECIPES:
-        raise InvalidInputError(f"recipe must be one of {tuple(RECIPES)}, got {recipe!r}")
-    modes = tuple(sorted({int(m) for m in working_modes}))
-    if not modes or not all(0 <= m < robot.n_working_modes for m in modes):
-        raise InvalidInputError(f"working_modes must be modes 0..{robot.n_working_modes - 1}, "
-                                f"got {list(working_modes)}")
+    modes = check_train_arguments(robot, recipe, seed, workspace, working_modes, progress)
     params = dict(RECIPES[recipe])
     description = params.pop("description")
     n = params.pop("n")

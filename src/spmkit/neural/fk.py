@@ -23,6 +23,7 @@ practice of the field: the result is exact in the trained assembly mode.
 from __future__ import annotations
 
 import json
+import math
 import os
 import zipfile
 from collections.abc import Mapping
@@ -39,6 +40,7 @@ from .._version import __version__
 from ..errors import InvalidInputError, ModelFileError, SingularPoseError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
+from ..robots.description import describe
 from ..rotations import geodesic_distance, wrap_angle
 from .dataset import Workspace
 from .network import CascadeNetwork, input_features
@@ -81,9 +83,17 @@ def _same_geometry(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
 
 
 def _robot_of(meta: Mapping[str, Any], name: str) -> SphericalManipulator:
-    """The robot a model's metadata describes (the Agile Eye, or an SPM's geometry)."""
+    """The robot a model's metadata describes: from its ``description`` (the ``[robot]``
+    keys, :func:`spmkit.robots.describe`), or, in files written before it, from the
+    Agile Eye's name or a symmetric SPM's four ``*_deg`` angles."""
     from .. import robots
+    from ..errors import ScenarioError
 
+    if "description" in meta:
+        try:
+            return robots.parse_robot(meta["description"], f"{name}: the metadata's robot").robot
+        except ScenarioError as exc:
+            raise ModelFileError(str(exc)) from None
     model = meta.get("model", AgileEye.name)
     try:
         if model == AgileEye.name:
@@ -93,6 +103,27 @@ def _robot_of(meta: Mapping[str, Any], name: str) -> SphericalManipulator:
     except (KeyError, TypeError, ValueError, InvalidInputError) as exc:
         raise ModelFileError(f"{name}: the metadata's robot {dict(meta)} is not a robot "
                              f"spmkit knows ({exc})") from None
+
+
+def _check_arrays(arrays: Mapping[str, Any], name: str) -> None:
+    """Every stored array is finite float32 or float64 (a network's weights and ranges)."""
+    for key, a in arrays.items():
+        if a.dtype.kind != "f" or a.dtype.itemsize < 4:
+            raise ModelFileError(f"{name}: array {key!r} is {a.dtype}, not float32/float64")
+        if not np.isfinite(a).all():
+            raise ModelFileError(f"{name}: array {key!r} has a NaN or inf value")
+
+
+def _check_numbers(value: Any, name: str, where: str) -> None:
+    """Every number of the metadata (accuracy, chart offsets) is finite."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_numbers(v, name, f"{where}.{k}")
+    elif isinstance(value, list):
+        for k, v in enumerate(value):
+            _check_numbers(v, name, f"{where}[{k}]")
+    elif isinstance(value, float) and not math.isfinite(value):
+        raise ModelFileError(f"{name}: the metadata's {where} is {value}")
 
 
 class NeuralFK:
@@ -336,7 +367,8 @@ class NeuralFK:
         for i, net in enumerate(nets):
             arrays.update(net.arrays(f"net{i}_"))
         meta = {"format": FORMAT, "format_version": FORMAT_VERSION,
-                "robot": self.robot.metadata(), "workspace": self.workspace.to_dict(),
+                "robot": self.robot.metadata() | {"description": describe(self.robot)},
+                "workspace": self.workspace.to_dict(),
                 "convention": "input: joint angles of the working mode in its chart "
                               "wrap(theta - pi*bits)"
                               + ("" if self.symmetry == "none" else
@@ -423,10 +455,19 @@ class NeuralFK:
         if not isinstance(meta.get("robot"), dict):
             raise ModelFileError(f"{name}: the metadata's robot is not an object "
                                  f"(got {type(meta.get('robot')).__name__})")
-        robot = robot or _robot_of(meta["robot"], name)
-        want, have = _geometry(robot.metadata()), _geometry(meta["robot"])
-        if not _same_geometry(want, have):
-            raise ModelFileError(f"{name}: trained for robot {have}, not {want}")
+        trained = _robot_of(meta["robot"], name)
+        if robot is not None and robot != trained:
+            raise ModelFileError(f"{name}: trained for robot {trained!r}, not {robot!r}")
+        robot = trained if robot is None else robot
+        _check_arrays(arrays, name)
+        _check_numbers(meta.get("chart_offsets"), name, "chart_offsets")
+        acc = meta.get("accuracy", {})
+        for mode, row in (acc.get("network", {}) if isinstance(acc, dict) else {}).items():
+            p99 = row.get("geodesic_deg", {}).get("p99") if isinstance(row, dict) else None
+            if p99 is not None and not (isinstance(p99, int | float) and math.isfinite(p99)
+                                        and p99 >= 0):  # the raw network's stated error
+                raise ModelFileError(f"{name}: the metadata's p99 error of working mode "
+                                     f"{mode} is {p99!r}, not a finite number >= 0")
         try:
             nets = [CascadeNetwork.from_arrays(arrays, f"net{i}_", d)
                     for i, d in enumerate(meta["networks"])]
@@ -470,9 +511,10 @@ class NeuralFK:
             With its recipe, history, workspace and accuracy (fresh poses) in its
             metadata.
         """
-        from .defaults import train_for
+        from .defaults import check_train_arguments, train_for
 
-        return train_for(robot, recipe, seed, workspace, tuple(working_modes), progress)
+        modes = check_train_arguments(robot, recipe, seed, workspace, working_modes, progress)
+        return train_for(robot, recipe, seed, workspace, modes, progress)
 
     @classmethod
     def load_default(cls, kind: str = "best") -> NeuralFK:

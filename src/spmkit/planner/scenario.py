@@ -112,6 +112,23 @@ class Ball:
         ck.text(self.name, "name")
         ck.choice(self.kind, "kind", _KINDS)
 
+    @classmethod
+    def many(cls, centers: Array, radii: Array, names: list[str], kind: str
+             ) -> tuple[Ball, ...]:
+        """Balls from arrays already checked (finite centres (n, 3), radii (n,) >= 0, str
+        names): the centres made principal at once, not ball by ball."""
+        c = principal_euler(np.asarray(centers, dtype=np.float64).reshape(-1, 3))
+        out = []
+        for row, r, name in zip(c.tolist(), np.asarray(radii, dtype=np.float64).tolist(),
+                                names, strict=True):
+            b = object.__new__(cls)
+            object.__setattr__(b, "center", tuple(row))
+            object.__setattr__(b, "radius", r)
+            object.__setattr__(b, "name", name)
+            object.__setattr__(b, "kind", kind)
+            out.append(b)
+        return tuple(out)
+
     @property
     def label(self) -> str:
         """The ball's name, or its kind when it has none."""

@@ -126,18 +126,39 @@ class _Parser:
             raise self.fail(fld, "must be an array of tables ([[...]])")
         if len(items) > MAX_BALLS:
             raise self.fail(fld, f"{len(items)} balls, more than the limit of {MAX_BALLS}")
-        out = []
+        centers = np.empty((len(items), 3))
+        radii = np.empty(len(items))
+        names = []
         for k, item in enumerate(items):
             f = f"{fld}[{k}]"
-            t = self.ck.table(item, f, _BALL)
+            t = item if isinstance(item, dict) and item.keys() <= _BALL else self.ck.table(
+                item, f, _BALL)
             for req in ("center", "radius"):
                 if req not in t:
                     raise self.fail(f"{f}.{req}", "is missing")
-            name = self.ck.text(t.get("name", ""), f"{f}.name")
-            r = self.ck.number(t["radius"], f"{f}.radius", nonneg=True, scale=self.scale)
-            out.append(Ball(tuple(self.angle_vector(t["center"], f"{f}.center")), r,
-                            name or f"{kind} {k + 1}", kind))  # type: ignore[arg-type]
-        return tuple(out)
+            c = t["center"]
+            if (isinstance(c, list) and len(c) == 3
+                    and all(type(x) is float or type(x) is int for x in c)
+                    and all(-1e300 < x < 1e300 for x in c)):  # the common case, checked fast
+                centers[k] = c
+                centers[k] *= self.scale
+                if not (np.abs(centers[k]) <= MAX_ANGLE).all():
+                    self.angle_vector(c, f"{f}.center")  # raises, naming the value
+            else:
+                centers[k] = self.angle_vector(c, f"{f}.center")
+            r = t["radius"]
+            if type(r) is float and 0.0 <= r < 1e300:
+                radii[k] = r * self.scale
+            else:
+                radii[k] = self.ck.number(r, f"{f}.radius", nonneg=True, scale=self.scale)
+            name = t.get("name", "")
+            if type(name) is not str:
+                self.ck.text(name, f"{f}.name")
+            names.append(name or f"{kind} {k + 1}")
+        if not np.isfinite(centers).all() or not np.isfinite(radii).all():
+            k = int(np.flatnonzero(~(np.isfinite(centers).all(1) & np.isfinite(radii)))[0])
+            raise self.fail(f"{fld}[{k}]", "must be finite")
+        return Ball.many(centers, radii, names, kind)
 
     def parse(self, data: Any) -> Scenario:
         ck = self.ck

@@ -275,7 +275,7 @@ def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None =
 
 
 MAX_BALL_CURVES = 12  #: plot_kci draws the clearance of at most this many (the closest) balls
-MAX_BALL_WIRES = 100  #: plot_path_3d draws at most this many balls (the closest to the path)
+MAX_BALL_WIRES = 40  #: plot_path_3d draws at most this many balls (the closest to the path)
 
 
 def plot_kci(result: PlanResult, paths: tuple[PathStats, PathStats] | None = None) -> Figure:

@@ -55,6 +55,21 @@ def _fmt(x: Any, digits: int = 4) -> str:
     return f"{x:.{digits}g}" if isinstance(x, float) else str(x)
 
 
+MAX_LISTED_BALLS = 50  #: the report's scenario listing shows at most this many of each kind
+
+
+def _shown_scenario(sc: dict[str, Any]) -> dict[str, Any]:
+    """The scenario for the report: at most ``MAX_LISTED_BALLS`` balls of each kind
+    (plan.json holds them all)."""
+    out = dict(sc)
+    for key in ("obstacles", "singular_points"):
+        items = sc.get(key, [])
+        if len(items) > MAX_LISTED_BALLS:
+            out[key] = items[:MAX_LISTED_BALLS] + [
+                f"... and {len(items) - MAX_LISTED_BALLS} more (plan.json lists every one)"]
+    return out
+
+
 def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = "") -> str:
     """The report page as one string; PNG figures are embedded as data URIs."""
     sc = plan["scenario"]
@@ -96,7 +111,8 @@ def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = 
 <title>spmkit plan: {html.escape(sc.get("name") or "scenario")}</title>
 <style>
 body {{ font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1160px;
-       padding: 0 1em; color: #222; }}
+       padding: 0 1em; color: #222; overflow-wrap: anywhere; }}
+pre {{ white-space: pre-wrap; }}
 table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; }}
 td, th {{ border: 1px solid #ccc; padding: 3px 8px; font-size: 0.9em; text-align: left; }}
 th {{ background: #f0f0f0; }}
@@ -134,6 +150,6 @@ FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_
 <h2>Figures</h2>
 {"".join(imgs)}
 <h2>Scenario</h2>
-<pre>{html.escape(json.dumps(sc, indent=2))}</pre>
+<pre>{html.escape(json.dumps(_shown_scenario(sc), indent=2))}</pre>
 </body></html>
 """

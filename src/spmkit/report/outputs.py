@@ -11,7 +11,11 @@ from .._version import __version__
 from ..planner.result import PlanResult, report_paths
 from ..trajectory.export import write_csv, write_json, write_npz, write_ros_yaml
 
-__all__ = ["plan_document", "write_plan_outputs"]
+__all__ = ["LARGE_DOCUMENT_BALLS", "plan_document", "write_plan_outputs"]
+
+#: Above this many balls plan.json is written compact in one go (the C encoder; indented
+#: or streamed JSON is encoded by pure Python: 15 s for 10^5 balls)
+LARGE_DOCUMENT_BALLS = 2000
 
 
 def plan_document(result: PlanResult) -> dict[str, Any]:
@@ -63,7 +67,10 @@ def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
             for t, q, p in zip(via["times"], via["joints"], via["poses"], strict=True)]
         atomic_write(out / "via_points.csv", lambda f: f.write("\n".join(rows) + "\n"))
         written.append(out / "via_points.csv")
-    atomic_write(out / "plan.json", lambda f: json.dump(doc, f, indent=2))
+    # indented for a reader; a large document (thousands of balls) compact, in C
+    big = len(result.scenario.balls) > LARGE_DOCUMENT_BALLS
+    atomic_write(out / "plan.json",
+                 lambda f: f.write(json.dumps(doc) if big else json.dumps(doc, indent=2)))
     written.append(out / "plan.json")
     fig_paths: list[Path] = []
     paths = report_paths(result) if figures or viewer else None  # one sampling for all

@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import (
+    MAX_ANGLE,
     OnInvalid,
     as_vectors,
     as_working_mode,
@@ -81,21 +82,25 @@ def _mode_bits(mode: NDArray[np.int64]) -> tuple[Array, Array, Array]:
     return bits[..., 0], bits[..., 1], bits[..., 2]
 
 
-def _single(x: Any, degrees: bool) -> tuple[float, float, float] | None:
-    """The three floats of one finite 3-vector, or None (then the batch path validates)."""
+def _single(x: Any, degrees: Any) -> tuple[float, float, float] | None:
+    """The three floats of one finite 3-vector of angles, or None (then the batch path
+    validates: and refuses what is not plainly one)."""
+    if not isinstance(degrees, bool):
+        return None
     if isinstance(x, np.ndarray):
         if x.shape != (3,):
             return None
         x = x.tolist()
     elif not isinstance(x, list | tuple) or len(x) != 3:
         return None
-    if any(isinstance(v, complex) for v in x):  # np.complex128 too: the batch path refuses it
-        return None
+    if any(isinstance(v, complex | bool | np.bool_ | str | bytes) for v in x):
+        return None  # np.complex128 too: the batch path refuses them
     try:
         a, b, c = (float(v) for v in x)
     except (TypeError, ValueError):
         return None
-    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)) or max(
+            abs(a), abs(b), abs(c)) > MAX_ANGLE / (1.0 if not degrees else 180.0 / math.pi):
         return None
     if degrees:
         return math.radians(a), math.radians(b), math.radians(c)

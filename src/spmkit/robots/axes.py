@@ -72,7 +72,7 @@ def default_zero_directions(base_axes: ArrayLike) -> Array:
 
 def _unit_rows(x: ArrayLike, name: str) -> Array:
     """Rows (3, 3) of ``x`` as unit vectors (each finite and non-zero)."""
-    arr = as_vectors(x, name)
+    arr = as_vectors(x, name, angle=False)
     if arr.shape != (3, 3):
         raise InvalidInputError(f"{name} must have shape (3, 3) (one unit vector per leg), "
                                 f"got {arr.shape}")

@@ -110,7 +110,7 @@ def arc_angle(a0: ArrayLike, a1: ArrayLike, b0: ArrayLike, b1: ArrayLike) -> Arr
 def _radii(x: Any, name: str) -> Array:
     if isinstance(x, bool | np.bool_):
         raise InvalidInputError(f"{name} must be a length or one per leg, got {x!r}")
-    vals = as_vectors([x, x, x] if np.ndim(x) == 0 else x, name)
+    vals = as_vectors([x, x, x] if np.ndim(x) == 0 else x, name, angle=False)
     if vals.shape != (3,) or not (vals > 0).all():
         raise InvalidInputError(f"{name} must be a length > 0, or 3 of them (one per leg), "
                                 f"got {x!r}")
