@@ -112,6 +112,10 @@ def test_figures_and_singularity_map(tmp_path, capsys):
     # Fig. 11 of the paper is the procedure's flowchart; the joint curves are named as such
     assert {"fig11_procedure.png", "joint_curves.png"} <= names
     assert not any(n.startswith("fig11_joint") for n in names)
+    # a complete set with its manifest (the output transaction), nothing else in the folder
+    manifest = json.loads((tmp_path / "f" / "manifest.json").read_text())
+    assert set(manifest["files"]) == {p.name for p in (tmp_path / "f").iterdir()} - {
+        "manifest.json"} == names
     code, out, _ = run(capsys, "singularities", "--out", tmp_path / "s", "--points", "41",
                        "--json", "--quiet")
     assert code == 0

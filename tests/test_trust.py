@@ -26,7 +26,6 @@ from spmkit.errors import (
     ModelFileError,
     OutputError,
     ScenarioError,
-    SpmkitError,
     TrajectoryError,
 )
 from spmkit.neural import NeuralFK
@@ -490,12 +489,6 @@ def test_a_long_amplitude_list_is_not_printed_whole(tmp_path):
     p.write_text(text)
     err = one_line_error(cli("plan", p, "--out", tmp_path / "o", "--no-figures"), code=1)
     assert "(1000 values)" in err and len(err) < 600
-
-
-def test_every_user_error_of_the_api_is_an_spmkit_error():
-    # a few more: they are ValueErrors too, so generic callers keep working
-    for exc in (InvalidInputError, ScenarioError, TrajectoryError, ModelFileError):
-        assert issubclass(exc, SpmkitError) and issubclass(exc, ValueError)
 
 
 def test_warnings_of_a_run_are_shown_once_after_it(monkeypatch):

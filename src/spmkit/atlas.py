@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validation import as_array, check_flag
 from ._version import __version__
 from .errors import InvalidInputError, SpmkitError
 from .robots.base import SphericalManipulator
@@ -161,6 +162,9 @@ def _integer(name: str, value: Any, lo: int, hi: int | None = None) -> int:
 
 
 def _mode(robot: SphericalManipulator, working_mode: int) -> int:
+    if not isinstance(robot, SphericalManipulator):
+        raise InvalidInputError(f"robot must be a robot model (spmkit.robots), got "
+                                f"{type(robot).__name__}")
     return _integer("working_mode", working_mode, 0, robot.n_working_modes - 1)
 
 
@@ -304,6 +308,10 @@ def sweep_grid(spec: Mapping[str, Sequence[float] | float], *, degrees: bool = F
     ndarray, shape (G, 4)
         alpha1, alpha2, beta, gamma (rad); G at most :data:`MAX_GEOMETRIES`.
     """
+    check_flag(degrees, "degrees")
+    if not isinstance(spec, Mapping):
+        raise InvalidInputError(f"spec must be a mapping of alpha1, alpha2, beta, gamma to "
+                                f"values, got {type(spec).__name__}")
     unknown = set(spec) - set(GEOMETRY_KEYS)
     missing = set(GEOMETRY_KEYS) - set(spec)
     if unknown or missing:
@@ -313,7 +321,7 @@ def sweep_grid(spec: Mapping[str, Sequence[float] | float], *, degrees: bool = F
             + (f"; missing: {', '.join(sorted(missing))}" if missing else ""))
     axes = []
     for k in GEOMETRY_KEYS:
-        v = np.atleast_1d(np.asarray(spec[k], dtype=np.float64))
+        v = np.atleast_1d(as_array(spec[k], f"sweep values of {k}", finite=False))
         if v.ndim != 1 or not len(v) or not np.isfinite(v).all():
             raise InvalidInputError(f"sweep values of {k} must be finite numbers")
         axes.append(np.deg2rad(v) if degrees else v)

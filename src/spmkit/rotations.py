@@ -17,6 +17,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._validation import as_array
+from .errors import InvalidInputError
+
 __all__ = [
     "axis_angle_matrix",
     "cross",
@@ -47,7 +50,7 @@ def wrap_angle(x: ArrayLike) -> Array:
     -------
     ndarray, same shape as ``x``
     """
-    x = np.asarray(x, dtype=np.float64)
+    x = as_array(x, "x", finite=False)
     y = x - _TWO_PI * np.round(x * (1.0 / _TWO_PI))  # in [-pi, pi], 2.5x faster than np.mod
     y = np.where(y <= -np.pi, y + _TWO_PI, y)  # half-open: -pi becomes pi
     return np.where(y > np.pi, y - _TWO_PI, y)
@@ -66,7 +69,7 @@ def wrap_half_angle(x: ArrayLike) -> Array:
     ndarray
         The same shape, in (-pi/2, pi/2].
     """
-    x = np.asarray(x, dtype=np.float64)
+    x = as_array(x, "x", finite=False)
     return 0.5 * np.pi - np.mod(0.5 * np.pi - x, np.pi)
 
 
@@ -82,7 +85,7 @@ def euler_to_matrix(euler: ArrayLike) -> Array:
     -------
     ndarray, shape (..., 3, 3)
     """
-    e = np.asarray(euler, dtype=np.float64)
+    e = as_array(euler, "euler", (3,), finite=False)
     cf, sf = np.cos(e[..., 0]), np.sin(e[..., 0])
     ct, st = np.cos(e[..., 1]), np.sin(e[..., 1])
     cp, sp = np.cos(e[..., 2]), np.sin(e[..., 2])
@@ -113,7 +116,7 @@ def matrix_to_euler(matrix: ArrayLike) -> Array:
         [-pi/2, pi/2].  At gimbal lock (cos(theta) = 0) only phi -/+ psi is
         defined; psi is then set to 0, as scipy does.
     """
-    m = np.asarray(matrix, dtype=np.float64)
+    m = as_array(matrix, "matrix", (3, 3), finite=False)
     r11, r21, r31 = m[..., 0, 0], m[..., 1, 0], m[..., 2, 0]
     ct = np.hypot(r11, r21)
     theta = np.arctan2(-r31, ct)
@@ -138,7 +141,11 @@ def matrix_geodesic_distance(a: ArrayLike, b: ArrayLike) -> Array:
     ndarray, shape (...)
         The geodesic distance in SO(3).
     """
-    m = np.swapaxes(np.asarray(a, dtype=np.float64), -1, -2) @ np.asarray(b, dtype=np.float64)
+    a, b = as_array(a, "a", (3, 3), finite=False), as_array(b, "b", (3, 3), finite=False)
+    try:
+        m = np.swapaxes(a, -1, -2) @ b
+    except ValueError:
+        raise InvalidInputError(f"a {a.shape} and b {b.shape} do not broadcast") from None
     sin_vec = 0.5 * np.stack(
         [m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]],
         axis=-1,
@@ -176,8 +183,8 @@ def axis_angle_matrix(axis: ArrayLike, angle: ArrayLike) -> Array:
     -------
     ndarray, shape (..., 3, 3)
     """
-    k = np.asarray(axis, dtype=np.float64)
-    a = np.asarray(angle, dtype=np.float64)[..., None, None]
+    k = as_array(axis, "axis", (3,), finite=False)
+    a = as_array(angle, "angle", finite=False)[..., None, None]
     kx = np.zeros(np.broadcast_shapes(k.shape[:-1], a.shape[:-2]) + (3, 3))
     kx[..., 0, 1], kx[..., 0, 2] = -k[..., 2], k[..., 1]
     kx[..., 1, 0], kx[..., 1, 2] = k[..., 2], -k[..., 0]
@@ -197,8 +204,8 @@ def cross(a: ArrayLike, b: ArrayLike) -> Array:
     -------
     ndarray, shape (..., 3)
     """
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
+    a = as_array(a, "a", (3,), finite=False)
+    b = as_array(b, "b", (3,), finite=False)
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     for k, c in enumerate(cross_components([a[..., i] for i in range(3)],
                                            [b[..., i] for i in range(3)])):
@@ -225,7 +232,7 @@ def euler_to_quaternion(euler: ArrayLike) -> Array:
         ``[x, y, z, w]``; the sign is the one of the closed form (``q`` and ``-q``
         are the same rotation).
     """
-    e = 0.5 * np.asarray(euler, dtype=np.float64)
+    e = 0.5 * as_array(euler, "euler", (3,), finite=False)
     cf, sf = np.cos(e[..., 0]), np.sin(e[..., 0])
     ct, st = np.cos(e[..., 1]), np.sin(e[..., 1])
     cp, sp = np.cos(e[..., 2]), np.sin(e[..., 2])
@@ -245,7 +252,7 @@ def quaternion_to_matrix(q: ArrayLike) -> Array:
     -------
     ndarray, shape (..., 3, 3)
     """
-    q = np.asarray(q, dtype=np.float64)
+    q = as_array(q, "q", (4,), finite=False)
     out = np.empty(q.shape[:-1] + (3, 3))
     for i, row in enumerate(quaternion_matrix_components(*(q[..., k] for k in range(4)))):
         for j, entry in enumerate(row):
@@ -277,8 +284,8 @@ def rotvec_compose(rotvec: ArrayLike, q: ArrayLike) -> Array:
     ndarray, shape (..., 4)
         Unit quaternions of the composed rotations.
     """
-    r = np.asarray(rotvec, dtype=np.float64)
-    q = np.asarray(q, dtype=np.float64)
+    r = as_array(rotvec, "rotvec", (3,), finite=False)
+    q = as_array(q, "q", (4,), finite=False)
     return np.stack(rotvec_compose_components([r[..., k] for k in range(3)],
                                               [q[..., k] for k in range(4)]), axis=-1)
 

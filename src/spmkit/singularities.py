@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validation import as_array, check_choice, check_number
 from .errors import InvalidInputError
 
 __all__ = [
@@ -47,6 +48,16 @@ class SingularityType(IntEnum):
     III = 3  # both at once
 
 
+def _pair(J: Array, K: Array) -> tuple[Array, Array]:
+    """Validated Jacobians (..., 3, 3) each, of broadcastable shapes."""
+    J, K = as_array(J, "J", (3, 3), finite=False), as_array(K, "K", (3, 3), finite=False)
+    try:
+        np.broadcast_shapes(J.shape, K.shape)
+    except ValueError:
+        raise InvalidInputError(f"J {J.shape} and K {K.shape} do not broadcast") from None
+    return J, K
+
+
 def jacobians_from_legs(u: Array, v: Array, w: Array) -> tuple[Array, Array]:
     """Jacobians J and K of Eq. (7) from leg vectors.
 
@@ -60,8 +71,13 @@ def jacobians_from_legs(u: Array, v: Array, w: Array) -> tuple[Array, Array]:
     J, K : ndarray, shape (..., 3, 3)
         ``J[..., i, :] = w_i x v_i`` and ``K = diag((w_i x v_i) . u_i)``.
     """
-    wxv = np.cross(w, v)
-    k = np.einsum("...ij,...ij->...i", wxv, u)
+    u, v, w = (as_array(x, n, (3, 3), finite=False) for x, n in ((u, "u"), (v, "v"), (w, "w")))
+    try:
+        wxv = np.cross(w, v)
+        k = np.einsum("...ij,...ij->...i", wxv, u)
+    except ValueError:
+        raise InvalidInputError(f"u {u.shape}, v {v.shape} and w {w.shape} do not "
+                                "broadcast") from None
     K = np.zeros(k.shape + (3,))
     idx = np.arange(3)
     K[..., idx, idx] = k
@@ -80,6 +96,7 @@ def normalized_determinants(J: Array, K: Array) -> tuple[Array, Array]:
     -------
     det_J, det_K : ndarray, each shape (...)
     """
+    J, K = _pair(J, K)
     norms = np.linalg.norm(J, axis=-1)
     safe = np.where(norms > 0, norms, 1.0)
     det_j = np.linalg.det(J / safe[..., None]) * (norms > 0).all(axis=-1)
@@ -102,6 +119,7 @@ def singularity_type_from_jacobians(J: Array, K: Array, tol: float = 1e-9) -> ND
     ndarray of int, shape (...)
         0 none, 1 type I (det K = 0), 2 type II (det J = 0), 3 type III (both).
     """
+    tol = check_number(tol, "tol", nonneg=True)
     det_j, det_k = normalized_determinants(J, K)
     return (np.abs(det_k) <= tol).astype(np.int64) + 2 * (np.abs(det_j) <= tol).astype(np.int64)
 
@@ -173,10 +191,10 @@ def kci_from_jacobians(
     -------
     ndarray, shape (...)
     """
-    if matrix not in ("K^-1 J", "J"):
-        raise InvalidInputError(f"matrix must be 'K^-1 J' or 'J', got {matrix!r}")
-    if norm not in ("2", "frobenius"):
-        raise InvalidInputError(f"norm must be '2' or 'frobenius', got {norm!r}")
+    check_choice(matrix, "matrix", ("K^-1 J", "J"))
+    check_choice(norm, "norm", ("2", "frobenius"))
+    check_choice(method, "method", ("svd", "closed-form"))
+    J, K = _pair(J, K)
     if matrix == "K^-1 J":
         k = np.diagonal(K, axis1=-2, axis2=-1)
         ok = (k != 0).all(axis=-1)
@@ -203,10 +221,9 @@ def kci_of_matrix(a: Array, norm: KCINorm = "2", method: KCIMethod = "svd") -> A
     -------
     ndarray, shape (...)
     """
-    if norm not in ("2", "frobenius"):
-        raise InvalidInputError(f"norm must be '2' or 'frobenius', got {norm!r}")
-    if method not in ("svd", "closed-form"):
-        raise InvalidInputError(f"method must be 'svd' or 'closed-form', got {method!r}")
+    check_choice(norm, "norm", ("2", "frobenius"))
+    check_choice(method, "method", ("svd", "closed-form"))
+    a = as_array(a, "a", (3, 3), finite=False)
     finite = np.isfinite(a).all(axis=(-2, -1))
     if not finite.all():  # NaN matrices (unreachable poses) give NaN, the rest as usual
         out = np.full(a.shape[:-2], np.nan)

@@ -151,6 +151,10 @@ def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
         raise ScenarioError(f"plan() needs a Scenario, got {type(scenario).__name__}")
     scenario.validate()
     strategy = None if fk is None or isinstance(fk, str) else fk
+    if strategy is not None and not (isinstance(getattr(strategy, "name", None), str)
+                                     and callable(getattr(strategy, "poses", None))):
+        raise ScenarioError(f"fk must be 'neural', 'network', 'exact' or an FK strategy (with "
+                            f"name, margin and poses), got {type(fk).__name__}")
     if fk is not None:
         if strategy is None and fk not in ("neural", "network", "exact"):
             raise ScenarioError(f"fk must be 'neural', 'network', 'exact' or a strategy, got "

@@ -243,15 +243,17 @@ class PlannerOptions:
                 raise ScenarioError(f"planner.{name}: must be a finite number {bound}, got {v!r}")
             object.__setattr__(self, name, x)
         if self.min_kci is not None:
-            if not is_number(self.min_kci) or not 0 <= float(self.min_kci) < 1:
-                raise ScenarioError(f"planner.min_kci: must be in [0, 1), got {self.min_kci!r}")
-            object.__setattr__(self, "min_kci", float(self.min_kci))
+            x = _as_float(self.min_kci)
+            if x is None or not 0 <= x < 1:
+                raise ScenarioError(f"planner.min_kci: must be in [0, 1), got "
+                                    f"{_short_repr(self.min_kci)}")
+            object.__setattr__(self, "min_kci", x)
         for name in ("clearance", "interference_clearance"):
             v = getattr(self, name)
-            ok = is_number(v) and math.isfinite(float(v)) and float(v) >= 0
-            if not ok:
-                raise ScenarioError(f"planner.{name}: must be >= 0, got {v!r}")
-            object.__setattr__(self, name, float(v))
+            x = _as_float(v)
+            if x is None or not x >= 0:
+                raise ScenarioError(f"planner.{name}: must be >= 0, got {_short_repr(v)}")
+            object.__setattr__(self, name, x)
         for name, least in (("max_iterations", 1), ("max_backtracks", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < least:
@@ -290,6 +292,25 @@ class PlannerOptions:
         d["amplitudes"] = list(self.amplitude_schedule())
         d["max_weight"] = self.weight_bound()
         return d
+
+
+def _as_float(v: Any) -> float | None:
+    """A finite float of a real number (not a bool), or None."""
+    if not is_number(v):
+        return None
+    try:
+        x = float(v)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _short_repr(v: Any, limit: int = 60) -> str:
+    try:
+        text = repr(v)
+    except Exception:
+        text = f"<{type(v).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,7 @@ from .._validation import (
     mode_bits,
 )
 from .._version import __version__
-from ..errors import AssemblyModeJumpError, SingularPoseError
+from ..errors import AssemblyModeJumpError, InvalidInputError, SingularPoseError
 from ..rotations import euler_to_matrix, matrix_geodesic_distance
 from . import _agile_eye_core as core
 from .base import SphericalManipulator
@@ -261,6 +261,11 @@ class AgileEye(SphericalManipulator):
                             "the forward kinematics is degenerate (folded-leg lock-up)")
         if near is not None:
             ref = as_vectors(near, "near", degrees=degrees)
+            try:
+                ref = np.broadcast_to(ref, modes.shape[:-2] + (3,))
+            except ValueError:
+                raise InvalidInputError(f"near {ref.shape} does not broadcast against theta "
+                                        f"{t.shape}") from None
             dist = matrix_geodesic_distance(euler_to_matrix(ref)[..., None, :, :],
                                             euler_to_matrix(modes))
             pick = np.argmin(dist, axis=-1)
@@ -309,7 +314,8 @@ class AgileEye(SphericalManipulator):
         ndarray, shape (..., N, 3)
             The continuous branch of each path, in ZYX Euler angles.
         """
-        t, start = self._path_inputs(theta_samples, start_pose, on_invalid)
+        t, start = self._path_inputs(theta_samples, start_pose, on_invalid, max_step,
+                                     return_modes)
         box, bad = self._fk_box(t)
         if bad.any() and on_invalid == "raise":
             fail_or_nan(box, bad, "raise", SingularPoseError,

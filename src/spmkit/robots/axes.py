@@ -146,8 +146,11 @@ class AxesSPM(SphericalManipulator):
                                     "along its base axis (it must be normal to it)")
         a = a / norm[:, None]
         off = _per_leg(joint_offsets, "joint_offsets", degrees)
-        d = np.asarray(joint_directions)
-        if d.dtype == bool or not np.all(np.isin(np.broadcast_to(d, (3,)), (-1, 1))):
+        try:
+            d = np.broadcast_to(np.asarray(joint_directions), (3,))
+        except (ValueError, TypeError):
+            d = np.array([0])
+        if d.dtype.kind not in "iuf" or not np.all(np.isin(d, (-1, 1))):
             raise InvalidInputError(f"joint_directions must be +1 or -1 per leg, got "
                                     f"{joint_directions!r}")
         self._init_geometry(u, p, a1, a2, a, off, np.broadcast_to(d, (3,)).astype(np.float64))
@@ -361,8 +364,14 @@ class AxesSPM(SphericalManipulator):
         t = as_vectors(theta, "theta", degrees=degrees)
         batch = t.shape[:-1]
         flat = t.reshape(-1, 3)
-        ref = (None if near is None else np.broadcast_to(
-            as_vectors(near, "near", degrees=degrees), batch + (3,)).reshape(-1, 3))
+        ref = None
+        if near is not None:
+            r0 = as_vectors(near, "near", degrees=degrees)
+            try:
+                ref = np.broadcast_to(r0, batch + (3,)).reshape(-1, 3)
+            except ValueError:
+                raise InvalidInputError(f"near {r0.shape} does not broadcast against theta "
+                                        f"{t.shape}") from None
         n = len(flat)
         euler = np.full((n, _MAX_MODES, 3), np.nan)
         count = np.zeros(n, dtype=np.int64)

@@ -8,7 +8,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import as_vectors, as_working_mode, check_on_invalid, fail_or_nan
+from .._validation import (
+    as_vectors,
+    as_working_mode,
+    check_choice,
+    check_flag,
+    check_number,
+    check_on_invalid,
+    fail_or_nan,
+)
 from ..errors import AssemblyModeJumpError, InvalidInputError, UnreachablePoseError
 from ..rotations import (
     euler_to_matrix,
@@ -196,6 +204,9 @@ class SphericalManipulator(ABC):
         ndarray, shape (...)
             1 at isotropy, 0 at a singularity.
         """
+        check_choice(matrix, "matrix", ("K^-1 J", "J"))
+        check_choice(norm, "norm", ("2", "frobenius"))
+        check_choice(method, "method", ("svd", "closed-form"))
         J, K = self.jacobians(euler, working_mode, degrees=degrees, on_invalid=on_invalid)
         return kci_from_jacobians(J, K, matrix=matrix, norm=norm, method=method)
 
@@ -223,8 +234,15 @@ class SphericalManipulator(ABC):
         ndarray, shape (...)
             The KCI in [0, 1].
         """
-        w = self._intermediate_from_theta(np.asarray(theta, dtype=np.float64))
-        v = self._platform_from_matrix(euler_to_matrix(np.asarray(euler, dtype=np.float64)))
+        check_choice(method, "method", ("svd", "closed-form"))
+        t, e = as_vectors(theta, "theta"), as_vectors(euler, "euler")
+        try:
+            t, e = np.broadcast_arrays(t, e)
+        except ValueError:
+            raise InvalidInputError(f"theta {t.shape} and euler {e.shape} do not "
+                                    "broadcast") from None
+        w = self._intermediate_from_theta(t)
+        v = self._platform_from_matrix(euler_to_matrix(e))
         w0, w1, w2 = w[..., 0], w[..., 1], w[..., 2]
         v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
         j = np.stack([w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0], axis=-1)
@@ -321,6 +339,7 @@ class SphericalManipulator(ABC):
             :class:`~spmkit.singularities.SingularityType` values: 0 none, 1 type I
             (serial, det K = 0), 2 type II (parallel, det J = 0), 3 type III (both).
         """
+        tol = check_number(tol, "tol", nonneg=True)
         J, K = self.jacobians(euler, working_mode, degrees=degrees)
         return singularity_type_from_jacobians(J, K, tol)
 
@@ -365,7 +384,8 @@ class SphericalManipulator(ABC):
         ndarray, shape (..., N, 3)
             ZYX Euler angles of the continuous branch.
         """
-        t, start = self._path_inputs(theta_samples, start_pose, on_invalid)
+        t, start = self._path_inputs(theta_samples, start_pose, on_invalid, max_step,
+                                     return_modes)
         batch, n = t.shape[:-2], t.shape[-2]
         flat = t.reshape(-1, n, 3)
         w = self._intermediate_from_theta(flat)  # (P, N, 3, 3)
@@ -418,10 +438,13 @@ class SphericalManipulator(ABC):
         return poses, modes
 
     @staticmethod
-    def _path_inputs(theta_samples: ArrayLike, start_pose: ArrayLike, on_invalid: str
+    def _path_inputs(theta_samples: ArrayLike, start_pose: ArrayLike, on_invalid: str,
+                     max_step: Any = np.pi / 4, return_modes: Any = False
                      ) -> tuple[Array, Array]:
         """:meth:`fk_path`'s validated inputs: paths (..., N, 3) and start poses (..., 3)."""
         check_on_invalid(on_invalid)
+        check_number(max_step, "max_step", positive=True)
+        check_flag(return_modes, "return_modes")
         t = as_vectors(theta_samples, "theta_samples")
         if t.ndim < 2 or t.shape[-2] < 1:
             raise InvalidInputError(f"theta_samples must have shape (..., N, 3), got {t.shape}")
@@ -470,9 +493,16 @@ class SphericalManipulator(ABC):
             Residual <= ``max(tol, 1e-12)``, and the solution regular (J invertible,
             no leg folded): a guess far off may fall into a folded lock-up instead.
         """
+        iterations = int(check_number(iterations, "iterations", integer=True, low=1,
+                                      high=10_000))
+        tol = check_number(tol, "tol", nonneg=True)
         t = as_vectors(theta, "theta", degrees=degrees)
         g0 = as_vectors(guess, "guess", degrees=degrees)
-        t, g0 = np.broadcast_arrays(t, g0)
+        try:
+            t, g0 = np.broadcast_arrays(t, g0)
+        except ValueError:
+            raise InvalidInputError(f"theta {t.shape} and guess {g0.shape} do not "
+                                    "broadcast") from None
         batch = t.shape[:-1]
         t, g0 = t.reshape(-1, 3), g0.reshape(-1, 3)
         euler = np.empty_like(t)

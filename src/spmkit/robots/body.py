@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import as_vectors, fail_or_nan
+from .._validation import as_vectors, check_flag, check_number, check_on_invalid, fail_or_nan
 from ..errors import InvalidInputError, UnreachablePoseError
 
 __all__ = ["LINK_PAIRS", "LegBody", "arc_angle", "point_arc_angle"]
@@ -141,11 +141,8 @@ class LegBody:
         object.__setattr__(self, "proximal_sphere", _radii(self.proximal_sphere,
                                                            "proximal_sphere"))
         object.__setattr__(self, "distal_sphere", _radii(self.distal_sphere, "distal_sphere"))
-        r = self.link_radius
-        if isinstance(r, bool | np.bool_) or not isinstance(r, int | float | np.number) or not (
-                np.isfinite(r) and r >= 0):
-            raise InvalidInputError(f"link_radius must be a length >= 0, got {r!r}")
-        object.__setattr__(self, "link_radius", float(r))
+        object.__setattr__(self, "link_radius",
+                           check_number(self.link_radius, "link_radius", nonneg=True))
         if not isinstance(self.unit, str):
             raise InvalidInputError(f"unit must be a string, got {self.unit!r}")
 
@@ -254,6 +251,12 @@ class LegBody:
         ndarray, shape (...)
             Length (the body's unit); negative where two tubes overlap.
         """
+        from .base import SphericalManipulator
+
+        if not isinstance(robot, SphericalManipulator):
+            raise InvalidInputError(f"robot must be a robot model, got {type(robot).__name__}")
+        check_flag(return_pair, "return_pair")
+        check_on_invalid(on_invalid)
         u, v, w = robot.leg_vectors(euler, working_mode, degrees=degrees, on_invalid="nan")
         d = self.pair_distances(u, v, w) - 2.0 * self.link_radius
         bad = ~np.isfinite(d).all(axis=-1)

@@ -35,7 +35,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import TrajectoryError
+from .._validation import _brief, as_array, check_number
+from ..errors import InvalidInputError, TrajectoryError
 from .profiles import (
     _check_derivative,
     avoidance_bound,
@@ -69,9 +70,9 @@ _EDGE_TOL = 1e-9  # s: windows may touch and may end at T within this
 
 def _finite_vector(x: ArrayLike, name: str) -> Array:
     try:
-        arr = np.array(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(f"{name} must be 3 numbers, got {x!r}") from exc
+        arr = np.array(as_array(x, name, finite=False), dtype=np.float64)
+    except InvalidInputError:
+        raise TrajectoryError(f"{name} must be 3 numbers, got {_brief(x)}") from None
     if arr.shape != (3,):
         raise TrajectoryError(f"{name} must have shape (3,), got {arr.shape}")
     if not np.isfinite(arr).all():
@@ -82,14 +83,9 @@ def _finite_vector(x: ArrayLike, name: str) -> Array:
 
 def _finite_scalar(x: Any, name: str, *, positive: bool = False) -> float:
     try:
-        v = float(x)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(f"{name} must be a number, got {x!r}") from exc
-    if not np.isfinite(v):
-        raise TrajectoryError(f"{name} must be finite, got {v}")
-    if positive and v <= 0:
-        raise TrajectoryError(f"{name} must be > 0, got {v}")
-    return v
+        return check_number(x, name, positive=positive)
+    except InvalidInputError as exc:
+        raise TrajectoryError(str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -123,7 +119,7 @@ class Detour:
                            _finite_scalar(self.duration, "duration", positive=True))
         object.__setattr__(self, "amplitude", _finite_scalar(self.amplitude, "amplitude"))
         object.__setattr__(self, "weights", _finite_vector(self.weights, "weights"))
-        if self.scaling not in ("paper", "absolute"):
+        if not isinstance(self.scaling, str) or self.scaling not in ("paper", "absolute"):
             raise TrajectoryError(f"scaling must be 'paper' or 'absolute', got {self.scaling!r}")
 
     @property
@@ -156,8 +152,12 @@ class Detour:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Detour:
         """The detour of :meth:`to_dict`'s form."""
-        return cls(d["start_time"], d["duration"], d["amplitude"], d["weights"],
-                   d.get("scaling", "paper"))
+        try:
+            return cls(d["start_time"], d["duration"], d["amplitude"], d["weights"],
+                       d.get("scaling", "paper"))
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise TrajectoryError(f"a detour must be a dict with start_time, duration, "
+                                  f"amplitude and weights ({type(exc).__name__}: {exc})") from None
 
 
 @dataclass(frozen=True)
@@ -201,7 +201,12 @@ class LimitsReport:
 
 
 def _limits(x: ArrayLike, name: str) -> Array:
-    arr = np.broadcast_to(np.asarray(x, dtype=np.float64), (3,)).copy()
+    try:
+        arr = as_array(x, name)
+        arr = np.broadcast_to(arr, (3,)).copy()
+    except (InvalidInputError, ValueError):
+        raise TrajectoryError(f"{name} must be finite and > 0 (scalar or one per joint), got "
+                              f"{x!r}") from None
     if not (np.isfinite(arr).all() and (arr > 0).all()):
         raise TrajectoryError(f"{name} must be finite and > 0 (scalar or one per joint), got {x!r}")
     return arr
@@ -215,9 +220,9 @@ def _via(traj: JointTrajectory, via: ArrayLike | None, via_times: ArrayLike | No
             raise TrajectoryError("via_times given without via points")
         return np.empty((0, 3)), np.empty(0), None
     try:
-        q = np.array(via, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TrajectoryError(f"via must be K x 3 joint angles, got {via!r}") from exc
+        q = np.array(as_array(via, "via", finite=False), dtype=np.float64)
+    except InvalidInputError as exc:
+        raise TrajectoryError(f"via must be K x 3 joint angles ({exc})") from None
     if q.ndim != 2 or q.shape[1] != 3:
         raise TrajectoryError(f"via must have shape (K, 3), got {q.shape}")
     if not np.isfinite(q).all():
@@ -232,9 +237,10 @@ def _via(traj: JointTrajectory, via: ArrayLike | None, via_times: ArrayLike | No
         t = default_via_times(points, traj.t0, traj.duration)
     else:
         try:
-            t = np.array(via_times, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise TrajectoryError(f"via_times must be numbers, got {via_times!r}") from exc
+            t = np.array(as_array(via_times, "via_times", finite=False),
+                         dtype=np.float64).reshape(-1)
+        except InvalidInputError as exc:
+            raise TrajectoryError(f"via_times must be numbers ({exc})") from None
         if t.shape != (len(q),):
             raise TrajectoryError(f"via_times must have one time per via point ({len(q)}), "
                                   f"got {t.size}")
@@ -329,6 +335,9 @@ class JointTrajectory:
     def _set_detours(self, detours: Sequence[Detour]) -> None:
         """Validate ``detours`` against this motion and keep them, sorted."""
         self._peak_cache: tuple[Array, Array] | None = None
+        if isinstance(detours, str | bytes | dict) or not isinstance(detours, Sequence | tuple):
+            raise TrajectoryError(f"detours must be a sequence of Detour, got "
+                                  f"{type(detours).__name__}")
         ds = list(detours)
         for d in ds:
             if not isinstance(d, Detour):
@@ -403,12 +412,15 @@ class JointTrajectory:
             rad, rad/s, rad/s^2, ...
         """
         _check_derivative(max_derivative)
+        max_derivative = int(max_derivative)
         try:
-            tt = np.asarray(t, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise TrajectoryError(f"t must be numeric, got {t!r}") from exc
+            tt = as_array(t, "t")
+        except InvalidInputError as exc:
+            raise TrajectoryError(f"t must be numeric ({exc})") from None
         if not np.isfinite(tt).all():
             raise TrajectoryError("t must be finite")
+        if tt.size == 0:
+            return np.empty((max_derivative + 1,) + tt.shape + (3,))
         if self._profile is not None:
             out = self._profile.derivatives(tt, max_derivative)
         else:
@@ -672,6 +684,9 @@ class JointTrajectory:
         """
         lim = (_limits(max_velocity, "max_velocity"),
                _limits(max_acceleration, "max_acceleration"), _limits(max_jerk, "max_jerk"))
+        samples = int(_finite_scalar(samples, "samples", positive=True))
+        if not 3 <= samples <= MAX_SAMPLES:
+            raise TrajectoryError(f"samples must be in 3..{MAX_SAMPLES}, got {samples}")
         if not self.detours:
             if self._profile is not None:
                 return LimitsReport(*self._profile.peaks(), *lim, exact=True)
@@ -701,6 +716,14 @@ class JointTrajectory:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> JointTrajectory:
         """The trajectory of :meth:`to_dict`'s form."""
-        return cls(d["start"], d["goal"], d["duration"],
-                   [Detour.from_dict(x) for x in d.get("detours", [])], t0=d.get("t0", 0.0),
-                   via=d.get("via"), via_times=d.get("via_times"))
+        if not isinstance(d, dict):
+            raise TrajectoryError(f"a trajectory must be a dict, got {type(d).__name__}")
+        detours = d.get("detours", [])
+        if not isinstance(detours, list | tuple):
+            raise TrajectoryError("detours must be a list of detours")
+        try:
+            return cls(d["start"], d["goal"], d["duration"],
+                       [Detour.from_dict(x) for x in detours], t0=d.get("t0", 0.0),
+                       via=d.get("via"), via_times=d.get("via_times"))
+        except KeyError as exc:
+            raise TrajectoryError(f"a trajectory needs {exc}") from None

@@ -51,7 +51,8 @@ AVOIDANCE_FREQUENCIES = np.array([0.5, 1.0, 1.5, 2.0]) * np.pi
 
 
 def _check_derivative(derivative: int) -> None:
-    if derivative not in (0, 1, 2, 3, 4):
+    if (isinstance(derivative, bool | np.bool_) or not isinstance(derivative, int | np.integer)
+            or derivative not in (0, 1, 2, 3, 4)):
         raise InvalidInputError(f"derivative must be 0, 1, 2, 3 or 4, got {derivative!r}")
 
 
