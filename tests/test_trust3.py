@@ -311,7 +311,8 @@ def test_a_server_that_accepts_and_never_answers_is_refused_within_the_timeout(t
 def test_a_name_with_matplotlib_markup_plans_and_draws(tmp_path):
     from spmkit.report.figures import plot_kci, plot_path_3d, save_figure
 
-    text = PAPER.read_text().replace('name = "obstacle 1"', 'name = "$\\frac{a}{$ mount"')
+    # the tester's name, as TOML writes it: "$\\frac{a}{$ mount"
+    text = PAPER.read_text().replace('name = "obstacle 1"', r'name = "$\\frac{a}{$ mount"')
     p = tmp_path / "math.toml"
     p.write_text(text)
     r = plan(Scenario.from_file(p), fk="exact")
