@@ -45,7 +45,7 @@ numpydoc_class_members_toctree = False
 numpydoc_validation_checks = {"GL08", "SS01", "PR06"}
 # (typing aliases carry typing's docstring; their ``#:`` comment is what autodoc shows)
 numpydoc_validation_exclude = {r"\.__init__$", r"\._[a-z]", r"\.__[a-z]+__$",
-                               r"\.(Architecture|Features|Outputs|Symmetry)$"}
+                               r"\.(Architecture|Features|Outputs|Symmetry|DistanceChoice)$"}
 
 
 sphinx_gallery_conf = {

@@ -528,7 +528,7 @@ def test_general_fk_path_never_switches_between_twin_branches():
 
 
 # ------------------------------------------------------------------ low: start-up, exits
-@pytest.mark.parametrize("delay", [0.15, 0.4])
+@pytest.mark.parametrize("delay", [0.15, 0.3, 0.45, 0.6])
 def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     import signal
 

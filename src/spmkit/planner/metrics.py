@@ -26,6 +26,7 @@ __all__ = ["DistanceChoice", "ball_distance", "center_distances", "pose_distance
            "wrapped_norm"]
 
 Array = NDArray[np.float64]
+#: how poses are compared: ZYX Euler angles wrapped, or the geodesic rotation angle
 DistanceChoice = Literal["euler", "geodesic"]
 _TWO_PI = 2.0 * np.pi
 #: rad: a ZYX theta this little beyond +-pi/2 is +-pi/2 rounded (1.5708), not a twin triple

@@ -180,8 +180,8 @@ class Limits:
                 if getattr(self, n) is not None]
 
     def stretch(self, peaks: Array) -> float:
-        """The factor >= 0 by which a motion with these ``peaks`` (3, 3) (rows: |velocity|,
-        |acceleration|, |jerk| per joint) must be slowed down uniformly to respect the
+        """The factor >= 0 by which a motion with these ``peaks`` (3, 3) (rows: absolute
+        velocity, acceleration and jerk per joint) must be slowed down uniformly to respect the
         limits: ``max(peak_k / limit_k) ** (1 / k)`` (below 1: it could go faster)."""
         return max(float(np.max(peaks[k - 1] / lim)) ** (1.0 / k)
                    for _, k, lim in self.items())
@@ -347,13 +347,13 @@ class Scenario:
     # angles): the motion must reach them in the assembly mode it tracks
     goal_pose: Array | None = None
     via_poses: Array | None = None
-    #: the motion limits (None: none)
+    # the motion limits (None: none)
     limits: Limits | None = None
-    #: the duration was chosen from the limits (the planner may lengthen it); False: given
+    # the duration was chosen from the limits (the planner may lengthen it); False: given
     duration_from_limits: bool = False
-    #: the actuated joints' ranges (None: unbounded)
+    # the actuated joints' ranges (None: unbounded)
     joint_range: JointRange | None = None
-    #: the legs' link tubes, for the interference distance (None: not modelled)
+    # the legs' link tubes, for the interference distance (None: not modelled)
     body: LegBody | None = None
 
     @cached_property
@@ -401,7 +401,8 @@ class Scenario:
 
     @cached_property
     def ball_index(self) -> BallIndex:
-        """A k-d tree over :attr:`balls` in the options' distance metric (see :mod:`.balls`)."""
+        """A k-d tree over :attr:`balls` in the options' distance metric (see
+        :mod:`spmkit.planner.balls`)."""
         return BallIndex(self.ball_centers, self.ball_radii, self.options.distance)
 
     def with_options(self, **changes: Any) -> Scenario:

@@ -34,7 +34,7 @@ every sample); the first L with a feasible detour ends the search.  Only after
 every window's screen found nothing does the last resort run, window by window:
 SLSQP from the least infeasible grid point at the largest L.  Far balls cost
 (almost) nothing: the screen measures only the balls within ``SCREEN_REACH`` of
-a candidate's poses (:mod:`.balls`).
+a candidate's poses (:mod:`spmkit.planner.balls`).
 Among the feasible detours the planner keeps, as the paper, the one of highest
 mean KCI in the window among those at most ``kci_length_tolerance`` longer than
 the shortest.

@@ -42,15 +42,11 @@ Array = NDArray[np.float64]
 LINK_PAIRS: tuple[tuple[tuple[int, int], tuple[int, int]], ...] = tuple(
     ((i, a), (j, b)) for i, j in combinations(range(3), 2) for a in (0, 1) for b in (0, 1))
 _LINK_NAMES = ("proximal", "distal")
-
-
-def _dot(a: Array, b: Array) -> Array:
-    return np.einsum("...i,...i->...", a, b)
-
-
-def _angle(a: Array, b: Array) -> Array:
-    """Angle (...,) between vectors (..., 3), accurate near 0 and pi."""
-    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), _dot(a, b))
+_PAIR_A = np.array([a for a, _ in LINK_PAIRS])  # (12, 2): (leg, link) of each pair's first
+_PAIR_B = np.array([b for _, b in LINK_PAIRS])
+_LINK_A = _PAIR_A[:, 1] * 3 + _PAIR_A[:, 0]  # the pairs' links as link * 3 + leg
+_LINK_B = _PAIR_B[:, 1] * 3 + _PAIR_B[:, 0]
+_CHUNK = 4096  # rows of pair_distances at a time
 
 
 def point_arc_angle(x: ArrayLike, e0: ArrayLike, e1: ArrayLike) -> Array:
@@ -67,15 +63,81 @@ def point_arc_angle(x: ArrayLike, e0: ArrayLike, e1: ArrayLike) -> Array:
         Radians: the angle to the great circle where the foot of x lies on the
         arc, else to the nearer end.
     """
-    x, e0, e1 = (np.asarray(v, dtype=np.float64) for v in (x, e0, e1))
-    n = np.cross(e0, e1)
-    nn = np.linalg.norm(n, axis=-1, keepdims=True)
-    nh = n / np.where(nn > 0, nn, 1.0)
-    h = _dot(x, nh)
-    foot = x - h[..., None] * nh
-    on = (_dot(np.cross(e0, foot), n) >= 0) & (_dot(np.cross(foot, e1), n) >= 0) & (nn[..., 0] > 0)
-    to_circle = np.arctan2(np.abs(h), np.linalg.norm(foot, axis=-1))
-    return np.where(on, to_circle, np.minimum(_angle(x, e0), _angle(x, e1)))
+    x, e0, e1 = (_split(np.asarray(v, dtype=np.float64)) for v in (x, e0, e1))
+    n = _cross3(e0, e1)
+    nn2, c, x0, x1 = _dot3(n, n), _dot3(e0, e1), _dot3(x, e0), _dot3(x, e1)
+    ends = np.minimum(_dist2(x, e0), _dist2(x, e1))
+    on = _on_arc(x0, x1, c) & (nn2 > 0)
+    c2 = np.where(on, np.minimum(ends, _circle_chord2(_dot3(x, n), nn2, x0, x1, c)), ends)
+    return _chord_angle(c2)
+
+
+def _chord_angle(c2: Array) -> Array:
+    """The angle of a squared chord of the unit sphere."""
+    return 2.0 * np.arcsin(np.minimum(0.5 * np.sqrt(c2), 1.0))
+
+
+Vec = tuple[Array, Array, Array]
+
+
+def _split(a: Array) -> Vec:
+    """Contiguous component arrays (the arithmetic on them is 5x faster than strided)."""
+    return tuple(np.ascontiguousarray(a[..., k]) for k in range(3))  # type: ignore[return-value]
+
+
+def _cross3(a: Vec, b: Vec) -> Vec:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot3(a: Vec, b: Vec) -> Array:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _dist2(a: Vec, b: Vec) -> Array:
+    d0, d1, d2 = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return d0 * d0 + d1 * d1 + d2 * d2
+
+
+def _circle_chord2(h: Array, nn2: Array, x_e0: Array, x_e1: Array, c: Array) -> Array:
+    """Squared chord ``2 (1 - cos)`` from a unit vector x to its foot on the great circle
+    of e0, e1 (``n = e0 x e1``, ``|n|^2 = nn2``, ``c = e0 . e1``), without cancellation:
+    ``sin = |x . n| / |n|`` and ``cos = |x x n| / |n|``, where
+    ``x x n = (x . e1) e0 - (x . e0) e1``; then ``2 (1 - cos) = 2 sin^2 / (1 + cos)``."""
+    safe = np.where(nn2 > 0, nn2, 1.0)
+    cos2 = (x_e0 * x_e0 + x_e1 * x_e1 - 2.0 * c * x_e0 * x_e1) / safe
+    return 2.0 * (h * h / safe) / (1.0 + np.sqrt(np.clip(cos2, 0.0, 1.0)))
+
+
+def _on_arc(x_e0: Array, x_e1: Array, c: Array) -> Array:
+    """Whether the foot of x on the circle of the arc e0 -> e1 (``c = e0 . e1``) lies on the
+    arc, from ``x . e0`` and ``x . e1``: ``(e0 x x) . n >= 0`` and ``(x x e1) . n >= 0``."""
+    return (x_e1 - c * x_e0 >= 0) & (x_e0 - c * x_e1 >= 0)
+
+
+def _arc_chord2(a0: Vec, a1: Vec, b0: Vec, b1: Vec, na: Vec, nb: Vec) -> Array:
+    """Squared chord ``(2 sin(g / 2))^2`` of the least angle g between two minor arcs.
+
+    Everything from dot products (no trigonometry): 0 where the arcs cross, else
+    the least of the four end-to-end chords and of the end-to-circle chords whose
+    foot lies on the other arc.  ``na = a0 x a1`` and ``nb = b0 x b1``.
+    """
+    ca, cb = _dot3(a0, a1), _dot3(b0, b1)
+    nna2, nnb2 = _dot3(na, na), _dot3(nb, nb)
+    d00, d01, d10, d11 = _dot3(a0, b0), _dot3(a0, b1), _dot3(a1, b0), _dot3(a1, b1)
+    ha0, ha1, hb0, hb1 = _dot3(a0, nb), _dot3(a1, nb), _dot3(b0, na), _dot3(b1, na)
+    best = np.minimum(np.minimum(_dist2(a0, b0), _dist2(a0, b1)),
+                      np.minimum(_dist2(a1, b0), _dist2(a1, b1)))
+    inf = np.inf
+    for h, nn2, xe0, xe1, c in ((ha0, nnb2, d00, d01, cb), (ha1, nnb2, d10, d11, cb),
+                                (hb0, nna2, d00, d10, ca), (hb1, nna2, d01, d11, ca)):
+        on = _on_arc(xe0, xe1, c) & (nn2 > 0)
+        best = np.minimum(best, np.where(on, _circle_chord2(h, nn2, xe0, xe1, c), inf))
+    # crossing: a0, a1 on both sides of B's plane, b0, b1 of A's, and the point of A on
+    # B's plane (|ha1| a0 + |ha0| a1, a positive combination) on the arc B
+    pa, pb = np.abs(ha1), np.abs(ha0)
+    p_b0, p_b1 = pa * d00 + pb * d10, pa * d01 + pb * d11
+    cross = (ha0 * ha1 < 0) & (hb0 * hb1 < 0) & _on_arc(p_b0, p_b1, cb)
+    return np.where(cross, 0.0, best)
 
 
 def arc_angle(a0: ArrayLike, a1: ArrayLike, b0: ArrayLike, b1: ArrayLike) -> Array:
@@ -91,20 +153,21 @@ def arc_angle(a0: ArrayLike, a1: ArrayLike, b0: ArrayLike, b1: ArrayLike) -> Arr
     ndarray, shape (...)
         Radians; 0 where the arcs cross.
     """
-    a0, a1, b0, b1 = (np.asarray(v, dtype=np.float64) for v in (a0, a1, b0, b1))
-    na, nb = np.cross(a0, a1), np.cross(b0, b1)
-    p = np.cross(na, nb)
-    pn = np.linalg.norm(p, axis=-1, keepdims=True)
-    p = p / np.where(pn > 0, pn, 1.0)
-    cross = np.zeros(p.shape[:-1], dtype=bool)
-    for s in (p, -p):
-        on_a = (_dot(np.cross(a0, s), na) >= 0) & (_dot(np.cross(s, a1), na) >= 0)
-        on_b = (_dot(np.cross(b0, s), nb) >= 0) & (_dot(np.cross(s, b1), nb) >= 0)
-        cross |= on_a & on_b
-    cross &= pn[..., 0] > 1e-15
-    ends = np.minimum(np.minimum(point_arc_angle(a0, b0, b1), point_arc_angle(a1, b0, b1)),
-                      np.minimum(point_arc_angle(b0, a0, a1), point_arc_angle(b1, a0, a1)))
-    return np.where(cross, 0.0, ends)
+    a0, a1, b0, b1 = (_split(np.asarray(v, dtype=np.float64)) for v in (a0, a1, b0, b1))
+    return _chord_angle(_arc_chord2(a0, a1, b0, b1, _cross3(a0, a1), _cross3(b0, b1)))
+
+
+def _pairs_chord2(u: Array, v: Array, w: Array) -> Array:
+    """Squared unit-sphere chords (N, 12) of the least angles of the link pairs."""
+    starts = _split(np.concatenate([u, w], axis=-2))  # the six links (N, 6): link * 3 + leg
+    stops = _split(np.concatenate([w, v], axis=-2))
+    normals = _cross3(starts, stops)
+
+    def pick(x: Vec, k: NDArray[np.intp]) -> Vec:
+        return (x[0][:, k], x[1][:, k], x[2][:, k])
+
+    return _arc_chord2(pick(starts, _LINK_A), pick(stops, _LINK_A), pick(starts, _LINK_B),
+                       pick(stops, _LINK_B), pick(normals, _LINK_A), pick(normals, _LINK_B))
 
 
 def _radii(x: Any, name: str) -> Array:
@@ -170,9 +233,6 @@ class LegBody:
         (i, a), (j, b) = LINK_PAIRS[pair]
         return f"leg {i + 1} {_LINK_NAMES[a]} / leg {j + 1} {_LINK_NAMES[b]}"
 
-    def _radius(self, leg: int, link: int) -> float:
-        return float((self.proximal_sphere if link == 0 else self.distal_sphere)[leg])
-
     def pair_distances(self, u: ArrayLike, v: ArrayLike, w: ArrayLike) -> Array:
         """Centre-line distances (..., 12) of the :data:`LINK_PAIRS` from the leg axes.
 
@@ -188,15 +248,15 @@ class LegBody:
             Lengths, in the body's unit (NaN where w is NaN).
         """
         u, v, w = (np.asarray(x, dtype=np.float64) for x in (u, v, w))
-        u = np.broadcast_to(u, v.shape)
-        ends = ((u, w), (w, v))  # link 0: u -> w, link 1: w -> v
-        out = np.empty(v.shape[:-2] + (len(LINK_PAIRS),))
-        for k, ((i, a), (j, b)) in enumerate(LINK_PAIRS):
-            g = arc_angle(ends[a][0][..., i, :], ends[a][1][..., i, :],
-                          ends[b][0][..., j, :], ends[b][1][..., j, :])
-            r1, r2 = self._radius(i, a), self._radius(j, b)
-            out[..., k] = np.sqrt((r1 - r2) ** 2 + 4.0 * r1 * r2 * np.sin(0.5 * g) ** 2)
-        return out
+        shape = np.broadcast_shapes(u.shape, v.shape, w.shape)
+        u, v, w = (np.broadcast_to(x, shape).reshape(-1, 3, 3) for x in (u, v, w))
+        radii = np.concatenate([self.proximal_sphere, self.distal_sphere])  # (6,)
+        r1, r2 = radii[_LINK_A], radii[_LINK_B]
+        out = np.empty((len(v), len(LINK_PAIRS)))
+        for i in range(0, len(v), _CHUNK):  # blocks that stay in the cache
+            c2 = _pairs_chord2(u[i:i + _CHUNK], v[i:i + _CHUNK], w[i:i + _CHUNK])
+            out[i:i + _CHUNK] = np.sqrt((r1 - r2) ** 2 + r1 * r2 * c2)
+        return out.reshape(shape[:-2] + (len(LINK_PAIRS),))
 
     def link_motion(self, w_a: ArrayLike, v_a: ArrayLike, w_b: ArrayLike, v_b: ArrayLike,
                     joint_travel: ArrayLike, arc_factor: float) -> Array:
@@ -219,12 +279,10 @@ class LegBody:
         tr = np.einsum("...kij,...kij->...k", _frames(wa, va), _frames(wb, vb))
         distal = np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0)) * arc_factor
         prox = np.abs(np.asarray(joint_travel, dtype=np.float64))
-        out = np.empty(distal.shape[:-1] + (len(LINK_PAIRS),))
-        for k, ((i, a), (j, b)) in enumerate(LINK_PAIRS):
-            m1 = self._radius(i, a) * (prox[..., i] if a == 0 else distal[..., i])
-            m2 = self._radius(j, b) * (prox[..., j] if b == 0 else distal[..., j])
-            out[..., k] = m1 + m2
-        return out
+        prox, distal = np.broadcast_arrays(prox, distal)
+        radii = np.concatenate([self.proximal_sphere, self.distal_sphere])  # (6,)
+        move = np.concatenate([prox, distal], axis=-1) * radii  # (..., 6): link * 3 + leg
+        return move[..., _LINK_A] + move[..., _LINK_B]
 
     def interference_distance(self, robot: Any, euler: ArrayLike, working_mode: ArrayLike = 0,
                               *, degrees: bool = False, return_pair: bool = False,
