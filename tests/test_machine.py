@@ -194,6 +194,7 @@ def test_the_verification_refuses_a_joint_beyond_its_stop():
                   JointRange([-2.0, -2.0, low + 0.01], 2.0)).validate()
     ok, why, checks, _ = verify(s2, tr)
     assert not ok and "joint 3 range" in why
+    assert checks.constraints["joint_range"]["min_margin"] < 0 and not checks.passed
 
 
 # ------------------------------------------------------------------ 3. leg interference
@@ -245,35 +246,65 @@ def test_the_arc_distance_at_hand_made_configurations():
         np.sqrt(1.0 + 24.0 * np.sin(g / 2) ** 2), abs=1e-12)
 
 
-def interference_scenario(link_radius=0.11, clearance=0.0):
-    """A symmetric SPM with the Agile Eye's arcs, its six links on six spheres 0.2 apart
-    and tubes of radius 0.11: a straight motion (found by a search of straight motions)
-    makes two tubes of different legs overlap by 0.02 for 0.26 s."""
-    text = (
+def _interference_text(link_radius, clearance, start="[-0.214, 0.433, -0.568]",
+                       goal="[0.51, -0.577, 0.509]"):
+    return (
         "[robot]\nmodel = \"spm\"\nalpha1 = 1.5707963267948966\nalpha2 = 1.5707963267948966\n"
         "beta = 0.9553166181245093\ngamma = 0.9553166181245093\n"
         "[robot.body]\nproximal_sphere = [0.6, 0.8, 1.0]\ndistal_sphere = [1.2, 1.4, 1.6]\n"
         f"link_radius = {link_radius}\nunit = \"m\"\n"
-        "[motion]\nstart_pose = [-0.214, 0.433, -0.568]\ngoal_pose = [0.51, -0.577, 0.509]\n"
+        f"[motion]\nstart_pose = {start}\ngoal_pose = {goal}\n"
         "duration = 4.0\navoidance_duration = 1.0\n"
         f"[planner]\nfk = \"exact\"\ninterference_clearance = {clearance}\n")
+
+
+def interference_scenario(link_radius=0.11, clearance=0.0, **poses):
+    """A symmetric SPM with the Agile Eye's arcs, its six links on six spheres 0.2 apart
+    and tubes of radius 0.11: the default straight motion (found by a search of straight
+    motions) makes the projections of two distal links cross, so their tubes overlap by
+    0.02 for 0.26 s."""
+    return Scenario.from_dict(tomllib.loads(_interference_text(link_radius, clearance,
+                                                               **poses)))
+
+
+def _graze_scenario(start, goal, clearance):
+    text = _interference_text(0.11, clearance).replace(
+        'start_pose = [-0.214, 0.433, -0.568]\ngoal_pose = [0.51, -0.577, 0.509]',
+        f"start = {start}\ngoal = {goal}")
     return Scenario.from_dict(tomllib.loads(text))
 
 
-def test_a_plan_keeps_the_legs_apart_and_the_straight_path_does_not():
-    s = interference_scenario(clearance=0.005)
+# straight motions whose closest approach of two links is inside the motion, not at an
+# end, and not where the centre lines' projections cross (a crossing of tubes thicker
+# than their spheres' gap cannot be undone by a detour): found by a search of motions
+# tangent to the level sets of a pair's distance; the clearance is 6 mm above it
+GRAZES = [([0.9314, 1.3514, 1.8613], [1.0575, 1.0467, 1.1324], 0.1769),
+          ([1.2716, 1.5013, 0.9893], [1.027, 1.6011, 1.7444], 0.2737)]
+
+
+@pytest.mark.parametrize(("start", "goal", "clearance"), GRAZES)
+def test_a_plan_keeps_the_legs_apart_and_the_straight_path_does_not(start, goal, clearance):
+    s = _graze_scenario(start, goal, clearance)
     t = np.linspace(0, 4, 8001)
     base = s.robot.fk_path(s.trajectory().at(t), s.initial_pose)
     before = s.body.interference_distance(s.robot, base, 0)
-    assert before.min() < 0  # the premise: the straight motion makes two tubes overlap
+    assert before.min() < clearance - 0.005  # the premise: the straight motion comes closer
+    assert min(before[0], before[-1]) > clearance  # ... inside the motion
     r = plan(s)
     assert r.success, r.reason
     poses = s.robot.fk_path(r.trajectory.at(t), s.initial_pose)
     after = s.body.interference_distance(s.robot, poses, 0)
-    assert after.min() >= 0.005
-    assert r.stats.min_interference_distance >= 0.005
-    assert r.baseline.min_interference_distance < 0
+    assert after.min() >= clearance - 1e-9
+    assert r.stats.min_interference_distance >= clearance - 1e-9
+    assert r.baseline.min_interference_distance < clearance
     assert r.verification.constraints["interference"]["certified_min_margin"] >= 0
+
+
+def test_tubes_that_must_cross_give_no_plan_and_name_the_links():
+    # the default motion makes the projections of two distal links cross while their tubes
+    # (2 x 0.11) are thicker than their spheres' gap (0.2): no detour can undo that
+    r = plan(interference_scenario(clearance=0.005))
+    assert not r.success and "leg 2 distal / leg 3 distal" in r.reason
 
 
 def test_the_interference_bound_between_samples_holds():
@@ -331,3 +362,96 @@ def test_the_python_api_gives_the_interference_distance_of_poses():
     brute = body.pair_distances(u, v, w).min(axis=1) - 0.02
     np.testing.assert_allclose(d, brute, atol=1e-15)
     assert d.shape == (50,) and pair.shape == (50,) and pair.max() < len(LINK_PAIRS)
+
+
+# ------------------------------------------------------------------ 4. the atlas and the report
+def test_the_atlas_maps_ranges_and_interference_as_uniform_rotations_count_them():
+    # two integrations of the same Haar measure: the cos(theta)-weighted Euler grid and
+    # uniform random rotations (standard error < 0.004 at 16384 samples)
+    from spmkit.atlas import workspace_map
+
+    s = interference_scenario(link_radius=0.11)
+    rng_range = JointRange(-1.2, [1.0, 1.5, 2.0])
+    m = workspace_map(s.robot, 0, 41, joint_range=rng_range, body=s.body).summary()
+    e = Rotation.random(16384, random_state=np.random.default_rng(11)).as_euler("ZYX")
+    th = s.robot.ik(e, 0, on_invalid="nan")
+    reach = np.isfinite(th).all(axis=1)
+    inside = reach & ((th >= rng_range.lower) & (th <= rng_range.upper)).all(axis=1)
+    free = np.zeros(len(e), bool)
+    u, v, w = s.robot.leg_vectors(e[reach], 0)
+    free[reach] = s.body.pair_distances(u, v, w).min(axis=1) >= 2 * 0.11
+    kci = np.nan_to_num(s.robot.kci(e, 0, on_invalid="nan"))
+    assert 0.05 < free.mean() < 0.95 and 0.01 < inside.mean() < 0.95  # the premise
+    assert abs(m["in_range_fraction"] - inside.mean()) < 0.02
+    assert abs(m["interference_free_fraction"] - free.mean()) < 0.02
+    assert abs(m["usable_fraction"] - np.mean(inside & free & (kci >= 0.05))) < 0.02
+    assert "usable_fraction" not in workspace_map(s.robot, 0, 5).summary()
+
+
+def test_the_atlas_command_maps_the_robot_files_body_and_ranges(tmp_path, capsys):
+    from spmkit.cli import main
+
+    p = tmp_path / "robot.toml"
+    p.write_text(_interference_text(0.11, 0.0).replace(
+        "beta = ", "joint_min = -1.2\njoint_max = 2.5\nbeta = "))
+    out = tmp_path / "atlas"
+    assert main(["atlas", str(p), "--out", str(out), "--points", "9", "--pairs", "0",
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)["workspace"]
+    assert 0 < summary["interference_free_fraction"] < 1
+    assert 0 < summary["in_range_fraction"] < 1
+    with np.load(out / "workspace_map.npz") as z:
+        assert z["interference"].shape == z["in_range"].shape == (9, 9, 9)
+        assert np.isnan(z["interference"][~z["reachable"]]).all()
+
+
+def test_the_sweep_counts_the_interference_free_and_in_range_rotations():
+    from spmkit.atlas import _uniform_rotations, geometry_sweep
+
+    s = interference_scenario(link_radius=0.11)
+    rng_range = JointRange(-1.2, [1.0, 1.5, 2.0])
+    g = np.array([[np.pi / 2, np.pi / 2, 0.9553166181245093, 0.9553166181245093],
+                  [1.4, 1.7, 0.9, 1.0], [0.0, 1.4, 0.7, 0.9]])
+    out = geometry_sweep(g, samples=512, seed=4, joint_range=rng_range, body=s.body)
+    e = _uniform_rotations(512, 4)
+    for i in range(2):  # a direct count, pose by pose, with the robot of each row
+        robot = SphericalParallelManipulator(*g[i])
+        th = robot.ik(e, 0, on_invalid="nan")
+        ok = np.isfinite(th).all(axis=1)
+        u, v, w = robot.leg_vectors(e[ok], 0)
+        free = s.body.pair_distances(u, v, w).min(axis=1) >= 0.22
+        assert out.interference_free_fraction[i] == free.sum() / 512
+        assert out.in_range_fraction[i] == rng_range.contains(th[ok]).sum() / 512
+    assert not out.valid[2] and np.isnan(out.interference_free_fraction[2])
+    assert "interference_free_fraction" in out.rows()[0]
+    assert geometry_sweep(g[:1], samples=64).interference_free_fraction is None
+
+
+def test_no_plan_within_limits_beats_ruckigs_time_optimal_motion():
+    # ruckig's time-optimal rest-to-rest duration is a lower bound of every motion within
+    # the same limits: a shorter plan would break one
+    ruckig = pytest.importorskip("ruckig")
+    rng = np.random.default_rng(8)
+    done = 0
+    while done < 5:
+        start, goal = rng.uniform(-0.8, 0.8, (2, 3))
+        v, a, j = rng.uniform(0.5, 3.0, 3), rng.uniform(1.0, 10.0, 3), rng.uniform(5.0, 50.0, 3)
+        try:
+            s = Scenario.from_dict({
+                "motion": {"start": start.tolist(), "goal": goal.tolist(),
+                           "avoidance_duration": 0.5},
+                "limits": {"max_velocity": v.tolist(), "max_acceleration": a.tolist(),
+                           "max_jerk": j.tolist()}, "planner": {"fk": "exact"}})
+        except ScenarioError:
+            continue
+        r = plan(s)
+        if not r.success:
+            continue
+        otg, inp, out = ruckig.Ruckig(3), ruckig.InputParameter(3), ruckig.Trajectory(3)
+        inp.current_position, inp.target_position = start.tolist(), goal.tolist()
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = v.tolist(), a.tolist(), j.tolist()
+        assert otg.calculate(inp, out) == ruckig.Result.Working
+        assert r.trajectory.duration >= out.duration * (1 - 1e-9)
+        peaks = dense_peaks(r.trajectory, 20_001)
+        assert np.all(peaks <= np.stack([v, a, j]) * (1 + 1e-6))
+        done += 1

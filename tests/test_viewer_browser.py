@@ -102,3 +102,33 @@ def test_viewer_of_a_general_spm_shows_its_robot(tmp_path, browser):
     assert browser.execute_script("return window.spmkitViewer.state.frame") == 10
     assert browser.execute_script("return window.spmkitViewer.state.webgl") is True
     assert not _severe(browser), _severe(browser)
+
+
+def test_viewer_draws_the_body_and_names_the_closest_links(tmp_path, browser):
+    import numpy as np
+
+    text = (
+        "[robot]\nmodel = \"spm\"\nalpha1 = 1.5707963267948966\nalpha2 = 1.5707963267948966\n"
+        "beta = 0.9553166181245093\ngamma = 0.9553166181245093\njoint_min = -3.0\n"
+        "joint_max = 3.0\n[robot.body]\nproximal_sphere = [0.6, 0.8, 1.0]\n"
+        "distal_sphere = [1.2, 1.4, 1.6]\nlink_radius = 0.04\nunit = \"m\"\n"
+        "[motion]\nstart_pose = [-0.214, 0.433, -0.568]\ngoal_pose = [0.51, -0.577, 0.509]\n"
+        "duration = 4.0\navoidance_duration = 1.0\n[planner]\nfk = \"exact\"\n")
+    src = tmp_path / "body.toml"
+    src.write_text(text)
+    out = tmp_path / "body"
+    assert main(["plan", str(src), "--out", str(out), "--no-figures", "--quiet"]) == 0
+    browser.get((out / "report.html").resolve().as_uri())
+    body = browser.execute_script("return window.SPMKIT_DATA.body")
+    # drawn to scale: the spheres' ratios and the tube radius are the body's
+    np.testing.assert_allclose(np.array(body["distal"]) / body["distal"][2],
+                               [1.2 / 1.6, 1.4 / 1.6, 1], atol=1e-4)
+    assert body["tube"] == pytest.approx(0.04 * 1.3 / 1.6, abs=1e-5)
+    browser.execute_script("window.spmkitViewer.setFrame(7)")
+    label = browser.find_element("id", "spmkit-time").text
+    k = int(body["pair"][7])
+    assert body["labels"][k] in label and "interference" in label and "joint margin" in label
+    # the highlighted links are exactly the closest pair's
+    lit = browser.execute_script("return window.spmkitViewer.highlighted()")
+    assert sorted(map(tuple, lit)) == sorted(map(tuple, body["pairs"][k]))
+    assert not _severe(browser), _severe(browser)

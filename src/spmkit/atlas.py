@@ -41,6 +41,8 @@ from ._validation import as_array, check_flag
 from ._version import __version__
 from .errors import InvalidInputError, SpmkitError
 from .robots.base import SphericalManipulator
+from .robots.body import LegBody
+from .robots.joint_range import JointRange
 
 __all__ = ["GEOMETRY_KEYS", "MAX_GEOMETRIES", "SweepResult", "WorkspaceMap", "atlas_metadata",
            "feasibility", "geometry_sweep", "sweep_chunk", "sweep_grid", "workspace_map"]
@@ -77,6 +79,11 @@ class WorkspaceMap:
     working_mode : int
     robot : dict
         The robot's metadata.
+    in_range : ndarray of bool, shape (P, Q, R), or None
+        Reachable with every actuated joint inside its range (None: no ranges given).
+    interference : ndarray, shape (P, Q, R), or None
+        The legs' interference distance (the body's unit; NaN where unreachable;
+        None: no body given), see :meth:`~spmkit.robots.body.LegBody.interference_distance`.
     """
 
     phi: Array
@@ -87,6 +94,18 @@ class WorkspaceMap:
     distance: Array
     working_mode: int
     robot: dict[str, Any] = field(default_factory=dict)
+    in_range: NDArray[np.bool_] | None = None
+    interference: Array | None = None
+
+    def usable(self, kci_threshold: float = 0.05) -> NDArray[np.bool_]:
+        """Poses (P, Q, R) the machine can hold: reachable, ``KCI >= kci_threshold``,
+        inside the joint ranges and free of leg interference (those given)."""
+        ok = self.reachable & (self.kci >= kci_threshold)
+        if self.in_range is not None:
+            ok &= self.in_range
+        if self.interference is not None:
+            ok &= np.nan_to_num(self.interference, nan=-1.0) >= 0
+        return ok
 
     def summary(self, kci_threshold: float = 0.05) -> dict[str, float]:
         """Haar-weighted reachable and singularity-free fractions of SO(3), and the GCI.
@@ -100,19 +119,31 @@ class WorkspaceMap:
         -------
         dict
             ``reachable_fraction``, ``gci`` (the workspace-averaged KCI),
-            ``singularity_free_fraction`` and ``kci_threshold``.
+            ``singularity_free_fraction`` and ``kci_threshold``; with joint ranges
+            ``in_range_fraction``, with a body ``interference_free_fraction``
+            (reachable without leg interference), and with either
+            ``usable_fraction`` (:meth:`usable`).
         """
         w = np.broadcast_to(_haar_weights(self.theta)[None, :, None], self.kci.shape)
         total = float(w.sum())
         reach = float(w[self.reachable].sum())
-        return {"reachable_fraction": reach / total,
-                "gci": float((w * self.kci)[self.reachable].sum() / reach) if reach else 0.0,
-                "singularity_free_fraction": float(
-                    w[self.reachable & (self.kci >= kci_threshold)].sum() / total),
-                "kci_threshold": kci_threshold}
+        out = {"reachable_fraction": reach / total,
+               "gci": float((w * self.kci)[self.reachable].sum() / reach) if reach else 0.0,
+               "singularity_free_fraction": float(
+                   w[self.reachable & (self.kci >= kci_threshold)].sum() / total),
+               "kci_threshold": kci_threshold}
+        if self.in_range is not None:
+            out["in_range_fraction"] = float(w[self.in_range].sum() / total)
+        if self.interference is not None:
+            free = np.nan_to_num(self.interference, nan=-1.0) >= 0
+            out["interference_free_fraction"] = float(w[free].sum() / total)
+        if self.in_range is not None or self.interference is not None:
+            out["usable_fraction"] = float(w[self.usable(kci_threshold)].sum() / total)
+        return out
 
 
-def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: int = 41
+def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: int = 41, *,
+                  joint_range: JointRange | None = None, body: LegBody | None = None
                   ) -> WorkspaceMap:
     """Reachability, KCI and distance to singularity on a cubic grid of ZYX Euler angles.
 
@@ -128,6 +159,10 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
         0 .. ``robot.n_working_modes - 1``.
     points : int
         Grid points per axis, 3..201.
+    joint_range : JointRange, optional
+        Also map where the joints stay inside their ranges.
+    body : LegBody, optional
+        Also map the legs' interference distance.
 
     Returns
     -------
@@ -135,12 +170,15 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
     """
     points = _integer("points", points, 3, MAX_MAP_POINTS)
     mode = _mode(robot, working_mode)
+    _check_machine(joint_range, body)
     ang = np.linspace(-np.pi, np.pi, points, endpoint=False)
     edges = np.linspace(-np.pi / 2, np.pi / 2, points + 1)
     pitch = 0.5 * (edges[:-1] + edges[1:])  # cell centres: no pole, the midpoint rule
     shape = (points, points, points)
     reachable = np.zeros(shape, dtype=bool)
     kci, distance = np.zeros(shape), np.zeros(shape)
+    in_range = np.zeros(shape, dtype=bool) if joint_range is not None else None
+    interference = np.full(shape, np.nan) if body is not None else None
     for i, phi in enumerate(ang):  # one phi slice at a time: memory ~ points^2
         e = np.stack(np.meshgrid([phi], pitch, ang, indexing="ij"), axis=-1)[0]
         th = robot.ik(e, mode, on_invalid="nan")
@@ -148,8 +186,21 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
         reachable[i] = ok
         if ok.any():
             kci[i][ok] = robot.kci_from_joints(th[ok], e[ok])
+            if in_range is not None:
+                in_range[i][ok] = joint_range.contains(th[ok])
+            if interference is not None:
+                interference[i][ok] = body.interference_distance(robot, e[ok], mode)
         distance[i] = robot.distance_to_singularity(e)
-    return WorkspaceMap(ang, pitch, ang, reachable, kci, distance, mode, robot.metadata())
+    return WorkspaceMap(ang, pitch, ang, reachable, kci, distance, mode, robot.metadata(),
+                        in_range, interference)
+
+
+def _check_machine(joint_range: Any, body: Any) -> None:
+    if joint_range is not None and not isinstance(joint_range, JointRange):
+        raise InvalidInputError(f"joint_range must be a JointRange, got "
+                                f"{type(joint_range).__name__}")
+    if body is not None and not isinstance(body, LegBody):
+        raise InvalidInputError(f"body must be a LegBody, got {type(body).__name__}")
 
 
 def _integer(name: str, value: Any, lo: int, hi: int | None = None) -> int:
@@ -261,6 +312,10 @@ class SweepResult:
     samples, working_mode, seed : int
     kci_threshold : float
     wall_time_s : float
+    in_range_fraction : ndarray, shape (G,), or None
+        With joint ranges: the share of SO(3) reachable with every joint in range.
+    interference_free_fraction : ndarray, shape (G,), or None
+        With a body: the share of SO(3) reachable without leg interference.
     """
 
     geometry: Array
@@ -273,6 +328,8 @@ class SweepResult:
     kci_threshold: float
     seed: int
     wall_time_s: float = 0.0
+    in_range_fraction: Array | None = None
+    interference_free_fraction: Array | None = None
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per geometry (angles in degrees), for CSV and JSON.
@@ -281,14 +338,19 @@ class SweepResult:
         -------
         list of dict
             ``alpha1_deg`` .. ``gamma_deg``, ``valid``, ``reachable_fraction``,
-            ``gci``, ``singularity_free_fraction``.
+            ``gci``, ``singularity_free_fraction`` (and ``in_range_fraction``,
+            ``interference_free_fraction`` when measured).
         """
         deg = np.rad2deg(self.geometry)
+        extra = {k: v for k, v in (("in_range_fraction", self.in_range_fraction),
+                                   ("interference_free_fraction",
+                                    self.interference_free_fraction)) if v is not None}
         return [{**{f"{k}_deg": float(deg[i, j]) for j, k in enumerate(GEOMETRY_KEYS)},
                  "valid": bool(self.valid[i]),
                  "reachable_fraction": float(self.reachable_fraction[i]),
                  "gci": float(self.gci[i]),
-                 "singularity_free_fraction": float(self.singularity_free_fraction[i])}
+                 "singularity_free_fraction": float(self.singularity_free_fraction[i]),
+                 **{k: float(v[i]) for k, v in extra.items()}}
                 for i in range(len(self.valid))]
 
 
@@ -339,15 +401,17 @@ def _uniform_rotations(samples: int, seed: int) -> Array:
 
 
 def sweep_chunk(geometry: Array, working_mode: int, samples: int, kci_threshold: float,
-                seed: int) -> Array:
-    """The measures (G, 4) of geometries (G, 4): valid, reachable, GCI, singularity-free.
+                seed: int, joint_range: JointRange | None = None,
+                body: LegBody | None = None) -> Array:
+    """The measures (G, 6) of geometries (G, 4): valid, reachable, GCI, singularity-free,
+    in range, interference-free (the last two NaN without ranges or body).
 
     The unit of work of :func:`geometry_sweep` (runs on a worker).
     """
     from .robots.general import SphericalParallelManipulator
 
     e = _uniform_rotations(samples, seed)
-    out = np.full((len(geometry), 4), np.nan)
+    out = np.full((len(geometry), 6), np.nan)
     out[:, 0] = 0.0
     for i, g in enumerate(np.asarray(geometry, dtype=np.float64)):
         try:
@@ -360,15 +424,22 @@ def sweep_chunk(geometry: Array, working_mode: int, samples: int, kci_threshold:
         # (absolute error < 1e-7, far below the Monte-Carlo error of the averages)
         kci = (robot.kci_from_joints(th[ok], e[ok], method="closed-form") if ok.any()
                else np.empty(0))
-        out[i] = (1.0, ok.mean(), kci.mean() if len(kci) else 0.0,
-                  np.count_nonzero(kci >= kci_threshold) / samples)
+        out[i, :4] = (1.0, ok.mean(), kci.mean() if len(kci) else 0.0,
+                      np.count_nonzero(kci >= kci_threshold) / samples)
+        if joint_range is not None:
+            out[i, 4] = np.count_nonzero(joint_range.contains(th[ok])) / samples
+        if body is not None:
+            d = body.interference_distance(robot, e[ok], working_mode) if ok.any() else []
+            out[i, 5] = np.count_nonzero(np.asarray(d) >= 0) / samples
     return out
 
 
 def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 2048,
                    kci_threshold: float = 0.05, seed: int = 0, chunk: int = 250,
                    jobs: int = 1, client: Any = None,
-                   progress: Callable[[int], None] | None = None) -> SweepResult:
+                   progress: Callable[[int], None] | None = None,
+                   joint_range: JointRange | None = None,
+                   body: LegBody | None = None) -> SweepResult:
     """Reachable fraction, GCI and singularity-free fraction of every geometry (G, 4) (rad).
 
     The geometries are cut into chunks of ``chunk``; they run on the Dask
@@ -396,6 +467,10 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
         Run the chunks on this Dask cluster.
     progress : callable(int), optional
         Called with the number of geometries of each finished chunk.
+    joint_range : JointRange, optional
+        Also measure the share of SO(3) reachable inside these joint ranges.
+    body : LegBody, optional
+        Also measure the share of SO(3) reachable without leg interference.
 
     Returns
     -------
@@ -413,9 +488,10 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
     chunk = _integer("chunk", chunk, 1)
     working_mode = _integer("working_mode", working_mode, 0, 7)  # every symmetric SPM: 8
     seed = _integer("seed", seed, 0)
+    _check_machine(joint_range, body)
     t0 = time.perf_counter()
     pieces = [g[i:i + chunk] for i in range(0, len(g), chunk)]
-    args = (working_mode, samples, float(kci_threshold), seed)
+    args = (working_mode, samples, float(kci_threshold), seed, joint_range, body)
     results: list[Array | None] = [None] * len(pieces)
     if client is not None:
         import uuid
@@ -457,7 +533,9 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
     out = np.concatenate([r for r in results if r is not None])
     return SweepResult(g, out[:, 0] == 1.0, out[:, 1], out[:, 2], out[:, 3], samples,
                        working_mode, float(kci_threshold), seed,
-                       time.perf_counter() - t0)
+                       time.perf_counter() - t0,
+                       out[:, 4] if joint_range is not None else None,
+                       out[:, 5] if body is not None else None)
 
 
 def atlas_metadata(robot: SphericalManipulator, **extra: Any) -> dict[str, Any]:

@@ -580,12 +580,17 @@ def cmd_atlas(args: argparse.Namespace) -> int:
         with output_transaction(out) as tmp:
             if not args.no_maps:
                 t0 = time.perf_counter()
-                wmap = atlas.workspace_map(robot, mode, args.points or 41)
+                wmap = atlas.workspace_map(robot, mode, args.points or 41,
+                                           joint_range=scenario.joint_range,
+                                           body=scenario.body)
                 summary["workspace"] = wmap.summary(args.kci_threshold) | {
                     "points": len(wmap.phi), "wall_time_s": time.perf_counter() - t0}
                 atomic_write(tmp / "workspace_map.npz", lambda f: np.savez_compressed(
                     f, phi=wmap.phi, theta=wmap.theta, psi=wmap.psi,
                     reachable=wmap.reachable, kci=wmap.kci, distance=wmap.distance,
+                    **({"in_range": wmap.in_range} if wmap.in_range is not None else {}),
+                    **({"interference": wmap.interference}
+                       if wmap.interference is not None else {}),
                     metadata=json.dumps(summary)), binary=True)
                 save_figure(plot_workspace_map(wmap, float(scenario.initial_pose[2])),
                             tmp / "workspace_map")
@@ -611,7 +616,8 @@ def cmd_atlas(args: argparse.Namespace) -> int:
                     sweep = atlas.geometry_sweep(
                         geometry, working_mode=mode, samples=args.samples,
                         kci_threshold=args.kci_threshold, seed=args.seed, client=client,
-                        jobs=jobs, progress=bar.update)
+                        jobs=jobs, progress=bar.update, joint_range=scenario.joint_range,
+                        body=scenario.body)
                 summary["sweep"] = {"geometries": len(geometry), "samples": args.samples,
                                     "valid": int(sweep.valid.sum()),
                                     "kci_threshold": args.kci_threshold,

@@ -16,8 +16,10 @@ MAX_TABLE_BALLS = 50  #: the report's clearance table lists at most this many (t
 _VERIFICATION_LABELS = {
     "samples": "certified samples", "refinement_rounds": "refinement rounds",
     "assembly_mode_continuous": "one assembly mode along the path",
-    "certified": "every interval certified", "min_margin": "smallest sampled margin [rad]",
-    "certified_min_margin": "margin certified between samples [rad]",
+    "certified": "every interval certified",
+    "min_margin": "smallest sampled ball margin [rad]",
+    "certified_min_margin": "ball margin certified between samples [rad]",
+    "goal_pose_error": "goal pose error [rad]", "via_pose_error": "via pose error [rad]",
     "kci_bound": "KCI >= min_kci", "c3_continuous": "C3 at window edges and via times",
     "c3_excess": "largest derivative jump beyond tolerance",
     "endpoint_error": "endpoint error [rad]", "via_error": "via point error [rad]",
@@ -51,13 +53,48 @@ def _table(rows: list[list[Any]], header: list[str]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
+def _section(title: str, rows: list[list[Any]], header: list[str]) -> str:
+    """A titled table, or nothing when there are no rows."""
+    return f"<h3>{html.escape(title)}</h3>\n{_table(rows, header)}" if rows else ""
+
+
 def _fmt(x: Any, digits: int = 4) -> str:
+    if x is None:
+        return "-"
     return f"{x:.{digits}g}" if isinstance(x, float) else str(x)
 
 
+def _constraint_rows(plan: dict[str, Any]) -> list[list[Any]]:
+    """One row per constraint of the scenario: its margin on the straight path, on the
+    planned path (where and which item is worst) and certified between samples."""
+    ver = plan.get("verification", {}).get("constraints") or {}
+    st = plan.get("stats", {}).get("constraints") or {}
+    base = plan.get("baseline", {}).get("constraints") or {}
+    rows = []
+    for key, v in ver.items():
+        if v.get("min_margin") is None:  # nothing declared of this kind (no balls)
+            continue
+        s, b = st.get(key, {}), base.get(key, {})
+        unit = v.get("unit", "")
+        worst = s.get("worst", "")
+        if s.get("t_min") is not None:
+            worst = f"{worst} at t = {s['t_min']:.4g} s" if worst else f"t = {s['t_min']:.4g} s"
+        rows.append([v.get("title", key), unit, _fmt(b.get("min_margin", "")),
+                     _fmt(s.get("min_margin", v.get("min_margin", ""))), worst,
+                     _fmt(v.get("certified_min_margin", ""))])
+    return rows
+
+
+def _limit_rows(limits: dict[str, Any]) -> list[list[Any]]:
+    """One row per motion limit: the limit and the exact peak per joint, the ratio."""
+    def per_joint(values: Any) -> str:
+        return ", ".join(_fmt(float(x)) for x in values) if values is not None else ""
+    return [[name.replace("_", " "), per_joint(r.get("limit")), per_joint(r.get("peak")),
+             per_joint(r.get("peak_bound")), f"{_fmt(r.get('ratio'))} (joint {r.get('joint')})",
+             "yes" if r.get("ok") else "NO"] for name, r in limits.items()]
+
+
 MAX_LISTED_BALLS = 50  #: the report's scenario listing shows at most this many of each kind
-
-
 def _shown_scenario(sc: dict[str, Any]) -> dict[str, Any]:
     """The scenario for the report: at most ``MAX_LISTED_BALLS`` balls of each kind
     (plan.json holds them all)."""
@@ -93,7 +130,10 @@ def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = 
     clear_note = (f"<p>The {len(clear)} closest of {len(by_clearance)} balls; every ball's "
                   f"clearance is in plan.json.</p>" if more > 0 else "")
     verification = [[_VERIFICATION_LABELS.get(k, k), _fmt(v)]
-                    for k, v in plan.get("verification", {}).items() if k != "method"]
+                    for k, v in plan.get("verification", {}).items()
+                    if k not in ("method", "constraints", "limits") and v is not None]
+    constraints = _constraint_rows(plan)
+    limits = _limit_rows(plan.get("verification", {}).get("limits") or {})
     method = plan.get("verification", {}).get("method", "")
     imgs = []
     for p in figures:
@@ -145,6 +185,12 @@ FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_
 <h2>Verification</h2>
 <p>{html.escape(method)}.</p>
 {_table(verification, ["check", "result"])}
+{_section("Constraints", constraints, ["constraint", "unit", "straight path: min margin",
+                                       "planned: min margin", "worst (planned)",
+                                       "planned: margin certified between samples"])}
+{_section("Motion limits (rad/s, rad/s², rad/s³ per joint)", limits,
+          ["quantity", "limit", "planned: exact peak", "certified bound", "peak / limit",
+           "respected"])}
 <h2>Viewer</h2>
 {viewer_html or "<p>(viewer not included)</p>"}
 <h2>Figures</h2>

@@ -14,9 +14,15 @@ frame, unit sphere centred on the rotation centre); the script only draws:
   pointing direction (each ball's centre pose's pointer, with the ball's radius
   as angular radius: the pointing-direction shadow of a 3-D ball of
   orientations);
-* the KCI along the path, with the current time.
+* the KCI along the path, with the current time;
+* with a body (``[robot.body]``): each link on its own sphere with its real tube
+  radius (scaled together: the largest sphere at radius 1.3), the closest pair
+  of links highlighted (red where it is nearer than the clearance) and the
+  interference distance in the status line; with joint ranges, the smallest
+  joint margin and its joint.
 
-``window.spmkitViewer = {frames, setFrame(i), play(), pause(), state}``; the
+``window.spmkitViewer = {frames, setFrame(i), play(), pause(), highlighted(), state}``
+(``highlighted()``: the links drawn highlighted, as ``[leg, link]``); the
 WebGL canvas has the id ``spmkit-robot``.
 """
 
@@ -29,6 +35,7 @@ import numpy as np
 
 from ...planner.measures import PathStats
 from ...planner.result import KCI_DEFINITION, PlanResult, report_paths
+from ...robots.body import LINK_PAIRS
 from ...rotations import euler_to_matrix
 from ..html import script_json
 
@@ -93,7 +100,39 @@ def viewer_data(result: PlanResult,
             "detours": [[d.start_time, d.end_time] for d in result.trajectory.detours],
             "min_kci": s.options.min_kci, "arcs_deg": [float(np.rad2deg(a1)),
                                                       float(np.rad2deg(a2))],
-            "mode_text": _mode_text(s.working_mode), "robot_label": _label(s.robot)}
+            "mode_text": _mode_text(s.working_mode), "robot_label": _label(s.robot),
+            "body": _body_data(s, st.poses), "joints": _joint_data(s, st.poses)}
+
+
+def _body_data(s: Any, poses: np.ndarray) -> dict[str, object] | None:
+    """The links' spheres and tube radius (scaled: the largest sphere drawn at radius
+    1.3), and per frame the interference distance and the closest pair."""
+    if s.body is None:
+        return None
+    b = s.body
+    radii = np.concatenate([b.proximal_sphere, b.distal_sphere])
+    k = 1.3 / float(radii.max())
+    d, pair = b.interference_distance(s.robot, poses, s.working_mode, return_pair=True,
+                                      on_invalid="nan")
+    return {"proximal": (b.proximal_sphere * k).round(5).tolist(),
+            "distal": (b.distal_sphere * k).round(5).tolist(),
+            "tube": round(b.link_radius * k, 5), "unit": b.unit,
+            "clearance": float(s.options.interference_clearance),
+            "interference": np.round(np.nan_to_num(d, nan=-np.inf), 6).tolist(),
+            "pair": pair.tolist(),
+            "pairs": [[list(x) for x in p] for p in LINK_PAIRS],
+            "labels": [b.pair_label(i) for i in range(len(LINK_PAIRS))]}
+
+
+def _joint_data(s: Any, poses: np.ndarray) -> dict[str, object] | None:
+    """The joint ranges and, per frame, the smallest margin and its joint."""
+    if s.joint_range is None:
+        return None
+    theta = s.robot.ik(poses, s.working_mode, on_invalid="nan")
+    m = s.joint_range.margins(theta)
+    return {"lower": s.joint_range.lower.tolist(), "upper": s.joint_range.upper.tolist(),
+            "margin": np.round(np.nan_to_num(m.min(axis=-1), nan=-np.inf), 6).tolist(),
+            "joint": (np.argmin(np.nan_to_num(m, nan=-np.inf), axis=-1) + 1).tolist()}
 
 
 def _label(robot: object) -> str:

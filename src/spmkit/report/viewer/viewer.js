@@ -12,6 +12,13 @@
   const button = document.getElementById("spmkit-play");
   const label = document.getElementById("spmkit-time");
   const state = { frame: 0, playing: false, webgl: false };
+  // the links' spheres: the body's (scaled, one per link) or two drawing radii
+  const BODY = D.body, JOINTS = D.joints;
+  const RP = BODY ? BODY.proximal : [R_PROX, R_PROX, R_PROX];
+  const RD = BODY ? BODY.distal : [R_DIST, R_DIST, R_DIST];
+  const TUBE = BODY ? Math.max(BODY.tube, 0.004) : 0.032;
+  const RPL = BODY ? Math.min(R_PLAT, 0.8 * Math.min(...RD)) : R_PLAT;
+  const RTOP = Math.max(...RP);
 
   const vec = (a) => new T.Vector3(a[0], a[1], a[2]);
   // points of the great arc from unit a to unit b at radius r
@@ -98,11 +105,11 @@
   const motorRing = [];
   for (let i = 0; i < 3; i++) {
     const motor = new T.Mesh(new T.CylinderGeometry(0.075, 0.075, 1, 24), grey);
-    placeRod(motor, D.u[i], R_PROX + 0.03, R_MOTOR);
+    placeRod(motor, D.u[i], RTOP + 0.03, R_MOTOR);
     scene.add(motor);
     const shaft = new T.Mesh(rodGeom, new T.MeshStandardMaterial({ color: LEG[i] }));
     shaft.scale.set(0.03, 1, 0.03);
-    placeRod(shaft, D.u[i], 0.0, R_PROX);
+    placeRod(shaft, D.u[i], 0.0, RP[i]);
     shaft.scale.x = shaft.scale.z = 0.022;
     scene.add(shaft);
     motorRing.push(vec(D.u[i]).multiplyScalar(R_MOTOR));
@@ -131,11 +138,11 @@
   }
 
   // the moving parts, rebuilt or moved at each frame
-  const legMats = LEG.map((c) => new T.MeshStandardMaterial({ color: c, metalness: 0.2, roughness: 0.45 }));
+  const legMat = (c) => new T.MeshStandardMaterial({ color: c, metalness: 0.2, roughness: 0.45 });
   const prox = [], dist = [], jw = [], jv = [];
   for (let i = 0; i < 3; i++) {
-    prox.push(new T.Mesh(new T.BufferGeometry(), legMats[i]));
-    dist.push(new T.Mesh(new T.BufferGeometry(), legMats[i]));
+    prox.push(new T.Mesh(new T.BufferGeometry(), legMat(LEG[i])));
+    dist.push(new T.Mesh(new T.BufferGeometry(), legMat(LEG[i])));
     jw.push(new T.Mesh(rodGeom, grey));
     jv.push(new T.Mesh(rodGeom, grey));
     scene.add(prox[i], dist[i], jw[i], jv[i]);
@@ -166,15 +173,22 @@
   function pose(k) {
     for (let i = 0; i < 3; i++) {
       prox[i].geometry.dispose();
-      prox[i].geometry = tube(arc(D.u[i], D.w[k][i], R_PROX, 24), 0.032);
+      prox[i].geometry = tube(arc(D.u[i], D.w[k][i], RP[i], 24), TUBE);
       dist[i].geometry.dispose();
-      dist[i].geometry = tube(arc(D.w[k][i], D.v[k][i], R_DIST, 24), 0.032);
-      placeRod(jw[i], D.w[k][i], R_DIST - 0.02, R_PROX + 0.02);
+      dist[i].geometry = tube(arc(D.w[k][i], D.v[k][i], RD[i], 24), TUBE);
+      placeRod(jw[i], D.w[k][i], Math.min(RP[i], RD[i]) - 0.02, Math.max(RP[i], RD[i]) + 0.02);
       jw[i].scale.x = jw[i].scale.z = 0.04;
-      placeRod(jv[i], D.v[k][i], R_PLAT, R_DIST + 0.02);
+      placeRod(jv[i], D.v[k][i], RPL, RD[i] + 0.02);
       jv[i].scale.x = jv[i].scale.z = 0.04;
-      const p = vec(D.v[k][i]).multiplyScalar(R_PLAT);
+      prox[i].material.emissive.setHex(0x000000);
+      dist[i].material.emissive.setHex(0x000000);
+      const p = vec(D.v[k][i]).multiplyScalar(RPL);
       platGeom.attributes.position.setXYZ(i, p.x, p.y, p.z);
+    }
+    if (BODY) {  // the closest pair of links: red where nearer than the clearance
+      const hot = BODY.interference[k] < BODY.clearance ? 0xcc0000 : 0x3a3a00;
+      for (const [leg, link] of BODY.pairs[BODY.pair[k]])
+        (link === 0 ? prox : dist)[leg].material.emissive.setHex(hot);
     }
     platGeom.attributes.position.needsUpdate = true;
     platGeom.computeVertexNormals();
@@ -227,7 +241,12 @@
     k = Math.max(0, Math.min(n - 1, Math.floor(Number(k)) || 0));
     state.frame = k;
     slider.value = String(k);
-    label.textContent = "t = " + D.time[k].toFixed(3) + " s, KCI " + D.kci[k].toFixed(3);
+    let text = "t = " + D.time[k].toFixed(3) + " s, KCI " + D.kci[k].toFixed(3);
+    if (BODY) text += ", interference " + BODY.interference[k].toPrecision(3) + " " + BODY.unit
+      + " (" + BODY.labels[BODY.pair[k]] + ")";
+    if (JOINTS) text += ", joint margin " + JOINTS.margin[k].toFixed(3) + " rad (joint "
+      + JOINTS.joint[k] + ")";
+    label.textContent = text;
     pose(k);
     drawKci(k);
     if (renderer) renderer.render(scene, camera);
@@ -269,9 +288,21 @@
   const note = document.createElement("div");
   note.className = "spmkit-note";
   note.textContent = "links: arcs of " + D.arcs_deg[0].toFixed(1) + " and " + D.arcs_deg[1].toFixed(1)
-    + " deg; circles: each ball's pointing-direction shadow (" + D.balls.length + " of "
+    + " deg" + (BODY ? ", each on its sphere with its tube radius (to scale; highlighted: the"
+      + " closest pair, red when nearer than the clearance)" : "")
+    + (JOINTS ? "; joint ranges [" + JOINTS.lower.map((x) => x.toFixed(2)).join(", ") + "] to ["
+      + JOINTS.upper.map((x) => x.toFixed(2)).join(", ") + "] rad" : "") + "; circles: each ball's pointing-direction shadow (" + D.balls.length + " of "
     + D.balls_total + " balls, the closest); drag to orbit, wheel to zoom";
   legend.append(note);
-  window.spmkitViewer = { state, setFrame, play, pause, frames: n, renderer };
+  // the links drawn highlighted now, as [leg, link] (link 0 proximal, 1 distal)
+  function highlighted() {
+    const out = [];
+    for (let i = 0; i < 3; i++) {
+      if (prox[i].material.emissive.getHex()) out.push([i, 0]);
+      if (dist[i].material.emissive.getHex()) out.push([i, 1]);
+    }
+    return out;
+  }
+  window.spmkitViewer = { state, setFrame, play, pause, highlighted, frames: n, renderer };
   setFrame(0);
 })();
