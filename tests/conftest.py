@@ -45,3 +45,16 @@ goal = [1.3461, -0.1918, -0.3439]
 duration = 4.0
 avoidance_duration = 1.0
 """
+
+
+def _interruptible() -> None:
+    """A pytest-xdist worker starts with SIGINT ignored: give it Python's handler back, so
+    that the tests of Ctrl-C (in this process, and in the children it starts, which
+    inherit an ignored signal) see what a terminal's Ctrl-C does."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+_interruptible()

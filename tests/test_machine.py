@@ -75,6 +75,17 @@ def test_the_limits_of_the_issue_become_a_limit_respecting_plan(tmp_path):
     assert set(rows) == {"max_velocity", "max_acceleration", "max_jerk"}
     assert all(row["ok"] and row["ratio"] <= 1 + 1e-9 for row in rows.values())
     assert doc["scenario"]["limits"]["max_jerk"] == [0.7, 0.7, 0.7]
+    # and the report tables them, the command line prints them
+    from spmkit.report.html import render_report
+
+    page = render_report(doc, [])
+    assert "Motion limits" in page and "max jerk" in page
+    from spmkit.batch import result_row
+    from spmkit.cli import _summary
+
+    text = _summary([result_row(p, tmp_path, r)])
+    ratio = r.verification.limits["max_velocity"]["ratio"]
+    assert f"duration {r.trajectory.duration:.4g} s, peak / limit: velocity {ratio:.3f}" in text
 
 
 def test_hard_limits_with_a_duration_fail_naming_the_limit_and_the_duration(tmp_path):

@@ -43,7 +43,13 @@ def result_row(path: Path, out_dir: Path, result: Any) -> dict[str, Any]:
             "detours": [d.to_dict() for d in result.detours],
             "min_kci": result.stats.min_kci, "mean_kci": result.stats.mean_kci,
             "min_clearance": result.stats.min_clearance,
-            "joint_path_length": result.stats.joint_path_length}
+            "joint_path_length": result.stats.joint_path_length,
+            "duration": result.trajectory.duration,
+            "limits": ({k: v["ratio"] for k, v in result.verification.limits.items()}
+                       if result.verification is not None else {}),
+            "min_joint_margin": result.stats.min_joint_margin,
+            "min_interference_distance": result.stats.min_interference_distance,
+            "unit": result.scenario.body.unit if result.scenario.body is not None else None}
 
 
 def error_row(path: Path, out_dir: Path, exc: BaseException) -> dict[str, Any]:

@@ -393,6 +393,17 @@ def _summary(rows: list[dict[str, Any]]) -> str:
         lines.append(f"  {clearance}, KCI min {_num(r['min_kci'], '.4f')} "
                      f"mean {_num(r['mean_kci'], '.4f')}, joint path length "
                      f"{_num(r['joint_path_length'], '.4f')} rad")
+        machine = []
+        if r.get("limits"):
+            machine.append(f"duration {r['duration']:.4g} s, peak / limit: " + ", ".join(
+                f"{k.removeprefix('max_')} {v:.3f}" for k, v in r["limits"].items()))
+        if r.get("min_joint_margin") is not None:
+            machine.append(f"min joint margin {r['min_joint_margin']:.4f} rad")
+        if r.get("min_interference_distance") is not None:
+            machine.append(f"min interference distance {r['min_interference_distance']:.4g} "
+                           f"{printable(r.get('unit') or '')}".rstrip())
+        if machine:
+            lines.append("  " + "; ".join(machine))
     return "\n".join(lines)
 
 
