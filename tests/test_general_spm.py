@@ -195,3 +195,45 @@ def test_the_registry_builds_every_model_and_refuses_mistakes():
                                     ("spm-axes", {"base_axes": np.eye(3)}, "needs platform_axes")):
         with pytest.raises(InvalidInputError, match=re.escape(message)):
             robots.get(name, **geometry)
+
+
+def test_fk_path_tracks_the_same_branch_for_few_paths_and_for_many():
+    # few paths track through fk's every solution, many through sequential Newton steps:
+    # two independent continuations that must agree on every sample
+    from spmkit.robots.base import FEW_PATHS
+
+    robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+    rng = np.random.default_rng(3)
+    start = rng.uniform(-0.4, 0.4, (FEW_PATHS + 1, 3))
+    goal = start + rng.uniform(-0.5, 0.5, (FEW_PATHS + 1, 3))
+    s = np.linspace(0, 1, 400)[:, None]
+    theta = robot.ik(start, 0)[:, None] * (1 - s) + robot.ik(goal, 0)[:, None] * s
+    many = robot.fk_path(theta, start, on_invalid="nan")
+    for k in range(3):
+        few = robot.fk_path(theta[k], start[k], on_invalid="nan")
+        np.testing.assert_allclose(few, many[k], atol=1e-12, equal_nan=True)
+    ok = np.isfinite(many).all(axis=(1, 2))
+    assert ok.sum() >= FEW_PATHS // 2
+    # and each tracked pose solves the closure (the IK of the pose gives the joints back)
+    back = robot.ik(many[ok], 0)
+    assert np.abs(np.angle(np.exp(1j * (back - theta[ok])))).max() < 1e-9
+
+
+def test_a_fast_motion_is_sampled_densely_enough_to_track():
+    # a coaxial SPM turning 30 rad in 10 s: planner.rate (100 Hz) would step 0.07 rad per
+    # sample at the peak speed; the planning rate rises to keep the joints' steps small
+    from spmkit import Scenario, plan
+    from spmkit.planner.scenario import MAX_PLAN_JOINT_STEP
+
+    s = Scenario.from_dict({
+        "robot": {"model": "spm", "alpha1": 1.0471975511965976, "alpha2": 1.3089969389957472,
+                  "beta": 1.2217304763960306, "gamma": 0.0},
+        "motion": {"start": [0.1, 0.2, 0.3], "goal": [30.1, 30.2, 30.3], "duration": 10.0,
+                   "avoidance_duration": 1.0}, "planner": {"fk": "exact"}})
+    peak = np.abs(s.trajectory().at(np.linspace(0, 10, 100001), 1)).max()
+    assert s.planning_rate == pytest.approx(peak / MAX_PLAN_JOINT_STEP, rel=1e-6)
+    assert s.planning_rate > s.options.rate
+    r = plan(s)
+    assert r.success and r.verification.passed, r.reason
+    np.testing.assert_allclose(r.stats.final_pose, s.robot.fk_path(
+        s.trajectory().at(np.linspace(0, 10, 20001)), s.initial_pose)[-1], atol=1e-9)

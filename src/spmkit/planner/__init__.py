@@ -63,6 +63,7 @@ def _search(scenario: Scenario, evaluator: PathEvaluator, polish: bool
     """The detour search: (trajectory, decisions, failure reason or '', iterations,
     backtracks, the initial conflicts). ``polish``: see :func:`detour_candidates`."""
     o = scenario.options
+    rate = scenario.planning_rate
     traj = scenario.trajectory()
     # depth-first over the detours: each conflict (in time order) takes the first window
     # that admits a detour; when a later conflict admits none, the planner goes back to the
@@ -72,7 +73,7 @@ def _search(scenario: Scenario, evaluator: PathEvaluator, polish: bool
     reason = ""
     iterations = backtracks = 0
     while True:
-        times = traj.times(o.rate)
+        times = traj.times(rate)
         conflicts = find_conflicts(evaluator, times, traj.at(times))
         if iterations == 0:
             initial = [c.describe(scenario) for c in conflicts]
@@ -90,7 +91,7 @@ def _search(scenario: Scenario, evaluator: PathEvaluator, polish: bool
             break
         iterations += 1
         conflict = conflicts[0]
-        candidates = detour_candidates(evaluator, traj, conflict, o.rate, conflicts,
+        candidates = detour_candidates(evaluator, traj, conflict, rate, conflicts,
                                        polish=polish)
         sol = next(candidates, None)
         while sol is None and stack and backtracks < o.max_backtracks:

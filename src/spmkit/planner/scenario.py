@@ -56,6 +56,9 @@ MAX_WINDOW_SAMPLES = 20_000
 MAX_SAMPLE_BALLS = 50_000_000
 #: The rate (Hz) of the exported trajectory files when the planning rate is lower.
 EXPORT_RATE = 100.0
+#: rad: the planning samples are at least this dense in every joint (planner.rate is
+#: raised for a fast motion, within the sample limits)
+MAX_PLAN_JOINT_STEP = 0.05
 #: Largest absolute angle (rad) accepted for joint angles and poses of a scenario.
 MAX_ANGLE = 1000.0
 MAX_VIA = 100  #: via points in one motion
@@ -355,6 +358,19 @@ class Scenario:
     joint_range: JointRange | None = None
     # the legs' link tubes, for the interference distance (None: not modelled)
     body: LegBody | None = None
+
+    @cached_property
+    def planning_rate(self) -> float:
+        """Planning samples per second (Hz): ``planner.rate``, raised for a fast motion so
+        that no joint of the straight motion moves more than ``MAX_PLAN_JOINT_STEP``
+        between two samples (within the limits on samples per motion, per window and
+        per ball)."""
+        o = self.options
+        speed = float(np.max(self.trajectory().peaks()[0]))
+        cap = min(MAX_PLAN_SAMPLES / self.duration,
+                  MAX_WINDOW_SAMPLES / self.avoidance_duration,
+                  MAX_SAMPLE_BALLS / (self.duration * max(1, len(self.balls))))
+        return float(max(o.rate, min(speed / MAX_PLAN_JOINT_STEP, cap)))
 
     @cached_property
     def initial_pose(self) -> Array:

@@ -42,6 +42,7 @@ Array = NDArray[np.float64]
 _REFINE_BLOCK = 4096
 _MAX_STEP = 0.3  # rad, largest Newton step of refine_fk
 PATH_STRIDE = 8  # fk_path's sequential continuation visits every 8th sample
+FEW_PATHS = 16  # fk_path tracks at most this many paths through fk's every solution
 
 
 class SphericalManipulator(ABC):
@@ -390,24 +391,16 @@ class SphericalManipulator(ABC):
         flat = t.reshape(-1, n, 3)
         w = self._intermediate_from_theta(flat)  # (P, N, 3, 3)
         ref0 = euler_to_matrix(start.reshape(-1, 3))  # (P, 3, 3)
-        prev = ref0
         q = euler_to_quaternion(start.reshape(-1, 3))
         # 1. continuation, sequential, on every PATH_STRIDE-th sample (and the last); the
         # sign of det J is fixed along a path that crosses no parallel singularity, so a
         # sample whose sign differs from the first one's has switched to another branch
         coarse = np.unique(np.r_[np.arange(0, n, PATH_STRIDE), n - 1])
-        c_quat = np.empty((len(flat), len(coarse), 4))
-        c_good = np.zeros((len(flat), len(coarse)), dtype=bool)
-        sign = None
-        for i, k in enumerate(coarse):
-            rot, err, det, k_rel, qk = self._newton_closure(w[:, k], q, 12, 1e-13)
-            if sign is None:
-                sign = np.sign(det)
-            ok = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
-                  & (np.sign(det) == sign) & (matrix_geodesic_distance(prev, rot) <= max_step))
-            c_quat[:, i], c_good[:, i] = qk, ok
-            prev = np.where(ok[:, None, None], rot, prev)
-            q = np.where(ok[:, None], qk, q)
+        if len(flat) <= FEW_PATHS:
+            c_quat, c_good, sign = self._track_solutions(flat[:, coarse], w[:, coarse], q,
+                                                         max_step)
+        else:
+            c_quat, c_good, sign = self._track_newton(w[:, coarse], q, ref0, max_step)
         # 2. every sample at once, Newton from the tracked pose of the coarse sample
         # before it; then each must stay within max_step of its neighbours, on the branch
         # (the sign of det J) of the first sample
@@ -436,6 +429,59 @@ class SphericalManipulator(ABC):
         d = np.where(np.isfinite(every).all(-1), d, np.inf)
         modes = np.where(good.reshape(batch + (n,)) & (d.min(-1) < 1e-6), d.argmin(-1), -1)
         return poses, modes
+
+    def _track_newton(self, w: Array, q: Array, prev: Array, max_step: float
+                      ) -> tuple[Array, NDArray[np.bool_], Array]:
+        """Sequential continuation over samples (P, C, 3, 3) of the intermediate axes:
+        Newton from the last tracked pose.  Returns the quaternions (P, C, 4), which
+        samples were tracked (P, C) and the first sample's sign of det J (P,)."""
+        c_quat = np.empty(w.shape[:2] + (4,))
+        c_good = np.zeros(w.shape[:2], dtype=bool)
+        sign = None
+        for i in range(w.shape[1]):
+            rot, err, det, k_rel, qk = self._newton_closure(w[:, i], q, 12, 1e-13)
+            if sign is None:
+                sign = np.sign(det)
+            ok = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+                  & (np.sign(det) == sign) & (matrix_geodesic_distance(prev, rot) <= max_step))
+            c_quat[:, i], c_good[:, i] = qk, ok
+            prev = np.where(ok[:, None, None], rot, prev)
+            q = np.where(ok[:, None], qk, q)
+        assert sign is not None
+        return c_quat, c_good, sign
+
+    def _track_solutions(self, theta: Array, w: Array, q: Array, max_step: float
+                         ) -> tuple[Array, NDArray[np.bool_], Array]:
+        """As :meth:`_track_newton`, for few paths: every solution of every sample at once
+        (:meth:`fk`, vectorised), then, sample after sample, the regular one of the first
+        sample's det J sign nearest the last tracked pose (a cheap loop)."""
+        p, c = theta.shape[:2]
+        every = self.fk(theta, on_invalid="nan")  # (P, C, M, 3)
+        m = every.shape[-2]
+        found = np.isfinite(every).all(axis=-1)
+        quat = euler_to_quaternion(np.where(found[..., None], every, 0.0))
+        # regularity and det J of every solution (Newton's step 0: no move)
+        _, err, det, k_rel, _ = self._newton_closure(
+            np.broadcast_to(w[:, :, None], (p, c, m, 3, 3)), quat, 0, 0.0)
+        regular = found & (err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+        c_quat = np.empty((p, c, 4))
+        c_good = np.zeros((p, c), dtype=bool)
+        rows = np.arange(p)
+        last = q  # (P, 4), of the start pose
+        sign = np.zeros(p)
+        for i in range(c):
+            gap = 2.0 * np.arccos(np.clip(np.abs(np.einsum("pmk,pk->pm", quat[:, i], last)),
+                                          0.0, 1.0))
+            allowed = regular[:, i] & ((np.sign(det[:, i]) == sign[:, None]) if i else True)
+            gap = np.where(allowed, gap, np.inf)
+            best = np.argmin(gap, axis=1)
+            ok = gap[rows, best] <= max_step
+            if i == 0:
+                sign = np.where(ok, np.sign(det[rows, 0, best]), 0.0)
+            c_quat[:, i] = np.where(ok[:, None], quat[rows, i, best], last)
+            c_good[:, i] = ok
+            last = np.where(ok[:, None], quat[rows, i, best], last)
+        return c_quat, c_good, sign
 
     @staticmethod
     def _path_inputs(theta_samples: ArrayLike, start_pose: ArrayLike, on_invalid: str,
