@@ -84,6 +84,9 @@ CORE = [
     *[f"spmkit.planner.result.{f}" for f in ("via_points", "path_statistics", "report_paths")],
     *[f"spmkit.trajectory.joint.JointTrajectory.{m}" for m in ("derivatives", "with_detours")],
     "spmkit.trajectory.joint.Detour.gain",
+    *[f"spmkit.calibration.{f}" for f in ("calibrate", "orientation_errors",
+                                           "robot_from_parameters")],
+    "spmkit.calibration.CalibrationResult.intervals",
 ]
 
 

@@ -1,0 +1,299 @@
+"""Kinematic calibration of a 3-RRR SPM from measured joint readings and orientations.
+
+A built SPM is never its drawing: its axes, arcs and encoder zeros are off by
+tenths of a degree to degrees.  :func:`calibrate` identifies them from N
+measured pairs of joint readings ``q`` (N, 3) and platform orientations ``R``
+(``scipy.spatial.transform.Rotation``, base frame; from motion capture, an IMU
+or vision), starting from the nominal :class:`~spmkit.robots.axes.AxesSPM`.
+
+The parameters (21): per leg, the base axis ``u_i`` and the platform axis
+``v_i0`` (two angles each, in the plane normal to the nominal axis), the arcs
+``alpha1_i`` and ``alpha2_i``, and the encoder offset ``o_i`` (the encoder
+directions are known).  The zero directions follow the base axes (the nominal
+ones made normal to the new ``u_i``): a turn of ``a_i`` about ``u_i`` is an
+offset.
+
+The residuals are the closure equations at the measurements, one per leg and
+pose, ``g_i = w_i(q) . R v_i0 - cos(alpha2_i)`` (implicit calibration: no
+forward kinematics inside the fit), each divided by its standard deviation
+predicted from the stated noise, ``var g_i = sigma_q^2 ((u_i x w_i) . v_i)^2 +
+sigma_R^2 |v_i x w_i|^2`` (joint noise ``sigma_q`` per reading, orientation
+noise ``sigma_R`` per axis of the small rotation error), so the normalised
+residuals have unit variance where the model and the noise are right.  A
+robust loss (``soft_l1``) bounds the pull of gross errors; poses whose
+normalised residual exceeds ``OUTLIER_SIGMA`` after the fit are flagged.
+
+What the data can tell: the singular values of the identification Jacobian
+(normalised residuals by parameters), the parameter combinations it cannot see
+(right singular vectors below ``OBSERVABLE_RTOL`` of the largest; they are kept
+at their nominal values by the pseudo-inverse), the parameters' standard
+deviations (the covariance ``(J^T J)^+``) and their 99 % intervals.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+from scipy.stats import norm
+
+from ._validation import check_number
+from .errors import InvalidInputError
+from .robots.axes import AxesSPM
+from .rotations import geodesic_distance, matrix_to_euler
+
+__all__ = ["OBSERVABLE_RTOL", "OUTLIER_SIGMA", "PARAMETER_NAMES", "CalibrationResult",
+           "calibrate", "orientation_errors", "robot_from_parameters"]
+
+Array = NDArray[np.float64]
+
+OUTLIER_SIGMA = 5.0  #: a pose whose largest normalised residual exceeds this is flagged
+OBSERVABLE_RTOL = 1e-6  #: singular values below this x the largest: not observable
+_KINDS = ("u_a", "u_b", "v_a", "v_b", "alpha1", "alpha2", "offset")
+#: The 21 parameters, leg by leg: base axis and platform axis turns (rad, about the two
+#: directions normal to the nominal axis), arcs (rad), encoder offset (rad).
+PARAMETER_NAMES: tuple[str, ...] = tuple(f"leg{i + 1}.{k}" for i in range(3) for k in _KINDS)
+
+
+def _tangent_basis(axes: Array) -> tuple[Array, Array]:
+    """Two unit vectors (3, 3) each normal to every row of ``axes`` and to each other."""
+    helper = np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(axes, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    return e1, np.cross(axes, e1)
+
+
+def _turned(axes: Array, e1: Array, e2: Array, a: Array, b: Array) -> Array:
+    """The unit axes turned by the small angles a, b (3,) about the tangent directions."""
+    x = axes + a[:, None] * e1 + b[:, None] * e2
+    return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+
+def robot_from_parameters(nominal: AxesSPM, parameters: ArrayLike) -> AxesSPM:
+    """The robot (a new :class:`AxesSPM`) of the parameter deviations (21,) from ``nominal``.
+
+    Parameters
+    ----------
+    nominal : AxesSPM
+    parameters : array_like, shape (21,)
+        Deviations in the order of :data:`PARAMETER_NAMES` (rad); zeros give ``nominal``.
+
+    Returns
+    -------
+    AxesSPM
+    """
+    p = np.asarray(parameters, dtype=np.float64).reshape(3, len(_KINDS))
+    eu = _tangent_basis(nominal.base_axes)
+    ev = _tangent_basis(nominal.platform_axes)
+    return AxesSPM(_turned(nominal.base_axes, *eu, p[:, 0], p[:, 1]),
+                   _turned(nominal.platform_axes, *ev, p[:, 2], p[:, 3]),
+                   nominal.alpha1_legs + p[:, 4], nominal.alpha2_legs + p[:, 5],
+                   zero_directions=nominal.zero_directions,
+                   joint_offsets=nominal.joint_offsets + p[:, 6],
+                   joint_directions=nominal.joint_directions.astype(int))
+
+
+def _closure_terms(robot: AxesSPM, joints: Array, rot: Array) -> tuple[Array, Array, Array]:
+    """Closure residuals g (N, 3), dg/dq (N, 3) and |v_i x w_i| (N, 3)."""
+    w = robot._intermediate_axes(joints)  # (N, 3, 3)
+    v = np.swapaxes(rot @ robot.platform_axes.T, -1, -2)  # (N, 3, 3), rows v_i
+    g = np.einsum("nij,nij->ni", w, v) - robot.closure_values
+    dq = np.einsum("nij,nij->ni", np.cross(robot.base_axes, w), v) * robot.joint_directions
+    vw = np.linalg.norm(np.cross(v, w), axis=-1)
+    return g, dq, vw
+
+
+def _normalised(robot: AxesSPM, joints: Array, rot: Array, sigma_q: float,
+                sigma_r: float) -> Array:
+    g, dq, vw = _closure_terms(robot, joints, rot)
+    return g / np.sqrt(sigma_q ** 2 * dq ** 2 + sigma_r ** 2 * vw ** 2)
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """What :func:`calibrate` found, and what the data could tell.
+
+    Attributes
+    ----------
+    robot : AxesSPM
+        The calibrated robot.
+    nominal : AxesSPM
+        The robot the fit started from.
+    parameters : ndarray, shape (21,)
+        The deviations from ``nominal`` (:data:`PARAMETER_NAMES`, rad).
+    std : ndarray, shape (21,)
+        Their standard deviations (rad; 0 for an unobservable one, kept nominal).
+    singular_values : ndarray, shape (21,)
+        Of the identification Jacobian (normalised residuals by parameters), descending.
+    unobservable : ndarray, shape (K, 21)
+        Unit parameter combinations the data cannot see (K may be 0).
+    outliers : ndarray of bool, shape (N,)
+        Poses whose largest normalised residual exceeds :data:`OUTLIER_SIGMA`.
+    rms_before, rms_after : float
+        RMS normalised residual of the nominal and of the calibrated robot over the
+        poses that are not outliers (about 1 when the model and the stated noise fit).
+    joint_noise, orientation_noise : float
+        The stated noise (rad) the residuals were normalised by.
+    metadata : dict
+        Poses, outliers, function evaluations and the robust loss used.
+    """
+
+    robot: AxesSPM
+    nominal: AxesSPM
+    parameters: Array
+    std: Array
+    singular_values: Array
+    unobservable: Array
+    outliers: NDArray[np.bool_]
+    rms_before: float
+    rms_after: float
+    joint_noise: float
+    orientation_noise: float
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def intervals(self, level: float = 0.99) -> Array:
+        """Symmetric confidence intervals of the parameter deviations.
+
+        Parameters
+        ----------
+        level : float
+            The confidence level, in (0, 1).
+
+        Returns
+        -------
+        ndarray, shape (21, 2)
+            Lower and upper bounds (rad), from the normal quantile and :attr:`std`.
+        """
+        check_number(level, "level")
+        if not 0 < level < 1:
+            raise InvalidInputError(f"level must lie in (0, 1), got {level!r}")
+        z = float(norm.ppf(0.5 + level / 2))
+        return np.stack([self.parameters - z * self.std, self.parameters + z * self.std],
+                        axis=1)
+
+    def table(self) -> list[dict[str, Any]]:
+        """One row per parameter: name, deviation, standard deviation, 99 % interval (deg)."""
+        ci = np.rad2deg(self.intervals(0.99))
+        return [{"name": n, "deviation_deg": float(np.rad2deg(p)),
+                 "std_deg": float(np.rad2deg(s)), "ci99_deg": [float(a), float(b)]}
+                for n, p, s, (a, b) in zip(PARAMETER_NAMES, self.parameters, self.std, ci,
+                                           strict=True)]
+
+
+def _inputs(robot: Any, joints: ArrayLike, orientations: Any, min_poses: int = 8
+            ) -> tuple[Array, Array]:
+    if not isinstance(robot, AxesSPM):
+        raise InvalidInputError(f"robot must be an AxesSPM (the nominal build), got "
+                                f"{type(robot).__name__}")
+    q = np.asarray(joints, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 3:
+        raise InvalidInputError(f"joints must have shape (N, 3), got {q.shape}")
+    if not np.isfinite(q).all():
+        raise InvalidInputError("joints must be finite")
+    if not isinstance(orientations, Rotation):
+        raise InvalidInputError(f"orientations must be a scipy Rotation, got "
+                                f"{type(orientations).__name__}")
+    rot = np.asarray(orientations.as_matrix()).reshape(-1, 3, 3)
+    if len(rot) != len(q):
+        raise InvalidInputError(f"{len(q)} joint readings but {len(rot)} orientations")
+    if len(q) < min_poses:
+        raise InvalidInputError(f"calibration needs at least {min_poses} poses (21 "
+                                f"parameters, 3 equations a pose), got {len(q)}")
+    return q, rot
+
+
+def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
+              joint_noise: float = np.deg2rad(0.01),
+              orientation_noise: float = np.deg2rad(0.05)) -> CalibrationResult:
+    """Identify the geometry of a built SPM from measured joints and orientations.
+
+    Parameters
+    ----------
+    robot : AxesSPM
+        The nominal robot (its encoder directions are kept).
+    joints : array_like, shape (N, 3)
+        Encoder readings (rad), N >= 8.
+    orientations : scipy.spatial.transform.Rotation, N rotations
+        The measured platform orientations in the base frame.
+    joint_noise : float
+        Standard deviation of each reading (rad).
+    orientation_noise : float
+        Standard deviation of each axis of the small rotation error of a measured
+        orientation (rad).
+
+    Returns
+    -------
+    CalibrationResult
+    """
+    q, rot = _inputs(robot, joints, orientations)
+    sq = check_number(joint_noise, "joint_noise", positive=True)
+    sr = check_number(orientation_noise, "orientation_noise", positive=True)
+
+    def residuals(x: Array) -> Array:
+        try:
+            r = robot_from_parameters(robot, x)
+        except InvalidInputError:  # an arc left (0, pi): as far as it gets
+            return np.full(3 * len(q), 1e6)
+        return _normalised(r, q, rot, sq, sr).ravel()
+
+    x0 = np.zeros(len(PARAMETER_NAMES))
+    before = residuals(x0).reshape(-1, 3)
+    fit = least_squares(residuals, x0, method="trf", loss="soft_l1", f_scale=3.0,
+                        x_scale=np.full(len(x0), 1e-2), xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                        max_nfev=200)
+    x = fit.x
+    after = residuals(x).reshape(-1, 3)
+    outliers = np.abs(after).max(axis=1) > OUTLIER_SIGMA
+    # the statistics from the inliers' plain least-squares Jacobian at the optimum
+    keep = np.repeat(~outliers, 3)
+    jac = _jacobian(residuals, x)[keep]
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    seen = sv > OBSERVABLE_RTOL * sv[0]
+    cov = (vt[seen].T / sv[seen] ** 2) @ vt[seen]
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    rms = lambda r: float(np.sqrt(np.mean(r[~outliers] ** 2)))  # noqa: E731
+    return CalibrationResult(
+        robot_from_parameters(robot, x), robot, x, std, sv, vt[~seen], outliers,
+        rms(before), rms(after), sq, sr,
+        {"poses": len(q), "outliers": int(outliers.sum()), "nfev": int(fit.nfev),
+         "loss": "soft_l1", "f_scale": 3.0})
+
+
+def _jacobian(fun: Any, x: Array, h: float = 1e-7) -> Array:
+    """Central differences of ``fun`` at ``x`` (M, 21)."""
+    cols = []
+    for k in range(len(x)):
+        e = np.zeros_like(x)
+        e[k] = h
+        cols.append((fun(x + e) - fun(x - e)) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+def orientation_errors(robot: AxesSPM, joints: ArrayLike, orientations: Rotation) -> Array:
+    """Geodesic errors between the robot's FK of ``joints`` and ``orientations``.
+
+    The FK is the assembly mode nearest each orientation (Newton from it), so the error
+    is the model's, not a choice of mode.
+
+    Parameters
+    ----------
+    robot : AxesSPM
+    joints : array_like, shape (N, 3)
+        Encoder readings (rad).
+    orientations : scipy.spatial.transform.Rotation, N rotations
+        The platform orientations to compare with (base frame).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Errors (rad); NaN where the FK does not converge.
+    """
+    q, rot = _inputs(robot, joints, orientations, min_poses=1)
+    guess = matrix_to_euler(rot)
+    pose, ok = robot.refine_fk(q, guess)
+    err = geodesic_distance(pose, guess)
+    return np.where(ok, err, np.nan)

@@ -1,0 +1,184 @@
+"""Calibration round trips: data from a perturbed build, made here by an independent model
+(the inverse kinematics written from the definitions, not the library's), calibrate back."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from spmkit.calibration import (
+    PARAMETER_NAMES,
+    calibrate,
+    orientation_errors,
+    robot_from_parameters,
+)
+from spmkit.errors import InvalidInputError
+from spmkit.robots.axes import AxesSPM
+
+D = np.deg2rad
+SQ, SR = D(0.01), D(0.05)  # joint and orientation noise (rad)
+
+
+def nominal_robot():
+    b = np.arccos(1 / np.sqrt(3))
+    ang = D([0.0, 120.0, 240.0])
+    u = np.stack([np.sin(b) * np.cos(ang), np.sin(b) * np.sin(ang), -np.cos(b) * np.ones(3)], 1)
+    v = np.stack([np.sin(b) * np.cos(ang), np.sin(b) * np.sin(ang), np.cos(b) * np.ones(3)], 1)
+    return AxesSPM(u, v, np.pi / 2, np.pi / 2, joint_directions=[1, -1, 1])
+
+
+class Build:
+    """A perturbed build: offsets +-2 deg, axes +-1 deg, arcs +-0.5 deg."""
+
+    def __init__(self, nominal, rng):
+        self.nominal = nominal
+        turn = lambda x: Rotation.from_rotvec(rng.normal(size=(3, 3)) * D(1.0) / np.sqrt(2)  # noqa: E731
+                                              ).apply(np.array(x))
+        self.u, self.v = turn(nominal.base_axes), turn(nominal.platform_axes)
+        self.a1 = nominal.alpha1_legs + rng.uniform(-D(0.5), D(0.5), 3)
+        self.a2 = nominal.alpha2_legs + rng.uniform(-D(0.5), D(0.5), 3)
+        self.off = rng.uniform(-D(2.0), D(2.0), 3)
+        self.d = nominal.joint_directions
+
+    def readings(self, rot):
+        """Encoder readings (3,) of orientation matrix ``rot``, working mode 0, or None."""
+        q = []
+        for i in range(3):
+            ui = self.u[i]
+            ai = self.nominal.zero_directions[i] - (self.nominal.zero_directions[i] @ ui) * ui
+            ai /= np.linalg.norm(ai)
+            bi = np.cross(ui, ai)
+            vi = rot @ self.v[i]
+            # w(t) = cos a1 u + sin a1 (cos t a + sin t b) and w . v = cos a2
+            a = np.sin(self.a1[i]) * (ai @ vi)
+            b = np.sin(self.a1[i]) * (bi @ vi)
+            c = np.cos(self.a2[i]) - np.cos(self.a1[i]) * (ui @ vi)
+            h = np.hypot(a, b)
+            if abs(c) > 0.999 * h:
+                return None
+            t = np.arctan2(b, a) + np.arccos(c / h)
+            q.append(np.angle(np.exp(1j * (t - self.off[i]) * self.d[i])))
+        return np.array(q)
+
+    def parameters(self):
+        """The build's deviations in the calibration's parameterisation."""
+        from spmkit.calibration import _tangent_basis
+
+        out = np.zeros((3, 7))
+        for k, (new, old) in enumerate(((self.u, self.nominal.base_axes),
+                                        (self.v, self.nominal.platform_axes))):
+            e1, e2 = _tangent_basis(old)
+            dot = np.einsum("ij,ij->i", new, old)
+            out[:, 2 * k] = np.einsum("ij,ij->i", new, e1) / dot
+            out[:, 2 * k + 1] = np.einsum("ij,ij->i", new, e2) / dot
+        out[:, 4] = self.a1 - self.nominal.alpha1_legs
+        out[:, 5] = self.a2 - self.nominal.alpha2_legs
+        out[:, 6] = self.off - self.nominal.joint_offsets
+        return out.ravel()
+
+    def data(self, n, rng, noisy=True):
+        q, rots = [], []
+        while len(q) < n:
+            rot = Rotation.from_euler("ZYX", rng.uniform(-0.6, 0.6, 3)).as_matrix()
+            r = self.readings(rot)
+            if r is not None:
+                q.append(r)
+                rots.append(rot)
+        q, rots = np.array(q), Rotation.from_matrix(np.array(rots))
+        if noisy:
+            q = q + rng.normal(size=q.shape) * SQ
+            rots = Rotation.from_rotvec(rng.normal(size=(n, 3)) * SR) * rots
+        return q, rots
+
+
+def rms_deg(e):
+    return float(np.rad2deg(np.sqrt(np.nanmean(e ** 2))))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_perturbed_build_calibrates_back_within_the_targets(seed):
+    rng = np.random.default_rng(seed)
+    nominal = nominal_robot()
+    build = Build(nominal, rng)
+    q, rots = build.data(200, rng)
+    res = calibrate(nominal, q, rots, joint_noise=SQ, orientation_noise=SR)
+    hq, hr = build.data(300, rng, noisy=False)  # held out, exact
+    nominal_err = rms_deg(orientation_errors(nominal, hq, hr))
+    calibrated_err = rms_deg(orientation_errors(res.robot, hq, hr))
+    assert calibrated_err <= 2 * np.rad2deg(SR)  # the noise floor: 0.05 deg per axis
+    assert calibrated_err * 10 <= nominal_err
+    assert 0.7 < res.rms_after < 1.3 < res.rms_before  # residuals at the stated noise
+    assert not res.outliers.any() and len(res.unobservable) == 0
+    # the identified parameters are the build's, within 5 of their standard deviations
+    assert np.all(np.abs(res.parameters - build.parameters()) <= 5 * res.std)
+
+
+def test_the_99_percent_intervals_cover_the_truth_about_99_percent_of_the_time():
+    hits = total = 0
+    for seed in range(10, 22):
+        rng = np.random.default_rng(seed)
+        nominal = nominal_robot()
+        build = Build(nominal, rng)
+        q, rots = build.data(120, rng)
+        res = calibrate(nominal, q, rots, joint_noise=SQ, orientation_noise=SR)
+        ci = res.intervals(0.99)
+        truth = build.parameters()
+        hits += int(np.sum((ci[:, 0] <= truth) & (truth <= ci[:, 1])))
+        total += len(truth)
+    assert hits / total >= 0.96, hits / total  # 252 parameters: 0.99 expected
+
+
+def test_gross_outliers_are_flagged_and_do_not_move_the_result():
+    rng = np.random.default_rng(5)
+    nominal = nominal_robot()
+    build = Build(nominal, rng)
+    q, rots = build.data(200, rng)
+    bad = rng.choice(200, 10, replace=False)  # 5 %: orientations off by 5 to 20 deg
+    axis = rng.normal(size=(10, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    wrong = Rotation.from_rotvec(axis * D(rng.uniform(5, 20, 10))[:, None])
+    rv = rots.as_rotvec()
+    rv[bad] = (wrong * rots[bad]).as_rotvec()
+    res = calibrate(nominal, q, Rotation.from_rotvec(rv), joint_noise=SQ, orientation_noise=SR)
+    hq, hr = build.data(300, rng, noisy=False)
+    assert rms_deg(orientation_errors(res.robot, hq, hr)) <= 2 * np.rad2deg(SR)
+    assert set(np.flatnonzero(res.outliers)) == set(bad)
+
+
+def test_parameters_round_trip_and_the_report_has_every_parameter():
+    nominal = nominal_robot()
+    same = robot_from_parameters(nominal, np.zeros(21))
+    for name in ("base_axes", "platform_axes", "alpha1_legs", "alpha2_legs",
+                 "zero_directions", "joint_offsets", "joint_directions"):
+        np.testing.assert_allclose(getattr(same, name), getattr(nominal, name), atol=1e-15)
+    rng = np.random.default_rng(2)
+    build = Build(nominal, rng)
+    robot = robot_from_parameters(nominal, build.parameters())
+    np.testing.assert_allclose(robot.base_axes, build.u, atol=1e-12)
+    np.testing.assert_allclose(robot.platform_axes, build.v, atol=1e-12)
+    # the library's IK of the rebuilt robot gives the independent model's readings
+    rot = Rotation.from_euler("ZYX", [0.2, -0.1, 0.3])
+    q = build.readings(rot.as_matrix())
+    np.testing.assert_allclose(robot.ik(rot.as_euler("ZYX"), 0), q, atol=1e-12)
+    res = calibrate(nominal, *build.data(40, rng))
+    rows = res.table()
+    assert [r["name"] for r in rows] == list(PARAMETER_NAMES) and len(rows) == 21
+    assert all(r["ci99_deg"][0] <= r["deviation_deg"] <= r["ci99_deg"][1] for r in rows)
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda r, q, o: calibrate("spm", q, o), "AxesSPM"),
+    (lambda r, q, o: calibrate(r, q[:, :2], o), "shape"),
+    (lambda r, q, o: calibrate(r, np.where(q > 0, np.nan, q), o), "finite"),
+    (lambda r, q, o: calibrate(r, q, o.as_quat()), "scipy Rotation"),
+    (lambda r, q, o: calibrate(r, q[:-1], o), "orientations"),
+    (lambda r, q, o: calibrate(r, q[:5], o[:5]), "at least 8"),
+    (lambda r, q, o: calibrate(r, q, o, joint_noise=-1.0), "joint_noise"),
+    (lambda r, q, o: calibrate(r, q, o, orientation_noise=float("nan")), "orientation_noise"),
+    (lambda r, q, o: calibrate(r, q, o).intervals(1.5), "level"),
+])
+def test_bad_calibration_input_is_a_typed_error(call, match):
+    rng = np.random.default_rng(0)
+    nominal = nominal_robot()
+    q, rots = Build(nominal, rng).data(20, rng)
+    with pytest.raises(InvalidInputError, match=match):
+        call(nominal, q, rots)
