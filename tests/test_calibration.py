@@ -182,3 +182,108 @@ def test_bad_calibration_input_is_a_typed_error(call, match):
     q, rots = Build(nominal, rng).data(20, rng)
     with pytest.raises(InvalidInputError, match=match):
         call(nominal, q, rots)
+
+
+def _write_csv(path, q, rots):
+    rows = ["theta1,theta2,theta3,qx,qy,qz,qw"] + [
+        ",".join(f"{x:.17g}" for x in (*qi, *qu)) for qi, qu in zip(q, rots.as_quat(), strict=True)]
+    path.write_text("\n".join(rows) + "\n")
+
+
+def _robot_file(path, robot):
+    import tomli_w
+
+    from spmkit.robots.description import describe
+
+    path.write_text(tomli_w.dumps({"robot": describe(robot)}))
+
+
+def test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads(tmp_path, capsys):
+    import json
+
+    from spmkit import Scenario, plan
+    from spmkit.cli import main
+    from spmkit.robots.description import load
+
+    rng = np.random.default_rng(9)
+    nominal = nominal_robot()
+    build = Build(nominal, rng)
+    q, rots = build.data(150, rng)
+    data, nom, out = tmp_path / "data.csv", tmp_path / "nominal.toml", tmp_path / "cal.toml"
+    _write_csv(data, q, rots)
+    _robot_file(nom, nominal)
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["poses"] == 150 and not summary["outliers"] and 0.7 < summary["rms_after"] < 1.3
+    robot = load(out)
+    hq, hr = build.data(200, rng, noisy=False)
+    assert rms_deg(orientation_errors(robot, hq, hr)) <= 2 * np.rad2deg(SR)
+    # the calibrated robot plans (exact FK; a short motion about its home pose)
+    s = Scenario.from_dict({"robot": {k: v for k, v in __import__("tomllib").loads(
+        out.read_text())["robot"].items()}, "motion": {
+        "start_pose": [0.1, 0.0, 0.0], "goal_pose": [0.3, 0.2, -0.1], "duration": 3.0,
+        "avoidance_duration": 1.0}, "planner": {"fk": "exact"}})
+    r = plan(s)
+    assert r.success and r.verification.passed, r.reason
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    ("theta1,theta2\n1,2\n", "the header must be"),
+    ("theta1,theta2,theta3,qx,qy,qz,qw\n", "no rows"),
+    ("theta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,0,1\n0,0,nan,0,0,0,1\n", "row 2"),
+    ("theta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,0,2\n", "not a unit quaternion"),
+    ("theta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,1\n", "7 columns"),
+    ("theta1,theta2,theta3,qx,qy,qz,qw\n" + "0,0,0,0,0,0,1\n" * 3, "at least 8"),
+])
+def test_bad_calibration_files_are_one_line(tmp_path, capsys, content, message):
+    from spmkit.cli import main
+
+    data, nom = tmp_path / "d.csv", tmp_path / "n.toml"
+    data.write_text(content)
+    _robot_file(nom, nominal_robot())
+    out = tmp_path / "c.toml"
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not out.exists()
+
+
+def test_every_robot_model_is_an_axes_robot_with_the_same_kinematics():
+    from spmkit import AgileEye, SphericalParallelManipulator
+    from spmkit.calibration import as_axes
+
+    e = np.random.default_rng(4).uniform(-0.6, 0.6, (300, 3))
+    for robot in (AgileEye(), SphericalParallelManipulator(60, 80, 40, 50, degrees=True)):
+        axes = as_axes(robot)
+        for mode in range(8):
+            a = axes.ik(e, mode, on_invalid="nan")
+            b = robot.ik(e, mode, on_invalid="nan")
+            assert np.array_equal(np.isnan(a), np.isnan(b))
+            ok = np.isfinite(a)
+            assert np.abs(np.angle(np.exp(1j * (a[ok] - b[ok])))).max() < 1e-12
+
+
+def test_suggested_poses_inform_more_than_random_ones():
+    from spmkit.calibration import _normalised, robot_from_parameters, suggest_poses
+
+    nominal = nominal_robot()
+    chosen = suggest_poses(nominal, 30, candidates=1500, seed=1)
+    assert chosen.shape == (30, 3) and np.isfinite(nominal.ik(chosen, 0)).all()
+    random = np.random.default_rng(1).uniform(-0.6, 0.6, (400, 3))
+    random = random[np.isfinite(nominal.ik(random, 0, on_invalid="nan")).all(axis=1)][:30]
+
+    def logdet(e):  # the information of the poses, by central differences (independent)
+        q, rot = nominal.ik(e, 0), Rotation.from_euler("ZYX", e).as_matrix()
+        cols = []
+        for k in range(21):
+            x = np.zeros(21)
+            x[k] = 1e-6
+            cols.append(((_normalised(robot_from_parameters(nominal, x), q, rot, SQ, SR)
+                          - _normalised(robot_from_parameters(nominal, -x), q, rot, SQ, SR))
+                         / 2e-6).ravel())
+        j = np.stack(cols, axis=1)
+        return np.linalg.slogdet(j.T @ j)[1]
+
+    assert logdet(chosen) > logdet(random) + 3.0  # e^3 = 20x the information volume
+    with pytest.raises(InvalidInputError, match="n"):
+        suggest_poses(nominal, 3)

@@ -47,7 +47,8 @@ from .robots.axes import AxesSPM
 from .rotations import geodesic_distance, matrix_to_euler
 
 __all__ = ["OBSERVABLE_RTOL", "OUTLIER_SIGMA", "PARAMETER_NAMES", "CalibrationResult",
-           "calibrate", "orientation_errors", "robot_from_parameters"]
+           "as_axes", "calibrate", "orientation_errors", "robot_from_parameters",
+           "suggest_poses"]
 
 Array = NDArray[np.float64]
 
@@ -57,6 +58,112 @@ _KINDS = ("u_a", "u_b", "v_a", "v_b", "alpha1", "alpha2", "offset")
 #: The 21 parameters, leg by leg: base axis and platform axis turns (rad, about the two
 #: directions normal to the nominal axis), arcs (rad), encoder offset (rad).
 PARAMETER_NAMES: tuple[str, ...] = tuple(f"leg{i + 1}.{k}" for i in range(3) for k in _KINDS)
+
+
+def as_axes(robot: Any) -> AxesSPM:
+    """The :class:`AxesSPM` with the same kinematics as ``robot`` (any spmkit robot).
+
+    Its axes, arcs, zero directions and encoder directions are read off the robot's
+    own leg vectors: ``u_i``, ``v_i0`` at the home orientation, ``w_i`` at zero
+    readings (the zero direction) and a small reading (the direction).
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+
+    Returns
+    -------
+    AxesSPM
+        Equal IK and FK (to rounding) for every working mode.
+    """
+    from .robots.base import SphericalManipulator
+
+    if isinstance(robot, AxesSPM):
+        return robot
+    if not isinstance(robot, SphericalManipulator):
+        raise InvalidInputError(f"robot must be a robot model, got {type(robot).__name__}")
+    u = np.array(robot.base_axes_array, dtype=np.float64)
+    v = np.array(robot._platform_from_matrix(np.eye(3)), dtype=np.float64)
+    w0 = robot._intermediate_from_theta(np.zeros(3))
+    w1 = robot._intermediate_from_theta(np.full(3, 1e-3))
+    a1 = np.arccos(np.clip(np.einsum("ij,ij->i", u, w0), -1, 1))
+    closure = np.asarray(robot.closure_values, dtype=np.float64)
+    a2 = np.arccos(np.clip(closure, -1, 1))
+    zero = w0 - np.einsum("ij,ij->i", w0, u)[:, None] * u
+    turn = np.einsum("ij,ij->i", np.cross(w0, w1), u)
+    return AxesSPM(u, v, a1, a2, zero_directions=zero,
+                   joint_directions=np.where(turn > 0, 1, -1))
+
+
+def suggest_poses(robot: AxesSPM, n: int, *, candidates: int = 4000, working_mode: int = 0,
+                  min_kci: float = 0.1, seed: int = 0, span: float = 0.6) -> Array:
+    """The ``n`` most informative poses for a calibration (greedy D-optimal design).
+
+    From ``candidates`` seeded random poses within ``span`` rad of the home
+    orientation on every ZYX axis, reachable in ``working_mode`` with ``KCI >=
+    min_kci``, poses are added one at a time, each the one that most increases
+    ``log det`` of the information matrix ``J^T J`` of the identification
+    (normalised residuals of 0.01 deg joint and 0.05 deg orientation noise).
+
+    Parameters
+    ----------
+    robot : AxesSPM
+        The nominal robot.
+    n : int
+        Poses wanted, 8 .. ``candidates``.
+    candidates : int
+        Random poses to choose from.
+    working_mode : int
+    min_kci : float
+        Candidates nearer a singularity are left out.
+    seed : int
+    span : float
+        Half-width (rad) of the box of Euler angles the candidates are drawn from.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        ZYX Euler poses (rad), in the order chosen.
+    """
+    robot = as_axes(robot)
+    n = int(check_number(n, "n", integer=True, low=8))
+    candidates = int(check_number(candidates, "candidates", integer=True, low=n))
+    check_number(min_kci, "min_kci", nonneg=True)
+    check_number(span, "span", positive=True)
+    rng = np.random.default_rng(int(check_number(seed, "seed", integer=True, nonneg=True)))
+    e = rng.uniform(-span, span, (candidates, 3))
+    q = robot.ik(e, working_mode, on_invalid="nan")
+    kci = np.nan_to_num(robot.kci(e, working_mode, on_invalid="nan"))
+    ok = np.isfinite(q).all(axis=1) & (kci >= min_kci)
+    if ok.sum() < n:
+        raise InvalidInputError(f"only {int(ok.sum())} of {candidates} candidate poses are "
+                                f"reachable with KCI >= {min_kci:g}; fewer than n = {n}")
+    e, q = e[ok], q[ok]
+    rot = Rotation.from_euler("ZYX", e).as_matrix()
+    sq, sr = np.deg2rad(0.01), np.deg2rad(0.05)
+    # per pose, the (3, 21) Jacobian of its normalised residuals, by central differences
+    h = 1e-7
+    cols = []
+    for k in range(len(PARAMETER_NAMES)):
+        x = np.zeros(len(PARAMETER_NAMES))
+        x[k] = h
+        hi = _normalised(robot_from_parameters(robot, x), q, rot, sq, sr)
+        lo = _normalised(robot_from_parameters(robot, -x), q, rot, sq, sr)
+        cols.append((hi - lo) / (2 * h))
+    jac = np.stack(cols, axis=-1)  # (M, 3, 21)
+    info = 1e-9 * np.eye(len(PARAMETER_NAMES))
+    chosen: list[int] = []
+    free = np.ones(len(e), dtype=bool)
+    for _ in range(n):
+        inv = np.linalg.inv(info)
+        # log det(A + J^T J) - log det A = log det(I + J A^-1 J^T) (3 x 3 per pose)
+        m = np.eye(3) + np.einsum("pik,kl,pjl->pij", jac, inv, jac)
+        gain = np.where(free, np.linalg.slogdet(m)[1], -np.inf)
+        best = int(np.argmax(gain))
+        chosen.append(best)
+        free[best] = False
+        info = info + jac[best].T @ jac[best]
+    return e[chosen]
 
 
 def _tangent_basis(axes: Array) -> tuple[Array, Array]:

@@ -184,6 +184,90 @@ def cmd_fk(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+CALIBRATION_HEADER = ("theta1", "theta2", "theta3", "qx", "qy", "qz", "qw")
+
+
+def _read_measurements(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Joints (N, 3) and unit quaternions (N, 4) of a calibration CSV."""
+    if not path.is_file():
+        raise UsageError(f"{path}: no such file")
+    try:
+        head = path.read_text(encoding="utf-8").lstrip().split("\n", 1)[0]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{path}: cannot read it ({_short(str(exc), 120)})") from None
+    names = tuple(c.strip() for c in head.split(","))
+    if names != CALIBRATION_HEADER:
+        raise UsageError(f"{path}: the header must be {','.join(CALIBRATION_HEADER)}, got "
+                         f"{printable(_short(head, 120))}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            data = np.loadtxt(path, delimiter=",", ndmin=2, skiprows=1, comments="#")
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise UsageError(f"{path}: not a CSV of numbers ({_short(str(exc), 120)})") from None
+    if data.size == 0:
+        raise UsageError(f"{path}: no rows of measurements")
+    if data.shape[1] != 7:
+        raise UsageError(f"{path}: expected 7 columns, found {data.shape[1]}")
+    if not np.isfinite(data).all():
+        k = int(np.flatnonzero(~np.isfinite(data).all(axis=1))[0])
+        raise UsageError(f"{path}: row {k + 1} holds a NaN or infinite value")
+    quat = data[:, 3:]
+    bad = np.flatnonzero(np.abs(np.linalg.norm(quat, axis=1) - 1) > 1e-6)
+    if len(bad):
+        raise UsageError(f"{path}: row {bad[0] + 1}: (qx, qy, qz, qw) is not a unit "
+                         f"quaternion (norm {np.linalg.norm(quat[bad[0]]):.6g})")
+    return data[:, :3], quat
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    import tomli_w
+    from scipy.spatial.transform import Rotation
+
+    from . import calibration
+    from ._io import atomic_write
+    from .robots.description import describe
+
+    out = Path(args.out)
+    if out.suffix != ".toml" or out.is_dir():
+        raise UsageError(f"--out must name a .toml file for the calibrated robot, got {out}")
+    for name in ("joint_noise_deg", "orientation_noise_deg"):
+        value = getattr(args, name)
+        if not (np.isfinite(value) and value > 0):
+            raise UsageError(f"--{name.replace('_', '-')} must be a positive number")
+    spec = _robot_spec(args.robot)
+    nominal = calibration.as_axes(spec.robot)
+    joints, quat = _read_measurements(Path(args.data))
+    res = calibration.calibrate(nominal, joints, Rotation.from_quat(quat),
+                                joint_noise=np.deg2rad(args.joint_noise_deg),
+                                orientation_noise=np.deg2rad(args.orientation_noise_deg))
+    fit = calibration.orientation_errors(res.robot, joints, Rotation.from_quat(quat))
+    table = res.table()
+    summary = {"robot": describe(res.robot), "poses": len(joints),
+               "outliers": np.flatnonzero(res.outliers).tolist(),
+               "rms_before": res.rms_before, "rms_after": res.rms_after,
+               "fk_error_rms_deg": float(np.rad2deg(np.sqrt(np.nanmean(fit[~res.outliers] ** 2)))),
+               "singular_values": res.singular_values.tolist(),
+               "unobservable": len(res.unobservable), "parameters": table,
+               "spmkit_version": __version__}
+    robot_table = describe(res.robot) | {"working_mode": spec.working_mode}
+    text = (f"# calibrated by spmkit {__version__} from {len(joints)} poses "
+            f"({len(summary['outliers'])} outliers); normalised residual RMS "
+            f"{res.rms_before:.3g} -> {res.rms_after:.3g}\n"
+            + tomli_w.dumps({"units": "rad", "robot": robot_table}))
+    atomic_write(out, lambda f: f.write(text))
+    lines = [f"calibrated {len(joints)} poses -> {printable(str(out))}",
+             f"  normalised residual RMS {res.rms_before:.3g} (nominal) -> "
+             f"{res.rms_after:.3g}; FK error RMS {summary['fk_error_rms_deg']:.4g} deg; "
+             f"{len(summary['outliers'])} outliers; {len(res.unobservable)} unobservable "
+             "combinations",
+             "  parameter            deviation [deg]   std [deg]   99 % interval [deg]"]
+    lines += [f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {r['std_deg']:>11.4f}   "
+              f"[{r['ci99_deg'][0]:.4f}, {r['ci99_deg'][1]:.4f}]" for r in table]
+    _emit(args, summary, "\n".join(lines))
+    return EXIT_OK
+
+
 def cmd_kci(args: argparse.Namespace) -> int:
     robot = _robot(args.robot)
     euler = _read_triples(args, "Euler-angle")
@@ -783,6 +867,22 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fk", parents=[common], help="forward kinematics (all assembly modes)")
     _add_triple(p, "joint angles theta1 theta2 theta3")
     p.set_defaults(func=cmd_fk)
+
+    p = sub.add_parser("calibrate", parents=[common],
+                       help="identify a build's geometry from measured joints and orientations")
+    p.add_argument("data", metavar="DATA.csv",
+                   help="measurements: header theta1,theta2,theta3,qx,qy,qz,qw (readings in "
+                        "rad, the platform's unit quaternion in the base frame, scipy's order)")
+    p.add_argument("--robot", required=True, metavar="FILE.toml",
+                   help="the nominal robot (a robot or scenario file, or agile-eye)")
+    p.add_argument("--out", required=True, metavar="CALIBRATED.toml",
+                   help="the calibrated robot's file (units and [robot], model spm-axes)")
+    p.add_argument("--joint-noise-deg", type=float, default=0.01,
+                   help="standard deviation of each reading (deg; default 0.01)")
+    p.add_argument("--orientation-noise-deg", type=float, default=0.05,
+                   help="standard deviation of each axis of an orientation's error (deg; "
+                        "default 0.05)")
+    p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("kci", parents=[common], help="conditioning index of a pose")
     _add_triple(p, "ZYX Euler angles phi theta psi")
