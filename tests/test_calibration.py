@@ -225,6 +225,15 @@ def test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads(tmp_path, cap
         "avoidance_duration": 1.0}, "planner": {"fk": "exact"}})
     r = plan(s)
     assert r.success and r.verification.passed, r.reason
+    # ... and shows in the report's viewer as itself
+    scen = tmp_path / "scenario.toml"
+    scen.write_text(out.read_text() + "\n[motion]\nstart_pose = [0.1, 0.0, 0.0]\n"
+                    "goal_pose = [0.3, 0.2, -0.1]\nduration = 3.0\navoidance_duration = 1.0\n"
+                    "[planner]\nfk = \"exact\"\n")
+    assert main(["plan", str(scen), "--out", str(tmp_path / "p"), "--no-figures",
+                 "--quiet"]) == 0
+    page = (tmp_path / "p" / "report.html").read_text()
+    assert "SPM by its axes, arcs (" in page and "Agile Eye" not in page
 
 
 @pytest.mark.parametrize(("content", "message"), [

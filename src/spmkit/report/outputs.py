@@ -25,7 +25,8 @@ def plan_document(result: PlanResult) -> dict[str, Any]:
     doc["metadata"] = {"spmkit_version": __version__, "robot": result.scenario.robot.metadata(),
                        "working_mode": result.scenario.working_mode,
                        "convention": "joint angles [theta1..3] rad; poses ZYX Euler "
-                                     "[phi, theta, psi] rad (box assembly mode)",
+                                     "[phi, theta, psi] rad, in the assembly mode of the "
+                                     "start pose, tracked along the motion",
                        "source": result.scenario.source}
     return doc
 

@@ -139,9 +139,15 @@ def _label(robot: object) -> str:
     """A short name of the robot for the viewer: the model and its geometry."""
     geometry = [getattr(robot, k) for k in ("alpha1", "alpha2", "beta", "gamma")
                 if hasattr(robot, k)]
-    if not geometry:
+    if len(geometry) == 4:
+        return "SPM ({}) deg".format(", ".join(f"{np.rad2deg(g):.4g}" for g in geometry))
+    if getattr(robot, "name", "") == "agile-eye":
         return "Agile Eye"
-    return "SPM ({}) deg".format(", ".join(f"{np.rad2deg(g):.4g}" for g in geometry))
+    arcs = getattr(robot, "arcs", None)
+    if arcs is not None:  # a robot given by its axes: every leg's arcs
+        return "SPM by its axes, arcs ({}) deg".format(
+            "; ".join(", ".join(f"{np.rad2deg(a):.4g}" for a in leg) for leg in arcs))
+    return str(getattr(robot, "name", type(robot).__name__))
 
 
 def _asset(name: str) -> str:
