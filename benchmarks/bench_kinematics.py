@@ -1,4 +1,4 @@
-"""Throughput and latency of the exact Agile Eye kinematics.
+"""Throughput and latency of the exact Agile Eye kinematics, and of a general SPM's FK.
 
 Run: ``python benchmarks/bench_kinematics.py``.  Baselines, timed in the same
 run: a per-pose ``scipy.optimize.least_squares`` forward kinematics on the same
@@ -63,6 +63,27 @@ def main() -> None:
          "-", "-"),
     ]
     print_table("Exact kinematics (AgileEye)", rows)
+    print_table("All-solution FK of a general SPM (60, 80, 40, 50) deg", general_rows())
+
+
+def general_rows() -> list[tuple[str, str, str, str]]:
+    """Every assembly mode of 2 x 10^4 poses, and its peak memory (tracemalloc)."""
+    import tracemalloc
+
+    from spmkit import SphericalParallelManipulator
+
+    robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+    e = np.random.default_rng(1).uniform(-0.5, 0.5, (20_000, 3))
+    theta = robot.ik(e, 0)
+    t = median_time(lambda: robot.fk(theta), repeats=3) / len(theta)
+    tracemalloc.start()
+    robot.fk(theta)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return [("general FK, all modes, per pose (2e4 poses)", f"{t * 1e6:.1f} us",
+             "<= 10 us (10^6 in 10 s)", verdict(t <= 10e-6)),
+            ("its peak memory (2e4 poses, chunks of 16384)", f"{peak / 1e6:.0f} MB",
+             "< 2 GB at 10^6", "-")]
 
 
 if __name__ == "__main__":
