@@ -296,3 +296,34 @@ def test_suggested_poses_inform_more_than_random_ones():
     assert logdet(chosen) > logdet(random) + 3.0  # e^3 = 20x the information volume
     with pytest.raises(InvalidInputError, match="n"):
         suggest_poses(nominal, 3)
+
+
+def test_poses_that_cannot_tell_the_parameters_say_so(tmp_path, capsys):
+    import json
+
+    from spmkit.cli import main
+
+    nominal = nominal_robot()
+    q = np.tile(nominal.ik(np.zeros(3), 0), (12, 1))  # one pose, twelve times
+    rots = Rotation.from_euler("ZYX", np.zeros((12, 3)))
+    res = calibrate(nominal, q, rots)
+    assert len(res.unobservable) > 0 and np.isinf(res.std).any()
+    assert np.all(np.isinf(res.intervals()[np.isinf(res.std)]))
+    data, nom = tmp_path / "d.csv", tmp_path / "n.toml"
+    _write_csv(data, q, rots)
+    _robot_file(nom, nominal)
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out",
+                 str(tmp_path / "c.toml"), "--json"]) == 0
+    def no_constant(name):
+        raise AssertionError(f"{name} is not JSON")
+
+    summary = json.loads(capsys.readouterr().out, parse_constant=no_constant)
+    assert summary["unobservable"] > 0 and any(r["std_deg"] is None
+                                               for r in summary["parameters"])
+    # measurements of another robot entirely: one line, exit 2, nothing written
+    rng = np.random.default_rng(0)
+    _write_csv(data, rng.uniform(-3, 3, (20, 3)), Rotation.random(20, random_state=1))
+    out = tmp_path / "x.toml"
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "do not fit the robot" in err and not out.exists()

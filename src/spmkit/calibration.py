@@ -233,7 +233,8 @@ class CalibrationResult:
     parameters : ndarray, shape (21,)
         The deviations from ``nominal`` (:data:`PARAMETER_NAMES`, rad).
     std : ndarray, shape (21,)
-        Their standard deviations (rad; 0 for an unobservable one, kept nominal).
+        Their standard deviations (rad; inf for a parameter in an unobservable
+        combination: the fit keeps that combination nominal, the data cannot tell it).
     singular_values : ndarray, shape (21,)
         Of the identification Jacobian (normalised residuals by parameters), descending.
     unobservable : ndarray, shape (K, 21)
@@ -283,10 +284,12 @@ class CalibrationResult:
                         axis=1)
 
     def table(self) -> list[dict[str, Any]]:
-        """One row per parameter: name, deviation, standard deviation, 99 % interval (deg)."""
+        """One row per parameter: name, deviation, standard deviation, 99 % interval (deg;
+        None where the data cannot identify the parameter)."""
         ci = np.rad2deg(self.intervals(0.99))
         return [{"name": n, "deviation_deg": float(np.rad2deg(p)),
-                 "std_deg": float(np.rad2deg(s)), "ci99_deg": [float(a), float(b)]}
+                 "std_deg": float(np.rad2deg(s)) if np.isfinite(s) else None,
+                 "ci99_deg": [float(a), float(b)] if np.isfinite(s) else None}
                 for n, p, s, (a, b) in zip(PARAMETER_NAMES, self.parameters, self.std, ci,
                                            strict=True)]
 
@@ -335,6 +338,12 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
     Returns
     -------
     CalibrationResult
+
+    Raises
+    ------
+    InvalidInputError
+        Bad input, or measurements that do not fit the robot (fewer than 8 poses
+        within :data:`OUTLIER_SIGMA` after the fit).
     """
     q, rot = _inputs(robot, joints, orientations)
     sq = check_number(joint_noise, "joint_noise", positive=True)
@@ -356,12 +365,21 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
     after = residuals(x).reshape(-1, 3)
     outliers = np.abs(after).max(axis=1) > OUTLIER_SIGMA
     # the statistics from the inliers' plain least-squares Jacobian at the optimum
+    if np.count_nonzero(~outliers) < 8:
+        raise InvalidInputError(
+            f"the measurements do not fit the robot: {int(outliers.sum())} of {len(q)} poses "
+            f"stay beyond {OUTLIER_SIGMA:g} standard deviations (another robot, frame, unit "
+            "or quaternion order?)")
     keep = np.repeat(~outliers, 3)
     jac = _jacobian(residuals, x)[keep]
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
-    seen = sv > OBSERVABLE_RTOL * sv[0]
+    seen = sv > OBSERVABLE_RTOL * sv[0] if sv[0] > 0 else np.zeros(len(sv), dtype=bool)
     cov = (vt[seen].T / sv[seen] ** 2) @ vt[seen]
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    # a parameter in a combination the data cannot see is not identified: no finite std
+    blind = np.linalg.norm(vt[~seen], axis=0) > 1e-6 if (~seen).any() else np.zeros(
+        len(x), dtype=bool)
+    std = np.where(blind, np.inf, std)
     rms = lambda r: float(np.sqrt(np.mean(r[~outliers] ** 2)))  # noqa: E731
     return CalibrationResult(
         robot_from_parameters(robot, x), robot, x, std, sv, vt[~seen], outliers,

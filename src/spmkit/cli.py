@@ -192,7 +192,7 @@ def _read_measurements(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not path.is_file():
         raise UsageError(f"{path}: no such file")
     try:
-        head = path.read_text(encoding="utf-8").lstrip().split("\n", 1)[0]
+        head = path.read_text(encoding="utf-8-sig").lstrip().split("\n", 1)[0]
     except (OSError, UnicodeDecodeError) as exc:
         raise UsageError(f"{path}: cannot read it ({_short(str(exc), 120)})") from None
     names = tuple(c.strip() for c in head.split(","))
@@ -262,8 +262,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
              f"{len(summary['outliers'])} outliers; {len(res.unobservable)} unobservable "
              "combinations",
              "  parameter            deviation [deg]   std [deg]   99 % interval [deg]"]
+    if len(res.unobservable):
+        lines.insert(2, f"  warning: the poses cannot tell {len(res.unobservable)} parameter "
+                        "combinations (std inf: kept nominal); measure more varied poses "
+                        "(spmkit.calibration.suggest_poses)")
     lines += [f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {r['std_deg']:>11.4f}   "
-              f"[{r['ci99_deg'][0]:.4f}, {r['ci99_deg'][1]:.4f}]" for r in table]
+              f"[{r['ci99_deg'][0]:.4f}, {r['ci99_deg'][1]:.4f}]" if r["std_deg"] is not None
+              else f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {'inf':>11}   unobservable"
+              for r in table]
     _emit(args, summary, "\n".join(lines))
     return EXIT_OK
 
