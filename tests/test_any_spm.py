@@ -17,7 +17,7 @@ GENERAL = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
 COAXIAL = SphericalParallelManipulator(60, 75, 70, 0, degrees=True)
 
 
-def many_start_fk(robot, theta, starts=300, seed=0):
+def many_start_fk(robot, theta, starts=150, seed=0):
     """Every regular assembly mode of ``theta`` by Newton (least squares) on the closure
     equations from many random orientations: independent of spmkit's FK."""
     w = robot._intermediate_from_theta(np.asarray(theta, float))

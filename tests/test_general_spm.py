@@ -200,13 +200,13 @@ def test_the_registry_builds_every_model_and_refuses_mistakes():
 def test_fk_path_tracks_the_same_branch_for_few_paths_and_for_many():
     # few paths track through fk's every solution, many through sequential Newton steps:
     # two independent continuations that must agree on every sample
-    from spmkit.robots.base import FEW_PATHS
+    from spmkit.robots.base import FEW_PATHS, LONG_PATH
 
     robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
     rng = np.random.default_rng(3)
     start = rng.uniform(-0.4, 0.4, (FEW_PATHS + 1, 3))
     goal = start + rng.uniform(-0.5, 0.5, (FEW_PATHS + 1, 3))
-    s = np.linspace(0, 1, 400)[:, None]
+    s = np.linspace(0, 1, max(400, LONG_PATH))[:, None]
     theta = robot.ik(start, 0)[:, None] * (1 - s) + robot.ik(goal, 0)[:, None] * s
     many = robot.fk_path(theta, start, on_invalid="nan")
     for k in range(3):

@@ -314,8 +314,10 @@ def test_a_plan_keeps_the_legs_apart_and_the_straight_path_does_not(start, goal,
 def test_tubes_that_must_cross_give_no_plan_and_name_the_links():
     # the default motion makes the projections of two distal links cross while their tubes
     # (2 x 0.11) are thicker than their spheres' gap (0.2): no detour can undo that
-    s = interference_scenario(clearance=0.005).with_options(amplitudes=(10.0, 100.0),
-                                                            max_backtracks=0)
+    from dataclasses import replace
+
+    s = replace(interference_scenario(clearance=0.005), avoidance_duration=0.4).with_options(
+        amplitudes=(10.0, 100.0), max_backtracks=0)
     r = plan(s)
     assert not r.success and "leg 2 distal / leg 3 distal" in r.reason
 

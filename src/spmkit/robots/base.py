@@ -42,7 +42,11 @@ Array = NDArray[np.float64]
 _REFINE_BLOCK = 4096
 _MAX_STEP = 0.3  # rad, largest Newton step of refine_fk
 PATH_STRIDE = 8  # fk_path's sequential continuation visits every 8th sample
-FEW_PATHS = 16  # fk_path tracks at most this many paths through fk's every solution
+# fk_path tracks at most FEW_PATHS paths of at least LONG_PATH samples through fk's every
+# solution (its cost is mostly fixed); others by sequential Newton steps (measured: the
+# better of the two on 1-16 paths of 80-2000 samples)
+FEW_PATHS = 4
+LONG_PATH = 256
 
 
 class SphericalManipulator(ABC):
@@ -396,7 +400,7 @@ class SphericalManipulator(ABC):
         # sign of det J is fixed along a path that crosses no parallel singularity, so a
         # sample whose sign differs from the first one's has switched to another branch
         coarse = np.unique(np.r_[np.arange(0, n, PATH_STRIDE), n - 1])
-        if len(flat) <= FEW_PATHS:
+        if len(flat) <= FEW_PATHS and n >= LONG_PATH:
             c_quat, c_good, sign = self._track_solutions(flat[:, coarse], w[:, coarse], q,
                                                          max_step)
         else:
