@@ -470,3 +470,25 @@ def test_no_plan_within_limits_beats_ruckigs_time_optimal_motion():
         peaks = dense_peaks(r.trajectory, 20_001)
         assert np.all(peaks <= np.stack([v, a, j]) * (1 + 1e-6))
         done += 1
+
+
+def test_the_viewer_shows_the_joint_margin_of_the_continuous_joint_angles():
+    # a coaxial SPM turning 4 rad: its joints pass pi, where an angle from the pose (IK,
+    # wrapped) would leave the range [-1, 5] while the joint itself never does
+    from spmkit.planner.result import report_paths
+    from spmkit.report.viewer import viewer_data
+
+    s = Scenario.from_dict({
+        "robot": {"model": "spm", "alpha1": 1.0471975511965976, "alpha2": 1.3089969389957472,
+                  "beta": 1.2217304763960306, "gamma": 0.0, "joint_min": -1.0,
+                  "joint_max": 5.0},
+        "motion": {"start": [0.1, 0.2, 0.3], "goal": [4.1, 4.2, 4.3], "duration": 5.0,
+                   "avoidance_duration": 1.0}, "planner": {"fk": "exact"}})
+    r = plan(s)
+    assert r.success, r.reason
+    st, _ = report_paths(r)
+    joints = viewer_data(r)["joints"]
+    theta = r.trajectory.at(st.times)  # the motion's own joints, independently sampled
+    expected = np.minimum(theta + 1.0, 5.0 - theta).min(axis=1)
+    np.testing.assert_allclose(joints["margin"], expected, atol=1e-6)
+    assert min(joints["margin"]) >= 0 and theta.max() > np.pi

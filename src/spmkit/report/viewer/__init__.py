@@ -101,7 +101,7 @@ def viewer_data(result: PlanResult,
             "min_kci": s.options.min_kci, "arcs_deg": [float(np.rad2deg(a1)),
                                                       float(np.rad2deg(a2))],
             "mode_text": _mode_text(s.working_mode), "robot_label": _label(s.robot),
-            "body": _body_data(s, st.poses), "joints": _joint_data(s, st.poses)}
+            "body": _body_data(s, st.poses), "joints": _joint_data(s, st.theta)}
 
 
 def _body_data(s: Any, poses: np.ndarray) -> dict[str, object] | None:
@@ -124,11 +124,11 @@ def _body_data(s: Any, poses: np.ndarray) -> dict[str, object] | None:
             "labels": [b.pair_label(i) for i in range(len(LINK_PAIRS))]}
 
 
-def _joint_data(s: Any, poses: np.ndarray) -> dict[str, object] | None:
-    """The joint ranges and, per frame, the smallest margin and its joint."""
+def _joint_data(s: Any, theta: np.ndarray) -> dict[str, object] | None:
+    """The joint ranges and, per frame, the smallest margin of the motion's joints (N, 3)
+    (their continuous angles, as the ranges are) and its joint."""
     if s.joint_range is None:
         return None
-    theta = s.robot.ik(poses, s.working_mode, on_invalid="nan")
     m = s.joint_range.margins(theta)
     return {"lower": s.joint_range.lower.tolist(), "upper": s.joint_range.upper.tolist(),
             "margin": np.round(np.nan_to_num(m.min(axis=-1), nan=-np.inf), 6).tolist(),
