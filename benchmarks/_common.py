@@ -30,3 +30,16 @@ def print_table(title: str, rows: list[tuple[str, str, str, str]]) -> None:
 
 def verdict(ok: bool) -> str:
     return "yes" if ok else "NO"
+
+
+def ruckig_duration(start, goal, v, a, j) -> float:
+    """ruckig's time-optimal, jerk-limited duration (s), rest to rest, per-joint limits
+    (the baseline of the trajectory and machine benchmarks; needs ``ruckig``)."""
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+    otg, inp, out = Ruckig(len(start)), InputParameter(len(start)), Trajectory(len(start))
+    inp.current_position, inp.target_position = list(start), list(goal)
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = list(v), list(a), list(j)
+    if otg.calculate(inp, out) != Result.Working:
+        raise RuntimeError("ruckig failed")
+    return out.duration

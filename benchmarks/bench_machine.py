@@ -24,24 +24,13 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from _common import median_time, print_table, verdict
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from _common import median_time, print_table, ruckig_duration, verdict
 
 from spmkit import Scenario, SphericalParallelManipulator, plan
 from spmkit.robots import LegBody
 from spmkit.robots.body import LINK_PAIRS
 
 N_MOTIONS = 100
-
-
-def ruckig_duration(start, goal, v, a, j) -> float:
-    """ruckig's time-optimal duration (s), rest to rest, per-joint limits."""
-    otg, inp, out = Ruckig(3), InputParameter(3), Trajectory(3)
-    inp.current_position, inp.target_position = list(start), list(goal)
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = list(v), list(a), list(j)
-    if otg.calculate(inp, out) != Result.Working:
-        raise RuntimeError("ruckig failed")
-    return out.duration
 
 
 def scenario(start, goal, v, a, j) -> Scenario:

@@ -8,21 +8,11 @@ the same per-joint limits, computed in the same run.
 from __future__ import annotations
 
 import numpy as np
-from _common import median_time, print_table, verdict
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from _common import median_time, print_table, ruckig_duration, verdict
 
 from spmkit.trajectory import Detour, JointTrajectory, minimum_duration
 
 N_PAIRS = 1000
-
-
-def ruckig_duration(start, goal, v, a, j) -> float:
-    otg, inp, out = Ruckig(3), InputParameter(3), Trajectory(3)
-    inp.current_position, inp.target_position = list(start), list(goal)
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = list(v), list(a), list(j)
-    if otg.calculate(inp, out) != Result.Working:
-        raise RuntimeError("ruckig failed")
-    return out.duration
 
 
 def main() -> None:

@@ -104,8 +104,13 @@ class WorkspaceMap:
         if self.in_range is not None:
             ok &= self.in_range
         if self.interference is not None:
-            ok &= np.nan_to_num(self.interference, nan=-1.0) >= 0
+            ok &= self._interference_free()
         return ok
+
+    def _interference_free(self) -> NDArray[np.bool_]:
+        """Reachable poses (P, Q, R) without leg interference (needs a body)."""
+        assert self.interference is not None
+        return np.nan_to_num(self.interference, nan=-1.0) >= 0
 
     def summary(self, kci_threshold: float = 0.05) -> dict[str, float]:
         """Haar-weighted reachable and singularity-free fractions of SO(3), and the GCI.
@@ -135,8 +140,8 @@ class WorkspaceMap:
         if self.in_range is not None:
             out["in_range_fraction"] = float(w[self.in_range].sum() / total)
         if self.interference is not None:
-            free = np.nan_to_num(self.interference, nan=-1.0) >= 0
-            out["interference_free_fraction"] = float(w[free].sum() / total)
+            out["interference_free_fraction"] = float(w[self._interference_free()].sum()
+                                                      / total)
         if self.in_range is not None or self.interference is not None:
             out["usable_fraction"] = float(w[self.usable(kci_threshold)].sum() / total)
         return out

@@ -46,13 +46,15 @@ from .errors import InvalidInputError
 from .robots.axes import AxesSPM
 from .rotations import geodesic_distance, matrix_to_euler
 
-__all__ = ["OBSERVABLE_RTOL", "OUTLIER_SIGMA", "PARAMETER_NAMES", "CalibrationResult",
-           "as_axes", "calibrate", "orientation_errors", "robot_from_parameters",
-           "suggest_poses"]
+__all__ = ["JOINT_NOISE", "OBSERVABLE_RTOL", "ORIENTATION_NOISE", "OUTLIER_SIGMA",
+           "PARAMETER_NAMES", "CalibrationResult", "as_axes", "calibrate", "orientation_errors",
+           "robot_from_parameters", "suggest_poses"]
 
 Array = NDArray[np.float64]
 
 OUTLIER_SIGMA = 5.0  #: a pose whose largest normalised residual exceeds this is flagged
+JOINT_NOISE = float(np.deg2rad(0.01))  #: rad: the default noise of a joint reading
+ORIENTATION_NOISE = float(np.deg2rad(0.05))  #: rad: the default noise per orientation axis
 OBSERVABLE_RTOL = 1e-6  #: singular values below this x the largest: not observable
 _KINDS = ("u_a", "u_b", "v_a", "v_b", "alpha1", "alpha2", "offset")
 #: The 21 parameters, leg by leg: base axis and platform axis turns (rad, about the two
@@ -103,7 +105,8 @@ def suggest_poses(robot: AxesSPM, n: int, *, candidates: int = 4000, working_mod
     orientation on every ZYX axis, reachable in ``working_mode`` with ``KCI >=
     min_kci``, poses are added one at a time, each the one that most increases
     ``log det`` of the information matrix ``J^T J`` of the identification
-    (normalised residuals of 0.01 deg joint and 0.05 deg orientation noise).
+    (normalised residuals of the default noise, :data:`JOINT_NOISE` and
+    :data:`ORIENTATION_NOISE`).
 
     Parameters
     ----------
@@ -140,17 +143,10 @@ def suggest_poses(robot: AxesSPM, n: int, *, candidates: int = 4000, working_mod
                                 f"reachable with KCI >= {min_kci:g}; fewer than n = {n}")
     e, q = e[ok], q[ok]
     rot = Rotation.from_euler("ZYX", e).as_matrix()
-    sq, sr = np.deg2rad(0.01), np.deg2rad(0.05)
     # per pose, the (3, 21) Jacobian of its normalised residuals, by central differences
-    h = 1e-7
-    cols = []
-    for k in range(len(PARAMETER_NAMES)):
-        x = np.zeros(len(PARAMETER_NAMES))
-        x[k] = h
-        hi = _normalised(robot_from_parameters(robot, x), q, rot, sq, sr)
-        lo = _normalised(robot_from_parameters(robot, -x), q, rot, sq, sr)
-        cols.append((hi - lo) / (2 * h))
-    jac = np.stack(cols, axis=-1)  # (M, 3, 21)
+    jac = _jacobian(lambda x: _normalised(robot_from_parameters(robot, x), q, rot,
+                                          JOINT_NOISE, ORIENTATION_NOISE).ravel(),
+                    np.zeros(len(PARAMETER_NAMES))).reshape(len(e), 3, -1)
     info = 1e-9 * np.eye(len(PARAMETER_NAMES))
     chosen: list[int] = []
     free = np.ones(len(e), dtype=bool)
@@ -317,8 +313,8 @@ def _inputs(robot: Any, joints: ArrayLike, orientations: Any, min_poses: int = 8
 
 
 def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
-              joint_noise: float = np.deg2rad(0.01),
-              orientation_noise: float = np.deg2rad(0.05)) -> CalibrationResult:
+              joint_noise: float = JOINT_NOISE,
+              orientation_noise: float = ORIENTATION_NOISE) -> CalibrationResult:
     """Identify the geometry of a built SPM from measured joints and orientations.
 
     Parameters

@@ -8,6 +8,7 @@ Every sub-command validates its input first.  A user mistake prints one line
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import math
 import os
@@ -192,7 +193,7 @@ def _read_measurements(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not path.is_file():
         raise UsageError(f"{path}: no such file")
     try:
-        head = path.read_text(encoding="utf-8-sig").lstrip().split("\n", 1)[0]
+        head, _, body = path.read_text(encoding="utf-8-sig").lstrip().partition("\n")
     except (OSError, UnicodeDecodeError) as exc:
         raise UsageError(f"{path}: cannot read it ({_short(str(exc), 120)})") from None
     names = tuple(c.strip() for c in head.split(","))
@@ -202,8 +203,8 @@ def _read_measurements(path: Path) -> tuple[np.ndarray, np.ndarray]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            data = np.loadtxt(path, delimiter=",", ndmin=2, skiprows=1, comments="#")
-        except (ValueError, UnicodeDecodeError) as exc:
+            data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, comments="#")
+        except ValueError as exc:
             raise UsageError(f"{path}: not a CSV of numbers ({_short(str(exc), 120)})") from None
     if data.size == 0:
         raise UsageError(f"{path}: no rows of measurements")
@@ -238,10 +239,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     spec = _robot_spec(args.robot)
     nominal = calibration.as_axes(spec.robot)
     joints, quat = _read_measurements(Path(args.data))
-    res = calibration.calibrate(nominal, joints, Rotation.from_quat(quat),
+    measured = Rotation.from_quat(quat)
+    res = calibration.calibrate(nominal, joints, measured,
                                 joint_noise=np.deg2rad(args.joint_noise_deg),
                                 orientation_noise=np.deg2rad(args.orientation_noise_deg))
-    fit = calibration.orientation_errors(res.robot, joints, Rotation.from_quat(quat))
+    fit = calibration.orientation_errors(res.robot, joints, measured)
     table = res.table()
     summary = {"robot": describe(res.robot), "poses": len(joints),
                "outliers": np.flatnonzero(res.outliers).tolist(),

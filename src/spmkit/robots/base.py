@@ -49,6 +49,13 @@ FEW_PATHS = 4
 LONG_PATH = 256
 
 
+def _regular(err: Array, det: Array, k_rel: Array, tol: float = 1e-12) -> NDArray[np.bool_]:
+    """A closure solution that counts: residual <= ``tol``, J invertible and no leg folded
+    (K regular; this rejects the Agile Eye's folded lock-ups, which satisfy closure for
+    every input)."""
+    return (err <= tol) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+
+
 class SphericalManipulator(ABC):
     """Common interface of spmkit's SPM models.
 
@@ -411,7 +418,7 @@ class SphericalManipulator(ABC):
         left = np.searchsorted(coarse, np.arange(n), side="right") - 1
         guess = c_quat[:, left]
         rots, err, det, k_rel, _ = self._newton_closure(w, guess, 12, 1e-13)
-        good = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6) & c_good[:, left]
+        good = (_regular(err, det, k_rel) & c_good[:, left]
                 & (np.sign(det) == sign[:, None]))
         jump = np.zeros_like(good)
         jump[:, 0] = matrix_geodesic_distance(ref0, rots[:, 0]) > max_step
@@ -446,8 +453,8 @@ class SphericalManipulator(ABC):
             rot, err, det, k_rel, qk = self._newton_closure(w[:, i], q, 12, 1e-13)
             if sign is None:
                 sign = np.sign(det)
-            ok = ((err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
-                  & (np.sign(det) == sign) & (matrix_geodesic_distance(prev, rot) <= max_step))
+            ok = (_regular(err, det, k_rel) & (np.sign(det) == sign)
+                  & (matrix_geodesic_distance(prev, rot) <= max_step))
             c_quat[:, i], c_good[:, i] = qk, ok
             prev = np.where(ok[:, None, None], rot, prev)
             q = np.where(ok[:, None], qk, q)
@@ -467,7 +474,7 @@ class SphericalManipulator(ABC):
         # regularity and det J of every solution (Newton's step 0: no move)
         _, err, det, k_rel, _ = self._newton_closure(
             np.broadcast_to(w[:, :, None], (p, c, m, 3, 3)), quat, 0, 0.0)
-        regular = found & (err <= 1e-12) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+        regular = found & _regular(err, det, k_rel)
         c_quat = np.empty((p, c, 4))
         c_good = np.zeros((p, c), dtype=bool)
         rows = np.arange(p)
@@ -567,9 +574,7 @@ class SphericalManipulator(ABC):
                       tol: float) -> tuple[Array, NDArray[np.bool_]]:
         rot, err, det, k_rel, _ = self._newton_closure(self._intermediate_from_theta(t),
                                                     euler_to_quaternion(g0), iterations, tol)
-        # a regular solution: J invertible and no leg folded (K regular); this rejects the
-        # Agile Eye's folded lock-ups, which satisfy closure for every input
-        converged = (err <= max(tol, 1e-12)) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
+        converged = _regular(err, det, k_rel, max(tol, 1e-12))
         return matrix_to_euler(rot), converged
 
     def _newton_closure(self, w: Array, q: Array, iterations: int,

@@ -318,11 +318,12 @@ class LegBody:
         u, v, w = robot.leg_vectors(euler, working_mode, degrees=degrees, on_invalid="nan")
         d = self.pair_distances(u, v, w) - 2.0 * self.link_radius
         bad = ~np.isfinite(d).all(axis=-1)
-        best = np.min(np.where(np.isfinite(d), d, np.inf), axis=-1)
+        d = np.where(np.isfinite(d), d, np.inf)
+        best = np.min(d, axis=-1)
         best = fail_or_nan(np.where(bad, np.nan, best), bad, on_invalid, UnreachablePoseError,
                            "the pose is unreachable in this working mode")
         if return_pair:
-            return best, np.argmin(np.where(np.isfinite(d), d, np.inf), axis=-1)
+            return best, np.argmin(d, axis=-1)
         return best
 
 
