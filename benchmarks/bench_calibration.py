@@ -9,7 +9,9 @@ calibration (implicit closure residuals, :func:`spmkit.calibration.calibrate`)
 is compared in the same run with the textbook baseline: the same parameters
 fitted to the orientation error of the forward kinematics (Newton FK from the
 measured orientation at every evaluation, ``scipy.optimize.least_squares``).
-Both are scored on 300 held-out exact poses.
+Both are scored on 300 held-out exact poses.  A third row calibrates the same data
+seen through a motion-capture world frame and a marker frame at random attitudes
+(``frames=True``, a hand-eye calibration), scored in the robot's frame.
 """
 
 from __future__ import annotations
@@ -76,6 +78,7 @@ def rms_deg(e) -> float:
 def main() -> None:
     nom = nominal()
     t_ours, t_base, e_ours, e_base, e_nom = [], [], [], [], []
+    t_frames, e_frames = [], []
     for seed in range(5):
         rng = np.random.default_rng(seed)
         error = np.concatenate([np.r_[rng.normal(0, D(0.7), 4), rng.uniform(-D(0.5), D(0.5), 2),
@@ -92,6 +95,13 @@ def main() -> None:
         e_ours.append(rms_deg(orientation_errors(res.robot, hq, hrot)))
         e_base.append(rms_deg(orientation_errors(base, hq, hrot)))
         e_nom.append(rms_deg(orientation_errors(nom, hq, hrot)))
+        world, marker = Rotation.random(2, random_state=seed)
+        t0 = time.perf_counter()
+        framed = calibrate(nom, q, world * rot * marker, joint_noise=SQ, orientation_noise=SR,
+                           frames=True)
+        t_frames.append(time.perf_counter() - t0)
+        e_frames.append(rms_deg(orientation_errors(framed.robot, hq, framed.to_robot_frame(
+            world * hrot * marker))))
     med = np.median
     rows = [
         ("calibrate 200 poses (spmkit, implicit)", f"{med(t_ours):.2f} s", "< 2 s",
@@ -102,6 +112,10 @@ def main() -> None:
         ("held-out FK error, baseline", f"{med(e_base):.4f} deg", "-", "-"),
         ("held-out FK error, nominal robot", f"{med(e_nom):.3f} deg", ">= 10x spmkit's",
          "yes" if min(np.array(e_nom) / np.array(e_ours)) >= 10 else "NO"),
+        ("calibrate 200 poses with the mocap frames (hand-eye)", f"{med(t_frames):.2f} s",
+         "< 2 s", "yes" if med(t_frames) < 2 else "NO"),
+        ("held-out FK error, with the frames", f"{med(e_frames):.4f} deg",
+         "<= 0.1 deg (2x noise)", "yes" if max(e_frames) <= 0.1 else "NO"),
     ]
     print_table("Calibration (5 seeded builds, 200 poses each; medians)", rows)
 

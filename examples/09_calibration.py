@@ -8,7 +8,10 @@ degree and its encoder zeros by up to two degrees. 150 measured pairs of
 joint readings (noise 0.01 deg) and platform orientations (noise 0.05 deg per
 axis, as from motion capture) identify its 21 parameters with
 :func:`spmkit.calibration.calibrate`; the calibrated robot's forward
-kinematics is then checked on 300 held-out poses.
+kinematics is then checked on 300 held-out poses, beside the error its
+parameter uncertainty predicts over the workspace. Last, the same measurements
+seen through a motion-capture world frame and a marker frame at arbitrary
+attitudes are calibrated with ``frames=True`` (a hand-eye calibration).
 """
 
 import matplotlib.pyplot as plt
@@ -54,6 +57,25 @@ print(f"held-out FK error RMS: nominal {np.sqrt(np.mean(before ** 2)):.3f} deg, 
 inside = np.mean([lo <= t <= hi for (lo, hi), t in zip(res.intervals(0.99), error, strict=True)])
 print(f"parameters inside their 99 % intervals: {inside:.0%}; unobservable combinations: "
       f"{len(res.unobservable)}; outliers flagged: {res.outliers.sum()}")
+
+predicted = np.rad2deg(res.predicted_error(n=500))
+print(f"predicted FK error (1 sigma) over 500 workspace poses: median {np.median(predicted):.4f}"
+      f" deg, max {predicted.max():.4f} deg")
+
+# the same data through a mocap world frame (Y up) and a marker frame of unknown attitude
+world = Rotation.from_euler("xyz", [90, 0, 25], degrees=True)
+marker = Rotation.from_euler("xyz", [10, 175, -40], degrees=True)
+framed = calibrate(nominal, q, world * rot * marker, joint_noise=d(0.01),
+                   orientation_noise=d(0.05), frames=True)
+seen = np.rad2deg(orientation_errors(framed.robot, hq, framed.to_robot_frame(world * hrot
+                                                                             * marker)))
+# the frames also carry the build's own rigid turn of its axes (the gauge: the calibrated
+# robot keeps the nominal robot's frame), so they differ from world and marker by that turn
+print(f"with the mocap frames: held-out FK error RMS {np.sqrt(np.mean(seen ** 2)):.4f} deg; "
+      f"frames' std at most {np.rad2deg(framed.std[21:]).max():.4f} deg per axis; the "
+      f"build's rigid turn they carry: "
+      f"{np.rad2deg((framed.base_frame * world.inv()).magnitude()):.2f} deg (base), "
+      f"{np.rad2deg((framed.platform_frame * marker.inv()).magnitude()):.2f} deg (platform)")
 
 fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
 bins = np.logspace(-4, 1, 40)

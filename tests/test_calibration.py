@@ -13,6 +13,7 @@ from spmkit.calibration import (
 )
 from spmkit.errors import InvalidInputError
 from spmkit.robots.axes import AxesSPM
+from spmkit.rotations import geodesic_distance
 
 D = np.deg2rad
 SQ, SR = D(0.01), D(0.05)  # joint and orientation noise (rad)
@@ -175,6 +176,7 @@ def test_parameters_round_trip_and_the_report_has_every_parameter():
     (lambda r, q, o: calibrate(r, q, o, joint_noise=-1.0), "joint_noise"),
     (lambda r, q, o: calibrate(r, q, o, orientation_noise=float("nan")), "orientation_noise"),
     (lambda r, q, o: calibrate(r, q, o).intervals(1.5), "level"),
+    (lambda r, q, o: calibrate(r, q, o, frames="yes"), "frames must be"),
 ])
 def test_bad_calibration_input_is_a_typed_error(call, match):
     rng = np.random.default_rng(0)
@@ -320,6 +322,11 @@ def test_poses_that_cannot_tell_the_parameters_say_so(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out, parse_constant=no_constant)
     assert summary["unobservable"] > 0 and any(r["std_deg"] is None
                                                for r in summary["parameters"])
+    # ... and the workspace's predicted error is unbounded, said so
+    assert summary["predicted_error_deg"]["max"] is None
+    assert np.isinf(res.predicted_error(np.array([[0.3, 0.2, -0.1]]))).all()
+    main(["calibrate", str(data), "--robot", str(nom), "--out", str(tmp_path / "c.toml")])
+    assert "unbounded (unobservable combinations)" in capsys.readouterr().out
     # measurements of another robot entirely: one line, exit 2, nothing written
     rng = np.random.default_rng(0)
     _write_csv(data, rng.uniform(-3, 3, (20, 3)), Rotation.random(20, random_state=1))
@@ -327,3 +334,132 @@ def test_poses_that_cannot_tell_the_parameters_say_so(tmp_path, capsys):
     assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "do not fit the robot" in err and not out.exists()
+
+
+def _gauged(build):
+    """The build with the rigid rotations of its base and platform taken out of its axis and
+    offset deviations (so the measurement frames carry them), rebuilt from the definitions."""
+    from spmkit.calibration import _tangent_basis, rigid_directions
+
+    g = rigid_directions(build.nominal)
+    p = build.parameters()
+    p = (p - g.T @ np.linalg.solve(g @ g.T, g @ p)).reshape(3, 7)
+    for k, (name, old) in enumerate((("u", build.nominal.base_axes),
+                                     ("v", build.nominal.platform_axes))):
+        e1, e2 = _tangent_basis(old)
+        x = old + p[:, 2 * k, None] * e1 + p[:, 2 * k + 1, None] * e2
+        setattr(build, name, x / np.linalg.norm(x, axis=1, keepdims=True))
+    build.off = build.nominal.joint_offsets + p[:, 6]
+    return build
+
+
+def test_rigid_directions_turn_the_whole_robot():
+    from spmkit.calibration import rigid_directions
+
+    nominal = nominal_robot()
+    g = rigid_directions(nominal)
+    e = np.array([[0.2, -0.1, 0.3], [-0.3, 0.2, 0.1]])
+    q = nominal.ik(e, 0)
+    eps = 1e-6
+    for k in range(3):
+        turn = Rotation.from_rotvec(eps * np.eye(3)[k])
+        base = robot_from_parameters(nominal, eps * g[k])  # the base turned about axis k
+        np.testing.assert_allclose(
+            (Rotation.from_euler("ZYX", base.fk(q)[:, 0]) * (turn * Rotation.from_euler(
+                "ZYX", e)).inv()).magnitude(), 0, atol=1e-11)
+        plat = robot_from_parameters(nominal, eps * g[3 + k])  # the platform frame turned
+        np.testing.assert_allclose(
+            (Rotation.from_euler("ZYX", plat.fk(q)[:, 0]) * (Rotation.from_euler("ZYX", e)
+                                                             * turn.inv()).inv()).magnitude(),
+            0, atol=1e-11)
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_measurement_frames_are_identified_with_the_build(seed):
+    # any frames: the mocap world Y-up and turned, a marker at an arbitrary attitude
+    rng = np.random.default_rng(seed)
+    nominal = nominal_robot()
+    build = _gauged(Build(nominal, rng))
+    world = Rotation.from_rotvec(rng.normal(size=3) * 1.5)
+    marker = Rotation.from_rotvec(rng.normal(size=3) * 1.5)
+    q, rots = build.data(200, rng)
+    res = calibrate(nominal, q, world * rots * marker, joint_noise=SQ, orientation_noise=SR,
+                    frames=True)
+    assert res.names[21:] == ("base.rx", "base.ry", "base.rz", "platform.rx", "platform.ry",
+                              "platform.rz") and res.parameters.shape == (27,)
+    assert not res.outliers.any() and len(res.unobservable) == 0
+    assert 0.7 < res.rms_after < 1.3 < res.rms_before
+    for est, truth, std in ((res.base_frame, world, res.std[21:24]),
+                            (res.platform_frame, marker, res.std[24:])):
+        err = (est * truth.inv()).as_rotvec()
+        assert np.all(np.abs(err) <= 5 * std) and np.all(std < D(0.1)), (err, std)
+    assert np.all(np.abs(res.parameters[:21] - build.parameters()) <= 5 * res.std[:21])
+    # held out, measured in the world: the calibrated robot in its own frames
+    hq, hr = build.data(300, rng, noisy=False)
+    calibrated = rms_deg(orientation_errors(res.robot, hq, res.to_robot_frame(
+        world * hr * marker)))
+    assert calibrated <= 2 * np.rad2deg(SR)
+
+
+def test_the_predicted_error_is_the_monte_carlo_spread_of_the_fk():
+    rng = np.random.default_rng(7)
+    nominal = nominal_robot()
+    build = Build(nominal, rng)
+    q, rots = build.data(60, rng)
+    res = calibrate(nominal, q, rots, joint_noise=SQ, orientation_noise=SR)
+    poses = rng.uniform(-0.5, 0.5, (40, 3))
+    pred = res.predicted_error(poses)
+    assert pred.shape == (40,) and np.isfinite(pred).all() and (pred > 0).all()
+    # independent: robots drawn from the parameter covariance, their FK at fixed readings
+    hq = res.robot.ik(poses, 0)
+    draws = rng.multivariate_normal(res.parameters, res.covariance, 300)
+    err = np.array([geodesic_distance(robot_from_parameters(nominal, d).refine_fk(hq, poses)[0],
+                                      poses) for d in draws])
+    spread = np.sqrt(np.mean(err ** 2, axis=0))
+    np.testing.assert_allclose(pred, spread, rtol=0.15)
+    # the bigger the data, the smaller the predicted error
+    q2, rots2 = build.data(240, rng)
+    more = calibrate(nominal, q2, rots2, joint_noise=SQ, orientation_noise=SR)
+    assert np.median(more.predicted_error(poses)) < 0.7 * np.median(pred)
+    # bad poses: a typed error
+    with pytest.raises(InvalidInputError, match="poses must be finite"):
+        res.predicted_error(np.array([[np.nan, 0, 0]]))
+
+
+def test_spmkit_calibrate_with_frames_writes_the_report(tmp_path, capsys):
+    import json
+
+    from spmkit.cli import main
+    from spmkit.robots.description import load
+
+    rng = np.random.default_rng(11)
+    nominal = nominal_robot()
+    build = _gauged(Build(nominal, rng))
+    world = Rotation.from_euler("xyz", [90.0, 0.0, 30.0], degrees=True)  # a Y-up mocap world
+    marker = Rotation.from_euler("xyz", [0.0, 180.0, 15.0], degrees=True)
+    q, rots = build.data(150, rng)
+    data, nom, out = tmp_path / "data.csv", tmp_path / "nominal.toml", tmp_path / "cal.toml"
+    _write_csv(data, q, world * rots * marker)
+    _robot_file(nom, nominal)
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out), "--frames",
+                 "--report", str(tmp_path / "r" / "cal report.html"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert 0.7 < summary["rms_after"] < 1.3 and summary["fk_error_rms_deg"] < 0.1
+    for key, truth in (("base_quat", world), ("platform_quat", marker)):
+        est = Rotation.from_quat(summary["frames"][key])
+        assert np.rad2deg((est * truth.inv()).magnitude()) < 0.1
+    pe = summary["predicted_error_deg"]
+    assert 0 < pe["median"] <= pe["p95"] <= pe["max"] < 0.2 and pe["poses"] > 400
+    page = (tmp_path / "r" / "cal report.html").read_text()
+    assert page.count("<tr>") >= 27 + 7 and "platform.rz" in page and "data:image/png" in page
+    hq, hr = build.data(200, rng, noisy=False)
+    assert rms_deg(orientation_errors(load(out), hq, hr)) <= 2 * np.rad2deg(SR)
+    assert "# measurement frames (x, y, z, w): base [" in out.read_text()
+    # the default report beside the robot file; a report that is not .html: one line
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out), "--quiet"]) == 0
+    assert out.with_suffix(".html").is_file()
+    capsys.readouterr()
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out),
+                 "--report", str(tmp_path / "r.txt")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--report must name a .html file" in err

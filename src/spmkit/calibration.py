@@ -27,7 +27,21 @@ What the data can tell: the singular values of the identification Jacobian
 (normalised residuals by parameters), the parameter combinations it cannot see
 (right singular vectors below ``OBSERVABLE_RTOL`` of the largest; they are kept
 at their nominal values by the pseudo-inverse), the parameters' standard
-deviations (the covariance ``(J^T J)^+``) and their 99 % intervals.
+deviations (the covariance ``(J^T J)^+``) and their 99 % intervals, and the
+orientation error of the calibrated robot's FK this uncertainty predicts over the
+workspace (:meth:`CalibrationResult.predicted_error`).
+
+Measurement frames (``frames=True``, a hand-eye calibration): the measured
+orientation ``M = B R P`` holds two more unknown fixed rotations, ``B`` (the
+measurement system's world frame <- the robot's base frame) and ``P`` (the
+robot's platform frame <- the measured body's frame, a marker or an IMU).  A
+rotation of the whole base (or platform) frame is then seen twice, in ``B``
+(``P``) and in the axes: the gauge keeps the axis and offset deviations free
+of any rigid rotation of the base (platform) to first order (orthogonal to
+:func:`rigid_directions`), so the frames carry it and the calibrated robot
+stays in its nominal frame.  The fit starts from the frames a Park-Martin
+hand-eye estimate gives (the rotation between the axes of relative motions),
+so they may be any rotations.
 """
 
 from __future__ import annotations
@@ -37,6 +51,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import null_space
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 from scipy.stats import norm
@@ -46,9 +61,9 @@ from .errors import InvalidInputError
 from .robots.axes import AxesSPM
 from .rotations import geodesic_distance, matrix_to_euler
 
-__all__ = ["JOINT_NOISE", "OBSERVABLE_RTOL", "ORIENTATION_NOISE", "OUTLIER_SIGMA",
-           "PARAMETER_NAMES", "CalibrationResult", "as_axes", "calibrate", "orientation_errors",
-           "robot_from_parameters", "suggest_poses"]
+__all__ = ["FRAME_NAMES", "JOINT_NOISE", "OBSERVABLE_RTOL", "ORIENTATION_NOISE",
+           "OUTLIER_SIGMA", "PARAMETER_NAMES", "CalibrationResult", "as_axes", "calibrate",
+           "orientation_errors", "rigid_directions", "robot_from_parameters", "suggest_poses"]
 
 Array = NDArray[np.float64]
 
@@ -60,6 +75,9 @@ _KINDS = ("u_a", "u_b", "v_a", "v_b", "alpha1", "alpha2", "offset")
 #: The 21 parameters, leg by leg: base axis and platform axis turns (rad, about the two
 #: directions normal to the nominal axis), arcs (rad), encoder offset (rad).
 PARAMETER_NAMES: tuple[str, ...] = tuple(f"leg{i + 1}.{k}" for i in range(3) for k in _KINDS)
+#: The frame parameters of ``calibrate(..., frames=True)``: the rotation vectors of ``B``
+#: (world <- base) and ``P`` (platform <- measured body), rad.
+FRAME_NAMES: tuple[str, ...] = tuple(f"{f}.r{a}" for f in ("base", "platform") for a in "xyz")
 
 
 def as_axes(robot: Any) -> AxesSPM:
@@ -200,6 +218,58 @@ def robot_from_parameters(nominal: AxesSPM, parameters: ArrayLike) -> AxesSPM:
                    joint_directions=nominal.joint_directions.astype(int))
 
 
+def rigid_directions(nominal: AxesSPM) -> Array:
+    """The parameter directions (6, 21) of small rigid rotations of the whole robot.
+
+    Row ``k < 3``: the deviations (per unit angle, to first order) that turn the base
+    axes, their zero directions and so the whole base frame about base axis ``k``
+    (the base-axis turns and the encoder offsets); row ``3 + k``: those that turn every
+    platform axis about platform axis ``k``.  With ``frames=True`` the measurement
+    frames carry these rotations: the fitted deviations are kept orthogonal to them.
+
+    Parameters
+    ----------
+    nominal : AxesSPM
+
+    Returns
+    -------
+    ndarray, shape (6, 21)
+        In the order of :data:`PARAMETER_NAMES`.
+    """
+    g = np.zeros((6, 3, len(_KINDS)))
+    u, v = nominal.base_axes, nominal.platform_axes
+    # u + w x u = u + a e1 + b e2: a = w . (u x e1), b = w . (u x e2); the zero direction
+    # turns by w . u about u, which is an encoder offset
+    e1, e2 = _tangent_basis(u)
+    g[:3, :, 0], g[:3, :, 1], g[:3, :, 6] = np.cross(u, e1).T, np.cross(u, e2).T, u.T
+    e1, e2 = _tangent_basis(v)
+    g[3:, :, 2], g[3:, :, 3] = np.cross(v, e1).T, np.cross(v, e2).T
+    return g.reshape(6, -1)
+
+
+def _initial_frames(robot: AxesSPM, joints: Array, measured: Rotation
+                    ) -> tuple[Rotation, Rotation]:
+    """Park-Martin estimate of ``B`` and ``P`` in ``M = B R P`` from the nominal FK.
+
+    The relative motions ``M_j M_k^T = B (R_j R_k^T) B^T`` have rotation axes ``B``
+    turns into each other; ``P`` is the mean of ``R^T B^T M``.
+    """
+    sols = robot.fk(joints)  # (N, K, 3), the mode nearest home first
+    pose = sols[:, 0]
+    ok = np.isfinite(pose).all(axis=1)
+    if ok.sum() < 3:
+        raise InvalidInputError("the nominal robot has no forward kinematics for the "
+                                "readings: cannot estimate the measurement frames")
+    r = Rotation.from_euler("ZYX", pose[ok])
+    m = measured[np.flatnonzero(ok)]
+    order = np.random.default_rng(0).permutation(len(r))
+    rel_r = (r[order] * r.inv()).as_rotvec()
+    rel_m = (m[order] * m.inv()).as_rotvec()
+    base, _ = Rotation.align_vectors(rel_m, rel_r)
+    platform = (r.inv() * base.inv() * m).mean()
+    return base, platform
+
+
 def _closure_terms(robot: AxesSPM, joints: Array, rot: Array) -> tuple[Array, Array, Array]:
     """Closure residuals g (N, 3), dg/dq (N, 3) and |v_i x w_i| (N, 3)."""
     w = robot._intermediate_axes(joints)  # (N, 3, 3)
@@ -242,6 +312,19 @@ class CalibrationResult:
         poses that are not outliers (about 1 when the model and the stated noise fit).
     joint_noise, orientation_noise : float
         The stated noise (rad) the residuals were normalised by.
+    residuals_nominal, residuals : ndarray, shape (N, 3)
+        The normalised closure residuals (one per leg and pose) of the nominal and of the
+        calibrated robot.
+    covariance : ndarray, shape (P, P)
+        Of the parameters (rad^2; the pseudo-inverse: unobservable combinations left out).
+    names : tuple of str
+        The parameters' names: :data:`PARAMETER_NAMES`, then :data:`FRAME_NAMES` with
+        ``frames=True``.
+    base_frame, platform_frame : scipy.spatial.transform.Rotation
+        ``B`` (measurement world <- robot base) and ``P`` (robot platform <- measured
+        body) of ``M = B R P``; identities unless ``frames=True``.  Their entries of
+        :attr:`parameters` are their rotation vectors; their std, that of a small
+        rotation about each axis.
     metadata : dict
         Poses, outliers, function evaluations and the robust loss used.
     """
@@ -257,7 +340,89 @@ class CalibrationResult:
     rms_after: float
     joint_noise: float
     orientation_noise: float
+    residuals_nominal: Array
+    residuals: Array
+    covariance: Array
+    names: tuple[str, ...] = PARAMETER_NAMES
+    base_frame: Rotation = field(default_factory=Rotation.identity)
+    platform_frame: Rotation = field(default_factory=Rotation.identity)
     metadata: dict[str, Any] = field(default_factory=dict)
+
+    def to_robot_frame(self, orientations: Rotation) -> Rotation:
+        """Measured orientations ``M`` as the robot's platform orientations ``B^T M P^T``.
+
+        Parameters
+        ----------
+        orientations : scipy.spatial.transform.Rotation
+            In the measurement system's frames.
+
+        Returns
+        -------
+        scipy.spatial.transform.Rotation
+            Platform frame in the robot's base frame.
+        """
+        if not isinstance(orientations, Rotation):
+            raise InvalidInputError(f"orientations must be a scipy Rotation, got "
+                                    f"{type(orientations).__name__}")
+        return self.base_frame.inv() * orientations * self.platform_frame.inv()
+
+    def predicted_error(self, poses: ArrayLike | None = None, *, working_mode: int = 0,
+                        n: int = 500, span: float = 0.6, seed: int = 0) -> Array:
+        """The calibrated robot's FK error (1 sigma) the parameter uncertainty predicts.
+
+        At each pose, with the readings fixed, the closure ``g(R, p) = 0`` gives the
+        orientation's change ``delta = -A^-1 (dg/dp) dp`` (rows of ``A``: ``v_i x w_i``),
+        so its covariance is ``A^-1 G C G^T A^-T`` with ``C`` :attr:`covariance` of the
+        robot's parameters; the error is the root of its trace (the RMS rotation angle
+        of the FK error).  Where a combination the data cannot see moves the FK, the
+        error is inf.  The frames' uncertainty is not part of it (the robot's own FK).
+
+        Parameters
+        ----------
+        poses : array_like, shape (M, 3), optional
+            ZYX Euler poses (rad); default ``n`` seeded random poses within ``span`` rad
+            of home on every axis, reachable in ``working_mode`` (the workspace).
+        working_mode : int
+        n, span, seed
+            The default poses.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            Predicted 1-sigma orientation error (rad); NaN at unreachable poses.
+        """
+        robot = self.robot
+        if poses is None:
+            check_number(span, "span", positive=True)
+            rng = np.random.default_rng(int(check_number(seed, "seed", integer=True,
+                                                         nonneg=True)))
+            e = rng.uniform(-span, span, (int(check_number(n, "n", integer=True, low=1)), 3))
+        else:
+            e = np.asarray(poses, dtype=np.float64)
+            if e.ndim != 2 or e.shape[1] != 3 or not np.isfinite(e).all():
+                raise InvalidInputError(f"poses must be finite with shape (M, 3), got "
+                                        f"{e.shape}")
+        q = robot.ik(e, working_mode, on_invalid="nan")
+        out = np.full(len(e), np.nan)
+        ok = np.isfinite(q).all(axis=1)
+        if not ok.any():
+            return out
+        q, rot = q[ok], Rotation.from_euler("ZYX", e[ok]).as_matrix()
+        x = self.parameters[:len(PARAMETER_NAMES)]
+        grad = _jacobian(lambda y: _closure_terms(robot_from_parameters(self.nominal, y), q,
+                                                  rot)[0].ravel(), x).reshape(len(q), 3, -1)
+        w = robot._intermediate_axes(q)
+        v = np.swapaxes(rot @ robot.platform_axes.T, -1, -2)
+        sens = -np.linalg.solve(np.cross(v, w), grad)  # (M, 3, 21): d delta / dp
+        k = len(PARAMETER_NAMES)
+        cov = np.einsum("mik,kl,mjl->mij", sens, self.covariance[:k, :k], sens)
+        err = np.sqrt(np.clip(np.trace(cov, axis1=1, axis2=2), 0.0, None))
+        if len(self.unobservable):
+            blind = np.linalg.norm(np.einsum("mik,uk->mui", sens, self.unobservable[:, :k]),
+                                   axis=-1).max(axis=1)
+            err = np.where(blind > 1e-9 * max(1.0, float(np.abs(sens).max())), np.inf, err)
+        out[ok] = err
+        return out
 
     def intervals(self, level: float = 0.99) -> Array:
         """Symmetric confidence intervals of the parameter deviations.
@@ -286,7 +451,7 @@ class CalibrationResult:
         return [{"name": n, "deviation_deg": float(np.rad2deg(p)),
                  "std_deg": float(np.rad2deg(s)) if np.isfinite(s) else None,
                  "ci99_deg": [float(a), float(b)] if np.isfinite(s) else None}
-                for n, p, s, (a, b) in zip(PARAMETER_NAMES, self.parameters, self.std, ci,
+                for n, p, s, (a, b) in zip(self.names, self.parameters, self.std, ci,
                                            strict=True)]
 
 
@@ -314,7 +479,8 @@ def _inputs(robot: Any, joints: ArrayLike, orientations: Any, min_poses: int = 8
 
 def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
               joint_noise: float = JOINT_NOISE,
-              orientation_noise: float = ORIENTATION_NOISE) -> CalibrationResult:
+              orientation_noise: float = ORIENTATION_NOISE,
+              frames: bool = False) -> CalibrationResult:
     """Identify the geometry of a built SPM from measured joints and orientations.
 
     Parameters
@@ -324,12 +490,16 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
     joints : array_like, shape (N, 3)
         Encoder readings (rad), N >= 8.
     orientations : scipy.spatial.transform.Rotation, N rotations
-        The measured platform orientations in the base frame.
+        The measured platform orientations: in the base frame, or with ``frames=True``
+        those of a body fixed to the platform in the measurement system's world frame.
     joint_noise : float
         Standard deviation of each reading (rad).
     orientation_noise : float
         Standard deviation of each axis of the small rotation error of a measured
         orientation (rad).
+    frames : bool
+        Also identify the fixed rotations ``B`` (world <- base) and ``P`` (platform <-
+        measured body) of ``M = B R P`` (a hand-eye calibration; any rotations).
 
     Returns
     -------
@@ -341,24 +511,44 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
         Bad input, or measurements that do not fit the robot (fewer than 8 poses
         within :data:`OUTLIER_SIGMA` after the fit).
     """
-    q, rot = _inputs(robot, joints, orientations)
+    q, meas = _inputs(robot, joints, orientations)
     sq = check_number(joint_noise, "joint_noise", positive=True)
     sr = check_number(orientation_noise, "orientation_noise", positive=True)
+    if not isinstance(frames, bool | np.bool_):
+        raise InvalidInputError(f"frames must be True or False, got {frames!r}")
+    k = len(PARAMETER_NAMES)
+    if frames:
+        base0, plat0 = _initial_frames(robot, q, Rotation.from_matrix(meas))
+        # reduced coordinates z: the robot's deviations orthogonal to rigid rotations
+        basis = np.zeros((k + 6, k))
+        basis[:k, :k - 6] = null_space(rigid_directions(robot))
+        basis[k:, k - 6:] = np.eye(6)
+    else:
+        base0 = plat0 = Rotation.identity()
+        basis = np.eye(k)
 
-    def residuals(x: Array) -> Array:
+    def split(x: Array) -> tuple[AxesSPM, Array]:
+        rot = meas
+        if frames:
+            b = (Rotation.from_rotvec(x[k:k + 3]) * base0).as_matrix()
+            p = (Rotation.from_rotvec(x[k + 3:]) * plat0).as_matrix()
+            rot = b.T @ meas @ p.T
+        return robot_from_parameters(robot, x[:k]), rot
+
+    def residuals(z: Array) -> Array:
         try:
-            r = robot_from_parameters(robot, x)
+            r, rot = split(basis @ z)
         except InvalidInputError:  # an arc left (0, pi): as far as it gets
             return np.full(3 * len(q), 1e6)
         return _normalised(r, q, rot, sq, sr).ravel()
 
-    x0 = np.zeros(len(PARAMETER_NAMES))
-    before = residuals(x0).reshape(-1, 3)
-    fit = least_squares(residuals, x0, method="trf", loss="soft_l1", f_scale=3.0,
-                        x_scale=np.full(len(x0), 1e-2), xtol=1e-12, ftol=1e-12, gtol=1e-12,
+    z0 = np.zeros(basis.shape[1])
+    before = residuals(z0).reshape(-1, 3)
+    fit = least_squares(residuals, z0, method="trf", loss="soft_l1", f_scale=3.0,
+                        x_scale=np.full(len(z0), 1e-2), xtol=1e-12, ftol=1e-12, gtol=1e-12,
                         max_nfev=200)
-    x = fit.x
-    after = residuals(x).reshape(-1, 3)
+    z = fit.x
+    after = residuals(z).reshape(-1, 3)
     outliers = np.abs(after).max(axis=1) > OUTLIER_SIGMA
     # the statistics from the inliers' plain least-squares Jacobian at the optimum
     if np.count_nonzero(~outliers) < 8:
@@ -367,25 +557,34 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
             f"stay beyond {OUTLIER_SIGMA:g} standard deviations (another robot, frame, unit "
             "or quaternion order?)")
     keep = np.repeat(~outliers, 3)
-    jac = _jacobian(residuals, x)[keep]
+    jac = _jacobian(residuals, z)[keep]
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
     seen = sv > OBSERVABLE_RTOL * sv[0] if sv[0] > 0 else np.zeros(len(sv), dtype=bool)
-    cov = (vt[seen].T / sv[seen] ** 2) @ vt[seen]
+    cov = basis @ ((vt[seen].T / sv[seen] ** 2) @ vt[seen]) @ basis.T
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    unseen = vt[~seen] @ basis.T  # unit combinations in the parameters (basis orthonormal)
     # a parameter in a combination the data cannot see is not identified: no finite std
-    blind = np.linalg.norm(vt[~seen], axis=0) > 1e-6 if (~seen).any() else np.zeros(
-        len(x), dtype=bool)
+    blind = (np.linalg.norm(unseen, axis=0) > 1e-6 if len(unseen)
+             else np.zeros(len(std), dtype=bool))
     std = np.where(blind, np.inf, std)
+    x = basis @ z
+    names = PARAMETER_NAMES
+    base = plat = Rotation.identity()
+    if frames:
+        base = Rotation.from_rotvec(x[k:k + 3]) * base0
+        plat = Rotation.from_rotvec(x[k + 3:]) * plat0
+        x = np.concatenate([x[:k], base.as_rotvec(), plat.as_rotvec()])
+        names = PARAMETER_NAMES + FRAME_NAMES
     rms = lambda r: float(np.sqrt(np.mean(r[~outliers] ** 2)))  # noqa: E731
     return CalibrationResult(
-        robot_from_parameters(robot, x), robot, x, std, sv, vt[~seen], outliers,
-        rms(before), rms(after), sq, sr,
+        robot_from_parameters(robot, x[:k]), robot, x, std, sv, unseen, outliers,
+        rms(before), rms(after), sq, sr, before, after, cov, names, base, plat,
         {"poses": len(q), "outliers": int(outliers.sum()), "nfev": int(fit.nfev),
-         "loss": "soft_l1", "f_scale": 3.0})
+         "loss": "soft_l1", "f_scale": 3.0, "frames": frames})
 
 
 def _jacobian(fun: Any, x: Array, h: float = 1e-7) -> Array:
-    """Central differences of ``fun`` at ``x`` (M, 21)."""
+    """Central differences of ``fun`` at ``x`` (M, len(x))."""
     cols = []
     for k in range(len(x)):
         e = np.zeros_like(x)

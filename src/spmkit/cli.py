@@ -221,6 +221,14 @@ def _read_measurements(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, :3], quat
 
 
+def _finite_or_none(x: Any) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _quat(rot: Any) -> str:
+    return "[" + ", ".join(f"{c:.9f}" for c in rot.as_quat()) + "]"
+
+
 def cmd_calibrate(args: argparse.Namespace) -> int:
     import tomli_w
     from scipy.spatial.transform import Rotation
@@ -232,6 +240,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".toml" or out.is_dir():
         raise UsageError(f"--out must name a .toml file for the calibrated robot, got {out}")
+    report = Path(args.report) if args.report else out.with_suffix(".html")
+    if report.suffix != ".html" or report.is_dir() or report == out:
+        raise UsageError(f"--report must name a .html file, got {report}")
     for name in ("joint_noise_deg", "orientation_noise_deg"):
         value = getattr(args, name)
         if not (np.isfinite(value) and value > 0):
@@ -242,27 +253,54 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     measured = Rotation.from_quat(quat)
     res = calibration.calibrate(nominal, joints, measured,
                                 joint_noise=np.deg2rad(args.joint_noise_deg),
-                                orientation_noise=np.deg2rad(args.orientation_noise_deg))
-    fit = calibration.orientation_errors(res.robot, joints, measured)
+                                orientation_noise=np.deg2rad(args.orientation_noise_deg),
+                                frames=args.frames)
+    fit = calibration.orientation_errors(res.robot, joints, res.to_robot_frame(measured))
+    fit = fit[~res.outliers & np.isfinite(fit)]
+    fk_rms = float(np.rad2deg(np.sqrt(np.mean(fit ** 2)))) if fit.size else None
+    predicted = np.rad2deg(res.predicted_error(working_mode=spec.working_mode))
+    predicted = predicted[~np.isnan(predicted)]
     table = res.table()
-    summary = {"robot": describe(res.robot), "poses": len(joints),
+    summary = {"robot": describe(res.robot), "robot_file": str(out), "poses": len(joints),
                "outliers": np.flatnonzero(res.outliers).tolist(),
                "rms_before": res.rms_before, "rms_after": res.rms_after,
-               "fk_error_rms_deg": float(np.rad2deg(np.sqrt(np.nanmean(fit[~res.outliers] ** 2)))),
+               "fk_error_rms_deg": fk_rms,
+               "predicted_error_deg": {"poses": int(predicted.size)} | {
+                   k: _finite_or_none(f(predicted)) if np.isfinite(predicted).all() else None
+                   for k, f in (
+                       ("median", np.median), ("p95", lambda x: np.percentile(x, 95)),
+                       ("max", np.max))} if predicted.size else None,
+               "frames": {"base_quat": res.base_frame.as_quat().tolist(),
+                          "platform_quat": res.platform_frame.as_quat().tolist()}
+               if args.frames else None,
                "singular_values": res.singular_values.tolist(),
                "unobservable": len(res.unobservable), "parameters": table,
                "spmkit_version": __version__}
     robot_table = describe(res.robot) | {"working_mode": spec.working_mode}
+    frames = (f"# measurement frames (x, y, z, w): base {_quat(res.base_frame)}, platform "
+              f"{_quat(res.platform_frame)}\n" if args.frames else "")
     text = (f"# calibrated by spmkit {__version__} from {len(joints)} poses "
             f"({len(summary['outliers'])} outliers); normalised residual RMS "
-            f"{res.rms_before:.3g} -> {res.rms_after:.3g}\n"
+            f"{res.rms_before:.3g} -> {res.rms_after:.3g}\n{frames}"
             + tomli_w.dumps({"units": "rad", "robot": robot_table}))
+    from .report.calibration import plot_calibration_residuals, render_calibration_report
+
+    page = render_calibration_report(summary, plot_calibration_residuals(
+        res.residuals_nominal, res.residuals))
     atomic_write(out, lambda f: f.write(text))
-    lines = [f"calibrated {len(joints)} poses -> {printable(str(out))}",
+    atomic_write(report, lambda f: f.write(page))
+    pe = summary["predicted_error_deg"]
+    lines = [f"calibrated {len(joints)} poses -> {printable(str(out))} (report "
+             f"{printable(str(report))})",
              f"  normalised residual RMS {res.rms_before:.3g} (nominal) -> "
-             f"{res.rms_after:.3g}; FK error RMS {summary['fk_error_rms_deg']:.4g} deg; "
-             f"{len(summary['outliers'])} outliers; {len(res.unobservable)} unobservable "
+             f"{res.rms_after:.3g}; FK error RMS "
+             + (f"{fk_rms:.4g} deg" if fk_rms is not None else "- (no pose converged)")
+             + f"; {len(summary['outliers'])} outliers; {len(res.unobservable)} unobservable "
              "combinations",
+             "  predicted FK error (1 sigma) over the workspace: "
+             + ("- (no reachable pose)" if not pe else "unbounded (unobservable combinations)"
+                if pe["max"] is None else f"median {pe['median']:.3g} deg, max "
+                f"{pe['max']:.3g} deg ({pe['poses']} poses)"),
              "  parameter            deviation [deg]   std [deg]   99 % interval [deg]"]
     if len(res.unobservable):
         lines.insert(2, f"  warning: the poses cannot tell {len(res.unobservable)} parameter "
@@ -885,6 +923,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the nominal robot (a robot or scenario file, or agile-eye)")
     p.add_argument("--out", required=True, metavar="CALIBRATED.toml",
                    help="the calibrated robot's file (units and [robot], model spm-axes)")
+    p.add_argument("--report", metavar="REPORT.html",
+                   help="the one-page report (default: CALIBRATED.html beside --out)")
+    p.add_argument("--frames", action="store_true",
+                   help="also identify the measurement system's world frame and the measured "
+                        "body's frame (hand-eye): the quaternions are then those of a marker "
+                        "or IMU in its own world frame")
     p.add_argument("--joint-noise-deg", type=float, default=0.01,
                    help="standard deviation of each reading (deg; default 0.01)")
     p.add_argument("--orientation-noise-deg", type=float, default=0.05,

@@ -10,7 +10,7 @@ from typing import Any
 
 from .._version import __version__
 
-__all__ = ["render_report", "script_json"]
+__all__ = ["BASE_STYLE", "render_report", "script_json"]
 
 MAX_TABLE_BALLS = 50  #: the report's clearance table lists at most this many (the closest)
 _VERIFICATION_LABELS = {
@@ -35,6 +35,20 @@ _CAPTIONS = {
 }
 _SCRIPT_ESCAPES = {ord("<"): "\\u003c", ord(">"): "\\u003e", ord("&"): "\\u0026",
                    0x2028: "\\u2028", 0x2029: "\\u2029"}
+
+
+#: The CSS every spmkit report page starts with.
+BASE_STYLE = """body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1160px;
+       padding: 0 1em; color: #222; overflow-wrap: anywhere; }
+pre { white-space: pre-wrap; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
+td, th { border: 1px solid #ccc; padding: 3px 8px; font-size: 0.9em; text-align: left; }
+th { background: #f0f0f0; }
+figure { display: inline-block; margin: 0.5em; max-width: 520px; vertical-align: top; }
+img { max-width: 520px; width: 100%; }
+figcaption { font-size: 0.85em; color: #444; }
+.ok { color: #1a7f37; } .bad { color: #cf222e; }
+"""
 
 
 def script_json(value: Any) -> str:
@@ -150,15 +164,7 @@ def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = 
 <html lang="en"><head><meta charset="utf-8">
 <title>spmkit plan: {html.escape(sc.get("name") or "scenario")}</title>
 <style>
-body {{ font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1160px;
-       padding: 0 1em; color: #222; overflow-wrap: anywhere; }}
-pre {{ white-space: pre-wrap; }}
-table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; }}
-td, th {{ border: 1px solid #ccc; padding: 3px 8px; font-size: 0.9em; text-align: left; }}
-th {{ background: #f0f0f0; }}
-figure {{ display: inline-block; margin: 0.5em; max-width: 520px; vertical-align: top; }}
-img {{ max-width: 520px; width: 100%; }}
-figcaption {{ font-size: 0.85em; color: #444; }}
+{BASE_STYLE}
 .spmkit-controls {{ margin: 0.4em 0; }} #spmkit-slider {{ width: 55%; vertical-align: middle; }}
 .spmkit-stage {{ display: flex; gap: 1em; align-items: flex-start; }}
 #spmkit-robot {{ width: 100%; max-width: 900px; height: auto; border: 1px solid #ddd; }}
@@ -166,7 +172,6 @@ figcaption {{ font-size: 0.85em; color: #444; }}
 #spmkit-legend {{ font-size: 0.85em; min-width: 170px; }}
 .spmkit-swatch {{ display: inline-block; width: 12px; height: 12px; vertical-align: middle; }}
 .spmkit-note {{ margin-top: 0.6em; color: #555; max-width: 200px; }}
-.ok {{ color: #1a7f37; }} .bad {{ color: #cf222e; }}
 </style></head><body>
 <h1>spmkit plan: {html.escape(sc.get("name") or "scenario")}</h1>
 <p>{html.escape(sc.get("description", ""))}</p>
