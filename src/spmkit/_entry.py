@@ -48,7 +48,11 @@ def main() -> NoReturn:
         from .cli import main as cli_main
 
         code = cli_main()  # it installs its own handlers (a signal before: caught here)
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        # a C extension interrupted during its import may turn the KeyboardInterrupt into
+        # an ImportError of its own (SciPy's HiGHS does): the flag tells
+        if not (isinstance(exc, KeyboardInterrupt) or received) or "--debug" in sys.argv:
+            raise
         code, word = _CODES[received[0] if received else signal.SIGINT]
         print(f"spmkit: {word}", file=sys.stderr)
         _leave(code)

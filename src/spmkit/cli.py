@@ -314,6 +314,71 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_export_mjcf(args: argparse.Namespace) -> int:
+    from ._io import atomic_write
+    from .integrations.mujoco import to_mjcf
+
+    out = Path(args.out)
+    if out.suffix != ".xml" or out.is_dir():
+        raise UsageError(f"--out must name a .xml file, got {out}")
+    scenario = _load_scenario(Path(args.scenario), None, args.robot)
+    body = scenario.body
+    masses = body.mass_model_of(scenario.robot) if body is not None else None
+    if masses is None:
+        raise UsageError(f"{args.scenario}: export-mjcf needs the masses: give [robot.body] a "
+                         "density (unit m, cm or mm) or the bodies' masses")
+    xml = to_mjcf(scenario.robot, masses, body, working_mode=scenario.working_mode,
+                  reference_pose=scenario.initial_pose, start_joints=scenario.start,
+                  start_pose=scenario.initial_pose,
+                  balls=list(scenario.obstacles) + list(scenario.singular_points),
+                  joint_range=scenario.joint_range,
+                  model_name=printable(scenario.name or out.stem))
+    atomic_write(out, lambda f: f.write(xml))
+    _emit(args, {"mjcf": str(out), "bodies": 7, "joints": 7, "loop_constraints": 2,
+                 "spmkit_version": __version__},
+          f"wrote {printable(str(out))}: the closed chain (7 hinges, 2 loop constraints, "
+          "actuators theta1..3, keyframe start)")
+    return EXIT_OK
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from ._io import check_output_folder
+    from .batch import result_row
+    from .planner import plan
+    from .report.outputs import write_plan_outputs
+
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        raise UsageError("spmkit simulate needs MuJoCo: pip install 'spmkit[sim]'") from None
+    from .integrations.mujoco import simulate
+
+    if not (np.isfinite(args.timestep) and 0 < args.timestep <= 0.01):
+        raise UsageError("--timestep must lie in (0, 0.01] s")
+    if not (np.isfinite(args.bandwidth) and args.bandwidth >= 0):
+        raise UsageError("--bandwidth must be a number >= 0 (Hz)")
+    out = check_output_folder(args.out)
+    path = Path(args.scenario)
+    scenario = _load_scenario(path, args.rate, args.robot)
+    if scenario.body is None or not scenario.body.has_masses:
+        raise UsageError(f"{printable(str(path))}: simulate needs the masses: give "
+                         "[robot.body] a density (unit m, cm or mm) or the bodies' masses")
+    result = plan(scenario, fk=args.fk)
+    sim = simulate(result.scenario, result.trajectory, timestep=args.timestep,
+                   bandwidth_hz=args.bandwidth, contacts=not args.no_contacts)
+    write_plan_outputs(result, out, rate=max(result.scenario.options.rate, EXPORT_RATE),
+                       figures=not args.no_figures, simulation=sim)
+    row = result_row(path, out, result) | {"simulation": sim.to_dict()}
+    d = sim.to_dict()
+    text = (_summary([result_row(path, out, result)])
+            + f"\n  MuJoCo: joint tracking error {d['tracking_error_rad']:.3g} rad, platform vs "
+            f"FK {sim.pose_gap:.3g} rad, loop closure {d['loop_error_m']:.3g} m, "
+            f"{d['contact_steps']} steps in contact; peak torque "
+            + ", ".join(f"{x:.3g}" for x in d["peak_feedforward_nm"]) + " N m")
+    _emit(args, row, text)
+    return EXIT_OK if result.success else EXIT_INFEASIBLE
+
+
 def cmd_kci(args: argparse.Namespace) -> int:
     robot = _robot(args.robot)
     euler = _read_triples(args, "Euler-angle")
@@ -935,6 +1000,33 @@ def build_parser() -> argparse.ArgumentParser:
                    help="standard deviation of each axis of an orientation's error (deg; "
                         "default 0.05)")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("export-mjcf", parents=[common],
+                       help="the closed chain as a MuJoCo model (MJCF)")
+    p.add_argument("scenario", metavar="SCENARIO.toml",
+                   help="its robot, [robot.body] with masses, balls and start")
+    p.add_argument("--out", required=True, metavar="ROBOT.xml")
+    p.add_argument("--robot", metavar="FILE.toml",
+                   help="this file's robot instead of the scenario's")
+    p.set_defaults(func=cmd_export_mjcf)
+
+    p = sub.add_parser("simulate", parents=[common],
+                       help="plan, then replay the plan in MuJoCo (the closed chain)")
+    p.add_argument("scenario", metavar="SCENARIO.toml",
+                   help="a scenario whose [robot.body] holds masses")
+    p.add_argument("--out", default="spmkit-sim", help="output folder (default: ./spmkit-sim)")
+    p.add_argument("--fk", choices=["neural", "network", "exact"], default=None)
+    p.add_argument("--rate", type=float, default=None, help="planning sample rate in Hz")
+    p.add_argument("--robot", metavar="FILE.toml",
+                   help="this file's robot instead of the scenario's")
+    p.add_argument("--timestep", type=float, default=1e-4,
+                   help="MuJoCo's time step (s; default 1e-4)")
+    p.add_argument("--bandwidth", type=float, default=10.0,
+                   help="the weak PD's bandwidth (Hz; 0: open loop; default 10)")
+    p.add_argument("--no-contacts", action="store_true",
+                   help="no collisions between the links")
+    p.add_argument("--no-figures", action="store_true")
+    p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("kci", parents=[common], help="conditioning index of a pose")
     _add_triple(p, "ZYX Euler angles phi theta psi")

@@ -201,11 +201,38 @@ def _time_law(scenario: Scenario, traj: JointTrajectory, reports: list[DetourRep
     if limits is None:
         return scenario, traj, ""
     factor = limits.stretch(traj.peaks())
+    torque = None
+    if limits.max_torque is not None:
+        from .torques import torque_profile, torque_stretch
+
+        torque = torque_stretch(torque_profile(scenario, traj), limits.max_torque)
+        if not np.isfinite(torque[0]):
+            return scenario, traj, (
+                f"limits.max_torque: gravity alone needs more than "
+                f"{limits.max_torque[torque[1]]:g} N m on joint {torque[1] + 1} at t = "
+                f"{torque[2]:.4g} s: no duration is slow enough")
+        factor = max(factor, torque[0])
     if factor <= 1.0 + 1e-12:
         return scenario, traj, ""
     if scenario.duration_from_limits:
         factor *= 1.0 + 1e-9  # the rounding of the peaks of the slower motion
         slow = traj.scaled(factor)
+        if torque is not None:  # the torque's bound between samples within the limit too
+            from .torques import torque_profile, torque_stretch
+
+            base = torque_profile(scenario, traj)
+            other = limits.stretch(traj.peaks())
+            for _ in range(8):
+                prof = torque_profile(replace(scenario, duration=slow.duration), slow)
+                if (prof.bound <= limits.max_torque).all():
+                    break
+                # the allowance between samples, taken off the limit (it shrinks as it slows)
+                room = limits.max_torque - 1.1 * (prof.bound - prof.peak)
+                k = torque_stretch(base, np.maximum(room, 1e-300))[0]
+                if not np.isfinite(k):
+                    break
+                factor = max(factor * (1.0 + 1e-6), other, k) * (1.0 + 1e-9)
+                slow = traj.scaled(factor)
         for r in reports:  # the detour windows, on the new clock
             object.__setattr__(r, "start_time", traj.t0 + (r.start_time - traj.t0) * factor)
             object.__setattr__(r, "duration", r.duration * factor)
@@ -213,6 +240,12 @@ def _time_law(scenario: Scenario, traj: JointTrajectory, reports: list[DetourRep
                         avoidance_duration=min(scenario.avoidance_duration * factor,
                                                slow.duration)).validate(), slow, "")
     peaks = traj.peaks()
+    if torque is not None and torque[0] >= limits.stretch(peaks):
+        return scenario, traj, (
+            f"limits.max_torque: the plan needs more than {limits.max_torque[torque[1]]:g} N m "
+            f"on joint {torque[1] + 1} at t = {torque[2]:.4g} s; the shortest duration within "
+            f"the limits is {traj.duration * factor:.6g} s (motion.duration = "
+            f"{traj.duration:g} s)")
     worst = max(limits.items(), key=lambda item: float(np.max(peaks[item[1] - 1] / item[2])))
     name, k, lim = worst
     j = int(np.argmax(peaks[k - 1] / lim))

@@ -150,16 +150,19 @@ class Limits:
     ``max_velocity`` rad/s, ``max_acceleration`` rad/s^2, ``max_jerk`` rad/s^3,
     each > 0.  A plan keeps ``|theta^(k)(t)| <= limit`` at every time (the exact
     maxima of its derivatives, :meth:`~spmkit.trajectory.JointTrajectory.peaks`).
+    ``max_torque`` (N m, > 0): the actuator torques of the closed chain's inverse
+    dynamics (:mod:`spmkit.planner.torques`; needs the masses of ``[robot.body]``).
     """
 
     max_velocity: Any = None
     max_acceleration: Any = None
     max_jerk: Any = None
+    max_torque: Any = None
 
     def __post_init__(self) -> None:
         ck = Checker("limits")
         given = 0
-        for name in LIMIT_ORDERS:
+        for name in (*LIMIT_ORDERS, "max_torque"):
             v = getattr(self, name)
             if v is not None:
                 arr = ck.per_joint(v, name, positive=True)
@@ -167,13 +170,15 @@ class Limits:
                 object.__setattr__(self, name, arr)
                 given += 1
         if not given:
-            raise ck.fail("", "give at least one of max_velocity, max_acceleration, max_jerk")
+            raise ck.fail("", "give at least one of max_velocity, max_acceleration, max_jerk, "
+                              "max_torque")
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Limits) and all(
             (a is None and b is None) or (a is not None and b is not None
                                           and np.array_equal(a, b))
-            for a, b in ((getattr(self, n), getattr(other, n)) for n in LIMIT_ORDERS))
+            for a, b in ((getattr(self, n), getattr(other, n))
+                         for n in (*LIMIT_ORDERS, "max_torque")))
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -185,9 +190,10 @@ class Limits:
     def stretch(self, peaks: Array) -> float:
         """The factor >= 0 by which a motion with these ``peaks`` (3, 3) (rows: absolute
         velocity, acceleration and jerk per joint) must be slowed down uniformly to respect the
-        limits: ``max(peak_k / limit_k) ** (1 / k)`` (below 1: it could go faster)."""
-        return max(float(np.max(peaks[k - 1] / lim)) ** (1.0 / k)
-                   for _, k, lim in self.items())
+        limits: ``max(peak_k / limit_k) ** (1 / k)`` (below 1: it could go faster; 0
+        with only a torque limit)."""
+        return max([float(np.max(peaks[k - 1] / lim)) ** (1.0 / k)
+                    for _, k, lim in self.items()], default=0.0)
 
     def minimum_duration(self, traj: JointTrajectory) -> float:
         """The shortest duration (s) of ``traj``'s path, uniformly time-scaled, within the
@@ -195,8 +201,11 @@ class Limits:
         return traj.duration * self.stretch(traj.peaks())
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form (rad/s^k per joint; absent limits omitted)."""
-        return {n: lim.tolist() for n, _, lim in self.items()}
+        """The JSON form (rad/s^k per joint, N m; absent limits omitted)."""
+        out = {n: lim.tolist() for n, _, lim in self.items()}
+        if self.max_torque is not None:
+            out["max_torque"] = self.max_torque.tolist()
+        return out
 
 
 @dataclass(frozen=True)

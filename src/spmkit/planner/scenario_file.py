@@ -72,7 +72,7 @@ _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singula
 _MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
            "via", "via_poses", "via_times"}
 _BALL = {"center", "radius", "name"}
-_LIMITS = {"max_velocity", "max_acceleration", "max_jerk"}
+_LIMITS = {"max_velocity", "max_acceleration", "max_jerk", "max_torque"}
 _PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
             "rate", "max_weight", "amplitudes", "kci_length_tolerance", "max_iterations",
             "max_backtracks", "model_file", "interference_clearance"}
@@ -198,11 +198,15 @@ class _Parser:
         limits = None
         if "limits" in top:
             lim = ck.table(top["limits"], "limits", _LIMITS)
-            vals = {k: ck.per_joint(lim[k], f"limits.{k}", positive=True, scale=self.scale)
+            vals = {k: ck.per_joint(lim[k], f"limits.{k}", positive=True,
+                                    scale=1.0 if k == "max_torque" else self.scale)
                     for k in sorted(_LIMITS) if k in lim}
             if not vals:
                 raise self.fail("limits", "give at least one of max_velocity, "
-                                          "max_acceleration, max_jerk")
+                                          "max_acceleration, max_jerk, max_torque")
+            if "max_torque" in vals and (spec.body is None or not spec.body.has_masses):
+                raise self.fail("limits.max_torque", "needs the masses: give [robot.body] a "
+                                "density (unit m, cm or mm) or the bodies' masses")
             limits = Limits(**vals)
         from_limits = False
         if "duration" in motion:
@@ -218,6 +222,9 @@ class _Parser:
             except TrajectoryError as exc:
                 raise self.fail(via_field if len(via) else "motion", str(exc)) from None
             duration = limits.minimum_duration(unit)
+            if limits.max_torque is not None:
+                duration = max(duration, self.torque_duration(unit, limits, robot, mode, spec,
+                                                              given.get("start")))
             from_limits = True
         else:
             raise self.fail("motion.duration", "is missing (or give a [limits] table)")
@@ -244,6 +251,22 @@ class _Parser:
             limits=limits, duration_from_limits=from_limits,
             joint_range=spec.joint_range, body=spec.body)
         return scenario.validate()
+
+    def torque_duration(self, unit: Any, limits: Limits, robot: Any, mode: int, spec: Any,
+                        start_pose: Any) -> float:
+        """The shortest duration of the base motion (its 1 s form ``unit``) in the torque
+        limit, or a failure naming the joint and the time where gravity alone exceeds it."""
+        from .torques import torque_profile, torque_stretch
+
+        probe = Scenario(start=unit.start, goal=unit.goal, duration=1.0,
+                         avoidance_duration=1.0, working_mode=mode, robot=robot,
+                         start_pose=start_pose, body=spec.body)
+        factor, j, t = torque_stretch(torque_profile(probe, unit), limits.max_torque)
+        if not np.isfinite(factor):
+            raise self.fail("limits.max_torque", f"gravity alone needs more than "
+                            f"{limits.max_torque[j]:g} N m on joint {j + 1} (at {t:.3g} of the "
+                            "motion): no duration is slow enough")
+        return factor
 
     def planner_options(self, popts: dict[str, Any], robot: Any) -> dict[str, Any]:
         ck = self.ck

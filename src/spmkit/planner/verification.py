@@ -461,6 +461,19 @@ def limit_rows(scenario: Scenario, traj: JointTrajectory) -> dict[str, dict[str,
                       "peak_bound": bounds[k - 1].tolist(), "ratio": float(ratio.max()),
                       "joint": int(np.argmax(ratio)) + 1,
                       "ok": bool((ratio <= 1 + LIMIT_TOL).all())}
+    if scenario.limits.max_torque is not None:
+        from .torques import torque_profile
+
+        prof = torque_profile(scenario, traj)
+        lim = scenario.limits.max_torque
+        ratio = prof.bound / lim
+        k = int(np.argmax(np.abs(prof.torque).max(axis=1)))
+        rows["max_torque"] = {"limit": lim.tolist(), "peak": prof.peak.tolist(),
+                              "peak_bound": prof.bound.tolist(),
+                              "ratio": float((prof.peak / lim).max()),
+                              "joint": int(np.argmax(prof.peak / lim)) + 1,
+                              "time": float(prof.times[k]),
+                              "ok": bool((ratio <= 1 + LIMIT_TOL).all())}
     return rows
 
 
@@ -565,8 +578,13 @@ def verify(scenario: Scenario, traj: JointTrajectory
                             f"motion.via_poses[{k}] (another assembly mode)")
     for name, row in limits.items():
         if not row["ok"]:
-            failures.append(f"limits.{name}: the motion reaches {row['ratio']:.4g} x the "
-                            f"limit on joint {row['joint']}")
+            what = ("its torque bound between samples reaches" if name == "max_torque"
+                    else "the motion reaches")
+            ratio = max(np.asarray(row["peak_bound"]) / np.asarray(row["limit"])) if (
+                name == "max_torque") else row["ratio"]
+            failures.append(f"limits.{name}: {what} {ratio:.6g} x the limit on joint "
+                            f"{row['joint']}" + (f" (near t = {row['time']:.4g} s)"
+                                                 if "time" in row else ""))
     rows = {p.constraint.key: {"title": p.constraint.title, "unit": p.constraint.unit,
                                "min_margin": (float(p.lowest.min()) if p.constraint.size
                                               else None),

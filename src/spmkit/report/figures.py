@@ -10,7 +10,7 @@ import io
 import os
 from collections.abc import Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -157,6 +157,69 @@ def plot_joint_trajectory(traj: JointTrajectory, rate_hz: float = 500.0,
         fig.axes[0].plot(traj.via_times, traj.via, "D", color="tab:green", ms=4)
     fig.suptitle(title or "Joint trajectory (shaded: avoidance windows"
                  + (", dotted: via times)" if len(traj.via) else ")"))
+    return fig
+
+
+def plot_torques(torques: dict[str, Any]) -> Figure:
+    """Actuator torques along the plan (and their gravity part), with the limit.
+
+    Parameters
+    ----------
+    torques : dict
+        ``plan.json``'s ``torques``: ``times`` (n,), ``torque`` and ``gravity_torque``
+        (n, 3) N m, ``max_torque`` (3,) or None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    t = np.asarray(torques["times"])
+    tau, grav = np.asarray(torques["torque"]), np.asarray(torques["gravity_torque"])
+    fig = _figure(1, 1, (8.0, 3.6))
+    ax = fig.axes[0]
+    for j in range(3):
+        ax.plot(t, tau[:, j], color=_JOINT_COLORS[j], label=f"theta{j + 1}")
+        if np.any(grav):
+            ax.plot(t, grav[:, j], color=_JOINT_COLORS[j], ls=":", lw=1)
+    lim = torques.get("max_torque")
+    if lim is not None:
+        for j in range(3):
+            for sign in (1, -1):
+                ax.axhline(sign * lim[j], color=_JOINT_COLORS[j], ls="--", lw=0.8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("actuator torque [N m]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("Actuator torques (dotted: the gravity part; dashed: max_torque)")
+    return fig
+
+
+def plot_simulation(sim: Any) -> Figure:
+    """A plan replayed in MuJoCo: the joints' tracking error and the applied torques.
+
+    Parameters
+    ----------
+    sim : spmkit.integrations.mujoco.Simulation
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = _figure(2, 1, (8.0, 5.5))
+    err = sim.simulated - sim.planned
+    mid = 0.5 * (sim.times[1:] + sim.times[:-1])
+    for j in range(3):
+        fig.axes[0].plot(sim.times, err[:, j], color=_JOINT_COLORS[j], label=f"theta{j + 1}")
+        fig.axes[1].plot(mid, sim.torque[:, j] + sim.feedback[:, j], color=_JOINT_COLORS[j])
+        fig.axes[1].plot(mid, sim.feedback[:, j], color=_JOINT_COLORS[j], ls=":", lw=1)
+    fig.axes[0].set_ylabel("MuJoCo - plan [rad]")
+    fig.axes[1].set_ylabel("torque [N m]")
+    fig.axes[1].set_xlabel("time [s]")
+    fig.axes[0].legend(loc="best", fontsize=8)
+    for ax in fig.axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle("The plan in MuJoCo: tracking error (top), applied torque (bottom; dotted: "
+                 "the PD's part)")
     return fig
 
 

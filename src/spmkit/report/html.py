@@ -32,6 +32,10 @@ _CAPTIONS = {
     "joint_curves": "Joint angles, speeds and accelerations of the planned trajectory.",
     "fig10_detour": "The detour in joint space with the plane P of Eq. (14) "
                     "(the paper's Fig. 10)",
+    "torque_curves": "Actuator torques of the planned motion (inverse dynamics of the closed "
+                     "chain; dotted: the gravity part, dashed: max_torque).",
+    "simulation": "The plan replayed in MuJoCo with spmkit's torques as feed-forward and a "
+                  "weak PD: joint tracking error and applied torque.",
 }
 _SCRIPT_ESCAPES = {ord("<"): "\\u003c", ord(">"): "\\u003e", ord("&"): "\\u0026",
                    0x2028: "\\u2028", 0x2029: "\\u2029"}
@@ -121,6 +125,22 @@ def _shown_scenario(sc: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _simulation_section(sim: dict[str, Any] | None) -> str:
+    if not sim:
+        return ""
+    rows = [["joint tracking error (max) [rad]", _fmt(sim["tracking_error_rad"])],
+            ["MuJoCo platform vs spmkit FK of its joints (max) [rad]",
+             _fmt(sim["pose_gap_rad"])],
+            ["loop-closure violation (max) [m]", _fmt(sim["loop_error_m"])],
+            ["steps with a contact between links", sim["contact_steps"]],
+            ["peak feed-forward torque [N m]",
+             ", ".join(_fmt(x) for x in sim["peak_feedforward_nm"])],
+            ["peak PD torque [N m]", ", ".join(_fmt(x) for x in sim["peak_feedback_nm"])],
+            ["time step [s], PD bandwidth [Hz]",
+             f"{_fmt(sim['gains']['timestep_s'])}, {_fmt(sim['gains']['bandwidth_hz'])}"]]
+    return "<h2>Simulation (MuJoCo)</h2>\n" + _table(rows, ["measure", "value"])
+
+
 def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = "") -> str:
     """The report page as one string; PNG figures are embedded as data URIs."""
     sc = plan["scenario"]
@@ -196,6 +216,7 @@ FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_
 {_section("Motion limits (rad/s, rad/s², rad/s³ per joint)", limits,
           ["quantity", "limit", "planned: exact peak", "certified bound", "peak / limit",
            "respected"])}
+{_simulation_section(plan.get("simulation"))}
 <h2>Viewer</h2>
 {viewer_html or "<p>(viewer not included)</p>"}
 <h2>Figures</h2>

@@ -31,8 +31,28 @@ def plan_document(result: PlanResult) -> dict[str, Any]:
     return doc
 
 
+def torque_document(result: PlanResult, times: Any) -> dict[str, Any] | None:
+    """The actuator torques of the plan at ``times`` (and their dense peaks), or None
+    without masses."""
+    sc = result.scenario
+    if sc.body is None or not sc.body.has_masses:
+        return None
+    from ..planner.torques import torque_profile
+
+    dense = torque_profile(sc, result.trajectory)
+    at = torque_profile(sc, result.trajectory, times=times)
+    masses = sc.body.mass_model_of(sc.robot)
+    return {"unit": "N m", "times": at.times.tolist(), "torque": at.torque.tolist(),
+            "gravity_torque": at.gravity.tolist(), "peak": dense.peak.tolist(),
+            "peak_bound": dense.bound.tolist(),
+            "max_torque": (sc.limits.max_torque.tolist() if sc.limits is not None
+                           and sc.limits.max_torque is not None else None),
+            "masses": masses.to_dict()}
+
+
 def write_plan_outputs(result: PlanResult, out_dir: str | Path, *, rate: float = 100.0,
-                       figures: bool = True, viewer: bool = True) -> list[Path]:
+                       figures: bool = True, viewer: bool = True,
+                       simulation: Any = None) -> list[Path]:
     """Write trajectory files, ``plan.json``, figures (PNG, SVG) and ``report.html``.
 
     The files are written into a temporary folder that then replaces ``out_dir``
@@ -41,15 +61,21 @@ def write_plan_outputs(result: PlanResult, out_dir: str | Path, *, rate: float =
     (:class:`~spmkit.errors.OutputError` otherwise).  Returns the final paths.
     """
     with output_transaction(out_dir) as tmp:
-        written = _write_all(result, tmp, rate=rate, figures=figures, viewer=viewer)
+        written = _write_all(result, tmp, rate=rate, figures=figures, viewer=viewer,
+                             simulation=simulation)
     final = Path(out_dir)
     return [final / p.relative_to(tmp) for p in written] + [final / "manifest.json"]
 
 
 def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
-               viewer: bool) -> list[Path]:
+               viewer: bool, simulation: Any = None) -> list[Path]:
     doc = plan_document(result)
     sample = result.trajectory.sample(rate)
+    torques = torque_document(result, sample.time)
+    if torques is not None:
+        doc["torques"] = torques
+    if simulation is not None:
+        doc["simulation"] = simulation.to_dict()
     meta = doc["metadata"] | {"rate_hz": rate, "success": result.success, "via": doc["via"]}
     written = []
     write_csv(sample, out / "trajectory.csv")
@@ -73,6 +99,16 @@ def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
     atomic_write(out / "plan.json",
                  lambda f: f.write(json.dumps(doc) if big else json.dumps(doc, indent=2)))
     written.append(out / "plan.json")
+    if simulation is not None:
+        import numpy as np
+
+        def dump(f: Any) -> None:
+            np.savez(f, times=simulation.times, planned=simulation.planned,
+                     simulated=simulation.simulated, torque=simulation.torque,
+                     feedback=simulation.feedback)
+
+        atomic_write(out / "simulation.npz", dump, binary=True)
+        written.append(out / "simulation.npz")
     fig_paths: list[Path] = []
     paths = report_paths(result) if figures or viewer else None  # one sampling for all
     if figures:
@@ -87,6 +123,14 @@ def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
         figs = {"fig12_path_euler": plot_path_3d(result, paths),
                 "kci_clearance": plot_kci(result, paths),
                 "joint_curves": plot_joint_trajectory(result.trajectory)}
+        if torques is not None:
+            from .figures import plot_torques
+
+            figs["torque_curves"] = plot_torques(torques)
+        if simulation is not None:
+            from .figures import plot_simulation
+
+            figs["simulation"] = plot_simulation(simulation)
         for k in range(len(result.trajectory.detours)):
             figs[f"fig10_detour_{k + 1}"] = plot_detour_geometry(result, k)
         for name, fig in figs.items():

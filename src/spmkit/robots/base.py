@@ -268,6 +268,47 @@ class SphericalManipulator(ABC):
     def link_arcs(self) -> tuple[float, float]:
         """``(alpha1, alpha2)``: arcs (rad) of the proximal and distal links."""
 
+    def inverse_dynamics(self, joints: ArrayLike, velocities: ArrayLike,
+                         accelerations: ArrayLike, masses: Any, *,
+                         poses: ArrayLike | None = None) -> Array:
+        """Actuator torques (..., 3) (N m) of a joint motion; see
+        :func:`spmkit.robots.dynamics.inverse_dynamics`.
+
+        Parameters
+        ----------
+        joints, velocities, accelerations : array_like, shape (..., 3)
+            Readings (rad), rad/s, rad/s^2.
+        masses : MassModel
+            E.g. ``LegBody.mass_model_of(robot)`` of a ``[robot.body]`` with masses.
+        poses : array_like, shape (..., 3), optional
+            The platform's ZYX poses (the assembly mode); default Newton from home.
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+        """
+        from .dynamics import inverse_dynamics
+
+        return inverse_dynamics(self, masses, joints, velocities, accelerations, poses)
+
+    def to_mjcf(self, masses: Any, body: Any = None, **options: Any) -> str:
+        """The closed chain as MuJoCo MJCF (XML text); see
+        :func:`spmkit.integrations.mujoco.to_mjcf` for ``options``.
+
+        Parameters
+        ----------
+        masses : MassModel
+        body : LegBody, optional
+            The link tubes (capsule geometry).
+
+        Returns
+        -------
+        str
+        """
+        from ..integrations.mujoco import to_mjcf
+
+        return to_mjcf(self, masses, body, **options)
+
     def distance_to_singularity(self, euler: ArrayLike, *, degrees: bool = False) -> Array:
         """Angular distance from the pose to the legs' singular set.
 

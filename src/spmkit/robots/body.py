@@ -192,13 +192,25 @@ class LegBody:
     link_radius : float
         Radius (same length unit) of every link tube, >= 0.
     unit : str
-        The length unit's name (for reports), e.g. ``"mm"``.
+        The length unit's name (for reports), e.g. ``"mm"``; ``m``, ``cm`` or ``mm``
+        for masses from a density.
+    density : float, optional
+        kg/m^3 of the link tubes (the inertial model's default masses:
+        :meth:`~spmkit.robots.dynamics.MassModel.from_tubes`).
+    gravity : array_like, shape (3,), optional
+        m/s^2 in the base frame (default: none).
+    inertias : dict, optional
+        Given bodies, replacing the tubes' values: ``proximal``, ``distal`` (a
+        :class:`~spmkit.robots.dynamics.RigidBody` or 3), ``platform``, ``payload``.
     """
 
     proximal_sphere: Any
     distal_sphere: Any
     link_radius: float = 0.0
     unit: str = ""
+    density: float | None = None
+    gravity: Any = None
+    inertias: Any = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "proximal_sphere", _radii(self.proximal_sphere,
@@ -208,12 +220,50 @@ class LegBody:
                            check_number(self.link_radius, "link_radius", nonneg=True))
         if not isinstance(self.unit, str):
             raise InvalidInputError(f"unit must be a string, got {self.unit!r}")
+        if self.density is not None:
+            object.__setattr__(self, "density",
+                               check_number(self.density, "density", nonneg=True))
+        if self.gravity is not None:
+            object.__setattr__(self, "gravity", as_vectors(self.gravity, "gravity", angle=False))
+        object.__setattr__(self, "inertias", dict(self.inertias or {}))
+        if self.has_masses:
+            self.mass_model_of(None)  # checks the unit and the bodies now
+
+    @property
+    def has_masses(self) -> bool:
+        """Whether an inertial model is given (a density or a body's inertia)."""
+        return self.density is not None or bool(self.inertias)
+
+    def mass_model_of(self, robot: Any) -> Any:
+        """The :class:`~spmkit.robots.dynamics.MassModel` of ``robot``'s legs in this body,
+        or None without masses (``robot`` None: only check the inputs)."""
+        from .dynamics import LENGTH_UNITS, MassModel, RigidBody
+
+        if not self.has_masses:
+            return None
+        if (self.density or 0) > 0 and self.unit not in LENGTH_UNITS:
+            raise InvalidInputError(f"masses from a density need the body's unit to be one of "
+                                    f"{', '.join(LENGTH_UNITS)}, got {self.unit!r}")
+        for key, val in self.inertias.items():
+            ok = isinstance(val, RigidBody) or (key in ("proximal", "distal") and isinstance(
+                val, tuple | list) and len(val) == 3 and all(isinstance(b, RigidBody)
+                                                             for b in val))
+            if key not in ("proximal", "distal", "platform", "payload") or not ok:
+                raise InvalidInputError(f"inertias[{key!r}] must be a RigidBody (or 3 for "
+                                        "proximal and distal) of proximal, distal, platform, "
+                                        "payload")
+        if robot is None:
+            return None
+        return MassModel.from_tubes(robot, self, self.density or 0.0,
+                                    gravity=np.zeros(3) if self.gravity is None
+                                    else self.gravity, **self.inertias)
 
     def __eq__(self, other: object) -> bool:
         return (isinstance(other, LegBody)
                 and np.array_equal(self.proximal_sphere, other.proximal_sphere)
                 and np.array_equal(self.distal_sphere, other.distal_sphere)
-                and self.link_radius == other.link_radius)
+                and self.link_radius == other.link_radius
+                and self.to_dict() == other.to_dict())
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -224,9 +274,17 @@ class LegBody:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (lengths in the body's unit)."""
-        return {"proximal_sphere": self.proximal_sphere.tolist(),
-                "distal_sphere": self.distal_sphere.tolist(),
-                "link_radius": self.link_radius, "unit": self.unit}
+        out: dict[str, Any] = {"proximal_sphere": self.proximal_sphere.tolist(),
+                               "distal_sphere": self.distal_sphere.tolist(),
+                               "link_radius": self.link_radius, "unit": self.unit}
+        if self.density is not None:
+            out["density"] = self.density
+        if self.gravity is not None:
+            out["gravity"] = self.gravity.tolist()
+        for key, val in self.inertias.items():
+            out[key] = ([b.to_dict() for b in val] if isinstance(val, tuple | list)
+                        else val.to_dict())
+        return out
 
     def pair_label(self, pair: int) -> str:
         """``"leg 1 proximal / leg 2 distal"`` for index ``pair`` of :data:`LINK_PAIRS`."""

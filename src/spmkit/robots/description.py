@@ -23,7 +23,13 @@ Keys (angles in the file's ``units``, radians by default)::
     proximal_sphere = 1.0          # lengths, any unit (a number or one per leg)
     distal_sphere = 1.2
     link_radius = 0.05
-    unit = "m"                     # its name, for reports
+    unit = "m"                     # its name, for reports (m, cm or mm for a density)
+    density = 2700.0               # optional: kg/m^3 of the tubes (the default masses)
+    gravity = [0.0, 0.0, -9.81]    # optional: m/s^2, base frame (default: none)
+    [robot.body.payload]           # optional, also proximal, distal (or 3 [[...]]), platform:
+    mass = 0.2                     #   kg; com [m] and inertia [Ixx, Iyy, Izz, Ixy, Ixz, Iyz]
+    com = [0.0, 0.0, 0.03]         #   (kg m^2 about the com) in the body's frame
+    inertia = [1e-4, 1e-4, 5e-5, 0.0, 0.0, 0.0]
 """
 
 from __future__ import annotations
@@ -52,7 +58,9 @@ ROBOT_KEYS = {"model", "working_mode", "alpha1", "alpha2", "beta", "gamma", "leg
 _GEOMETRY = ("alpha1", "alpha2", "beta", "gamma")
 _LEG_KEYS = {"base_axis", "platform_axis", "alpha1", "alpha2", "zero_direction",
              "joint_offset", "joint_direction"}
-_BODY_KEYS = {"proximal_sphere", "distal_sphere", "link_radius", "unit"}
+_BODY_KEYS = {"proximal_sphere", "distal_sphere", "link_radius", "unit", "density", "gravity",
+              "proximal", "distal", "platform", "payload"}
+_INERTIA_KEYS = {"mass", "com", "inertia"}
 _MODELS = ("agile-eye", "spm", "spm-axes")
 
 
@@ -188,8 +196,43 @@ def parse_robot(table: Any, source: str = "<robot>", scale: float = 1.0) -> Robo
                  for k in ("proximal_sphere", "distal_sphere")}
         r = ck.number(b.get("link_radius", 0.0), "robot.body.link_radius", nonneg=True)
         unit = ck.text(b.get("unit", ""), "robot.body.unit")
-        body = LegBody(radii["proximal_sphere"], radii["distal_sphere"], r, unit)
+        density = (ck.number(b["density"], "robot.body.density", nonneg=True)
+                   if "density" in b else None)
+        gravity = ck.vector(b["gravity"], "robot.body.gravity") if (
+            "gravity" in b) else None
+        inertias = {key: _rigid_bodies(b[key], f"robot.body.{key}", ck,
+                                       key in ("proximal", "distal"))
+                    for key in ("proximal", "distal", "platform", "payload") if key in b}
+        try:
+            body = LegBody(radii["proximal_sphere"], radii["distal_sphere"], r, unit, density,
+                           gravity, inertias)
+        except SpmkitError as exc:
+            raise ck.fail("robot.body", str(exc)) from None
     return RobotSpec(robot, mode, joint_range, body)
+
+
+def _rigid_bodies(x: Any, field: str, ck: Checker, per_leg: bool) -> Any:
+    """A RigidBody of a ``{mass, com, inertia}`` table (or 3 of them, one per leg)."""
+    from .dynamics import RigidBody
+
+    if per_leg and isinstance(x, list):
+        if len(x) != 3:
+            raise ck.fail(field, f"give one table for every leg or 3, got {len(x)}")
+        return tuple(_rigid_bodies(t, f"{field}[{i}]", ck, False) for i, t in enumerate(x))
+    t = ck.table(x, field, _INERTIA_KEYS)
+    if "mass" not in t:
+        raise ck.fail(f"{field}.mass", "is missing")
+    mass = ck.number(t["mass"], f"{field}.mass", nonneg=True)
+    com = ck.vector(t.get("com", [0.0, 0.0, 0.0]), f"{field}.com")
+    inertia = t.get("inertia", [0.0] * 6)
+    if not (isinstance(inertia, list) and len(inertia) == 6):
+        raise ck.fail(f"{field}.inertia", "must be [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (kg m^2 about "
+                                          "the centre of mass, in the body's frame)")
+    vals = [ck.number(v, f"{field}.inertia") for v in inertia]
+    try:
+        return RigidBody(mass, com, vals)
+    except SpmkitError as exc:
+        raise ck.fail(field, str(exc)) from None
 
 
 def _axes_robot(t: dict[str, Any], ck: Checker, scale: float) -> AxesSPM:

@@ -1,0 +1,1 @@
+"""Bridges to the robotics ecosystem (each behind an extra): MuJoCo (``sim``)."""

@@ -1,0 +1,428 @@
+"""Inverse dynamics of the closed chain: actuator torques from the joint motion.
+
+Every body of a 3-RRR SPM turns about the centre O, so each one's motion is a
+rotation: its angular velocity and acceleration follow exactly from the
+kinematics.  With ``u_i`` the base axes, ``w_i(q)`` the intermediate axes and
+``v_i = R v_i0`` the platform axes (rows, base frame) and ``t_i`` the geometric
+joint rates (encoder direction x reading rate):
+
+* proximal link i: ``omega = t_i u_i``;
+* platform: the derivative of the closure ``w_i . v_i = cos(alpha2_i)`` gives
+  ``(w_i x v_i) . omega = t_i (u_i x w_i) . v_i`` (three equations), and its
+  second derivative the angular acceleration;
+* distal link i: ``omega = t_i u_i + b_i w_i``, the passive rate ``b_i`` from
+  ``(omega_p - t_i u_i) x v_i = b_i (w_i x v_i)`` (v_i is fixed in the distal
+  link and in the platform).
+
+Each body's moment about O is ``M = I_O alpha + omega x I_O omega - (R c) x m g``
+(Euler's equation about a fixed point; ``I_O`` its inertia about O in the base
+frame, ``R c`` its centre of mass), and the actuator torques are the virtual
+power of these moments, ``tau = sum_b J_b^T M_b`` with ``omega_b = J_b qdot``:
+the constraint forces of the closed chain do no work.
+
+Body frames (where a :class:`RigidBody`'s centre of mass and inertia are given;
+origin O):
+
+* a link (proximal ``u_i -> w_i``, distal ``w_i -> v_i``): x along the arc's
+  first axis, y in the arc's plane toward its second axis, z = x x y;
+* the platform and the payload: the platform frame (the FK's orientation R).
+
+Units: SI (kg, m, kg m^2, m/s^2, N m); joint values in rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validation import as_vectors, check_number
+from ..errors import InvalidInputError
+
+__all__ = ["LENGTH_UNITS", "BodyMotion", "MassModel", "RigidBody", "arc_tube", "body_motion",
+           "inverse_dynamics", "static_torques"]
+
+Array = NDArray[np.float64]
+
+#: Metres per length unit of a body model, for masses computed from a density.
+LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
+
+
+@dataclass(frozen=True, eq=False)
+class RigidBody:
+    """Mass (kg), centre of mass (3,) (m) and inertia about it (3, 3) (kg m^2), in the
+    body's frame (see the module docstring)."""
+
+    mass: float = 0.0
+    com: Any = (0.0, 0.0, 0.0)
+    inertia: Any = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    def __post_init__(self) -> None:
+        m = check_number(self.mass, "mass", nonneg=True)
+        c = as_vectors(self.com, "com", angle=False)
+        i = np.asarray(self.inertia, dtype=np.float64)
+        if i.shape == (6,):  # Ixx, Iyy, Izz, Ixy, Ixz, Iyz
+            i = np.array([[i[0], i[3], i[4]], [i[3], i[1], i[5]], [i[4], i[5], i[2]]])
+        if c.shape != (3,) or i.shape != (3, 3) or not np.isfinite(i).all():
+            raise InvalidInputError("a rigid body needs com (3,) and a finite inertia (3, 3) "
+                                    "or (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)")
+        if not np.allclose(i, i.T, rtol=0, atol=1e-12 * max(1.0, np.abs(i).max())):
+            raise InvalidInputError("inertia must be symmetric")
+        ev = np.linalg.eigvalsh(i)
+        tol = 1e-9 * max(float(ev.max()), 1e-300)
+        if ev.min() < -tol or any(ev[k] > ev[(k + 1) % 3] + ev[(k + 2) % 3] + tol
+                                  for k in range(3)):
+            raise InvalidInputError(f"inertia is not physical (principal moments "
+                                    f"{np.round(ev, 12).tolist()} must be >= 0 and obey the "
+                                    "triangle inequality)")
+        object.__setattr__(self, "mass", m)
+        object.__setattr__(self, "com", c)
+        object.__setattr__(self, "inertia", i)
+
+    @property
+    def inertia_about_origin(self) -> Array:
+        """Inertia (3, 3) about the frame's origin O (the centre), kg m^2."""
+        c = self.com
+        return self.inertia + self.mass * (c @ c * np.eye(3) - np.outer(c, c))
+
+    def to_dict(self) -> dict[str, Any]:
+        i = self.inertia
+        return {"mass": self.mass, "com": self.com.tolist(),
+                "inertia": [i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]}
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, RigidBody) and self.mass == other.mass
+                and np.array_equal(self.com, other.com)
+                and np.array_equal(self.inertia, other.inertia))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @staticmethod
+    def combine(parts: list[tuple[RigidBody, Array]]) -> RigidBody:
+        """One body of ``(body, rotation from its frame to this one)`` parts."""
+        m = sum(b.mass for b, _ in parts)
+        io = sum(r @ b.inertia_about_origin @ r.T for b, r in parts)
+        if m == 0:
+            return RigidBody()
+        c = sum(b.mass * (r @ b.com) for b, r in parts) / m
+        return RigidBody(m, c, io - m * (c @ c * np.eye(3) - np.outer(c, c)))
+
+
+def arc_tube(radius: float, angle: float, tube_radius: float, density: float) -> RigidBody:
+    """A tube of ``tube_radius`` along an arc of ``angle`` (rad) at ``radius`` (m) from O.
+
+    In the arc's frame (x the arc's start, y in its plane toward its end).  Thin-tube
+    model: the arc's wire inertia plus each cross-section's disc about the centre line
+    (exact as ``tube_radius / radius -> 0``).
+
+    Returns
+    -------
+    RigidBody
+        Mass ``density pi tube_radius^2 radius angle``.
+    """
+    r, a, rho = float(radius), float(angle), float(density)
+    lam = rho * np.pi * tube_radius ** 2  # kg per metre
+    m = lam * r * a
+    if m == 0:
+        return RigidBody()
+    s2, c2 = np.sin(2 * a), np.sin(a) ** 2
+    dd = np.array([[a / 2 + s2 / 4, c2 / 2, 0], [c2 / 2, a / 2 - s2 / 4, 0], [0, 0, 0]])
+    tt = np.array([[a / 2 - s2 / 4, -c2 / 2, 0], [-c2 / 2, a / 2 + s2 / 4, 0], [0, 0, 0]])
+    io = lam * r * (r ** 2 * (a * np.eye(3) - dd) + tube_radius ** 2 / 4 * (a * np.eye(3) + tt))
+    c = r * np.array([np.sin(a), 1 - np.cos(a), 0.0]) / a
+    return RigidBody(m, c, io - m * (c @ c * np.eye(3) - np.outer(c, c)))
+
+
+def _arc_frame(a: Array, b: Array) -> Array:
+    """Frames (..., 3, 3) (columns x, y, z) of arcs from unit a to unit b (..., 3)."""
+    a, b = np.broadcast_arrays(a, b)
+    y = b - np.sum(a * b, axis=-1, keepdims=True) * a
+    y = y / np.linalg.norm(y, axis=-1, keepdims=True)
+    return np.stack([a, y, np.cross(a, y)], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class MassModel:
+    """The inertial model of an SPM: every body, and gravity.
+
+    Parameters
+    ----------
+    proximal, distal : sequence of 3 RigidBody
+        The links of legs 1..3, each in its arc frame.
+    platform : RigidBody
+        In the platform frame.
+    payload : RigidBody
+        Carried by the platform, in the platform frame.
+    gravity : array_like, shape (3,)
+        m/s^2, base frame (zeros: none).
+    """
+
+    proximal: tuple[RigidBody, RigidBody, RigidBody]
+    distal: tuple[RigidBody, RigidBody, RigidBody]
+    platform: RigidBody = field(default_factory=RigidBody)
+    payload: RigidBody = field(default_factory=RigidBody)
+    gravity: Any = (0.0, 0.0, 0.0)
+    source: str = ""  #: how the values were obtained (for reports)
+
+    def __post_init__(self) -> None:
+        for name in ("proximal", "distal"):
+            parts = tuple(getattr(self, name))
+            if len(parts) != 3 or not all(isinstance(p, RigidBody) for p in parts):
+                raise InvalidInputError(f"{name} must be 3 RigidBody, one per leg")
+            object.__setattr__(self, name, parts)
+        for name in ("platform", "payload"):
+            if not isinstance(getattr(self, name), RigidBody):
+                raise InvalidInputError(f"{name} must be a RigidBody")
+        object.__setattr__(self, "gravity", as_vectors(self.gravity, "gravity", angle=False))
+
+    @property
+    def carried(self) -> RigidBody:
+        """The platform and its payload as one body (platform frame)."""
+        return RigidBody.combine([(self.platform, np.eye(3)), (self.payload, np.eye(3))])
+
+    @classmethod
+    def from_tubes(cls, robot: Any, body: Any, density: float, *,
+                   gravity: ArrayLike = (0.0, 0.0, 0.0), **overrides: RigidBody) -> MassModel:
+        """Masses of the link tubes of ``body`` at ``density`` (kg/m^3).
+
+        The links are :func:`arc_tube` s on their spheres; the platform is the triangle
+        of tubes joining its axes on the distal spheres (radius the mean).  The body's
+        unit must be one of :data:`LENGTH_UNITS`.  ``overrides``: any of ``proximal``,
+        ``distal`` (a RigidBody or 3), ``platform``, ``payload``.
+        """
+        rho = check_number(density, "density", nonneg=True)
+        if rho > 0 and body.unit not in LENGTH_UNITS:
+            raise InvalidInputError(f"masses from a density need the body's unit to be one of "
+                                    f"{', '.join(LENGTH_UNITS)}, got {body.unit!r}")
+        k = LENGTH_UNITS.get(body.unit, 1.0)
+        arcs = np.asarray(robot.arcs, dtype=np.float64)
+        a = body.link_radius * k
+        prox = tuple(arc_tube(body.proximal_sphere[i] * k, arcs[i, 0], a, rho) for i in range(3))
+        dist = tuple(arc_tube(body.distal_sphere[i] * k, arcs[i, 1], a, rho) for i in range(3))
+        v0 = np.asarray(robot._platform_from_matrix(np.eye(3)), dtype=np.float64)
+        rp = float(np.mean(body.distal_sphere)) * k
+        tri = []
+        for i in range(3):
+            p, q = v0[i], v0[(i + 1) % 3]
+            ang = float(np.arccos(np.clip(p @ q, -1.0, 1.0)))
+            if ang > 1e-9:
+                tri.append((arc_tube(rp, ang, a, rho), _arc_frame(p, q)))
+        plat = RigidBody.combine(tri)
+        parts: dict[str, Any] = {"proximal": prox, "distal": dist, "platform": plat,
+                                 "payload": RigidBody()}
+        for key, val in overrides.items():
+            if key not in parts:
+                raise InvalidInputError(f"unknown body {key!r}")
+            parts[key] = (val,) * 3 if key in ("proximal", "distal") and isinstance(
+                val, RigidBody) else val
+        return cls(**parts, gravity=gravity,
+                   source=f"link tubes of density {rho:g} kg/m^3"
+                          + (f", given: {', '.join(sorted(overrides))}" if overrides else ""))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"proximal": [b.to_dict() for b in self.proximal],
+                "distal": [b.to_dict() for b in self.distal],
+                "platform": self.platform.to_dict(), "payload": self.payload.to_dict(),
+                "gravity": self.gravity.tolist(), "source": self.source}
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, MassModel) and self.to_dict() == other.to_dict()
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class BodyMotion:
+    """Frames, angular velocities and accelerations of the 7 bodies (base frame).
+
+    ``...`` is the batch shape; the axis after it in the leg arrays is the leg (1..3).
+
+    Attributes
+    ----------
+    proximal_frames, distal_frames : ndarray, shape (..., 3, 3, 3)
+        Rotation (columns x, y, z) of each link's frame.
+    platform_frame : ndarray, shape (..., 3, 3)
+    proximal_omega, distal_omega, proximal_alpha, distal_alpha : ndarray, shape (..., 3, 3)
+    platform_omega, platform_alpha : ndarray, shape (..., 3)
+    passive_rates : ndarray, shape (..., 3)
+        ``b_i``: the distal link's rate about ``w_i`` relative to the proximal one.
+    platform_jacobian : ndarray, shape (..., 3, 3)
+        ``omega_p = J qdot`` (qdot: the encoder readings' rates).
+    distal_jacobians : ndarray, shape (..., 3, 3, 3)
+        ``omega_d_i = J_i qdot``.
+    """
+
+    proximal_frames: Array
+    distal_frames: Array
+    platform_frame: Array
+    proximal_omega: Array
+    distal_omega: Array
+    platform_omega: Array
+    proximal_alpha: Array
+    distal_alpha: Array
+    platform_alpha: Array
+    passive_rates: Array
+    platform_jacobian: Array
+    distal_jacobians: Array
+
+
+def _dot(a: Array, b: Array) -> Array:
+    return np.sum(a * b, axis=-1)
+
+
+def _inputs(robot: Any, joints: ArrayLike, velocities: ArrayLike, accelerations: ArrayLike,
+            poses: ArrayLike | None) -> tuple[Array, Array, Array, Array]:
+    from .base import SphericalManipulator
+
+    if not isinstance(robot, SphericalManipulator):
+        raise InvalidInputError(f"robot must be a robot model, got {type(robot).__name__}")
+    q = as_vectors(joints, "joints")
+    qd = as_vectors(velocities, "velocities", angle=False)
+    qdd = as_vectors(accelerations, "accelerations", angle=False)
+    try:
+        shape = np.broadcast_shapes(q.shape, qd.shape, qdd.shape)
+    except ValueError:
+        raise InvalidInputError(f"joints {q.shape}, velocities {qd.shape} and accelerations "
+                                f"{qdd.shape} do not broadcast") from None
+    q, qd, qdd = (np.broadcast_to(x, shape) for x in (q, qd, qdd))
+    if poses is None:
+        guess = np.zeros(shape)
+        e, ok = robot.refine_fk(q, guess, iterations=40)
+        if not np.all(ok):
+            raise InvalidInputError("the FK from the home orientation does not converge for "
+                                    "every joint sample: give poses (e.g. from fk_path)")
+    else:
+        e = np.broadcast_to(as_vectors(poses, "poses"), shape)
+    return q, qd, qdd, e
+
+
+def body_motion(robot: Any, joints: ArrayLike, velocities: ArrayLike,
+                accelerations: ArrayLike, poses: ArrayLike | None = None) -> BodyMotion:
+    """Every body's rotation, angular velocity and acceleration (see the module docstring).
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+    joints, velocities, accelerations : array_like, shape (..., 3)
+        Encoder readings (rad) and their first and second time derivatives.
+    poses : array_like, shape (..., 3), optional
+        ZYX Euler poses of the platform (the assembly mode; e.g. from ``fk_path``).
+        Default: the FK by Newton from the home orientation.
+
+    Returns
+    -------
+    BodyMotion
+    """
+    from ..rotations import euler_to_matrix
+
+    q, qd, qdd, e = _inputs(robot, joints, velocities, accelerations, poses)
+    d = np.asarray(robot.joint_directions, dtype=np.float64)
+    t1, t2 = d * qd, d * qdd  # geometric rates
+    u = np.broadcast_to(np.asarray(robot.base_axes_array, dtype=np.float64), q.shape[:-1] + (3, 3))
+    w = robot._intermediate_from_theta(q)
+    rot = euler_to_matrix(e)
+    v = robot._platform_from_matrix(rot)
+    uw = np.cross(u, w)
+    a_mat = np.cross(w, v)  # rows w_i x v_i
+    k = _dot(uw, v)  # (u_i x w_i) . v_i
+    if np.any(np.abs(np.linalg.det(a_mat)) < 1e-12):
+        raise InvalidInputError("a pose is singular (det of the rows w_i x v_i is 0): the "
+                                "platform's motion is not determined by the joints")
+    omega = np.linalg.solve(a_mat, (t1 * k)[..., None])[..., 0]
+    wd = t1[..., None] * uw
+    vd = np.cross(omega[..., None, :], v)
+    rhs = (t2 * k + t1 * (_dot(np.cross(u, wd), v) + _dot(uw, vd))
+           + _dot(omega[..., None, :], np.cross(vd, w) + np.cross(v, wd)))
+    alpha = np.linalg.solve(a_mat, rhs[..., None])[..., 0]
+    # the distal links
+    n = np.cross(w, v)
+    dd = _dot(n, n)  # sin^2 alpha2_i
+    s = omega[..., None, :] - t1[..., None] * u
+    b1 = _dot(np.cross(s, v), n) / dd
+    sd = alpha[..., None, :] - t2[..., None] * u
+    b2 = (_dot(np.cross(sd, v) + np.cross(s, vd), n)
+          + _dot(np.cross(s, v), np.cross(wd, v) + np.cross(w, vd))) / dd
+    omega_d = t1[..., None] * u + b1[..., None] * w
+    alpha_d = t2[..., None] * u + b2[..., None] * w + b1[..., None] * wd
+    # Jacobians in the readings' rates
+    jp = np.linalg.solve(a_mat, k[..., :, None] * np.eye(3)) * d
+    m = np.cross(v, n)  # (s x v) . n = s . (v x n)
+    db = (np.einsum("...ij,...jk->...ik", m, jp)
+          - (_dot(u, m)[..., :, None] * np.eye(3) * d)) / dd[..., None]  # (..., leg, joint)
+    jd = (u[..., :, :, None] * (np.eye(3) * d)[:, None, :]
+          + w[..., :, :, None] * db[..., :, None, :])  # (..., leg, 3, joint)
+    return BodyMotion(_arc_frame(u, w), _arc_frame(w, v), rot, t1[..., None] * u, omega_d,
+                      omega, t2[..., None] * u, alpha_d, alpha, b1, jp, jd)
+
+
+def _moment(frame: Array, body: RigidBody, omega: Array, alpha: Array, g: Array) -> Array:
+    """Moment (..., 3) about O a body needs: I_O alpha + omega x I_O omega - (R c) x m g."""
+    io = frame @ body.inertia_about_origin @ np.swapaxes(frame, -1, -2)
+    iw = np.einsum("...ij,...j->...i", io, omega)
+    c = np.einsum("...ij,j->...i", frame, body.com)
+    return (np.einsum("...ij,...j->...i", io, alpha) + np.cross(omega, iw)
+            - body.mass * np.cross(c, g))
+
+
+def inverse_dynamics(robot: Any, masses: MassModel, joints: ArrayLike, velocities: ArrayLike,
+                     accelerations: ArrayLike, poses: ArrayLike | None = None) -> Array:
+    """Actuator torques (..., 3) that make the joints follow the given motion.
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+    masses : MassModel
+    joints, velocities, accelerations : array_like, shape (..., 3)
+        Encoder readings (rad), rad/s, rad/s^2.
+    poses : array_like, shape (..., 3), optional
+        The platform's ZYX Euler poses (the assembly mode); default the FK by Newton
+        from home.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        N m about each actuated joint, in the sense of its reading (its power is
+        ``tau . qdot``).
+    """
+    if not isinstance(masses, MassModel):
+        raise InvalidInputError(f"masses must be a MassModel, got {type(masses).__name__}")
+    bm = body_motion(robot, joints, velocities, accelerations, poses)
+    g = masses.gravity
+    tau = np.einsum("...ij,...i->...j", bm.platform_jacobian,
+                    _moment(bm.platform_frame, masses.carried, bm.platform_omega,
+                            bm.platform_alpha, g))
+    d = np.asarray(robot.joint_directions, dtype=np.float64)
+    for i in range(3):
+        mp = _moment(bm.proximal_frames[..., i, :, :], masses.proximal[i],
+                     bm.proximal_omega[..., i, :], bm.proximal_alpha[..., i, :], g)
+        tau[..., i] += d[i] * _dot(np.asarray(robot.base_axes_array)[i], mp)
+        md = _moment(bm.distal_frames[..., i, :, :], masses.distal[i],
+                     bm.distal_omega[..., i, :], bm.distal_alpha[..., i, :], g)
+        tau += np.einsum("...ij,...i->...j", bm.distal_jacobians[..., i, :, :], md)
+    return tau
+
+
+def static_torques(robot: Any, joints: ArrayLike, moment: ArrayLike,
+                   poses: ArrayLike | None = None) -> Array:
+    """Actuator torques (..., 3) that hold an external moment on the platform at rest.
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+    joints : array_like, shape (..., 3)
+    moment : array_like, shape (..., 3)
+        N m about O, base frame, applied to the platform (a payload's weight moment,
+        a tool's reaction).
+    poses : array_like, shape (..., 3), optional
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        ``-J^T M`` (J: the platform Jacobian of the readings).
+    """
+    q = as_vectors(joints, "joints")
+    mom = as_vectors(moment, "moment", angle=False)
+    bm = body_motion(robot, q, np.zeros_like(q), np.zeros_like(q), poses)
+    return -np.einsum("...ij,...i->...j", bm.platform_jacobian, mom)
