@@ -73,6 +73,62 @@ def test_the_power_of_the_torques_is_the_rate_of_the_energy(robot):
     np.testing.assert_allclose(power, rate, atol=2e-5 * scale)  # O(h^2) of the differences
 
 
+def test_the_torques_are_lagranges_equations():
+    # tau = d/dt (M qdot) - 1/2 qdot^T dM/dq qdot + dV/dq, with M from body rates taken by
+    # finite differences of the frames (the FK by Newton): sees the gyroscopic terms too
+    robot = GENERAL
+    m = masses(robot, gravity=(0.0, 0.0, -9.81))
+    bodies = list(m.proximal) + list(m.distal) + [m.carried]
+    t = np.array([0.37])
+    e0 = np.array([0.1, -0.2, 0.15])
+    q0 = robot.ik(e0, 0)
+    w, a = np.array([3.0, 2.0, 5.0]), 0.3
+
+    def state(tt):
+        return (q0 + a * np.sin(w * tt), a * w * np.cos(w * tt), -a * w ** 2 * np.sin(w * tt))
+
+    q, qd, qdd = state(t[0])
+    pose = robot.fk_path(np.array([q0, q]), e0)[-1]
+
+    def fk(qq):
+        return robot.refine_fk(qq, pose)[0]
+
+    def mass_matrix(qq, eps=1e-5):
+        cols = [[] for _ in bodies]
+        for j in range(3):
+            dq = eps * np.eye(3)[j]
+            plus, minus = (frames(robot, (qq + s * dq)[None], fk(qq + s * dq)[None])
+                           for s in (1, -1))
+            for b in range(len(bodies)):
+                cols[b].append(Rotation.from_matrix(plus[b][0] @ minus[b][0].T).as_rotvec()
+                               / (2 * eps))
+        here = frames(robot, qq[None], fk(qq)[None])
+        out = np.zeros((3, 3))
+        for b, body in enumerate(bodies):
+            jb = np.array(cols[b]).T  # (3, joint)
+            io = here[b][0] @ body.inertia_about_origin @ here[b][0].T
+            out += jb.T @ io @ jb
+        return out
+
+    def potential(qq):
+        here = frames(robot, qq[None], fk(qq)[None])
+        return sum(-b.mass * fr[0] @ b.com @ m.gravity for fr, b in zip(here, bodies,
+                                                                         strict=True))
+
+    h, d = 1e-4, 1e-4
+    (qp, qdp, _), (qm, qdm, _) = state(t[0] + h), state(t[0] - h)
+    momentum_rate = (mass_matrix(qp) @ qdp - mass_matrix(qm) @ qdm) / (2 * h)
+    dm = [(mass_matrix(q + d * np.eye(3)[k]) - mass_matrix(q - d * np.eye(3)[k])) / (2 * d)
+          for k in range(3)]
+    dv = [(potential(q + d * np.eye(3)[k]) - potential(q - d * np.eye(3)[k])) / (2 * d)
+          for k in range(3)]
+    lagrange = momentum_rate - 0.5 * np.array([qd @ dm[k] @ qd for k in range(3)]) + dv
+    tau = robot.inverse_dynamics(q, qd, qdd, m, poses=fk(q))
+    dynamic = tau - robot.inverse_dynamics(q, 0 * qd, 0 * qdd, m, poses=fk(q))
+    assert np.abs(dynamic).max() > 1e-3  # the motion's own torques, not only gravity's
+    np.testing.assert_allclose(tau, lagrange, atol=1e-6 * np.abs(dynamic).max())
+
+
 def test_static_torques_are_the_virtual_work_of_gravity():
     robot = GENERAL
     m = masses(robot)
@@ -212,3 +268,59 @@ def test_a_torque_limit_the_plan_breaks_names_the_joint_and_the_time(tmp_path, c
     p.write_text(text.replace("[planner]", "[limits]\nmax_torque = 1.0\n\n[planner]"))
     with pytest.raises(ScenarioError, match=r"limits\.max_torque: needs the masses"):
         Scenario.from_file(p)
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda: RigidBody(1.0, [0, 0, 0], "abc"), "inertia must be numeric"),
+    (lambda: RigidBody(1.0, [0, 0, 0], [1 + 1j, 1, 1, 0, 0, 0]), "real"),
+    (lambda: RigidBody(1e9), "at most"),
+    (lambda: MassModel(5, (RigidBody(),) * 3), "proximal must be 3"),
+    (lambda: MassModel.from_tubes(AgileEye(), None, 2700.0), "LegBody"),
+    (lambda: MassModel.from_tubes(AgileEye(), BODY, 2700.0, platform=5), "platform must be"),
+    (lambda: MassModel.from_tubes(AgileEye(), BODY, 2700.0, gravity=np.zeros((2, 3))),
+     "gravity must be 3"),
+    (lambda: LegBody(1.0, 1.2, 0.05, "m", inertias=[1, 2]), "inertias must be a dict"),
+    (lambda: arc_tube(-1.0, 1.0, 0.01, 1000.0), "radius"),
+    (lambda: AgileEye().inverse_dynamics(np.zeros((4, 3)), np.zeros(3), np.zeros(3),
+                                         masses(AgileEye()), poses=np.zeros((5, 3))),
+     "do not match"),
+    (lambda: AgileEye().inverse_dynamics(AgileEye().ik([0.1, 0.2, 0.3], 0), np.zeros(3),
+                                         np.zeros(3), masses(AgileEye()),
+                                         poses=[0.4, 0.2, 0.3]), "do not close the legs"),
+])
+def test_hostile_dynamics_input_is_a_typed_error(call, match):
+    with pytest.raises(InvalidInputError, match=match):
+        call()
+
+
+def test_a_torque_limit_without_a_duration_is_met_even_without_detours(tmp_path):
+    text = SCENARIO.read_text().split("[[obstacles]]")[0].replace('fk = "neural"',
+                                                                  'fk = "exact"')
+    text = text.replace("duration = 4.0\n", "").replace("avoidance_duration = 1.0",
+                                                        "avoidance_duration = 0.05")
+    p = tmp_path / "free.toml"
+    p.write_text(text.replace("[planner]", "[limits]\nmax_torque = 0.45\n\n[planner]"))
+    r = plan(Scenario.from_file(p))
+    assert r.success and r.verification.passed, r.reason
+    assert not r.trajectory.detours and r.verification.limits["max_torque"]["bound_ratio"] <= 1
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (("density = 2700.0", "density = 1e308"), "robot.body: density must be at most"),
+    (("mass = 0.3", "mass = 1e300"), "robot.body.payload: a rigid body's mass"),
+    (("density = 2700.0", "density = 0.0"), None),
+])
+def test_extreme_or_massless_bodies_are_one_line(tmp_path, capsys, edit, message):
+    from spmkit.cli import main
+
+    text = SCENARIO.read_text().replace(*edit)
+    if message is None:  # massless and weightless: a torque limit cannot choose a duration
+        text = text.split("[robot.body.payload]")[0] + "[motion]" + text.split("[motion]")[1]
+        text = text.replace("gravity = [0.0, 0.0, -9.81]\n", "").replace("duration = 4.0\n", "")
+        text = text.replace("[planner]", "[limits]\nmax_torque = 1.0\n\n[planner]")
+        message = "limits.max_torque: the motion needs no torque"
+    p = tmp_path / "x.toml"
+    p.write_text(text)
+    assert main(["plan", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err

@@ -78,7 +78,7 @@ def test_spmkits_torques_drive_mujoco_along_the_motion(robot):
             pose_gap = max(pose_gap, float(geodesic_distance(
                 matrix_to_euler(d.body("platform").xmat.reshape(3, 3)), fk)))
     print(f"worst joint error {worst:.3g} rad, platform vs FK {pose_gap:.3g} rad")
-    assert worst < 1e-3, worst
+    assert worst < 5e-4, worst  # (the issue asks 1e-3)
     assert pose_gap < 1e-6, pose_gap
     assert np.abs(tau).max() > 0.02  # a motion that needs torque (400x the PD at 1e-3 rad)
 
@@ -176,3 +176,25 @@ def test_spmkit_simulate_replays_the_paper_motion_in_mujoco(tmp_path, capsys):
     assert main(["simulate", str(ROOT / "src/spmkit/scenarios/paper.toml"), "--out",
                  str(tmp_path / "x")]) == 2
     assert "simulate needs the masses" in capsys.readouterr().err
+
+
+def test_an_unstable_simulation_is_one_error_and_no_log_file(tmp_path, monkeypatch, capsys):
+    from spmkit.cli import main
+    from spmkit.errors import InvalidInputError, SimulationError
+    from spmkit.integrations.mujoco import simulate
+
+    monkeypatch.chdir(tmp_path)
+    s = Scenario.from_file(ROOT / "examples" / "paper_dynamics.toml")
+    with pytest.raises(SimulationError, match="became unstable at t = "):
+        simulate(s, s.trajectory(), timestep=2e-3)
+    assert not list(tmp_path.glob("MUJOCO_LOG*"))
+    assert mujoco.get_mju_user_warning() is None  # MuJoCo's handler given back
+    for flag, value, message in (("--timestep", "1e-3", "--timestep must lie in"),
+                                 ("--bandwidth", "1e4", "--bandwidth must lie in")):
+        assert main(["simulate", str(ROOT / "examples" / "paper_dynamics.toml"), "--out",
+                     str(tmp_path / "o"), flag, value]) == 2
+        assert message in capsys.readouterr().err
+    # an MJCF needs metres: a body in an unknown unit is refused
+    masses = MassModel.from_tubes(AgileEye(), BODY, 2700.0)
+    with pytest.raises(InvalidInputError, match="unit must be one of"):
+        to_mjcf(AgileEye(), masses, LegBody(1.0, 1.2, 0.05, "inch"))

@@ -25,8 +25,8 @@ normalised residual exceeds ``OUTLIER_SIGMA`` after the fit are flagged.
 
 What the data can tell: the singular values of the identification Jacobian
 (normalised residuals by parameters), the parameter combinations it cannot see
-(right singular vectors below ``OBSERVABLE_RTOL`` of the largest; they are kept
-at their nominal values by the pseudo-inverse), the parameters' standard
+(right singular vectors below ``OBSERVABLE_RTOL`` of the largest; the covariance
+leaves them out, and the fit's values along them are arbitrary), the parameters' standard
 deviations (the covariance ``(J^T J)^+``) and their 99 % intervals, and the
 orientation error of the calibrated robot's FK this uncertainty predicts over the
 workspace (:meth:`CalibrationResult.predicted_error`).
@@ -46,6 +46,7 @@ so they may be any rotations.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -222,9 +223,10 @@ def rigid_directions(nominal: AxesSPM) -> Array:
     """The parameter directions (6, 21) of small rigid rotations of the whole robot.
 
     Row ``k < 3``: the deviations (per unit angle, to first order) that turn the base
-    axes, their zero directions and so the whole base frame about base axis ``k``
+    axes, their zero directions and so the whole base frame about the base frame's
+    axis ``k`` (x, y, z)
     (the base-axis turns and the encoder offsets); row ``3 + k``: those that turn every
-    platform axis about platform axis ``k``.  With ``frames=True`` the measurement
+    platform axis about the platform frame's axis ``k``.  With ``frames=True`` the measurement
     frames carry these rotations: the fitted deviations are kept orthogonal to them.
 
     Parameters
@@ -265,7 +267,14 @@ def _initial_frames(robot: AxesSPM, joints: Array, measured: Rotation
     order = np.random.default_rng(0).permutation(len(r))
     rel_r = (r[order] * r.inv()).as_rotvec()
     rel_m = (m[order] * m.inv()).as_rotvec()
-    base, _ = Rotation.align_vectors(rel_m, rel_r)
+    sv = np.linalg.svd(rel_r, compute_uv=False)
+    if len(sv) < 2 or not sv[1] > 1e-3 * sv[0]:
+        raise InvalidInputError("the measured poses turn about one axis only: the measurement "
+                                "frames cannot be identified (measure poses that turn about "
+                                "different axes, spmkit.calibration.suggest_poses)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # checked above: at least two axes
+        base, _ = Rotation.align_vectors(rel_m, rel_r)
     platform = (r.inv() * base.inv() * m).mean()
     return base, platform
 
@@ -300,7 +309,7 @@ class CalibrationResult:
         The deviations from ``nominal`` (:data:`PARAMETER_NAMES`, rad).
     std : ndarray, shape (21,)
         Their standard deviations (rad; inf for a parameter in an unobservable
-        combination: the fit keeps that combination nominal, the data cannot tell it).
+        combination: the data cannot tell it, and its fitted value is arbitrary).
     singular_values : ndarray, shape (21,)
         Of the identification Jacobian (normalised residuals by parameters), descending.
     unobservable : ndarray, shape (K, 21)
@@ -396,10 +405,19 @@ class CalibrationResult:
             check_number(span, "span", positive=True)
             rng = np.random.default_rng(int(check_number(seed, "seed", integer=True,
                                                          nonneg=True)))
-            e = rng.uniform(-span, span, (int(check_number(n, "n", integer=True, low=1)), 3))
+            count = int(check_number(n, "n", integer=True, low=1))
+            if count > 10 ** 6:
+                raise InvalidInputError(f"n must be at most 10^6 (poses), got {count}")
+            e = rng.uniform(-span, span, (count, 3))
         else:
-            e = np.asarray(poses, dtype=np.float64)
-            if e.ndim != 2 or e.shape[1] != 3 or not np.isfinite(e).all():
+            from ._validation import as_vectors
+
+            try:
+                e = as_vectors(poses, "poses")
+            except InvalidInputError as exc:
+                raise InvalidInputError(f"poses must be finite with shape (M, 3) ({exc})"
+                                        ) from None
+            if e.ndim != 2:
                 raise InvalidInputError(f"poses must be finite with shape (M, 3), got "
                                         f"{e.shape}")
         q = robot.ik(e, working_mode, on_invalid="nan")

@@ -221,6 +221,16 @@ def _read_measurements(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, :3], quat
 
 
+def _check_file_target(path: Path, flag: str) -> None:
+    """A file can be written at ``path``: its nearest existing ancestor is a folder."""
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UsageError(f"{flag}: cannot write {printable(str(path))} ({printable(str(parent))} "
+                         "is not a folder)")
+
+
 def _finite_or_none(x: Any) -> float | None:
     return float(x) if np.isfinite(x) else None
 
@@ -243,6 +253,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     report = Path(args.report) if args.report else out.with_suffix(".html")
     if report.suffix != ".html" or report.is_dir() or report == out:
         raise UsageError(f"--report must name a .html file, got {report}")
+    for flag, target in (("--out", out), ("--report", report)):  # before anything is written
+        _check_file_target(target, flag)
     for name in ("joint_noise_deg", "orientation_noise_deg"):
         value = getattr(args, name)
         if not (np.isfinite(value) and value > 0):
@@ -277,8 +289,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                "unobservable": len(res.unobservable), "parameters": table,
                "spmkit_version": __version__}
     robot_table = describe(res.robot) | {"working_mode": spec.working_mode}
+    blind = args.frames and not np.isfinite(res.std[len(calibration.PARAMETER_NAMES):]).all()
     frames = (f"# measurement frames (x, y, z, w): base {_quat(res.base_frame)}, platform "
-              f"{_quat(res.platform_frame)}\n" if args.frames else "")
+              f"{_quat(res.platform_frame)}"
+              + (" (not identified: the poses cannot tell them)" if blind else "") + "\n"
+              if args.frames else "")
     text = (f"# calibrated by spmkit {__version__} from {len(joints)} poses "
             f"({len(summary['outliers'])} outliers); normalised residual RMS "
             f"{res.rms_before:.3g} -> {res.rms_after:.3g}\n{frames}"
@@ -304,8 +319,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
              "  parameter            deviation [deg]   std [deg]   99 % interval [deg]"]
     if len(res.unobservable):
         lines.insert(2, f"  warning: the poses cannot tell {len(res.unobservable)} parameter "
-                        "combinations (std inf: kept nominal); measure more varied poses "
-                        "(spmkit.calibration.suggest_poses)")
+                        "combinations (std inf: their values are arbitrary); measure more "
+                        "varied poses (spmkit.calibration.suggest_poses)")
     lines += [f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {r['std_deg']:>11.4f}   "
               f"[{r['ci99_deg'][0]:.4f}, {r['ci99_deg'][1]:.4f}]" if r["std_deg"] is not None
               else f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {'inf':>11}   unobservable"
@@ -321,6 +336,7 @@ def cmd_export_mjcf(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".xml" or out.is_dir():
         raise UsageError(f"--out must name a .xml file, got {out}")
+    _check_file_target(out, "--out")
     scenario = _load_scenario(Path(args.scenario), None, args.robot)
     body = scenario.body
     masses = body.mass_model_of(scenario.robot) if body is not None else None
@@ -353,10 +369,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UsageError("spmkit simulate needs MuJoCo: pip install 'spmkit[sim]'") from None
     from .integrations.mujoco import simulate
 
-    if not (np.isfinite(args.timestep) and 0 < args.timestep <= 0.01):
-        raise UsageError("--timestep must lie in (0, 0.01] s")
-    if not (np.isfinite(args.bandwidth) and args.bandwidth >= 0):
-        raise UsageError("--bandwidth must be a number >= 0 (Hz)")
+    if not (np.isfinite(args.timestep) and 1e-6 <= args.timestep <= 2e-4):
+        raise UsageError("--timestep must lie in [1e-6, 2e-4] s (larger steps do not hold the "
+                         "closed chain's loops)")
+    if not (np.isfinite(args.bandwidth) and 0 <= args.bandwidth <= 0.01 / args.timestep):
+        raise UsageError(f"--bandwidth must lie in [0, {0.01 / args.timestep:g}] Hz (0.01 / "
+                         "--timestep; a stiffer PD is unstable at this time step)")
     out = check_output_folder(args.out)
     path = Path(args.scenario)
     scenario = _load_scenario(path, args.rate, args.robot)
@@ -1020,7 +1038,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", metavar="FILE.toml",
                    help="this file's robot instead of the scenario's")
     p.add_argument("--timestep", type=float, default=1e-4,
-                   help="MuJoCo's time step (s; default 1e-4)")
+                   help="MuJoCo's time step (s; 1e-6 .. 2e-4, default 1e-4)")
     p.add_argument("--bandwidth", type=float, default=10.0,
                    help="the weak PD's bandwidth (Hz; 0: open loop; default 10)")
     p.add_argument("--no-contacts", action="store_true",

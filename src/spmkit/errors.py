@@ -17,6 +17,7 @@ __all__ = [
     "OutputError",
     "PlanningError",
     "ScenarioError",
+    "SimulationError",
     "SingularPoseError",
     "SpmkitError",
     "TrajectoryError",
@@ -66,3 +67,7 @@ class OutputError(SpmkitError):
 
 class ClusterError(SpmkitError):
     """The Dask scheduler cannot be reached, or its workers cannot run spmkit."""
+
+
+class SimulationError(SpmkitError):
+    """A simulation (MuJoCo) became unstable: NaN or huge accelerations."""

@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from .._validation import as_vectors, check_number
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, SimulationError
 from ..robots.dynamics import LENGTH_UNITS, MassModel, RigidBody, _arc_frame
 from ..rotations import geodesic_distance, matrix_to_euler
 
@@ -202,7 +202,20 @@ def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: in
         raise InvalidInputError(f"masses must be a MassModel, got {type(masses).__name__}")
     if body is not None and not isinstance(body, LegBody):
         raise InvalidInputError(f"body must be a LegBody, got {type(body).__name__}")
+    from ..planner.scenario import Ball
+    from ..robots.joint_range import JointRange
+
     check_number(timestep, "timestep", positive=True)
+    balls = list(balls)
+    if not all(isinstance(b, Ball) for b in balls):
+        raise InvalidInputError("balls must be Ball objects (a scenario's obstacles and "
+                                "singular points)")
+    if joint_range is not None and not isinstance(joint_range, JointRange):
+        raise InvalidInputError(f"joint_range must be a JointRange, got "
+                                f"{type(joint_range).__name__}")
+    from .._text import printable
+
+    model_name = printable(str(model_name))  # no control character reaches the XML
     ref = as_vectors(reference_pose, "reference_pose")
     q0 = robot.ik(ref, working_mode)
     if abs(float(np.linalg.det(robot.jacobians(ref, working_mode)[0]))) < 1e-9:
@@ -210,7 +223,10 @@ def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: in
     fp, fd, r0 = _frames(robot, q0, ref)
     d = np.asarray(robot.joint_directions, dtype=np.float64)
     arcs = np.asarray(robot.arcs, dtype=np.float64)
-    k = LENGTH_UNITS.get(body.unit, 1.0) if body is not None else 1.0
+    if body is not None and body.unit not in LENGTH_UNITS:
+        raise InvalidInputError(f"the body's unit must be one of {', '.join(LENGTH_UNITS)} for "
+                                f"MuJoCo (metres), got {body.unit!r}")
+    k = LENGTH_UNITS[body.unit] if body is not None else 1.0
     size = body.scale * k if body is not None else 1.0
     g = masses.gravity
 
@@ -278,8 +294,10 @@ def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: in
     act = ET.SubElement(root, "actuator")
     for i in range(3):
         ET.SubElement(act, "motor", name=f"theta{i + 1}", joint=f"theta{i + 1}", gear="1")
-    sq = np.asarray(start_joints if start_joints is not None else q0, dtype=np.float64)
-    se = np.asarray(start_pose if start_pose is not None else ref, dtype=np.float64)
+    sq = as_vectors(start_joints, "start_joints") if start_joints is not None else q0
+    se = as_vectors(start_pose, "start_pose") if start_pose is not None else ref
+    if sq.shape != (3,) or se.shape != (3,):
+        raise InvalidInputError("start_joints and start_pose must have shape (3,)")
     qpos = configuration(robot, sq, se, ref, working_mode)
     key = ET.SubElement(root, "keyframe")
     ET.SubElement(key, "key", name="start", qpos=_fmt(qpos))
@@ -405,18 +423,30 @@ def simulate(scenario: Any, trajectory: Any, *, timestep: float = 1e-4,
     gap = loop = 0.0
     touching = 0
     every = max(1, round(0.01 / timestep))
-    for k in range(n):
-        fb[k] = kp * (q[k] - d.qpos[act]) + kd * (qd[k] - d.qvel[act])
-        d.ctrl[:] = tau[k] + fb[k]
-        mujoco.mj_step(m, d)
-        sim[k + 1] = d.qpos[act]
-        touching += int(d.ncon > 0)
-        if d.ne:
-            loop = max(loop, float(np.abs(d.efc_pos[:d.ne]).max()))
-        if k % every == 0 or k == n - 1:
-            fk, ok = robot.refine_fk(sim[k + 1], poses[k + 1])
-            here = matrix_to_euler(d.xmat[m.body("platform").id].reshape(3, 3))
-            gap = max(gap, float(geodesic_distance(here, fk)) if ok else np.inf)
+    previous = mujoco.get_mju_user_warning()
+    unstable: list[str] = []
+    # MuJoCo's warnings (an unstable step) become one error here, not a log file
+    mujoco.set_mju_user_warning(lambda text: unstable.append(str(text)))
+    try:
+        for k in range(n):
+            fb[k] = kp * (q[k] - d.qpos[act]) + kd * (qd[k] - d.qvel[act])
+            d.ctrl[:] = tau[k] + fb[k]
+            mujoco.mj_step(m, d)
+            if unstable or not np.all(np.abs(d.qpos) < 1e5):  # NaN or runaway
+                raise SimulationError(
+                    f"the simulation became unstable at t = {t[k + 1]:.4g} s (time step "
+                    f"{timestep:g} s, PD bandwidth {bandwidth_hz:g} Hz): use a smaller time "
+                    "step")
+            sim[k + 1] = d.qpos[act]
+            touching += int(d.ncon > 0)
+            if d.ne:
+                loop = max(loop, float(np.abs(d.efc_pos[:d.ne]).max()))
+            if k % every == 0 or k == n - 1:
+                fk, ok = robot.refine_fk(sim[k + 1], poses[k + 1])
+                here = matrix_to_euler(d.xmat[m.body("platform").id].reshape(3, 3))
+                gap = max(gap, float(geodesic_distance(here, fk)) if ok else np.inf)
+    finally:
+        mujoco.set_mju_user_warning(previous)
     return Simulation(t, q, sim, tau, fb, gap, loop, touching,
                       {"kp": kp.tolist(), "kd": kd.tolist(), "bandwidth_hz": bandwidth_hz,
                        "timestep_s": timestep})

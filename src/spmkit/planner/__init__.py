@@ -212,10 +212,11 @@ def _time_law(scenario: Scenario, traj: JointTrajectory, reports: list[DetourRep
                 f"{limits.max_torque[torque[1]]:g} N m on joint {torque[1] + 1} at t = "
                 f"{torque[2]:.4g} s: no duration is slow enough")
         factor = max(factor, torque[0])
-    if factor <= 1.0 + 1e-12:
+    fit_torque = scenario.duration_from_limits and torque is not None
+    if factor <= 1.0 + 1e-12 and not fit_torque:  # (a torque bound may still need more)
         return scenario, traj, ""
     if scenario.duration_from_limits:
-        factor *= 1.0 + 1e-9  # the rounding of the peaks of the slower motion
+        factor = max(factor, 1.0) * (1.0 + 1e-9)  # the rounding of the slower motion's peaks
         slow = traj.scaled(factor)
         if torque is not None:  # the torque's bound between samples within the limit too
             from .torques import torque_profile, torque_stretch

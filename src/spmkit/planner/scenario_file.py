@@ -266,6 +266,10 @@ class _Parser:
             raise self.fail("limits.max_torque", f"gravity alone needs more than "
                             f"{limits.max_torque[j]:g} N m on joint {j + 1} (at {t:.3g} of the "
                             "motion): no duration is slow enough")
+        if factor <= 0 and limits.stretch(unit.peaks()) <= 0:
+            raise self.fail("limits.max_torque", "the motion needs no torque (massless bodies "
+                            "and no gravity): it cannot choose a duration; give "
+                            "motion.duration or another limit")
         return factor
 
     def planner_options(self, popts: dict[str, Any], robot: Any) -> dict[str, Any]:

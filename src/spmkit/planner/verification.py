@@ -467,11 +467,12 @@ def limit_rows(scenario: Scenario, traj: JointTrajectory) -> dict[str, dict[str,
         prof = torque_profile(scenario, traj)
         lim = scenario.limits.max_torque
         ratio = prof.bound / lim
-        k = int(np.argmax(np.abs(prof.torque).max(axis=1)))
+        j = int(np.argmax(ratio))  # the joint nearest its limit, and when it peaks
+        k = int(np.argmax(np.abs(prof.torque[:, j])))
         rows["max_torque"] = {"limit": lim.tolist(), "peak": prof.peak.tolist(),
                               "peak_bound": prof.bound.tolist(),
                               "ratio": float((prof.peak / lim).max()),
-                              "joint": int(np.argmax(prof.peak / lim)) + 1,
+                              "bound_ratio": float(ratio.max()), "joint": j + 1,
                               "time": float(prof.times[k]),
                               "ok": bool((ratio <= 1 + LIMIT_TOL).all())}
     return rows
@@ -580,8 +581,7 @@ def verify(scenario: Scenario, traj: JointTrajectory
         if not row["ok"]:
             what = ("its torque bound between samples reaches" if name == "max_torque"
                     else "the motion reaches")
-            ratio = max(np.asarray(row["peak_bound"]) / np.asarray(row["limit"])) if (
-                name == "max_torque") else row["ratio"]
+            ratio = row["bound_ratio"] if name == "max_torque" else row["ratio"]
             failures.append(f"limits.{name}: {what} {ratio:.6g} x the limit on joint "
                             f"{row['joint']}" + (f" (near t = {row['time']:.4g} s)"
                                                  if "time" in row else ""))

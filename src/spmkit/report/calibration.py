@@ -68,7 +68,7 @@ def render_calibration_report(summary: dict[str, Any], figure: Figure) -> str:
     figure.savefig(buf, format="png", dpi=110)
     png = base64.b64encode(buf.getvalue()).decode("ascii")
     rows = [[r["name"], _fmt(r["deviation_deg"]), _fmt(r["std_deg"]),
-             "unobservable (kept nominal)" if r["ci99_deg"] is None else
+             "unobservable (value arbitrary)" if r["ci99_deg"] is None else
              f"[{r['ci99_deg'][0]:.4g}, {r['ci99_deg'][1]:.4g}]"] for r in summary["parameters"]]
     pe = summary.get("predicted_error_deg") or {}
     fk = summary.get("fk_error_rms_deg")

@@ -107,7 +107,10 @@ def _limit_rows(limits: dict[str, Any]) -> list[list[Any]]:
     """One row per motion limit: the limit and the exact peak per joint, the ratio."""
     def per_joint(values: Any) -> str:
         return ", ".join(_fmt(float(x)) for x in values) if values is not None else ""
-    return [[name.replace("_", " "), per_joint(r.get("limit")), per_joint(r.get("peak")),
+    names = {"max_torque": "max torque [N m] (peak sampled at 1 kHz; bound estimated between "
+                           "samples)"}
+    return [[names.get(name, name.replace("_", " ")), per_joint(r.get("limit")),
+             per_joint(r.get("peak")),
              per_joint(r.get("peak_bound")), f"{_fmt(r.get('ratio'))} (joint {r.get('joint')})",
              "yes" if r.get("ok") else "NO"] for name, r in limits.items()]
 
@@ -213,7 +216,7 @@ FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_
 {_section("Constraints", constraints, ["constraint", "unit", "straight path: min margin",
                                        "planned: min margin", "worst (planned)",
                                        "planned: margin certified between samples"])}
-{_section("Motion limits (rad/s, rad/s², rad/s³ per joint)", limits,
+{_section("Motion limits (rad/s, rad/s², rad/s³, N m per joint)", limits,
           ["quantity", "limit", "planned: exact peak", "certified bound", "peak / limit",
            "respected"])}
 {_simulation_section(plan.get("simulation"))}

@@ -221,10 +221,22 @@ class LegBody:
         if not isinstance(self.unit, str):
             raise InvalidInputError(f"unit must be a string, got {self.unit!r}")
         if self.density is not None:
-            object.__setattr__(self, "density",
-                               check_number(self.density, "density", nonneg=True))
+            from .dynamics import MAX_DENSITY
+
+            rho = check_number(self.density, "density", nonneg=True)
+            if rho > MAX_DENSITY:
+                raise InvalidInputError(f"density must be at most {MAX_DENSITY:g} kg/m^3, got "
+                                        f"{rho:g}")
+            object.__setattr__(self, "density", rho)
         if self.gravity is not None:
-            object.__setattr__(self, "gravity", as_vectors(self.gravity, "gravity", angle=False))
+            g = as_vectors(self.gravity, "gravity", angle=False)
+            if g.shape != (3,):
+                raise InvalidInputError(f"gravity must be 3 numbers (m/s^2), got shape "
+                                        f"{g.shape}")
+            object.__setattr__(self, "gravity", g)
+        if self.inertias is not None and not isinstance(self.inertias, dict):
+            raise InvalidInputError(f"inertias must be a dict of bodies, got "
+                                    f"{type(self.inertias).__name__}")
         object.__setattr__(self, "inertias", dict(self.inertias or {}))
         if self.has_masses:
             self.mass_model_of(None)  # checks the unit and the bodies now

@@ -206,6 +206,7 @@ def parse_robot(table: Any, source: str = "<robot>", scale: float = 1.0) -> Robo
         try:
             body = LegBody(radii["proximal_sphere"], radii["distal_sphere"], r, unit, density,
                            gravity, inertias)
+            body.mass_model_of(robot)  # the masses of this robot's links, checked now
         except SpmkitError as exc:
             raise ck.fail("robot.body", str(exc)) from None
     return RobotSpec(robot, mode, joint_range, body)

@@ -38,16 +38,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import as_vectors, check_number
+from .._validation import _to_float_array, as_vectors, check_number
 from ..errors import InvalidInputError
 
 __all__ = ["LENGTH_UNITS", "BodyMotion", "MassModel", "RigidBody", "arc_tube", "body_motion",
            "inverse_dynamics", "static_torques"]
 
 Array = NDArray[np.float64]
+CLOSURE_TOL = 1e-7  #: the closure residual of poses given to the dynamics, at most
 
 #: Metres per length unit of a body model, for masses computed from a density.
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
+#: The largest mass (kg), inertia (kg m^2), centre-of-mass offset (m) and density
+#: (kg/m^3) taken: beyond them a torque overflows, or the input is a unit mistake.
+MAX_MASS, MAX_INERTIA, MAX_OFFSET, MAX_DENSITY = 1e6, 1e6, 1e3, 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,12 +66,17 @@ class RigidBody:
     def __post_init__(self) -> None:
         m = check_number(self.mass, "mass", nonneg=True)
         c = as_vectors(self.com, "com", angle=False)
-        i = np.asarray(self.inertia, dtype=np.float64)
+        i = _to_float_array(self.inertia, "inertia")
         if i.shape == (6,):  # Ixx, Iyy, Izz, Ixy, Ixz, Iyz
             i = np.array([[i[0], i[3], i[4]], [i[3], i[1], i[5]], [i[4], i[5], i[2]]])
         if c.shape != (3,) or i.shape != (3, 3) or not np.isfinite(i).all():
             raise InvalidInputError("a rigid body needs com (3,) and a finite inertia (3, 3) "
                                     "or (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)")
+        if (m > MAX_MASS or np.abs(i).max() > MAX_INERTIA
+                or np.abs(c).max() > MAX_OFFSET):
+            raise InvalidInputError(f"a rigid body's mass, inertia and com must be at most "
+                                    f"{MAX_MASS:g} kg, {MAX_INERTIA:g} kg m^2 and "
+                                    f"{MAX_OFFSET:g} m (SI units)")
         if not np.allclose(i, i.T, rtol=0, atol=1e-12 * max(1.0, np.abs(i).max())):
             raise InvalidInputError("inertia must be symmetric")
         ev = np.linalg.eigvalsh(i)
@@ -122,7 +131,12 @@ def arc_tube(radius: float, angle: float, tube_radius: float, density: float) ->
     RigidBody
         Mass ``density pi tube_radius^2 radius angle``.
     """
-    r, a, rho = float(radius), float(angle), float(density)
+    r = check_number(radius, "radius", positive=True)
+    a = check_number(angle, "angle", positive=True)
+    rho = check_number(density, "density", nonneg=True)
+    tube_radius = check_number(tube_radius, "tube_radius", nonneg=True)
+    if a > np.pi:
+        raise InvalidInputError(f"angle must be at most pi, got {a!r}")
     lam = rho * np.pi * tube_radius ** 2  # kg per metre
     m = lam * r * a
     if m == 0:
@@ -168,14 +182,19 @@ class MassModel:
 
     def __post_init__(self) -> None:
         for name in ("proximal", "distal"):
-            parts = tuple(getattr(self, name))
-            if len(parts) != 3 or not all(isinstance(p, RigidBody) for p in parts):
+            parts = getattr(self, name)
+            if not (isinstance(parts, tuple | list) and len(parts) == 3
+                    and all(isinstance(p, RigidBody) for p in parts)):
                 raise InvalidInputError(f"{name} must be 3 RigidBody, one per leg")
-            object.__setattr__(self, name, parts)
+            object.__setattr__(self, name, tuple(parts))
         for name in ("platform", "payload"):
             if not isinstance(getattr(self, name), RigidBody):
                 raise InvalidInputError(f"{name} must be a RigidBody")
-        object.__setattr__(self, "gravity", as_vectors(self.gravity, "gravity", angle=False))
+        g = as_vectors(self.gravity, "gravity", angle=False)
+        if g.shape != (3,) or np.abs(g).max() > 1e4:
+            raise InvalidInputError(f"gravity must be 3 numbers (m/s^2, at most 1e4), got "
+                                    f"shape {g.shape}")
+        object.__setattr__(self, "gravity", g)
 
     @property
     def carried(self) -> RigidBody:
@@ -192,7 +211,14 @@ class MassModel:
         unit must be one of :data:`LENGTH_UNITS`.  ``overrides``: any of ``proximal``,
         ``distal`` (a RigidBody or 3), ``platform``, ``payload``.
         """
+        from .body import LegBody
+
+        if not isinstance(body, LegBody):
+            raise InvalidInputError(f"body must be a LegBody, got {type(body).__name__}")
         rho = check_number(density, "density", nonneg=True)
+        if rho > MAX_DENSITY:
+            raise InvalidInputError(f"density must be at most {MAX_DENSITY:g} kg/m^3, got "
+                                    f"{rho:g}")
         if rho > 0 and body.unit not in LENGTH_UNITS:
             raise InvalidInputError(f"masses from a density need the body's unit to be one of "
                                     f"{', '.join(LENGTH_UNITS)}, got {body.unit!r}")
@@ -215,8 +241,11 @@ class MassModel:
         for key, val in overrides.items():
             if key not in parts:
                 raise InvalidInputError(f"unknown body {key!r}")
-            parts[key] = (val,) * 3 if key in ("proximal", "distal") and isinstance(
-                val, RigidBody) else val
+            if key in ("proximal", "distal") and isinstance(val, RigidBody):
+                val = (val,) * 3
+            elif key in ("platform", "payload") and not isinstance(val, RigidBody):
+                raise InvalidInputError(f"{key} must be a RigidBody, got {type(val).__name__}")
+            parts[key] = val
         return cls(**parts, gravity=gravity,
                    source=f"link tubes of density {rho:g} kg/m^3"
                           + (f", given: {', '.join(sorted(overrides))}" if overrides else ""))
@@ -294,7 +323,21 @@ def _inputs(robot: Any, joints: ArrayLike, velocities: ArrayLike, accelerations:
             raise InvalidInputError("the FK from the home orientation does not converge for "
                                     "every joint sample: give poses (e.g. from fk_path)")
     else:
-        e = np.broadcast_to(as_vectors(poses, "poses"), shape)
+        e = as_vectors(poses, "poses")
+        try:
+            e = np.broadcast_to(e, shape)
+        except ValueError:
+            raise InvalidInputError(f"poses {e.shape} do not match the joints {shape}") from None
+        # the poses must close the legs with these joints (an assembly mode of them)
+        from ..rotations import euler_to_matrix
+
+        w = robot._intermediate_from_theta(q)
+        v = robot._platform_from_matrix(euler_to_matrix(e))
+        gap = np.abs(np.sum(w * v, axis=-1) - robot.closure_values)
+        if gap.size and not gap.max() <= CLOSURE_TOL:
+            raise InvalidInputError(f"the poses do not close the legs with these joints "
+                                    f"(closure residual {gap.max():.3g}): give the FK of the "
+                                    "joints (fk_path)")
     return q, qd, qdd, e
 
 
