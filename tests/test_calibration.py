@@ -200,7 +200,8 @@ def _robot_file(path, robot):
     path.write_text(tomli_w.dumps({"robot": describe(robot)}))
 
 
-def test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads(tmp_path, capsys):
+def test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads(tmp_path, capsys,
+                                                                   monkeypatch):
     import json
 
     from spmkit import Scenario, plan
@@ -236,6 +237,19 @@ def test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads(tmp_path, cap
                  "--quiet"]) == 0
     page = (tmp_path / "p" / "report.html").read_text()
     assert "SPM by its axes, arcs (" in page and "Agile Eye" not in page
+    # ... and trains a network (a tiny recipe: the pipeline, not the accuracy, is tested)
+    from spmkit.neural import NeuralFK, defaults
+
+    monkeypatch.setitem(defaults.RECIPES, "best",
+                        dict(defaults.RECIPES["best"], n=600, max_epochs=5))
+    monkeypatch.setattr(defaults, "N_EVALUATION", 2000)
+    capsys.readouterr()
+    assert main(["train", "--robot", str(out), "--out", str(tmp_path / "m"), "--json",
+                 "--quiet"]) == 0
+    model = NeuralFK.load(json.loads(capsys.readouterr().out)["best"]["path"])
+    assert model.robot == robot
+    theta = robot.ik(np.array([[0.2, -0.1, 0.1]]), 0)
+    np.testing.assert_allclose(model.solve(theta, 0), [[0.2, -0.1, 0.1]], atol=1e-10)
 
 
 @pytest.mark.parametrize(("content", "message"), [

@@ -98,15 +98,5 @@ def load_robot(table):
     return parse_robot(table).robot
 
 
-def test_train_uses_the_files_robot(robot_file, tmp_path, monkeypatch):
-    from spmkit.neural import NeuralFK, defaults
-
-    # a tiny recipe: what is tested is that any robot file trains, saves and loads
-    monkeypatch.setitem(defaults.RECIPES, "best",
-                        dict(defaults.RECIPES["best"], n=600, max_epochs=5))
-    monkeypatch.setattr(defaults, "N_EVALUATION", 2000)
-    out = run(["train", "--robot", str(robot_file), "--out", str(tmp_path / "m"), "--quiet"])
-    model = NeuralFK.load(out["best"]["path"])
-    assert model.robot == ROBOT
-    theta = ROBOT.ik(np.array([POSE]), 0)
-    np.testing.assert_allclose(model.solve(theta, 0), [POSE], atol=1e-10)
+# spmkit train --robot FILE.toml of an asymmetric build: the calibrated robot of
+# tests/test_calibration.py::test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads
