@@ -46,6 +46,7 @@ __all__ = ["LENGTH_UNITS", "BodyMotion", "MassModel", "RigidBody", "arc_tube", "
 
 Array = NDArray[np.float64]
 CLOSURE_TOL = 1e-7  #: the closure residual of poses given to the dynamics, at most
+_CHUNK = 2048  # samples at a time
 
 #: Metres per length unit of a body model, for masses computed from a density.
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
@@ -401,12 +402,14 @@ def body_motion(robot: Any, joints: ArrayLike, velocities: ArrayLike,
 
 
 def _moment(frame: Array, body: RigidBody, omega: Array, alpha: Array, g: Array) -> Array:
-    """Moment (..., 3) about O a body needs: I_O alpha + omega x I_O omega - (R c) x m g."""
-    io = frame @ body.inertia_about_origin @ np.swapaxes(frame, -1, -2)
-    iw = np.einsum("...ij,...j->...i", io, omega)
-    c = np.einsum("...ij,j->...i", frame, body.com)
-    return (np.einsum("...ij,...j->...i", io, alpha) + np.cross(omega, iw)
-            - body.mass * np.cross(c, g))
+    """Moment (..., 3) about O a body needs: I_O alpha + omega x I_O omega - (R c) x m g,
+    evaluated in the body's frame (``R^T omega``...) and turned back to the base frame."""
+    io = body.inertia_about_origin
+    w = np.einsum("...ji,...j->...i", frame, omega)  # R^T omega
+    a = np.einsum("...ji,...j->...i", frame, alpha)
+    gb = np.einsum("...ji,j->...i", frame, g)
+    mb = a @ io.T + np.cross(w, w @ io.T) - body.mass * np.cross(body.com, gb)
+    return np.einsum("...ij,...j->...i", frame, mb)
 
 
 def inverse_dynamics(robot: Any, masses: MassModel, joints: ArrayLike, velocities: ArrayLike,
@@ -431,7 +434,19 @@ def inverse_dynamics(robot: Any, masses: MassModel, joints: ArrayLike, velocitie
     """
     if not isinstance(masses, MassModel):
         raise InvalidInputError(f"masses must be a MassModel, got {type(masses).__name__}")
-    bm = body_motion(robot, joints, velocities, accelerations, poses)
+    q, qd, qdd, e = _inputs(robot, joints, velocities, accelerations, poses)
+    shape = q.shape
+    q, qd, qdd, e = (x.reshape(-1, 3) for x in (q, qd, qdd, e))
+    out = np.empty_like(q)
+    for i in range(0, len(q), _CHUNK):  # blocks that stay in the cache
+        sl = slice(i, i + _CHUNK)
+        out[sl] = _torques(robot, masses, q[sl], qd[sl], qdd[sl], e[sl])
+    return out.reshape(shape)
+
+
+def _torques(robot: Any, masses: MassModel, q: Array, qd: Array, qdd: Array,
+             e: Array) -> Array:
+    bm = body_motion(robot, q, qd, qdd, e)
     g = masses.gravity
     tau = np.einsum("...ij,...i->...j", bm.platform_jacobian,
                     _moment(bm.platform_frame, masses.carried, bm.platform_omega,
