@@ -329,6 +329,16 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _masses_of(scenario: Any, command: str) -> Any:
+    """The scenario's MassModel, or one line saying that ``command`` needs it."""
+    body = scenario.body
+    masses = body.mass_model_of(scenario.robot) if body is not None else None
+    if masses is None:
+        raise UsageError(f"{printable(scenario.source)}: {command} needs the masses: give "
+                         "[robot.body] a density (unit m, cm or mm) or the bodies' masses")
+    return masses
+
+
 def cmd_export_mjcf(args: argparse.Namespace) -> int:
     from ._io import atomic_write
     from .integrations.mujoco import to_mjcf
@@ -338,12 +348,8 @@ def cmd_export_mjcf(args: argparse.Namespace) -> int:
         raise UsageError(f"--out must name a .xml file, got {out}")
     _check_file_target(out, "--out")
     scenario = _load_scenario(Path(args.scenario), None, args.robot)
-    body = scenario.body
-    masses = body.mass_model_of(scenario.robot) if body is not None else None
-    if masses is None:
-        raise UsageError(f"{args.scenario}: export-mjcf needs the masses: give [robot.body] a "
-                         "density (unit m, cm or mm) or the bodies' masses")
-    xml = to_mjcf(scenario.robot, masses, body, working_mode=scenario.working_mode,
+    masses = _masses_of(scenario, "export-mjcf")
+    xml = to_mjcf(scenario.robot, masses, scenario.body, working_mode=scenario.working_mode,
                   reference_pose=scenario.initial_pose, start_joints=scenario.start,
                   start_pose=scenario.initial_pose,
                   balls=list(scenario.obstacles) + list(scenario.singular_points),
@@ -378,17 +384,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = check_output_folder(args.out)
     path = Path(args.scenario)
     scenario = _load_scenario(path, args.rate, args.robot)
-    if scenario.body is None or not scenario.body.has_masses:
-        raise UsageError(f"{printable(str(path))}: simulate needs the masses: give "
-                         "[robot.body] a density (unit m, cm or mm) or the bodies' masses")
+    _masses_of(scenario, "simulate")
     result = plan(scenario, fk=args.fk)
     sim = simulate(result.scenario, result.trajectory, timestep=args.timestep,
                    bandwidth_hz=args.bandwidth, contacts=not args.no_contacts)
     write_plan_outputs(result, out, rate=max(result.scenario.options.rate, EXPORT_RATE),
                        figures=not args.no_figures, simulation=sim)
-    row = result_row(path, out, result) | {"simulation": sim.to_dict()}
+    planned = result_row(path, out, result)
     d = sim.to_dict()
-    text = (_summary([result_row(path, out, result)])
+    row = planned | {"simulation": d}
+    text = (_summary([planned])
             + f"\n  MuJoCo: joint tracking error {d['tracking_error_rad']:.3g} rad, platform vs "
             f"FK {sim.pose_gap:.3g} rad, loop closure {d['loop_error_m']:.3g} m, "
             f"{d['contact_steps']} steps in contact; peak torque "
@@ -975,6 +980,14 @@ def _add_triple(p: argparse.ArgumentParser, what: str) -> None:
                         "description) or the model name agile-eye (the default)")
 
 
+def _add_planning_options(p: argparse.ArgumentParser) -> None:
+    """``--fk`` and ``--rate``: how the commands that plan (plan, simulate) plan."""
+    p.add_argument("--fk", choices=CHOICES["fk"],
+                   help="forward kinematics used for planning (default: the scenario's)")
+    p.add_argument("--rate", type=_positive_float,
+                   help="planning sample rate in Hz (default: the scenario's, 100)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``spmkit`` command and its sub-commands."""
     parser = _Parser(
@@ -1033,8 +1046,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", metavar="SCENARIO.toml",
                    help="a scenario whose [robot.body] holds masses")
     p.add_argument("--out", default="spmkit-sim", help="output folder (default: ./spmkit-sim)")
-    p.add_argument("--fk", choices=["neural", "network", "exact"], default=None)
-    p.add_argument("--rate", type=float, default=None, help="planning sample rate in Hz")
+    _add_planning_options(p)
     p.add_argument("--robot", metavar="FILE.toml",
                    help="this file's robot instead of the scenario's")
     p.add_argument("--timestep", type=float, default=1e-4,
@@ -1043,7 +1055,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the weak PD's bandwidth (Hz; 0: open loop; default 10)")
     p.add_argument("--no-contacts", action="store_true",
                    help="no collisions between the links")
-    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG/SVG figures")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("kci", parents=[common], help="conditioning index of a pose")
@@ -1057,10 +1069,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                    help="TOML scenario files or folders of them (run in parallel)")
     p.add_argument("--out", default="spmkit-out", help="output folder (default: ./spmkit-out)")
-    p.add_argument("--fk", choices=CHOICES["fk"],
-                   help="forward kinematics used for planning (default: the scenario's)")
-    p.add_argument("--rate", type=_positive_float,
-                   help="planning sample rate in Hz (default: the scenario's, 100)")
+    _add_planning_options(p)
     p.add_argument("--jobs", type=int, default=-1,
                    help="parallel workers for batches (default -1: all CPUs; capped by the "
                         "CPUs and the number of scenarios)")

@@ -200,12 +200,14 @@ def _time_law(scenario: Scenario, traj: JointTrajectory, reports: list[DetourRep
     limits = scenario.limits
     if limits is None:
         return scenario, traj, ""
-    factor = limits.stretch(traj.peaks())
+    peaks = traj.peaks()
+    other = factor = limits.stretch(peaks)  # the kinematic limits' factor
     torque = None
     if limits.max_torque is not None:
         from .torques import torque_profile, torque_stretch
 
-        torque = torque_stretch(torque_profile(scenario, traj), limits.max_torque)
+        base = torque_profile(scenario, traj)
+        torque = torque_stretch(base, limits.max_torque)
         if not np.isfinite(torque[0]):
             return scenario, traj, (
                 f"limits.max_torque: gravity alone needs more than "
@@ -219,10 +221,6 @@ def _time_law(scenario: Scenario, traj: JointTrajectory, reports: list[DetourRep
         factor = max(factor, 1.0) * (1.0 + 1e-9)  # the rounding of the slower motion's peaks
         slow = traj.scaled(factor)
         if torque is not None:  # the torque's bound between samples within the limit too
-            from .torques import torque_profile, torque_stretch
-
-            base = torque_profile(scenario, traj)
-            other = limits.stretch(traj.peaks())
             for _ in range(8):
                 prof = torque_profile(replace(scenario, duration=slow.duration), slow)
                 if (prof.bound <= limits.max_torque).all():
@@ -240,8 +238,7 @@ def _time_law(scenario: Scenario, traj: JointTrajectory, reports: list[DetourRep
         return (replace(scenario, duration=slow.duration,
                         avoidance_duration=min(scenario.avoidance_duration * factor,
                                                slow.duration)).validate(), slow, "")
-    peaks = traj.peaks()
-    if torque is not None and torque[0] >= limits.stretch(peaks):
+    if torque is not None and torque[0] >= other:
         return scenario, traj, (
             f"limits.max_torque: the plan needs more than {limits.max_torque[torque[1]]:g} N m "
             f"on joint {torque[1] + 1} at t = {torque[2]:.4g} s; the shortest duration within "

@@ -39,12 +39,16 @@ def torque_document(result: PlanResult, times: Any) -> dict[str, Any] | None:
         return None
     from ..planner.torques import torque_profile
 
-    dense = torque_profile(sc, result.trajectory)
+    # the dense peaks: the verification's torque row has them, when there is a limit
+    row = (result.verification.limits or {}).get("max_torque")
+    if row is None:
+        dense = torque_profile(sc, result.trajectory)
+        row = {"peak": dense.peak.tolist(), "peak_bound": dense.bound.tolist()}
     at = torque_profile(sc, result.trajectory, times=times)
     masses = sc.body.mass_model_of(sc.robot)
     return {"unit": "N m", "times": at.times.tolist(), "torque": at.torque.tolist(),
-            "gravity_torque": at.gravity.tolist(), "peak": dense.peak.tolist(),
-            "peak_bound": dense.bound.tolist(),
+            "gravity_torque": at.gravity.tolist(), "peak": row["peak"],
+            "peak_bound": row["peak_bound"],
             "max_torque": (sc.limits.max_torque.tolist() if sc.limits is not None
                            and sc.limits.max_torque is not None else None),
             "masses": masses.to_dict()}

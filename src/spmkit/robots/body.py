@@ -221,13 +221,9 @@ class LegBody:
         if not isinstance(self.unit, str):
             raise InvalidInputError(f"unit must be a string, got {self.unit!r}")
         if self.density is not None:
-            from .dynamics import MAX_DENSITY
+            from .dynamics import check_density
 
-            rho = check_number(self.density, "density", nonneg=True)
-            if rho > MAX_DENSITY:
-                raise InvalidInputError(f"density must be at most {MAX_DENSITY:g} kg/m^3, got "
-                                        f"{rho:g}")
-            object.__setattr__(self, "density", rho)
+            object.__setattr__(self, "density", check_density(self.density, self.unit))
         if self.gravity is not None:
             g = as_vectors(self.gravity, "gravity", angle=False)
             if g.shape != (3,):
@@ -249,13 +245,10 @@ class LegBody:
     def mass_model_of(self, robot: Any) -> Any:
         """The :class:`~spmkit.robots.dynamics.MassModel` of ``robot``'s legs in this body,
         or None without masses (``robot`` None: only check the inputs)."""
-        from .dynamics import LENGTH_UNITS, MassModel, RigidBody
+        from .dynamics import MassModel, RigidBody
 
         if not self.has_masses:
             return None
-        if (self.density or 0) > 0 and self.unit not in LENGTH_UNITS:
-            raise InvalidInputError(f"masses from a density need the body's unit to be one of "
-                                    f"{', '.join(LENGTH_UNITS)}, got {self.unit!r}")
         for key, val in self.inertias.items():
             ok = isinstance(val, RigidBody) or (key in ("proximal", "distal") and isinstance(
                 val, tuple | list) and len(val) == 3 and all(isinstance(b, RigidBody)

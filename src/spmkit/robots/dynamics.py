@@ -42,7 +42,7 @@ from .._validation import _to_float_array, as_vectors, check_number
 from ..errors import InvalidInputError
 
 __all__ = ["LENGTH_UNITS", "BodyMotion", "MassModel", "RigidBody", "arc_tube", "body_motion",
-           "inverse_dynamics", "static_torques"]
+           "check_density", "inverse_dynamics", "static_torques"]
 
 Array = NDArray[np.float64]
 CLOSURE_TOL = 1e-7  #: the closure residual of poses given to the dynamics, at most
@@ -53,6 +53,18 @@ LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 #: The largest mass (kg), inertia (kg m^2), centre-of-mass offset (m) and density
 #: (kg/m^3) taken: beyond them a torque overflows, or the input is a unit mistake.
 MAX_MASS, MAX_INERTIA, MAX_OFFSET, MAX_DENSITY = 1e6, 1e6, 1e3, 1e6
+
+
+def check_density(density: Any, unit: str) -> float:
+    """``density`` (kg/m^3) checked: >= 0, at most :data:`MAX_DENSITY`, and a body ``unit``
+    of :data:`LENGTH_UNITS` when it is > 0 (the tubes' volumes in m^3)."""
+    rho = check_number(density, "density", nonneg=True)
+    if rho > MAX_DENSITY:
+        raise InvalidInputError(f"density must be at most {MAX_DENSITY:g} kg/m^3, got {rho:g}")
+    if rho > 0 and unit not in LENGTH_UNITS:
+        raise InvalidInputError(f"masses from a density need the body's unit to be one of "
+                                f"{', '.join(LENGTH_UNITS)}, got {unit!r}")
+    return rho
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,13 +228,7 @@ class MassModel:
 
         if not isinstance(body, LegBody):
             raise InvalidInputError(f"body must be a LegBody, got {type(body).__name__}")
-        rho = check_number(density, "density", nonneg=True)
-        if rho > MAX_DENSITY:
-            raise InvalidInputError(f"density must be at most {MAX_DENSITY:g} kg/m^3, got "
-                                    f"{rho:g}")
-        if rho > 0 and body.unit not in LENGTH_UNITS:
-            raise InvalidInputError(f"masses from a density need the body's unit to be one of "
-                                    f"{', '.join(LENGTH_UNITS)}, got {body.unit!r}")
+        rho = check_density(density, body.unit)
         k = LENGTH_UNITS.get(body.unit, 1.0)
         arcs = np.asarray(robot.arcs, dtype=np.float64)
         a = body.link_radius * k
@@ -359,9 +365,13 @@ def body_motion(robot: Any, joints: ArrayLike, velocities: ArrayLike,
     -------
     BodyMotion
     """
+    return _body_motion(robot, *_inputs(robot, joints, velocities, accelerations, poses))
+
+
+def _body_motion(robot: Any, q: Array, qd: Array, qdd: Array, e: Array) -> BodyMotion:
+    """:func:`body_motion` of validated inputs (closing poses, broadcast shapes)."""
     from ..rotations import euler_to_matrix
 
-    q, qd, qdd, e = _inputs(robot, joints, velocities, accelerations, poses)
     d = np.asarray(robot.joint_directions, dtype=np.float64)
     t1, t2 = d * qd, d * qdd  # geometric rates
     u = np.broadcast_to(np.asarray(robot.base_axes_array, dtype=np.float64), q.shape[:-1] + (3, 3))
@@ -446,7 +456,7 @@ def inverse_dynamics(robot: Any, masses: MassModel, joints: ArrayLike, velocitie
 
 def _torques(robot: Any, masses: MassModel, q: Array, qd: Array, qdd: Array,
              e: Array) -> Array:
-    bm = body_motion(robot, q, qd, qdd, e)
+    bm = _body_motion(robot, q, qd, qdd, e)
     g = masses.gravity
     tau = np.einsum("...ij,...i->...j", bm.platform_jacobian,
                     _moment(bm.platform_frame, masses.carried, bm.platform_omega,
