@@ -188,8 +188,40 @@ def other_targets():
     ]
 
 
+def online_targets():
+    from spmkit.online import Tracker, track
+    from spmkit.trajectory.target import Lissajous, TimedPoses
+
+    lim = Limits(max_velocity=3.0, max_acceleration=30.0, max_jerk=600.0)
+    balls = (Ball((0.4, 0.2, 0.1), 0.05, "b"),)
+
+    def ready():
+        t = Tracker(AGILE, lim, balls=balls)
+        t.reset(np.zeros(3), pose=np.zeros(3))
+        return t
+
+    tracker = ready()
+    scan = Lissajous(np.zeros(3), np.full(3, 0.1), np.ones(3), np.zeros(3), 0.01)
+    return [
+        ("Tracker", Tracker, dict(robot=AGILE, limits=lim, working_mode=0, balls=balls,
+                                  min_kci=0.1, clearance=0.0, distance="euler",
+                                  joint_range=None, body=None, interference_clearance=0.0,
+                                  rate_hz=1000.0, compiled=None)),
+        ("Tracker.reset", lambda **kw: ready().reset(**kw),
+         dict(joints=np.zeros(3), velocity=np.zeros(3), acceleration=np.zeros(3),
+              pose=np.zeros(3))),
+        ("Tracker.step", tracker.step, dict(target_pose=E, target_velocity=[0.0, 0.1, 0.0])),
+        ("Tracker.preview", tracker.preview, dict(target_pose=E, periods=3, every=1)),
+        ("track", lambda **kw: track(ready(), **kw), dict(target=scan, duration=0.005)),
+        ("TimedPoses", TimedPoses, dict(times=[0.0, 1.0], poses=[E, E],
+                                        interpolation="cubic", duration=2.0)),
+        ("Lissajous", Lissajous, dict(center=E, amplitudes=E, frequencies=[1.0, 2.0, 3.0],
+                                      phases=E, duration=1.0)),
+    ]
+
+
 TARGETS = (robot_targets() + construction_targets() + trajectory_targets()
-           + scenario_targets() + other_targets())
+           + scenario_targets() + other_targets() + online_targets())
 
 
 @pytest.mark.parametrize(("name", "target", "kwargs"), TARGETS, ids=[t[0] for t in TARGETS])

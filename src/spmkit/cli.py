@@ -402,6 +402,73 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK if result.success else EXIT_INFEASIBLE
 
 
+def cmd_track(args: argparse.Namespace) -> int:
+    from ._io import check_output_folder
+
+    try:
+        from .online import Tracker, track
+    except ImportError:  # pragma: no cover - the online package itself imports no extra
+        raise UsageError("spmkit track needs the extra online: pip install "
+                         "'spmkit[online]'") from None
+    if not (np.isfinite(args.rate) and 1.0 <= args.rate <= 1e5):
+        raise UsageError("--rate must lie in [1, 100000] Hz")
+    if args.duration is not None and not (np.isfinite(args.duration)
+                                          and 0 < args.duration <= 3600):
+        raise UsageError("--duration must lie in (0, 3600] s")
+    out = check_output_folder(args.out)
+    path = Path(args.scenario)
+    scenario = _load_scenario(path, None, args.robot)
+    if scenario.target is None:
+        raise UsageError(f"{printable(str(path))} has no [target] table (the motion to track)")
+    tracker = Tracker.from_scenario(scenario, rate_hz=args.rate)
+    result = track(tracker, scenario.target, args.duration)
+    from .report.tracking import track_document, write_track_outputs
+
+    written = write_track_outputs(result, scenario, out, figures=not args.no_figures)
+    s = result.summary()
+    err, ms = s["tracking_error"], s["compute_ms"]
+    text = (f"{printable(scenario.name or path.stem)}: tracked {s['duration']:.3g} s at "
+            f"{s['rate_hz']:g} Hz; "
+            + ", ".join(f"{k} {n}" for k, n in s["statuses"].items() if n)
+            + f" periods\n  tracking error final {err['final']:.3g} rad, median "
+            f"{err['median']:.3g} rad; limit ratios "
+            + ", ".join(f"{k} {v:.3f}" for k, v in s["limit_ratios"].items())
+            + f"; min KCI {s['min_kci']:.3g}"
+            + (f", min clearance {s['min_clearance']:.3g} rad"
+               if s["min_clearance"] is not None else "")
+            + f"\n  compute per period p50 {ms['p50']:.3f} ms, p99 {ms['p99']:.3f} ms, max "
+            f"{ms['max']:.3f} ms\n  wrote {printable(str(out))}/ ({len(written)} files)")
+    _emit(args, track_document(result, scenario) | {"files": [str(p) for p in written]}, text)
+    return EXIT_OK
+
+
+def cmd_ros2(args: argparse.Namespace) -> int:
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        raise UsageError("spmkit ros2 needs ROS 2 Jazzy's rclpy: pip install "
+                         "'spmkit[ros]'") from None
+    from .integrations.ros2 import run_node
+
+    if args.rate is not None and not (np.isfinite(args.rate) and 1.0 <= args.rate <= 1e4):
+        raise UsageError("--rate must lie in [1, 10000] Hz")
+    path = Path(args.scenario)
+    scenario = _load_scenario(path, None, args.robot)
+    from .online import Tracker
+
+    Tracker.from_scenario(scenario)  # its limits and start, checked before the node starts
+    if not args.quiet:
+        print(f"spmkit: node spmkit running ({printable(scenario.name or path.stem)}); "
+              "Ctrl-C stops it", file=sys.stderr, flush=True)
+    try:
+        run_node(scenario, args.rate)
+    except KeyboardInterrupt:
+        pass
+    if not args.quiet:
+        print("spmkit: node spmkit stopped", file=sys.stderr)
+    return EXIT_OK
+
+
 def cmd_kci(args: argparse.Namespace) -> int:
     robot = _robot(args.robot)
     euler = _read_triples(args, "Euler-angle")
@@ -1057,6 +1124,31 @@ def build_parser() -> argparse.ArgumentParser:
                    help="no collisions between the links")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG/SVG figures")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("track", parents=[common],
+                       help="simulate the online tracker following the scenario's [target]")
+    p.add_argument("scenario", metavar="SCENARIO.toml",
+                   help="a scenario with [limits] (velocity, acceleration) and [target]")
+    p.add_argument("--out", default="spmkit-track", help="output folder (default: "
+                                                         "./spmkit-track)")
+    p.add_argument("--rate", type=float, default=1000.0,
+                   help="the tracker's rate in Hz (default 1000)")
+    p.add_argument("--duration", type=float,
+                   help="s to simulate (default: the target's duration)")
+    p.add_argument("--robot", metavar="FILE.toml",
+                   help="this file's robot instead of the scenario's")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG/SVG figure")
+    p.set_defaults(func=cmd_track)
+
+    p = sub.add_parser("ros2", parents=[common],
+                       help="run the tracker as the ROS 2 node spmkit (extra ros)")
+    p.add_argument("scenario", metavar="SCENARIO.toml",
+                   help="a scenario with [limits] (velocity, acceleration)")
+    p.add_argument("--rate", type=float, help="the tracker's rate in Hz (default: the "
+                                              "node's rate_hz parameter, 1000)")
+    p.add_argument("--robot", metavar="FILE.toml",
+                   help="this file's robot instead of the scenario's")
+    p.set_defaults(func=cmd_ros2)
 
     p = sub.add_parser("kci", parents=[common], help="conditioning index of a pose")
     _add_triple(p, "ZYX Euler angles phi theta psi")

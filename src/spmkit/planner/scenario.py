@@ -367,6 +367,8 @@ class Scenario:
     joint_range: JointRange | None = None
     # the legs' link tubes, for the interference distance (None: not modelled)
     body: LegBody | None = None
+    # the moving target of ``spmkit track`` (``[target]``; None: none)
+    target: Any = None
 
     @cached_property
     def planning_rate(self) -> float:
@@ -511,6 +513,8 @@ class Scenario:
         if self.limits is not None:
             out["limits"] = self.limits.to_dict() | {
                 "duration_from_limits": self.duration_from_limits}
+        if self.target is not None:
+            out["target"] = self.target.to_dict()
         return out
 
     # ---------------------------------------------------------------- validation
@@ -609,6 +613,11 @@ class Scenario:
                                              f"{type(self.joint_range).__name__}")
         if self.body is not None and not isinstance(self.body, LegBody):
             raise ck.fail("robot.body", f"must be a LegBody, got {type(self.body).__name__}")
+        from ..trajectory.target import Lissajous, TimedPoses
+
+        if self.target is not None and not isinstance(self.target, TimedPoses | Lissajous):
+            raise ck.fail("target", f"must be a TimedPoses or Lissajous target, got "
+                                    f"{type(self.target).__name__}")
         ck.text(self.via_field, "via_field")
 
     def _check_geometry(self) -> None:

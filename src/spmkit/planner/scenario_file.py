@@ -53,6 +53,7 @@ from .._checks import Checker
 from ..errors import ScenarioError, SpmkitError, TrajectoryError
 from ..robots.description import RobotSpec, parse_robot
 from ..trajectory.joint import JointTrajectory
+from ..trajectory.target import target_from_dict
 from .scenario import (
     CHOICES,
     MAX_ANGLE,
@@ -68,7 +69,7 @@ __all__ = ["parse_scenario", "read_scenario"]
 
 Array = NDArray[np.float64]
 _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
-        "planner", "limits"}
+        "planner", "limits", "target"}
 _MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
            "via", "via_poses", "via_times"}
 _BALL = {"center", "radius", "name"}
@@ -249,7 +250,9 @@ class _Parser:
             source=self.source, via=via, via_field=via_field, via_times=via_times,
             start_pose=given.get("start"), goal_pose=given.get("goal"), via_poses=via_poses,
             limits=limits, duration_from_limits=from_limits,
-            joint_range=spec.joint_range, body=spec.body)
+            joint_range=spec.joint_range, body=spec.body,
+            target=(target_from_dict(top["target"], ck, self.scale) if "target" in top
+                    else None))
         return scenario.validate()
 
     def torque_duration(self, unit: Any, limits: Limits, robot: Any, mode: int, spec: Any,

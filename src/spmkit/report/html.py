@@ -10,7 +10,7 @@ from typing import Any
 
 from .._version import __version__
 
-__all__ = ["BASE_STYLE", "render_report", "script_json"]
+__all__ = ["BASE_STYLE", "VIEWER_STYLE", "render_report", "script_json"]
 
 MAX_TABLE_BALLS = 50  #: the report's clearance table lists at most this many (the closest)
 _VERIFICATION_LABELS = {
@@ -37,6 +37,16 @@ _CAPTIONS = {
     "simulation": "The plan replayed in MuJoCo with spmkit's torques as feed-forward and a "
                   "weak PD: joint tracking error and applied torque.",
 }
+#: The CSS of the 3D viewer (:mod:`spmkit.report.viewer`).
+VIEWER_STYLE = """.spmkit-controls { margin: 0.4em 0; }
+#spmkit-slider { width: 55%; vertical-align: middle; }
+.spmkit-stage { display: flex; gap: 1em; align-items: flex-start; }
+#spmkit-robot { width: 100%; max-width: 900px; height: auto; border: 1px solid #ddd; }
+#spmkit-kci { width: 100%; max-width: 900px; height: auto; }
+#spmkit-legend { font-size: 0.85em; min-width: 170px; }
+.spmkit-swatch { display: inline-block; width: 12px; height: 12px; vertical-align: middle; }
+.spmkit-note { margin-top: 0.6em; color: #555; max-width: 200px; }
+"""
 _SCRIPT_ESCAPES = {ord("<"): "\\u003c", ord(">"): "\\u003e", ord("&"): "\\u0026",
                    0x2028: "\\u2028", 0x2029: "\\u2029"}
 
@@ -187,15 +197,7 @@ def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = 
 <html lang="en"><head><meta charset="utf-8">
 <title>spmkit plan: {html.escape(sc.get("name") or "scenario")}</title>
 <style>
-{BASE_STYLE}
-.spmkit-controls {{ margin: 0.4em 0; }} #spmkit-slider {{ width: 55%; vertical-align: middle; }}
-.spmkit-stage {{ display: flex; gap: 1em; align-items: flex-start; }}
-#spmkit-robot {{ width: 100%; max-width: 900px; height: auto; border: 1px solid #ddd; }}
-#spmkit-kci {{ width: 100%; max-width: 900px; height: auto; }}
-#spmkit-legend {{ font-size: 0.85em; min-width: 170px; }}
-.spmkit-swatch {{ display: inline-block; width: 12px; height: 12px; vertical-align: middle; }}
-.spmkit-note {{ margin-top: 0.6em; color: #555; max-width: 200px; }}
-</style></head><body>
+{BASE_STYLE}{VIEWER_STYLE}</style></head><body>
 <h1>spmkit plan: {html.escape(sc.get("name") or "scenario")}</h1>
 <p>{html.escape(sc.get("description", ""))}</p>
 <p class="{"ok" if plan["success"] else "bad"}"><b>{html.escape(status)}</b> &mdash;

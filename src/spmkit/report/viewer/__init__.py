@@ -39,7 +39,8 @@ from ...robots.body import LINK_PAIRS
 from ...rotations import euler_to_matrix
 from ..html import script_json
 
-__all__ = ["MAX_DRAWN_BALLS", "pointer_directions", "viewer_data", "viewer_section"]
+__all__ = ["MAX_DRAWN_BALLS", "pointer_directions", "viewer_data", "viewer_html",
+           "viewer_section"]
 
 #: At most this many balls are drawn (the closest to the planned path): a 10^4-ball
 #: scenario stays readable and light.
@@ -157,7 +158,13 @@ def _asset(name: str) -> str:
 def viewer_section(result: PlanResult,
                    paths: tuple[PathStats, PathStats] | None = None) -> str:
     """The HTML of the viewer: WebGL canvas, controls, KCI strip, data and scripts."""
-    data = script_json(viewer_data(result, paths))
+    return viewer_html(viewer_data(result, paths))
+
+
+def viewer_html(frames: dict[str, object]) -> str:
+    """The viewer's HTML for frames (the keys of :func:`viewer_data`; with
+    ``target_pointer`` (N, 3) a moving target is drawn)."""
+    data = script_json(frames)
     three = _asset("vendor/three-spmkit.min.js")
     if "</script" in three.lower() or "<!--" in three:  # pragma: no cover - checked by tests
         raise RuntimeError("the vendored three.js cannot be inlined")

@@ -156,6 +156,11 @@
   const pointerTip = new T.Mesh(new T.ConeGeometry(0.06, 0.16, 20), new T.MeshStandardMaterial({ color: 0x1f77b4 }));
   const tipDot = new T.Mesh(new T.SphereGeometry(0.035, 16, 12), new T.MeshBasicMaterial({ color: 0x1f77b4 }));
   scene.add(pointerRod, pointerTip, tipDot);
+  // a moving target (spmkit track): a red ring where the target points
+  const TARGET = D.target_pointer || null;
+  const targetMark = TARGET ? new T.Mesh(new T.TorusGeometry(0.06, 0.014, 8, 24),
+    new T.MeshBasicMaterial({ color: 0xd62728 })) : null;
+  if (targetMark) scene.add(targetMark);
 
   let controls = null;
   if (renderer) {
@@ -199,6 +204,11 @@
     pointerTip.position.copy(d.clone().multiplyScalar(R_POINT - 0.08));
     pointerTip.quaternion.setFromUnitVectors(new T.Vector3(0, 1, 0), d);
     tipDot.position.copy(d.clone().multiplyScalar(R_POINT));
+    if (targetMark) {
+      const g = vec(TARGET[k]).normalize();
+      targetMark.position.copy(g.clone().multiplyScalar(R_POINT));
+      targetMark.quaternion.setFromUnitVectors(new T.Vector3(0, 0, 1), g);
+    }
   }
 
   // the KCI strip (2-D canvas): planned (blue), base path (grey), bound, detours, cursor
@@ -278,6 +288,7 @@
     ["#e0b000", "platform"], ["#1f77b4", "pointer path (planned)"], ["#888", "base path (dashed)"],
     ["#d62728", "obstacle keep-out"], ["#9467bd", "singular keep-out"]];
   if (D.via_pointer.length) items.push(["#2ca02c", "via poses (green)"]);
+  if (TARGET) items.push(["#d62728", "target (red ring)"]);
   for (const [color, text] of items) {
     const row = document.createElement("div");
     const sw = document.createElement("span");

@@ -1,0 +1,467 @@
+"""Compiled loops of the control period (numba), with the same arithmetic as plain numpy.
+
+Every function here is written as scalar loops over few samples, compiled by
+numba when it is installed (extra ``online``), else run through
+:mod:`spmkit.online._kinematics`' vectorised numpy (``compiled=False``): the two
+paths agree to rounding (``tests/test_online.py``).
+
+Conventions: joint axes ``w_i(theta_i) = a_i + b_i cos(theta_i) + c_i sin(theta_i)``
+(a revolute joint turns its link about a fixed axis), platform axes ``v_i = R p_i``,
+closure ``w_i . v_i = cos(alpha2_i)``; rotations (3, 3); ZYX Euler angles.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+try:
+    from numba import njit
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised where numba is absent
+    HAVE_NUMBA = False
+
+    def njit(*args, **kwargs):  # type: ignore[no-redef]
+        """No numba: the plain Python function."""
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
+Array = NDArray[np.float64]
+
+#: closure residual of an accepted solution (see :mod:`spmkit.online._kinematics`)
+TOL = 1e-12
+ITERATIONS = 12
+MAX_STEP = 0.3
+DET_FLOOR = 1e-9
+LOCK = 1e-12  #: cos(theta) below this is gimbal lock (as spmkit.rotations.matrix_to_euler)
+
+
+@njit(cache=True)
+def _wrap(x: float) -> float:
+    y = (x + math.pi) % (2.0 * math.pi) - math.pi
+    return math.pi if y == -math.pi else y
+
+
+@njit(cache=True)
+def _euler(r: Array, out: Array) -> None:
+    ct = math.hypot(r[0, 0], r[1, 0])
+    out[1] = math.atan2(-r[2, 0], ct)
+    if ct < LOCK:
+        out[0] = _wrap(math.atan2(-r[0, 1], r[1, 1]))
+        out[2] = 0.0
+    else:
+        out[0] = _wrap(math.atan2(r[1, 0], r[0, 0]))
+        out[2] = _wrap(math.atan2(r[2, 1], r[2, 2]))
+
+
+@njit(cache=True)
+def euler_matrices(euler: Array) -> Array:
+    """Rotation matrices (N, 3, 3) of ZYX Euler angles (N, 3): R = Rz Ry Rx."""
+    n = euler.shape[0]
+    out = np.empty((n, 3, 3))
+    for k in range(n):
+        cf, sf = math.cos(euler[k, 0]), math.sin(euler[k, 0])
+        ct, st = math.cos(euler[k, 1]), math.sin(euler[k, 1])
+        cp, sp = math.cos(euler[k, 2]), math.sin(euler[k, 2])
+        out[k, 0, 0] = cf * ct
+        out[k, 0, 1] = cf * st * sp - sf * cp
+        out[k, 0, 2] = cf * st * cp + sf * sp
+        out[k, 1, 0] = sf * ct
+        out[k, 1, 1] = sf * st * sp + cf * cp
+        out[k, 1, 2] = sf * st * cp - cf * sp
+        out[k, 2, 0] = -st
+        out[k, 2, 1] = ct * sp
+        out[k, 2, 2] = ct * cp
+    return out
+
+
+@njit(cache=True)
+def _closure(p: Array, closure: Array, rot: Array, w: Array, v: Array, g: Array,
+             jac: Array) -> float:
+    """Platform axes, residuals and Newton matrix of one sample; returns det J."""
+    for i in range(3):
+        for k in range(3):
+            v[i, k] = rot[k, 0] * p[i, 0] + rot[k, 1] * p[i, 1] + rot[k, 2] * p[i, 2]
+        g[i] = w[i, 0] * v[i, 0] + w[i, 1] * v[i, 1] + w[i, 2] * v[i, 2] - closure[i]
+        jac[i, 0] = w[i, 1] * v[i, 2] - w[i, 2] * v[i, 1]
+        jac[i, 1] = w[i, 2] * v[i, 0] - w[i, 0] * v[i, 2]
+        jac[i, 2] = w[i, 0] * v[i, 1] - w[i, 1] * v[i, 0]
+    return (jac[0, 0] * (jac[1, 1] * jac[2, 2] - jac[1, 2] * jac[2, 1])
+            - jac[0, 1] * (jac[1, 0] * jac[2, 2] - jac[1, 2] * jac[2, 0])
+            + jac[0, 2] * (jac[1, 0] * jac[2, 1] - jac[1, 1] * jac[2, 0]))
+
+
+@njit(cache=True)
+def fk_samples(theta: Array, guesses: Array, chain: bool, sign: float, a: Array, b: Array,
+               c: Array, p: Array, closure: Array, u: Array) -> tuple[Array, Array, Array,
+                                                                      Array, Array]:
+    """FK of joint samples (N, 3) in the branch of det J's ``sign``.
+
+    Sample k starts from ``guesses[k]`` (N, 3, 3), or with ``chain`` from sample
+    k-1's solution (the first from ``guesses[0]``).  Returns the rotations (N, 3,
+    3), Euler angles (N, 3), KCI (N,) = 1/cond2(K^-1 J), det J (N,) and whether
+    each converged on the branch (N,) (residual <= TOL, |det J| > DET_FLOOR).
+    """
+    n = theta.shape[0]
+    rots = np.empty((n, 3, 3))
+    euler = np.empty((n, 3))
+    kci = np.zeros(n)
+    dets = np.zeros(n)
+    ok = np.zeros(n, dtype=np.bool_)
+    w, v, jac, adj = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    g, d, amat = np.empty(3), np.empty(3), np.empty((3, 3))
+    rot = guesses[0].copy()
+    for k in range(n):
+        if not chain or k == 0:
+            rot[:, :] = guesses[k]
+        for i in range(3):
+            ci, si = math.cos(theta[k, i]), math.sin(theta[k, i])
+            for j in range(3):
+                w[i, j] = a[i, j] + b[i, j] * ci + c[i, j] * si
+        det = 0.0
+        err = np.inf
+        for it in range(ITERATIONS + 1):
+            det = _closure(p, closure, rot, w, v, g, jac)
+            err = max(abs(g[0]), abs(g[1]), abs(g[2]))
+            if err <= TOL or it == ITERATIONS or abs(det) <= DET_FLOOR:
+                break
+            # d = J^-1 g by the adjugate
+            for i in range(3):
+                i1, i2 = (i + 1) % 3, (i + 2) % 3
+                for j in range(3):
+                    j1, j2 = (j + 1) % 3, (j + 2) % 3
+                    adj[j, i] = jac[i1, j1] * jac[i2, j2] - jac[i1, j2] * jac[i2, j1]
+            norm = 0.0
+            for i in range(3):
+                d[i] = (adj[i, 0] * g[0] + adj[i, 1] * g[1] + adj[i, 2] * g[2]) / det
+                norm += d[i] * d[i]
+            norm = math.sqrt(norm)
+            scale = min(1.0, MAX_STEP / norm) if norm > 0 else 0.0
+            _rotate(d[0] * scale, d[1] * scale, d[2] * scale, rot)
+        rots[k] = rot
+        _euler(rot, euler[k])
+        dets[k] = det
+        ok[k] = err <= TOL and abs(det) > DET_FLOOR and (det > 0) == (sign > 0)
+        # KCI: singular values of A = K^-1 J, rows (w_i x v_i) / ((w_i x v_i) . u_i)
+        regular = True
+        for i in range(3):
+            kk = jac[i, 0] * u[i, 0] + jac[i, 1] * u[i, 1] + jac[i, 2] * u[i, 2]
+            if kk == 0.0:
+                regular = False
+                kk = 1.0
+            for j in range(3):
+                amat[i, j] = jac[i, j] / kk
+        if regular:
+            kci[k] = singular_ratio(amat)
+    return rots, euler, kci, dets, ok
+
+
+@njit(cache=True)
+def _rotate(x: float, y: float, z: float, rot: Array) -> None:
+    """rot <- exp([x, y, z]x) rot (Rodrigues: I + s K + c K^2)."""
+    angle2 = x * x + y * y + z * z
+    angle = math.sqrt(angle2)
+    if angle < 1e-8:
+        s, c = 1.0 - angle2 / 6.0, 0.5 - angle2 / 24.0
+    else:
+        s, c = math.sin(angle) / angle, (1.0 - math.cos(angle)) / angle2
+    m00, m11, m22 = 1.0 - c * (y * y + z * z), 1.0 - c * (x * x + z * z), 1.0 - c * (x * x + y * y)
+    m01, m10 = c * x * y - s * z, c * x * y + s * z
+    m02, m20 = c * x * z + s * y, c * x * z - s * y
+    m12, m21 = c * y * z - s * x, c * y * z + s * x
+    for j in range(3):
+        r0, r1, r2 = rot[0, j], rot[1, j], rot[2, j]
+        rot[0, j] = m00 * r0 + m01 * r1 + m02 * r2
+        rot[1, j] = m10 * r0 + m11 * r1 + m12 * r2
+        rot[2, j] = m20 * r0 + m21 * r1 + m22 * r2
+
+
+@njit(cache=True)
+def singular_ratio(m: Array) -> float:
+    """sigma_min / sigma_max of a 3 x 3 matrix (modified in place), by one-sided Jacobi
+    rotations of its columns (accurate to rounding)."""
+    for _ in range(30):
+        off = 0.0
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            alpha = m[0, i] * m[0, i] + m[1, i] * m[1, i] + m[2, i] * m[2, i]
+            beta = m[0, j] * m[0, j] + m[1, j] * m[1, j] + m[2, j] * m[2, j]
+            gamma = m[0, i] * m[0, j] + m[1, i] * m[1, j] + m[2, i] * m[2, j]
+            if gamma == 0.0 or abs(gamma) <= 1e-17 * math.sqrt(alpha * beta):
+                continue
+            off = max(off, abs(gamma) / math.sqrt(alpha * beta))
+            zeta = (beta - alpha) / (2.0 * gamma)
+            t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+            c = 1.0 / math.sqrt(1.0 + t * t)
+            s = c * t
+            for r in range(3):
+                a_ri, a_rj = m[r, i], m[r, j]
+                m[r, i] = c * a_ri - s * a_rj
+                m[r, j] = s * a_ri + c * a_rj
+        if off <= 1e-16:
+            break
+    lo, hi = np.inf, 0.0
+    for j in range(3):
+        n = math.sqrt(m[0, j] * m[0, j] + m[1, j] * m[1, j] + m[2, j] * m[2, j])
+        lo, hi = min(lo, n), max(hi, n)
+    return lo / hi if hi > 0 else 0.0
+
+
+@njit(cache=True)
+def _geodesic(ra: Array, rb: Array) -> float:
+    """Rotation angle of ra^T rb, by atan2 (accurate near 0 and pi)."""
+    m = ra.T @ rb
+    x = m[2, 1] - m[1, 2]
+    y = m[0, 2] - m[2, 0]
+    z = m[1, 0] - m[0, 1]
+    return math.atan2(0.5 * math.sqrt(x * x + y * y + z * z),
+                      0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0))
+
+
+@njit(cache=True)
+def ball_margins(euler: Array, rots: Array, centers: Array, center_rots: Array, radii: Array,
+                 geodesic: bool) -> Array:
+    """``distance - radius`` (N, B) from poses (Euler (N, 3) and rotations (N, 3, 3)) to balls."""
+    n, nb = euler.shape[0], centers.shape[0]
+    out = np.empty((n, nb))
+    for k in range(n):
+        for j in range(nb):
+            if geodesic:
+                out[k, j] = _geodesic(center_rots[j], rots[k]) - radii[j]
+            else:
+                s = 0.0
+                for i in range(3):
+                    e = euler[k, i] - centers[j, i]
+                    e -= 2.0 * math.pi * np.round(e / (2.0 * math.pi))
+                    s += e * e
+                out[k, j] = math.sqrt(s) - radii[j]
+    return out
+
+
+@njit(cache=True)
+def chords(euler: Array, rots: Array, geodesic: bool) -> Array:
+    """Pose distances (N-1,) between consecutive samples."""
+    n = euler.shape[0]
+    out = np.empty(max(n - 1, 0))
+    for k in range(n - 1):
+        if geodesic:
+            out[k] = _geodesic(rots[k], rots[k + 1])
+        else:
+            s = 0.0
+            for i in range(3):
+                e = euler[k + 1, i] - euler[k, i]
+                e -= 2.0 * math.pi * np.round(e / (2.0 * math.pi))
+                s += e * e
+            out[k] = math.sqrt(s)
+    return out
+
+
+@njit(cache=True)
+def ik_samples(euler: Array, a: Array, b: Array, c: Array, p: Array, closure: Array,
+               signs: Array, near: Array, lower: Array, upper: Array) -> Array:
+    """IK (N, 3) of poses (N, 3): per leg ``theta = atan2(c.v, b.v) + sign acos((cos(alpha2)
+    - a.v) / rho)``, the branch ``signs`` (3,) of the working mode, each angle the turn
+    nearest ``near`` (3,) (moved by 2 pi into [lower, upper] if it falls outside); NaN
+    where a leg has no solution."""
+    n = euler.shape[0]
+    rots = euler_matrices(euler)
+    out = np.empty((n, 3))
+    for k in range(n):
+        for i in range(3):
+            v0 = rots[k, 0, 0] * p[i, 0] + rots[k, 0, 1] * p[i, 1] + rots[k, 0, 2] * p[i, 2]
+            v1 = rots[k, 1, 0] * p[i, 0] + rots[k, 1, 1] * p[i, 1] + rots[k, 1, 2] * p[i, 2]
+            v2 = rots[k, 2, 0] * p[i, 0] + rots[k, 2, 1] * p[i, 1] + rots[k, 2, 2] * p[i, 2]
+            cb = b[i, 0] * v0 + b[i, 1] * v1 + b[i, 2] * v2
+            cs = c[i, 0] * v0 + c[i, 1] * v1 + c[i, 2] * v2
+            rhs = closure[i] - (a[i, 0] * v0 + a[i, 1] * v1 + a[i, 2] * v2)
+            rho = math.hypot(cb, cs)
+            if rho < 1e-12 or abs(rhs) > rho + 1e-12:
+                out[k, i] = np.nan
+            else:
+                t = math.atan2(cs, cb) + signs[i] * math.acos(min(1.0, max(-1.0, rhs / rho)))
+                t = near[i] + _wrap(t - near[i])
+                if t > upper[i]:
+                    t -= 2.0 * math.pi
+                elif t < lower[i]:
+                    t += 2.0 * math.pi
+                out[k, i] = t
+    return out
+
+
+@njit(cache=True)
+def principal(euler: Array) -> Array:
+    """The principal ZYX form (N, 3) of Euler triples (N, 3): the same rotations."""
+    rots = euler_matrices(euler)
+    out = np.empty_like(euler)
+    for k in range(euler.shape[0]):
+        _euler(rots[k], out[k])
+    return out
+
+
+@njit(cache=True)
+def config_margins(theta: Array, euler: Array, rots: Array, kci: Array, centers: Array,
+                   center_rots: Array, radii: Array, clearance: float, geodesic: bool,
+                   min_kci: float, lower: Array, upper: Array) -> Array:
+    """Smallest margins (N, 3) of configurations: to a ball (distance - radius -
+    clearance; inf without balls), ``KCI - min_kci``, to a joint stop (rad)."""
+    n, nb = euler.shape[0], centers.shape[0]
+    out = np.empty((n, 3))
+    m = ball_margins(euler, rots, centers, center_rots, radii, geodesic)
+    for k in range(n):
+        low = np.inf
+        for j in range(nb):
+            low = min(low, m[k, j] - clearance)
+        out[k, 0] = low
+        out[k, 1] = kci[k] - min_kci
+        r = np.inf
+        for i in range(3):
+            r = min(r, theta[k, i] - lower[i], upper[i] - theta[k, i])
+        out[k, 2] = r
+    return out
+
+
+@njit(cache=True)
+def path_bounds(theta: Array, euler: Array, rots: Array, kci: Array, speed: Array,
+                dt: Array, chord: Array, centers: Array, center_rots: Array, radii: Array,
+                clearance: float, geodesic: bool, min_kci: float, lower: Array,
+                upper: Array, vmax: Array, amax: Array, arc_factor: float,
+                slope_factor: float) -> tuple[float, int, float, float]:
+    """Certified lower bounds over a sampled motion (N samples, N-1 intervals), the rules of
+    :mod:`spmkit.planner.constraints`: a ball's margin >= (m_a + m_b - arc_factor c) / 2;
+    the KCI's >= (m_a + m_b) / 2 - slope_factor s arc_factor c / 2 with s the largest
+    sampled slope of the interval and its neighbours; a joint's >= (m_a + m_b - V dt) / 2,
+    V = min(vmax, max(|v_a|, |v_b|) + amax dt / 2).  Returns (ball bound, its ball, KCI
+    bound, joint-range bound)."""
+    n, nb = euler.shape[0], centers.shape[0]
+    m = ball_margins(euler, rots, centers, center_rots, radii, geodesic)
+    ball_low, ball_k = np.inf, -1
+    for j in range(nb):
+        for k in range(n):
+            if n == 1:
+                val = m[k, j] - clearance
+            elif k == n - 1:
+                break
+            else:
+                val = 0.5 * (m[k, j] + m[k + 1, j] - arc_factor * chord[k]) - clearance
+            if val < ball_low:
+                ball_low, ball_k = val, j
+    kci_low = kci[0] - min_kci if n == 1 else np.inf
+    for k in range(n - 1):
+        s = abs(kci[k + 1] - kci[k]) / max(chord[k], 1e-300)
+        if k > 0:
+            s = max(s, abs(kci[k] - kci[k - 1]) / max(chord[k - 1], 1e-300))
+        if k < n - 2:
+            s = max(s, abs(kci[k + 2] - kci[k + 1]) / max(chord[k + 1], 1e-300))
+        val = 0.5 * (kci[k] + kci[k + 1]) - min_kci - slope_factor * s * 0.5 * arc_factor * chord[k]
+        kci_low = min(kci_low, val)
+    range_low = np.inf
+    for i in range(3):
+        if n == 1:
+            range_low = min(range_low, theta[0, i] - lower[i], upper[i] - theta[0, i])
+        for k in range(n - 1):
+            ma = min(theta[k, i] - lower[i], upper[i] - theta[k, i])
+            mb = min(theta[k + 1, i] - lower[i], upper[i] - theta[k + 1, i])
+            v = min(vmax[i], max(speed[k, i], speed[k + 1, i]) + 0.5 * amax[i] * dt[k])
+            range_low = min(range_low, 0.5 * (ma + mb - v * dt[k]))
+    return ball_low, ball_k, kci_low, range_low
+
+
+@njit(cache=True)
+def certify_samples(theta: Array, speed: Array, dt: Array, guess: Array, sign: float,
+                    a: Array, b: Array, c: Array, p: Array, closure: Array, u: Array,
+                    centers: Array, center_rots: Array, radii: Array, clearance: float,
+                    geodesic: bool, min_kci: float, lower: Array, upper: Array, vmax: Array,
+                    amax: Array, arc_factor: float, slope_factor: float, pose_step: float
+                    ) -> tuple[int, int, float, Array, Array, Array]:
+    """The FK of a sampled motion (chained from ``guess``) and every bound of
+    :func:`path_bounds`, in one call.
+
+    Returns ``(code, ball, longest chord, rotations, Euler angles, KCI)`` with code 0:
+    certified; 1: the FK leaves the tracked branch; 2: a chord exceeds ``pose_step``
+    (sample finer); 3: ball ``ball`` would be entered; 4: the KCI bound; 5: a joint
+    range.
+    """
+    rots, euler, kci, _, ok = fk_samples(theta, guess, True, sign, a, b, c, p, closure, u)
+    n = theta.shape[0]
+    for k in range(n):
+        if not ok[k]:
+            return 1, -1, 0.0, rots, euler, kci
+    ch = chords(euler, rots, geodesic)
+    longest = 0.0
+    for k in range(n - 1):
+        longest = max(longest, ch[k])
+    if longest > pose_step:
+        return 2, -1, longest, rots, euler, kci
+    ball, kb, kci_low, joint = path_bounds(theta, euler, rots, kci, speed, dt, ch, centers,
+                                           center_rots, radii, clearance, geodesic, min_kci,
+                                           lower, upper, vmax, amax, arc_factor,
+                                           slope_factor)
+    if not ball >= 0.0:
+        return 3, kb, longest, rots, euler, kci
+    if not kci_low >= 0.0:
+        return 4, -1, longest, rots, euler, kci
+    if not joint >= 0.0:
+        return 5, -1, longest, rots, euler, kci
+    return 0, -1, longest, rots, euler, kci
+
+
+@njit(cache=True)
+def goal_of(target: Array, rate: Array, has_rate: bool, near: Array, sign: float,
+            a: Array, b: Array, c: Array, p: Array, closure: Array, u: Array, signs: Array,
+            centers: Array, center_rots: Array, radii: Array, clearance: float,
+            geodesic: bool, min_kci: float, lower: Array, upper: Array, vmax: Array,
+            margin: float) -> tuple[int, int, Array, Array, Array, Array, float]:
+    """The goal of a target pose (3,): its principal form, IK (the turn nearest ``near``)
+    and, with ``has_rate``, the joint velocity of the target's Euler rate (scaled into 0.9
+    x vmax); then whether it is safe by ``margin`` and in the tracked branch.
+
+    Returns ``(code, ball, pose, joints, joint rate, rotation, kci)``: code 0 safe;
+    1 no IK; 2 another assembly mode; 3 inside ball ``ball``'s keep-out; 4 KCI; 5 joint
+    range.
+    """
+    pose = principal(target.reshape(1, 3))
+    joints = ik_samples(pose, a, b, c, p, closure, signs, near, lower, upper)
+    qd = np.zeros(3)
+    rot = euler_matrices(pose)
+    for i in range(3):
+        if not math.isfinite(joints[0, i]):
+            return 1, -1, pose[0], joints[0], qd, rot[0], 0.0
+    rots, _, kci, _, ok = fk_samples(joints, rot, False, sign, a, b, c, p, closure, u)
+    same = 0.0
+    for i in range(3):
+        for j in range(3):
+            same += rots[0, i, j] * rot[0, i, j]
+    if not ok[0] or same < 3.0 - 1e-9:
+        return 2, -1, pose[0], joints[0], qd, rot[0], kci[0]
+    m = config_margins(joints, pose, rot, kci, centers, center_rots, radii, clearance,
+                       geodesic, min_kci, lower, upper)
+    if m[0, 0] < margin:
+        bm = ball_margins(pose, rot, centers, center_rots, radii, geodesic)
+        kb, low = 0, np.inf
+        for j in range(centers.shape[0]):
+            if bm[0, j] < low:
+                kb, low = j, bm[0, j]
+        return 3, kb, pose[0], joints[0], qd, rot[0], kci[0]
+    if m[0, 1] < margin:
+        return 4, -1, pose[0], joints[0], qd, rot[0], kci[0]
+    if m[0, 2] < margin:
+        return 5, -1, pose[0], joints[0], qd, rot[0], kci[0]
+    if has_rate:
+        big = max(1.0, abs(rate[0]), abs(rate[1]), abs(rate[2]))
+        h = 1e-6 / big
+        ahead = np.empty((1, 3))
+        for i in range(3):
+            ahead[0, i] = pose[0, i] + h * rate[i]
+        j2 = ik_samples(ahead, a, b, c, p, closure, signs, joints[0], lower, upper)
+        scale = 0.0
+        for i in range(3):
+            qd[i] = (j2[0, i] - joints[0, i]) / h
+            scale = max(scale, abs(qd[i]) / (0.9 * vmax[i]))
+        if not math.isfinite(scale):
+            qd[:] = 0.0
+        elif scale > 1.0:
+            for i in range(3):
+                qd[i] /= scale
+    return 0, -1, pose[0], joints[0], qd, rot[0], kci[0]

@@ -1,0 +1,906 @@
+"""The online generator: the next joint set-point toward a moving target, every period.
+
+Each :meth:`Tracker.step` (one control period ``dt``)
+
+1. turns the target pose into a **goal**: its IK in the working mode, if the
+   pose is safe (outside every ball by ``GOAL_MARGIN``, KCI, joint ranges,
+   interference, and in the tracked assembly mode); else the nearest safe pose
+   (pushed out of the balls radially, then, if still unsafe, the farthest safe
+   pose on the way from the commanded pose to the target) is held;
+2. asks ruckig for the time-optimal jerk-limited step toward the goal (and the
+   target's joint velocity) from the current state;
+3. **certifies** that candidate: the step itself and the time-optimal stop from
+   it (ruckig's velocity interface, phase-synchronised: the joints decelerate
+   together) are sampled every ``JOINT_STEP`` of joint travel, their FK tracked in
+   the assembly mode, and every constraint's margin is bounded between the
+   samples as the offline verification does
+   (:mod:`spmkit.planner.constraints`);
+4. takes the candidate if the bound is >= 0, else follows the stop certified at
+   the previous period (status ``"braking"``).
+
+So at every period a certified stop exists from the commanded state: the tracker
+never enters a keep-out, whatever the target does.  The set-points are samples
+of jerk-limited trajectories that start from the current state, so position,
+velocity and acceleration are continuous and ``|Delta a| <= max_jerk dt``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validation import as_vectors, check_number
+from ..errors import InvalidInputError, SpmkitError
+from ..planner.constraints.base import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY
+from ..planner.metrics import principal_euler
+from ..rotations import wrap_angle
+from . import _kernels as kern
+
+__all__ = ["GOAL_MARGIN", "JOINT_STEP", "MAX_SAMPLES", "STATUSES", "SetPoint", "Tracker",
+           "TrackerError"]
+
+Array = NDArray[np.float64]
+
+#: the statuses of a set-point
+STATUSES = ("tracking", "holding", "braking", "unreachable")
+#: rad: largest joint travel between two samples of a certified stop
+JOINT_STEP = 0.006
+#: samples of one certified stop at most (a longer stop is sampled more coarsely; its
+#: bound is then weaker, never wrong)
+MAX_SAMPLES = 64
+#: extra margin (each constraint's unit; x the body's size for interference) a goal keeps
+GOAL_MARGIN = 2.0 * SAFETY
+#: samples of the search for the farthest safe pose toward an unsafe target
+SEGMENT_SAMPLES = 16
+#: why a target is not the goal, by :func:`~spmkit.online._kernels.goal_of`'s code
+_GOAL_REASONS = {1: "has no IK in the working mode",
+                 2: "is in another assembly mode than the tracked one",
+                 3: "is inside the keep-out of {}", 4: "is below the KCI bound",
+                 5: "is outside the joint ranges", 6: "makes the legs interfere"}
+#: rad: how far ahead along a blocking ball's boundary the tracker slides (at most)
+SLIDE_STEP = 0.1
+#: rad: how far outside the blocking ball's keep-out the slide aims
+SLIDE_HEIGHT = 4.0 * GOAL_MARGIN
+#: velocities below this (rad/s) count as at rest
+REST = 1e-9
+
+
+class TrackerError(SpmkitError, ValueError):
+    """The tracker cannot start from a state: it violates a constraint or a limit."""
+
+
+@dataclass(frozen=True)
+class SetPoint:
+    """One period's command (joint space, rad, rad/s, rad/s^2; each shape (3,)).
+
+    Attributes
+    ----------
+    position, velocity, acceleration : ndarray, shape (3,)
+        The joint set-point.
+    pose : ndarray, shape (3,)
+        Its FK in the tracked assembly mode (ZYX Euler, rad).
+    status : {"tracking", "holding", "braking", "unreachable"}
+        ``tracking``: moving to (or at) the target; ``holding``: the target is
+        unsafe, the nearest safe pose is approached or held; ``braking``: no
+        certified step toward the goal, the certified stop is followed;
+        ``unreachable``: the target has no IK in the working mode or lies in
+        another assembly mode (the nearest reachable pose is approached).
+    reason : str
+        Why (empty while tracking).
+    goal : ndarray, shape (3,)
+        The joint goal approached.
+    kci : float
+        KCI of the set-point.
+    clearance : float
+        Smallest ``distance - radius`` (rad) of the set-point to a ball (inf
+        without balls).
+    time : float
+        s since :meth:`Tracker.reset`.
+    """
+
+    position: Array
+    velocity: Array
+    acceleration: Array
+    pose: Array
+    status: str
+    reason: str
+    goal: Array
+    kci: float
+    clearance: float
+    time: float
+
+
+@dataclass
+class _Stop:
+    """A certified stop: a ruckig trajectory and the time reached on it."""
+
+    traj: Any
+    t: float = 0.0
+
+
+class Tracker:
+    """Online jerk-limited tracking of a moving orientation, keeping every constraint.
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+    limits : Limits
+        ``max_velocity`` and ``max_acceleration`` are required, ``max_jerk``
+        optional (none: acceleration jumps allowed); ``max_torque`` is not
+        enforced online and is refused.
+    working_mode : int
+        IK branch 0..7.
+    balls : sequence of Ball
+        Obstacles and singular points (kept ``clearance`` away).
+    min_kci : float or None
+        The set-points keep KCI >= min_kci.
+    clearance : float
+        rad, extra distance to every ball.
+    distance : {"euler", "geodesic"}
+        The balls' metric (:mod:`spmkit.planner.metrics`).
+    joint_range : JointRange or None
+    body : LegBody or None
+        The legs' link tubes: their interference is kept >= ``interference_clearance``.
+    interference_clearance : float
+        In the body's unit.
+    rate_hz : float
+        Control rate (Hz), 1 .. 100000.
+    compiled : bool or None
+        Use the numba kernels (None: if numba is installed); False runs the same
+        loops interpreted (correct, far slower).
+    """
+
+    def __init__(self, robot: Any, limits: Any, *, working_mode: int = 0,
+                 balls: Any = (), min_kci: float | None = None, clearance: float = 0.0,
+                 distance: str = "euler", joint_range: Any = None, body: Any = None,
+                 interference_clearance: float = 0.0, rate_hz: float = 1000.0,
+                 compiled: bool | None = None) -> None:
+        from ..planner.scenario import Ball, Limits
+        from ..robots.base import SphericalManipulator
+        from ..robots.body import LegBody
+        from ..robots.joint_range import JointRange
+
+        try:
+            import ruckig
+        except ImportError:
+            raise SpmkitError("the tracker needs ruckig: pip install 'spmkit[online]'") from None
+        if not isinstance(robot, SphericalManipulator):
+            raise InvalidInputError(f"robot must be a spmkit robot, got {type(robot).__name__}")
+        if not isinstance(limits, Limits):
+            raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
+        if limits.max_velocity is None or limits.max_acceleration is None:
+            raise InvalidInputError("the tracker needs limits.max_velocity and "
+                                    "limits.max_acceleration")
+        if limits.max_torque is not None:
+            raise InvalidInputError("the tracker does not enforce max_torque; remove it from "
+                                    "the limits (plan offline to keep a torque limit)")
+        if isinstance(working_mode, bool) or not isinstance(working_mode, int | np.integer) \
+                or not 0 <= int(working_mode) < robot.n_working_modes:
+            raise InvalidInputError(f"working_mode must be an integer 0..."
+                                    f"{robot.n_working_modes - 1}, got {working_mode!r}")
+        if not isinstance(balls, list | tuple) or not all(isinstance(b, Ball) for b in balls):
+            raise InvalidInputError("balls must be a list or tuple of Ball")
+        if not isinstance(distance, str) or distance not in ("euler", "geodesic"):
+            raise InvalidInputError(f"distance must be 'euler' or 'geodesic', got {distance!r}")
+        if joint_range is not None and not isinstance(joint_range, JointRange):
+            raise InvalidInputError("joint_range must be a JointRange or None")
+        if body is not None and not isinstance(body, LegBody):
+            raise InvalidInputError("body must be a LegBody or None")
+        if compiled is not None and not isinstance(compiled, bool):
+            raise InvalidInputError(f"compiled must be True, False or None, got {compiled!r}")
+        self.robot, self.limits = robot, limits
+        self.working_mode = int(working_mode)
+        self.balls = tuple(balls)
+        self.min_kci = (None if min_kci is None
+                        else check_number(min_kci, "min_kci", low=0.0, high=1.0))
+        self.clearance = check_number(clearance, "clearance", nonneg=True)
+        self.distance = distance
+        self.joint_range, self.body = joint_range, body
+        self.interference_clearance = check_number(interference_clearance,
+                                                   "interference_clearance", nonneg=True)
+        self.rate_hz = check_number(rate_hz, "rate_hz", low=1.0, high=1e5)
+        self.dt = 1.0 / self.rate_hz
+        if compiled and not kern.HAVE_NUMBA:
+            raise SpmkitError("compiled=True needs numba: pip install 'spmkit[online]'")
+        self.compiled = kern.HAVE_NUMBA if compiled is None else compiled
+        self._k = _Kernels(self.compiled)
+
+        # (writable copies: numba compiles read-only arrays as another type)
+        self._vmax = np.array(limits.max_velocity, dtype=np.float64)
+        self._amax = np.array(limits.max_acceleration, dtype=np.float64)
+        self._jmax = (np.full(3, np.inf) if limits.max_jerk is None
+                      else np.array(limits.max_jerk, dtype=np.float64))
+        self._geodesic = distance == "geodesic"
+        if self.balls:
+            self._centers = np.array([b.center for b in self.balls], dtype=np.float64)
+            self._radii = np.array([b.radius for b in self.balls], dtype=np.float64)
+        else:
+            self._centers, self._radii = np.zeros((0, 3)), np.zeros(0)
+        self._center_rots = kern.euler_matrices(self._centers)
+        self._legs = _joint_axes(robot)
+        self._p = np.ascontiguousarray(robot._platform_from_matrix(np.eye(3)))
+        self._closure = np.asarray(robot.closure_values, dtype=np.float64)
+        self._u = np.ascontiguousarray(robot.base_axes_array, dtype=np.float64)
+        self._zero3 = np.zeros(3)
+        self._min_kci = -np.inf if self.min_kci is None else self.min_kci
+        if joint_range is None:
+            self._lower, self._upper = np.full(3, -np.inf), np.full(3, np.inf)
+        else:
+            self._lower = np.array(joint_range.lower, dtype=np.float64)
+            self._upper = np.array(joint_range.upper, dtype=np.float64)
+        self._ik_signs = _ik_branch(robot, self.working_mode, self._legs, self._p,
+                                    self._closure, self._k)
+        # compile (or load) the kernels before the loop
+        self._k.principal(np.zeros((1, 3)))
+
+        self._ruckig = ruckig
+        self._otg = ruckig.Ruckig(3, self.dt)
+        self._inp, self._out = ruckig.InputParameter(3), ruckig.OutputParameter(3)
+        self._stop_otg = ruckig.Ruckig(3)
+        self._stop_inp = ruckig.InputParameter(3)
+        self._stop_inp.control_interface = ruckig.ControlInterface.Velocity
+        self._stop_inp.synchronization = ruckig.Synchronization.Phase
+        for inp in (self._inp, self._stop_inp):
+            inp.max_velocity = self._vmax.tolist()
+            inp.max_acceleration = self._amax.tolist()
+            inp.max_jerk = self._jmax.tolist()
+            inp.target_acceleration = [0.0, 0.0, 0.0]
+        self._stop_inp.target_velocity = [0.0, 0.0, 0.0]
+        self._state: tuple[Array, Array, Array] | None = None
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_scenario(cls, scenario: Any, rate_hz: float = 1000.0, *,
+                      compiled: bool | None = None) -> Tracker:
+        """The tracker of a scenario's robot, working mode, ``[limits]``, balls, ``min_kci``,
+        clearances, joint ranges and body; reset at the scenario's start (at rest, in
+        the assembly mode of its start pose).
+
+        Parameters
+        ----------
+        scenario : Scenario
+            Its ``[limits]`` (velocity and acceleration at least) are required.
+        rate_hz : float
+        compiled : bool or None
+            See :class:`Tracker`.
+        """
+        from ..errors import ScenarioError
+        from ..planner.scenario import Scenario
+
+        if not isinstance(scenario, Scenario):
+            raise InvalidInputError(f"scenario must be a Scenario, got "
+                                    f"{type(scenario).__name__}")
+        scenario.validate()
+        lim = scenario.limits
+        if lim is None or lim.max_velocity is None or lim.max_acceleration is None:
+            raise ScenarioError(f"{scenario.source}: the tracker needs [limits] max_velocity "
+                                "and max_acceleration")
+        if lim.max_torque is not None:
+            raise ScenarioError(f"{scenario.source}: [limits] max_torque is not enforced by "
+                                "the tracker; remove it to track")
+        o = scenario.options
+        tracker = cls(scenario.robot, lim, working_mode=scenario.working_mode,
+                      balls=scenario.balls, min_kci=o.min_kci, clearance=o.clearance,
+                      distance=o.distance, joint_range=scenario.joint_range,
+                      body=scenario.body, interference_clearance=o.interference_clearance,
+                      rate_hz=rate_hz, compiled=compiled)
+        tracker.reset(scenario.start, pose=scenario.initial_pose)
+        return tracker
+
+    # ----------------------------------------------------------------- state
+    def reset(self, joints: ArrayLike, velocity: ArrayLike | None = None,
+              acceleration: ArrayLike | None = None, *, pose: ArrayLike | None = None
+              ) -> SetPoint:
+        """Start from a state (joint values, velocities, accelerations, each (3,)).
+
+        Parameters
+        ----------
+        joints : array_like, shape (3,)
+            rad.
+        velocity, acceleration : array_like, shape (3,), optional
+            rad/s, rad/s^2 (default 0); within the limits.
+        pose : array_like, shape (3,), optional
+            A pose near the platform's, selecting the assembly mode to track
+            (default: the last commanded pose, else the first FK solution).
+
+        Returns
+        -------
+        SetPoint
+            The state as a set-point.
+
+        Raises
+        ------
+        TrackerError
+            The state violates a limit or a constraint, or no certified stop
+            from it exists.
+        """
+        q = as_vectors(joints, "joints")
+        v = np.zeros(3) if velocity is None else as_vectors(velocity, "velocity")
+        a = np.zeros(3) if acceleration is None else as_vectors(acceleration, "acceleration")
+        for name, x in (("joints", q), ("velocity", v), ("acceleration", a)):
+            if x.shape != (3,):
+                raise InvalidInputError(f"{name} must have shape (3,), got {x.shape}")
+        if (np.abs(v) > self._vmax).any() or (np.abs(a) > self._amax).any():
+            raise TrackerError("the velocity or acceleration exceeds the limits")
+        every = self.robot.fk(q, on_invalid="nan")
+        every = every[np.isfinite(every).all(-1)]
+        if not len(every):
+            raise TrackerError("these joint values have no forward kinematics")
+        if pose is not None:
+            near = as_vectors(pose, "pose")
+            if near.shape != (3,):
+                raise InvalidInputError(f"pose must have shape (3,), got {near.shape}")
+        elif self._state is not None:
+            near = self._pose
+        else:
+            near = every[0]
+        from ..rotations import geodesic_distance
+
+        guess = every[int(np.argmin(geodesic_distance(every, near)))]
+        rots, euler, kci, det, _ = self._k.fk(q[None], kern.euler_matrices(guess[None]),
+                                               False, 0.0, self._legs, self._p, self._closure,
+                                               self._u)
+        if not abs(det[0]) > kern.DET_FLOOR:
+            raise TrackerError("the state is at a parallel singularity")
+        self._sign = float(np.sign(det[0]))
+        self._rot, self._pose, self._kci = rots[0], euler[0], float(kci[0])
+        self._state = (q.copy(), v.copy(), a.copy())
+        self._time = 0.0
+        self._goal, self._goal_pose = q.copy(), self._pose.copy()
+        self._goal_velocity = np.zeros(3)
+        self._blocker = -1
+        self._cache: tuple[Any, ...] | None = None
+        self._status, self._reason = "tracking", ""
+        ok_now, reason = self._pose_safe(q[None], euler, rots, kci, margin=0.0)
+        if not ok_now[0]:
+            self._state = None
+            raise TrackerError(f"the state violates a constraint: {reason}")
+        certified, reason, stop = self._certify(q, v, a, include_current=False)
+        if not certified:
+            self._state = None
+            raise TrackerError(f"no certified stop from this state: {reason}")
+        self._stop = stop
+        self._choose_goal(self._pose.copy(), None)  # hold here until a target comes
+        self._cache = None
+        self._goal_safe(q[None], self._pose[None])  # (loads every kernel before the loop)
+        return self._setpoint()
+
+    @property
+    def state(self) -> tuple[Array, Array, Array]:
+        """The commanded joint position, velocity and acceleration, each (3,)."""
+        if self._state is None:
+            raise SpmkitError("the tracker has no state: call reset() first")
+        q, v, a = self._state
+        return q.copy(), v.copy(), a.copy()
+
+    # ----------------------------------------------------------------- the period
+    def step(self, target_pose: ArrayLike, target_velocity: ArrayLike | None = None
+             ) -> SetPoint:
+        """The next set-point toward ``target_pose``.
+
+        Parameters
+        ----------
+        target_pose : array_like, shape (3,)
+            ZYX Euler target (rad); it may change at every call.  A non-finite
+            target is treated as unreachable: the current goal is held.
+        target_velocity : array_like, shape (3,), optional
+            The target's ZYX Euler rates (rad/s): the goal's joint velocity follows
+            it (scaled into the velocity limits; zero for an unsafe target).
+
+        Returns
+        -------
+        SetPoint
+        """
+        if self._state is None:
+            raise SpmkitError("the tracker has no state: call reset() first")
+        target = _triple(target_pose, "target_pose")
+        rate = None if target_velocity is None else _triple(target_velocity,
+                                                            "target_velocity")
+        self._choose_goal(target, rate)
+        reason = self._try(self._goal, self._goal_velocity)
+        if not reason:
+            return self._setpoint()
+        # blocked by a ball on the way to a goal beyond it: slide along its boundary
+        if self._blocker >= 0:
+            k = self._blocker
+            via = self._slide(k)
+            if via is not None and not self._try(via, np.zeros(3)):
+                return self._setpoint(reason=f"sliding along {self._label(k)}")
+        # follow the stop certified at the previous period
+        stop = self._stop
+        stop.t += self.dt
+        p, vel, acc = stop.traj.at_time(min(stop.t, stop.traj.duration))
+        if stop.t >= stop.traj.duration:
+            vel, acc = [0.0] * 3, [0.0] * 3
+        q1 = np.array(p)
+        rots, euler, kci, _, ok = self._k.fk(q1[None], self._rot[None], False, self._sign,
+                                             self._legs, self._p, self._closure, self._u)
+        self._state = (q1, np.array(vel), np.array(acc))
+        if ok[0]:
+            self._rot, self._pose, self._kci = rots[0], euler[0], float(kci[0])
+        self._time += self.dt
+        moving = np.abs(self._state[1]).max() > REST or np.abs(self._state[2]).max() > REST
+        return self._setpoint("braking" if moving else "holding", reason)
+
+    def preview(self, target_pose: ArrayLike, periods: int, every: int = 1) -> list[SetPoint]:
+        """The set-points of the next ``periods`` periods if the target stays at
+        ``target_pose`` (every ``every``-th), without changing the tracker's state.
+
+        Each is certified as :meth:`step`'s are: a horizon for a trajectory
+        controller (``spmkit ros2`` publishes it on ``~/joint_trajectory``).
+        """
+        n = int(check_number(periods, "periods", integer=True, low=1, high=100_000))
+        k = int(check_number(every, "every", integer=True, low=1, high=100_000))
+        saved = self._snapshot()
+        try:
+            out = []
+            for i in range(1, n + 1):
+                sp = self.step(target_pose)
+                if i % k == 0:
+                    out.append(sp)
+            return out
+        finally:
+            self._restore(saved)
+
+    _MUTABLE = ("_state", "_rot", "_pose", "_kci", "_time", "_goal", "_goal_pose",
+                "_goal_velocity", "_cache", "_status", "_reason", "_blocker", "_sign")
+
+    def _snapshot(self) -> dict[str, Any]:
+        d = {name: getattr(self, name, None) for name in self._MUTABLE}
+        d["_stop"] = _Stop(self._stop.traj, self._stop.t)
+        return d
+
+    def _restore(self, saved: dict[str, Any]) -> None:
+        for name, value in saved.items():
+            setattr(self, name, value)
+
+    # ----------------------------------------------------------------- internals
+    def _try(self, goal: Array, goal_velocity: Array) -> str:
+        """Take ruckig's step toward ``goal`` if it is certified ("" then), else say why
+        (and keep in ``_blocker`` the ball that blocked it, -1 if none)."""
+        q, v, a = self._state  # type: ignore[misc]
+        inp = self._inp
+        inp.current_position, inp.current_velocity = q.tolist(), v.tolist()
+        inp.current_acceleration = a.tolist()
+        inp.target_position = goal.tolist()
+        inp.target_velocity = goal_velocity.tolist()
+        self._blocker = -1
+        res = self._otg.update(inp, self._out)
+        if res not in (self._ruckig.Result.Working, self._ruckig.Result.Finished):
+            return "no jerk-limited step toward the goal"
+        out = self._out
+        q1, v1, a1 = np.array([out.new_position, out.new_velocity, out.new_acceleration])
+        certified, reason, stop = self._certify(q1, v1, a1, include_current=True)
+        if not certified:
+            return reason
+        self._state, self._stop = (q1, v1, a1), stop
+        self._time += self.dt
+        return ""
+
+    def _slide(self, k: int) -> Array | None:
+        """Joints of a pose SLIDE_STEP along ball k's boundary toward the goal pose, from the
+        commanded pose (the step's component into the ball removed), or None."""
+        x0 = self._ball_coords(self._pose, k)
+        xg = self._ball_coords(self._goal_pose, k)
+        r0 = float(np.linalg.norm(x0))
+        if r0 < 1e-12:
+            return None
+        n = x0 / r0
+        d = xg - x0
+        into = float(d @ n)
+        if into >= 0.0:
+            return None
+        tangent = d - into * n
+        size = float(np.linalg.norm(tangent))
+        if size < 1e-9:
+            return None
+        # a chord of length s between boundary points dips s^2 / (2 r) below the outer one:
+        # the slide's target lies SLIDE_HEIGHT out, s short enough for the chord to clear
+        radius = self._radii[k] + self.clearance + SLIDE_HEIGHT
+        step = min(SLIDE_STEP, size, 0.7 * math.sqrt(2.0 * radius * SLIDE_HEIGHT))
+        x = x0 + step * tangent / size
+        x *= radius / float(np.linalg.norm(x))
+        return self._safe_joints(self._from_ball_coords(x, k))
+
+    def _safe_joints(self, pose: Array) -> Array | None:
+        """The IK (3,) of a pose if it is a safe goal (GOAL_MARGIN from every constraint, in
+        the tracked assembly mode), else None."""
+        if self._ik_signs is None:
+            joints = self._ik(pose[None])
+            ok = joints is not None and self._goal_safe(joints, pose[None])[0][0]
+            return joints[0] if ok else None  # type: ignore[index]
+        a, b, c = self._legs
+        code, _, pose, j, _, _, _ = self._k.goal(
+            pose, self._zero3, False, self._state[0], self._sign,  # type: ignore[index]
+            a, b, c, self._p, self._closure, self._u, self._ik_signs, self._centers,
+            self._center_rots, self._radii, self.clearance, self._geodesic, self._min_kci,
+            self._lower, self._upper, self._vmax, GOAL_MARGIN)
+        if code != 0 or (self.body is not None and (self._interference(
+                j[None], kern.euler_matrices(pose[None])) < GOAL_MARGIN * self.body.scale
+                                                     ).any()):
+            return None
+        return j
+
+    def _ball_coords(self, pose: Array, k: int) -> Array:
+        """Coordinates (3,) of a pose about ball k's centre whose norm is the ball metric's
+        distance: wrapped Euler differences, or the rotation vector of Rc^T R."""
+        c = self._centers[k]
+        if not self._geodesic:
+            return np.mod(pose - c + np.pi, 2.0 * np.pi) - np.pi
+        from scipy.spatial.transform import Rotation
+
+        return (Rotation.from_euler("ZYX", c).inv()
+                * Rotation.from_euler("ZYX", pose)).as_rotvec()
+
+    def _from_ball_coords(self, x: Array, k: int) -> Array:
+        """The principal pose (3,) of coordinates about ball k's centre."""
+        c = self._centers[k]
+        if not self._geodesic:
+            return self._k.principal((c + x)[None])[0]
+        from scipy.spatial.transform import Rotation
+
+        r = Rotation.from_euler("ZYX", c) * Rotation.from_rotvec(x)
+        return self._k.principal(r.as_euler("ZYX")[None])[0]
+
+    def _setpoint(self, status: str | None = None, reason: str | None = None) -> SetPoint:
+        q, v, a = self._state  # type: ignore[misc]
+        clearance = np.inf
+        if len(self._radii):
+            m = self._k.balls(self._pose[None], self._rot[None], self._centers,
+                              self._center_rots, self._radii, self._geodesic)
+            clearance = float(m.min())
+        return SetPoint(position=q.copy(), velocity=v.copy(), acceleration=a.copy(),
+                        pose=self._pose.copy(), status=status or self._status,
+                        reason=self._reason if reason is None else reason,
+                        goal=self._goal.copy(), kci=self._kci, clearance=clearance,
+                        time=self._time)
+
+    def _choose_goal(self, target: Array, rate: Array | None) -> None:
+        """Set the goal (joints), its velocity, the status and reason of a target."""
+        key = (target.tobytes(), None if rate is None else rate.tobytes())
+        if self._cache is not None and self._cache[0] == key:
+            return
+        q = self._state[0]  # type: ignore[index]
+        if not np.isfinite(target).all() or (rate is not None
+                                              and not np.isfinite(rate).all()):
+            self._goal_velocity = np.zeros(3)
+            self._status, self._reason = "unreachable", "the target is not finite"
+            self._cache = (key,)
+            return
+        if self._ik_signs is not None:  # one kernel call: IK, rate, branch and margins
+            a, b, c = self._legs
+            code, k, pose, j, qd, _, _ = self._k.goal(
+                target, np.zeros(3) if rate is None else rate, rate is not None, q,
+                self._sign, a, b, c, self._p, self._closure, self._u, self._ik_signs,
+                self._centers, self._center_rots, self._radii, self.clearance,
+                self._geodesic, self._min_kci, self._lower, self._upper, self._vmax,
+                GOAL_MARGIN)
+            if code == 0 and self.body is not None and (
+                    self._interference(j[None], kern.euler_matrices(pose[None]))
+                    < GOAL_MARGIN * self.body.scale).any():
+                code = 6
+            if code == 0:
+                self._goal, self._goal_pose, self._goal_velocity = j, pose, qd
+                self._status, self._reason = "tracking", ""
+                self._cache = (key,)
+                return
+            why = _GOAL_REASONS[code].format(self._label(k) if k >= 0 else "")
+            self._hold(pose, "unreachable" if code in (1, 2) else "holding",
+                       f"the target {why}", key)
+            return
+        pose = self._k.principal(target[None])[0]
+        joints = self._ik(pose[None])
+        status, reason = "tracking", ""
+        if joints is None:
+            status, reason = "unreachable", "the target has no IK in the working mode"
+        else:
+            ok, why = self._goal_safe(joints, pose[None])
+            if ok[0]:
+                self._goal, self._goal_pose = joints[0], pose
+                self._goal_velocity = self._joint_rate(pose, joints[0], rate)
+                self._status, self._reason = status, reason
+                self._cache = (key,)
+                return
+            status = "unreachable" if "assembly mode" in why else "holding"
+            reason = f"the target {why}"
+        self._hold(pose, status, reason, key)
+
+    def _hold(self, pose: Array, status: str, reason: str, key: Any) -> None:
+        """Aim at the nearest safe pose to an unsafe target (or stay), at rest."""
+        goal = self._nearest_safe(pose)
+        q = self._state[0]  # type: ignore[index]
+        self._goal, self._goal_pose = (q.copy(), self._pose.copy()) if goal is None else goal
+        self._goal_velocity = np.zeros(3)
+        self._status, self._reason = status, reason
+        self._cache = (key,)
+
+    def _ik(self, poses: Array) -> Array | None:
+        """IK (n, 3) in the working mode, each joint the turn nearest the commanded one
+        (inside the joint range where one is); None if any pose has none."""
+        q = self._state[0]  # type: ignore[index]
+        if self._ik_signs is None:  # the robot's own IK
+            j = self.robot.ik(poses, self.working_mode, on_invalid="nan")
+            j = q + wrap_angle(j - q)
+            j = np.where(j > self._upper, j - 2 * np.pi,
+                         np.where(j < self._lower, j + 2 * np.pi, j))
+        else:
+            a, b, c = self._legs
+            j = self._k.ik(np.ascontiguousarray(poses), a, b, c, self._p, self._closure,
+                           self._ik_signs, q, self._lower, self._upper)
+        return j if np.isfinite(j).all() else None
+
+    def _goal_safe(self, joints: Array, poses: Array) -> tuple[NDArray[np.bool_], str]:
+        """Whether goal configurations (n, 3) keep GOAL_MARGIN from every constraint, and in
+        the tracked assembly mode (the reason of the first that does not)."""
+        rots = kern.euler_matrices(poses)
+        r, euler, kci, _, ok = self._k.fk(joints, rots, False, self._sign, self._legs,
+                                            self._p, self._closure, self._u)
+        same = ok & (np.einsum("nij,nij->n", r, rots) > 3.0 - 1e-9)
+        safe, reason = self._pose_safe(joints, euler, r, kci, margin=GOAL_MARGIN)
+        if not same[0]:
+            reason = "is in another assembly mode than the tracked one"
+        return safe & same, reason
+
+    def _pose_safe(self, joints: Array, euler: Array, rots: Array, kci: Array, *,
+                   margin: float) -> tuple[NDArray[np.bool_], str]:
+        """Whether configurations (n, 3) keep ``margin`` from every constraint, and the reason
+        of the first failing one."""
+        m = self._k.margins(joints, euler, rots, kci, self._centers, self._center_rots,
+                            self._radii, self.clearance, self._geodesic, self._min_kci,
+                            self._lower, self._upper)
+        bad = m < margin
+        safe = ~bad.any(axis=1)
+        reason = ""
+        if bad[:, 0].any():
+            b = self._k.balls(euler[:1], rots[:1], self._centers, self._center_rots,
+                              self._radii, self._geodesic)[0]
+            reason = f"is inside the keep-out of {self._label(int(np.argmin(b)))}"
+        elif bad[:, 1].any():
+            reason = f"has KCI {float(kci.min()):.3g} < {self.min_kci:g}"
+        elif bad[:, 2].any():
+            reason = "is outside the joint ranges"
+        if self.body is not None:
+            d = self._interference(joints, rots)
+            worse = (d < margin * self.body.scale).any(axis=1)
+            if worse.any():
+                reason = reason or "makes the legs interfere"
+                safe &= ~worse
+        return safe, reason
+
+    def _label(self, k: int) -> str:
+        b = self.balls[k]
+        from .._text import printable
+
+        return f"{b.kind} {printable(b.name)!r}" if b.name else f"{b.kind} {k + 1}"
+
+    def _interference(self, joints: Array, rots: Array) -> Array:
+        """Interference margins (n, 12): distance - 2 link_radius - clearance."""
+        w = self.robot._intermediate_from_theta(joints)
+        v = self.robot._platform_from_matrix(rots)
+        d = self.body.pair_distances(self._u, v, w)  # type: ignore[union-attr]
+        return d - 2.0 * self.body.link_radius - self.interference_clearance  # type: ignore
+
+    def _joint_rate(self, pose: Array, joints: Array, rate: Array | None) -> Array:
+        """The goal's joint velocity: d IK / d pose . rate, scaled into 0.9 x the limits."""
+        if rate is None or not rate.any():
+            return np.zeros(3)
+        h = 1e-6 / max(1.0, float(np.abs(rate).max()))
+        ahead = self._ik((pose + h * rate)[None])
+        if ahead is None:
+            return np.zeros(3)
+        qd = (ahead[0] - joints) / h
+        scale = float((np.abs(qd) / (0.9 * self._vmax)).max())
+        return qd / scale if scale > 1.0 else qd
+
+    def _nearest_safe(self, pose: Array) -> tuple[Array, Array] | None:
+        """Joints and pose of the nearest safe pose to an unsafe target: pushed radially out
+        of the balls, else the farthest safe pose on the segment from the commanded pose;
+        None: hold where it is."""
+        p = pose.copy()
+        if len(self._radii):
+            want = self._radii + self.clearance + 1.5 * GOAL_MARGIN
+            for _ in range(8):
+                d = self._k.balls(p[None], kern.euler_matrices(p[None]), self._centers,
+                                  self._center_rots, np.zeros_like(self._radii),
+                                  self._geodesic)[0]
+                inside = np.flatnonzero(d < want - 0.5 * GOAL_MARGIN)
+                if not len(inside):
+                    break
+                k = int(inside[np.argmin(d[inside] - want[inside])])
+                p = self._push_out(p, k, float(want[k]))
+            joints = self._safe_joints(p)
+            if joints is not None:
+                return joints, p
+        # the farthest safe pose on the way from the commanded pose to the target
+        here = self._pose
+        diff = wrap_angle(p - here)
+        s = np.linspace(1.0, 0.0, SEGMENT_SAMPLES + 1)[:-1]
+        poses = principal_euler(here + s[:, None] * diff)
+        j = self.robot.ik(poses, self.working_mode, on_invalid="nan")
+        reach = np.isfinite(j).all(axis=1)
+        if not reach.any():
+            return None
+        q = self._state[0]  # type: ignore[index]
+        cand = q + wrap_angle(np.where(reach[:, None], j, q) - q)
+        ok, _ = self._goal_safe(cand[reach], poses[reach])
+        good = np.zeros(len(s), dtype=bool)
+        good[reach] = ok
+        k = int(np.argmax(good))
+        return (cand[k], poses[k]) if good.any() else None
+
+    def _push_out(self, p: Array, k: int, radius: float) -> Array:
+        """The pose at distance ``radius`` from ball k's centre, on the ray through ``p``
+        (from the commanded pose's side if p is the centre)."""
+        c = self._centers[k]
+        if self._geodesic:
+            from scipy.spatial.transform import Rotation
+
+            rc = Rotation.from_euler("ZYX", c)
+            rel = (rc.inv() * Rotation.from_euler("ZYX", p)).as_rotvec()
+            if np.linalg.norm(rel) < 1e-12:
+                rel = (rc.inv() * Rotation.from_euler("ZYX", self._pose)).as_rotvec()
+            n = np.linalg.norm(rel)
+            rel = rel / n if n > 0 else np.array([1.0, 0.0, 0.0])
+            return principal_euler((rc * Rotation.from_rotvec(radius * rel)).as_euler("ZYX"))
+        d = wrap_angle(p - c)
+        if np.linalg.norm(d) < 1e-12:
+            d = wrap_angle(self._pose - c)
+        n = np.linalg.norm(d)
+        d = d / n if n > 0 else np.array([1.0, 0.0, 0.0])
+        return principal_euler(c + radius * d)
+
+    def _certify(self, q: Array, v: Array, a: Array, *, include_current: bool
+                 ) -> tuple[bool, str, _Stop]:
+        """Certify the state (q, v, a) one period ahead: the step to it from the current
+        state (``include_current``) and the time-optimal stop from it."""
+        si = self._stop_inp
+        si.current_position, si.current_velocity = q.tolist(), v.tolist()
+        si.current_acceleration = a.tolist()
+        traj = self._ruckig.Trajectory(3)
+        res = self._stop_otg.calculate(si, traj)
+        stop = _Stop(traj)
+        if res not in (self._ruckig.Result.Working, self._ruckig.Result.Finished):
+            return False, "no jerk-limited stop", stop
+        duration = traj.duration
+        end = np.array(traj.at_time(duration)[0])
+        n = min(MAX_SAMPLES, max(1, math.ceil(np.abs(end - q).max() / JOINT_STEP)))
+        a_, b_, c_ = self._legs
+        while True:
+            theta, speed, dt = self._sample_stop(traj, n, include_current)
+            code, k, longest, rots, euler, kci = self._k.certify(
+                theta, speed, dt, self._rot[None], self._sign, a_, b_, c_, self._p,
+                self._closure, self._u, self._centers, self._center_rots, self._radii,
+                self.clearance, self._geodesic, self._min_kci, self._lower, self._upper,
+                self._vmax, self._amax, ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP)
+            if code != 2:
+                break
+            if n >= MAX_SAMPLES:
+                return False, "the stop is too fast to certify", stop
+            n = min(MAX_SAMPLES, math.ceil(1.25 * n * longest / POSE_STEP))
+        if code == 1:
+            return False, "the assembly mode cannot be tracked along the stop", stop
+        if not include_current:  # the state itself: its pose and KCI
+            self._rot, self._pose, self._kci = rots[0], euler[0], float(kci[0])
+        if code == 3:
+            self._blocker = k
+            return False, f"the stop would enter the keep-out of {self._label(k)}", stop
+        if code == 4:
+            return False, f"the stop would bring the KCI below {self.min_kci:g}", stop
+        if code == 5:
+            return False, "the stop would leave the joint ranges", stop
+        if self.body is not None and not self._interference_bound(theta, rots, speed, dt):
+            return False, "the stop would make the legs interfere", stop
+        if include_current:
+            self._rot, self._pose, self._kci = rots[1], euler[1], float(kci[1])
+        return True, "", stop
+
+    def _sample_stop(self, traj: Any, n: int, include_current: bool
+                     ) -> tuple[Array, Array, Array]:
+        """Joint values and speeds (m, 3) at n + 1 times of a stop (after the current state
+        with ``include_current``), and the m - 1 intervals' durations."""
+        duration = traj.duration
+        at = traj.at_time
+        rows = [at(duration * i / n) for i in range(n + 1)]
+        h = duration / n
+        if include_current:
+            q, v, a = self._state  # type: ignore[misc]
+            rows.insert(0, (q, v, a))
+            dt = np.array([self.dt] + [h] * n)
+        else:
+            dt = np.array([h] * n)
+        arr = np.array(rows)  # (m, 3 (position, velocity, acceleration), 3)
+        return arr[:, 0], np.abs(arr[:, 1]), dt
+
+    def _interference_bound(self, theta: Array, rots: Array, speed: Array, dt: Array
+                            ) -> bool:
+        """The legs' interference margin certified >= 0 over a sampled motion (the rule of
+        :class:`~spmkit.planner.constraints.InterferenceConstraint`)."""
+        m = self._interference(theta, rots)
+        if not len(dt):
+            return bool(m.min() >= 0.0)
+        vmax = np.minimum(self._vmax, np.maximum(speed[:-1], speed[1:])
+                          + 0.5 * self._amax * dt[:, None])
+        w = self.robot._intermediate_from_theta(theta)
+        v = self.robot._platform_from_matrix(rots)
+        move = self.body.link_motion(w[:-1], v[:-1], w[1:], v[1:],  # type: ignore[union-attr]
+                                     dt[:, None] * vmax, ARC_FACTOR)
+        return bool((0.5 * (m[:-1] + m[1:] - move)).min() >= 0.0)
+
+
+class _Kernels:
+    """The kernels, compiled (numba) or interpreted."""
+
+    def __init__(self, compiled: bool) -> None:
+        pick = (lambda f: f) if compiled else (lambda f: getattr(f, "py_func", f))
+        self._fk = pick(kern.fk_samples)
+        self.balls = pick(kern.ball_margins)
+        self.chords = pick(kern.chords)
+        self.ik = pick(kern.ik_samples)
+        self.margins = pick(kern.config_margins)
+        self.principal = pick(kern.principal)
+        self.certify = pick(kern.certify_samples)
+        self.goal = pick(kern.goal_of)
+
+    def fk(self, theta: Array, guesses: Array, chain: bool, sign: float,
+           legs: tuple[Array, Array, Array], p: Array, closure: Array, u: Array
+           ) -> tuple[Array, Array, Array, Array, NDArray[np.bool_]]:
+        a, b, c = legs
+        return self._fk(np.ascontiguousarray(theta), np.ascontiguousarray(guesses), chain,
+                        sign, a, b, c, p, closure, u)
+
+
+def _joint_axes(robot: Any) -> tuple[Array, Array, Array]:
+    """``a, b, c`` (3, 3) with ``w_i(theta) = a_i + b_i cos(theta_i) + c_i sin(theta_i)``, fitted
+    at 0, pi/2 and pi and checked at random joint values (a revolute joint turns its link
+    about a fixed axis)."""
+    w = robot._intermediate_from_theta(np.array([[0.0] * 3, [np.pi / 2] * 3, [np.pi] * 3]))
+    a = 0.5 * (w[0] + w[2])
+    b = 0.5 * (w[0] - w[2])
+    c = w[1] - a
+    t = np.random.default_rng(0).uniform(-np.pi, np.pi, (8, 3))
+    fit = (a + b * np.cos(t)[:, :, None] + c * np.sin(t)[:, :, None])
+    if not np.allclose(fit, robot._intermediate_from_theta(t), rtol=0.0, atol=1e-12):
+        raise InvalidInputError("the robot's intermediate axes do not turn about fixed axes")
+    return (np.ascontiguousarray(a), np.ascontiguousarray(b), np.ascontiguousarray(c))
+
+
+def _ik_branch(robot: Any, mode: int, legs: tuple[Array, Array, Array], p: Array,
+               closure: Array, kernels: _Kernels) -> Array | None:
+    """The root (+1 or -1 per leg) of :func:`~spmkit.online._kernels.ik_samples` that is the
+    robot's working mode, matched on poses of the workspace; None if a leg matches
+    neither everywhere (the robot's own IK is used then)."""
+    rng = np.random.default_rng(1)
+    poses = np.vstack([np.zeros(3), rng.uniform(-0.6, 0.6, (40, 3))])
+    ref = robot.ik(poses, mode, on_invalid="nan")
+    keep = np.isfinite(ref).all(axis=1)
+    if keep.sum() < 5:
+        return None
+    poses, ref = poses[keep], ref[keep]
+    a, b, c = legs
+    signs = np.zeros(3)
+    for sign in (1.0, -1.0):
+        j = kernels.ik(np.ascontiguousarray(poses), a, b, c, p, closure, np.full(3, sign),
+                       np.zeros(3), np.full(3, -np.inf), np.full(3, np.inf))
+        match = (np.abs(wrap_angle(j - ref)) < 1e-9).all(axis=0)
+        signs = np.where(match & (signs == 0), sign, signs)
+    return signs if (signs != 0).all() else None
+
+
+def _triple(value: Any, name: str) -> Array:
+    """A float array of shape (3,) (NaN allowed: the loop holds), or InvalidInputError."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.shape == (3,):
+        return value
+    if isinstance(value, str | bytes) or (isinstance(value, np.ndarray)
+                                          and value.dtype.kind not in "iuf"):
+        raise InvalidInputError(f"{name} must be 3 numbers, got {type(value).__name__}")
+    try:
+        out = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{name} must be 3 numbers") from None
+    if out.shape != (3,):
+        raise InvalidInputError(f"{name} must have shape (3,), got {out.shape}")
+    return out
