@@ -75,8 +75,8 @@ html_show_sourcelink = False
 # ---------------------------------------------------------------- the API reference
 #: The public namespaces, in the order the reference shows them.
 PUBLIC = ["spmkit", "spmkit.robots", "spmkit.trajectory", "spmkit.neural", "spmkit.planner",
-          "spmkit.errors", "spmkit.atlas", "spmkit.calibration", "spmkit.batch", "spmkit.rotations",
-          "spmkit.singularities", "spmkit.report", "spmkit.cli"]
+          "spmkit.online", "spmkit.errors", "spmkit.atlas", "spmkit.calibration", "spmkit.batch",
+          "spmkit.rotations", "spmkit.singularities", "spmkit.report", "spmkit.cli"]
 
 
 def public_modules() -> list[str]:

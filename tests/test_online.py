@@ -415,3 +415,53 @@ def test_target_tables_are_validated():
         data = dict(base, target=bad)
         with pytest.raises(ScenarioError, match=msg):
             Scenario.from_dict(data)
+
+
+def test_the_legs_never_interfere_on_a_target_across_an_interference():
+    from test_machine import interference_scenario
+
+    s = dataclasses.replace(interference_scenario(), limits=LIMITS)
+    tracker = Tracker.from_scenario(s)
+    start = start_of(tracker)
+    out = [tracker.step(np.asarray(s.goal_pose)) for _ in range(1500)]
+    check_run(tracker, out, start, clearance=0.0, min_kci=None, joints=None, balls=())
+    poses = np.array([sp.pose for sp in out])
+    d = s.body.interference_distance(s.robot, poses, s.working_mode)
+    assert d.min() >= s.options.interference_clearance - 1e-9
+    # the straight joint motion to the goal would interfere: the tracker did not take it
+    straight = np.linspace(s.start, s.goal, 400)
+    every = s.robot.fk_path(straight, s.initial_pose)
+    assert s.body.interference_distance(s.robot, every, s.working_mode).min() < 0
+    assert {"braking", "holding"} & {sp.status for sp in out}
+
+
+def test_when_ruckigs_phase_synchronised_stop_raises_a_time_synchronised_one_is_used():
+    # ruckig raised "error in step 2" for the phase-synchronised stop of a state in the ROS
+    # test (q = [0.0497, -0.0992, 0.208], v = [0.0997, -0.0997, 0.0997], a = [-14.09, 14.09,
+    # -14.09] rad/s^2); its printed input does not reproduce it bit for bit, so the
+    # failure is forced here: every phase-synchronised call raises
+    tracker = agile_tracker()
+    start = start_of(tracker)
+
+    class Failing:
+        def __init__(self, inner):
+            self.inner, self.calls = inner, {"phase": 0, "time": 0}
+
+        def calculate(self, inp, traj):
+            if inp.synchronization == ruckig.Synchronization.Phase:
+                self.calls["phase"] += 1
+                raise ruckig.RuckigError("[ruckig] error in step 2 (forced)")
+            self.calls["time"] += 1
+            return self.inner.calculate(inp, traj)
+
+    failing = Failing(tracker._stop_otg)
+    tracker._stop_otg = failing
+    out = [tracker.step(np.array([0.3, -0.2, 0.25])) for _ in range(400)]
+    assert failing.calls["phase"] > 0 and failing.calls["time"] == failing.calls["phase"]
+    assert out[-1].status == "tracking"
+    check_run(tracker, out, start)
+    # and a step whose ruckig update raises is refused: the certified stop is followed
+    tracker._otg = type("Raising", (), {"update": lambda self, i, o: (_ for _ in ()).throw(
+        ruckig.RuckigError("forced"))})()
+    sp = tracker.step(np.array([0.0, 0.0, 0.0]))
+    assert sp.status in ("braking", "holding") and "jerk-limited" in sp.reason

@@ -18,8 +18,9 @@ Node ``spmkit`` (:class:`TrackerNode`):
   background thread) and publishes it on ``~/planned_trajectory``
   (``trajectory_msgs/JointTrajectory``) with a JSON line on ``~/status``.
 
-Parameters: ``rate_hz``, ``joint_names``, ``frame_id``, ``horizon_s``,
-``trajectory_rate_hz``.  The set-points advance one period per timer call: a late
+Parameters: ``rate_hz``, ``joint_names``, ``frame_id``, ``horizon_s`` (0.05 s) and
+``trajectory_rate_hz`` (10 Hz): each horizon costs ``horizon_s x rate_hz`` tracker
+periods of compute (:meth:`~spmkit.online.Tracker.preview`).  The set-points advance one period per timer call: a late
 timer slows the commanded motion in wall time, never breaks its limits.
 """
 
@@ -69,8 +70,8 @@ def _make_node_class() -> type:
             names = list(self.declare_parameter("joint_names",
                                                 list(DEFAULT_JOINT_NAMES)).value)
             self.frame_id = str(self.declare_parameter("frame_id", "base").value)
-            self.horizon_s = float(self.declare_parameter("horizon_s", 0.1).value)
-            traj_rate = float(self.declare_parameter("trajectory_rate_hz", 20.0).value)
+            self.horizon_s = float(self.declare_parameter("horizon_s", 0.05).value)
+            traj_rate = float(self.declare_parameter("trajectory_rate_hz", 10.0).value)
             if len(names) != 3 or len(set(names)) != 3:
                 raise ValueError(f"joint_names must be 3 distinct names, got {names}")
             self.joint_names = names

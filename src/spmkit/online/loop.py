@@ -38,7 +38,8 @@ class TrackResult:
         The set-points.
     pose, target : ndarray, shape (N, 3)
         The commanded pose (FK in the tracked mode) and the target, ZYX Euler (rad).
-    status : ndarray of str, shape (N,)
+    status, reason : ndarray of str objects, shape (N,)
+        Each period's status (:data:`~spmkit.online.STATUSES`) and why.
     kci, clearance : ndarray, shape (N,)
         KCI of the set-point; its smallest ``distance - radius`` to a ball (rad).
     compute : ndarray, shape (N,)
@@ -56,8 +57,8 @@ class TrackResult:
     acceleration: Array
     pose: Array
     target: Array
-    status: NDArray[np.str_]
-    reason: NDArray[np.str_]
+    status: NDArray[np.object_]
+    reason: NDArray[np.object_]
     kci: Array
     clearance: Array
     compute: Array
@@ -176,7 +177,8 @@ def track(tracker: Tracker, target: Any, duration: float | None = None) -> Track
         status.append(sp.status)
         reason.append(sp.reason)
         kci[k], clearance[k] = sp.kci, sp.clearance
-    return TrackResult(time=times, target=poses, status=np.array(status, dtype=str),
-                       reason=np.array(reason, dtype=str), kci=kci, clearance=clearance,
+    # (object arrays: references to the few distinct strings, not n fixed-width copies)
+    return TrackResult(time=times, target=poses, status=np.array(status, dtype=object),
+                       reason=np.array(reason, dtype=object), kci=kci, clearance=clearance,
                        compute=compute, start=start, limits=tracker.limits, dt=tracker.dt,
                        **rec)

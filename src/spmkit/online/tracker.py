@@ -469,7 +469,10 @@ class Tracker:
         inp.target_position = goal.tolist()
         inp.target_velocity = goal_velocity.tolist()
         self._blocker = -1
-        res = self._otg.update(inp, self._out)
+        try:
+            res = self._otg.update(inp, self._out)
+        except self._ruckig.RuckigError:  # (ruckig raises on some numerically hard inputs)
+            return "no jerk-limited step toward the goal"
         if res not in (self._ruckig.Result.Working, self._ruckig.Result.Finished):
             return "no jerk-limited step toward the goal"
         out = self._out
@@ -761,7 +764,7 @@ class Tracker:
         si.current_position, si.current_velocity = q.tolist(), v.tolist()
         si.current_acceleration = a.tolist()
         traj = self._ruckig.Trajectory(3)
-        res = self._stop_otg.calculate(si, traj)
+        res = self._calculate_stop(si, traj)
         stop = _Stop(traj)
         if res not in (self._ruckig.Result.Working, self._ruckig.Result.Finished):
             return False, "no jerk-limited stop", stop
@@ -797,6 +800,23 @@ class Tracker:
         if include_current:
             self._rot, self._pose, self._kci = rots[1], euler[1], float(kci[1])
         return True, "", stop
+
+    def _calculate_stop(self, si: Any, traj: Any) -> Any:
+        """ruckig's stop, the joints decelerating together (phase-synchronised), else each in
+        its time (time-synchronised: ruckig's phase step fails on some inputs); None if
+        neither is found."""
+        sync = self._ruckig.Synchronization
+        for mode in (sync.Phase, sync.Time):
+            si.synchronization = mode
+            try:
+                res = self._stop_otg.calculate(si, traj)
+            except self._ruckig.RuckigError:
+                continue
+            if res in (self._ruckig.Result.Working, self._ruckig.Result.Finished):
+                si.synchronization = sync.Phase
+                return res
+        si.synchronization = sync.Phase
+        return None
 
     def _sample_stop(self, traj: Any, n: int, include_current: bool
                      ) -> tuple[Array, Array, Array]:
