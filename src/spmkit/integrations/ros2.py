@@ -20,8 +20,9 @@ Node ``spmkit`` (:class:`TrackerNode`):
 
 Parameters: ``rate_hz``, ``joint_names``, ``frame_id``, ``horizon_s`` (0.05 s) and
 ``trajectory_rate_hz`` (10 Hz): each horizon costs ``horizon_s x rate_hz`` tracker
-periods of compute (:meth:`~spmkit.online.Tracker.preview`).  The set-points advance one period per timer call: a late
-timer slows the commanded motion in wall time, never breaks its limits.
+periods of compute (:meth:`~spmkit.online.Tracker.preview`).  The set-points advance
+one period per timer call: a late timer slows the commanded motion in wall time, never
+breaks its limits.
 """
 
 from __future__ import annotations
