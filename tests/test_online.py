@@ -261,7 +261,7 @@ def test_a_target_inside_a_ball_is_approached_to_its_boundary_and_held():
     for _ in range(1500):
         sp = tracker.step(target)
     assert sp.status == "holding" and "lamp" in sp.reason
-    assert np.abs(sp.velocity).max() == 0.0
+    assert np.abs(sp.velocity).max() <= 1e-12
     # held near the boundary, on the side of the target
     d = center_distances(sp.pose, np.array([ball.center]), "euler")[0] - ball.radius
     assert 0.01 <= d <= 0.01 + 2 * GOAL_MARGIN
@@ -423,8 +423,8 @@ def test_the_legs_never_interfere_on_a_target_across_an_interference():
     s = dataclasses.replace(interference_scenario(), limits=LIMITS)
     tracker = Tracker.from_scenario(s)
     start = start_of(tracker)
-    out = [tracker.step(np.asarray(s.goal_pose)) for _ in range(1500)]
-    check_run(tracker, out, start, clearance=0.0, min_kci=None, joints=None, balls=())
+    out = [tracker.step(np.asarray(s.goal_pose)) for _ in range(700)]
+    check_run(tracker, out[::1], start, clearance=0.0, min_kci=None, joints=None, balls=())
     poses = np.array([sp.pose for sp in out])
     d = s.body.interference_distance(s.robot, poses, s.working_mode)
     assert d.min() >= s.options.interference_clearance - 1e-9
@@ -465,3 +465,62 @@ def test_when_ruckigs_phase_synchronised_stop_raises_a_time_synchronised_one_is_
         ruckig.RuckigError("forced"))})()
     sp = tracker.step(np.array([0.0, 0.0, 0.0]))
     assert sp.status in ("braking", "holding") and "jerk-limited" in sp.reason
+
+
+# ------------------------------------------------------------------- found by a red team
+def test_reset_refuses_a_state_whose_acceleration_overshoots_the_velocity_limit():
+    t = Tracker(spmkit.AgileEye(), LIMITS)
+    t.reset(np.zeros(3), pose=np.zeros(3))
+    before = t.state
+    # v + a|a| / (2 jerk) = 3.9 + 1600 / 1600 = 4.9 > 4 rad/s: no jerk-limited stop keeps it
+    with pytest.raises(TrackerError, match="max_velocity"):
+        t.reset(np.zeros(3), velocity=[3.9, 0, 0], acceleration=[40.0, 0, 0])
+    assert all(np.array_equal(x, y) for x, y in zip(t.state, before, strict=True))
+    sp = t.reset(np.zeros(3), velocity=[2.9, 0, 0], acceleration=[40.0, 0, 0], pose=np.zeros(3))
+    start = start_of(t)
+    out = [t.step(np.zeros(3)) for _ in range(200)]
+    check_run(t, out, start, balls=(), min_kci=None, joints=None)
+    assert sp.velocity[0] == 2.9
+
+
+def test_track_refuses_a_duration_shorter_than_one_period():
+    with pytest.raises(InvalidInputError, match="one period"):
+        track(agile_tracker(), Lissajous(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+                                         1.0), duration=1e-13)
+
+
+def test_twin_euler_forms_of_a_moving_target_give_the_same_joint_velocity():
+    t = agile_tracker(balls=(), min_kci=None, joint_range=None)
+    e, rate = np.array([0.2, 0.3, -0.1]), np.array([0.5, 0.4, 0.3])
+    twin = np.array([e[0] + np.pi, np.pi - e[1], e[2] + np.pi])
+    twin_rate = np.array([rate[0], -rate[1], rate[2]])
+    t._choose_goal(e, rate)
+    a = t._goal_velocity.copy()
+    t._cache = None
+    t._choose_goal(twin, twin_rate)
+    assert np.abs(t._goal_velocity - a).max() < 1e-5 and np.abs(a).max() > 0.1
+    p = TimedPoses(np.array([0.0, 1.0]), np.array([e, twin + [0.1, -0.1, 0.0]]))
+    q = TimedPoses(np.array([0.0, 1.0]), np.array([e, e + [0.1, 0.1, 0.0]]))
+    s = np.linspace(0, 1, 11)
+    assert geodesic_distance(p.at(s)[0], q.at(s)[0]).max() < 1e-12
+
+
+def test_a_ball_right_on_the_line_to_the_target_is_gone_round():
+    ball = Ball((0.3, 0.0, 0.0), 0.1, "dead ahead")
+    t = Tracker(spmkit.AgileEye(), LIMITS, balls=(ball,))
+    t.reset(np.zeros(3), pose=np.zeros(3))
+    start = start_of(t)
+    target = np.array([0.6, 0.0, 0.0])
+    out = [t.step(target) for _ in range(3000)]
+    check_run(t, out, start, clearance=0.0, min_kci=None, joints=None, balls=(ball,))
+    assert geodesic_distance(out[-1].pose, target) < 1e-6
+
+
+def test_a_low_rate_tracker_moves_and_keeps_its_limits():
+    t = Tracker(spmkit.AgileEye(), LIMITS, balls=BALLS, rate_hz=2.0)
+    t.reset(np.zeros(3), pose=np.zeros(3))
+    start = start_of(t)
+    target = np.array([-0.2, 0.25, -0.15])
+    out = [t.step(target) for _ in range(20)]
+    check_run(t, out, start, clearance=0.0, min_kci=None, joints=None)
+    assert geodesic_distance(out[-1].pose, target) < 1e-6

@@ -35,9 +35,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_JOINT_NAMES", "TrackerNode", "quaternion_to_euler", "run_node"]
+__all__ = ["DEFAULT_JOINT_NAMES", "STALE_TARGET", "TrackerNode", "quaternion_to_euler", "run_node"]
 
 DEFAULT_JOINT_NAMES = ("theta1", "theta2", "theta3")
+#: s without a new target after which its estimated rate is dropped
+STALE_TARGET = 0.1
 
 
 def quaternion_to_euler(x: float, y: float, z: float, w: float) -> np.ndarray:
@@ -81,6 +83,7 @@ def _make_node_class() -> type:
             self.target: np.ndarray | None = None
             self.target_rate = np.zeros(3)
             self._last_target: tuple[float, np.ndarray] | None = None
+            self._target_seen = 0.0
             self.measured: np.ndarray | None = None
             self.last_sp: Any = None
             self.compute_ms = 0.0
@@ -100,7 +103,12 @@ def _make_node_class() -> type:
         # -------------------------------------------------------------- inputs
         def _on_target(self, msg: Any) -> None:
             q = msg.quaternion
-            e = quaternion_to_euler(q.x, q.y, q.z, q.w)
+            try:
+                e = quaternion_to_euler(q.x, q.y, q.z, q.w)
+            except ValueError:  # a zero or non-finite quaternion: ignored, said once
+                self._status({"target": "ignored", "reason": "not a rotation quaternion"})
+                return
+            self._target_seen = time.monotonic()
             stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
             now = stamp if stamp > 0 else time.monotonic()
             with self._lock:
@@ -132,7 +140,11 @@ def _make_node_class() -> type:
                 self._status({"plan": "busy"})
                 return
             q = msg.quaternion
-            goal = quaternion_to_euler(q.x, q.y, q.z, q.w)
+            try:
+                goal = quaternion_to_euler(q.x, q.y, q.z, q.w)
+            except ValueError:
+                self._status({"plan": "failed", "reason": "not a rotation quaternion"})
+                return
             start = self.tracker.state[0] if self.started else self.scenario.start
             self._planning = True
             threading.Thread(target=self._plan, args=(start.copy(), goal), daemon=True).start()
@@ -177,6 +189,8 @@ def _make_node_class() -> type:
                     return
                 target = self.target if self.target is not None else self.tracker._pose
                 rate = self.target_rate if self.target is not None else None
+                if rate is not None and time.monotonic() - self._target_seen > STALE_TARGET:
+                    rate = None  # no new target for a while: it is taken as standing still
                 t0 = time.perf_counter()
                 sp = self.tracker.step(target, rate)
                 self.compute_ms = 1e3 * (time.perf_counter() - t0)

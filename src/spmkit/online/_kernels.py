@@ -373,15 +373,18 @@ def certify_samples(theta: Array, speed: Array, dt: Array, guess: Array, sign: f
                     a: Array, b: Array, c: Array, p: Array, closure: Array, u: Array,
                     centers: Array, center_rots: Array, radii: Array, clearance: float,
                     geodesic: bool, min_kci: float, lower: Array, upper: Array, vmax: Array,
-                    amax: Array, arc_factor: float, slope_factor: float, pose_step: float
-                    ) -> tuple[int, int, float, Array, Array, Array]:
+                    amax: Array, arc_factor: float, slope_factor: float, pose_step: float,
+                    rest_margin: float) -> tuple[int, int, float, Array, Array, Array]:
     """The FK of a sampled motion (chained from ``guess``) and every bound of
     :func:`path_bounds`, in one call.
 
     Returns ``(code, ball, longest chord, rotations, Euler angles, KCI)`` with code 0:
     certified; 1: the FK leaves the tracked branch; 2: a chord exceeds ``pose_step``
     (sample finer); 3: ball ``ball`` would be entered; 4: the KCI bound; 5: a joint
-    range.
+    range; 6: a bound failed but every sample is feasible (sample finer).  The last
+    sample (where the motion comes to rest) must keep ``rest_margin``
+    from every constraint: a state at rest on a boundary could never be certified to
+    move again (a bound between samples falls below the mean of its ends).
     """
     rots, euler, kci, _, ok = fk_samples(theta, guess, True, sign, a, b, c, p, closure, u)
     n = theta.shape[0]
@@ -398,11 +401,31 @@ def certify_samples(theta: Array, speed: Array, dt: Array, guess: Array, sign: f
                                            center_rots, radii, clearance, geodesic, min_kci,
                                            lower, upper, vmax, amax, arc_factor,
                                            slope_factor)
-    if not ball >= 0.0:
+    end = config_margins(theta[n - 1:], euler[n - 1:], rots[n - 1:], kci[n - 1:], centers,
+                         center_rots, radii, clearance, geodesic, min_kci, lower, upper)
+    if not (ball >= 0.0 and kci_low >= 0.0 and joint >= 0.0):
+        # a bound failed: if every sample is feasible, finer samples may certify it
+        every = config_margins(theta, euler, rots, kci, centers, center_rots, radii,
+                               clearance, geodesic, min_kci, lower, upper)
+        feasible = True
+        for k in range(n):
+            for i in range(3):
+                if not every[k, i] >= 0.0:
+                    feasible = False
+        if feasible:
+            return 6, -1, longest, rots, euler, kci
+    if not (ball >= 0.0 and end[0, 0] >= rest_margin):
+        if not ball >= 0.0:
+            return 3, kb, longest, rots, euler, kci
+        bm = ball_margins(euler[n - 1:], rots[n - 1:], centers, center_rots, radii, geodesic)
+        kb, low = 0, np.inf
+        for j in range(centers.shape[0]):
+            if bm[0, j] < low:
+                kb, low = j, bm[0, j]
         return 3, kb, longest, rots, euler, kci
-    if not kci_low >= 0.0:
+    if not (kci_low >= 0.0 and end[0, 1] >= rest_margin):
         return 4, -1, longest, rots, euler, kci
-    if not joint >= 0.0:
+    if not (joint >= 0.0 and end[0, 2] >= rest_margin):
         return 5, -1, longest, rots, euler, kci
     return 0, -1, longest, rots, euler, kci
 
@@ -452,9 +475,10 @@ def goal_of(target: Array, rate: Array, has_rate: bool, near: Array, sign: float
         big = max(1.0, abs(rate[0]), abs(rate[1]), abs(rate[2]))
         h = 1e-6 / big
         ahead = np.empty((1, 3))
-        for i in range(3):
-            ahead[0, i] = pose[0, i] + h * rate[i]
-        j2 = ik_samples(ahead, a, b, c, p, closure, signs, joints[0], lower, upper)
+        for i in range(3):  # (the target as given: its rate is in its own Euler form)
+            ahead[0, i] = target[i] + h * rate[i]
+        j2 = ik_samples(principal(ahead), a, b, c, p, closure, signs, joints[0], lower,
+                        upper)
         scale = 0.0
         for i in range(3):
             qd[i] = (j2[0, i] - joints[0, i]) / h

@@ -156,6 +156,9 @@ def track(tracker: Tracker, target: Any, duration: float | None = None) -> Track
     duration = check_number(target.duration if duration is None else duration, "duration",
                             positive=True)
     n = int(np.ceil(duration * tracker.rate_hz - 1e-9))
+    if n < 1:
+        raise InvalidInputError(f"duration {duration:g} s is shorter than one period "
+                                f"({tracker.dt:g} s)")
     if n > MAX_TICKS:
         raise InvalidInputError(f"{n} periods, more than the limit of {MAX_TICKS}")
     start = np.array(tracker.state)
@@ -167,16 +170,19 @@ def track(tracker: Tracker, target: Any, duration: float | None = None) -> Track
     kci, clearance, compute = np.empty(n), np.empty(n), np.empty(n)
     clock = time.perf_counter
     gc.collect()
-    gc.freeze()  # the objects of the set-up are never scanned again: no long GC pauses
-    for k in range(n):
-        t0 = clock()
-        sp = tracker.step(poses[k], rates[k])
-        compute[k] = clock() - t0
-        rec["position"][k], rec["velocity"][k] = sp.position, sp.velocity
-        rec["acceleration"][k], rec["pose"][k] = sp.acceleration, sp.pose
-        status.append(sp.status)
-        reason.append(sp.reason)
-        kci[k], clearance[k] = sp.kci, sp.clearance
+    gc.freeze()  # the objects of the set-up are not scanned during the loop: no long pauses
+    try:
+        for k in range(n):
+            t0 = clock()
+            sp = tracker.step(poses[k], rates[k])
+            compute[k] = clock() - t0
+            rec["position"][k], rec["velocity"][k] = sp.position, sp.velocity
+            rec["acceleration"][k], rec["pose"][k] = sp.acceleration, sp.pose
+            status.append(sp.status)
+            reason.append(sp.reason)
+            kci[k], clearance[k] = sp.kci, sp.clearance
+    finally:
+        gc.unfreeze()
     # (object arrays: references to the few distinct strings, not n fixed-width copies)
     return TrackResult(time=times, target=poses, status=np.array(status, dtype=object),
                        reason=np.array(reason, dtype=object), kci=kci, clearance=clearance,

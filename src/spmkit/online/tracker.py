@@ -40,8 +40,8 @@ from ..planner.metrics import principal_euler
 from ..rotations import wrap_angle
 from . import _kernels as kern
 
-__all__ = ["GOAL_MARGIN", "JOINT_STEP", "MAX_SAMPLES", "STATUSES", "SetPoint", "Tracker",
-           "TrackerError"]
+__all__ = ["GOAL_MARGIN", "JOINT_STEP", "MAX_SAMPLES", "REST_MARGIN", "STATUSES", "SetPoint",
+           "Tracker", "TrackerError"]
 
 Array = NDArray[np.float64]
 
@@ -52,6 +52,14 @@ JOINT_STEP = 0.006
 #: samples of one certified stop at most (a longer stop is sampled more coarsely; its
 #: bound is then weaker, never wrong)
 MAX_SAMPLES = 64
+#: samples of one certified stop at most after refinement near a boundary (where a bound
+#: between samples needs chords below the margin)
+MAX_REFINED_SAMPLES = 256
+#: samples of one period's step at most (a low rate: the step is long)
+MAX_STEP_SAMPLES = 2048
+#: margin (each constraint's unit; x the body's size for interference) kept where a
+#: certified stop comes to rest: on a boundary itself no motion could be certified again
+REST_MARGIN = 0.25 * SAFETY
 #: extra margin (each constraint's unit; x the body's size for interference) a goal keeps
 GOAL_MARGIN = 2.0 * SAFETY
 #: samples of the search for the farthest safe pose toward an unsafe target
@@ -250,6 +258,9 @@ class Tracker:
             inp.max_jerk = self._jmax.tolist()
             inp.target_acceleration = [0.0, 0.0, 0.0]
         self._stop_inp.target_velocity = [0.0, 0.0, 0.0]
+        # the joints move in step: a rest-to-rest move is a straight line in joint space
+        # (its pose path starts along the chord), as the planner's motions are
+        self._inp.synchronization = ruckig.Synchronization.Phase
         self._state: tuple[Array, Array, Array] | None = None
 
     # ----------------------------------------------------------------- construction
@@ -326,6 +337,12 @@ class Tracker:
                 raise InvalidInputError(f"{name} must have shape (3,), got {x.shape}")
         if (np.abs(v) > self._vmax).any() or (np.abs(a) > self._amax).any():
             raise TrackerError("the velocity or acceleration exceeds the limits")
+        # the velocity it reaches before the acceleration can be brought to 0 (jerk-limited)
+        peak = np.abs(v + a * np.abs(a) / (2.0 * self._jmax))
+        if (peak > self._vmax * (1 + 1e-12)).any():
+            raise TrackerError("the acceleration drives the velocity beyond max_velocity "
+                               "before the jerk limit can stop it (|v + a|a| / (2 jerk)| > "
+                               "max_velocity)")
         every = self.robot.fk(q, on_invalid="nan")
         every = every[np.isfinite(every).all(-1)]
         if not len(every):
@@ -341,6 +358,18 @@ class Tracker:
         from ..rotations import geodesic_distance
 
         guess = every[int(np.argmin(geodesic_distance(every, near)))]
+        saved = self._snapshot() if self._state is not None else None
+        try:
+            return self._start(q, v, a, guess)
+        except TrackerError:
+            if saved is None:
+                self._state = None
+            else:  # a refused reset keeps the tracker where it was
+                self._restore(saved)
+            raise
+
+    def _start(self, q: Array, v: Array, a: Array, guess: Array) -> SetPoint:
+        """:meth:`reset` of a validated state, near the pose ``guess``."""
         rots, euler, kci, det, _ = self._k.fk(q[None], kern.euler_matrices(guess[None]),
                                                False, 0.0, self._legs, self._p, self._closure,
                                                self._u)
@@ -357,11 +386,9 @@ class Tracker:
         self._status, self._reason = "tracking", ""
         ok_now, reason = self._pose_safe(q[None], euler, rots, kci, margin=0.0)
         if not ok_now[0]:
-            self._state = None
             raise TrackerError(f"the state violates a constraint: {reason}")
         certified, reason, stop = self._certify(q, v, a, include_current=False)
         if not certified:
-            self._state = None
             raise TrackerError(f"no certified stop from this state: {reason}")
         self._stop = stop
         self._choose_goal(self._pose.copy(), None)  # hold here until a target comes
@@ -477,7 +504,11 @@ class Tracker:
             return "no jerk-limited step toward the goal"
         out = self._out
         q1, v1, a1 = np.array([out.new_position, out.new_velocity, out.new_acceleration])
-        certified, reason, stop = self._certify(q1, v1, a1, include_current=True)
+        # a long step (a low rate): ruckig's motion inside the period, sampled too
+        m = math.ceil(float(np.abs(q1 - q).max()) / JOINT_STEP)
+        nominal = (out.trajectory, out.time - self.dt, m) if m > 1 else None
+        certified, reason, stop = self._certify(q1, v1, a1, include_current=True,
+                                                nominal=nominal)
         if not certified:
             return reason
         self._state, self._stop = (q1, v1, a1), stop
@@ -499,12 +530,16 @@ class Tracker:
             return None
         tangent = d - into * n
         size = float(np.linalg.norm(tangent))
-        if size < 1e-9:
-            return None
+        if size < 0.05 * float(np.linalg.norm(d)):
+            # the goal (nearly) right behind the ball's centre: go round on a fixed side
+            axis = np.eye(3)[int(np.argmin(np.abs(n)))]
+            tangent = np.cross(n, axis)
+            size = float(np.linalg.norm(d))
+            tangent *= size / float(np.linalg.norm(tangent))
         # a chord of length s between boundary points dips s^2 / (2 r) below the outer one:
         # the slide's target lies SLIDE_HEIGHT out, s short enough for the chord to clear
         radius = self._radii[k] + self.clearance + SLIDE_HEIGHT
-        step = min(SLIDE_STEP, size, 0.7 * math.sqrt(2.0 * radius * SLIDE_HEIGHT))
+        step = min(SLIDE_STEP, 0.7 * math.sqrt(2.0 * radius * SLIDE_HEIGHT))
         x = x0 + step * tangent / size
         x *= radius / float(np.linalg.norm(x))
         return self._safe_joints(self._from_ball_coords(x, k))
@@ -756,10 +791,12 @@ class Tracker:
         d = d / n if n > 0 else np.array([1.0, 0.0, 0.0])
         return principal_euler(c + radius * d)
 
-    def _certify(self, q: Array, v: Array, a: Array, *, include_current: bool
-                 ) -> tuple[bool, str, _Stop]:
+    def _certify(self, q: Array, v: Array, a: Array, *, include_current: bool,
+                 nominal: tuple[Any, float, int] | None = None) -> tuple[bool, str, _Stop]:
         """Certify the state (q, v, a) one period ahead: the step to it from the current
-        state (``include_current``) and the time-optimal stop from it."""
+        state (``include_current``; ``nominal``: ruckig's trajectory of the step, the time
+        the period starts on it and the samples to take inside the period) and the
+        time-optimal stop from it."""
         si = self._stop_inp
         si.current_position, si.current_velocity = q.tolist(), v.tolist()
         si.current_acceleration = a.tolist()
@@ -772,18 +809,31 @@ class Tracker:
         end = np.array(traj.at_time(duration)[0])
         n = min(MAX_SAMPLES, max(1, math.ceil(np.abs(end - q).max() / JOINT_STEP)))
         a_, b_, c_ = self._legs
+        inside, m = None, 0
         while True:
-            theta, speed, dt = self._sample_stop(traj, n, include_current)
+            if nominal is not None and m != min(MAX_STEP_SAMPLES, nominal[2]):
+                m = min(MAX_STEP_SAMPLES, nominal[2])
+                path, t0 = nominal[0], nominal[1]
+                end = min(t0 + self.dt, path.duration)  # (it may come to rest earlier)
+                inside = [path.at_time(t0 + (end - t0) * i / m) for i in range(1, m)]
+            theta, speed, dt = self._sample_stop(traj, n, include_current, inside)
             code, k, longest, rots, euler, kci = self._k.certify(
                 theta, speed, dt, self._rot[None], self._sign, a_, b_, c_, self._p,
                 self._closure, self._u, self._centers, self._center_rots, self._radii,
                 self.clearance, self._geodesic, self._min_kci, self._lower, self._upper,
-                self._vmax, self._amax, ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP)
+                self._vmax, self._amax, ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, REST_MARGIN)
+            if code == 6 and n < MAX_REFINED_SAMPLES:  # near a boundary: finer samples
+                n = min(MAX_REFINED_SAMPLES, 4 * n)
+                continue
             if code != 2:
                 break
-            if n >= MAX_SAMPLES:
+            if n >= MAX_SAMPLES and (nominal is None or m >= MAX_STEP_SAMPLES):
                 return False, "the stop is too fast to certify", stop
             n = min(MAX_SAMPLES, math.ceil(1.25 * n * longest / POSE_STEP))
+            if nominal is not None:  # the step inside the period, finer too
+                nominal = (nominal[0], nominal[1], 2 * m)
+        if code == 6:
+            return False, "the stop cannot be certified this close to a boundary", stop
         if code == 1:
             return False, "the assembly mode cannot be tracked along the stop", stop
         if not include_current:  # the state itself: its pose and KCI
@@ -798,7 +848,8 @@ class Tracker:
         if self.body is not None and not self._interference_bound(theta, rots, speed, dt):
             return False, "the stop would make the legs interfere", stop
         if include_current:
-            self._rot, self._pose, self._kci = rots[1], euler[1], float(kci[1])
+            k = 1 + (len(inside) if inside else 0)
+            self._rot, self._pose, self._kci = rots[k], euler[k], float(kci[k])
         return True, "", stop
 
     def _calculate_stop(self, si: Any, traj: Any) -> Any:
@@ -818,18 +869,21 @@ class Tracker:
         si.synchronization = sync.Phase
         return None
 
-    def _sample_stop(self, traj: Any, n: int, include_current: bool
-                     ) -> tuple[Array, Array, Array]:
+    def _sample_stop(self, traj: Any, n: int, include_current: bool,
+                     inside: list[Any] | None = None) -> tuple[Array, Array, Array]:
         """Joint values and speeds (m, 3) at n + 1 times of a stop (after the current state
-        with ``include_current``), and the m - 1 intervals' durations."""
+        with ``include_current``, and the samples ``inside`` the period), and the m - 1
+        intervals' durations."""
         duration = traj.duration
         at = traj.at_time
         rows = [at(duration * i / n) for i in range(n + 1)]
         h = duration / n
         if include_current:
             q, v, a = self._state  # type: ignore[misc]
-            rows.insert(0, (q, v, a))
-            dt = np.array([self.dt] + [h] * n)
+            first = [(q.tolist(), v.tolist(), a.tolist())] + (inside or [])
+            rows = first + rows
+            step = self.dt / len(first)
+            dt = np.array([step] * len(first) + [h] * n)
         else:
             dt = np.array([h] * n)
         arr = np.array(rows)  # (m, 3 (position, velocity, acceleration), 3)
@@ -840,6 +894,8 @@ class Tracker:
         """The legs' interference margin certified >= 0 over a sampled motion (the rule of
         :class:`~spmkit.planner.constraints.InterferenceConstraint`)."""
         m = self._interference(theta, rots)
+        if not m[-1].min() >= REST_MARGIN * self.body.scale:  # type: ignore[union-attr]
+            return False
         if not len(dt):
             return bool(m.min() >= 0.0)
         vmax = np.minimum(self._vmax, np.maximum(speed[:-1], speed[1:])

@@ -61,8 +61,9 @@ class TimedPoses:
             raise InvalidInputError(f"interpolation must be 'linear' or 'cubic', got "
                                     f"{self.interpolation!r}")
         object.__setattr__(self, "duration", _duration(self.duration, float(t[-1]) + 1.0))
-        # the short way: each pose the representative nearest the previous one
-        p = p.copy()
+        # the short way: each pose (in its principal form: a twin triple is the same
+        # rotation) the representative nearest the previous one
+        p = principal_euler(p)
         for k in range(1, len(p)):
             p[k] = p[k - 1] + np.mod(p[k] - p[k - 1] + np.pi, _TWO_PI) - np.pi
         object.__setattr__(self, "times", t)
