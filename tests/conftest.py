@@ -58,3 +58,26 @@ def _interruptible() -> None:
 
 
 _interruptible()
+
+
+def pytest_configure(config):
+    """Compile the tracker's numba kernels once, in the controlling process, before the
+    workers start: they (and every subprocess) then load them from numba's cache instead
+    of each compiling them at the same time."""
+    if hasattr(config, "workerinput"):
+        return
+    try:
+        from spmkit.online import Tracker, _kernels
+        from spmkit.planner.scenario import Ball, Limits
+        from spmkit.robots import AgileEye, JointRange
+    except ImportError:  # (the extra online is not installed)
+        return
+    if not _kernels.HAVE_NUMBA:
+        return
+    limits = Limits(max_velocity=4.0, max_acceleration=40.0, max_jerk=800.0)
+    tracker = Tracker(AgileEye(), limits, balls=(Ball((0.3, 0.0, 0.0), 0.1, "warm-up"),),
+                      min_kci=0.1, joint_range=JointRange(-2.0, 2.0))
+    tracker.reset(np.zeros(3), pose=np.zeros(3))
+    for target in ([0.6, 0.0, 0.0], [0.35, 0.0, 0.0]):
+        for _ in range(60):
+            tracker.step(np.array(target), np.zeros(3))

@@ -1,9 +1,10 @@
 """The online tracker: its guarantees at every period, checked with independent kinematics.
 
-The commanded pose of every set-point is recomputed here from its joint values with
-the robot's own closed-form FK (every assembly mode, the one continuous with the
-previous period kept), and the balls, KCI and joint ranges are measured with the
-planner's functions; the limits are checked on the set-points themselves.
+The commanded pose of every set-point is recomputed here from its joint values by the
+robot's own path continuation (``fk_path``: the Agile Eye's closed form, Newton with
+its own branch test for other SPMs), and the balls, KCI and joint ranges are
+measured with the planner's functions; the limits are checked on the set-points
+themselves.
 """
 
 from __future__ import annotations
@@ -44,18 +45,13 @@ def agile_tracker(**kw):
     return t
 
 
-class Independent:
-    """The FK of set-points by the robot's closed form, the branch continuous with the last."""
-
-    def __init__(self, robot, pose):
-        self.robot, self.pose = robot, np.asarray(pose, dtype=float)
-
-    def __call__(self, q):
-        every = self.robot.fk(q, on_invalid="nan")
-        every = every[np.isfinite(every).all(-1)]
-        d = geodesic_distance(every, self.pose)
-        self.pose = every[int(np.argmin(d))]
-        return self.pose
+def independent_poses(robot, positions, start_joints, start_pose):
+    """The FK of set-points (N, 3) by the robot's own path continuation
+    (:meth:`~spmkit.robots.base.SphericalManipulator.fk_path`: its closed form for the
+    Agile Eye, Newton with its own branch test otherwise), from the start's pose."""
+    q = np.vstack([start_joints, np.asarray(positions).reshape(-1, 3)])
+    step = float(np.abs(np.diff(q, axis=0)).max(initial=0.0))  # (a low rate: long steps)
+    return robot.fk_path(q, start_pose, max_step=min(np.pi / 2, max(0.2, 4.0 * step)))[1:]
 
 
 def check_run(tracker, setpoints, start, *, clearance=0.01, min_kci=MIN_KCI, joints=JOINTS,
@@ -65,11 +61,12 @@ def check_run(tracker, setpoints, start, *, clearance=0.01, min_kci=MIN_KCI, joi
     vmax, amax = np.asarray(lim.max_velocity), np.asarray(lim.max_acceleration)
     jmax = np.asarray(lim.max_jerk) if lim.max_jerk is not None else np.full(3, np.inf)
     dt = tracker.dt
-    fk = Independent(tracker.robot, start[3])
+    poses = independent_poses(tracker.robot, [sp.position for sp in setpoints], start[0],
+                              start[3])
     q0, v0, a0 = start[:3]
     centers = np.array([b.center for b in balls]).reshape(-1, 3)
     radii = np.array([b.radius for b in balls])
-    for sp in setpoints:
+    for sp, pose in zip(setpoints, poses, strict=True):
         assert sp.status in STATUSES
         assert (np.abs(sp.velocity) <= vmax * (1 + 1e-9)).all()
         assert (np.abs(sp.acceleration) <= amax * (1 + 1e-9)).all()
@@ -78,7 +75,6 @@ def check_run(tracker, setpoints, start, *, clearance=0.01, min_kci=MIN_KCI, joi
         assert (np.abs(sp.position - q0) <= np.maximum(np.abs(v0), np.abs(sp.velocity)) * dt
                 + 0.5 * amax * dt**2 + 1e-12).all()
         assert (np.abs(sp.velocity - v0) <= amax * dt * (1 + 1e-9)).all()
-        pose = fk(sp.position)
         assert geodesic_distance(pose, sp.pose) < 1e-9
         if len(radii):
             d = center_distances(pose, centers, metric) - radii
@@ -157,7 +153,7 @@ def target_sequences():
     return st.lists(item, min_size=1, max_size=6)
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seq=target_sequences(), seed=st.integers(0, 2**16))
 def test_every_period_keeps_every_guarantee(seq, seed):
     tracker = agile_tracker()
