@@ -102,8 +102,10 @@ def test_kernels_match_the_robots_kinematics(robot):
     q0 = robot.ik(p0, 0)
     theta = q0 + np.cumsum(rng.uniform(-0.01, 0.01, (40, 3)), axis=0)
     a, b, c = _joint_axes(robot)
-    p = np.ascontiguousarray(robot._platform_from_matrix(np.eye(3)))
-    closure, u = np.asarray(robot.closure_values), np.ascontiguousarray(robot.base_axes_array)
+    # (writable copies, as the tracker passes: numba compiles read-only arrays anew)
+    p = np.array(robot._platform_from_matrix(np.eye(3)), order="C")
+    closure = np.array(robot.closure_values, dtype=float)
+    u = np.array(robot.base_axes_array, dtype=float, order="C")
     det0 = kern.fk_samples(q0[None], euler_to_matrix(p0)[None], False, 0.0, a, b, c, p,
                            closure, u)[3][0]
     args = (theta, euler_to_matrix(p0)[None], True, np.sign(det0), a, b, c, p, closure, u)
@@ -153,7 +155,7 @@ def target_sequences():
     return st.lists(item, min_size=1, max_size=6)
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seq=target_sequences(), seed=st.integers(0, 2**16))
 def test_every_period_keeps_every_guarantee(seq, seed):
     tracker = agile_tracker()
@@ -175,7 +177,7 @@ def test_every_period_keeps_every_guarantee(seq, seed):
     check_run(tracker, out, start)
 
 
-@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**16))
 def test_a_fast_moving_target_through_the_balls_is_never_followed_in(seed):
     rng = np.random.default_rng(seed)

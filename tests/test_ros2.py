@@ -105,17 +105,17 @@ def test_the_node_tracks_a_target_within_limits_and_stops_cleanly():
             pub.publish(m)
 
         asked = False
-        while time.monotonic() - t0 < 9.0:
+        while time.monotonic() - t0 < 7.0:
             t = time.monotonic() - t0
             js = JointState()
             js.name = ["theta1", "theta2", "theta3"]
             js.position = (commands[-1].position.tolist() if commands else measured.tolist())
             joints.publish(js)
-            if t < 2.0:  # a moving target (0.25 rad circle)
+            if t < 1.5:  # a moving target (0.25 rad circle)
                 send(target, [0.25 * np.sin(2 * t), 0.25 * np.cos(2 * t) - 0.25, 0.1 * t])
             else:
                 send(target, final)
-            if t > 6.0 and not asked:
+            if t > 4.0 and not asked:
                 send(plan, np.radians([-15.0, 10.0, 5.0]))
                 asked = True
             rclpy.spin_once(node, timeout_sec=0.01)

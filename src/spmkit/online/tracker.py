@@ -229,10 +229,13 @@ class Tracker:
         else:
             self._centers, self._radii = np.zeros((0, 3)), np.zeros(0)
         self._center_rots = kern.euler_matrices(self._centers)
+        # (writable C-contiguous copies: numba compiles a read-only or strided array as
+        # another type, so every robot shares one compiled kernel)
         self._legs = _joint_axes(robot)
-        self._p = np.ascontiguousarray(robot._platform_from_matrix(np.eye(3)))
-        self._closure = np.asarray(robot.closure_values, dtype=np.float64)
-        self._u = np.ascontiguousarray(robot.base_axes_array, dtype=np.float64)
+        self._p = np.array(robot._platform_from_matrix(np.eye(3)), dtype=np.float64,
+                           order="C")
+        self._closure = np.array(robot.closure_values, dtype=np.float64)
+        self._u = np.array(robot.base_axes_array, dtype=np.float64, order="C")
         self._zero3 = np.zeros(3)
         self._min_kci = -np.inf if self.min_kci is None else self.min_kci
         if joint_range is None:
@@ -941,7 +944,7 @@ def _joint_axes(robot: Any) -> tuple[Array, Array, Array]:
     fit = (a + b * np.cos(t)[:, :, None] + c * np.sin(t)[:, :, None])
     if not np.allclose(fit, robot._intermediate_from_theta(t), rtol=0.0, atol=1e-12):
         raise InvalidInputError("the robot's intermediate axes do not turn about fixed axes")
-    return (np.ascontiguousarray(a), np.ascontiguousarray(b), np.ascontiguousarray(c))
+    return (np.array(a, order="C"), np.array(b, order="C"), np.array(c, order="C"))
 
 
 def _ik_branch(robot: Any, mode: int, legs: tuple[Array, Array, Array], p: Array,
