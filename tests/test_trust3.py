@@ -540,6 +540,11 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     err = proc.communicate(timeout=60)[1]
     if proc.returncode == 0:
         pytest.skip("finished first")
+    if proc.returncode == -signal.SIGINT and "_entry" not in err:
+        # on a loaded machine the signal can arrive while the interpreter itself is still
+        # starting (runpy importing the package, before any spmkit code has run and can
+        # handle it): nothing of spmkit's to test
+        pytest.skip("the signal came before spmkit's first line ran")
     assert proc.returncode == 130 and err == "spmkit: interrupted\n", err
 
 
