@@ -62,8 +62,12 @@ def _stop(proc, sig):
     except subprocess.TimeoutExpired:
         proc.kill()
         pytest.fail("the node did not stop within 15 s")
-    assert proc.returncode == 0, err
-    assert "Traceback" not in err and "stopped" in err, err
+    assert "Traceback" not in err, err
+    # stopped while spinning (exit 0), or while the node was still starting (the command
+    # line's one line and 130 / 143, as every spmkit command)
+    assert (proc.returncode == 0 and "stopped" in err) or (
+        proc.returncode in (130, 143) and err.strip().endswith(("interrupted",
+                                                                 "terminated"))), err
     return err
 
 
