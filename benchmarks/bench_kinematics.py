@@ -67,23 +67,32 @@ def main() -> None:
 
 
 def general_rows() -> list[tuple[str, str, str, str]]:
-    """Every assembly mode of 2 x 10^4 poses, and its peak memory (tracemalloc)."""
+    """Every assembly mode of 10^6 poses (the compiled kernel, on every CPU this process
+    may use) and its peak memory (tracemalloc); the baseline, in the same run: the
+    numpy path of the same solver on 2 x 10^4 poses."""
     import tracemalloc
 
     from spmkit import SphericalParallelManipulator
+    from spmkit.robots._closure import threads
 
     robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
-    e = np.random.default_rng(1).uniform(-0.5, 0.5, (20_000, 3))
+    e = np.random.default_rng(1).uniform(-0.5, 0.5, (N, 3))
     theta = robot.ik(e, 0)
-    t = median_time(lambda: robot.fk(theta), repeats=3) / len(theta)
+    robot.fk(theta[:20_000])  # load (or, the first time, compile) the kernel
+    t_all = median_time(lambda: robot.fk(theta), repeats=3)
+    w = robot._intermediate_axes(theta[:20_000])
+    t_np = median_time(lambda: robot._solver.solve(w, compiled=False), repeats=3)
     tracemalloc.start()
     robot.fk(theta)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    return [("general FK, all modes, per pose (2e4 poses)", f"{t * 1e6:.1f} us",
-             "<= 10 us (10^6 in 10 s)", verdict(t <= 10e-6)),
-            ("its peak memory (2e4 poses, chunks of 16384)", f"{peak / 1e6:.0f} MB",
-             "< 2 GB at 10^6", "-")]
+    return [(f"general FK, all modes, 10^6 poses ({threads()} threads)", f"{t_all:.2f} s",
+             "< 10 s", verdict(t_all < 10)),
+            ("  per pose", f"{t_all / N * 1e6:.2f} us", "-", "-"),
+            ("baseline: the numpy path of the same solver, per pose (2e4 poses)",
+             f"{t_np / len(w) * 1e6:.1f} us", "-", "-"),
+            ("peak memory of the 10^6-pose call (chunks of 16384)", f"{peak / 1e6:.0f} MB",
+             "< 2 GB", verdict(peak < 2e9))]
 
 
 if __name__ == "__main__":

@@ -61,11 +61,17 @@ _interruptible()
 
 
 def pytest_configure(config):
-    """Compile the tracker's numba kernels once, in the controlling process, before the
-    workers start: they (and every subprocess) then load them from numba's cache instead
-    of each compiling them at the same time."""
+    """Compile the numba kernels (the general SPM's FK, the tracker's period) once, in
+    the controlling process, before the workers start: they (and every subprocess) then
+    load them from numba's cache instead of each compiling them at the same time."""
     if hasattr(config, "workerinput"):
         return
+    from spmkit import SphericalParallelManipulator
+    from spmkit._numba import HAVE_NUMBA
+
+    if HAVE_NUMBA:
+        robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+        robot._solver.solve(robot._intermediate_axes(np.zeros((2, 3)) + 0.1), compiled=True)
     try:
         from spmkit.online import Tracker, _kernels
         from spmkit.planner.scenario import Ball, Limits

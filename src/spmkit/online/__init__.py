@@ -5,7 +5,7 @@
 * :func:`track`: the loop simulated toward a target motion
   (:mod:`spmkit.trajectory.target`: timed poses, Lissajous scans).
 
-Needs the extra ``online`` (ruckig; numba for the compiled kernels).
+Needs the extra ``online`` (ruckig); the kernels are compiled by numba.
 """
 
 from .loop import TrackResult, track

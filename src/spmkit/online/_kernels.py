@@ -17,17 +17,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-try:
-    from numba import njit
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised where numba is absent
-    HAVE_NUMBA = False
-
-    def njit(*args, **kwargs):  # type: ignore[no-redef]
-        """No numba: the plain Python function."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
+from .._numba import HAVE_NUMBA, njit  # noqa: F401 (HAVE_NUMBA: read by the tracker)
 
 Array = NDArray[np.float64]
 

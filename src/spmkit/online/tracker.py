@@ -213,7 +213,8 @@ class Tracker:
         self.rate_hz = check_number(rate_hz, "rate_hz", low=1.0, high=1e5)
         self.dt = 1.0 / self.rate_hz
         if compiled and not kern.HAVE_NUMBA:
-            raise SpmkitError("compiled=True needs numba: pip install 'spmkit[online]'")
+            raise SpmkitError("compiled=True needs numba (a dependency of spmkit), which "
+                              "could not be imported")
         self.compiled = kern.HAVE_NUMBA if compiled is None else compiled
         self._k = _Kernels(self.compiled)
 

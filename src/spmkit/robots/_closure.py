@@ -37,15 +37,31 @@ root, where Newton converges linearly, more steps).  Two polished candidates
 are one assembly mode when they are closer than a radius tied to the local
 conditioning: ``MERGE_FACTOR`` times the sum of their last Newton steps
 (``|J^-1 g|``, which estimates each one's error), at least ``MERGE_FLOOR``.
+
+Two paths
+---------
+This module's numpy path, vectorised over poses, and from ``COMPILED_MIN`` poses
+the same algorithm as one compiled loop per pose
+(:mod:`spmkit.robots._closure_kernel`, numba), run in threads on blocks of
+poses; see :meth:`ClosureSolver.solve`.
 """
 
 from __future__ import annotations
 
+import os
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache, partial
+from itertools import pairwise
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _numba
+from ..errors import InvalidInputError
 from ..rotations import cross_components, quaternion_matrix_components, rotvec_compose_components
 
 Array = NDArray[np.float64]
@@ -63,7 +79,45 @@ MERGE_FLOOR = 1e-12  #: rad: candidates closer than this are always one mode
 MERGE_FACTOR = 8.0  #: x the candidates' error estimates (their last Newton steps)
 DOUBLE_TOL = 1e-8  #: |F| / max|F coefficients| at a critical point taken as a double root
 MAX_STEP = 0.3  #: rad, largest Newton step on the closure equations
+PAD = 16  #: columns of :class:`Solutions` at least (the kernel's buffer of modes)
+COMPILED_MIN = 1024  #: poses from which solve() uses the compiled kernel by default
+THREAD_MIN = 2048  #: poses per thread at least
 _K = np.arange(1, 5, dtype=np.float64)
+
+
+@cache
+def _kernel() -> ModuleType | None:
+    """The compiled solver's module, or None where it cannot run compiled: numba
+    missing or disabled (``NUMBA_DISABLE_JIT``), or no place for its cache (the numpy
+    path then runs, with a warning)."""
+    if not _numba.COMPILES:
+        return None
+    try:
+        from . import _closure_kernel
+    except Exception as exc:  # e.g. numba's "cannot cache function": no writable cache
+        warnings.warn(f"spmkit: the compiled FK is unavailable ({exc}); using numpy",
+                      RuntimeWarning, stacklevel=3)
+        return None
+    return _closure_kernel
+
+
+def threads() -> int:
+    """Threads the compiled solver may use: the environment variable
+    ``SPMKIT_NUM_THREADS`` if set (a positive integer), else the CPUs this process may
+    run on."""
+    raw = os.environ.get("SPMKIT_NUM_THREADS", "").strip()
+    if raw:
+        try:
+            value = int(raw)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise InvalidInputError(f"SPMKIT_NUM_THREADS must be a positive integer, got {raw!r}")
+        return value
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # (not on every platform)
+        return max(1, os.cpu_count() or 1)
 
 
 # ------------------------------------------------------------------- closure Newton
@@ -195,6 +249,7 @@ class ClosureSolver:
         self._frame = np.stack([p1, n, np.cross(p1, n)])  # rows: the platform-frame triad
         self._pqr = self.p[1:] @ self._frame.T  # (2, 3): p_2, p_3 in that triad
         self._sa = float(np.sqrt(max(0.0, 1.0 - self.c[0] ** 2)))  # sin(alpha2_1) >= 0
+        self._constants: tuple | None = None
         # offset: the roots of symmetric geometries (multiples of pi / 2^k) miss the grid
         self._grid = GRID_OFFSET + 2 * np.pi * np.arange(GRID) / GRID
         cos, sin = np.cos(np.outer(_K, self._grid)), np.sin(np.outer(_K, self._grid))
@@ -406,18 +461,93 @@ class ClosureSolver:
         return np.concatenate(out_p), np.concatenate(out_x)
 
     # ------------------------------------------------------------ solve
-    def solve(self, w: Array) -> Solutions:
-        """All solutions for intermediate axes ``w`` (n, 3, 3), in chunks of ``CHUNK``."""
-        parts = []
-        for lo in range(0, len(w), CHUNK):
-            part = self._solve_chunk(w[lo:lo + CHUNK])
-            parts.append(part._replace(owner=part.owner + lo))
-        if not parts:
-            return Solutions(np.empty(0, dtype=np.intp), np.empty((0, 3, 3)), np.empty(0),
-                             np.empty(0), np.empty(0), np.empty(0, dtype=bool))
-        return Solutions(*(np.concatenate(x) for x in zip(*parts, strict=True)))
+    def solve(self, w: Array, compiled: bool | None = None) -> Solutions:
+        """All solutions for intermediate axes ``w`` (n, 3, 3), in chunks of ``CHUNK``.
 
-    def _solve_chunk(self, w: Array) -> Solutions:
+        ``compiled``: run the numba kernel (:mod:`spmkit.robots._closure_kernel`) or
+        this module's numpy path; they agree to rounding.  None: the kernel for
+        ``COMPILED_MIN`` poses or more when numba is installed (its one-time
+        compilation, then cached on disk, would outweigh the numpy path for fewer).
+        The kernel runs on :func:`threads` threads (it releases the GIL).
+        """
+        parts = list(self.solve_blocks((w[lo:lo + CHUNK] for lo in range(0, len(w), CHUNK)),
+                                       compiled))
+        if len(parts) < 2:
+            return parts[0] if parts else _padded(_flat_empty(), 0)
+        width = max(part.rot.shape[1] for part in parts)
+        return Solutions(*(np.concatenate(x) for x in zip(*(_widen(part, width)
+                                                          for part in parts), strict=True)))
+
+    def solve_blocks(self, blocks: Iterable[Array], compiled: bool | None = None
+                     ) -> Iterator[Solutions]:
+        """:meth:`solve` of each block of intermediate axes (m, 3, 3) in turn, the next
+        block's kernel running (in threads) while the caller handles this one."""
+        pending: Callable[[], Solutions] | None = None
+        with ThreadPoolExecutor(threads()) as pool:
+            for w in blocks:
+                use = len(w) >= COMPILED_MIN if compiled is None else bool(compiled)
+                if use and _kernel() is not None:
+                    job = self._launch(pool, w)
+                else:
+                    job = partial(lambda w: _padded(self._solve_chunk(w), len(w)), w)
+                if pending is not None:
+                    yield pending()
+                pending = job
+            if pending is not None:
+                yield pending()
+
+    def _launch(self, pool: ThreadPoolExecutor, w: Array) -> Callable[[], Solutions]:
+        """Start the kernel on ``w`` in the pool; returns the function that waits for it."""
+        kern = _kernel()
+        w = np.require(w, np.float64, ("C", "W"))  # one compiled signature for every array
+        n, modes = len(w), kern.MAX_MODES
+        rot = np.empty((n, modes, 3, 3))
+        err, det_j, det_k = np.empty((n, modes)), np.empty((n, modes)), np.empty((n, modes))
+        count, flags = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        out = (rot, err, det_j, det_k, count, flags)
+        consts = self._kernel_constants
+        # contiguous blocks of poses, each written by one thread
+        edges = np.linspace(0, n, min(threads(), max(1, n // THREAD_MIN)) + 1).astype(int)
+        jobs = [pool.submit(kern.solve, w[a:b], *consts, *(x[a:b] for x in out))
+                for a, b in pairwise(edges)]
+
+        def finish() -> Solutions:
+            for job in jobs:
+                job.result()
+            empty = flags != 0  # degenerate, NaN, or left to the numpy path below
+            for x in (rot, err, det_j, det_k):
+                x[empty] = np.nan
+            count[empty] = 0
+            sol = Solutions(rot, err, det_j, det_k, count, flags == kern.FLAG_DEGENERATE)
+            over = np.flatnonzero(flags == kern.FLAG_OVERFLOW)
+            if not len(over):
+                return sol
+            extra = _padded(self._solve_chunk(w[over]), len(over))  # beyond the buffers
+            width = max(modes, extra.rot.shape[1])
+            sol, extra = _widen(sol, width), _widen(extra, width)
+            for full, part in zip(sol, extra, strict=True):
+                full[over] = part
+            return sol
+
+        return finish
+
+    @property
+    def _kernel_constants(self) -> tuple:
+        """The kernel's constants (writable C-contiguous copies: one numba signature)."""
+        if self._constants is None:
+            k = _K[:, None] * self._grid
+            angles = 2 * np.pi * np.arange(N_SAMPLES) / N_SAMPLES
+            multiples = 2 * np.pi * ((np.arange(5)[:, None] * np.arange(N_SAMPLES))
+                                     % N_SAMPLES) / N_SAMPLES
+            self._constants = (
+                self.p.copy(), self.c.copy(), self.u.copy(), self._frame.copy(),
+                np.ascontiguousarray(self._pqr), self._sa, self._grid.copy(), np.cos(k),
+                np.sin(k), np.stack([np.cos(angles), np.sin(angles)]),
+                np.stack([np.cos(multiples), np.sin(multiples)]),
+                _K ** np.arange(2, 7)[:, None])
+        return self._constants
+
+    def _solve_chunk(self, w: Array) -> _Flat:
         w1 = w[:, 0]
         e1, e2 = self._basis(w1)
         # g[n, leg, :] = w_leg . (w1, e1, e2) for legs 2 and 3
@@ -482,7 +612,7 @@ class ClosureSolver:
         keep = ok[_distinct(owner[ok], err[ok], step[ok], quat[ok])]
         owner, rot, err = owner[keep], rot[keep], err[keep]
         det_j, det_k = self._regularity(w[owner], rot)
-        return Solutions(owner, rot, err, det_j, det_k, degenerate)
+        return _Flat(owner, rot, err, det_j, det_k, degenerate)
 
     def _regularity(self, w: Array, rot: Array) -> tuple[Array, Array]:
         """Row-normalised ``det J`` and ``det K`` (m,) of solutions: 0 when singular.
@@ -510,12 +640,25 @@ class ClosureSolver:
 
 
 class Solutions(NamedTuple):
-    """Flat solutions of :meth:`ClosureSolver.solve`: row k is a solution of pose ``owner[k]``.
+    """Solutions of :meth:`ClosureSolver.solve`, per pose by increasing rotation angle
+    from R = I, padded with NaN (at least ``PAD`` columns).
 
-    ``rot`` (m, 3, 3); ``err`` (m,) closure residuals; ``det_j``, ``det_k`` (m,) the
-    row-normalised determinants of J and K (0 at a singularity); ``degenerate`` (n,):
-    F vanishes identically for that pose (a continuum of solutions).
+    ``rot`` (n, m, 3, 3); ``err`` (n, m) closure residuals; ``det_j``, ``det_k`` (n, m)
+    the row-normalised determinants of J and K (0 at a singularity); ``count`` (n,)
+    solutions per pose; ``degenerate`` (n,): F vanishes identically for that pose (a
+    continuum of solutions).
     """
+
+    rot: Array
+    err: Array
+    det_j: Array
+    det_k: Array
+    count: NDArray[np.int64]
+    degenerate: NDArray[np.bool_]
+
+
+class _Flat(NamedTuple):
+    """The numpy path's flat solutions: row k is a solution of pose ``owner[k]``."""
 
     owner: Index
     rot: Array
@@ -523,6 +666,37 @@ class Solutions(NamedTuple):
     det_j: Array
     det_k: Array
     degenerate: NDArray[np.bool_]
+
+
+def _flat_empty() -> _Flat:
+    return _Flat(np.empty(0, dtype=np.intp), np.empty((0, 3, 3)), np.empty(0), np.empty(0),
+                 np.empty(0), np.empty(0, dtype=bool))
+
+
+def _padded(flat: _Flat, n: int) -> Solutions:
+    """Flat solutions of n poses as :class:`Solutions` (sorted, padded)."""
+    trace = flat.rot[:, 0, 0] + flat.rot[:, 1, 1] + flat.rot[:, 2, 2]
+    order = np.lexsort((-trace, flat.owner))  # by pose, then increasing angle from R = I
+    owner = flat.owner[order]
+    count = np.bincount(owner, minlength=n).astype(np.int64)
+    slot = np.arange(len(owner)) - np.r_[0, np.cumsum(count)[:-1]][owner]
+    width = max(PAD, int(count.max(initial=0)))
+    out = [np.full((n, width) + x.shape[1:], np.nan) for x in (flat.rot, flat.err, flat.det_j,
+                                                              flat.det_k)]
+    for full, x in zip(out, (flat.rot, flat.err, flat.det_j, flat.det_k), strict=True):
+        full[owner, slot] = x[order]
+    return Solutions(*out, count, flat.degenerate)
+
+
+def _widen(sol: Solutions, width: int) -> Solutions:
+    """``sol`` with at least ``width`` columns (NaN added)."""
+    extra = width - sol.rot.shape[1]
+    if extra <= 0:
+        return sol
+    pad = [np.full((len(x), extra) + x.shape[2:], np.nan) for x in sol[:4]]
+    return Solutions(*(np.concatenate([x, p], axis=1) for x, p in zip(sol[:4], pad,
+                                                                     strict=True)),
+                     sol.count, sol.degenerate)
 
 
 def _distinct(owner: Index, err: Array, step: Array, quat: Array) -> Index:

@@ -377,31 +377,30 @@ class AxesSPM(SphericalManipulator):
         count = np.zeros(n, dtype=np.int64)
         picked = np.full((n, 3), np.nan)
         degenerate = np.zeros(n, dtype=bool)
-        for lo in range(0, n, CHUNK):
-            blk = slice(lo, min(lo + CHUNK, n))
-            sol = self._solver.solve(self._intermediate_axes(flat[blk]))
+        blocks = [slice(lo, min(lo + CHUNK, n)) for lo in range(0, n, CHUNK)]
+        # (the next block is solved in threads while this one is sorted and converted)
+        solved = self._solver.solve_blocks(self._intermediate_axes(flat[b]) for b in blocks)
+        for blk, sol in zip(blocks, solved, strict=True):
+            lo = blk.start
             degenerate[blk] = sol.degenerate
-            keep = np.ones(len(sol.owner), dtype=bool)
+            keep = np.arange(sol.rot.shape[1]) < sol.count[:, None]
             if not include_singular:
-                keep = (np.abs(sol.det_j) >= _SINGULAR_TOL) & (np.abs(sol.det_k) >= _SINGULAR_TOL)
-            owner, rot = sol.owner[keep], sol.rot[keep]
-            trace = rot[:, 0, 0] + rot[:, 1, 1] + rot[:, 2, 2]
-            home = np.arccos(np.clip(0.5 * (trace - 1.0), -1.0, 1.0))
-            order = np.lexsort((home, owner))
-            owner, rot = owner[order], rot[order]
-            counts = np.bincount(owner, minlength=blk.stop - blk.start)
-            slot = np.arange(len(owner)) - np.r_[0, np.cumsum(counts)[:-1]][owner]
-            first = slot < _MAX_MODES
-            e = matrix_to_euler(rot[first])
-            euler[lo + owner[first], slot[first]] = e
-            count[blk] = np.minimum(counts, _MAX_MODES)
-            if ref is not None and len(owner):
-                d = matrix_geodesic_distance(euler_to_matrix(ref[lo + owner[first]]),
-                                             rot[first])
-                best = np.full(blk.stop - blk.start, np.inf)
-                np.minimum.at(best, owner[first], d)
-                win = d <= best[owner[first]]
-                picked[lo + owner[first][win]] = e[win]
+                with np.errstate(invalid="ignore"):
+                    keep &= ((np.abs(sol.det_j) >= _SINGULAR_TOL)
+                             & (np.abs(sol.det_k) >= _SINGULAR_TOL))
+            # the kept ones in order (by increasing angle from R = I), at most _MAX_MODES
+            rank = np.cumsum(keep, axis=1) - 1
+            keep &= rank < _MAX_MODES
+            rot = sol.rot[keep]
+            pose, slot = np.nonzero(keep)
+            slot = rank[pose, slot]
+            euler[lo + pose, slot] = matrix_to_euler(rot)
+            count[blk] = keep.sum(axis=1)
+            if ref is not None and len(rot):
+                d = np.full((len(keep), _MAX_MODES), np.inf)
+                d[pose, slot] = matrix_geodesic_distance(euler_to_matrix(ref[lo + pose]), rot)
+                rows = np.flatnonzero(np.isfinite(d).any(axis=1))
+                picked[lo + rows] = euler[lo + rows, np.argmin(d[rows], axis=1)]
         if ref is not None:
             bad = (count == 0) | degenerate
             out = fail_or_nan(picked.reshape(batch + (3,)), bad.reshape(batch), on_invalid,
