@@ -61,9 +61,11 @@ def test_the_kernel_finds_the_modes_of_the_numpy_path(geom):
     np.testing.assert_allclose(a.det_k[mask], b.det_k[mask], atol=1e-9)
     # each one closes the legs (independently recomputed), sorted away from R = I
     assert _legs_close(robot, theta[np.nonzero(mask)[0]], a.rot[mask]).max() < 1e-12
-    home = matrix_geodesic_distance(a.rot, np.eye(3))
+    # by decreasing trace (increasing angle from R = I); traces that agree to
+    # SORT_QUANTUM sort by the entries
+    trace = np.trace(a.rot, axis1=-2, axis2=-1)
     pairs = mask[:, 1:]  # (both of each consecutive pair are solutions)
-    assert (home[:, 1:][pairs] - home[:, :-1][pairs] >= -1e-15).all()
+    assert (trace[:, :-1][pairs] - trace[:, 1:][pairs] >= -2 * _closure.SORT_QUANTUM).all()
 
 
 def test_close_modes_are_kept_apart_and_copies_merged_by_the_kernel_too():
@@ -174,3 +176,16 @@ def test_with_numba_disabled_the_numpy_path_runs(tmp_path):
     robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
     th = np.random.default_rng(0).uniform(-3, 3, (3000, 3))
     np.testing.assert_allclose(np.load(tmp_path / "out.npy"), robot.fk(th), atol=1e-8)
+
+
+def test_modes_of_equal_angle_come_in_one_order_on_both_paths():
+    # symmetric poses and geometries give pairs of modes at the same angle from R = I
+    # (to 12 digits): their order must not depend on which path solved them
+    cases = [((60, 80, 40, 50), np.array([[-1.0, 0.0, 1.0], [0.5, 0.5, 0.5], [2.0, 1.0, 0.0]])),
+             ((90, 90, 90, 0), np.random.default_rng(8).uniform(-3, 3, (40, 3)))]
+    for geom, theta in cases:
+        robot = SphericalParallelManipulator(*geom, degrees=True)
+        batch = np.tile(theta, (_closure.COMPILED_MIN // len(theta) + 1, 1))
+        big = robot.fk(batch)[:len(theta)]  # the kernel
+        for k in range(len(theta)):
+            np.testing.assert_allclose(big[k], robot.fk(theta[k]), atol=1e-9)

@@ -80,6 +80,10 @@ MERGE_FACTOR = 8.0  #: x the candidates' error estimates (their last Newton step
 DOUBLE_TOL = 1e-8  #: |F| / max|F coefficients| at a critical point taken as a double root
 MAX_STEP = 0.3  #: rad, largest Newton step on the closure equations
 PAD = 16  #: columns of :class:`Solutions` at least (the kernel's buffer of modes)
+#: the solutions of a pose sort by their trace, then their entries, each rounded to this
+#: (modes of equal angle from R = I, as in symmetric geometries, in one order on both
+#: paths, whose roundings differ)
+SORT_QUANTUM = 1e-9
 COMPILED_MIN = 1024  #: poses from which solve() uses the compiled kernel by default
 THREAD_MIN = 2048  #: poses per thread at least
 _K = np.arange(1, 5, dtype=np.float64)
@@ -464,11 +468,13 @@ class ClosureSolver:
     def solve(self, w: Array, compiled: bool | None = None) -> Solutions:
         """All solutions for intermediate axes ``w`` (n, 3, 3), in chunks of ``CHUNK``.
 
-        ``compiled``: run the numba kernel (:mod:`spmkit.robots._closure_kernel`) or
-        this module's numpy path; they agree to rounding.  None: the kernel for
-        ``COMPILED_MIN`` poses or more when numba is installed (its one-time
-        compilation, then cached on disk, would outweigh the numpy path for fewer).
-        The kernel runs on :func:`threads` threads (it releases the GIL).
+        ``compiled``: run the numba kernel (:mod:`spmkit.robots._closure_kernel`,
+        where numba can compile it, see :func:`_kernel`) or this module's numpy path;
+        they find the same modes, their rotations equal to rounding times the local
+        conditioning.  None: the kernel for ``COMPILED_MIN`` poses or more (its
+        one-time compilation, about 20 s and then cached on disk by numba, would
+        outweigh the numpy path for fewer).  The kernel runs on :func:`threads`
+        threads (it releases the GIL).
         """
         parts = list(self.solve_blocks((w[lo:lo + CHUNK] for lo in range(0, len(w), CHUNK)),
                                        compiled))
@@ -675,8 +681,7 @@ def _flat_empty() -> _Flat:
 
 def _padded(flat: _Flat, n: int) -> Solutions:
     """Flat solutions of n poses as :class:`Solutions` (sorted, padded)."""
-    trace = flat.rot[:, 0, 0] + flat.rot[:, 1, 1] + flat.rot[:, 2, 2]
-    order = np.lexsort((-trace, flat.owner))  # by pose, then increasing angle from R = I
+    order = np.lexsort(_sort_keys(flat.rot)[::-1] + (flat.owner,))  # by pose, then keys
     owner = flat.owner[order]
     count = np.bincount(owner, minlength=n).astype(np.int64)
     slot = np.arange(len(owner)) - np.r_[0, np.cumsum(count)[:-1]][owner]
@@ -686,6 +691,14 @@ def _padded(flat: _Flat, n: int) -> Solutions:
     for full, x in zip(out, (flat.rot, flat.err, flat.det_j, flat.det_k), strict=True):
         full[owner, slot] = x[order]
     return Solutions(*out, count, flat.degenerate)
+
+
+def _sort_keys(rot: Array) -> tuple[Array, ...]:
+    """The sort keys of rotations (m, 3, 3), most significant first: the negated trace,
+    then the 9 entries, each rounded to ``SORT_QUANTUM`` (as the kernel's ``_before``)."""
+    trace = rot[:, 0, 0] + rot[:, 1, 1] + rot[:, 2, 2]
+    return (-np.floor(trace / SORT_QUANTUM + 0.5),
+            *(np.floor(rot[:, r, c] / SORT_QUANTUM + 0.5) for r in range(3) for c in range(3)))
 
 
 def _widen(sol: Solutions, width: int) -> Solutions:

@@ -38,6 +38,7 @@ from ._closure import (
     N_SAMPLES,
     PAD,
     REFINE,
+    SORT_QUANTUM,
 )
 
 Array = NDArray[np.float64]
@@ -458,11 +459,9 @@ def solve(w: Array, p: Array, c: Array, u: Array, frame: Array, pqr: Array, sa: 
         if kept > MAX_MODES:
             flags[pose] = FLAG_OVERFLOW
             continue
-        for a in range(1, kept):  # by increasing rotation angle from R = I: decreasing trace
+        for a in range(1, kept):  # by SORT_KEY (insertion: at most MAX_MODES)
             j, at = order[a], a
-            trace = crot[j, 0, 0] + crot[j, 1, 1] + crot[j, 2, 2]
-            while at > 0 and (crot[order[at - 1], 0, 0] + crot[order[at - 1], 1, 1]
-                              + crot[order[at - 1], 2, 2]) < trace:
+            while at > 0 and _before(crot[j], crot[order[at - 1]]):
                 order[at] = order[at - 1]
                 at -= 1
             order[at] = j
@@ -477,6 +476,24 @@ def solve(w: Array, p: Array, c: Array, u: Array, frame: Array, pqr: Array, sa: 
             else:
                 err_out[pose, k] = detj_out[pose, k] = detk_out[pose, k] = math.nan
         count[pose] = kept
+
+
+@njit(cache=True, error_model="numpy")
+def _before(a: Array, b: Array) -> bool:
+    """Rotation a sorts before b: by decreasing trace (increasing angle from R = I),
+    then by its entries, each rounded to ``SORT_QUANTUM`` (see ``_closure._sort_keys``:
+    the same order on both paths, whose roundings differ)."""
+    ka = -math.floor((a[0, 0] + a[1, 1] + a[2, 2]) / SORT_QUANTUM + 0.5)
+    kb = -math.floor((b[0, 0] + b[1, 1] + b[2, 2]) / SORT_QUANTUM + 0.5)
+    if ka != kb:
+        return ka < kb
+    for r in range(3):
+        for c in range(3):
+            ka = math.floor(a[r, c] / SORT_QUANTUM + 0.5)
+            kb = math.floor(b[r, c] / SORT_QUANTUM + 0.5)
+            if ka != kb:
+                return ka < kb
+    return False
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -358,7 +358,9 @@ class AxesSPM(SphericalManipulator):
         -------
         ndarray, shape (..., 8, 3), or with ``near`` (..., 3)
             ZYX Euler angles sorted by increasing rotation angle from the home
-            orientation (R = I), padded with NaN rows.
+            orientation (R = I; rotations whose traces agree to 1e-9, as the twin
+            modes of symmetric geometries, in a fixed order of their entries),
+            padded with NaN rows.
         """
         check_on_invalid(on_invalid)
         t = as_vectors(theta, "theta", degrees=degrees)
