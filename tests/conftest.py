@@ -69,16 +69,15 @@ def pytest_configure(config):
     from spmkit import SphericalParallelManipulator
     from spmkit._numba import HAVE_NUMBA
 
-    if HAVE_NUMBA:
-        robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
-        robot._solver.solve(robot._intermediate_axes(np.zeros((2, 3)) + 0.1), compiled=True)
+    if not HAVE_NUMBA:
+        return
+    robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
+    robot._solver.solve(robot._intermediate_axes(np.zeros((2, 3)) + 0.1), compiled=True)
     try:
-        from spmkit.online import Tracker, _kernels
+        from spmkit.online import Tracker
         from spmkit.planner.scenario import Ball, Limits
         from spmkit.robots import AgileEye, JointRange
     except ImportError:  # (the extra online is not installed)
-        return
-    if not _kernels.HAVE_NUMBA:
         return
     limits = Limits(max_velocity=4.0, max_acceleration=40.0, max_jerk=800.0)
     tracker = Tracker(AgileEye(), limits, balls=(Ball((0.3, 0.0, 0.0), 0.1, "warm-up"),),

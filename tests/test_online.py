@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import spmkit
+from spmkit._numba import HAVE_NUMBA
 from spmkit.errors import InvalidInputError, ScenarioError, SpmkitError
 from spmkit.online import STATUSES, Tracker, TrackerError, track
 from spmkit.online import _kernels as kern
@@ -312,7 +313,7 @@ def test_braking_keeps_the_stop_certified_before():
 
 
 def test_compiled_and_interpreted_kernels_give_the_same_setpoints():
-    if not kern.HAVE_NUMBA:
+    if not HAVE_NUMBA:
         pytest.skip("numba is not installed")
     a, b = agile_tracker(compiled=True), agile_tracker(compiled=False)
     for k in range(40):

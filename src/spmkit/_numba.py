@@ -1,8 +1,9 @@
 """numba's ``njit``, or where numba is absent a decorator that leaves the function as is.
 
 Compiled loops in spmkit (the general SPM's all-solution FK, the tracker's period)
-each have a vectorised numpy twin used when numba is missing; ``HAVE_NUMBA`` says
-which one runs.
+each have a twin for when numba is missing: the FK a vectorised numpy path (also
+used where ``COMPILES`` is false, under ``NUMBA_DISABLE_JIT``), the tracker the same
+loops interpreted.  ``HAVE_NUMBA``: numba imports.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .._numba import HAVE_NUMBA, njit  # noqa: F401 (HAVE_NUMBA: read by the tracker)
+from .._numba import njit
 
 Array = NDArray[np.float64]
 

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._numba import HAVE_NUMBA
 from .._validation import as_vectors, check_number
 from ..errors import InvalidInputError, SpmkitError
 from ..planner.constraints.base import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY
@@ -212,10 +213,10 @@ class Tracker:
                                                    "interference_clearance", nonneg=True)
         self.rate_hz = check_number(rate_hz, "rate_hz", low=1.0, high=1e5)
         self.dt = 1.0 / self.rate_hz
-        if compiled and not kern.HAVE_NUMBA:
+        if compiled and not HAVE_NUMBA:
             raise SpmkitError("compiled=True needs numba (a dependency of spmkit), which "
                               "could not be imported")
-        self.compiled = kern.HAVE_NUMBA if compiled is None else compiled
+        self.compiled = HAVE_NUMBA if compiled is None else compiled
         self._k = _Kernels(self.compiled)
 
         # (writable copies: numba compiles read-only arrays as another type)
