@@ -68,20 +68,26 @@ def main() -> None:
 
 def general_rows() -> list[tuple[str, str, str, str]]:
     """Every assembly mode of 10^6 poses (the compiled kernel, on every CPU this process
-    may use) and its peak memory (tracemalloc); the baseline, in the same run: the
-    numpy path of the same solver on 2 x 10^4 poses."""
+    may use) and its peak memory (tracemalloc); the baseline, in the same run: the same
+    algorithm vectorised in numpy (spmkit's earlier path, now the tests' reference,
+    ``tests/closure_reference.py``) on 2 x 10^4 poses."""
+    import sys
     import tracemalloc
+    from pathlib import Path
 
     from spmkit import SphericalParallelManipulator
-    from spmkit.robots._closure import threads
+    from spmkit.robots.closure import threads
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from closure_reference import reference_solve
 
     robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
     e = np.random.default_rng(1).uniform(-0.5, 0.5, (N, 3))
     theta = robot.ik(e, 0)
     robot.fk(theta[:20_000])  # load (or, the first time, compile) the kernel
     t_all = median_time(lambda: robot.fk(theta), repeats=3)
-    w = robot._intermediate_axes(theta[:20_000])
-    t_np = median_time(lambda: robot._solver.solve(w, compiled=False), repeats=3)
+    few = theta[:20_000]
+    t_np = median_time(lambda: reference_solve(robot, few), repeats=3)
     tracemalloc.start()
     robot.fk(theta)
     peak = tracemalloc.get_traced_memory()[1]
@@ -89,8 +95,8 @@ def general_rows() -> list[tuple[str, str, str, str]]:
     return [(f"general FK, all modes, 10^6 poses ({threads()} threads)", f"{t_all:.2f} s",
              "< 10 s", verdict(t_all < 10)),
             ("  per pose", f"{t_all / N * 1e6:.2f} us", "-", "-"),
-            ("baseline: the numpy path of the same solver, per pose (2e4 poses)",
-             f"{t_np / len(w) * 1e6:.1f} us", "-", "-"),
+            ("baseline: the same solver vectorised in numpy, per pose (2e4 poses)",
+             f"{t_np / len(few) * 1e6:.1f} us", "-", "-"),
             ("peak memory of the 10^6-pose call (chunks of 16384)", f"{peak / 1e6:.0f} MB",
              "< 2 GB", verdict(peak < 2e9))]
 

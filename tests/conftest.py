@@ -72,7 +72,8 @@ def pytest_configure(config):
     if not HAVE_NUMBA:
         return
     robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
-    robot._solver.solve(robot._intermediate_axes(np.zeros((2, 3)) + 0.1), compiled=True)
+    robot.fk(np.zeros((2, 3)) + 0.1)  # (and the closure Newton)
+    robot.refine_fk(np.zeros(3) + 0.1, np.zeros(3))
     try:
         from spmkit.online import Tracker
         from spmkit.planner.scenario import Ball, Limits

@@ -523,3 +523,67 @@ def test_a_low_rate_tracker_moves_and_keeps_its_limits():
     out = [t.step(target) for _ in range(20)]
     check_run(t, out, start, clearance=0.0, min_kci=None, joints=None)
     assert geodesic_distance(out[-1].pose, target) < 1e-6
+
+
+# ------------------------------------------------------------------- issue 32 item 1
+def _pitch_sweep(tracker, ticks=3001, target=lambda t: [0.3, 1.75 * np.sin(2 * t), 0.2]):
+    return [tracker.step(np.array(target(k * tracker.dt))) for k in range(ticks)]
+
+
+def _every_mode_gap(robot, setpoints):
+    """Per set-point, the geodesic distance (rad) of its pose to the nearest of every FK
+    solution of its position (the robot's own all-solution FK: the Agile Eye's closed
+    form), and the distance between consecutive poses."""
+    q = np.array([sp.position for sp in setpoints])
+    pose = np.array([sp.pose for sp in setpoints])
+    every = robot.fk(q, on_invalid="nan")  # (N, M, 3)
+    d = matrix_geodesic_distance(euler_to_matrix(np.nan_to_num(every)),
+                                 euler_to_matrix(pose)[:, None])
+    d = np.where(np.isfinite(every).all(-1), d, np.inf)
+    return d.min(axis=1), geodesic_distance(pose[1:], pose[:-1])
+
+
+@pytest.mark.parametrize("target", [lambda t: [0.3, 1.75 * np.sin(2 * t), 0.2],
+                                    lambda t: [1.75 * np.sin(2 * t), 0.3, 0.05],
+                                    lambda t: [0.01, -0.3, 1.8 * np.sin(1.5 * t)]],
+                         ids=["pitch", "yaw", "roll"])
+def test_without_min_kci_the_pose_is_always_the_fk_of_the_position(target):
+    # issue 32 item 1: sweeping through the Agile Eye's singular curves (pitch 90 deg,
+    # {cos phi = 0, sin psi = 0}, {sin phi = 0, cos psi = 0}) without min_kci, the FK
+    # latched onto a folded lock-up (v_i = u_i, closing for any joints) and reported it
+    # for 2297 of 3001 ticks; now every reported pose is an FK solution of the commanded
+    # joints, the poses move continuously, and the KCI floor is kept
+    from spmkit.online.tracker import KCI_FLOOR
+
+    robot = spmkit.AgileEye()
+    lim = Limits(max_velocity=4.0, max_acceleration=40.0, max_jerk=1000.0)
+    tracker = Tracker(robot, lim)
+    tracker.reset(np.zeros(3), pose=np.zeros(3))
+    sps = _pitch_sweep(tracker, target=target)
+    gap, step = _every_mode_gap(robot, sps)
+    assert gap.max() < 1e-8
+    assert step.max() < 0.02  # 4 rad/s x 1 ms per joint: never a jump to another mode
+    kci = robot.kci(np.array([sp.pose for sp in sps]))
+    assert kci.min() >= KCI_FLOOR - 1e-9
+    assert {"holding", "braking"} & {sp.status for sp in sps}  # it stopped short
+
+
+def test_a_ball_on_the_real_path_is_seen_and_kept():
+    # issue 32 item 1: a keep-out placed on the path the platform really takes (after the
+    # tick where the FK used to latch) is kept, and the reported clearance is the true one
+    robot = spmkit.AgileEye()
+    lim = Limits(max_velocity=4.0, max_acceleration=40.0, max_jerk=1000.0)
+    free = Tracker(robot, lim)
+    free.reset(np.zeros(3), pose=np.zeros(3))
+    path = np.array([sp.pose for sp in _pitch_sweep(free)])
+    for tick in (900, 1500, 2400):
+        ball = Ball(tuple(path[tick]), 0.08, "on the path")
+        tracker = Tracker(robot, lim, balls=(ball,))
+        tracker.reset(np.zeros(3), pose=np.zeros(3))
+        sps = _pitch_sweep(tracker)
+        gap, _ = _every_mode_gap(robot, sps)
+        assert gap.max() < 1e-8
+        true = center_distances(np.array([sp.pose for sp in sps]),
+                                np.array([ball.center]), "euler")[:, 0] - ball.radius
+        assert true.min() >= -1e-9
+        np.testing.assert_allclose([sp.clearance for sp in sps], true, atol=1e-9)

@@ -25,7 +25,7 @@ from spmkit import AgileEye, Scenario, SphericalParallelManipulator, plan
 from spmkit.errors import ScenarioError
 from spmkit.planner.metrics import principal_euler
 from spmkit.planner.scenario import Ball, PlannerOptions
-from spmkit.rotations import geodesic_distance, matrix_geodesic_distance
+from spmkit.rotations import geodesic_distance
 from spmkit.trajectory import JointTrajectory
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -265,8 +265,16 @@ def test_general_fk_memory_is_bounded_and_its_special_cases_are_right():
     sols, count = r.fk(th, include_singular=True, return_count=True)
     assert count == 4
     rot = Rotation.from_euler("ZYX", sols[:count]).as_matrix()
-    d = matrix_geodesic_distance(rot[:, None], rot[None])
-    assert np.sort(d[np.triu_indices(count, 1)])[0] == pytest.approx(1.49e-7, rel=0.02)
+    # each within the twins' conditioning (sqrt(eps / F'') ~ 1e-8 rad) of the solutions
+    # polished to 50 digits by mpmath, whose closest pair is the twins, 1.483e-7 rad apart
+    from closure_reference import high_precision_modes
+
+    angle, error = high_precision_modes(
+        (74.38319313879781, 52.38509575922219, 106.54026815951953, 70.04746955359512), th,
+        Rotation.from_matrix(rot).as_rotvec())
+    assert max(error(i, rot[i]) for i in range(count)) < 2e-8
+    gaps = sorted(angle(i, j) for i in range(count) for j in range(i + 1, count))
+    assert 1e-7 < gaps[0] < 2e-7 < 1e-3 < gaps[1]
     # independently: each solution closes the three legs (w_i . v_i = cos alpha2)
     w = r._intermediate_axes(th)
     v = np.einsum("kij,lj->kli", rot, r.platform_axes)

@@ -1,9 +1,9 @@
 """Compiled loops of the control period (numba), with the same arithmetic as plain numpy.
 
 Every function here is written as scalar loops over few samples, compiled by
-numba when it is installed (extra ``online``), else run through
-:mod:`spmkit.online._kinematics`' vectorised numpy (``compiled=False``): the two
-paths agree to rounding (``tests/test_online.py``).
+numba, or interpreted (``compiled=False``, the same arithmetic).  The closure
+Newton and the regularity test are the closure core's
+(:mod:`spmkit.robots.closure`), as every other consumer's.
 
 Conventions: joint axes ``w_i(theta_i) = a_i + b_i cos(theta_i) + c_i sin(theta_i)``
 (a revolute joint turns its link about a fixed axis), platform axes ``v_i = R p_i``,
@@ -18,14 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._numba import njit
+from ..robots.closure import is_regular, newton, regularity
+from ..robots.closure.newton import quaternion_of
 
 Array = NDArray[np.float64]
 
-#: closure residual of an accepted solution (see :mod:`spmkit.online._kinematics`)
+#: closure residual of an accepted solution (the regularity test is the closure core's)
 TOL = 1e-12
 ITERATIONS = 12
-MAX_STEP = 0.3
-DET_FLOOR = 1e-9
 LOCK = 1e-12  #: cos(theta) below this is gimbal lock (as spmkit.rotations.matrix_to_euler)
 
 
@@ -69,31 +69,19 @@ def euler_matrices(euler: Array) -> Array:
 
 
 @njit(cache=True)
-def _closure(p: Array, closure: Array, rot: Array, w: Array, v: Array, g: Array,
-             jac: Array) -> float:
-    """Platform axes, residuals and Newton matrix of one sample; returns det J."""
-    for i in range(3):
-        for k in range(3):
-            v[i, k] = rot[k, 0] * p[i, 0] + rot[k, 1] * p[i, 1] + rot[k, 2] * p[i, 2]
-        g[i] = w[i, 0] * v[i, 0] + w[i, 1] * v[i, 1] + w[i, 2] * v[i, 2] - closure[i]
-        jac[i, 0] = w[i, 1] * v[i, 2] - w[i, 2] * v[i, 1]
-        jac[i, 1] = w[i, 2] * v[i, 0] - w[i, 0] * v[i, 2]
-        jac[i, 2] = w[i, 0] * v[i, 1] - w[i, 1] * v[i, 0]
-    return (jac[0, 0] * (jac[1, 1] * jac[2, 2] - jac[1, 2] * jac[2, 1])
-            - jac[0, 1] * (jac[1, 0] * jac[2, 2] - jac[1, 2] * jac[2, 0])
-            + jac[0, 2] * (jac[1, 0] * jac[2, 1] - jac[1, 1] * jac[2, 0]))
-
-
-@njit(cache=True)
 def fk_samples(theta: Array, guesses: Array, chain: bool, sign: float, a: Array, b: Array,
                c: Array, p: Array, closure: Array, u: Array) -> tuple[Array, Array, Array,
                                                                       Array, Array]:
     """FK of joint samples (N, 3) in the branch of det J's ``sign``.
 
     Sample k starts from ``guesses[k]`` (N, 3, 3), or with ``chain`` from sample
-    k-1's solution (the first from ``guesses[0]``).  Returns the rotations (N, 3,
-    3), Euler angles (N, 3), KCI (N,) = 1/cond2(K^-1 J), det J (N,) and whether
-    each converged on the branch (N,) (residual <= TOL, |det J| > DET_FLOOR).
+    k-1's solution (the first from ``guesses[0]``), by the closure Newton of
+    :func:`spmkit.robots.closure.newton`.  Returns the rotations (N, 3, 3), Euler
+    angles (N, 3), KCI (N,) = 1/cond2(K^-1 J), the row-normalised det J (N,) and
+    whether each is a regular solution on the branch (N,): the one test of
+    :func:`spmkit.robots.closure.is_regular` (residual <= TOL, no parallel
+    singularity, no folded leg: never the Agile Eye's lock-ups, which close for any
+    joints) with det J of the sign asked for (0: either).
     """
     n = theta.shape[0]
     rots = np.empty((n, 3, 3))
@@ -101,72 +89,48 @@ def fk_samples(theta: Array, guesses: Array, chain: bool, sign: float, a: Array,
     kci = np.zeros(n)
     dets = np.zeros(n)
     ok = np.zeros(n, dtype=np.bool_)
-    w, v, jac, adj = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-    g, d, amat = np.empty(3), np.empty(3), np.empty((3, 3))
+    w, amat, q = np.empty((3, 3)), np.empty((3, 3)), np.empty(4)
     rot = guesses[0].copy()
     for k in range(n):
         if not chain or k == 0:
             rot[:, :] = guesses[k]
-        for i in range(3):
-            ci, si = math.cos(theta[k, i]), math.sin(theta[k, i])
-            for j in range(3):
-                w[i, j] = a[i, j] + b[i, j] * ci + c[i, j] * si
-        det = 0.0
-        err = np.inf
-        for it in range(ITERATIONS + 1):
-            det = _closure(p, closure, rot, w, v, g, jac)
-            err = max(abs(g[0]), abs(g[1]), abs(g[2]))
-            if err <= TOL or it == ITERATIONS or abs(det) <= DET_FLOOR:
-                break
-            # d = J^-1 g by the adjugate
-            for i in range(3):
-                i1, i2 = (i + 1) % 3, (i + 2) % 3
-                for j in range(3):
-                    j1, j2 = (j + 1) % 3, (j + 2) % 3
-                    adj[j, i] = jac[i1, j1] * jac[i2, j2] - jac[i1, j2] * jac[i2, j1]
-            norm = 0.0
-            for i in range(3):
-                d[i] = (adj[i, 0] * g[0] + adj[i, 1] * g[1] + adj[i, 2] * g[2]) / det
-                norm += d[i] * d[i]
-            norm = math.sqrt(norm)
-            scale = min(1.0, MAX_STEP / norm) if norm > 0 else 0.0
-            _rotate(d[0] * scale, d[1] * scale, d[2] * scale, rot)
+        _joint_axes(theta[k], a, b, c, w)
+        quaternion_of(rot, q)
+        err = newton(w, q, p, closure, ITERATIONS, TOL, rot)[0]
+        det_j, det_k = regularity(w, rot, p, u)
         rots[k] = rot
         _euler(rot, euler[k])
-        dets[k] = det
-        ok[k] = err <= TOL and abs(det) > DET_FLOOR and (det > 0) == (sign > 0)
-        # KCI: singular values of A = K^-1 J, rows (w_i x v_i) / ((w_i x v_i) . u_i)
-        regular = True
-        for i in range(3):
-            kk = jac[i, 0] * u[i, 0] + jac[i, 1] * u[i, 1] + jac[i, 2] * u[i, 2]
-            if kk == 0.0:
-                regular = False
-                kk = 1.0
-            for j in range(3):
-                amat[i, j] = jac[i, j] / kk
-        if regular:
-            kci[k] = singular_ratio(amat)
+        dets[k] = det_j
+        ok[k] = is_regular(err, det_j, det_k, TOL) and (sign == 0.0 or (det_j > 0) == (sign > 0))
+        kci[k] = _kci(w, rot, p, u, amat)
     return rots, euler, kci, dets, ok
 
 
 @njit(cache=True)
-def _rotate(x: float, y: float, z: float, rot: Array) -> None:
-    """rot <- exp([x, y, z]x) rot (Rodrigues: I + s K + c K^2)."""
-    angle2 = x * x + y * y + z * z
-    angle = math.sqrt(angle2)
-    if angle < 1e-8:
-        s, c = 1.0 - angle2 / 6.0, 0.5 - angle2 / 24.0
-    else:
-        s, c = math.sin(angle) / angle, (1.0 - math.cos(angle)) / angle2
-    m00, m11, m22 = 1.0 - c * (y * y + z * z), 1.0 - c * (x * x + z * z), 1.0 - c * (x * x + y * y)
-    m01, m10 = c * x * y - s * z, c * x * y + s * z
-    m02, m20 = c * x * z + s * y, c * x * z - s * y
-    m12, m21 = c * y * z - s * x, c * y * z + s * x
-    for j in range(3):
-        r0, r1, r2 = rot[0, j], rot[1, j], rot[2, j]
-        rot[0, j] = m00 * r0 + m01 * r1 + m02 * r2
-        rot[1, j] = m10 * r0 + m11 * r1 + m12 * r2
-        rot[2, j] = m20 * r0 + m21 * r1 + m22 * r2
+def _joint_axes(theta: Array, a: Array, b: Array, c: Array, w: Array) -> None:
+    """``w_i = a_i + b_i cos(theta_i) + c_i sin(theta_i)`` (rows of ``w`` (3, 3))."""
+    for i in range(3):
+        ci, si = math.cos(theta[i]), math.sin(theta[i])
+        for j in range(3):
+            w[i, j] = a[i, j] + b[i, j] * ci + c[i, j] * si
+
+
+@njit(cache=True)
+def _kci(w: Array, rot: Array, p: Array, u: Array, amat: Array) -> float:
+    """1/cond2(K^-1 J) of a configuration: the singular values of A, rows ``(w_i x v_i) /
+    ((w_i x v_i) . u_i)`` (0 where a row of K vanishes); ``amat`` (3, 3) work space."""
+    for i in range(3):
+        v0 = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2]
+        v1 = rot[1, 0] * p[i, 0] + rot[1, 1] * p[i, 1] + rot[1, 2] * p[i, 2]
+        v2 = rot[2, 0] * p[i, 0] + rot[2, 1] * p[i, 1] + rot[2, 2] * p[i, 2]
+        j0 = w[i, 1] * v2 - w[i, 2] * v1
+        j1 = w[i, 2] * v0 - w[i, 0] * v2
+        j2 = w[i, 0] * v1 - w[i, 1] * v0
+        kk = j0 * u[i, 0] + j1 * u[i, 1] + j2 * u[i, 2]
+        if kk == 0.0:
+            return 0.0
+        amat[i, 0], amat[i, 1], amat[i, 2] = j0 / kk, j1 / kk, j2 / kk
+    return singular_ratio(amat)
 
 
 @njit(cache=True)

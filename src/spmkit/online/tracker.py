@@ -41,8 +41,8 @@ from ..planner.metrics import principal_euler
 from ..rotations import wrap_angle
 from . import _kernels as kern
 
-__all__ = ["GOAL_MARGIN", "JOINT_STEP", "MAX_SAMPLES", "REST_MARGIN", "STATUSES", "SetPoint",
-           "Tracker", "TrackerError"]
+__all__ = ["GOAL_MARGIN", "JOINT_STEP", "KCI_FLOOR", "MAX_SAMPLES", "REST_MARGIN", "STATUSES",
+           "SetPoint", "Tracker", "TrackerError"]
 
 Array = NDArray[np.float64]
 
@@ -76,6 +76,10 @@ SLIDE_STEP = 0.1
 SLIDE_HEIGHT = 4.0 * GOAL_MARGIN
 #: velocities below this (rad/s) count as at rest
 REST = 1e-9
+#: the KCI kept without ``min_kci``: near a singularity the forward kinematics cannot
+#: tell the tracked assembly mode from its neighbours (the Agile Eye's folded lock-ups
+#: close for any joints), so the tracker certifies a distance from every singularity
+KCI_FLOOR = 1e-3
 
 
 class TrackerError(SpmkitError, ValueError):
@@ -146,7 +150,9 @@ class Tracker:
     balls : sequence of Ball
         Obstacles and singular points (kept ``clearance`` away).
     min_kci : float or None
-        The set-points keep KCI >= min_kci.
+        The set-points keep KCI >= min_kci; None: KCI >= ``KCI_FLOOR`` (the tracker
+        never commands a configuration at, or certifies a stop through, a
+        singularity: there the forward kinematics loses the assembly mode).
     clearance : float
         rad, extra distance to every ball.
     distance : {"euler", "geodesic"}
@@ -239,7 +245,9 @@ class Tracker:
         self._closure = np.array(robot.closure_values, dtype=np.float64)
         self._u = np.array(robot.base_axes_array, dtype=np.float64, order="C")
         self._zero3 = np.zeros(3)
-        self._min_kci = -np.inf if self.min_kci is None else self.min_kci
+        #: the KCI every set-point and certified stop keeps
+        self.kci_bound = KCI_FLOOR if self.min_kci is None else self.min_kci
+        self._min_kci = self.kci_bound
         if joint_range is None:
             self._lower, self._upper = np.full(3, -np.inf), np.full(3, np.inf)
         else:
@@ -375,11 +383,12 @@ class Tracker:
 
     def _start(self, q: Array, v: Array, a: Array, guess: Array) -> SetPoint:
         """:meth:`reset` of a validated state, near the pose ``guess``."""
-        rots, euler, kci, det, _ = self._k.fk(q[None], kern.euler_matrices(guess[None]),
-                                               False, 0.0, self._legs, self._p, self._closure,
-                                               self._u)
-        if not abs(det[0]) > kern.DET_FLOOR:
-            raise TrackerError("the state is at a parallel singularity")
+        rots, euler, kci, det, ok = self._k.fk(q[None], kern.euler_matrices(guess[None]),
+                                                False, 0.0, self._legs, self._p,
+                                                self._closure, self._u)
+        if not ok[0]:
+            raise TrackerError("the state is at a singularity (det J or det K vanishes: a "
+                               "folded leg) or its forward kinematics does not converge")
         self._sign = float(np.sign(det[0]))
         self._rot, self._pose, self._kci = rots[0], euler[0], float(kci[0])
         self._state = (q.copy(), v.copy(), a.copy())
@@ -449,14 +458,30 @@ class Tracker:
         if stop.t >= stop.traj.duration:
             vel, acc = [0.0] * 3, [0.0] * 3
         q1 = np.array(p)
-        rots, euler, kci, _, ok = self._k.fk(q1[None], self._rot[None], False, self._sign,
-                                             self._legs, self._p, self._closure, self._u)
+        self._follow(q1)
         self._state = (q1, np.array(vel), np.array(acc))
-        if ok[0]:
-            self._rot, self._pose, self._kci = rots[0], euler[0], float(kci[0])
         self._time += self.dt
         moving = np.abs(self._state[1]).max() > REST or np.abs(self._state[2]).max() > REST
         return self._setpoint("braking" if moving else "holding", reason)
+
+    def _follow(self, q1: Array) -> None:
+        """The pose of the joints ``q1`` on the certified stop: the FK continued from the
+        commanded pose in steps of at most ``JOINT_STEP`` (the stop's samples are that
+        dense), each a regular solution on the tracked branch and within ``POSE_STEP`` of
+        the one before (never a jump to another mode).  Where that fails (it cannot at
+        the KCI the stop was certified with) the pose is unknown: NaN."""
+        q0 = self._state[0]  # type: ignore[index]
+        m = max(1, math.ceil(float(np.abs(q1 - q0).max()) / JOINT_STEP))
+        path = q0 + np.outer(np.arange(1, m + 1) / m, q1 - q0)
+        rots, euler, kci, _, ok = self._k.fk(path, self._rot[None], True, self._sign,
+                                             self._legs, self._p, self._closure, self._u)
+        chords = self._k.chords(np.vstack([self._pose[None], euler]),
+                                np.concatenate([self._rot[None], rots]), True)
+        if ok.all() and chords.max() <= POSE_STEP:
+            self._rot, self._pose, self._kci = rots[-1], euler[-1], float(kci[-1])
+        else:
+            self._rot = np.full((3, 3), np.nan)
+            self._pose, self._kci = np.full(3, np.nan), math.nan
 
     def preview(self, target_pose: ArrayLike, periods: int, every: int = 1) -> list[SetPoint]:
         """The set-points of the next ``periods`` periods if the target stays at
@@ -703,7 +728,7 @@ class Tracker:
                               self._radii, self._geodesic)[0]
             reason = f"is inside the keep-out of {self._label(int(np.argmin(b)))}"
         elif bad[:, 1].any():
-            reason = f"has KCI {float(kci.min()):.3g} < {self.min_kci:g}"
+            reason = f"has KCI {float(kci.min()):.3g} < {self._kci_text()}"
         elif bad[:, 2].any():
             reason = "is outside the joint ranges"
         if self.body is not None:
@@ -713,6 +738,12 @@ class Tracker:
                 reason = reason or "makes the legs interfere"
                 safe &= ~worse
         return safe, reason
+
+    def _kci_text(self) -> str:
+        """The KCI bound as reasons name it."""
+        if self.min_kci is None:
+            return f"{KCI_FLOOR:g} (the tracker's floor near singularities; min_kci not given)"
+        return f"{self.min_kci:g}"
 
     def _label(self, k: int) -> str:
         b = self.balls[k]
@@ -847,7 +878,7 @@ class Tracker:
             self._blocker = k
             return False, f"the stop would enter the keep-out of {self._label(k)}", stop
         if code == 4:
-            return False, f"the stop would bring the KCI below {self.min_kci:g}", stop
+            return False, f"the stop would bring the KCI below {self._kci_text()}", stop
         if code == 5:
             return False, "the stop would leave the joint ranges", stop
         if self.body is not None and not self._interference_bound(theta, rots, speed, dt):

@@ -492,11 +492,11 @@ def _continuity(scenario: Scenario, check: DenseCheck) -> tuple[bool, str]:
         k = int(np.flatnonzero(~np.isfinite(det) | (sign != sign[0]))[0])
         return False, f"det J changes sign near t = {check.times[k]:.6f} s"
     w = robot._intermediate_from_theta(theta[1:])
-    rot, err, _, _, _ = robot._newton_closure(w, euler_to_quaternion(poses[:-1]), 12, 1e-13)
+    sol = robot._newton_closure(w, euler_to_quaternion(poses[:-1]), 12, 1e-13)
     from ..rotations import matrix_to_euler
 
-    gap = geodesic_distance(matrix_to_euler(rot), poses[1:])
-    bad = ~((err <= 1e-12) & (gap <= 1e-7))
+    gap = geodesic_distance(matrix_to_euler(sol["rot"]), poses[1:])
+    bad = ~(sol["ok"] & (gap <= 1e-7))  # (a regular solution: no folded leg)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         return False, (f"the pose at t = {check.times[k + 1]:.6f} s is not the continuation "

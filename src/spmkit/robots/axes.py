@@ -19,7 +19,7 @@ and encoder zero.  :class:`AxesSPM` describes each leg i by
 Inverse kinematics, per leg: ``A cos(t) + B sin(t) = C`` with two solutions
 ``atan2(B, A) +- arccos(C / hypot(A, B))`` or none (unreachable); working-mode
 bit ``i`` set selects the ``-`` branch of leg ``i+1``.  Forward kinematics: all
-real assembly modes (up to 8) by :mod:`spmkit.robots._closure` (an exact
+real assembly modes (up to 8) by :mod:`spmkit.robots.closure` (an exact
 elimination to one trigonometric equation of degree 4, every real root
 bracketed and certified).
 
@@ -45,14 +45,13 @@ from .._validation import (
 from .._version import __version__
 from ..errors import InvalidInputError, SingularPoseError, UnreachablePoseError
 from ..rotations import euler_to_matrix, matrix_geodesic_distance, matrix_to_euler, wrap_angle
-from ._closure import CHUNK, ClosureSolver
 from .base import SphericalManipulator
+from .closure import CHUNK, ClosureSolver
 
 __all__ = ["AxesSPM", "default_zero_directions"]
 
 Array = NDArray[np.float64]
 
-_SINGULAR_TOL = 1e-10  # normalized |det J| or |det K| below this: a singular solution
 _MAX_MODES = 8  # real assembly modes of a 3-RRR SPM
 
 
@@ -332,7 +331,7 @@ class AxesSPM(SphericalManipulator):
         on_invalid: OnInvalid = "raise",
         return_count: bool = False,
     ) -> Array | tuple[Array, NDArray[np.int64]]:
-        """Forward kinematics: every real assembly mode (see :mod:`spmkit.robots._closure`).
+        """Forward kinematics: every real assembly mode (see :mod:`spmkit.robots.closure`).
 
         Parameters
         ----------
@@ -342,9 +341,9 @@ class AxesSPM(SphericalManipulator):
             Return only the assembly mode nearest (geodesic) to this pose.
         include_singular : bool
             Also return the solutions whose row-normalized ``|det J|`` or ``|det K|``
-            is below 1e-10: the singular ones (the Agile Eye geometry's folded
-            lock-ups), and genuine solutions within 1e-10 of a singularity, which
-            are dropped by default.
+            is below ``SINGULAR_TOL`` = 1e-10 (:func:`spmkit.robots.closure.is_regular`):
+            the singular ones (the Agile Eye geometry's folded lock-ups), and genuine
+            solutions within 1e-10 of a singularity, which are dropped by default.
         degrees : bool
             Input and output in degrees.
         on_invalid : {"raise", "nan"}
@@ -387,9 +386,7 @@ class AxesSPM(SphericalManipulator):
             degenerate[blk] = sol.degenerate
             keep = np.arange(sol.rot.shape[1]) < sol.count[:, None]
             if not include_singular:
-                with np.errstate(invalid="ignore"):
-                    keep &= ((np.abs(sol.det_j) >= _SINGULAR_TOL)
-                             & (np.abs(sol.det_k) >= _SINGULAR_TOL))
+                keep &= sol.regular
             # the kept ones in order (by increasing angle from R = I), at most _MAX_MODES
             rank = np.cumsum(keep, axis=1) - 1
             keep &= rank < _MAX_MODES

@@ -34,7 +34,7 @@ from ..singularities import (
     normalized_determinants,
     singularity_type_from_jacobians,
 )
-from ._closure import newton_closure
+from .closure import newton_closure
 
 __all__ = ["PATH_STRIDE", "SphericalManipulator"]
 
@@ -47,13 +47,6 @@ PATH_STRIDE = 8  # fk_path's sequential continuation visits every 8th sample
 # better of the two on 1-16 paths of 80-2000 samples)
 FEW_PATHS = 4
 LONG_PATH = 256
-
-
-def _regular(err: Array, det: Array, k_rel: Array, tol: float = 1e-12) -> NDArray[np.bool_]:
-    """A closure solution that counts: residual <= ``tol``, J invertible and no leg folded
-    (K regular; this rejects the Agile Eye's folded lock-ups, which satisfy closure for
-    every input)."""
-    return (err <= tol) & (np.abs(det) > 1e-9) & (k_rel > 1e-6)
 
 
 class SphericalManipulator(ABC):
@@ -458,9 +451,9 @@ class SphericalManipulator(ABC):
         # (the sign of det J) of the first sample
         left = np.searchsorted(coarse, np.arange(n), side="right") - 1
         guess = c_quat[:, left]
-        rots, err, det, k_rel, _ = self._newton_closure(w, guess, 12, 1e-13)
-        good = (_regular(err, det, k_rel) & c_good[:, left]
-                & (np.sign(det) == sign[:, None]))
+        sol = self._newton_closure(w, guess, 12, 1e-13)
+        rots = sol["rot"]
+        good = sol["ok"] & c_good[:, left] & (np.sign(sol["det_j"]) == sign[:, None])
         jump = np.zeros_like(good)
         jump[:, 0] = matrix_geodesic_distance(ref0, rots[:, 0]) > max_step
         if n > 1:
@@ -491,10 +484,11 @@ class SphericalManipulator(ABC):
         c_good = np.zeros(w.shape[:2], dtype=bool)
         sign = None
         for i in range(w.shape[1]):
-            rot, err, det, k_rel, qk = self._newton_closure(w[:, i], q, 12, 1e-13)
+            sol = self._newton_closure(w[:, i], q, 12, 1e-13)
+            rot, qk = sol["rot"], sol["quat"]
             if sign is None:
-                sign = np.sign(det)
-            ok = (_regular(err, det, k_rel) & (np.sign(det) == sign)
+                sign = np.sign(sol["det_j"])
+            ok = (sol["ok"] & (np.sign(sol["det_j"]) == sign)
                   & (matrix_geodesic_distance(prev, rot) <= max_step))
             c_quat[:, i], c_good[:, i] = qk, ok
             prev = np.where(ok[:, None, None], rot, prev)
@@ -513,9 +507,9 @@ class SphericalManipulator(ABC):
         found = np.isfinite(every).all(axis=-1)
         quat = euler_to_quaternion(np.where(found[..., None], every, 0.0))
         # regularity and det J of every solution (Newton's step 0: no move)
-        _, err, det, k_rel, _ = self._newton_closure(
-            np.broadcast_to(w[:, :, None], (p, c, m, 3, 3)), quat, 0, 0.0)
-        regular = found & _regular(err, det, k_rel)
+        sol = self._newton_closure(np.broadcast_to(w[:, :, None], (p, c, m, 3, 3)), quat, 0,
+                                   0.0)
+        regular, det = found & sol["ok"], sol["det_j"]
         c_quat = np.empty((p, c, 4))
         c_good = np.zeros((p, c), dtype=bool)
         rows = np.arange(p)
@@ -613,22 +607,15 @@ class SphericalManipulator(ABC):
 
     def _refine_block(self, t: Array, g0: Array, iterations: int,
                       tol: float) -> tuple[Array, NDArray[np.bool_]]:
-        rot, err, det, k_rel, _ = self._newton_closure(self._intermediate_from_theta(t),
-                                                    euler_to_quaternion(g0), iterations, tol)
-        converged = _regular(err, det, k_rel, max(tol, 1e-12))
-        return matrix_to_euler(rot), converged
+        sol = self._newton_closure(self._intermediate_from_theta(t), euler_to_quaternion(g0),
+                                   iterations, tol)
+        return matrix_to_euler(sol["rot"]), sol["ok"]
 
     def _newton_closure(self, w: Array, q: Array, iterations: int,
-                        tol: float) -> tuple[Array, Array, Array, Array, Array]:
-        """Damped Newton steps on ``w_i . v_i(R) = cos(alpha2_i)`` from quaternions q (..., 4).
-
-        ``w`` (..., 3, 3) are the intermediate axes. Returns the rotations (..., 3, 3),
-        the largest closure residual, det of the Newton matrix and the smallest
-        ``|K_ii| / |w_i x v_i|`` (0 for a folded leg), each (...,), and the
-        rotations' quaternions (..., 4) (x, y, z, w); see
-        :func:`spmkit.robots._closure.newton_closure`.
-        """
-        rot, err, det, k_rel, _, quat = newton_closure(
-            w, q, self._platform_from_matrix(np.eye(3)), self.closure_values, iterations, tol,
-            self.base_axes_array)
-        return rot, err, det, k_rel, quat
+                        tol: float) -> dict[str, Array]:
+        """Damped Newton steps on ``w_i . v_i(R) = cos(alpha2_i)`` from quaternions q (..., 4)
+        (``w`` (..., 3, 3) the intermediate axes), and whether each result is a regular
+        solution (residual <= ``max(tol, 1e-12)``); see
+        :func:`spmkit.robots.closure.newton_closure`."""
+        return newton_closure(w, q, self._platform_from_matrix(np.eye(3)), self.closure_values,
+                              self.base_axes_array, iterations, tol)

@@ -17,7 +17,7 @@ by 120 degrees about the symmetry axis (no encoder offsets), so its inverse
 kinematics (``A cos(theta) + B sin(theta) = C`` per leg, working-mode bit ``i``
 set selecting the ``-`` branch of leg ``i+1``) and its forward kinematics (all
 real assembly modes, up to 8, by the certified elimination of
-:mod:`spmkit.robots._closure`) are those of that class.
+:mod:`spmkit.robots.closure`) are those of that class.
 
 With ``alpha1 = alpha2 = 90 deg`` and ``beta = gamma = arccos(1/sqrt(3))`` this
 is the Agile Eye, up to fixed rotations of the base and platform frames (see

@@ -1,68 +1,22 @@
-"""Every solution of the closure equations of a 3-RRR SPM (private; any leg geometry).
+"""The numpy reference of the closure solver (tests only): spmkit's earlier vectorised path.
 
-Given, for every leg i, its intermediate axis ``w_i`` (base frame), its platform
-axis ``p_i`` in the platform frame and ``c_i = cos(alpha2_i)``, find every
-rotation R with ``w_i . R p_i = c_i`` (i = 1, 2, 3).
-
-Elimination
------------
-The platform axis ``v_1 = R p_1`` runs on the circle of angle alpha2_1 about
-``w_1`` (angle ``phi``); the platform then turns about ``v_1`` (angle ``chi``).
-Legs 2 and 3 are linear in ``(cos chi, sin chi)``: ``A_i cos chi + B_i sin chi =
-C_i``.  Eliminating chi leaves ``F(phi) = 0``, F a real trigonometric
-polynomial of degree 4 whose 9 Fourier coefficients come exactly from 16
-samples (FFT).
-
-Every real root of F
---------------------
-F, F' and F'' are evaluated on a grid of ``GRID`` angles.  In a grid cell where
-F' keeps its sign and cannot vanish, F is monotone: it has a root exactly when
-it changes sign over the cell.  A cell where F' changes sign holds a critical
-point c (found by Newton steps safeguarded by bisection); the two halves
-``[a, c]`` and ``[c, b]`` are then monotone, each with a root exactly when F
-changes sign over it, and c itself is a (near-)double root where F nearly
-vanishes.  So two assembly modes however close (two roots with a critical point
-between them) are found as two.  That F' cannot vanish in a cell without a
-sign change is *certified* by the error bound of its linear interpolation,
-``h^2 / 8 max|F'''|`` with ``max|F'''| <= sum_k k^3 (|a_k| + |b_k|)``, and where
-that is too coarse by the cubic Hermite one, ``h^4 / 384 max|F^(5)|``; the rare
-cells that neither certifies are cut into ``REFINE`` sub-cells, treated alike.
-
-Polishing and merging
----------------------
-Each root yields one platform turn chi (both solutions of one leg where legs 2
-and 3 are dependent, as for the Agile Eye), then damped Newton steps on the
-three closure equations polish every candidate to full precision (near a double
-root, where Newton converges linearly, more steps).  Two polished candidates
-are one assembly mode when they are closer than a radius tied to the local
-conditioning: ``MERGE_FACTOR`` times the sum of their last Newton steps
-(``|J^-1 g|``, which estimates each one's error), at least ``MERGE_FLOOR``.
-
-Two paths
----------
-This module's numpy path, vectorised over poses, and from ``COMPILED_MIN`` poses
-the same algorithm as one compiled loop per pose
-(:mod:`spmkit.robots._closure_kernel`, numba), run in threads on blocks of
-poses; see :meth:`ClosureSolver.solve`.
+The same algorithm as :mod:`spmkit.robots.closure` written over arrays of poses
+(its numpy form before the compiled kernel became the one implementation); the
+tests compare the two on well-conditioned poses.  ``reference_solve(robot,
+theta)`` gives the (pose, rotation) pairs of every solution.
 """
-
 from __future__ import annotations
 
-import os
-import warnings
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ThreadPoolExecutor
-from functools import cache, partial
-from itertools import pairwise
-from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import _numba
-from ..errors import InvalidInputError
-from ..rotations import cross_components, quaternion_matrix_components, rotvec_compose_components
+from spmkit.rotations import (
+    cross_components,
+    quaternion_matrix_components,
+    rotvec_compose_components,
+)
 
 Array = NDArray[np.float64]
 Index = NDArray[np.intp]
@@ -87,41 +41,6 @@ SORT_QUANTUM = 1e-9
 COMPILED_MIN = 1024  #: poses from which solve() uses the compiled kernel by default
 THREAD_MIN = 2048  #: poses per thread at least
 _K = np.arange(1, 5, dtype=np.float64)
-
-
-@cache
-def _kernel() -> ModuleType | None:
-    """The compiled solver's module, or None where it cannot run compiled: numba
-    missing or disabled (``NUMBA_DISABLE_JIT``), or no place for its cache (the numpy
-    path then runs, with a warning)."""
-    if not _numba.COMPILES:
-        return None
-    try:
-        from . import _closure_kernel
-    except Exception as exc:  # e.g. numba's "cannot cache function": no writable cache
-        warnings.warn(f"spmkit: the compiled FK is unavailable ({exc}); using numpy",
-                      RuntimeWarning, stacklevel=3)
-        return None
-    return _closure_kernel
-
-
-def threads() -> int:
-    """Threads the compiled solver may use: the environment variable
-    ``SPMKIT_NUM_THREADS`` if set (a positive integer), else the CPUs this process may
-    run on."""
-    raw = os.environ.get("SPMKIT_NUM_THREADS", "").strip()
-    if raw:
-        try:
-            value = int(raw)
-        except ValueError:
-            value = 0
-        if value < 1:
-            raise InvalidInputError(f"SPMKIT_NUM_THREADS must be a positive integer, got {raw!r}")
-        return value
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # (not on every platform)
-        return max(1, os.cpu_count() or 1)
 
 
 # ------------------------------------------------------------------- closure Newton
@@ -464,95 +383,6 @@ class ClosureSolver:
         out_p, out_x = self._cells(ab, bounds, pose, lo, h, vals, 0)
         return np.concatenate(out_p), np.concatenate(out_x)
 
-    # ------------------------------------------------------------ solve
-    def solve(self, w: Array, compiled: bool | None = None) -> Solutions:
-        """All solutions for intermediate axes ``w`` (n, 3, 3), in chunks of ``CHUNK``.
-
-        ``compiled``: run the numba kernel (:mod:`spmkit.robots._closure_kernel`,
-        where numba can compile it, see :func:`_kernel`) or this module's numpy path;
-        they find the same modes, their rotations equal to rounding times the local
-        conditioning.  None: the kernel for ``COMPILED_MIN`` poses or more (its
-        one-time compilation, about 20 s and then cached on disk by numba, would
-        outweigh the numpy path for fewer).  The kernel runs on :func:`threads`
-        threads (it releases the GIL).
-        """
-        parts = list(self.solve_blocks((w[lo:lo + CHUNK] for lo in range(0, len(w), CHUNK)),
-                                       compiled))
-        if len(parts) < 2:
-            return parts[0] if parts else _padded(_flat_empty(), 0)
-        width = max(part.rot.shape[1] for part in parts)
-        return Solutions(*(np.concatenate(x) for x in zip(*(_widen(part, width)
-                                                          for part in parts), strict=True)))
-
-    def solve_blocks(self, blocks: Iterable[Array], compiled: bool | None = None
-                     ) -> Iterator[Solutions]:
-        """:meth:`solve` of each block of intermediate axes (m, 3, 3) in turn, the next
-        block's kernel running (in threads) while the caller handles this one."""
-        pending: Callable[[], Solutions] | None = None
-        with ThreadPoolExecutor(threads()) as pool:
-            for w in blocks:
-                use = len(w) >= COMPILED_MIN if compiled is None else bool(compiled)
-                if use and _kernel() is not None:
-                    job = self._launch(pool, w)
-                else:
-                    job = partial(lambda w: _padded(self._solve_chunk(w), len(w)), w)
-                if pending is not None:
-                    yield pending()
-                pending = job
-            if pending is not None:
-                yield pending()
-
-    def _launch(self, pool: ThreadPoolExecutor, w: Array) -> Callable[[], Solutions]:
-        """Start the kernel on ``w`` in the pool; returns the function that waits for it."""
-        kern = _kernel()
-        w = np.require(w, np.float64, ("C", "W"))  # one compiled signature for every array
-        n, modes = len(w), kern.MAX_MODES
-        rot = np.empty((n, modes, 3, 3))
-        err, det_j, det_k = np.empty((n, modes)), np.empty((n, modes)), np.empty((n, modes))
-        count, flags = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        out = (rot, err, det_j, det_k, count, flags)
-        consts = self._kernel_constants
-        # contiguous blocks of poses, each written by one thread
-        edges = np.linspace(0, n, min(threads(), max(1, n // THREAD_MIN)) + 1).astype(int)
-        jobs = [pool.submit(kern.solve, w[a:b], *consts, *(x[a:b] for x in out))
-                for a, b in pairwise(edges)]
-
-        def finish() -> Solutions:
-            for job in jobs:
-                job.result()
-            empty = flags != 0  # degenerate, NaN, or left to the numpy path below
-            for x in (rot, err, det_j, det_k):
-                x[empty] = np.nan
-            count[empty] = 0
-            sol = Solutions(rot, err, det_j, det_k, count, flags == kern.FLAG_DEGENERATE)
-            over = np.flatnonzero(flags == kern.FLAG_OVERFLOW)
-            if not len(over):
-                return sol
-            extra = _padded(self._solve_chunk(w[over]), len(over))  # beyond the buffers
-            width = max(modes, extra.rot.shape[1])
-            sol, extra = _widen(sol, width), _widen(extra, width)
-            for full, part in zip(sol, extra, strict=True):
-                full[over] = part
-            return sol
-
-        return finish
-
-    @property
-    def _kernel_constants(self) -> tuple:
-        """The kernel's constants (writable C-contiguous copies: one numba signature)."""
-        if self._constants is None:
-            k = _K[:, None] * self._grid
-            angles = 2 * np.pi * np.arange(N_SAMPLES) / N_SAMPLES
-            multiples = 2 * np.pi * ((np.arange(5)[:, None] * np.arange(N_SAMPLES))
-                                     % N_SAMPLES) / N_SAMPLES
-            self._constants = (
-                self.p.copy(), self.c.copy(), self.u.copy(), self._frame.copy(),
-                np.ascontiguousarray(self._pqr), self._sa, self._grid.copy(), np.cos(k),
-                np.sin(k), np.stack([np.cos(angles), np.sin(angles)]),
-                np.stack([np.cos(multiples), np.sin(multiples)]),
-                _K ** np.arange(2, 7)[:, None])
-        return self._constants
-
     def _solve_chunk(self, w: Array) -> _Flat:
         w1 = w[:, 0]
         e1, e2 = self._basis(w1)
@@ -771,3 +601,67 @@ def _keeps_sign(g: Array, dg: Array, h: float, bound2: Array, bound4: Array
         t = f0[:, None] + s * (m0[:, None] + s * (c2[:, None] + s * c3[:, None]))
         ok[rest] = (t * np.sign(f0)[:, None]).min(axis=1) > h**4 / 384 * bound4[rest]
     return ok
+
+
+def reference_solve(robot, theta):
+    """Every solution of the closure at joint values ``theta`` (n, 3) by the numpy
+    reference: (owner (m,), rot (m, 3, 3), det_j (m,), det_k (m,), degenerate (n,))."""
+    solver = ClosureSolver(robot.platform_axes, np.cos(robot.alpha2_legs), robot.base_axes)
+    flat = solver._solve_chunk(robot._intermediate_axes(np.asarray(theta, dtype=float)))
+    return flat.owner, flat.rot, flat.det_j, flat.det_k, flat.degenerate
+
+
+def high_precision_modes(geometry_deg, theta, rotvecs, digits=50):
+    """The closure solutions of the symmetric SPM ``geometry_deg`` (alpha1, alpha2, beta,
+    gamma, degrees) at joints ``theta`` (3,), polished by mpmath to ``digits`` digits
+    from the rotation vectors ``rotvecs`` (m, 3); returns a function ``angle(i, j)``
+    (rad, high precision) between solution i and j, and ``error(i, R)`` between
+    solution i and a float64 rotation matrix R.  Independent of spmkit's arithmetic:
+    the geometry is rebuilt here from the four angles."""
+    import mpmath as mp
+
+    ctx = mp.mp.clone()
+    ctx.dps = digits
+    a1, a2, b, g = (ctx.radians(ctx.mpf(float(x))) for x in geometry_deg)
+
+    def rz(eta, v):
+        c, s = ctx.cos(eta), ctx.sin(eta)
+        return ctx.matrix([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+
+    legs = []
+    for i in range(3):
+        eta = 2 * ctx.pi * i / 3
+        u = rz(eta, [ctx.sin(g), 0, -ctx.cos(g)])
+        a = rz(eta, [ctx.cos(g), 0, ctx.sin(g)])
+        p = rz(eta, [ctx.sin(b), 0, ctx.cos(b)])
+        ua = ctx.matrix([u[1] * a[2] - u[2] * a[1], u[2] * a[0] - u[0] * a[2],
+                         u[0] * a[1] - u[1] * a[0]])
+        t = ctx.mpf(float(theta[i]))
+        legs.append((ctx.cos(a1) * u + ctx.sin(a1) * (ctx.cos(t) * a + ctx.sin(t) * ua), p))
+
+    def rot(v):
+        ang = ctx.sqrt(sum(x * x for x in v))
+        k = [x / ang for x in v]
+        kx = ctx.matrix([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        return ctx.eye(3) + ctx.sin(ang) * kx + (1 - ctx.cos(ang)) * kx * kx
+
+    def closure(*v):
+        r = rot(v)
+        return [(w.T * (r * p))[0] - ctx.cos(a2) for w, p in legs]
+
+    sols = [rot(list(ctx.findroot(closure, [ctx.mpf(float(x)) for x in v0], tol=ctx.mpf(10)
+                                  ** (-digits + 10), maxsteps=200)))
+            for v0 in rotvecs]
+
+    def between(ra, rb):
+        m = ra.T * rb
+        x, y, z = m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]
+        return ctx.atan2(ctx.sqrt(x * x + y * y + z * z) / 2, (m[0, 0] + m[1, 1] + m[2, 2] - 1) / 2)
+
+    def angle(i, j):
+        return float(between(sols[i], sols[j]))
+
+    def error(i, r):
+        return float(between(sols[i], ctx.matrix(np.asarray(r, dtype=float).tolist())))
+
+    return angle, error
