@@ -166,8 +166,14 @@ def test_a_general_spm_needs_the_exact_fk_until_a_network_is_trained(tmp_path):
                  'gamma = 0.8727\n[motion]\nstart_pose = [0.3, 0.2, -0.4]\n'
                  'goal_pose = [-0.3, -0.25, 0.5]\nduration = 4.0\navoidance_duration = 1.0\n'
                  '[planner]\nfk = "neural"\n')
+    s = Scenario.from_file(p)  # a scenario is data: the network is needed to plan with it
     with pytest.raises(ScenarioError, match=r"planner\.fk: 'neural' needs a network trained"):
-        Scenario.from_file(p)
+        plan(s)
+    # issue 32 item 7: the override asks for exactly what the refusal suggests
+    assert plan(s, fk="exact").success
+    from spmkit.cli import main
+
+    assert main(["plan", str(p), "--fk", "exact", "--out", str(tmp_path / "o"), "--quiet"]) == 0
     p.write_text(p.read_text().replace('fk = "neural"', 'min_kci = 0.1'))
     assert Scenario.from_file(p).options.fk == "exact"  # the default for a general SPM
 

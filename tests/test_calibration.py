@@ -11,7 +11,7 @@ from spmkit.calibration import (
     orientation_errors,
     robot_from_parameters,
 )
-from spmkit.errors import InvalidInputError
+from spmkit.errors import CalibrationWarning, InvalidInputError
 from spmkit.robots.axes import AxesSPM
 from spmkit.rotations import geodesic_distance
 
@@ -322,14 +322,20 @@ def test_poses_that_cannot_tell_the_parameters_say_so(tmp_path, capsys):
     nominal = nominal_robot()
     q = np.tile(nominal.ik(np.zeros(3), 0), (12, 1))  # one pose, twelve times
     rots = Rotation.from_euler("ZYX", np.zeros((12, 3)))
-    res = calibrate(nominal, q, rots)
+    with pytest.warns(CalibrationWarning, match="cannot be identified"):
+        res = calibrate(nominal, q, rots)
     assert len(res.unobservable) > 0 and np.isinf(res.std).any()
     assert np.all(np.isinf(res.intervals()[np.isinf(res.std)]))
     data, nom = tmp_path / "d.csv", tmp_path / "n.toml"
     _write_csv(data, q, rots)
     _robot_file(nom, nominal)
+    # issue 32 item 5: refused (one line, exit 2, nothing written) unless --force
     assert main(["calibrate", str(data), "--robot", str(nom), "--out",
-                 str(tmp_path / "c.toml"), "--json"]) == 0
+                 str(tmp_path / "c.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--force" in err and not (tmp_path / "c.toml").exists()
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out",
+                 str(tmp_path / "c.toml"), "--json", "--force"]) == 0
     def no_constant(name):
         raise AssertionError(f"{name} is not JSON")
 
@@ -339,7 +345,8 @@ def test_poses_that_cannot_tell_the_parameters_say_so(tmp_path, capsys):
     # ... and the workspace's predicted error is unbounded, said so
     assert summary["predicted_error_deg"]["max"] is None
     assert np.isinf(res.predicted_error(np.array([[0.3, 0.2, -0.1]]))).all()
-    main(["calibrate", str(data), "--robot", str(nom), "--out", str(tmp_path / "c.toml")])
+    main(["calibrate", str(data), "--robot", str(nom), "--out", str(tmp_path / "c.toml"),
+          "--force"])
     assert "unbounded (unobservable combinations)" in capsys.readouterr().out
     # measurements of another robot entirely: one line, exit 2, nothing written
     rng = np.random.default_rng(0)
@@ -348,6 +355,45 @@ def test_poses_that_cannot_tell_the_parameters_say_so(tmp_path, capsys):
     assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "do not fit the robot" in err and not out.exists()
+
+
+@pytest.mark.parametrize("axis", [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+def test_noisy_poses_about_one_axis_are_not_taken_for_a_calibration(tmp_path, capsys, axis):
+    # issue 32 item 5: noise on poses about one axis lifted the singular values off zero:
+    # "0 unobservable combinations", parameters off by 70 deg, exit 0, a predicted FK error
+    # of 7.29e3 deg.  The combinations known no better than 5 deg are unidentified, with a
+    # warning, and no angle anywhere exceeds 180 deg
+    from spmkit.cli import main
+
+    rng = np.random.default_rng(3)
+    nominal = nominal_robot()
+    build = Build(nominal, rng)
+    q, rots = [], []
+    while len(q) < 60:
+        rot = Rotation.from_rotvec(np.array(axis) * rng.uniform(-0.8, 0.8)).as_matrix()
+        r = build.readings(rot)
+        if r is not None:
+            q.append(r)
+            rots.append(rot)
+    q = np.array(q) + rng.normal(size=(60, 3)) * SQ
+    rots = Rotation.from_rotvec(rng.normal(size=(60, 3)) * SR) * Rotation.from_matrix(rots)
+    with pytest.warns(CalibrationWarning):
+        res = calibrate(nominal, q, rots, joint_noise=SQ, orientation_noise=SR)
+    assert len(res.unobservable) >= 3
+    # independently: the Jacobian of the normalised residuals by central differences at the
+    # fit has singular values whose inverse (a 1-sigma in rad) exceeds 5 deg, 3+ of them
+    sv = res.singular_values
+    assert (1 / sv > np.deg2rad(5)).sum() == len(res.unobservable)
+    pe = res.predicted_error()
+    pe = pe[~np.isnan(pe)]  # (NaN: unreachable)
+    assert (np.isinf(pe) | (pe <= np.pi)).all() and np.isinf(pe).any()
+    assert all(abs(r["deviation_deg"]) <= 180 for r in res.table())
+    data, nom = tmp_path / "d.csv", tmp_path / "n.toml"
+    _write_csv(data, q, rots)
+    _robot_file(nom, nominal)
+    out = tmp_path / "c.toml"
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out)]) == 2
+    assert "cannot be identified" in capsys.readouterr().err and not out.exists()
 
 
 def _gauged(build):
@@ -470,7 +516,8 @@ def test_spmkit_calibrate_with_frames_writes_the_report(tmp_path, capsys):
     assert rms_deg(orientation_errors(load(out), hq, hr)) <= 2 * np.rad2deg(SR)
     assert "# measurement frames (x, y, z, w): base [" in out.read_text()
     # the default report beside the robot file; a report that is not .html: one line
-    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out), "--quiet"]) == 0
+    assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out), "--frames",
+                 "--quiet"]) == 0
     assert out.with_suffix(".html").is_file()
     capsys.readouterr()
     assert main(["calibrate", str(data), "--robot", str(nom), "--out", str(out),

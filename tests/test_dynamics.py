@@ -256,7 +256,7 @@ def test_a_torque_limit_the_plan_breaks_names_the_joint_and_the_time(tmp_path, c
 
     r = plan(Scenario.from_file(_with_limit(tmp_path, 0.45, duration=0.3)))
     assert not r.success and "limits.max_torque" in r.reason and "joint 2" in r.reason
-    assert "at t = " in r.reason and "shortest duration" in r.reason
+    assert "at t = " in r.reason and "keeps the limits from" in r.reason
     # gravity alone beyond the limit: no duration helps, one line
     assert main(["plan", str(_with_limit(tmp_path, 0.2)), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err

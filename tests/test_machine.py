@@ -88,21 +88,132 @@ def test_the_limits_of_the_issue_become_a_limit_respecting_plan(tmp_path):
     assert f"duration {r.trajectory.duration:.4g} s, peak / limit: velocity {ratio:.3f}" in text
 
 
-def test_hard_limits_with_a_duration_fail_naming_the_limit_and_the_duration(tmp_path):
+def _suggested(reason):
+    """The edits the refusal suggests: {"duration": x, "avoidance_duration": t} or
+    {"duration": None} (leave it out)."""
+    import re
+
+    m = re.search(r"at motion\.duration = ([0-9.e+-]+) s(?: with motion\.avoidance_duration = "
+                  r"([0-9.e+-]+) s)?", reason)
+    if m:
+        return {"duration": float(m[1])} | (
+            {"avoidance_duration": float(m[2])} if m[2] else {})
+    assert "without motion.duration the limits choose" in reason, reason
+    return {"duration": None}
+
+
+@pytest.mark.parametrize("limits, duration", [
+    ("max_velocity = 0.5\nmax_acceleration = 0.4\nmax_jerk = 0.7", 9.17),
+    ("max_velocity = 0.5\nmax_acceleration = 0.4\nmax_jerk = 0.7", 4.0),
+    ("max_velocity = 0.3\nmax_acceleration = 1.0", 4.0),
+    ("max_acceleration = [0.2, 0.5, 0.3]\nmax_jerk = 2.0", 6.0),
+    ("max_jerk = [0.3, 0.1, 0.2]", 5.0)])
+def test_a_refusal_suggests_only_a_duration_at_which_the_scenario_plans(tmp_path, limits,
+                                                                       duration):
+    # issue 32 item 3: the shortest duration was the failed plan slowed down; planning at it
+    # found other detours and failed (9.17 -> 12.18 -> 32.9 s -> no detour).  The suggestion
+    # is rounded up and planned again before it is made
+    text = PAPER.read_text().replace("duration = 4.0", f"duration = {duration}")
+    text += f"\n[limits]\n{limits}\n"
     p = tmp_path / "hard.toml"
-    p.write_text(PAPER.read_text().replace("duration = 4.0", "duration = 12.0") + LIMITS)
-    s = Scenario.from_file(p)
-    assert not s.duration_from_limits
-    r = plan(s)
+    p.write_text(text)
+    r = plan(Scenario.from_file(p))
     assert not r.success
-    assert "limits.max_" in r.reason and "the shortest duration within the limits is" in r.reason
-    shortest = float(r.reason.split("limits is ")[1].split(" s")[0])
-    # that duration works
-    p.write_text(PAPER.read_text().replace("duration = 4.0", f"duration = {shortest * 1.001}")
-                 + LIMITS)
+    assert "slowed down, it keeps the limits from" in r.reason
+    shortest = float(r.reason.split("keeps the limits from ")[1].split(" s")[0])
+    # rounded up: the failed plan slowed to it keeps every limit (dense, independent)
+    lim = Scenario.from_file(p).limits
+    slow = r.trajectory.scaled(shortest / r.trajectory.duration)
+    for k, (_, order, value) in enumerate(lim.items()):
+        assert np.all(dense_peaks(slow)[order - 1] <= value * (1 + 1e-9)), k
+    edit = _suggested(r.reason)
+    if edit["duration"] is None:
+        text = text.replace(f"duration = {duration}\n", "")
+    else:
+        text = text.replace(f"duration = {duration}", f"duration = {edit['duration']!r}")
+        if "avoidance_duration" in edit:
+            text = text.replace("avoidance_duration = 1.0",
+                                f"avoidance_duration = {edit['avoidance_duration']!r}")
+    p.write_text(text)
     r2 = plan(Scenario.from_file(p))
     assert r2.success, r2.reason
-    assert np.all(dense_peaks(r2.trajectory) <= np.array([0.5, 0.4, 0.7])[:, None] * 1.000001)
+    peaks = dense_peaks(r2.trajectory)
+    for _, order, value in lim.items():
+        assert np.all(peaks[order - 1] <= value * (1 + 1e-6))
+
+
+def _inside_times(result, ball_index, n=40_001):
+    """The times (s) at which the straight path, on the plan's final clock, is inside
+    ball ``ball_index`` (independent: dense samples, the robot's own tracked FK)."""
+    from spmkit.planner.metrics import center_distances
+
+    s = result.scenario
+    base = result.trajectory.with_detours([])
+    t = np.linspace(base.t0, base.end_time, n)
+    poses = s.robot.fk_path(base.at(t), s.initial_pose)
+    b = s.balls[ball_index]
+    d = center_distances(poses, np.array([b.center]), s.options.distance)[:, 0]
+    return t[d < b.radius + s.options.clearance]
+
+
+def test_with_the_duration_from_the_limits_conflicts_are_on_the_final_clock(tmp_path):
+    # issue 32 item 8: the windows were rescaled to the final duration, but "avoids ...
+    # during [a, b] s" and initial_conflicts were not (conflict reported at [0.270, 0.320]
+    # s, the straight path at the final duration inside the obstacle during [0.742, 0.920])
+    p = tmp_path / "fast.toml"
+    p.write_text(PAPER.read_text().replace("duration = 4.0\n", "").replace(
+        "avoidance_duration = 1.0", "avoidance_duration = 0.2")
+        + "\n[limits]\nmax_velocity = 4.0\nmax_acceleration = 10.0\nmax_jerk = 60.0\n")
+    s = Scenario.from_file(p)
+    r = plan(s)
+    assert r.success, r.reason
+    assert r.trajectory.duration > 1.01 * s.duration  # slowed down after planning
+    import re
+
+    spans = [(m[1], float(m[2]), float(m[3])) for m in (
+        re.match(r"(.*) during \[([0-9.]+), ([0-9.]+)\] s", c) for c in r.initial_conflicts)
+        if m]
+    assert spans
+    labels = [s.ball_label(k) for k in range(len(s.balls))]
+    for what, a, b in spans:
+        if what not in labels:
+            continue
+        inside = _inside_times(r, labels.index(what))
+        assert len(inside)
+        step = 1.0 / s.planning_rate * r.trajectory.duration / s.duration
+        assert abs(inside[0] - a) < 2 * step and abs(inside[-1] - b) < 2 * step, (what, a, b)
+    for d in r.detours:  # each detour's window holds (or meets) what it avoids
+        a, b = (float(x) for x in re.search(r"\[([0-9.]+), ([0-9.]+)\] s", d.conflict).groups())
+        assert d.start_time - 1e-3 <= b and a <= d.start_time + d.duration + 1e-3
+
+
+@pytest.mark.parametrize("limits", [
+    "max_torque = 0.45", "max_velocity = 4.0\nmax_acceleration = 40.0\nmax_jerk = 1000.0"])
+def test_limits_faster_than_the_avoidance_duration_plan(tmp_path, limits):
+    # issue 32 item 11: the limit-derived duration shorter than avoidance_duration was
+    # refused naming motion.duration (which the user never wrote); now the motion lasts
+    # avoidance_duration (and says so), or, without avoidance_duration, T* = T / 4
+    text = (ROOT / "examples" / "paper_dynamics.toml").read_text().replace(
+        "duration = 4.0\n", "") + f"\n[limits]\n{limits}\n"
+    p = tmp_path / "fast.toml"
+    p.write_text(text)
+    s = Scenario.from_file(p)
+    r = plan(s)
+    assert r.success, r.reason
+    assert s.duration == pytest.approx(1.0) and r.trajectory.duration >= 1.0
+    assert any("avoidance_duration" in n for n in r.notes)
+    p.write_text(text.replace("avoidance_duration = 1.0\n", ""))
+    s2 = Scenario.from_file(p)
+    assert s2.duration < 1.0 and s2.avoidance_duration == pytest.approx(s2.duration / 4)
+    r2 = plan(s2)
+    assert r2.success, r2.reason
+    assert r2.scenario.avoidance_duration == pytest.approx(r2.trajectory.duration / 4)
+    assert r2.trajectory.duration < r.trajectory.duration
+    lim = s2.limits
+    if lim.max_torque is None:
+        peaks = dense_peaks(r2.trajectory)
+        for _, order, value in lim.items():
+            assert np.all(peaks[order - 1] <= value * (1 + 1e-6))
 
 
 def test_limits_hold_through_via_chains_and_on_a_general_spm():
@@ -168,6 +279,43 @@ def test_start_goal_or_via_outside_the_range_is_one_line(tmp_path, capsys):
     assert main(["plan", str(p), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "outside its range" in err
+
+
+@pytest.mark.parametrize("model", ["agile-eye", "spm"])
+def test_poses_take_the_turn_inside_a_range_that_crosses_pi(model):
+    # issue 32 item 12: "joint 1 is -2.848 rad, outside [3.136, 3.936]" although -2.848 +
+    # 2 pi = 3.435 is inside: the start, via and goal poses take the turn in the range
+    robot_table = ('model = "spm"\nalpha1 = 60\nalpha2 = 75\nbeta = 70\ngamma = 0\n'
+                   if model == "spm" else 'model = "agile-eye"\n')
+    robot = (AgileEye() if model == "agile-eye"
+             else SphericalParallelManipulator(60, 75, 70, 0, degrees=True))
+    rng = np.random.default_rng(4)
+    e = rng.uniform([-np.pi, -0.6, -0.6], [np.pi, 0.6, 0.6], (20000, 3))
+    q = robot.ik(e, 1, on_invalid="nan")  # (leg 1 on its other branch)
+    near_pi = (q[:, 0] > -3.1) & (q[:, 0] < -2.8)
+    near_pi &= robot.kci(e, 1, on_invalid="nan") > 0.2
+    k = np.flatnonzero(near_pi)
+    k = k[np.abs(e[k] - e[k[0]]).max(axis=1) < 0.3]
+    assert len(k) >= 3
+    start, via, goal = e[k[0]], e[k[len(k) // 2]], e[k[-1]]
+    text = (f'units = "deg"\n[robot]\n{robot_table}working_mode = 1\n'
+            f"joint_min = [{np.rad2deg(q[k[:3], 0].min()) + 360 - 5}, -180, -180]\n"
+            f"joint_max = [{np.rad2deg(q[k[:3], 0].max()) + 360 + 5}, 180, 180]\n"
+            f"[motion]\nstart_pose = {np.rad2deg(start).tolist()}\n"
+            f"via_poses = [{np.rad2deg(via).tolist()}]\n"
+            f"goal_pose = {np.rad2deg(goal).tolist()}\nduration = 4.0\n"
+            '[planner]\nfk = "exact"\n')
+    s = Scenario.from_dict(tomllib.loads(text))
+    for joints, pose in ((s.start, start), (s.via[0], via), (s.goal, goal)):
+        assert s.joint_range.margins(joints).min() >= 0  # inside (over +-pi)
+        # independently: the same pose (the IK's angle plus whole turns)
+        np.testing.assert_allclose(np.cos(joints), np.cos(robot.ik(pose, 1)), atol=1e-12)
+        np.testing.assert_allclose(np.sin(joints), np.sin(robot.ik(pose, 1)), atol=1e-12)
+    assert s.start[0] > np.pi
+    r = plan(s)
+    assert r.success, r.reason
+    theta = r.trajectory.at(np.linspace(0, r.trajectory.duration, 2001))
+    assert s.joint_range.margins(theta).min() >= 0
 
 
 def test_every_plan_keeps_every_joint_inside_its_range():

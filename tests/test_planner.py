@@ -53,7 +53,6 @@ def test_bundled_scenario_is_the_example_file():
      "obstacles[0].radius: must be >= 0"),
     (BASE + "\n[[obstacles]]\ncenter = [-1.189, 1.2118, 0.3707]\nradius = 0.05\n",
      "motion.start: the pose lies inside obstacles[0]"),
-    (BASE.replace("avoidance_duration = 1.0", ""), "motion.avoidance_duration: is missing"),
     (BASE.replace("start = [1.3206, -0.0337, -1.1890]",
                   "start_pose = [1.5707963267948966, 0.2, 0.0]"),
      "motion.start_pose"),

@@ -263,7 +263,7 @@ def test_serialised_results_keep_their_keys():
     doc = r.to_dict()
     assert set(doc) == {"success", "reason", "fk", "iterations", "backtracks", "wall_time_s",
                         "scenario", "trajectory", "detours", "initial_conflicts",
-                        "verification", "stats", "baseline", "kci_definition"}
+                        "verification", "stats", "baseline", "notes", "kci_definition"}
     assert set(doc["scenario"]) == {"name", "description", "robot", "motion", "obstacles",
                                     "singular_points", "planner"}
     assert doc["scenario"]["robot"] == {"model": "agile-eye", "working_mode": 0}

@@ -114,6 +114,9 @@ def test_the_node_tracks_a_target_within_limits_and_stops_cleanly():
             js = JointState()
             js.name = ["theta1", "theta2", "theta3"]
             js.position = (commands[-1].position.tolist() if commands else measured.tolist())
+            # issue 32 item 4: NaN and inf readings before the first valid one are ignored
+            if not any(st.get("joint_states") == "ignored" for st in statuses) and t < 3.0:
+                js.position = [np.nan if int(10 * t) % 2 else np.inf, 0.0, 0.0]
             joints.publish(js)
             if t < 1.5:  # a moving target (0.25 rad circle)
                 send(target, [0.25 * np.sin(2 * t), 0.25 * np.cos(2 * t) - 0.25, 0.1 * t])
@@ -145,6 +148,8 @@ def test_the_node_tracks_a_target_within_limits_and_stops_cleanly():
     assert len(horizons[-1].points[0].accelerations) == 3
     assert plans and len(plans[-1].points) > 10, statuses[-5:]
     assert any(st.get("plan") == "feasible" for st in statuses)
+    assert any(st.get("joint_states") == "ignored" for st in statuses)
+    assert "leaked" not in err  # (nanobind's reference-count report at exit: none)
 
 
 def test_the_node_stops_cleanly_on_sigint():

@@ -49,7 +49,8 @@ def result_row(path: Path, out_dir: Path, result: Any) -> dict[str, Any]:
                        if result.verification is not None else {}),
             "min_joint_margin": result.stats.min_joint_margin,
             "min_interference_distance": result.stats.min_interference_distance,
-            "unit": result.scenario.body.unit if result.scenario.body is not None else None}
+            "unit": result.scenario.body.unit if result.scenario.body is not None else None,
+            "notes": list(result.notes)}
 
 
 def error_row(path: Path, out_dir: Path, exc: BaseException) -> dict[str, Any]:

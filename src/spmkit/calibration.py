@@ -25,8 +25,12 @@ normalised residual exceeds ``OUTLIER_SIGMA`` after the fit are flagged.
 
 What the data can tell: the singular values of the identification Jacobian
 (normalised residuals by parameters), the parameter combinations it cannot see
-(right singular vectors below ``OBSERVABLE_RTOL`` of the largest; the covariance
-leaves them out, and the fit's values along them are arbitrary), the parameters' standard
+(right singular vectors below ``OBSERVABLE_RTOL`` of the largest, or whose
+standard deviation, ``1 / singular value`` with the residuals normalised by the
+stated noise, exceeds ``IDENTIFIED_STD``: noise on poses that cannot tell a
+combination lifts its singular value off zero, never to a useful size; the
+covariance leaves them out, the fit's values along them are arbitrary, and
+:func:`calibrate` warns, :class:`~spmkit.errors.CalibrationWarning`), the parameters' standard
 deviations (the covariance ``(J^T J)^+``) and their 99 % intervals, and the
 orientation error of the calibrated robot's FK this uncertainty predicts over the
 workspace (:meth:`CalibrationResult.predicted_error`).
@@ -58,13 +62,14 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import norm
 
 from ._validation import check_number
-from .errors import InvalidInputError
+from .errors import CalibrationWarning, InvalidInputError
 from .robots.axes import AxesSPM
-from .rotations import geodesic_distance, matrix_to_euler
+from .rotations import geodesic_distance, matrix_to_euler, wrap_angle
 
-__all__ = ["FRAME_NAMES", "JOINT_NOISE", "OBSERVABLE_RTOL", "ORIENTATION_NOISE",
-           "OUTLIER_SIGMA", "PARAMETER_NAMES", "CalibrationResult", "as_axes", "calibrate",
-           "orientation_errors", "rigid_directions", "robot_from_parameters", "suggest_poses"]
+__all__ = ["FRAME_NAMES", "IDENTIFIED_STD", "JOINT_NOISE", "OBSERVABLE_RTOL",
+           "ORIENTATION_NOISE", "OUTLIER_SIGMA", "PARAMETER_NAMES", "CalibrationResult",
+           "as_axes", "calibrate", "orientation_errors", "rigid_directions",
+           "robot_from_parameters", "suggest_poses", "unidentified_message"]
 
 Array = NDArray[np.float64]
 
@@ -72,6 +77,8 @@ OUTLIER_SIGMA = 5.0  #: a pose whose largest normalised residual exceeds this is
 JOINT_NOISE = float(np.deg2rad(0.01))  #: rad: the default noise of a joint reading
 ORIENTATION_NOISE = float(np.deg2rad(0.05))  #: rad: the default noise per orientation axis
 OBSERVABLE_RTOL = 1e-6  #: singular values below this x the largest: not observable
+#: rad: a parameter combination known no better than this (1 sigma) is not identified
+IDENTIFIED_STD = float(np.deg2rad(5.0))
 _KINDS = ("u_a", "u_b", "v_a", "v_b", "alpha1", "alpha2", "offset")
 #: The 21 parameters, leg by leg: base axis and platform axis turns (rad, about the two
 #: directions normal to the nominal axis), arcs (rad), encoder offset (rad).
@@ -398,7 +405,9 @@ class CalibrationResult:
         Returns
         -------
         ndarray, shape (M,)
-            Predicted 1-sigma orientation error (rad); NaN at unreachable poses.
+            Predicted 1-sigma orientation error (rad), at most pi (a rotation error cannot
+            exceed it); inf where an unidentified combination moves the FK; NaN at
+            unreachable poses.
         """
         robot = self.robot
         if poses is None:
@@ -434,7 +443,8 @@ class CalibrationResult:
         sens = -np.linalg.solve(np.cross(v, w), grad)  # (M, 3, 21): d delta / dp
         k = len(PARAMETER_NAMES)
         cov = np.einsum("mik,kl,mjl->mij", sens, self.covariance[:k, :k], sens)
-        err = np.sqrt(np.clip(np.trace(cov, axis1=1, axis2=2), 0.0, None))
+        # (an RMS rotation angle: at most pi, where the linearisation has long failed)
+        err = np.minimum(np.sqrt(np.clip(np.trace(cov, axis1=1, axis2=2), 0.0, None)), np.pi)
         if len(self.unobservable):
             blind = np.linalg.norm(np.einsum("mik,uk->mui", sens, self.unobservable[:, :k]),
                                    axis=-1).max(axis=1)
@@ -466,7 +476,7 @@ class CalibrationResult:
         """One row per parameter: name, deviation, standard deviation, 99 % interval (deg;
         None where the data cannot identify the parameter)."""
         ci = np.rad2deg(self.intervals(0.99))
-        return [{"name": n, "deviation_deg": float(np.rad2deg(p)),
+        return [{"name": n, "deviation_deg": float(np.rad2deg(wrap_angle(p))),
                  "std_deg": float(np.rad2deg(s)) if np.isfinite(s) else None,
                  "ci99_deg": [float(a), float(b)] if np.isfinite(s) else None}
                 for n, p, s, (a, b) in zip(self.names, self.parameters, self.std, ci,
@@ -577,7 +587,8 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
     keep = np.repeat(~outliers, 3)
     jac = _jacobian(residuals, z)[keep]
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
-    seen = sv > OBSERVABLE_RTOL * sv[0] if sv[0] > 0 else np.zeros(len(sv), dtype=bool)
+    seen = ((sv > OBSERVABLE_RTOL * sv[0]) & (sv * IDENTIFIED_STD > 1.0) if sv[0] > 0
+            else np.zeros(len(sv), dtype=bool))
     cov = basis @ ((vt[seen].T / sv[seen] ** 2) @ vt[seen]) @ basis.T
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     unseen = vt[~seen] @ basis.T  # unit combinations in the parameters (basis orthonormal)
@@ -594,11 +605,21 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
         x = np.concatenate([x[:k], base.as_rotvec(), plat.as_rotvec()])
         names = PARAMETER_NAMES + FRAME_NAMES
     rms = lambda r: float(np.sqrt(np.mean(r[~outliers] ** 2)))  # noqa: E731
+    if len(unseen):
+        warnings.warn(CalibrationWarning(unidentified_message(len(unseen))), stacklevel=2)
     return CalibrationResult(
         robot_from_parameters(robot, x[:k]), robot, x, std, sv, unseen, outliers,
         rms(before), rms(after), sq, sr, before, after, cov, names, base, plat,
         {"poses": len(q), "outliers": int(outliers.sum()), "nfev": int(fit.nfev),
          "loss": "soft_l1", "f_scale": 3.0, "frames": frames})
+
+
+def unidentified_message(count: int) -> str:
+    """The warning of :func:`calibrate` for ``count`` unidentified combinations."""
+    return (f"{count} parameter combination{'s' if count > 1 else ''} of the robot cannot be "
+            f"identified from these poses (1-sigma above {np.rad2deg(IDENTIFIED_STD):g} deg "
+            "at the stated noise): their values are arbitrary; measure poses that turn the "
+            "platform about different axes (spmkit.calibration.suggest_poses)")
 
 
 def _jacobian(fun: Any, x: Array, h: float = 1e-7) -> Array:

@@ -263,10 +263,17 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     nominal = calibration.as_axes(spec.robot)
     joints, quat = _read_measurements(Path(args.data))
     measured = Rotation.from_quat(quat)
-    res = calibration.calibrate(nominal, joints, measured,
-                                joint_noise=np.deg2rad(args.joint_noise_deg),
-                                orientation_noise=np.deg2rad(args.orientation_noise_deg),
-                                frames=args.frames)
+    import warnings
+
+    with warnings.catch_warnings():  # (said below, in one line)
+        warnings.simplefilter("ignore", calibration.CalibrationWarning)
+        res = calibration.calibrate(nominal, joints, measured,
+                                    joint_noise=np.deg2rad(args.joint_noise_deg),
+                                    orientation_noise=np.deg2rad(args.orientation_noise_deg),
+                                    frames=args.frames)
+    if len(res.unobservable) and not args.force:
+        raise UsageError(calibration.unidentified_message(len(res.unobservable))
+                         + "; nothing written (--force writes the file anyway)")
     fit = calibration.orientation_errors(res.robot, joints, res.to_robot_frame(measured))
     fit = fit[~res.outliers & np.isfinite(fit)]
     fk_rms = float(np.rad2deg(np.sqrt(np.mean(fit ** 2)))) if fit.size else None
@@ -318,9 +325,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                 f"{pe['max']:.3g} deg ({pe['poses']} poses)"),
              "  parameter            deviation [deg]   std [deg]   99 % interval [deg]"]
     if len(res.unobservable):
-        lines.insert(2, f"  warning: the poses cannot tell {len(res.unobservable)} parameter "
-                        "combinations (std inf: their values are arbitrary); measure more "
-                        "varied poses (spmkit.calibration.suggest_poses)")
+        lines.insert(2, "  warning: " + calibration.unidentified_message(len(res.unobservable))
+                     + " (written with --force)")
     lines += [f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {r['std_deg']:>11.4f}   "
               f"[{r['ci99_deg'][0]:.4f}, {r['ci99_deg'][1]:.4f}]" if r["std_deg"] is not None
               else f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {'inf':>11}   unobservable"
@@ -661,6 +667,7 @@ def _summary(rows: list[dict[str, Any]]) -> str:
         head = (f"{name}: {'feasible, verified' if r['success'] else 'NO FEASIBLE PLAN'} "
                 f"(fk={r['fk']}, {r['wall_time_s']:.2f} s) -> {printable(r['out'])}")
         lines.append(head)
+        lines += [f"  note: {_short(note, 2000)}" for note in r.get("notes", ())]
         if not r["success"]:
             lines.append(f"  reason: {_short(r['reason'], 2000)}")
             continue
@@ -1092,6 +1099,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also identify the measurement system's world frame and the measured "
                         "body's frame (hand-eye): the quaternions are then those of a marker "
                         "or IMU in its own world frame")
+    p.add_argument("--force", action="store_true",
+                   help="write the calibrated robot even where the poses cannot identify "
+                        "some parameter combinations (their values are then arbitrary)")
     p.add_argument("--joint-noise-deg", type=float, default=0.01,
                    help="standard deviation of each reading (deg; default 0.01)")
     p.add_argument("--orientation-noise-deg", type=float, default=0.05,

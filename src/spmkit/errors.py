@@ -11,6 +11,7 @@ from __future__ import annotations
 
 __all__ = [
     "AssemblyModeJumpError",
+    "CalibrationWarning",
     "ClusterError",
     "InvalidInputError",
     "ModelFileError",
@@ -71,3 +72,8 @@ class ClusterError(SpmkitError):
 
 class SimulationError(SpmkitError):
     """A simulation (MuJoCo) became unstable: NaN or huge accelerations."""
+
+
+class CalibrationWarning(UserWarning):
+    """A calibration's poses cannot identify some parameter combinations: their values are
+    arbitrary (see :attr:`spmkit.calibration.CalibrationResult.unobservable`)."""

@@ -124,15 +124,19 @@ def _make_node_class() -> type:
             if not all(n in pos for n in self.joint_names):
                 return
             q = np.array([pos[n] for n in self.joint_names], dtype=np.float64)
+            if not np.isfinite(q).all():  # a bad reading: ignored, said, the node stays up
+                self._status({"joint_states": "ignored",
+                              "reason": "a joint position is NaN or infinite"})
+                return
             with self._lock:
                 self.measured = q
                 if not self.started:
-                    from ..online import TrackerError
+                    from ..errors import SpmkitError
 
                     try:
                         self.tracker.reset(q, pose=self.scenario.initial_pose)
                         self.started = True
-                    except TrackerError as exc:
+                    except SpmkitError as exc:  # (TrackerError, InvalidInputError)
                         self._status({"status": "error", "reason": str(exc)})
 
         def _on_plan(self, msg: Any) -> None:
@@ -154,11 +158,13 @@ def _make_node_class() -> type:
 
             from ..errors import SpmkitError
             from ..planner import plan
+            from ..planner.scenario_file import nearest_turn
 
             try:
                 s = self.scenario
-                goal = s.robot.ik(goal_pose, s.working_mode)
-                goal = start + np.mod(goal - start + np.pi, 2 * np.pi) - np.pi
+                # the short way, the turn inside the joint ranges
+                goal = nearest_turn(s.robot.ik(goal_pose, s.working_mode), start,
+                                    s.joint_range)
                 sc = dataclasses.replace(s, start=start, goal=goal, goal_pose=goal_pose,
                                          start_pose=None, via=np.empty((0, 3)), via_poses=None,
                                          via_times=None, target=None)
@@ -274,3 +280,8 @@ def run_node(scenario: Any, rate_hz: float | None = None,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        # the frozen set-up is never collected, not even at exit, where nanobind (ruckig's
+        # bindings) would report every instance it still holds as leaked: free it now
+        node = None
+        gc.unfreeze()
+        gc.collect()

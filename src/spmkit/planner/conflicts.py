@@ -13,7 +13,7 @@ margins).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -49,6 +49,14 @@ class Conflict:
     constraint: str = "balls"
     column: int | None = None
     what: str = ""
+
+    def on_clock(self, t0: float, factor: float) -> Conflict:
+        """The conflict on a motion slowed down uniformly by ``factor`` from time ``t0``."""
+        if factor == 1.0:
+            return self
+        return replace(self, t_start=t0 + (self.t_start - t0) * factor,
+                       t_end=t0 + (self.t_end - t0) * factor,
+                       t_worst=t0 + (self.t_worst - t0) * factor)
 
     def describe(self, scenario: Scenario) -> str:
         """One line: what is violated (a ball, a bound, a singularity) and when."""

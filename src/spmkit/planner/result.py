@@ -108,6 +108,9 @@ class PlanResult:
         The planned trajectory measured on the verification's certified samples.
     baseline : PathStats
         The base trajectory (no detours) measured the same way.
+    notes : list of str
+        What the scenario's reading changed that the user should know (e.g. a
+        duration lengthened to ``motion.avoidance_duration``).
     """
 
     success: bool
@@ -123,6 +126,7 @@ class PlanResult:
     verification: Verification | None = None
     stats: PathStats = field(default_factory=lambda: PathStats(samples=0))
     baseline: PathStats = field(default_factory=lambda: PathStats(samples=0))
+    notes: list[str] = field(default_factory=list)
 
     @cached_property
     def via(self) -> dict[str, Any]:
@@ -147,7 +151,7 @@ class PlanResult:
                 "verification": ({} if self.verification is None
                                  else self.verification.to_dict()),
                 "stats": self.stats.to_dict(), "baseline": self.baseline.to_dict(),
-                "kci_definition": KCI_DEFINITION}
+                "notes": list(self.notes), "kci_definition": KCI_DEFINITION}
 
 
 def path_statistics(scenario: Scenario, traj: JointTrajectory, rate: float) -> PathStats:

@@ -68,6 +68,8 @@ MAX_JOINT_TRAVEL = 1e4
 MAX_BALLS = 1_000_000
 #: rad: a given pose must be this close to the pose the robot is in (FK, tracked mode)
 POSE_TOL = 1e-6
+#: T* / T without ``motion.avoidance_duration``: the paper's (T* = 1 s of T = 4 s)
+AVOIDANCE_FRACTION = 0.25
 
 #: The robot models a scenario may name (those of :data:`spmkit.robots.MODELS`).
 PLANNER_MODELS: tuple[str, ...] = robots.MODELS
@@ -337,7 +339,8 @@ class Scenario:
     start: Array
     goal: Array
     duration: float
-    avoidance_duration: float
+    # T* (s) of the detour windows; None: AVOIDANCE_FRACTION x duration (the paper's T*/T)
+    avoidance_duration: float | None = None
     obstacles: tuple[Ball, ...] = ()
     singular_points: tuple[Ball, ...] = ()
     working_mode: int = 0
@@ -369,6 +372,8 @@ class Scenario:
     body: LegBody | None = None
     # the moving target of ``spmkit track`` (``[target]``; None: none)
     target: Any = None
+    # what the file's reading changed and the plan should say (e.g. a duration that grew)
+    notes: tuple[str, ...] = ()
 
     @cached_property
     def planning_rate(self) -> float:
@@ -431,6 +436,23 @@ class Scenario:
         """A k-d tree over :attr:`balls` in the options' distance metric (see
         :mod:`spmkit.planner.balls`)."""
         return BallIndex(self.ball_centers, self.ball_radii, self.options.distance)
+
+    def without_duration(self) -> Scenario | None:
+        """The scenario with the duration chosen from its ``[limits]`` (as a file without
+        ``motion.duration``: the shortest the base motion keeps them in, the via times
+        left to spmkit), validated; None without limits or where they cannot choose one."""
+        from .scenario_file import limits_duration
+
+        if self.limits is None:
+            return None
+        try:
+            duration = limits_duration(self.start, self.goal, self.via, self.limits,
+                                       self.robot, self.working_mode, self.body,
+                                       self.start_pose, self.source, self.via_field)
+            return replace(self, duration=max(duration, self.avoidance_duration),
+                           via_times=None, duration_from_limits=True).validate()
+        except ScenarioError:
+            return None
 
     def with_options(self, **changes: Any) -> Scenario:
         """A copy with some planner options changed (``fk="exact"``, ``rate=50.0``, ...)."""
@@ -554,9 +576,14 @@ class Scenario:
         for name in ("start", "goal"):
             object.__setattr__(self, name, ck.vector(getattr(self, name), f"motion.{name}",
                                                      max_abs=MAX_ANGLE))
-        for name in ("duration", "avoidance_duration"):
-            object.__setattr__(self, name, ck.number(getattr(self, name), f"motion.{name}",
-                                                     positive=True))
+        object.__setattr__(self, "duration", ck.number(self.duration, "motion.duration",
+                                                       positive=True))
+        if self.avoidance_duration is None:
+            object.__setattr__(self, "avoidance_duration", AVOIDANCE_FRACTION * self.duration)
+        object.__setattr__(self, "avoidance_duration", ck.number(
+            self.avoidance_duration, "motion.avoidance_duration", positive=True))
+        if not isinstance(self.notes, tuple) or not all(isinstance(n, str) for n in self.notes):
+            raise ck.fail("notes", "must be a tuple of strings")
         if self.avoidance_duration > self.duration:
             raise ck.fail("motion.avoidance_duration",
                           f"({self.avoidance_duration:g} s) is longer than motion.duration "
@@ -638,11 +665,6 @@ class Scenario:
                 f"move the joints at up to {travel / self.duration:.3g} rad/s "
                 f"({travel:.3g} rad of travel bound, more than the verifiable "
                 f"{MAX_JOINT_TRAVEL:.0e}; via times too close together?)")
-        if (not isinstance(self.robot, AgileEye) and self.options.fk != "exact"
-                and self.options.model_file is None):
-            raise ScenarioError(f"{where}: planner.fk: {self.options.fk!r} needs a network "
-                                f"trained for this robot (planner.model_file; the shipped ones "
-                                f"are the Agile Eye's), or fk = \"exact\"")
         o = self.options
         samples = self.duration * max(o.rate, EXPORT_RATE)
         if not samples <= MAX_PLAN_SAMPLES:

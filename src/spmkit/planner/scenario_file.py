@@ -9,7 +9,7 @@
     start = [1.3206, -0.0337, -1.1890]   # joint angles; or start_pose = [phi, theta, psi]
     goal  = [1.3461, -0.1918, -0.3439]   # or goal_pose
     duration = 4.0                       # T (s); or omit it and give [limits]
-    avoidance_duration = 1.0             # T* (s)
+    avoidance_duration = 1.0             # T* (s); default T / 4 (the paper's T* / T)
     via_poses = [[0.1, 0.2, 0.3]]        # optional: poses passed through (or via = joints)
     via_times = [2.0]                    # optional: their times (s); default by distance
 
@@ -33,10 +33,14 @@
 
 A pose given for the goal or a via point (``goal_pose``, ``via_poses``) is
 reached the short way: each joint's value is the inverse kinematics' angle plus
-the multiple of 2 pi nearest to the previous point's value (joint angles given
-as such are taken as they are).  Without ``motion.duration`` the duration is the
+the multiple of 2 pi nearest to the previous point's value, among those inside
+the joint's range (``robot.joint_min`` / ``joint_max``) where one is; a
+``start_pose``'s joints are the turns inside the ranges (joint angles given as
+such are taken as they are).  Without ``motion.duration`` the duration is the
 shortest for which the base motion keeps ``[limits]`` (the planner lengthens it
-if its detours need more); with both, the limits are hard.  Every problem is
+if its detours need more; at least ``avoidance_duration`` where one is given); with
+both, the limits are hard.  Without ``motion.avoidance_duration`` the detour
+windows' T* is a quarter of the duration (the paper's T* / T), whatever sets it.  Every problem is
 reported with the file, the field and what is wrong.
 """
 
@@ -65,7 +69,7 @@ from .scenario import (
     Scenario,
 )
 
-__all__ = ["parse_scenario", "read_scenario"]
+__all__ = ["limits_duration", "nearest_turn", "parse_scenario", "read_scenario"]
 
 Array = NDArray[np.float64]
 _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
@@ -102,9 +106,57 @@ def parse_scenario(data: Any, source: str = "<scenario>", robot: RobotSpec | Non
     return _Parser(source, robot).parse(data)
 
 
-def _nearest_turn(value: Array, previous: Array) -> Array:
-    """``value + 2 pi k`` per joint, the nearest to ``previous`` (the short way)."""
-    return value + _TWO_PI * np.round((previous - value) / _TWO_PI)
+def limits_duration(start: Array, goal: Array, via: Array, limits: Limits, robot: Any,
+                    mode: int, body: Any, start_pose: Any, source: str,
+                    via_field: str = "motion.via") -> float:
+    """The shortest duration (s) of the base motion (start to goal through ``via``,
+    uniformly time-scaled) within ``limits``, the torque limit's included (the dynamics
+    with ``body``'s masses, from ``start_pose``'s assembly mode).
+
+    Raises
+    ------
+    ScenarioError
+        The base motion is invalid, gravity alone exceeds the torque limit, or no
+        limit can choose a duration (a torque limit on a massless, gravity-free robot).
+    """
+    from .torques import torque_profile, torque_stretch
+
+    ck = Checker(source)
+    try:
+        unit = JointTrajectory(start, goal, 1.0, via=via)
+    except TrajectoryError as exc:
+        raise ck.fail(via_field if len(via) else "motion", str(exc)) from None
+    duration = limits.minimum_duration(unit)
+    if limits.max_torque is None:
+        return duration
+    probe = Scenario(start=unit.start, goal=unit.goal, duration=1.0, avoidance_duration=1.0,
+                     working_mode=mode, robot=robot, start_pose=start_pose, body=body)
+    factor, j, t = torque_stretch(torque_profile(probe, unit), limits.max_torque)
+    if not np.isfinite(factor):
+        raise ck.fail("limits.max_torque", f"gravity alone needs more than "
+                      f"{limits.max_torque[j]:g} N m on joint {j + 1} (at {t:.3g} of the "
+                      "motion): no duration is slow enough")
+    if factor <= 0 and limits.stretch(unit.peaks()) <= 0:
+        raise ck.fail("limits.max_torque", "the motion needs no torque (massless bodies "
+                      "and no gravity): it cannot choose a duration; give "
+                      "motion.duration or another limit")
+    return max(duration, factor)
+
+
+def nearest_turn(value: Array, previous: Array | None, joint_range: Any = None) -> Array:
+    """``value + 2 pi k`` per joint, the nearest to ``previous`` (the short way; None: to
+    ``value`` itself), among the turns inside the joint's range where one is (a range
+    may cross +-pi, or span more than a turn)."""
+    ref = value if previous is None else previous
+    k0 = np.round((ref - value) / _TWO_PI)
+    out = value + _TWO_PI * k0
+    if joint_range is None:
+        return out
+    turns = value[None] + _TWO_PI * (k0[None] + np.arange(-3, 4)[:, None])  # (7, 3)
+    inside = (turns >= joint_range.lower) & (turns <= joint_range.upper)
+    gap = np.where(inside, np.abs(turns - ref), np.inf)
+    best = np.argmin(gap, axis=0)
+    return np.where(inside.any(axis=0), turns[best, np.arange(3)], out)
 
 
 class _Parser:
@@ -189,13 +241,17 @@ class _Parser:
                     ends[end] = robot.ik(e, mode)
                 except SpmkitError as exc:
                     raise self.fail(f"motion.{end}_pose", str(exc)) from None
-        via_field, via, via_poses = self.via_points(motion, robot, mode, ends["start"])
+        ranges = spec.joint_range
+        if "start" in given:  # the turn inside the joint ranges
+            ends["start"] = nearest_turn(ends["start"], None, ranges)
+        via_field, via, via_poses = self.via_points(motion, robot, mode, ends["start"], ranges)
         if "goal" in given:  # the short way from the last point before it
-            ends["goal"] = _nearest_turn(ends["goal"], via[-1] if len(via) else ends["start"])
-        if "avoidance_duration" not in motion:
-            raise self.fail("motion.avoidance_duration", "is missing")
-        t_star = ck.number(motion["avoidance_duration"], "motion.avoidance_duration",
-                           positive=True)
+            ends["goal"] = nearest_turn(ends["goal"], via[-1] if len(via) else ends["start"],
+                                         ranges)
+        t_star = None  # (absent: a quarter of the duration, as the paper's T* / T)
+        if "avoidance_duration" in motion:
+            t_star = ck.number(motion["avoidance_duration"], "motion.avoidance_duration",
+                               positive=True)
         limits = None
         if "limits" in top:
             lim = ck.table(top["limits"], "limits", _LIMITS)
@@ -210,6 +266,7 @@ class _Parser:
                                 "density (unit m, cm or mm) or the bodies' masses")
             limits = Limits(**vals)
         from_limits = False
+        notes: list[str] = []
         if "duration" in motion:
             duration = ck.number(motion["duration"], "motion.duration", positive=True)
         elif limits is not None:
@@ -218,15 +275,16 @@ class _Parser:
                                 "[limits] alone, spmkit chooses the via times")
             if np.array_equal(ends["start"], ends["goal"]) and not len(via):
                 raise self.fail("motion", "start and goal are equal: nothing to plan")
-            try:
-                unit = JointTrajectory(ends["start"], ends["goal"], 1.0, via=via)
-            except TrajectoryError as exc:
-                raise self.fail(via_field if len(via) else "motion", str(exc)) from None
-            duration = limits.minimum_duration(unit)
-            if limits.max_torque is not None:
-                duration = max(duration, self.torque_duration(unit, limits, robot, mode, spec,
-                                                              given.get("start")))
+            duration = limits_duration(ends["start"], ends["goal"], via, limits, robot, mode,
+                                       spec.body, given.get("start"), self.source,
+                                       via_field)
             from_limits = True
+            if t_star is not None and t_star > duration:
+                notes.append(f"motion.duration: the limits allow {duration:.4g} s, shorter than "
+                             f"motion.avoidance_duration = {t_star:g} s; the motion takes "
+                             f"{t_star:g} s (leave avoidance_duration out to scale it with "
+                             "the duration)")
+                duration = t_star
         else:
             raise self.fail("motion.duration", "is missing (or give a [limits] table)")
         popts = ck.table(top.get("planner", {}), "planner", _PLANNER)
@@ -249,31 +307,11 @@ class _Parser:
             name=top.get("name", ""), description=top.get("description", ""),
             source=self.source, via=via, via_field=via_field, via_times=via_times,
             start_pose=given.get("start"), goal_pose=given.get("goal"), via_poses=via_poses,
-            limits=limits, duration_from_limits=from_limits,
+            limits=limits, duration_from_limits=from_limits, notes=tuple(notes),
             joint_range=spec.joint_range, body=spec.body,
             target=(target_from_dict(top["target"], ck, self.scale) if "target" in top
                     else None))
         return scenario.validate()
-
-    def torque_duration(self, unit: Any, limits: Limits, robot: Any, mode: int, spec: Any,
-                        start_pose: Any) -> float:
-        """The shortest duration of the base motion (its 1 s form ``unit``) in the torque
-        limit, or a failure naming the joint and the time where gravity alone exceeds it."""
-        from .torques import torque_profile, torque_stretch
-
-        probe = Scenario(start=unit.start, goal=unit.goal, duration=1.0,
-                         avoidance_duration=1.0, working_mode=mode, robot=robot,
-                         start_pose=start_pose, body=spec.body)
-        factor, j, t = torque_stretch(torque_profile(probe, unit), limits.max_torque)
-        if not np.isfinite(factor):
-            raise self.fail("limits.max_torque", f"gravity alone needs more than "
-                            f"{limits.max_torque[j]:g} N m on joint {j + 1} (at {t:.3g} of the "
-                            "motion): no duration is slow enough")
-        if factor <= 0 and limits.stretch(unit.peaks()) <= 0:
-            raise self.fail("limits.max_torque", "the motion needs no torque (massless bodies "
-                            "and no gravity): it cannot choose a duration; give "
-                            "motion.duration or another limit")
-        return factor
 
     def planner_options(self, popts: dict[str, Any], robot: Any) -> dict[str, Any]:
         ck = self.ck
@@ -320,8 +358,8 @@ class _Parser:
                                                       positive=True) for i, x in enumerate(a)))
         return kw
 
-    def via_points(self, motion: dict[str, Any], robot: Any, mode: int, start: Array
-                   ) -> tuple[str, Array, Array | None]:
+    def via_points(self, motion: dict[str, Any], robot: Any, mode: int, start: Array,
+                   ranges: Any = None) -> tuple[str, Array, Array | None]:
         """The via points as joint angles (K, 3), the field that gave them, and the poses
         (K, 3) they were given as (None: joint angles)."""
         if "via" in motion and "via_poses" in motion:
@@ -342,7 +380,7 @@ class _Parser:
             if key == "via_poses":
                 poses[k] = v
                 try:
-                    v = _nearest_turn(robot.ik(v, mode), previous)
+                    v = nearest_turn(robot.ik(v, mode), previous, ranges)
                 except SpmkitError as exc:
                     raise self.fail(f"{fld}[{k}]", str(exc)) from None
             out[k] = v
