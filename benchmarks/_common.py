@@ -1,15 +1,30 @@
-"""Shared helpers of the benchmark scripts: medians of repeated timings and a table."""
+"""Shared helpers of the benchmark scripts: medians of repeated timings and a table.
+
+``SPMKIT_BENCH_SMOKE=1`` runs every script at a tiny size, one repeat (CI does, so that
+no script can rot; its figures then mean nothing).
+"""
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from collections.abc import Callable
+
+#: every script at a tiny size, one repeat (``SPMKIT_BENCH_SMOKE=1``)
+SMOKE = os.environ.get("SPMKIT_BENCH_SMOKE", "") == "1"
+
+
+def size(full: int, smoke: int) -> int:
+    """``full``, or ``smoke`` under ``SPMKIT_BENCH_SMOKE=1``."""
+    return smoke if SMOKE else full
 
 
 def median_time(fn: Callable[[], object], repeats: int = 7, number: int = 1) -> float:
     """Median wall time (s) of ``number`` calls of ``fn``, over ``repeats`` repeats, per call."""
     fn()  # warm-up
+    if SMOKE:
+        repeats, number = 1, 1
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -25,13 +25,16 @@ import spmkit
 from spmkit import AgileEye, Scenario, plan
 from spmkit.neural import NeuralFK, Workspace
 
+import os
+SMOKE = os.environ.get("SPMKIT_BENCH_SMOKE", "") == "1"
 robot = AgileEye()
-e = Workspace.box().sample(10**6, np.random.default_rng(0))
+e = Workspace.box().sample(2000 if SMOKE else 10**6, np.random.default_rng(0))
 th = robot.ik(e)
 model = NeuralFK.load_default("best")
 paper = Path(spmkit.__file__).parent / "scenarios" / "paper.toml"
 scenario = Scenario.from_file(paper).with_options(fk="exact")
-centers = np.random.default_rng(1).uniform([-3, -1.5, -3], [3, -1.45, 3], (10000, 3))
+centers = np.random.default_rng(1).uniform([-3, -1.5, -3], [3, -1.45, 3],
+                                           (100 if SMOKE else 10000, 3))
 big = Path(tempfile.mkdtemp()) / "big.toml"
 big.write_text(paper.read_text() + "".join(
     f"\n[[obstacles]]\ncenter = [{a:.6f}, {b:.6f}, {c:.6f}]\nradius = 0.01\n"
@@ -39,6 +42,7 @@ big.write_text(paper.read_text() + "".join(
 
 
 def median(f, repeats=5):
+    repeats = 1 if SMOKE else repeats
     f()
     times = []
     for _ in range(repeats):

@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from _common import print_table
+from _common import print_table, size
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
@@ -79,13 +79,13 @@ def main() -> None:
     nom = nominal()
     t_ours, t_base, e_ours, e_base, e_nom = [], [], [], [], []
     t_frames, e_frames = [], []
-    for seed in range(5):
+    for seed in range(size(5, 1)):
         rng = np.random.default_rng(seed)
         error = np.concatenate([np.r_[rng.normal(0, D(0.7), 4), rng.uniform(-D(0.5), D(0.5), 2),
                                       rng.uniform(-D(2), D(2))] for _ in range(3)])
         build = robot_from_parameters(nom, error)
-        q, rot = measure(build, 200, rng)
-        hq, hrot = measure(build, 300, rng, noisy=False)
+        q, rot = measure(build, size(200, 40), rng)
+        hq, hrot = measure(build, size(300, 20), rng, noisy=False)
         t0 = time.perf_counter()
         res = calibrate(nom, q, rot, joint_noise=SQ, orientation_noise=SR)
         t_ours.append(time.perf_counter() - t0)

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import print_table, verdict
+from _common import SMOKE, print_table, size, verdict
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.planner.metrics import center_distances
@@ -102,8 +102,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller sizes")
     args = ap.parse_args()
+    args.quick = args.quick or SMOKE
     reps = 1 if args.quick else 3
     counts = (0, 10, 100, 1000) if args.quick else (0, 10, 100, 1000, 3000, 10_000)
+    counts = (0, 10) if SMOKE else counts
 
     rows = []
     base = None
@@ -120,6 +122,7 @@ def main() -> None:
 
     rows = []
     durations = (5.0, 20.0, 80.0) if args.quick else (5.0, 20.0, 80.0, 320.0)
+    durations = (5.0,) if SMOKE else durations
     first = None
     for T in durations:
         t, ok, nd = timed(scenario(T), 1 if T > 20 else reps)
@@ -132,7 +135,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as d:
         f = Path(d) / "clutter.toml"
-        f.write_text(toml_with_balls(10_000))
+        f.write_text(toml_with_balls(size(10_000, 100)))
         t0 = time.perf_counter()
         s = Scenario.from_file(f)
         t = time.perf_counter() - t0

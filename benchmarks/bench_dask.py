@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import print_table
+from _common import SMOKE, print_table, size
 
 
 def batch(folder: Path, n: int) -> list[Path]:
@@ -64,10 +64,11 @@ def run_dask(paths: list[Path], out: Path, client, figures: bool) -> float:
 def sweep(client, jobs: int) -> float:
     from spmkit.atlas import geometry_sweep, sweep_grid
 
-    g = sweep_grid({"alpha1": range(40, 131, 10), "alpha2": range(40, 131, 10),
-                    "beta": range(20, 111, 10), "gamma": range(0, 91, 10)}, degrees=True)
-    assert len(g) == 10_000
-    return geometry_sweep(g, samples=2048, client=client, jobs=jobs).wall_time_s
+    step = 10 if not SMOKE else 45
+    g = sweep_grid({"alpha1": range(40, 131, step), "alpha2": range(40, 131, step),
+                    "beta": range(20, 111, step), "gamma": range(0, 91, step)}, degrees=True)
+    assert len(g) == (10_000 if not SMOKE else 81)
+    return geometry_sweep(g, samples=size(2048, 64), client=client, jobs=jobs).wall_time_s
 
 
 def main() -> None:
@@ -77,6 +78,8 @@ def main() -> None:
     ap.add_argument("--figures", action="store_true")
     ap.add_argument("--no-sweep", action="store_true")
     args = ap.parse_args()
+    if SMOKE:
+        args.scenarios, args.repeats = 2, 0
     from distributed import Client, LocalCluster
 
     rows = []
@@ -85,12 +88,12 @@ def main() -> None:
         med = {}
         for workers in (1, 2):
             times = [run_local(paths, Path(tmp) / f"l{workers}-{r}", workers, args.figures)
-                     for r in range(args.repeats + 1)][1:]
+                     for r in range(args.repeats + 1)][min(1, args.repeats):]
             med[("local", workers)] = statistics.median(times)
             with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                               dashboard_address=None) as cluster, Client(cluster) as client:
                 times = [run_dask(paths, Path(tmp) / f"d{workers}-{r}", client, args.figures)
-                         for r in range(args.repeats + 1)][1:]
+                         for r in range(args.repeats + 1)][min(1, args.repeats):]
                 med[("dask", workers)] = statistics.median(times)
                 if not args.no_sweep:
                     med[("sweep-dask", workers)] = sweep(client, 1)

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import median_time, print_table, verdict
+from _common import median_time, print_table, size, verdict
 
 from spmkit import Scenario
 from spmkit.integrations.mujoco import configuration, joint_velocities, to_mjcf
@@ -41,7 +41,7 @@ def main() -> None:
                 0.2 * w * np.cos(np.outer(t, w) + phase),
                 -0.2 * w ** 2 * np.sin(np.outer(t, w) + phase))
 
-    n = 100_000
+    n = size(100_000, 2000)
     t = np.linspace(0.0, 2.0, n)
     q, qd, qdd = motion(t)
     poses = robot.fk_path(q, e0)
@@ -53,7 +53,7 @@ def main() -> None:
                                                working_mode=s.working_mode))
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     d = mujoco.MjData(m)
-    k = 2000  # samples for the per-sample baseline
+    k = size(2000, 50)  # samples for the per-sample baseline
     idx = np.linspace(0, n - 1, k).astype(int)
     h = 1e-6
     qa, qb = motion(t[idx] - h), motion(t[idx] + h)

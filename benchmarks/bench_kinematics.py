@@ -8,15 +8,15 @@ joint angles, and scipy's ``Rotation.from_euler`` for the rotation matrices.
 from __future__ import annotations
 
 import numpy as np
-from _common import median_time, print_table, verdict
+from _common import median_time, print_table, size, verdict
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from spmkit import AgileEye
 from spmkit.rotations import euler_to_matrix
 
-N = 1_000_000
-N_BASELINE = 300
+N = size(1_000_000, 4000)
+N_BASELINE = size(300, 10)
 
 
 def least_squares_fk(robot: AgileEye, theta: np.ndarray, guess: np.ndarray) -> np.ndarray:
@@ -84,9 +84,9 @@ def general_rows() -> list[tuple[str, str, str, str]]:
     robot = SphericalParallelManipulator(60, 80, 40, 50, degrees=True)
     e = np.random.default_rng(1).uniform(-0.5, 0.5, (N, 3))
     theta = robot.ik(e, 0)
-    robot.fk(theta[:20_000])  # load (or, the first time, compile) the kernel
+    robot.fk(theta[:size(20_000, 200)])  # load (or, the first time, compile) the kernel
     t_all = median_time(lambda: robot.fk(theta), repeats=3)
-    few = theta[:20_000]
+    few = theta[:size(20_000, 200)]
     t_np = median_time(lambda: reference_solve(robot, few), repeats=3)
     tracemalloc.start()
     robot.fk(theta)

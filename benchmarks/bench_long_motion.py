@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 import time
 
-from _common import print_table
+from _common import SMOKE, print_table
 
 import spmkit.robots.base as base
 from spmkit import Scenario, plan
@@ -39,7 +39,8 @@ def timed(turn: float) -> tuple[float, bool, int]:
 
 
 def main() -> None:
-    turns = [3.0, 30.0, 100.0] + ([999.0] if "--full" in sys.argv else [])
+    turns = ([3.0, 30.0, 100.0] if not SMOKE else [3.0]) + (
+        [999.0] if "--full" in sys.argv else [])
     rows = []
     for turn in turns:
         dt, ok, n = timed(turn)
@@ -48,7 +49,7 @@ def main() -> None:
     few = base.FEW_PATHS
     base.FEW_PATHS = 0
     try:
-        dt, ok, n = timed(30.0)
+        dt, ok, n = timed(30.0 if not SMOKE else 3.0)
     finally:
         base.FEW_PATHS = few
     rows.append(("baseline: 30 rad, sequential Newton tracking", f"{dt:.2f} s", "verified",

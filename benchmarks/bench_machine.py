@@ -24,13 +24,13 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from _common import median_time, print_table, ruckig_duration, verdict
+from _common import median_time, print_table, ruckig_duration, size, verdict
 
 from spmkit import Scenario, SphericalParallelManipulator, plan
 from spmkit.robots import LegBody
 from spmkit.robots.body import LINK_PAIRS
 
-N_MOTIONS = 100
+N_MOTIONS = size(100, 2)
 
 
 def scenario(start, goal, v, a, j) -> Scenario:
@@ -66,11 +66,12 @@ def brute_interference(body, u, v, w):
 def interference_rows():
     robot = SphericalParallelManipulator(90, 90, 54.7356103172, 54.7356103172, degrees=True)
     body = LegBody([0.6, 0.8, 1.0], [1.2, 1.4, 1.6], 0.05, "m")
-    e = np.random.default_rng(1).uniform(-0.6, 0.6, (100_000, 3))
+    e = np.random.default_rng(1).uniform(-0.6, 0.6, (size(100_000, 3000), 3))
     t_exact = median_time(lambda: body.interference_distance(robot, e, 0), repeats=5)
-    u, v, w = robot.leg_vectors(e[:2000], 0)
-    t_brute = median_time(lambda: brute_interference(body, u, v, w), repeats=3) / 2000
-    exact = body.interference_distance(robot, e[:2000], 0)
+    m = size(2000, 100)
+    u, v, w = robot.leg_vectors(e[:m], 0)
+    t_brute = median_time(lambda: brute_interference(body, u, v, w), repeats=3) / m
+    exact = body.interference_distance(robot, e[:m], 0)
     gap = brute_interference(body, u, v, w) - exact
     return [
         ("interference distance, exact, per pose (10^5 poses)",

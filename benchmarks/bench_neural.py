@@ -11,12 +11,12 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-from _common import median_time, print_table, verdict
+from _common import median_time, print_table, size, verdict
 
 from spmkit import AgileEye
 from spmkit.neural import DEFAULT_MODELS, NeuralFK, Workspace
 
-N = 1_000_000
+N = size(1_000_000, 2000)
 
 
 def main() -> None:

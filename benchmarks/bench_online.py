@@ -24,7 +24,7 @@ import gc
 import time
 
 import numpy as np
-from _common import print_table, verdict
+from _common import print_table, size, verdict
 
 import spmkit
 from spmkit.online import Tracker
@@ -33,7 +33,7 @@ from spmkit.planner.scenario import Ball, Limits
 from spmkit.robots.joint_range import JointRange
 from spmkit.trajectory.target import Lissajous
 
-TICKS = 10_000
+TICKS = size(10_000, 300)
 RATE = 1000.0
 
 
@@ -100,7 +100,7 @@ def main() -> None:
 
     # today's offline planner, from the tracker's joints at rest to the target
     plan_t = []
-    for k in range(0, TICKS, 500):
+    for k in range(0, TICKS, size(500, 150)):
         goal = s.robot.ik(poses[k], 0, on_invalid="nan")
         if not np.isfinite(goal).all():
             continue

@@ -21,7 +21,7 @@ import statistics
 import time
 
 import numpy as np
-from _common import median_time, print_table, verdict
+from _common import median_time, print_table, size, verdict
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.neural import Workspace
@@ -179,13 +179,13 @@ class Breakdown:
     def install(self) -> None:
         import spmkit.planner as planner
         from spmkit.neural import NeuralFK
-        from spmkit.planner import sqp, verification
+        from spmkit.planner import sqp, verification, window
         from spmkit.robots.base import SphericalManipulator
 
         self.saved: list = []
         self._patch(planner, "find_conflicts", self.phase, "conflicts")
         self._patch(planner, "detour_candidates", self.gen_phase, "screen")
-        self._patch(sqp, "minimize", self.phase, "SLSQP")
+        self._patch(window, "minimize", self.phase, "SLSQP")
         for mod in (planner, sqp, verification):
             for name in ("dense_check", "verify", "measure_path"):
                 if hasattr(mod, name):
@@ -232,7 +232,7 @@ def ours(s: Scenario, planner=plan) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=100)
+    ap.add_argument("--n", type=int, default=size(100, 3))
     ap.add_argument("--seed", type=int, default=0, help="seed of the scenarios and of OMPL")
     args = ap.parse_args()
     from ompl import util as ou
@@ -240,7 +240,7 @@ def main() -> None:
     ou.setLogLevel(ou.LOG_WARN)  # OMPL's C++ info lines would drown the table
     ou.RNG.setSeed(args.seed + 1)  # OMPL seeds must be > 0
     paper = Scenario.from_file(os.path.join(ROOT, "examples", "paper_scenario.toml"))
-    t_exact = median_time(lambda: plan(paper, fk="exact"), repeats=7)
+    t_exact = median_time(lambda: plan(paper, fk="exact"), repeats=7)  # (1 in smoke mode)
     t_neural = median_time(lambda: plan(paper, fk="neural"), repeats=7)
     print_table("Planning the paper scenario", [
         ("plan, fk=exact", f"{t_exact:.3f} s", "<= 0.1 s", verdict(t_exact <= 0.1)),
@@ -249,7 +249,7 @@ def main() -> None:
     for fk in ("exact", "neural"):
         b = Breakdown()
         b.install()
-        for _ in range(5):
+        for _ in range(size(5, 1)):
             b.plan(paper, fk=fk)
         b.table(f"Where the time goes: the paper scenario, fk={fk} (5 plans)")
         b.uninstall()

@@ -8,11 +8,11 @@ the same per-joint limits, computed in the same run.
 from __future__ import annotations
 
 import numpy as np
-from _common import median_time, print_table, ruckig_duration, verdict
+from _common import median_time, print_table, ruckig_duration, size, verdict
 
 from spmkit.trajectory import Detour, JointTrajectory, minimum_duration
 
-N_PAIRS = 1000
+N_PAIRS = size(1000, 20)
 
 
 def main() -> None:

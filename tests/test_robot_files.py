@@ -100,3 +100,38 @@ def load_robot(table):
 
 # spmkit train --robot FILE.toml of an asymmetric build: the calibrated robot of
 # tests/test_calibration.py::test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads
+
+
+def test_a_robot_file_replaces_the_geometry_only(robot_file, tmp_path, capsys):
+    # issue 32 item 6: --robot FILE dropped the scenario's [robot.body] and joint ranges
+    # (no joint-range row in plan.json; "needs the masses" for simulate)
+    from spmkit.planner.scenario import Scenario
+
+    scenario = tmp_path / "machine.toml"
+    scenario.write_text(
+        '[robot]\nmodel = "agile-eye"\nworking_mode = 0\n'
+        "joint_min = [-2.5, -2.5, -2.5]\njoint_max = [2.5, 2.5, 2.5]\n"
+        "[robot.body]\nproximal_sphere = [0.04, 0.05, 0.06]\ndistal_sphere = [0.07, 0.08, 0.09]\n"
+        'link_radius = 0.003\nunit = "m"\ndensity = 2700.0\ngravity = [0.0, 0.0, -9.81]\n'
+        "[motion]\nstart_pose = [0.1, 0.0, 0.0]\ngoal_pose = [0.3, 0.2, -0.1]\n"
+        'duration = 3.0\n[planner]\nfk = "exact"\n')
+    from spmkit.robots import load_spec
+
+    s = Scenario.from_file(scenario, robot=load_spec(robot_file))
+    assert s.robot == ROBOT  # the file's geometry
+    own = Scenario.from_file(scenario)
+    assert s.joint_range == own.joint_range and s.body == own.body  # the scenario's machine
+    assert s.body.has_masses
+    plan = run(["plan", str(scenario), "--robot", str(robot_file), "--out",
+                str(tmp_path / "p"), "--no-figures", "--quiet"])
+    assert plan["plans"][0]["success"]
+    doc = json.loads((tmp_path / "p" / "plan.json").read_text())
+    assert load_robot(doc["scenario"]["robot"]) == ROBOT
+    rows = doc["verification"]["constraints"]
+    assert rows["joint_range"]["certified_min_margin"] > 0
+    assert rows["interference"]["certified_min_margin"] > 0
+    assert doc["scenario"]["robot"]["joint_min"] == [-2.5, -2.5, -2.5]
+    pytest.importorskip("mujoco")
+    sim = main(["simulate", str(scenario), "--robot", str(robot_file), "--out",
+                str(tmp_path / "sim"), "--quiet"])
+    assert sim == 0, capsys.readouterr().err

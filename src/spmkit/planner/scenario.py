@@ -469,8 +469,9 @@ class Scenario:
             The ``.toml`` file (its angles in radians, or degrees with
             ``units = "deg"``).
         robot : RobotSpec, optional
-            Replaces the file's ``[robot]`` table (``spmkit plan --robot FILE``;
-            :func:`spmkit.robots.load_spec`).
+            Its geometry replaces the file's robot (``spmkit plan --robot FILE``;
+            :func:`spmkit.robots.load_spec`); the file's joint ranges, body (masses) and
+            working mode stay, the spec's filling in what the file does not give.
 
         Returns
         -------

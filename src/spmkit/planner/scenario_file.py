@@ -69,7 +69,8 @@ from .scenario import (
     Scenario,
 )
 
-__all__ = ["limits_duration", "nearest_turn", "parse_scenario", "read_scenario"]
+__all__ = ["limits_duration", "nearest_turn", "parse_scenario", "read_scenario",
+           "with_geometry_of"]
 
 Array = NDArray[np.float64]
 _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
@@ -85,8 +86,8 @@ _TWO_PI = 2.0 * np.pi
 
 
 def read_scenario(path: str | Path, robot: RobotSpec | None = None) -> Scenario:
-    """Read and validate a TOML scenario file (see :meth:`Scenario.from_file`); ``robot``
-    replaces the file's ``[robot]`` table."""
+    """Read and validate a TOML scenario file (see :meth:`Scenario.from_file`); ``robot``'s
+    geometry replaces the file's (:func:`with_geometry_of`)."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(f"{p}: no such scenario file")
@@ -101,9 +102,21 @@ def read_scenario(path: str | Path, robot: RobotSpec | None = None) -> Scenario:
 
 def parse_scenario(data: Any, source: str = "<scenario>", robot: RobotSpec | None = None
                    ) -> Scenario:
-    """Validate a scenario given as a dict (see :meth:`Scenario.from_dict`); ``robot``
-    replaces its ``[robot]`` table."""
+    """Validate a scenario given as a dict (see :meth:`Scenario.from_dict`); ``robot``'s
+    geometry replaces its robot's (:func:`with_geometry_of`)."""
     return _Parser(source, robot).parse(data)
+
+
+def with_geometry_of(own: RobotSpec, other: RobotSpec, own_mode: bool) -> RobotSpec:
+    """The scenario's robot ``own`` with the kinematics of ``other`` (``spmkit plan
+    --robot FILE``): the scenario's joint ranges, body (and masses) and working mode
+    stay; where the scenario gives none, ``other``'s (``own_mode``: the scenario gives
+    its working mode)."""
+    return RobotSpec(robot=other.robot,
+                     working_mode=own.working_mode if own_mode else other.working_mode,
+                     joint_range=own.joint_range if own.joint_range is not None
+                     else other.joint_range,
+                     body=own.body if own.body is not None else other.body)
 
 
 def limits_duration(start: Array, goal: Array, via: Array, limits: Limits, robot: Any,
@@ -219,8 +232,9 @@ class _Parser:
         units = top.get("units", "rad")
         ck.choice(units, "units", ("rad", "deg"))
         self.scale = np.pi / 180 if units == "deg" else 1.0
-        spec = (self.robot if self.robot is not None
-                else parse_robot(top.get("robot", {}), self.source, self.scale))
+        spec = parse_robot(top.get("robot", {}), self.source, self.scale)
+        if self.robot is not None:  # --robot FILE: its geometry, the scenario's machine
+            spec = with_geometry_of(spec, self.robot, "working_mode" in top.get("robot", {}))
         robot, mode = spec.robot, spec.working_mode
         if "motion" not in top:
             raise self.fail("motion", "is missing")
