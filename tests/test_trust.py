@@ -368,6 +368,41 @@ def test_ctrl_c_prints_one_line_and_leaves_nothing(tmp_path, when, signum, code,
     assert list(tmp_path.iterdir()) == []
 
 
+def test_an_interrupted_batch_leaves_the_container_as_it_was(tmp_path):
+    # issue 32 item 13: the scenarios that had finished were replaced (the docs promise
+    # the output folder as it was); now they wait in a staging folder, moved in at the end
+    folder = tmp_path / "in"
+    folder.mkdir()
+    (folder / "a.toml").write_text(FREE)
+    (folder / "b.toml").write_text((ROOT / "examples" / "paper_scenario.toml").read_text())
+    out = tmp_path / "o"
+    assert main(["plan", str(folder), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
+    before = {p: (out / p / "manifest.json").read_text() for p in ("a", "b")}
+    (folder / "a.toml").write_text(FREE.replace("duration = 4.0", "duration = 3.0"))
+    proc = subprocess.Popen([sys.executable, "-m", "spmkit", "plan", str(folder), "--out",
+                             str(out), "--quiet", "--jobs", "1"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while (not list(out.glob(".spmkit-batch.*/a/manifest.json"))
+           and time.monotonic() < deadline and proc.poll() is None):
+        time.sleep(0.01)  # a has finished (in the staging folder); b is planning
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    if proc.returncode == 0:
+        pytest.skip("the batch finished before the signal")
+    assert proc.returncode == 130 and err == "spmkit: interrupted\n", err
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b"]  # no staging left
+    assert {p: (out / p / "manifest.json").read_text() for p in ("a", "b")} == before
+    for p in ("a", "b"):
+        manifest_matches(out / p)
+    # run to its end, both are replaced
+    assert main(["plan", str(folder), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
+    assert (out / "a" / "manifest.json").read_text() != before["a"]
+    doc = json.loads((out / "a" / "plan.json").read_text())
+    assert doc["scenario"]["motion"]["duration"] == 3.0
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b"]
+
+
 @pytest.mark.parametrize("where", ["folder", "file"])
 def test_a_ctrl_c_just_after_the_temporary_is_made_leaves_nothing(tmp_path, monkeypatch,
                                                                    where):

@@ -250,6 +250,51 @@ def output_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
         raise
 
 
+@contextlib.contextmanager
+def batch_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
+    """Write a batch's scenario folders into a staging folder, then move them into ``folder``.
+
+    Yields the staging folder (hidden, inside ``folder``: one file system); each
+    scenario writes its outputs into ``staging / name`` (as :func:`output_transaction`
+    does for one).  When the block ends without an exception, every folder written
+    replaces its namesake in ``folder`` (which holds nothing else it would replace),
+    under an exclusive lock on ``folder`` and with Ctrl-C held until all are in.  On
+    any exception (also ``KeyboardInterrupt``) the staging folder is removed and
+    ``folder`` is left as it was: an interrupted batch changes nothing.
+    """
+    out = check_batch_folder(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    held = _HeldSignals()
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=".spmkit-batch.", suffix=".tmp", dir=out))
+    except BaseException:
+        held.release()
+        raise
+    try:
+        held.release()
+        yield staging
+        done = sorted(p for p in staging.iterdir() if p.is_dir() and not p.name.startswith("."))
+        lock = os.open(out, os.O_RDONLY)
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            held = _HeldSignals()
+            try:
+                old = Path(tempfile.mkdtemp(prefix=".spmkit-batch.", suffix=".old", dir=out))
+                for new in done:
+                    target = out / new.name
+                    check_output_folder(target)  # another process may have put something
+                    if target.exists():
+                        os.replace(target, old / new.name)
+                    os.replace(new, target)
+                shutil.rmtree(old, ignore_errors=True)
+            finally:
+                held.release()
+        finally:
+            os.close(lock)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
 def _write_manifest(folder: Path) -> None:
     from ._version import __version__
 

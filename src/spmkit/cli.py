@@ -742,6 +742,36 @@ def cmd_plan(args: argparse.Namespace) -> int:
             if not batch:
                 raise
             rows_by_path[p] = error_row(p, folder, exc)  # a bad one is its own row
+    if batch:  # written beside each other, moved in together: Ctrl-C leaves --out as it was
+        from ._io import batch_transaction
+
+        with batch_transaction(out) as staging:
+            done = _run_plans(args, [(p, staging / f.name, sc) for p, f, sc in todo], False)
+        for row, (_, folder, _) in zip(done, todo, strict=True):
+            row["out"] = str(folder)
+    else:
+        done = _run_plans(args, todo, True)
+    rows_by_path.update(zip([t[0] for t in todo], done, strict=True))
+    rows = [rows_by_path[p] for p in paths]
+    _emit(args, {"plans": rows}, _summary(rows))
+    errors = [r for r in rows if r.get("error")]
+    failed = [r for r in rows if not r["success"] and not r.get("error")]
+    bad = errors or failed
+    if bad:
+        first = bad[0]
+        what = f"error in {first['scenario']}: {first['error']}" if errors else (
+            f"no feasible plan for {first['name']}: {first['reason']}")
+        print(f"spmkit: {_short(what)}" + (f" (and {len(bad) - 1} more)" if len(bad) > 1
+                                           else ""), file=sys.stderr)
+        return EXIT_USAGE if errors else EXIT_INFEASIBLE
+    return EXIT_OK
+
+
+def _run_plans(args: argparse.Namespace, todo: list[tuple[Path, Path, Any]], single: bool
+               ) -> list[dict[str, Any]]:
+    """Plan every (path, output folder, scenario) of ``todo``: on a Dask cluster
+    (``--scheduler``), here (``single``: one scenario), or in ``--jobs`` local processes;
+    the rows in order."""
     figures = not args.no_figures
     if args.scheduler is not None:
         from .batch import connect, plan_on_dask
@@ -753,8 +783,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
                                     on_done=lambda row: bar.update(), client=client)
         finally:
             client.close()
-    elif not batch:
-        done = [plan_file(paths[0], out, args.fk, args.rate, figures, args.robot, todo[0][2])]
+    elif single:
+        p, folder, scenario = todo[0]
+        done = [plan_file(p, folder, args.fk, args.rate, figures, args.robot, scenario)]
     else:
         workers = _worker_count(args.jobs, max(len(todo), 1))
         tasks = [(k, p, folder, args.fk, args.rate, figures, args.robot)
@@ -772,20 +803,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
                 done_by_k[k] = row
                 bar.update()
         done = [done_by_k[k] for k in range(len(tasks))]
-    rows_by_path.update(zip([t[0] for t in todo], done, strict=True))
-    rows = [rows_by_path[p] for p in paths]
-    _emit(args, {"plans": rows}, _summary(rows))
-    errors = [r for r in rows if r.get("error")]
-    failed = [r for r in rows if not r["success"] and not r.get("error")]
-    bad = errors or failed
-    if bad:
-        first = bad[0]
-        what = f"error in {first['scenario']}: {first['error']}" if errors else (
-            f"no feasible plan for {first['name']}: {first['reason']}")
-        print(f"spmkit: {_short(what)}" + (f" (and {len(bad) - 1} more)" if len(bad) > 1
-                                           else ""), file=sys.stderr)
-        return EXIT_USAGE if errors else EXIT_INFEASIBLE
-    return EXIT_OK
+    return done
 
 
 def _short(text: str, limit: int = 400) -> str:
