@@ -255,9 +255,14 @@ def test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads(tmp_path, cap
 @pytest.mark.parametrize(("content", "message"), [
     ("theta1,theta2\n1,2\n", "the header must be"),
     ("theta1,theta2,theta3,qx,qy,qz,qw\n", "no rows"),
-    ("theta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,0,1\n0,0,nan,0,0,0,1\n", "row 2"),
+    ("theta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,0,1\n0,0,nan,0,0,0,1\n", "line 3 holds a NaN"),
+    # issue 32 item 14: a duplicated header was "row 0"; it is the file's line 2
+    ("theta1,theta2,theta3,qx,qy,qz,qw\ntheta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,0,1\n",
+     "line 2: not 7 numbers"),
+    ("# a comment\ntheta1,theta2,theta3,qx,qy,qz,qw\n\n0,0,0,0,0,0,1\n0,0,0,0,0\n",
+     "line 5: 5 columns, expected 7"),
     ("theta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,0,2\n", "not a unit quaternion"),
-    ("theta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,1\n", "7 columns"),
+    ("theta1,theta2,theta3,qx,qy,qz,qw\n0,0,0,0,0,1\n", "line 2: 6 columns, expected 7"),
     ("theta1,theta2,theta3,qx,qy,qz,qw\n" + "0,0,0,0,0,0,1\n" * 3, "at least 8"),
 ])
 def test_bad_calibration_files_are_one_line(tmp_path, capsys, content, message):

@@ -457,6 +457,13 @@ def test_a_plan_keeps_the_legs_apart_and_the_straight_path_does_not(start, goal,
     assert r.stats.min_interference_distance >= clearance - 1e-9
     assert r.baseline.min_interference_distance < clearance
     assert r.verification.constraints["interference"]["certified_min_margin"] >= 0
+    # issue 32 item 14: the sampled minimum may lie above the true one; the certified
+    # bound may not (dense independent samples here)
+    dense = np.linspace(0, r.trajectory.duration, 40001)
+    true = s.body.interference_distance(
+        s.robot, s.robot.fk_path(r.trajectory.at(dense), s.initial_pose), 0).min()
+    assert clearance - 1e-9 <= r.stats.certified_min_interference_distance <= true + 1e-12
+    assert r.stats.certified_min_interference_distance <= r.stats.min_interference_distance
 
 
 def test_tubes_that_must_cross_give_no_plan_and_name_the_links():

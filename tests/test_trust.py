@@ -368,6 +368,20 @@ def test_ctrl_c_prints_one_line_and_leaves_nothing(tmp_path, when, signum, code,
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc (Linux)")
+def test_an_unwritable_out_is_refused_before_any_work(capsys):
+    # issue 32 item 14: found after the work, with errno text naming a temporary folder
+    for out in ("/proc/spmkit-out", "/proc/spmkit/deeper/out"):
+        t0 = time.perf_counter()
+        code, _, err = run(capsys, "plan", "--out", out)
+        assert code == 2 and err.count("\n") == 1 and "cannot be written" in err, err
+        assert out in err and ".tmp" not in err
+        assert time.perf_counter() - t0 < 5  # (no plan: the bundled one takes longer)
+    code, _, err = run(capsys, "track", ROOT / "examples" / "tracking_scenario.toml", "--out",
+                       "/proc/spmkit-track")
+    assert code == 2 and "cannot be written" in err
+
+
 def test_an_interrupted_batch_leaves_the_container_as_it_was(tmp_path):
     # issue 32 item 13: the scenarios that had finished were replaced (the docs promise
     # the output folder as it was); now they wait in a staging folder, moved in at the end

@@ -193,7 +193,28 @@ def check_batch_folder(folder: str | os.PathLike[str]) -> Path:
     out = Path(folder)
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: exists and is not a folder")
+    check_writable(out)
     return out
+
+
+def check_writable(path: str | os.PathLike[str]) -> None:
+    """Refuse, before any work, a ``path`` that cannot be written: its nearest existing
+    ancestor (``path`` itself if it exists) is not a folder one can create entries in
+    (no permission, a read-only file system).  Probed by creating and removing an entry.
+    """
+    from .errors import OutputError
+
+    here = Path(path).absolute()
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    if not here.is_dir():
+        raise OutputError(f"{path}: cannot be written ({here} is not a folder)")
+    try:
+        probe = tempfile.mkdtemp(prefix=".spmkit-probe.", dir=here)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot be written ({exc.strerror or exc} in {here})"
+                          ) from None
+    os.rmdir(probe)
 
 
 @contextlib.contextmanager

@@ -49,6 +49,8 @@ def result_row(path: Path, out_dir: Path, result: Any) -> dict[str, Any]:
                        if result.verification is not None else {}),
             "min_joint_margin": result.stats.min_joint_margin,
             "min_interference_distance": result.stats.min_interference_distance,
+            "certified_min_interference_distance":
+                result.stats.certified_min_interference_distance,
             "unit": result.scenario.body.unit if result.scenario.body is not None else None,
             "notes": list(result.notes)}
 

@@ -8,7 +8,6 @@ Every sub-command validates its input first.  A user mistake prints one line
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import math
 import os
@@ -189,46 +188,57 @@ CALIBRATION_HEADER = ("theta1", "theta2", "theta3", "qx", "qy", "qz", "qw")
 
 
 def _read_measurements(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Joints (N, 3) and unit quaternions (N, 4) of a calibration CSV."""
+    """Joints (N, 3) and unit quaternions (N, 4) of a calibration CSV (messages name the
+    file's line numbers; ``#`` starts a comment)."""
     if not path.is_file():
         raise UsageError(f"{path}: no such file")
     try:
-        head, _, body = path.read_text(encoding="utf-8-sig").lstrip().partition("\n")
+        text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise UsageError(f"{path}: cannot read it ({_short(str(exc), 120)})") from None
-    names = tuple(c.strip() for c in head.split(","))
-    if names != CALIBRATION_HEADER:
+    numbered = [(k, line.split("#", 1)[0].strip())
+                for k, line in enumerate(text.splitlines(), 1)]
+    numbered = [(k, line) for k, line in numbered if line]
+    head = numbered[0][1] if numbered else ""
+    if tuple(c.strip() for c in head.split(",")) != CALIBRATION_HEADER:
         raise UsageError(f"{path}: the header must be {','.join(CALIBRATION_HEADER)}, got "
                          f"{printable(_short(head, 120))}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    width = len(CALIBRATION_HEADER)
+    rows = []
+    for k, line in numbered[1:]:
         try:
-            data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, comments="#")
-        except ValueError as exc:
-            raise UsageError(f"{path}: not a CSV of numbers ({_short(str(exc), 120)})") from None
-    if data.size == 0:
+            values = [float(c) for c in line.split(",")]
+        except ValueError:
+            raise UsageError(f"{path}: line {k}: not {width} numbers "
+                             f"({printable(_short(line, 80))})") from None
+        if len(values) != width:
+            raise UsageError(f"{path}: line {k}: {len(values)} columns, expected {width}")
+        rows.append(values)
+    if not rows:
         raise UsageError(f"{path}: no rows of measurements")
-    if data.shape[1] != 7:
-        raise UsageError(f"{path}: expected 7 columns, found {data.shape[1]}")
+    data = np.array(rows, dtype=np.float64)
+    lines = [k for k, _ in numbered[1:]]
     if not np.isfinite(data).all():
         k = int(np.flatnonzero(~np.isfinite(data).all(axis=1))[0])
-        raise UsageError(f"{path}: row {k + 1} holds a NaN or infinite value")
+        raise UsageError(f"{path}: line {lines[k]} holds a NaN or infinite value")
     quat = data[:, 3:]
     bad = np.flatnonzero(np.abs(np.linalg.norm(quat, axis=1) - 1) > 1e-6)
     if len(bad):
-        raise UsageError(f"{path}: row {bad[0] + 1}: (qx, qy, qz, qw) is not a unit "
+        raise UsageError(f"{path}: line {lines[bad[0]]}: (qx, qy, qz, qw) is not a unit "
                          f"quaternion (norm {np.linalg.norm(quat[bad[0]]):.6g})")
     return data[:, :3], quat
 
 
 def _check_file_target(path: Path, flag: str) -> None:
-    """A file can be written at ``path``: its nearest existing ancestor is a folder."""
-    parent = path.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UsageError(f"{flag}: cannot write {printable(str(path))} ({printable(str(parent))} "
-                         "is not a folder)")
+    """A file can be written at ``path``: its nearest existing ancestor is a folder one can
+    write in."""
+    from ._io import check_writable
+
+    try:
+        check_writable(path.parent)
+    except SpmkitError as exc:
+        raise UsageError(f"{flag}: cannot write {printable(str(path))} ({printable(str(exc))})"
+                         ) from None
 
 
 def _finite_or_none(x: Any) -> float | None:
@@ -692,8 +702,12 @@ def _summary(rows: list[dict[str, Any]]) -> str:
         if r.get("min_joint_margin") is not None:
             machine.append(f"min joint margin {r['min_joint_margin']:.4f} rad")
         if r.get("min_interference_distance") is not None:
+            unit = printable(r.get("unit") or "")
+            certified = r.get("certified_min_interference_distance")
             machine.append(f"min interference distance {r['min_interference_distance']:.4g} "
-                           f"{printable(r.get('unit') or '')}".rstrip())
+                           f"{unit} at the samples".replace("  ", " ")
+                           + (f" (certified >= {certified:.4g} {unit} between them)".replace(
+                               "  ", " ") if certified is not None else ""))
         if machine:
             lines.append("  " + "; ".join(machine))
     return "\n".join(lines)

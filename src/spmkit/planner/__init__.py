@@ -199,6 +199,9 @@ def _plan(scenario: Scenario, fk: str | FKStrategy | None, model: Any, *,
         if validated:
             object.__setattr__(scenario, "_validated", True)
     scenario.validate()
+    if not scenario.moves:
+        raise ScenarioError(f"{scenario.source}: motion: start and goal are equal: nothing to "
+                            "plan (a scenario for spmkit track needs no motion)")
     o = scenario.options
     evaluator = PathEvaluator(scenario, model=model, strategy=strategy)
     base_stats = measure_path(scenario, scenario.trajectory())

@@ -51,7 +51,11 @@ class PathStats:
     min_joint_margin : float or None
         Smallest distance (rad) of a joint to its nearer stop (None without ranges).
     min_interference_distance : float or None
-        Smallest interference distance of the legs (the body's length unit; None
+        Smallest interference distance of the legs at the samples (the body's length
+        unit; None without a body).
+    certified_min_interference_distance : float or None
+        A lower bound of the interference distance over the whole motion, between the
+        samples too (the verification's certified margin plus the clearance; None
         without a body).
     constraints : dict
         Per constraint key other than the balls: its summary row (smallest margin,
@@ -82,6 +86,7 @@ class PathStats:
     geodesic_path_length: float | None = None
     min_joint_margin: float | None = None
     min_interference_distance: float | None = None
+    certified_min_interference_distance: float | None = None
     constraints: dict[str, dict[str, Any]] = field(default_factory=dict)
     final_pose: list[float] | None = None
     verified: bool | None = None
@@ -111,6 +116,7 @@ class PathStats:
             "geodesic_path_length": self.geodesic_path_length,
             "min_joint_margin": self.min_joint_margin,
             "min_interference_distance": self.min_interference_distance,
+            "certified_min_interference_distance": self.certified_min_interference_distance,
             "constraints": self.constraints, "final_pose": self.final_pose}
         if self.verified is not None:
             out |= {"verified": self.verified, "reason": self.reason}

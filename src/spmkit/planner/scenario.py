@@ -437,6 +437,12 @@ class Scenario:
         :mod:`spmkit.planner.balls`)."""
         return BallIndex(self.ball_centers, self.ball_radii, self.options.distance)
 
+    @property
+    def moves(self) -> bool:
+        """The base motion moves the joints (a start equal to the goal, without via points,
+        is a tracking scenario's: nothing to plan)."""
+        return bool(len(self.via)) or not np.array_equal(self.start, self.goal)
+
     def without_duration(self) -> Scenario | None:
         """The scenario with the duration chosen from its ``[limits]`` (as a file without
         ``motion.duration``: the shortest the base motion keeps them in, the via times
@@ -657,8 +663,6 @@ class Scenario:
             k = min(int(same[0]), len(via) - 1)
             raise ScenarioError(f"{where}: {self.via_field}[{k}]: equals its neighbour (a via "
                                 f"point must move the joints)")
-        if not len(via) and len(same):
-            raise ScenarioError(f"{where}: motion: start and goal are equal: nothing to plan")
         travel = self.trajectory().speed_bound() * self.duration
         if not travel <= MAX_JOINT_TRAVEL:
             raise ScenarioError(

@@ -288,10 +288,11 @@ class _Parser:
                 raise self.fail("motion.via_times", "give it with motion.duration; with "
                                 "[limits] alone, spmkit chooses the via times")
             if np.array_equal(ends["start"], ends["goal"]) and not len(via):
-                raise self.fail("motion", "start and goal are equal: nothing to plan")
-            duration = limits_duration(ends["start"], ends["goal"], via, limits, robot, mode,
-                                       spec.body, given.get("start"), self.source,
-                                       via_field)
+                duration = 1.0  # (a tracking scenario's: nothing to plan, any duration)
+            else:
+                duration = limits_duration(ends["start"], ends["goal"], via, limits, robot,
+                                           mode, spec.body, given.get("start"), self.source,
+                                           via_field)
             from_limits = True
             if t_star is not None and t_star > duration:
                 notes.append(f"motion.duration: the limits allow {duration:.4g} s, shorter than "

@@ -402,6 +402,9 @@ def statistics(scenario: Scenario, check: DenseCheck) -> PathStats:
         min_joint_margin=(float(joint.lowest.min()) if joint is not None else None),
         min_interference_distance=(float(inter.lowest.min() + o.interference_clearance)
                                    if inter is not None else None),
+        certified_min_interference_distance=(
+            float(min(inter.certified, inter.lowest.min()) + o.interference_clearance)
+            if inter is not None and np.isfinite(inter.certified) else None),
         constraints=summaries, final_pose=poses[-1].tolist())
 
 
