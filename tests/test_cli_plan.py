@@ -144,3 +144,30 @@ def test_the_user_guides_scenario_plans(tmp_path, capsys):
     assert code == 0
     row = json.loads(out)["plans"][0]
     assert row["success"] and row["detours"] and row["min_clearance"] >= 0.5 * np.pi / 180
+
+
+def test_the_report_names_the_closest_item_and_both_paths_margins(tmp_path):
+    # issue 32 item 15: "KCI below 0.2 at t = 5 s" on a plan whose KCI margin was positive;
+    # an empty "Figures" heading without figures; the obstacles row left the straight
+    # path's margin blank although it entered a ball
+    from spmkit import Scenario, plan
+    from spmkit.planner.metrics import center_distances
+    from spmkit.report.html import render_report
+    from spmkit.report.outputs import plan_document
+
+    s = Scenario.from_file(ROOT / "examples" / "paper_scenario.toml").with_options(fk="exact")
+    r = plan(s)
+    assert r.success
+    page = render_report(plan_document(r), [])
+    assert "closest to its bound" in page and "worst (planned)" not in page
+    assert "KCI below" not in page.split("Constraints")[-1].split("Motion limits")[0]
+    assert "<h2>Figures</h2>" not in page
+    # the balls row: the straight path's margin, as the straight path's poses give it
+    base = r.scenario.trajectory()
+    t = np.linspace(0, base.duration, 20001)
+    poses = s.robot.fk_path(base.at(t), s.initial_pose)
+    d = center_distances(poses, s.ball_centers, "euler") - s.ball_radii
+    row = r.baseline.constraints["balls"]
+    assert row["min_margin"] < 0  # the premise: the straight path enters a ball
+    assert abs(row["min_margin"] - d.min()) < 2e-3  # (sampled by the verification)
+    assert f"{row['min_margin']:.4g}" in page

@@ -98,3 +98,22 @@ def test_names_are_text_in_the_report(tmp_path, capsys):
     assert code == 0 and json.loads(out)["summary"]["periods"] == 200
     html = (tmp_path / "o" / "report.html").read_text()
     assert "<script>alert(1)" not in html
+
+
+def test_a_tracking_scenario_needs_no_offline_motion(tmp_path, capsys):
+    # issue 32 item 14 / issue 33: start = goal ("nothing to plan") and no duration or
+    # avoidance_duration are a tracking scenario's; planning it says why it cannot
+    text = (ROOT / "examples" / "tracking_scenario.toml").read_text()
+    text = text.replace("goal_pose = [20, -15, 10]", "goal_pose = [0, 0, 0]")
+    text = text.replace("duration = 2.0\n", "").replace("avoidance_duration = 1.0\n", "")
+    p = tmp_path / "track.toml"
+    p.write_text(text)
+    s = Scenario.from_file(p)
+    assert not s.moves and s.avoidance_duration == pytest.approx(s.duration / 4)
+    assert main(["track", str(p), "--out", str(tmp_path / "t"), "--quiet"]) == 0
+    doc = json.loads((tmp_path / "t" / "track.json").read_text())
+    assert doc and (tmp_path / "t" / "trajectory.csv").is_file()
+    capsys.readouterr()
+    assert main(["plan", str(p), "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nothing to plan" in err

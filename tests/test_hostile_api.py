@@ -262,3 +262,29 @@ def test_plan_and_train_refuse_hostile_arguments_first(monkeypatch):
                       ("recipe", "fast")):
         with pytest.raises(SpmkitError):
             NeuralFK.train(**(good | {slot: bad}))
+
+
+def test_a_bare_import_gives_every_subpackage_and_the_named_api():
+    # issue 32 item 15: after ``import spmkit`` only spmkit.errors resolved; the others
+    # raised AttributeError until something else imported them; spmkit.calibrate was missing
+    code = ("import spmkit\n"
+            "assert callable(spmkit.robots.load) and callable(spmkit.calibrate)\n"
+            "for name in spmkit.SUBMODULES:\n"
+            "    assert getattr(spmkit, name).__name__ == 'spmkit.' + name, name\n"
+            "assert spmkit.online.Tracker and spmkit.planner.plan is spmkit.plan\n"
+            "assert spmkit.calibrate is spmkit.calibration.calibrate\n"
+            "try:\n"
+            "    spmkit.nonsense\n"
+            "except AttributeError:\n"
+            "    pass\n"
+            "else:\n"
+            "    raise SystemExit('no AttributeError')\n")
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+    import spmkit
+
+    assert set(spmkit.SUBMODULES) <= set(dir(spmkit))

@@ -25,9 +25,15 @@ __all__ = [
     "SphericalManipulator",
     "SphericalParallelManipulator",
     "__version__",
+    "calibrate",
     "errors",
     "plan",
 ]
+
+#: The subpackages and modules ``spmkit.<name>`` gives after a bare ``import spmkit``.
+SUBMODULES = ("atlas", "batch", "calibration", "cli", "errors", "integrations", "neural",
+              "online", "planner", "report", "robots", "rotations", "singularities",
+              "trajectory")
 
 _LAZY = {
     "AgileEye": ("robots", "AgileEye"),
@@ -38,11 +44,15 @@ _LAZY = {
     "Scenario": ("planner", "Scenario"),
     "plan": ("planner", "plan"),
     "SingularityType": ("singularities", "SingularityType"),
-    "errors": ("errors", None),
+    "calibrate": ("calibration", "calibrate"),
 }
 
 
 def __getattr__(name: str) -> Any:
+    if name in SUBMODULES:
+        value = import_module(f".{name}", __name__)
+        globals()[name] = value
+        return value
     if name not in _LAZY:
         raise AttributeError(f"module 'spmkit' has no attribute {name!r}")
     module, attr = _LAZY[name]
@@ -53,4 +63,4 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    return sorted(set(globals()) | set(__all__) | set(SUBMODULES))

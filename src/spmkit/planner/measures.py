@@ -58,8 +58,8 @@ class PathStats:
         samples too (the verification's certified margin plus the clearance; None
         without a body).
     constraints : dict
-        Per constraint key other than the balls: its summary row (smallest margin,
-        when, and which column).
+        Per constraint key: its summary row (smallest margin, when, and which item:
+        the ball, joint or pair of links closest to its bound).
     final_pose : list of float or None
         The pose (3,) at the last sample, in the tracked assembly mode.
     verified : bool or None

@@ -385,7 +385,7 @@ def statistics(scenario: Scenario, check: DenseCheck) -> PathStats:
     mean = (float(np.sum(0.5 * (kci[1:] + kci[:-1]) * np.diff(t)) / span) if span > 0
             else float(kci.mean()))
     summaries = {p.constraint.key: p.constraint.summary(p.lowest, p.t_lowest)
-                 for p in check.parts if p.constraint.key != "balls"}
+                 for p in check.parts}
     joint = check.part("joint_range")
     inter = check.part("interference")
     return PathStats(

@@ -216,7 +216,8 @@ FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_
 <p>{html.escape(method)}.</p>
 {_table(verification, ["check", "result"])}
 {_section("Constraints", constraints, ["constraint", "unit", "straight path: min margin",
-                                       "planned: min margin", "worst (planned)",
+                                       "planned: min margin",
+                                       "planned: closest to its bound",
                                        "planned: margin certified between samples"])}
 {_section("Motion limits (rad/s, rad/s², rad/s³, N m per joint)", limits,
           ["quantity", "limit", "planned: exact peak", "certified bound", "peak / limit",
@@ -224,8 +225,7 @@ FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_
 {_simulation_section(plan.get("simulation"))}
 <h2>Viewer</h2>
 {viewer_html or "<p>(viewer not included)</p>"}
-<h2>Figures</h2>
-{"".join(imgs)}
+{"<h2>Figures</h2>" + "".join(imgs) if imgs else ""}
 <h2>Scenario</h2>
 <pre>{html.escape(json.dumps(_shown_scenario(sc), indent=2))}</pre>
 </body></html>

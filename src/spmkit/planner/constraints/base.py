@@ -108,4 +108,9 @@ class PathConstraint(ABC):
             return {"title": self.title, "unit": self.unit, "min_margin": None}
         k = int(np.argmin(lowest))
         return {"title": self.title, "unit": self.unit, "min_margin": float(lowest[k]),
-                "t_min": float(t_lowest[k]), "worst": self.label(k)}
+                "t_min": float(t_lowest[k]), "worst": self.item(k)}
+
+    def item(self, col: int) -> str:
+        """Which item column ``col`` is, where a report names the one closest to its bound
+        (a ball, a joint, a pair of links; '' for a constraint of one column)."""
+        return self.label(col)

@@ -73,3 +73,7 @@ class KCIConstraint(PathConstraint):
     def label(self, col: int) -> str:
         """``"KCI below 0.02"``."""
         return f"KCI below {self.min_kci:g}"
+
+    def item(self, col: int) -> str:
+        """'': the KCI is one column."""
+        return ""
