@@ -4,7 +4,8 @@ Plan the paper's example
 
 The bundled scenario of the paper's Sec. 8: three obstacles and singular
 points on the straight path; the planner's detours of Eq. (16), and the base
-and planned paths in Euler space (the paper's Fig. 12).
+and planned paths in Euler space (the paper's Fig. 12).  Then the same
+scenario within motion limits and without a duration.
 """
 
 from importlib import resources
@@ -20,6 +21,19 @@ for d in result.detours:
           f"gamma = {g:.5f}  mean KCI = {d.mean_kci:.4f}  ({d.conflict})")
 print("min KCI", round(result.stats.min_kci, 4), "mean KCI", round(result.stats.mean_kci, 4))
 assert result.success
+
+# the same scenario within motion limits and without a duration: the shortest plan that
+# keeps them (the detours' peaks included, exact), found and then slowed down
+import tomllib  # noqa: E402
+
+text = path.read_text().replace("duration = 4.0\n", "") + (
+    "\n[limits]\nmax_velocity = 0.5\nmax_acceleration = 0.4\nmax_jerk = 0.7\n")
+limited = plan(Scenario.from_dict(tomllib.loads(text)))
+ratios = ", ".join(f"{k.removeprefix('max_')} {v['ratio']:.3f}"
+                   for k, v in limited.verification.limits.items())
+print(f"within 0.5 rad/s, 0.4 rad/s^2, 0.7 rad/s^3: {limited.trajectory.duration:.2f} s, "
+      f"verified {limited.success}, peak / limit: {ratios}")
+assert limited.success
 
 from spmkit.report.figures import plot_kci, plot_path_3d  # noqa: E402
 

@@ -123,14 +123,22 @@ def test_figures_and_singularity_map(tmp_path, capsys):
     assert z["kci"].shape == (41, 41) and 0 <= z["kci"].min() < z["kci"].max() <= 1
 
 
-def test_the_readme_tour_runs():
-    import re
+_PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+_BLOCKS = [(page, k, block) for page in _PAGES
+           for k, block in enumerate(__import__("re").findall(r"```python\n(.*?)```",
+                                                               page.read_text(), __import__(
+                                                                   "re").S))]
 
-    readme = (ROOT / "README.md").read_text()
-    code = re.search(r"```python\n(.*?)```", readme, re.S).group(1)
+
+@pytest.mark.parametrize(("page", "k", "code"), _BLOCKS,
+                         ids=[f"{p.relative_to(ROOT)}#{k}" for p, k, _ in _BLOCKS])
+def test_every_python_block_of_the_readme_and_the_docs_runs(page, k, code, tmp_path):
+    # issue 32 item 16: a newcomer ran every block; the calibration page's used names it
+    # never defined.  Each block runs as it is, from the repository's root
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                         text=True, timeout=300, env={**os.environ, "MPLBACKEND": "Agg"})
-    assert res.returncode == 0, res.stderr
+                         text=True, timeout=300,
+                         env={**os.environ, "MPLBACKEND": "Agg", "TMPDIR": str(tmp_path)})
+    assert res.returncode == 0, res.stderr[-3000:]
 
 
 def test_the_user_guides_scenario_plans(tmp_path, capsys):

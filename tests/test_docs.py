@@ -1,5 +1,6 @@
 """The documentation site builds with warnings as errors, lists every public name and
-shows a figure for every example (the build runs the examples)."""
+shows a figure for every example: the build runs the examples (the only place the tests
+run them), and every example output the pages quote is what the example prints."""
 
 import importlib
 import subprocess
@@ -47,11 +48,53 @@ def test_the_api_reference_lists_every_public_name(site):
             assert f'id="{name}.{item}"' in page or f">{item}<" in page, (name, item)
 
 
+def test_there_are_examples():
+    assert len(EXAMPLES) >= 11
+
+
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.stem)
 def test_every_example_has_a_gallery_page_with_a_figure(site, script):
+    # the build ran it (the gallery is where the examples run: a failing one fails the
+    # build), and it printed what it measured
+    assert _printed(site, script.stem), script.name
     page = (site / "auto_examples" / f"{script.stem}.html").read_text()
     assert f"sphx_glr_{script.stem}_001.png" in page
     assert (site / "_images" / f"sphx_glr_{script.stem}_001.png").stat().st_size > 10_000
+
+
+#: every quoted output: ``<!-- output of examples/NAME.py -->`` before a fenced block
+_QUOTE = __import__("re").compile(r"<!-- output of examples/(\w+)\.py -->\s*\n\s*```\n(.*?)```",
+                                  __import__("re").S)
+_QUOTES = [(page, stem, block) for page in [ROOT / "README.md", *sorted((ROOT / "docs").rglob(
+    "*.md"))] for stem, block in _QUOTE.findall(page.read_text())]
+
+
+def _printed(site, stem):
+    """The lines an example printed, as the gallery page shows them (the build ran it)."""
+    import html
+    import re
+
+    page = (site / "auto_examples" / f"{stem}.html").read_text()
+    blocks = re.findall(r'class="sphx-glr-script-out[^"]*".*?<pre>(.*?)</pre>', page, re.S)
+    text = html.unescape(re.sub(r"<[^>]+>", "", "\n".join(blocks)))
+    return {line.strip() for line in text.splitlines() if line.strip()}
+
+
+def test_there_are_quoted_outputs():
+    assert {stem for _, stem, _ in _QUOTES} >= {"04_plan_paper_scenario", "10_dynamics",
+                                                 "11_tracking"}
+
+
+@pytest.mark.parametrize(("page", "stem", "block"), _QUOTES,
+                         ids=[f"{p.relative_to(ROOT)}:{s}" for p, s, _ in _QUOTES])
+def test_quoted_example_output_is_what_the_example_prints(site, page, stem, block):
+    # issue 32 item 10: figures drifted from the code (0.700 s quoted, 0.588 s printed);
+    # a quoted line is one the example prints in this build, character for character
+    printed = _printed(site, stem)
+    assert printed, stem
+    for line in block.splitlines():
+        if line.strip():
+            assert line.strip() in printed, (str(page), line.strip(), sorted(printed))
 
 
 #: The core of the public API: these docstrings must have every numpydoc section that

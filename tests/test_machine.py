@@ -279,6 +279,16 @@ def test_start_goal_or_via_outside_the_range_is_one_line(tmp_path, capsys):
     assert main(["plan", str(p), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "outside its range" in err
+    # issue 32 item 16: a degrees file's messages are in degrees (radius = 9 said 0.1571)
+    deg = ('units = "deg"\n[robot]\nmodel = "agile-eye"\njoint_min = -50\njoint_max = 50\n'
+           "[motion]\nstart = [60, 0, 0]\ngoal = [10, 10, 10]\nduration = 4\n")
+    with pytest.raises(ScenarioError, match=r"joint 1 is 60 deg, outside its range \[-50, 50\] "
+                                            r"deg"):
+        Scenario.from_dict(tomllib.loads(deg))
+    e = AgileEye().fk(np.radians([10, 10, 10]))[0]
+    ball = f"[[obstacles]]\ncenter = {np.degrees(e).tolist()}\nradius = 9\n"
+    with pytest.raises(ScenarioError, match=r"distance [0-9.e-]+ < radius 9 deg\)"):
+        Scenario.from_dict(tomllib.loads(deg.replace("start = [60", "start = [40") + ball))
 
 
 @pytest.mark.parametrize("model", ["agile-eye", "spm"])

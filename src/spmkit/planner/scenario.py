@@ -374,6 +374,8 @@ class Scenario:
     target: Any = None
     # what the file's reading changed and the plan should say (e.g. a duration that grew)
     notes: tuple[str, ...] = ()
+    # the unit of the file's angles ("rad" or "deg"): messages give angles in it
+    units: str = "rad"
 
     @cached_property
     def planning_rate(self) -> float:
@@ -653,6 +655,7 @@ class Scenario:
             raise ck.fail("target", f"must be a TimedPoses or Lissajous target, got "
                                     f"{type(self.target).__name__}")
         ck.text(self.via_field, "via_field")
+        ck.choice(self.units, "units", ("rad", "deg"))
 
     def _check_geometry(self) -> None:
         where = self.source
@@ -703,10 +706,11 @@ class Scenario:
             m = self.joint_range.margins(theta)
             if (m < 0).any():
                 j = int(np.argmin(m))
+                lo, hi = self.joint_range.lower[j], self.joint_range.upper[j]
                 raise ScenarioError(
-                    f"{where}: {label}: joint {j + 1} is {theta[j]:.6g} rad, outside its "
-                    f"range [{self.joint_range.lower[j]:.6g}, {self.joint_range.upper[j]:.6g}] "
-                    "rad (robot.joint_min / joint_max)")
+                    f"{where}: {label}: joint {j + 1} is {self._angle(theta[j])}, outside its "
+                    f"range [{self._angle(lo, False)}, {self._angle(hi, False)}] {self.units} "
+                    "(robot.joint_min / joint_max)")
         try:
             sols = np.asarray(robot.fk(theta)).reshape(-1, 3)
         except SpmkitError as exc:
@@ -742,8 +746,10 @@ class Scenario:
                 ball = self.balls[k]
                 raise ScenarioError(
                     f"{where}: {label}: the pose lies inside {self.ball_field(k)} "
-                    f"({ball.label}: distance {d[k]:.4g} < radius {ball.radius:.4g}"
-                    f"{' + clearance' if o.clearance else ''})")
+                    f"({ball.label}: distance {self._angle(d[k], False, 4)} < radius "
+                    f"{self._angle(ball.radius, not o.clearance, 4)}"
+                    f"{' + clearance ' + self._angle(o.clearance, True, 4) if o.clearance else ''}"
+                    ")")
         if self.body is not None:
             d_int = self.body.interference_distance(robot, pose, self.working_mode,
                                                     on_invalid="nan")
@@ -753,6 +759,11 @@ class Scenario:
                     f"{float(d_int):.4g} < planner.interference_clearance = "
                     f"{o.interference_clearance:g} {self.body.unit})".replace(" )", ")"))
         return pose
+
+    def _angle(self, x: float, unit: bool = True, digits: int = 6) -> str:
+        """An angle (rad) as messages give it: in the file's unit (with it, ``unit``)."""
+        value = math.degrees(x) if self.units == "deg" else x
+        return f"{value:.{digits}g}" + (f" {self.units}" if unit else "")
 
     def _check_reached(self) -> None:
         """The motion from the start pose, tracked, reaches the given goal and via poses."""

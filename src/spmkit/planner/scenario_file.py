@@ -322,7 +322,7 @@ class _Parser:
             name=top.get("name", ""), description=top.get("description", ""),
             source=self.source, via=via, via_field=via_field, via_times=via_times,
             start_pose=given.get("start"), goal_pose=given.get("goal"), via_poses=via_poses,
-            limits=limits, duration_from_limits=from_limits, notes=tuple(notes),
+            limits=limits, duration_from_limits=from_limits, notes=tuple(notes), units=units,
             joint_range=spec.joint_range, body=spec.body,
             target=(target_from_dict(top["target"], ck, self.scale) if "target" in top
                     else None))

@@ -37,7 +37,9 @@ def track_document(result: TrackResult, scenario: Any) -> dict[str, Any]:
                          "convention": "joint angles [theta1..3] rad; poses ZYX Euler "
                                        "[phi, theta, psi] rad, in the assembly mode of the "
                                        "start pose, tracked every period",
-                         "statuses": list(STATUSES), "source": scenario.source},
+                         "statuses": list(STATUSES),
+                         "status_codes": {str(k): name for k, name in enumerate(STATUSES)},
+                         "source": scenario.source},
             "scenario": scenario.to_dict()}
 
 

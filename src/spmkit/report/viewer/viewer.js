@@ -5,7 +5,8 @@
   const T = window.SPMKIT_THREE;
   const D = window.SPMKIT_DATA;
   const n = D.time.length;
-  const LEG = [0xd62728, 0x2ca02c, 0x1f77b4];
+  // legs in colours no other item uses (path blue, keep-outs red / purple, vias green)
+  const LEG = [0xff7f0e, 0x8c564b, 0x17becf];
   const R_PROX = 1.25, R_DIST = 1.05, R_PLAT = 0.85, R_MOTOR = 1.6, R_POINT = 1.9;
   const canvas = document.getElementById("spmkit-robot");
   const slider = document.getElementById("spmkit-slider");
@@ -156,10 +157,10 @@
   const pointerTip = new T.Mesh(new T.ConeGeometry(0.06, 0.16, 20), new T.MeshStandardMaterial({ color: 0x1f77b4 }));
   const tipDot = new T.Mesh(new T.SphereGeometry(0.035, 16, 12), new T.MeshBasicMaterial({ color: 0x1f77b4 }));
   scene.add(pointerRod, pointerTip, tipDot);
-  // a moving target (spmkit track): a red ring where the target points
+  // a moving target (spmkit track): a pink ring where the target points
   const TARGET = D.target_pointer || null;
   const targetMark = TARGET ? new T.Mesh(new T.TorusGeometry(0.06, 0.014, 8, 24),
-    new T.MeshBasicMaterial({ color: 0xd62728 })) : null;
+    new T.MeshBasicMaterial({ color: 0xe377c2 })) : null;
   if (targetMark) scene.add(targetMark);
 
   let controls = null;
@@ -284,11 +285,11 @@
   slider.addEventListener("input", () => { pause(); setFrame(slider.value); });
   document.getElementById("spmkit-mode").textContent = "| " + D.robot_label + ", " + D.mode_text;
   const legend = document.getElementById("spmkit-legend");
-  const items = [["#d62728", "leg 1"], ["#2ca02c", "leg 2"], ["#1f77b4", "leg 3"],
+  const items = [["#ff7f0e", "leg 1"], ["#8c564b", "leg 2"], ["#17becf", "leg 3"],
     ["#e0b000", "platform"], ["#1f77b4", "pointer path (planned)"], ["#888", "base path (dashed)"],
     ["#d62728", "obstacle keep-out"], ["#9467bd", "singular keep-out"]];
   if (D.via_pointer.length) items.push(["#2ca02c", "via poses (green)"]);
-  if (TARGET) items.push(["#d62728", "target (red ring)"]);
+  if (TARGET) items.push(["#e377c2", "target (pink ring)"]);
   for (const [color, text] of items) {
     const row = document.createElement("div");
     const sw = document.createElement("span");

@@ -28,7 +28,7 @@ Array = NDArray[np.float64]
 N_SAMPLES = 9  #: samples of F: exactly its 9 Fourier coefficients (trigonometric degree 4)
 FLAG_DEGENERATE = 1  #: F vanishes identically: a continuum of solutions
 FLAG_OVERFLOW = 2  #: a buffer overflowed (or NaN axes)
-#: |delta| / (|A_2, B_2| |A_3, B_3|) below this: legs 2 and 3 are dependent
+#: ``|delta| / (|A_2, B_2| |A_3, B_3|)`` below this: legs 2 and 3 are dependent
 DEPENDENT = 1e-6
 
 

@@ -37,9 +37,9 @@ Array = NDArray[np.float64]
 
 #: rad: the largest Newton step on the closure equations
 MAX_STEP = 0.3
-#: row-normalised |det J| or |det K| below this: a singular solution (not counted)
+#: row-normalised ``|det J|`` or ``|det K|`` below this: a singular solution (not counted)
 SINGULAR_TOL = 1e-10
-#: raw |det J| at or below which Newton takes no step (J numerically singular)
+#: raw ``|det J|`` at or below which Newton takes no step (J numerically singular)
 STEP_DET_FLOOR = 1e-10
 
 
