@@ -106,7 +106,7 @@ def test_a_general_spm_without_a_model_file_says_what_to_give(tmp_path):
     p.write_text(text)
     with pytest.raises(ScenarioError, match=r"needs a network trained for this robot "
                                             r"\(planner.model_file"):
-        Scenario.from_file(p)
+        plan(Scenario.from_file(p))  # (the scenario is data: planning needs the network)
     p.write_text(text.replace('fk = "neural"', 'model_file = "missing.npz"'))
     with pytest.raises(ScenarioError, match=r"planner\.model_file: no such model file"):
         Scenario.from_file(p)

@@ -7,6 +7,7 @@ import fcntl
 import hashlib
 import json
 import os
+import secrets
 import shutil
 import signal
 import tempfile
@@ -209,12 +210,16 @@ def check_writable(path: str | os.PathLike[str]) -> None:
         here = here.parent
     if not here.is_dir():
         raise OutputError(f"{path}: cannot be written ({here} is not a folder)")
+    probe = here / f".spmkit-probe.{os.getpid()}.{secrets.token_hex(6)}"
+    held = _HeldSignals()  # (a Ctrl-C between the two calls would leave the probe behind)
     try:
-        probe = tempfile.mkdtemp(prefix=".spmkit-probe.", dir=here)
+        os.mkdir(probe)
+        os.rmdir(probe)
     except OSError as exc:
         raise OutputError(f"{path}: cannot be written ({exc.strerror or exc} in {here})"
                           ) from None
-    os.rmdir(probe)
+    finally:
+        held.release()
 
 
 @contextlib.contextmanager
@@ -284,12 +289,14 @@ def batch_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
     ``folder`` is left as it was: an interrupted batch changes nothing.
     """
     out = check_batch_folder(folder)
+    made = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     held = _HeldSignals()
     try:
         staging = Path(tempfile.mkdtemp(prefix=".spmkit-batch.", suffix=".tmp", dir=out))
     except BaseException:
         held.release()
+        _remove_if_empty(out, made)
         raise
     try:
         held.release()
@@ -312,8 +319,18 @@ def batch_transaction(folder: str | os.PathLike[str]) -> Iterator[Path]:
                 held.release()
         finally:
             os.close(lock)
-    finally:
+    except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
+        _remove_if_empty(out, made)  # (a container this batch made: not left behind empty)
+        raise
+    shutil.rmtree(staging, ignore_errors=True)
+
+
+def _remove_if_empty(folder: Path, made: bool) -> None:
+    """Remove ``folder`` if this run made it and it is empty."""
+    if made:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 def _write_manifest(folder: Path) -> None:

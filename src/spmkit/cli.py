@@ -738,6 +738,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         out = check_output_folder(args.out)
         folders = [out]
     else:
+        _worker_count(args.jobs, len(paths))  # a bad --jobs: one line, before anything
         out = check_batch_folder(args.out)
         names = [p.stem for p in paths]
         if len(set(names)) != len(names):

@@ -113,8 +113,8 @@ def _network_for(scenario: Scenario, model: Any) -> Any:
     if model is None:
         if not isinstance(scenario.robot, AgileEye):
             raise ScenarioError(f"{scenario.source}: planner.fk: {scenario.options.fk!r} "
-                                f"needs a network trained for this robot; the shipped ones "
-                                f"are the Agile Eye's (use fk = \"exact\")")
+                                f"needs a network trained for this robot (planner.model_file; "
+                                f"the shipped ones are the Agile Eye's), or fk = \"exact\"")
         model = NeuralFK.load_default(scenario.options.model)
     if getattr(model, "robot", scenario.robot) != scenario.robot:
         raise ScenarioError(f"{scenario.source}: the network was trained for "
