@@ -447,22 +447,22 @@ def test_load_default_rejects_unknown_kind():
 
 
 def test_spmkit_train_reproduces_the_shipped_lm_model():
-    # Bit for bit on the CPU that trained it; XLA's kernels round differently on other
-    # CPUs (AVX-512 vs AVX2), so across machines the weights agree to rounding amplified
-    # by the training (5.3e-6 measured on an AVX2 CPU), and the answers to 1.5e-6 deg.
+    # The shipped model's first epochs, reproduced (the whole training takes two minutes:
+    # CI trains tiny recipes but one, tests/test_neural_any_spm.py).  Its metadata holds
+    # the training's loss per epoch; the same recipe, data and seed give the same losses
+    # (XLA's kernels round differently on other CPUs: to 1e-6 relative here).
     from spmkit.neural.defaults import train_default
 
-    model = train_default("levenberg-marquardt", 0, evaluate=False)
+    epochs = 12
+    model = train_default("levenberg-marquardt", 0, evaluate=False, max_epochs=epochs)
     shipped = NeuralFK.load_default("levenberg-marquardt")
-    for (w1, b1), (w2, b2) in zip(model.networks[0].params, shipped.networks[0].params,
-                                  strict=True):
-        np.testing.assert_allclose(w1, w2, rtol=0, atol=1e-4)
-        np.testing.assert_allclose(b1, b2, rtol=0, atol=1e-4)
-    th = robot.ik(Workspace.box().sample(5000, np.random.default_rng(3)), 0)
-    diff = np.rad2deg(geodesic_distance(model.predict(th, 0), shipped.predict(th, 0)))
-    assert diff.max() < 1e-4  # deg; the network's own RMS error is ~0.1 deg
+    ours = model.metadata["history"]["0"]["train"]
+    theirs = shipped.metadata["history"]["0"]["train"]
+    assert ours["epoch"] == theirs["epoch"][:epochs]
+    np.testing.assert_allclose(ours["mse"], theirs["mse"][:epochs], rtol=1e-6, atol=0)
+    assert ours["mse"][-1] < 0.2 * ours["mse"][0]  # (it learns: the check can fail)
     recipe = {**model.metadata["recipe"], "hidden": list(model.metadata["recipe"]["hidden"])}
-    assert recipe == shipped.metadata["recipe"]  # (JSON stores the tuple as a list)
+    assert recipe | {"max_epochs": epochs} == shipped.metadata["recipe"] | {"max_epochs": epochs}
 
 
 @pytest.mark.parametrize("kind", DEFAULT_MODELS)

@@ -64,7 +64,7 @@ def _histories(histories: dict[int, Any]) -> dict[str, Any]:
 
 def train_default(kind: str, seed: int = 0, *, shared: bool = True,
                   progress: Callable[[int, float], None] | None = None,
-                  evaluate: bool = True) -> NeuralFK:
+                  evaluate: bool = True, max_epochs: int | None = None) -> NeuralFK:
     """Train the shipped model ``kind`` ("paper", "levenberg-marquardt" or "best").
 
     Parameters
@@ -79,6 +79,9 @@ def train_default(kind: str, seed: int = 0, *, shared: bool = True,
     progress : callable(epoch, mse), optional
     evaluate : bool
         Measure the accuracy on fresh poses and store it in the metadata.
+    max_epochs : int, optional
+        Stop after this many epochs (the recipe's by default): the first epochs of a
+        shipped model's training, reproduced quickly (its metadata holds its history).
     """
     from .training import train_network  # JAX, only when training
 
@@ -86,6 +89,8 @@ def train_default(kind: str, seed: int = 0, *, shared: bool = True,
     description = recipe.pop("description")
     n = recipe.pop("n")
     symmetry = recipe.pop("symmetry", "none")
+    if max_epochs is not None:
+        recipe["max_epochs"] = int(max_epochs)
     robot = AgileEye()
     workspace = Workspace.box()
     data = make_dataset(robot, n, workspace, seed=seed)
