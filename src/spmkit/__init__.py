@@ -31,8 +31,8 @@ __all__ = [
 ]
 
 #: The subpackages and modules ``spmkit.<name>`` gives after a bare ``import spmkit``.
-SUBMODULES = ("atlas", "batch", "calibration", "cli", "errors", "integrations", "neural",
-              "online", "planner", "report", "robots", "rotations", "singularities",
+SUBMODULES = ("atlas", "batch", "calibration", "cli", "constraints", "errors", "integrations",
+              "neural", "online", "planner", "report", "robots", "rotations", "singularities",
               "trajectory")
 
 _LAZY = {

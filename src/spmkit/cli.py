@@ -452,6 +452,8 @@ def cmd_track(args: argparse.Namespace) -> int:
             + f"; min KCI {s['min_kci']:.3g}"
             + (f", min clearance {s['min_clearance']:.3g} rad"
                if s["min_clearance"] is not None else "")
+            + "".join(f", min margin {printable(name)} {v:.3g}"
+                      for name, v in s.get("min_margins", {}).items())
             + f"\n  compute per period p50 {ms['p50']:.3f} ms, p99 {ms['p99']:.3f} ms, max "
             f"{ms['max']:.3f} ms\n  wrote {printable(str(out))}/ ({len(written)} files)")
     _emit(args, track_document(result, scenario) | {"files": [str(p) for p in written]}, text)

@@ -30,6 +30,7 @@ __all__ = [
     "matrix_to_euler",
     "quaternion_to_matrix",
     "rotvec_compose",
+    "tilt_torsion",
     "wrap_angle",
     "wrap_half_angle",
 ]
@@ -300,3 +301,52 @@ def rotvec_compose_components(r: list[Array], q: list[Array]) -> list[Array]:
     x, y, z, w = q
     return [dw * x + dx * w + dy * z - dz * y, dw * y - dx * z + dy * w + dz * x,
             dw * z + dx * y - dy * x + dz * w, dw * w - dx * x - dy * y - dz * z]
+
+
+def tilt_torsion(matrix: ArrayLike, axis: ArrayLike) -> Array:
+    """Bonev's tilt-and-torsion angles of rotations about an axis of symmetry ``s``.
+
+    ``R = Rs(phi) Ra(theta) Rs(sigma - phi)``: the platform's axis ``R s`` lies at the
+    *tilt* ``theta`` from ``s``, in the direction of azimuth ``phi`` about ``s``, and the
+    platform has turned by the *torsion* ``sigma`` about its own axis (the twist of the
+    swing-twist decomposition ``R = swing . Rs(sigma)``, the swing about an axis normal
+    to ``s``).  Azimuths are measured in a fixed frame whose z axis is ``s`` (its x axis
+    the base x axis made normal to ``s``, else the base y axis).
+
+    Parameters
+    ----------
+    matrix : array_like, shape (..., 3, 3)
+        Rotation matrices (base frame).
+    axis : array_like, shape (3,)
+        The axis of symmetry ``s`` (normalised here).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        ``(phi, theta, sigma)`` rad: ``phi`` and ``sigma`` in (-pi, pi], the tilt in
+        [0, pi] (``phi`` is 0 where the tilt is 0; ``sigma`` is undefined at a tilt of
+        pi and given as 0 there).
+    """
+    m = as_array(matrix, "matrix", (3, 3), finite=False)
+    s = as_array(axis, "axis", (3,))
+    if s.shape != (3,) or not np.linalg.norm(s) > 1e-12:
+        raise InvalidInputError(f"axis must be a non-zero vector (3,), got {np.shape(axis)}")
+    z = s / np.linalg.norm(s)
+    ref = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = ref - (ref @ z) * z
+    x /= np.linalg.norm(x)
+    frame = np.stack([x, np.cross(z, x), z])  # rows: the frame with z = s
+    r = frame @ m @ frame.T  # the rotations in that frame
+    tilt = np.arctan2(np.hypot(r[..., 0, 2], r[..., 1, 2]), r[..., 2, 2])
+    phi = np.where(tilt > 0, np.arctan2(r[..., 1, 2], r[..., 0, 2]), 0.0)
+    # the twist about z from the quaternion (w, z) of r: sigma = 2 atan2(q_z, q_w)
+    qw2 = 1.0 + r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2]  # 4 q_w^2
+    qz_qw = r[..., 1, 0] - r[..., 0, 1]  # 4 q_w q_z
+    # (q_w, q_z) ~ (4 q_w^2, 4 q_w q_z) / (4 q_w): the same angle when q_w > 0; at q_w = 0
+    # (a half-turn) from the diagonal instead: 4 q_z^2 = 1 - r00 - r11 + r22
+    qz2 = 1.0 - r[..., 0, 0] - r[..., 1, 1] + r[..., 2, 2]
+    use_z = qw2 < qz2
+    sigma = np.where(use_z, 2.0 * np.arctan2(qz2, np.where(use_z, qz_qw, 1.0)),
+                     2.0 * np.arctan2(qz_qw, qw2))
+    sigma = np.where(tilt < np.pi - 1e-12, wrap_angle(sigma), 0.0)
+    return np.stack([phi, tilt, sigma], axis=-1)

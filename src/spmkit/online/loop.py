@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gc
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -49,6 +49,9 @@ class TrackResult:
     limits : Limits
     dt : float
         s.
+    margins : dict
+        Per constraint of the tracker's :attr:`~spmkit.online.Tracker.constraints` (by
+        name), its smallest margin (N,) at each set-point.
     """
 
     time: Array
@@ -65,6 +68,7 @@ class TrackResult:
     start: Array
     limits: Any
     dt: float
+    margins: dict[str, Array] = field(default_factory=dict)
 
     @property
     def tracking_error(self) -> Array:
@@ -107,6 +111,7 @@ class TrackResult:
                                "max": float(err.max()) if len(err) else None},
             "min_kci": float(self.kci.min()) if len(self.kci) else None,
             "min_clearance": float(finite.min()) if len(finite) else None,
+            "min_margins": {name: float(m.min()) for name, m in self.margins.items()},
             "statuses": self.status_counts(),
             "compute_ms": {"p50": float(np.median(ms)) if len(ms) else None,
                            "p99": float(np.percentile(ms, 99)) if len(ms) else None,
@@ -168,6 +173,7 @@ def track(tracker: Tracker, target: Any, duration: float | None = None) -> Track
     rec = {k: np.empty((n, 3)) for k in ("position", "velocity", "acceleration", "pose")}
     status, reason = [], []
     kci, clearance, compute = np.empty(n), np.empty(n), np.empty(n)
+    margins = {c.name: np.empty(n) for c, _, _ in tracker.constraints.items}
     clock = time.perf_counter
     gc.collect()
     gc.freeze()  # the objects of the set-up are not scanned during the loop: no long pauses
@@ -181,10 +187,12 @@ def track(tracker: Tracker, target: Any, duration: float | None = None) -> Track
             status.append(sp.status)
             reason.append(sp.reason)
             kci[k], clearance[k] = sp.kci, sp.clearance
+            for name, value in sp.margins.items():
+                margins[name][k] = value
     finally:
         gc.unfreeze()
     # (object arrays: references to the few distinct strings, not n fixed-width copies)
     return TrackResult(time=times, target=poses, status=np.array(status, dtype=object),
                        reason=np.array(reason, dtype=object), kci=kci, clearance=clearance,
                        compute=compute, start=start, limits=tracker.limits, dt=tracker.dt,
-                       **rec)
+                       margins=margins, **rec)

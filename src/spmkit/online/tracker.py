@@ -27,7 +27,7 @@ velocity and acceleration are continuous and ``|Delta a| <= max_jerk dt``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,6 +40,7 @@ from ..planner.constraints.base import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, 
 from ..planner.metrics import principal_euler
 from ..rotations import wrap_angle
 from . import _kernels as kern
+from .constraints import TrackedConstraints
 
 __all__ = ["GOAL_MARGIN", "JOINT_STEP", "KCI_FLOOR", "MAX_SAMPLES", "REST_MARGIN", "STATUSES",
            "SetPoint", "Tracker", "TrackerError"]
@@ -65,6 +66,8 @@ REST_MARGIN = 0.25 * SAFETY
 GOAL_MARGIN = 2.0 * SAFETY
 #: samples of the search for the farthest safe pose toward an unsafe target
 SEGMENT_SAMPLES = 16
+#: bisection steps between its last safe and first unsafe sample (the boundary to 1/16/2^10)
+BOUNDARY_STEPS = 10
 #: why a target is not the goal, by :func:`~spmkit.online._kernels.goal_of`'s code
 _GOAL_REASONS = {1: "has no IK in the working mode",
                  2: "is in another assembly mode than the tracked one",
@@ -113,6 +116,9 @@ class SetPoint:
         without balls).
     time : float
         s since :meth:`Tracker.reset`.
+    margins : dict
+        The smallest margin of each of the tracker's :attr:`~Tracker.constraints` at the
+        set-point, by name (empty without them).
     """
 
     position: Array
@@ -125,6 +131,7 @@ class SetPoint:
     kci: float
     clearance: float
     time: float
+    margins: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -167,13 +174,17 @@ class Tracker:
     compiled : bool or None
         Use the numba kernels (None: if numba is installed); False runs the same
         loops interpreted (correct, far slower).
+    constraints : sequence of spmkit.constraints.Constraint
+        Constraints on the configurations (a scenario's ``[workspace]``, a coaxial
+        robot's disk separation, your own): every step and stop certified to keep
+        them, a target outside one approached and held at its boundary.
     """
 
     def __init__(self, robot: Any, limits: Any, *, working_mode: int = 0,
                  balls: Any = (), min_kci: float | None = None, clearance: float = 0.0,
                  distance: str = "euler", joint_range: Any = None, body: Any = None,
                  interference_clearance: float = 0.0, rate_hz: float = 1000.0,
-                 compiled: bool | None = None) -> None:
+                 compiled: bool | None = None, constraints: Any = ()) -> None:
         from ..planner.scenario import Ball, Limits
         from ..robots.base import SphericalManipulator
         from ..robots.body import LegBody
@@ -253,6 +264,8 @@ class Tracker:
         else:
             self._lower = np.array(joint_range.lower, dtype=np.float64)
             self._upper = np.array(joint_range.upper, dtype=np.float64)
+        #: the constraints on the configurations beyond the compiled ones
+        self.constraints = TrackedConstraints(constraints, robot)
         self._ik_signs = _ik_branch(robot, self.working_mode, self._legs, self._p,
                                     self._closure, self._k)
         # compile (or load) the kernels before the loop
@@ -279,7 +292,7 @@ class Tracker:
     # ----------------------------------------------------------------- construction
     @classmethod
     def from_scenario(cls, scenario: Any, rate_hz: float = 1000.0, *,
-                      compiled: bool | None = None) -> Tracker:
+                      compiled: bool | None = None, constraints: Any = ()) -> Tracker:
         """The tracker of a scenario's robot, working mode, ``[limits]``, balls, ``min_kci``,
         clearances, joint ranges and body; reset at the scenario's start (at rest, in
         the assembly mode of its start pose).
@@ -291,6 +304,8 @@ class Tracker:
         rate_hz : float
         compiled : bool or None
             See :class:`Tracker`.
+        constraints : sequence of spmkit.constraints.Constraint
+            Besides the scenario's own (``scenario.constraints``).
         """
         from ..errors import ScenarioError
         from ..planner.scenario import Scenario
@@ -311,7 +326,8 @@ class Tracker:
                       balls=scenario.balls, min_kci=o.min_kci, clearance=o.clearance,
                       distance=o.distance, joint_range=scenario.joint_range,
                       body=scenario.body, interference_clearance=o.interference_clearance,
-                      rate_hz=rate_hz, compiled=compiled)
+                      rate_hz=rate_hz, compiled=compiled,
+                      constraints=(*scenario.constraints, *constraints))
         tracker.reset(scenario.start, pose=scenario.initial_pose)
         return tracker
 
@@ -462,7 +478,11 @@ class Tracker:
         self._state = (q1, np.array(vel), np.array(acc))
         self._time += self.dt
         moving = np.abs(self._state[1]).max() > REST or np.abs(self._state[2]).max() > REST
-        return self._setpoint("braking" if moving else "holding", reason)
+        if moving:
+            return self._setpoint("braking", reason)
+        # at rest short of the goal: an unreachable target stays unreachable
+        return self._setpoint("unreachable" if self._status == "unreachable" else "holding",
+                              reason)
 
     def _follow(self, q1: Array) -> None:
         """The pose of the joints ``q1`` on the certified stop: the FK continued from the
@@ -587,11 +607,25 @@ class Tracker:
             a, b, c, self._p, self._closure, self._u, self._ik_signs, self._centers,
             self._center_rots, self._radii, self.clearance, self._geodesic, self._min_kci,
             self._lower, self._upper, self._vmax, GOAL_MARGIN)
-        if code != 0 or (self.body is not None and (self._interference(
-                j[None], kern.euler_matrices(pose[None])) < GOAL_MARGIN * self.body.scale
-                                                     ).any()):
+        if code != 0 or self._goal_beyond_kernels(j, pose):
             return None
         return j
+
+    def _goal_beyond_kernels(self, joints: Array, pose: Array) -> str:
+        """Why a goal the compiled kernels took (joints and pose (3,)) is not safe after all:
+        the legs interfere, or it breaks a constraint of :attr:`constraints`, within
+        ``GOAL_MARGIN``; '' if it is safe."""
+        if self.body is None and not self.constraints:
+            return ""
+        rot = kern.euler_matrices(pose[None])
+        if self.body is not None and (self._interference(joints[None], rot)
+                                      < GOAL_MARGIN * self.body.scale).any():
+            return _GOAL_REASONS[6]
+        if self.constraints:
+            ok, why = self.constraints.safe(joints[None], rot, GOAL_MARGIN)
+            if not ok[0]:
+                return why
+        return ""
 
     def _ball_coords(self, pose: Array, k: int) -> Array:
         """Coordinates (3,) of a pose about ball k's centre whose norm is the ball metric's
@@ -621,11 +655,16 @@ class Tracker:
             m = self._k.balls(self._pose[None], self._rot[None], self._centers,
                               self._center_rots, self._radii, self._geodesic)
             clearance = float(m.min())
+        margins = {}
+        if self.constraints:
+            margins = {c.name: low for (c, _, _), (low, _) in zip(
+                self.constraints.items, self.constraints.lowest(q[None], self._rot[None]),
+                strict=True)}
         return SetPoint(position=q.copy(), velocity=v.copy(), acceleration=a.copy(),
                         pose=self._pose.copy(), status=status or self._status,
                         reason=self._reason if reason is None else reason,
                         goal=self._goal.copy(), kci=self._kci, clearance=clearance,
-                        time=self._time)
+                        time=self._time, margins=margins)
 
     def _choose_goal(self, target: Array, rate: Array | None) -> None:
         """Set the goal (joints), its velocity, the status and reason of a target."""
@@ -647,10 +686,10 @@ class Tracker:
                 self._centers, self._center_rots, self._radii, self.clearance,
                 self._geodesic, self._min_kci, self._lower, self._upper, self._vmax,
                 GOAL_MARGIN)
-            if code == 0 and self.body is not None and (
-                    self._interference(j[None], kern.euler_matrices(pose[None]))
-                    < GOAL_MARGIN * self.body.scale).any():
-                code = 6
+            beyond = self._goal_beyond_kernels(j, pose) if code == 0 else ""
+            if beyond:
+                self._hold(pose, "holding", f"the target {beyond}", key)
+                return
             if code == 0:
                 self._goal, self._goal_pose, self._goal_velocity = j, pose, qd
                 self._status, self._reason = "tracking", ""
@@ -737,6 +776,10 @@ class Tracker:
             if worse.any():
                 reason = reason or "makes the legs interfere"
                 safe &= ~worse
+        if self.constraints:
+            ok, why = self.constraints.safe(joints, rots, margin)
+            reason = reason or why
+            safe &= ok
         return safe, reason
 
     def _kci_text(self) -> str:
@@ -804,7 +847,23 @@ class Tracker:
         good = np.zeros(len(s), dtype=bool)
         good[reach] = ok
         k = int(np.argmax(good))
-        return (cand[k], poses[k]) if good.any() else None
+        if not good.any():
+            return None
+        if k == 0:
+            return cand[k], poses[k]
+        # the boundary between the last safe and the first unsafe sample, by bisection:
+        # the target's direction is followed up to the constraint that stops it
+        lo, hi, best = float(s[k]), float(s[k - 1]), (cand[k], poses[k])
+        for _ in range(BOUNDARY_STEPS):
+            mid = 0.5 * (lo + hi)
+            pm = principal_euler(here + mid * diff)
+            jm = self.robot.ik(pm[None], self.working_mode, on_invalid="nan")
+            cm = q + wrap_angle(jm - q)
+            if np.isfinite(jm).all() and self._goal_safe(cm, pm[None])[0][0]:
+                lo, best = mid, (cm[0], pm)
+            else:
+                hi = mid
+        return best
 
     def _push_out(self, p: Array, k: int, radius: float) -> Array:
         """The pose at distance ``radius`` from ball k's centre, on the ray through ``p``
@@ -883,6 +942,11 @@ class Tracker:
             return False, "the stop would leave the joint ranges", stop
         if self.body is not None and not self._interference_bound(theta, rots, speed, dt):
             return False, "the stop would make the legs interfere", stop
+        if self.constraints:
+            broken = self.constraints.certified(theta, rots, speed, dt, self._vmax, self._amax,
+                                                REST_MARGIN)
+            if broken:
+                return False, f"the stop would break {broken}", stop
         if include_current:
             k = 1 + (len(inside) if inside else 0)
             self._rot, self._pose, self._kci = rots[k], euler[k], float(kci[k])

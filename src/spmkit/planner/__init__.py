@@ -152,7 +152,7 @@ def _report(sol: DetourSolution, scenario: Scenario, t0: float, factor: float) -
 
 
 def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
-         model: Any = None) -> PlanResult:
+         model: Any = None, constraints: Any = ()) -> PlanResult:
     """Plan a smooth (C3) trajectory that avoids the scenario's obstacles and singular points.
 
     Parameters
@@ -167,6 +167,11 @@ def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
         The network for ``fk="neural"`` / ``"network"`` (default: the file
         ``planner.model_file``, else the shipped one named by
         ``planner.model``).
+    constraints : sequence of spmkit.constraints.Constraint
+        Constraints on the configurations besides the scenario's (your own, see
+        :mod:`spmkit.constraints`): the conflict search, the detours and the
+        verification keep them, plan.json and the report list them; a plan that
+        cannot keep one fails naming it.
 
     Returns
     -------
@@ -176,6 +181,13 @@ def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
         duration from which the plan slowed down keeps them (rounded up), and suggests
         only a change at which the same scenario was planned again and verified.
     """
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"plan() needs a Scenario, got {type(scenario).__name__}")
+    if isinstance(constraints, str | bytes) or not isinstance(constraints, list | tuple):
+        raise ScenarioError(f"constraints must be a list of spmkit.constraints.Constraint, "
+                            f"got {type(constraints).__name__}")
+    if constraints:
+        scenario = replace(scenario, constraints=(*scenario.constraints, *constraints))
     return _plan(scenario, fk, model, suggest=True)
 
 

@@ -376,6 +376,9 @@ class Scenario:
     notes: tuple[str, ...] = ()
     # the unit of the file's angles ("rad" or "deg"): messages give angles in it
     units: str = "rad"
+    # constraints on the configurations (spmkit.constraints): the file's [workspace], a
+    # coaxial robot's disk separation, and the user's own (spmkit.plan's ``constraints``)
+    constraints: tuple[Any, ...] = ()
 
     @cached_property
     def planning_rate(self) -> float:
@@ -546,6 +549,8 @@ class Scenario:
                 "duration_from_limits": self.duration_from_limits}
         if self.target is not None:
             out["target"] = self.target.to_dict()
+        if self.constraints:
+            out["constraints"] = [c.to_dict() for c in self.constraints]
         return out
 
     # ---------------------------------------------------------------- validation
@@ -656,6 +661,7 @@ class Scenario:
                                     f"{type(self.target).__name__}")
         ck.text(self.via_field, "via_field")
         ck.choice(self.units, "units", ("rad", "deg"))
+        object.__setattr__(self, "constraints", checked_constraints(self.constraints, ck))
 
     def _check_geometry(self) -> None:
         where = self.source
@@ -750,6 +756,7 @@ class Scenario:
                     f"{self._angle(ball.radius, not o.clearance, 4)}"
                     f"{' + clearance ' + self._angle(o.clearance, True, 4) if o.clearance else ''}"
                     ")")
+        self._check_constraints(label, theta, pose)
         if self.body is not None:
             d_int = self.body.interference_distance(robot, pose, self.working_mode,
                                                     on_invalid="nan")
@@ -759,6 +766,20 @@ class Scenario:
                     f"{float(d_int):.4g} < planner.interference_clearance = "
                     f"{o.interference_clearance:g} {self.body.unit})".replace(" )", ")"))
         return pose
+
+    def _check_constraints(self, label: str, theta: Array, pose: Array) -> None:
+        """The configuration (joints and pose) keeps every constraint of the scenario."""
+        from ..constraints import margins_of
+        from ..rotations import euler_to_matrix
+
+        for c in self.constraints:
+            bound = c.for_robot(self.robot)
+            m = margins_of(bound, theta[None], euler_to_matrix(pose[None]))[0]
+            if not (m >= 0).all():
+                k = int(np.argmin(m))
+                raise ScenarioError(f"{self.source}: {label}: breaks "
+                                    f"{bound.labels(len(m))[k]} (margin {m[k]:.4g} "
+                                    f"{bound.unit})".replace(" )", ")"))
 
     def _angle(self, x: float, unit: bool = True, digits: int = 6) -> str:
         """An angle (rad) as messages give it: in the file's unit (with it, ``unit``)."""
@@ -798,6 +819,32 @@ class Scenario:
                     f"{gap:.3g} rad from the pose given ({_mode_name(self.robot, theta, pose)}"
                     "): give the pose of the mode the robot arrives in, or a start_pose in "
                     "the given pose's mode")
+
+
+#: the keys of the built-in path constraints: a constraint of the scenario may not take one
+BUILT_IN_KEYS = ("balls", "kci", "joint_range", "interference")
+
+
+def checked_constraints(items: Any, ck: Checker) -> tuple[Any, ...]:
+    """A scenario's :class:`~spmkit.constraints.Constraint` objects, checked: a tuple of
+    constraints with distinct names that are not the built-in constraints' keys."""
+    from ..constraints import check_constraint
+    from ..errors import InvalidInputError
+
+    if isinstance(items, str | bytes | dict) or not isinstance(items, tuple | list):
+        raise ck.fail("constraints", f"must be a list of spmkit.constraints.Constraint, got "
+                                     f"{type(items).__name__}")
+    seen: set[str] = set()
+    for k, c in enumerate(items):
+        try:
+            check_constraint(c, f"constraints[{k}]")
+        except InvalidInputError as exc:
+            raise ck.fail(f"constraints[{k}]", str(exc).split(": ", 1)[-1]) from None
+        if c.name in seen or c.name in BUILT_IN_KEYS:
+            raise ck.fail(f"constraints[{k}]", f"the name {c.name!r} is taken (by another "
+                          "constraint or a built-in one): constraints need distinct names")
+        seen.add(c.name)
+    return tuple(items)
 
 
 def _deg(pose: Array) -> str:

@@ -74,7 +74,8 @@ __all__ = ["limits_duration", "nearest_turn", "parse_scenario", "read_scenario",
 
 Array = NDArray[np.float64]
 _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
-        "planner", "limits", "target"}
+        "planner", "limits", "target", "workspace"}
+_WORKSPACE = {"tilt", "torsion"}
 _MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
            "via", "via_poses", "via_times"}
 _BALL = {"center", "radius", "name"}
@@ -116,7 +117,9 @@ def with_geometry_of(own: RobotSpec, other: RobotSpec, own_mode: bool) -> RobotS
                      working_mode=own.working_mode if own_mode else other.working_mode,
                      joint_range=own.joint_range if own.joint_range is not None
                      else other.joint_range,
-                     body=own.body if own.body is not None else other.body)
+                     body=own.body if own.body is not None else other.body,
+                     separation=own.separation if own.separation is not None
+                     else other.separation)
 
 
 def limits_duration(start: Array, goal: Array, via: Array, limits: Limits, robot: Any,
@@ -323,10 +326,34 @@ class _Parser:
             source=self.source, via=via, via_field=via_field, via_times=via_times,
             start_pose=given.get("start"), goal_pose=given.get("goal"), via_poses=via_poses,
             limits=limits, duration_from_limits=from_limits, notes=tuple(notes), units=units,
+            constraints=self.constraints(top, spec),
             joint_range=spec.joint_range, body=spec.body,
             target=(target_from_dict(top["target"], ck, self.scale) if "target" in top
                     else None))
         return scenario.validate()
+
+    def constraints(self, top: dict[str, Any], spec: RobotSpec) -> tuple[Any, ...]:
+        """The file's constraints on the configurations: ``[workspace]`` tilt (and
+        torsion) about the robot's axis of symmetry, a coaxial robot's disk separation."""
+        from ..constraints import DiskSeparation, TiltTorsion
+
+        out: list[Any] = []
+        if "workspace" in top:
+            w = self.ck.table(top["workspace"], "workspace", _WORKSPACE)
+            if "tilt" not in w:
+                raise self.fail("workspace.tilt", "is missing")
+            tilt = self.ck.number(w["tilt"], "workspace.tilt", positive=True, scale=self.scale)
+            torsion = None
+            if "torsion" in w:
+                t = self.ck.vector(w["torsion"], "workspace.torsion", 2, scale=self.scale)
+                torsion = (float(t[0]), float(t[1]))
+            try:
+                out.append(TiltTorsion(tilt, torsion, name="workspace"))
+            except SpmkitError as exc:
+                raise self.fail("workspace", str(exc)) from None
+        if spec.separation is not None:
+            out.append(DiskSeparation(*spec.separation, name="disk separation"))
+        return tuple(out)
 
     def planner_options(self, popts: dict[str, Any], robot: Any) -> dict[str, Any]:
         ck = self.ck

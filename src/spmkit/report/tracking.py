@@ -144,6 +144,8 @@ def render_track_report(doc: dict[str, Any], figure_png: Path | None, viewer: st
              f"{_fmt(err['final'])} / {_fmt(err['median'])} / {_fmt(err['max'])}"],
             ["smallest KCI", _fmt(s["min_kci"])],
             ["smallest ball clearance [rad]", _fmt(s["min_clearance"])],
+            *([f"smallest margin: {name}", _fmt(v)]
+              for name, v in s.get("min_margins", {}).items()),
             ["compute per period: p50 / p99 / max [ms]",
              " / ".join(_fmt(s["compute_ms"][k]) for k in ("p50", "p99", "max"))]]
     statuses = [[k, v] for k, v in s["statuses"].items()]

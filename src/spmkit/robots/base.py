@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -35,8 +36,9 @@ from ..singularities import (
     singularity_type_from_jacobians,
 )
 from .closure import newton_closure
+from .legs import LegGeometry, leg_geometry
 
-__all__ = ["PATH_STRIDE", "SphericalManipulator"]
+__all__ = ["PATH_STRIDE", "LegGeometry", "SphericalManipulator"]
 
 Array = NDArray[np.float64]
 _REFINE_BLOCK = 4096
@@ -78,6 +80,31 @@ class SphericalManipulator(ABC):
     @abstractmethod
     def _platform_from_matrix(self, rot: Array) -> Array:
         """Platform axes v (..., 3, 3) of platform rotation matrices (..., 3, 3)."""
+
+    @cached_property
+    def legs(self) -> LegGeometry:
+        """The leg contract (:class:`~spmkit.robots.legs.LegGeometry`): base axes, the
+        intermediate axes' joint terms, platform axes, arcs; what every consumer of the
+        mechanism reads."""
+        return leg_geometry(self._intermediate_from_theta, self._platform_from_matrix,
+                            self.base_axes_array, self.arcs)
+
+    @property
+    def symmetry_axis(self) -> Array:
+        """The axis of symmetry ``s`` (3,), unit, base frame: the platform's axis ``R s``
+        tilts away from it (:func:`spmkit.rotations.tilt_torsion`).  By default the mean
+        direction of the platform axes at home (R = I): the base z axis for the
+        symmetric SPM, (1, 1, 1)/sqrt(3) for the Agile Eye."""
+        mean = self.legs.platform_axes.mean(axis=0)
+        size = float(np.linalg.norm(mean))
+        return mean / size if size > 1e-9 else np.array([0.0, 0.0, 1.0])
+
+    @property
+    def coaxial(self) -> bool:
+        """The base joints share one axis (:attr:`LegGeometry.coaxial
+        <spmkit.robots.legs.LegGeometry.coaxial>`): the platform turns about it without
+        limit, poses beyond +-180 deg about it are that many turns."""
+        return self.legs.coaxial
 
     @property
     def closure_values(self) -> Array:

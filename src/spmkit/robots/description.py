@@ -19,6 +19,8 @@ Keys (angles in the file's ``units``, radians by default)::
     #   joint_direction = 1 or -1 (optional)
     joint_min = -1.5               # optional: a number or one per joint
     joint_max = [1.5, 1.5, 2.0]
+    separation_min = 0.7           # optional, coaxial robots: adjacent legs' proximal
+    separation_max = 3.14          #   links' angle about the common axis (Orbita: 40-180 deg)
     [robot.body]                   # optional: the link tubes (interference)
     proximal_sphere = 1.0          # lengths, any unit (a number or one per leg)
     distal_sphere = 1.2
@@ -54,7 +56,7 @@ __all__ = ["ROBOT_KEYS", "RobotSpec", "describe", "load", "load_spec", "parse_ro
 
 #: Every key of the ``[robot]`` table.
 ROBOT_KEYS = {"model", "working_mode", "alpha1", "alpha2", "beta", "gamma", "legs",
-              "joint_min", "joint_max", "body"}
+              "joint_min", "joint_max", "body", "separation_min", "separation_max"}
 _GEOMETRY = ("alpha1", "alpha2", "beta", "gamma")
 _LEG_KEYS = {"base_axis", "platform_axis", "alpha1", "alpha2", "zero_direction",
              "joint_offset", "joint_direction"}
@@ -72,6 +74,8 @@ class RobotSpec:
     working_mode: int = 0
     joint_range: JointRange | None = None
     body: LegBody | None = None
+    #: a coaxial robot's disk separation limits (min, max) rad, or None
+    separation: tuple[float, float] | None = None
 
 
 def _read_toml(path: str | Path) -> tuple[dict[str, Any], str]:
@@ -209,7 +213,27 @@ def parse_robot(table: Any, source: str = "<robot>", scale: float = 1.0) -> Robo
             body.mass_model_of(robot)  # the masses of this robot's links, checked now
         except SpmkitError as exc:
             raise ck.fail("robot.body", str(exc)) from None
-    return RobotSpec(robot, mode, joint_range, body)
+    return RobotSpec(robot, mode, joint_range, body, _separation(t, ck, scale, robot))
+
+
+def _separation(t: dict[str, Any], ck: Checker, scale: float, robot: SphericalManipulator
+                ) -> tuple[float, float] | None:
+    """``[robot] separation_min``, ``separation_max`` (both, file units; a coaxial robot)."""
+    keys = ("separation_min", "separation_max")
+    if not any(k in t for k in keys):
+        return None
+    missing = [k for k in keys if k not in t]
+    if missing:
+        raise ck.fail(f"robot.{missing[0]}", "is missing (give both separation_min and "
+                                             "separation_max)")
+    lo, hi = (ck.number(t[k], f"robot.{k}", nonneg=True, scale=scale) for k in keys)
+    if not lo < hi <= 2 * np.pi:
+        raise ck.fail("robot.separation_max", "must be above separation_min and at most "
+                                              "360 deg")
+    if not robot.coaxial:
+        raise ck.fail("robot.separation_min", "separation limits need a coaxial SPM (its "
+                                              "three base joints on one axis)")
+    return (lo, hi)
 
 
 def _rigid_bodies(x: Any, field: str, ck: Checker, per_leg: bool) -> Any:

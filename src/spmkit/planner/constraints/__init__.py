@@ -3,7 +3,10 @@
 * :class:`BallConstraint`: obstacles and singular points (``planner.clearance``);
 * :class:`KCIConstraint`: ``planner.min_kci``;
 * :class:`JointRangeConstraint`: ``[robot] joint_min`` / ``joint_max``;
-* :class:`InterferenceConstraint`: ``[robot.body]`` with ``planner.interference_clearance``.
+* :class:`InterferenceConstraint`: ``[robot.body]`` with ``planner.interference_clearance``;
+* :class:`ConfigurationConstraint`: every :class:`spmkit.constraints.Constraint` of the
+  scenario (``[workspace]`` tilt and torsion, a coaxial robot's disk separation, and the
+  user's own, :func:`spmkit.plan`'s ``constraints``).
 
 The motion limits (velocity, acceleration, jerk) bound the time law, not the
 path: :mod:`spmkit.planner.limits`.
@@ -15,18 +18,20 @@ from typing import Any
 
 from .balls import BLOCK_ELEMENTS, BallConstraint
 from .base import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY, SCREEN_REACH, PathConstraint
+from .configuration import ConfigurationConstraint
 from .interference import InterferenceConstraint
 from .joints import JointRangeConstraint
 from .kci import KCIConstraint
 
 __all__ = ["ARC_FACTOR", "BLOCK_ELEMENTS", "KCI_SLOPE_FACTOR", "POSE_STEP", "SAFETY",
-           "SCREEN_REACH", "BallConstraint",
+           "SCREEN_REACH", "BallConstraint", "ConfigurationConstraint",
            "InterferenceConstraint", "JointRangeConstraint", "KCIConstraint", "PathConstraint",
            "scenario_constraints"]
 
 
 def scenario_constraints(scenario: Any, pad: float = 0.0) -> list[PathConstraint]:
-    """The constraints of a scenario, in a fixed order: balls, KCI, joint ranges, interference.
+    """The constraints of a scenario, in a fixed order: balls, KCI, joint ranges, interference,
+    then the scenario's :class:`~spmkit.constraints.Constraint` objects in their order.
 
     Parameters
     ----------
@@ -47,4 +52,6 @@ def scenario_constraints(scenario: Any, pad: float = 0.0) -> list[PathConstraint
         out.append(JointRangeConstraint(scenario))
     if scenario.body is not None:
         out.append(InterferenceConstraint(scenario))
+    out += [ConfigurationConstraint(c.for_robot(scenario.robot), scenario)
+            for c in scenario.constraints]
     return out
