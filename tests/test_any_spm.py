@@ -283,3 +283,72 @@ def test_conditioning_of_an_unreachable_pose_is_a_typed_error_or_nan():
         assert np.isnan(k[~reachable]).all()
         np.testing.assert_allclose(k[reachable], GENERAL.kci(e[reachable], 0, method=method),
                                    rtol=0, atol=0)
+
+
+# ------------------------------------------------------------------- multi-turn poses
+ORBITA_TEXT = ('units = "deg"\n[robot]\nmodel = "spm"\nalpha1 = 54\nalpha2 = 90\nbeta = 90\n'
+               "gamma = 0\n[motion]\nstart_pose = [0, 10, 0]\ngoal_pose = GOAL\nduration = 6\n"
+               '[planner]\nfk = "exact"\n')
+
+
+@pytest.mark.parametrize(("goal", "turned"), [(400.0, 400.0), (-190.0, -190.0),
+                                               (40.0, 40.0), (760.0, 760.0)])
+def test_a_coaxial_head_turns_as_many_turns_as_its_yaw_says(goal, turned):
+    # issue 33 section 5: a goal_pose with yaw 400 deg was silently taken as 40 deg; on a
+    # coaxial robot a yaw beyond +-180 deg is that many turns, the joints following
+    import tomllib
+
+    s = Scenario.from_dict(tomllib.loads(ORBITA_TEXT.replace("GOAL", f"[{goal}, 10, 0]")))
+    yaw_rates = s.robot.legs.yaw_turns
+    np.testing.assert_allclose(s.goal - s.start, yaw_rates * np.radians(turned), atol=1e-9)
+    r = plan(s)
+    assert r.success, r.reason
+    t = np.linspace(0, r.trajectory.duration, 6001)
+    poses = s.robot.fk_path(r.trajectory.at(t), s.initial_pose)
+    yaw = np.unwrap(poses[:, 0])  # independent: the yaw turned along the motion
+    assert yaw[-1] - yaw[0] == pytest.approx(np.radians(turned), abs=1e-6)
+    # the joints' derivative per yaw, independently by finite differences of the IK
+    e0, h = np.radians([5.0, 10.0, 3.0]), 1e-6
+    fd = (s.robot.ik(e0 + [h, 0, 0]) - s.robot.ik(e0)) / h
+    np.testing.assert_allclose(fd, yaw_rates, atol=1e-5)
+
+
+def test_a_pose_of_a_whole_turn_is_refused_where_the_robot_cannot_turn_one():
+    import tomllib
+
+    text = open(ROOT / "examples" / "general_spm_scenario.toml").read()
+    for field in ("goal_pose", "start_pose"):
+        data = tomllib.loads(text)
+        data["motion"].pop("goal", None)
+        data["motion"].pop("start", None)
+        data["motion"]["start_pose"] = [0.0, 0.0, 0.0]
+        data["motion"]["goal_pose"] = [10.0, 5.0, 0.0]
+        data["motion"][field] = [400.0, 0.0, 0.0]  # deg: more than a whole turn
+        with pytest.raises(ScenarioError, match=f"motion.{field}: yaw of a whole turn"):
+            Scenario.from_dict(data)
+    # a coaxial robot's pitch or roll of a whole turn is refused too
+    with pytest.raises(ScenarioError, match="roll of a whole turn"):
+        Scenario.from_dict(tomllib.loads(ORBITA_TEXT.replace("GOAL", "[10, 10, 370]")))
+
+
+def test_the_tracker_turns_a_coaxial_head_through_whole_turns():
+    pytest.importorskip("ruckig")
+    from spmkit.online import Tracker
+    from spmkit.planner.scenario import Limits
+
+    robot = SphericalParallelManipulator(54, 90, 90, 0, degrees=True)
+    tracker = Tracker(robot, Limits(max_velocity=4.0, max_acceleration=40.0, max_jerk=1000.0))
+    e0 = np.radians([0.0, 10.0, 0.0])
+    tracker.reset(robot.ik(e0), pose=e0)
+    sps = [tracker.step(np.array([np.radians(min(400.0, 200.0 * k / 1000)), e0[1], 0.0]))
+           for k in range(4000)]
+    q = np.array([sp.position for sp in sps])
+    np.testing.assert_allclose(q[-1] - q[0], robot.legs.yaw_turns * np.radians(400), atol=1e-6)
+    assert np.abs(np.diff(q, axis=0)).max() <= 4.0 * 1e-3 + 1e-9  # continuous, in the limits
+    assert sps[-1].status == "tracking"
+    np.testing.assert_allclose(sps[-1].pose, np.radians([40.0, 10.0, 0.0]), atol=1e-9)
+    # a robot that is not coaxial does not take a yaw beyond 180 deg as turns
+    other = Tracker(AgileEye(), Limits(max_velocity=4.0, max_acceleration=40.0))
+    other.reset(np.zeros(3), pose=np.zeros(3))
+    sp = other.step(np.array([np.radians(400.0), 0.0, 0.0]))
+    assert sp.status == "unreachable" and "whole turn" in sp.reason

@@ -38,6 +38,7 @@ from .._validation import as_vectors, check_number
 from ..errors import InvalidInputError, SpmkitError
 from ..planner.constraints.base import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY
 from ..planner.metrics import principal_euler
+from ..robots.base import WHOLE_TURN
 from ..rotations import wrap_angle
 from . import _kernels as kern
 from .constraints import TrackedConstraints
@@ -266,6 +267,9 @@ class Tracker:
             self._upper = np.array(joint_range.upper, dtype=np.float64)
         #: the constraints on the configurations beyond the compiled ones
         self.constraints = TrackedConstraints(constraints, robot)
+        # a coaxial robot about z: how the joints turn with the yaw (whole turns), else None
+        self._turns = robot.legs.yaw_turns
+        self._yaw = 0.0  # the commanded pose's yaw, with its whole turns
         self._ik_signs = _ik_branch(robot, self.working_mode, self._legs, self._p,
                                     self._closure, self._k)
         # compile (or load) the kernels before the loop
@@ -407,6 +411,12 @@ class Tracker:
                                "folded leg) or its forward kinematics does not converge")
         self._sign = float(np.sign(det[0]))
         self._rot, self._pose, self._kci = rots[0], euler[0], float(kci[0])
+        self._yaw = float(self._pose[0])
+        if self._turns is not None:  # the whole turns the joints hold beyond the pose's IK
+            wrapped = self.robot.ik(self._pose, self.working_mode, on_invalid="nan")
+            if np.isfinite(wrapped).all():
+                turns = np.round(np.median(self._turns * (q - wrapped)) / (2 * math.pi))
+                self._yaw += 2 * math.pi * float(turns)
         self._state = (q.copy(), v.copy(), a.copy())
         self._time = 0.0
         self._goal, self._goal_pose = q.copy(), self._pose.copy()
@@ -524,7 +534,7 @@ class Tracker:
             self._restore(saved)
 
     _MUTABLE = ("_state", "_rot", "_pose", "_kci", "_time", "_goal", "_goal_pose",
-                "_goal_velocity", "_cache", "_status", "_reason", "_blocker", "_sign")
+                "_goal_velocity", "_cache", "_status", "_reason", "_blocker", "_sign", "_yaw")
 
     def _snapshot(self) -> dict[str, Any]:
         d = {name: getattr(self, name, None) for name in self._MUTABLE}
@@ -650,6 +660,8 @@ class Tracker:
 
     def _setpoint(self, status: str | None = None, reason: str | None = None) -> SetPoint:
         q, v, a = self._state  # type: ignore[misc]
+        if np.isfinite(self._pose[0]):  # the yaw followed through its turns
+            self._yaw += float(wrap_angle(self._pose[0] - self._yaw))
         clearance = np.inf
         if len(self._radii):
             m = self._k.balls(self._pose[None], self._rot[None], self._centers,
@@ -672,16 +684,19 @@ class Tracker:
         if self._cache is not None and self._cache[0] == key:
             return
         q = self._state[0]  # type: ignore[index]
-        if not np.isfinite(target).all() or (rate is not None
-                                              and not np.isfinite(rate).all()):
+        why = _target_problem(target, rate, self._turns is not None)
+        if why:
             self._goal_velocity = np.zeros(3)
-            self._status, self._reason = "unreachable", "the target is not finite"
+            self._status, self._reason = "unreachable", f"the target {why}"
             self._cache = (key,)
             return
+        near = q  # (each joint the turn of the target's IK nearest this; on a coaxial robot
+        if self._turns is not None:  # the target's yaw beyond the commanded one, in turns)
+            near = q + self._turns * (target[0] - self._yaw)
         if self._ik_signs is not None:  # one kernel call: IK, rate, branch and margins
             a, b, c = self._legs
             code, k, pose, j, qd, _, _ = self._k.goal(
-                target, np.zeros(3) if rate is None else rate, rate is not None, q,
+                target, np.zeros(3) if rate is None else rate, rate is not None, near,
                 self._sign, a, b, c, self._p, self._closure, self._u, self._ik_signs,
                 self._centers, self._center_rots, self._radii, self.clearance,
                 self._geodesic, self._min_kci, self._lower, self._upper, self._vmax,
@@ -1064,6 +1079,19 @@ def _ik_branch(robot: Any, mode: int, legs: tuple[Array, Array, Array], p: Array
         match = (np.abs(wrap_angle(j - ref)) < 1e-9).all(axis=0)
         signs = np.where(match & (signs == 0), sign, signs)
     return signs if (signs != 0).all() else None
+
+
+def _target_problem(target: Array, rate: Array | None, turns: bool) -> str:
+    """Why a target (3,) and its rate cannot be tracked ('' if they can): not finite, or an
+    angle of a whole turn where the robot cannot turn whole turns (only a coaxial robot's
+    yaw may)."""
+    if not np.isfinite(target).all() or (rate is not None and not np.isfinite(rate).all()):
+        return "is not finite"
+    limit = np.array([np.inf if turns else WHOLE_TURN, WHOLE_TURN, WHOLE_TURN])
+    if (np.abs(target) >= limit).any():
+        return ("has an angle of a whole turn or more (360 deg): whole turns exist only in "
+                "the yaw of a robot coaxial about the base z axis")
+    return ""
 
 
 def _triple(value: Any, name: str) -> Array:

@@ -249,22 +249,16 @@ class _Parser:
             if joint == pose:
                 raise self.fail(f"motion.{end}", f"give exactly one of {end} (joint angles) "
                                                  f"or {end}_pose (Euler angles)")
-            if joint:
-                ends[end] = self.angle_vector(motion[end], f"motion.{end}")
-            else:
-                e = self.angle_vector(motion[f"{end}_pose"], f"motion.{end}_pose")
-                given[end] = e
-                try:
-                    ends[end] = robot.ik(e, mode)
-                except SpmkitError as exc:
-                    raise self.fail(f"motion.{end}_pose", str(exc)) from None
-        ranges = spec.joint_range
-        if "start" in given:  # the turn inside the joint ranges
-            ends["start"] = nearest_turn(ends["start"], None, ranges)
-        via_field, via, via_poses = self.via_points(motion, robot, mode, ends["start"], ranges)
-        if "goal" in given:  # the short way from the last point before it
-            ends["goal"] = nearest_turn(ends["goal"], via[-1] if len(via) else ends["start"],
-                                         ranges)
+        chain = _PoseChain(self, spec)
+        if "start" in motion:
+            ends["start"] = chain.joints(self.angle_vector(motion["start"], "motion.start"))
+        else:
+            ends["start"], given["start"] = chain.pose(motion["start_pose"], "motion.start_pose")
+        via_field, via, via_poses = self.via_points(motion, chain)
+        if "goal" in motion:
+            ends["goal"] = chain.joints(self.angle_vector(motion["goal"], "motion.goal"))
+        else:
+            ends["goal"], given["goal"] = chain.pose(motion["goal_pose"], "motion.goal_pose")
         t_star = None  # (absent: a quarter of the duration, as the paper's T* / T)
         if "avoidance_duration" in motion:
             t_star = ck.number(motion["avoidance_duration"], "motion.avoidance_duration",
@@ -400,10 +394,10 @@ class _Parser:
                                                       positive=True) for i, x in enumerate(a)))
         return kw
 
-    def via_points(self, motion: dict[str, Any], robot: Any, mode: int, start: Array,
-                   ranges: Any = None) -> tuple[str, Array, Array | None]:
+    def via_points(self, motion: dict[str, Any], chain: _PoseChain
+                   ) -> tuple[str, Array, Array | None]:
         """The via points as joint angles (K, 3), the field that gave them, and the poses
-        (K, 3) they were given as (None: joint angles)."""
+        (K, 3) they were given as, principal (None: joint angles)."""
         if "via" in motion and "via_poses" in motion:
             raise self.fail("motion.via", "give via (joint angles) or via_poses (Euler "
                                           "angles), not both")
@@ -416,15 +410,50 @@ class _Parser:
             raise self.fail(fld, f"{len(items)} via points, more than the limit of {MAX_VIA}")
         out = np.empty((len(items), 3))
         poses = np.empty((len(items), 3))
-        previous = start
         for k, item in enumerate(items):
-            v = self.angle_vector(item, f"{fld}[{k}]")
             if key == "via_poses":
-                poses[k] = v
-                try:
-                    v = nearest_turn(robot.ik(v, mode), previous, ranges)
-                except SpmkitError as exc:
-                    raise self.fail(f"{fld}[{k}]", str(exc)) from None
-            out[k] = v
-            previous = v
+                out[k], poses[k] = chain.pose(item, f"{fld}[{k}]")
+            else:
+                out[k] = chain.joints(self.angle_vector(item, f"{fld}[{k}]"))
         return fld, out, (poses if key == "via_poses" else None)
+
+
+class _PoseChain:
+    """The joint values of the motion's points in order (start, via points, goal): a pose
+    is reached the short way from the point before it (each joint the turn of its IK
+    nearest there, inside the joint range where one is); on a coaxial robot the yaw's
+    change from the point before, as written, is that many turns of the joints (a yaw of
+    400 deg is one turn and 40 deg)."""
+
+    def __init__(self, parser: _Parser, spec: RobotSpec) -> None:
+        self.parser, self.spec = parser, spec
+        self.robot, self.mode = spec.robot, spec.working_mode
+        rates = self.robot.legs.yaw_turns
+        self.rates = np.zeros(3) if rates is None else rates
+        self.previous: Array | None = None  # joints of the point before
+        self.yaw: float | None = None  # its yaw as written (a pose), None: from its joints
+
+    def joints(self, q: Array) -> Array:
+        """A point given as joint values: taken as it is."""
+        self.previous, self.yaw = q, None
+        return q
+
+    def pose(self, value: Any, fld: str) -> tuple[Array, Array]:
+        """A point given as a pose: its joints and its principal form."""
+        e = self.parser.angle_vector(value, fld)
+        try:
+            principal, turns = self.robot.turn_split(e, fld)
+            q = self.robot.ik(principal, self.mode)
+        except SpmkitError as exc:
+            raise self.parser.fail(fld, str(exc).removeprefix(f"{fld}: ")) from None
+        if self.previous is None:  # the start: its whole turns, inside the ranges
+            reference = q + self.rates * turns
+        else:
+            before = self.yaw
+            if before is None and self.rates.any():  # (a joint point: the yaw of its FK)
+                before = float(self.robot.fk(self.previous, on_invalid="nan")[0, 0])
+            step = 0.0 if before is None or not np.isfinite(before) else e[0] - before
+            reference = self.previous + self.rates * step
+        q = nearest_turn(q, reference, self.spec.joint_range)
+        self.previous, self.yaw = q, float(e[0])
+        return q, principal

@@ -24,6 +24,7 @@ from ..rotations import (
     euler_to_quaternion,
     matrix_geodesic_distance,
     matrix_to_euler,
+    wrap_angle,
 )
 from ..singularities import (
     KCIMatrix,
@@ -49,6 +50,8 @@ PATH_STRIDE = 8  # fk_path's sequential continuation visits every 8th sample
 # better of the two on 1-16 paths of 80-2000 samples)
 FEW_PATHS = 4
 LONG_PATH = 256
+#: rad: an Euler angle this large is a whole turn (only a coaxial robot's yaw may be)
+WHOLE_TURN = 2.0 * np.pi - 1e-9
 
 
 class SphericalManipulator(ABC):
@@ -105,6 +108,32 @@ class SphericalManipulator(ABC):
         <spmkit.robots.legs.LegGeometry.coaxial>`): the platform turns about it without
         limit, poses beyond +-180 deg about it are that many turns."""
         return self.legs.coaxial
+
+    def turn_split(self, euler: ArrayLike, field: str = "pose") -> tuple[Array, Array]:
+        """Split ZYX poses (..., 3) into their principal form and the whole turns of the yaw
+        beyond +-pi (..., rad, multiples of 2 pi), which a coaxial robot about the base z
+        axis makes by turning its joints (:attr:`LegGeometry.yaw_turns
+        <spmkit.robots.legs.LegGeometry.yaw_turns>`).
+
+        Raises
+        ------
+        InvalidInputError
+            An angle of a whole turn or more where the robot cannot turn whole turns (any
+            angle of a robot that is not coaxial about z, the pitch and roll of one that
+            is): it is refused, not wrapped (within a turn, any Euler form of a rotation is
+            taken as that rotation).
+        """
+        e = as_vectors(euler, field)
+        limit = np.array([np.inf if self.legs.yaw_turns is not None else WHOLE_TURN,
+                          WHOLE_TURN, WHOLE_TURN])
+        beyond = np.abs(e) >= limit
+        if beyond.any():
+            k = int(np.argmax(beyond.reshape(-1, 3).any(axis=0)))
+            raise InvalidInputError(
+                f"{field}: {('yaw', 'pitch', 'roll')[k]} of a whole turn or more (360 deg): "
+                "whole turns exist only in the yaw of a robot coaxial about the base z axis")
+        turns = e[..., 0] - wrap_angle(e[..., 0])
+        return np.concatenate([wrap_angle(e[..., :1]), e[..., 1:]], axis=-1), turns
 
     @property
     def closure_values(self) -> Array:

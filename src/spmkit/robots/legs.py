@@ -68,6 +68,16 @@ class LegGeometry:
         u = self.base_axes
         return bool(max(np.linalg.norm(np.cross(u[0], u[k])) for k in (1, 2)) < 1e-9)
 
+    @property
+    def yaw_turns(self) -> Array | None:
+        """For a coaxial robot whose common axis is the base z axis: how each joint turns
+        (+1 or -1, per rad) when the platform turns about +z (the ZYX yaw), so that a
+        pose's yaw beyond +-pi is that many whole turns of the joints; else None."""
+        if not self.coaxial or abs(abs(self.base_axes[0, 2]) - 1.0) > 1e-9:
+            return None
+        _, b, c = self.joint_terms
+        return np.sign(np.cross(b, c)[:, 2])
+
 
 def leg_geometry(intermediate: object, platform: object, base_axes: ArrayLike,
                  arcs: ArrayLike) -> LegGeometry:
