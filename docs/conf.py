@@ -75,6 +75,7 @@ html_show_sourcelink = False
 # ---------------------------------------------------------------- the API reference
 #: The public namespaces, in the order the reference shows them.
 PUBLIC = ["spmkit", "spmkit.robots", "spmkit.trajectory", "spmkit.neural", "spmkit.planner",
+          "spmkit.constraints",
           "spmkit.online", "spmkit.errors", "spmkit.atlas", "spmkit.calibration", "spmkit.batch",
           "spmkit.rotations", "spmkit.singularities", "spmkit.report", "spmkit.cli"]
 

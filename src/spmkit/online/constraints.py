@@ -80,8 +80,9 @@ class TrackedConstraints:
     def certified(self, theta: Array, rotations: Array, speed: Array, dt: Array,
                   vmax: Array, amax: Array, rest: float) -> str:
         """'' if every constraint is certified over a sampled motion (n samples; ``speed``
-        (n, 3) |joint velocity|, ``dt`` (n-1,) the intervals), with ``rest`` kept at the
-        last sample (where the motion comes to rest); else the broken one's label."""
+        (n, 3) the joints' absolute velocities, ``dt`` (n-1,) the intervals), with ``rest``
+        kept at the last sample (where the motion comes to rest); else the broken one's
+        label."""
         for c, cols, labels in self.items:
             m = margins_of(c, theta, rotations, cols)
             if not (m[-1] >= rest).all():

@@ -68,13 +68,22 @@ _MODELS = ("agile-eye", "spm", "spm-axes")
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """What a ``[robot]`` table describes: the kinematics and the machine around it."""
+    """What a ``[robot]`` table describes: the kinematics and the machine around it.
+
+    Attributes
+    ----------
+    robot : SphericalManipulator
+    working_mode : int
+    joint_range : JointRange or None
+    body : LegBody or None
+    separation : (float, float) or None
+        A coaxial robot's disk separation limits (min, max) rad.
+    """
 
     robot: SphericalManipulator
     working_mode: int = 0
     joint_range: JointRange | None = None
     body: LegBody | None = None
-    #: a coaxial robot's disk separation limits (min, max) rad, or None
     separation: tuple[float, float] | None = None
 
 
