@@ -324,3 +324,25 @@ def test_extreme_or_massless_bodies_are_one_line(tmp_path, capsys, edit, message
     assert main(["plan", str(p), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
+
+
+def test_a_loaded_robot_carries_its_masses():
+    # issue 33 section 2: robot.inverse_dynamics(joints, velocities, accelerations) raised
+    # TypeError (it wanted the masses that lived on the scenario's body)
+    from spmkit.errors import InvalidInputError
+    from spmkit.robots import AgileEye, load
+
+    robot = load(ROOT / "examples" / "paper_dynamics.toml")
+    assert robot.body is not None and robot == AgileEye()
+    rng = np.random.default_rng(4)
+    q = robot.ik(rng.uniform(-0.3, 0.3, (50, 3)), 0)
+    qd, qdd = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
+    own = robot.inverse_dynamics(q, qd, qdd)
+    given = robot.inverse_dynamics(q, qd, qdd, robot.body.mass_model_of(robot))
+    np.testing.assert_array_equal(own, given)
+    assert np.abs(own).max() > 1e-3
+    with pytest.raises(InvalidInputError, match="carries no masses"):
+        AgileEye().inverse_dynamics(q, qd, qdd)
+    # the MJCF export takes the robot alone too
+    assert robot.to_mjcf() == robot.to_mjcf(robot.body.mass_model_of(robot), robot.body,
+                                           joint_range=robot.joint_range)

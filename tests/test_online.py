@@ -21,7 +21,7 @@ from spmkit._numba import HAVE_NUMBA
 from spmkit.errors import InvalidInputError, ScenarioError, SpmkitError
 from spmkit.online import STATUSES, Tracker, TrackerError, track
 from spmkit.online import _kernels as kern
-from spmkit.online.tracker import GOAL_MARGIN, _joint_axes
+from spmkit.online.tracker import GOAL_MARGIN
 from spmkit.planner.metrics import center_distances, pose_distance
 from spmkit.planner.scenario import Ball, Limits, Scenario
 from spmkit.robots.joint_range import JointRange
@@ -102,11 +102,20 @@ def test_kernels_match_the_robots_kinematics(robot):
     p0 = np.array([0.1, -0.2, 0.15])
     q0 = robot.ik(p0, 0)
     theta = q0 + np.cumsum(rng.uniform(-0.01, 0.01, (40, 3)), axis=0)
-    a, b, c = _joint_axes(robot)
+    a, b, c = (np.array(x, order="C") for x in robot.legs.joint_terms)
     # (writable copies, as the tracker passes: numba compiles read-only arrays anew)
-    p = np.array(robot._platform_from_matrix(np.eye(3)), order="C")
-    closure = np.array(robot.closure_values, dtype=float)
-    u = np.array(robot.base_axes_array, dtype=float, order="C")
+    p = np.array(robot.legs.platform_axes, order="C")
+    closure = np.array(robot.legs.closure, dtype=float)
+    u = np.array(robot.legs.base_axes, dtype=float, order="C")
+    # the leg contract against the robot's public leg vectors (IK of poses)
+    poses = rng.uniform(-0.4, 0.4, (20, 3)) + p0
+    _, v_ref, w_ref = robot.leg_vectors(poses, 0)
+    q = robot.ik(poses, 0)
+    np.testing.assert_allclose(robot.legs.intermediate_axes(q), w_ref, atol=1e-12)
+    np.testing.assert_allclose(robot.legs.platform_axes_of(euler_to_matrix(poses)), v_ref,
+                               atol=1e-12)
+    np.testing.assert_allclose(np.einsum("nij,nij->ni", w_ref, v_ref),
+                               np.broadcast_to(robot.legs.closure, (20, 3)), atol=1e-12)
     det0 = kern.fk_samples(q0[None], euler_to_matrix(p0)[None], False, 0.0, a, b, c, p,
                            closure, u)[3][0]
     args = (theta, euler_to_matrix(p0)[None], True, np.sign(det0), a, b, c, p, closure, u)

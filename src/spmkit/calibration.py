@@ -111,9 +111,9 @@ def as_axes(robot: Any) -> AxesSPM:
     if not isinstance(robot, SphericalManipulator):
         raise InvalidInputError(f"robot must be a robot model, got {type(robot).__name__}")
     u = np.array(robot.base_axes_array, dtype=np.float64)
-    v = np.array(robot._platform_from_matrix(np.eye(3)), dtype=np.float64)
-    w0 = robot._intermediate_from_theta(np.zeros(3))
-    w1 = robot._intermediate_from_theta(np.full(3, 1e-3))
+    v = np.array(robot.legs.platform_axes, dtype=np.float64)
+    w0 = robot.legs.intermediate_axes(np.zeros(3))
+    w1 = robot.legs.intermediate_axes(np.full(3, 1e-3))
     a1 = np.arccos(np.clip(np.einsum("ij,ij->i", u, w0), -1, 1))
     closure = np.asarray(robot.closure_values, dtype=np.float64)
     a2 = np.arccos(np.clip(closure, -1, 1))
@@ -288,7 +288,7 @@ def _initial_frames(robot: AxesSPM, joints: Array, measured: Rotation
 
 def _closure_terms(robot: AxesSPM, joints: Array, rot: Array) -> tuple[Array, Array, Array]:
     """Closure residuals g (N, 3), dg/dq (N, 3) and |v_i x w_i| (N, 3)."""
-    w = robot._intermediate_axes(joints)  # (N, 3, 3)
+    w = robot.legs.intermediate_axes(joints)  # (N, 3, 3)
     v = np.swapaxes(rot @ robot.platform_axes.T, -1, -2)  # (N, 3, 3), rows v_i
     g = np.einsum("nij,nij->ni", w, v) - robot.closure_values
     dq = np.einsum("nij,nij->ni", np.cross(robot.base_axes, w), v) * robot.joint_directions
@@ -438,7 +438,7 @@ class CalibrationResult:
         x = self.parameters[:len(PARAMETER_NAMES)]
         grad = _jacobian(lambda y: _closure_terms(robot_from_parameters(self.nominal, y), q,
                                                   rot)[0].ravel(), x).reshape(len(q), 3, -1)
-        w = robot._intermediate_axes(q)
+        w = robot.legs.intermediate_axes(q)
         v = np.swapaxes(rot @ robot.platform_axes.T, -1, -2)
         sens = -np.linalg.solve(np.cross(v, w), grad)  # (M, 3, 21): d delta / dp
         k = len(PARAMETER_NAMES)

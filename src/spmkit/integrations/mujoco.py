@@ -65,9 +65,9 @@ def _frames(robot: Any, q: Array, pose: Array) -> tuple[Array, Array, Array]:
     from ..rotations import euler_to_matrix
 
     u = np.asarray(robot.base_axes_array, dtype=np.float64)
-    w = robot._intermediate_from_theta(q)
+    w = robot.legs.intermediate_axes(q)
     rot = euler_to_matrix(pose)
-    v = robot._platform_from_matrix(rot)
+    v = robot.legs.platform_axes_of(rot)
     return _arc_frame(u, w), _arc_frame(w, v), rot
 
 
@@ -107,7 +107,7 @@ def configuration(robot: Any, joints: ArrayLike, poses: ArrayLike,
     ex = np.array([1.0, 0.0, 0.0])
     beta = np.stack([hinge(fp0[i], fd0[i], fp[..., i, :, :], fd[..., i, :, :], ex)
                      for i in range(3)], axis=-1)
-    v1 = np.asarray(robot._platform_from_matrix(np.eye(3)), dtype=np.float64)[0]
+    v1 = np.asarray(robot.legs.platform_axes, dtype=np.float64)[0]
     gamma = hinge(fd0[0], r0, fd[..., 0, :, :], rot, v1)
     return np.stack([q[..., 0], beta[..., 0], gamma, q[..., 1], beta[..., 1], q[..., 2],
                      beta[..., 2]], axis=-1)
@@ -132,7 +132,7 @@ def joint_velocities(robot: Any, joints: ArrayLike, velocities: ArrayLike,
 
     qd = as_vectors(velocities, "velocities", angle=False)
     bm = body_motion(robot, joints, qd, np.zeros_like(qd), poses)
-    v1 = bm.platform_frame @ np.asarray(robot._platform_from_matrix(np.eye(3)),
+    v1 = bm.platform_frame @ np.asarray(robot.legs.platform_axes,
                                         dtype=np.float64)[0]
     gamma = np.sum((bm.platform_omega - bm.distal_omega[..., 0, :]) * v1, axis=-1)
     b = bm.passive_rates
@@ -271,7 +271,7 @@ def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: in
         if i == 0:
             platform_body = ET.SubElement(dist, "body", name="platform", pos="0 0 0",
                                           quat=_quat(fd[0].T @ r0))
-            v1 = np.asarray(robot._platform_from_matrix(np.eye(3)), dtype=np.float64)[0]
+            v1 = np.asarray(robot.legs.platform_axes, dtype=np.float64)[0]
             ET.SubElement(platform_body, "joint", name="gamma1", type="hinge", pos="0 0 0",
                           axis=_fmt(v1))
             _inertial(platform_body, masses.carried)
@@ -283,7 +283,7 @@ def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: in
                           contype="0", conaffinity="0", group="2")
     assert platform_body is not None
     eq = ET.SubElement(root, "equality")
-    v0 = np.asarray(robot._platform_from_matrix(np.eye(3)), dtype=np.float64)
+    v0 = np.asarray(robot.legs.platform_axes, dtype=np.float64)
     for i in (1, 2):
         # the point of v_i at the distal sphere's radius, in distal_i's frame at qpos0
         radius = (body.distal_sphere[i] * k) if body is not None else 1.0

@@ -166,8 +166,10 @@ class Tracker:
     distance : {"euler", "geodesic"}
         The balls' metric (:mod:`spmkit.planner.metrics`).
     joint_range : JointRange or None
+        Default: the robot's (:attr:`~spmkit.robots.base.SphericalManipulator.joint_range`).
     body : LegBody or None
         The legs' link tubes: their interference is kept >= ``interference_clearance``.
+        Default: the robot's.
     interference_clearance : float
         In the body's unit.
     rate_hz : float
@@ -226,7 +228,10 @@ class Tracker:
                         else check_number(min_kci, "min_kci", low=0.0, high=1.0))
         self.clearance = check_number(clearance, "clearance", nonneg=True)
         self.distance = distance
-        self.joint_range, self.body = joint_range, body
+        # (the robot's own, where it carries them: spmkit.robots.load of a robot file)
+        self.joint_range = joint_range if joint_range is not None else robot.joint_range
+        self.body = body if body is not None else robot.body
+        joint_range, body = self.joint_range, self.body
         self.interference_clearance = check_number(interference_clearance,
                                                    "interference_clearance", nonneg=True)
         self.rate_hz = check_number(rate_hz, "rate_hz", low=1.0, high=1e5)
@@ -251,11 +256,11 @@ class Tracker:
         self._center_rots = kern.euler_matrices(self._centers)
         # (writable C-contiguous copies: numba compiles a read-only or strided array as
         # another type, so every robot shares one compiled kernel)
-        self._legs = _joint_axes(robot)
-        self._p = np.array(robot._platform_from_matrix(np.eye(3)), dtype=np.float64,
-                           order="C")
-        self._closure = np.array(robot.closure_values, dtype=np.float64)
-        self._u = np.array(robot.base_axes_array, dtype=np.float64, order="C")
+        legs = robot.legs  # the robot's leg contract (one copy of the mechanism)
+        self._legs = tuple(np.array(x, order="C") for x in legs.joint_terms)
+        self._p = np.array(legs.platform_axes, dtype=np.float64, order="C")
+        self._closure = np.array(legs.closure, dtype=np.float64)
+        self._u = np.array(legs.base_axes, dtype=np.float64, order="C")
         self._zero3 = np.zeros(3)
         #: the KCI every set-point and certified stop keeps
         self.kci_bound = KCI_FLOOR if self.min_kci is None else self.min_kci
@@ -265,8 +270,9 @@ class Tracker:
         else:
             self._lower = np.array(joint_range.lower, dtype=np.float64)
             self._upper = np.array(joint_range.upper, dtype=np.float64)
-        #: the constraints on the configurations beyond the compiled ones
-        self.constraints = TrackedConstraints(constraints, robot)
+        #: the constraints on the configurations beyond the compiled ones (with the robot's
+        #: disk separation where it carries one and no constraint of that name is given)
+        self.constraints = TrackedConstraints(_with_separation(constraints, robot), robot)
         # a coaxial robot about z: how the joints turn with the yaw (whole turns), else None
         self._turns = robot.legs.yaw_turns
         self._yaw = 0.0  # the commanded pose's yaw, with its whole turns
@@ -811,8 +817,8 @@ class Tracker:
 
     def _interference(self, joints: Array, rots: Array) -> Array:
         """Interference margins (n, 12): distance - 2 link_radius - clearance."""
-        w = self.robot._intermediate_from_theta(joints)
-        v = self.robot._platform_from_matrix(rots)
+        w = self.robot.legs.intermediate_axes(joints)
+        v = self.robot.legs.platform_axes_of(rots)
         d = self.body.pair_distances(self._u, v, w)  # type: ignore[union-attr]
         return d - 2.0 * self.body.link_radius - self.interference_clearance  # type: ignore
 
@@ -1015,8 +1021,8 @@ class Tracker:
             return bool(m.min() >= 0.0)
         vmax = np.minimum(self._vmax, np.maximum(speed[:-1], speed[1:])
                           + 0.5 * self._amax * dt[:, None])
-        w = self.robot._intermediate_from_theta(theta)
-        v = self.robot._platform_from_matrix(rots)
+        w = self.robot.legs.intermediate_axes(theta)
+        v = self.robot.legs.platform_axes_of(rots)
         move = self.body.link_motion(w[:-1], v[:-1], w[1:], v[1:],  # type: ignore[union-attr]
                                      dt[:, None] * vmax, ARC_FACTOR)
         return bool((0.5 * (m[:-1] + m[1:] - move)).min() >= 0.0)
@@ -1044,21 +1050,6 @@ class _Kernels:
                         sign, a, b, c, p, closure, u)
 
 
-def _joint_axes(robot: Any) -> tuple[Array, Array, Array]:
-    """``a, b, c`` (3, 3) with ``w_i(theta) = a_i + b_i cos(theta_i) + c_i sin(theta_i)``, fitted
-    at 0, pi/2 and pi and checked at random joint values (a revolute joint turns its link
-    about a fixed axis)."""
-    w = robot._intermediate_from_theta(np.array([[0.0] * 3, [np.pi / 2] * 3, [np.pi] * 3]))
-    a = 0.5 * (w[0] + w[2])
-    b = 0.5 * (w[0] - w[2])
-    c = w[1] - a
-    t = np.random.default_rng(0).uniform(-np.pi, np.pi, (8, 3))
-    fit = (a + b * np.cos(t)[:, :, None] + c * np.sin(t)[:, :, None])
-    if not np.allclose(fit, robot._intermediate_from_theta(t), rtol=0.0, atol=1e-12):
-        raise InvalidInputError("the robot's intermediate axes do not turn about fixed axes")
-    return (np.array(a, order="C"), np.array(b, order="C"), np.array(c, order="C"))
-
-
 def _ik_branch(robot: Any, mode: int, legs: tuple[Array, Array, Array], p: Array,
                closure: Array, kernels: _Kernels) -> Array | None:
     """The root (+1 or -1 per leg) of :func:`~spmkit.online._kernels.ik_samples` that is the
@@ -1079,6 +1070,17 @@ def _ik_branch(robot: Any, mode: int, legs: tuple[Array, Array, Array], p: Array
         match = (np.abs(wrap_angle(j - ref)) < 1e-9).all(axis=0)
         signs = np.where(match & (signs == 0), sign, signs)
     return signs if (signs != 0).all() else None
+
+
+def _with_separation(constraints: Any, robot: Any) -> Any:
+    """``constraints`` with the robot's disk separation limits, if it carries them and none
+    of the constraints is called so."""
+    from ..constraints import DiskSeparation
+
+    if robot.separation is None or not isinstance(constraints, list | tuple) or any(
+            getattr(c, "name", None) == "disk separation" for c in constraints):
+        return constraints
+    return (*constraints, DiskSeparation(*robot.separation, name="disk separation"))
 
 
 def _target_problem(target: Array, rate: Array | None, turns: bool) -> str:

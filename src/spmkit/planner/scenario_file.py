@@ -113,7 +113,11 @@ def with_geometry_of(own: RobotSpec, other: RobotSpec, own_mode: bool) -> RobotS
     --robot FILE``): the scenario's joint ranges, body (and masses) and working mode
     stay; where the scenario gives none, ``other``'s (``own_mode``: the scenario gives
     its working mode)."""
-    return RobotSpec(robot=other.robot,
+    body = own.body if own.body is not None else other.body
+    joints = own.joint_range if own.joint_range is not None else other.joint_range
+    separation = own.separation if own.separation is not None else other.separation
+    return RobotSpec(robot=other.robot.with_machine(body=body, joint_range=joints,
+                                                    separation=separation),
                      working_mode=own.working_mode if own_mode else other.working_mode,
                      joint_range=own.joint_range if own.joint_range is not None
                      else other.joint_range,

@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import AssemblyModeJumpError, SingularPoseError
+from ..robots.closure import newton_closure
 from ..rotations import euler_to_quaternion, geodesic_distance, wrap_angle
 from ..trajectory.joint import JointTrajectory
 from .constraints import (
@@ -494,8 +495,10 @@ def _continuity(scenario: Scenario, check: DenseCheck) -> tuple[bool, str]:
     if not (np.isfinite(det).all() and (sign == sign[0]).all() and sign[0] != 0):
         k = int(np.flatnonzero(~np.isfinite(det) | (sign != sign[0]))[0])
         return False, f"det J changes sign near t = {check.times[k]:.6f} s"
-    w = robot._intermediate_from_theta(theta[1:])
-    sol = robot._newton_closure(w, euler_to_quaternion(poses[:-1]), 12, 1e-13)
+    w = robot.legs.intermediate_axes(theta[1:])
+    legs = robot.legs
+    sol = newton_closure(w, euler_to_quaternion(poses[:-1]), legs.platform_axes, legs.closure,
+                         legs.base_axes, 12, 1e-13)
     from ..rotations import matrix_to_euler
 
     gap = geodesic_distance(matrix_to_euler(sol["rot"]), poses[1:])

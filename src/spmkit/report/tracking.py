@@ -104,8 +104,8 @@ def tracking_frames(result: TrackResult, scenario: Any) -> dict[str, object]:
     poses = result.pose[k]
     # the legs from the commanded joints and poses (no IK)
     u = robot.base_axes_array
-    v = robot._platform_from_matrix(euler_to_matrix(poses))
-    w = robot._intermediate_from_theta(result.position[k])
+    v = robot.legs.platform_axes_of(euler_to_matrix(poses))
+    w = robot.legs.intermediate_axes(result.position[k])
     r5 = lambda a: np.round(np.asarray(a, dtype=np.float64), 5).tolist()  # noqa: E731
     shown = scenario.balls[:MAX_DRAWN_BALLS]
     clear = (center_distances(poses, scenario.ball_centers[:len(shown)],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from functools import cached_property
 from typing import Any
@@ -63,6 +64,13 @@ class SphericalManipulator(ABC):
 
     #: Number of working modes (IK branches, 2 per leg).
     n_working_modes: int = 8
+    #: The machine around the kinematics, which a robot file's ``[robot]`` table describes
+    #: (:func:`spmkit.robots.load`, a scenario's robot): the legs' link tubes and masses
+    #: (``LegBody``), the joints' ranges (``JointRange``) and a coaxial robot's disk
+    #: separation limits ((min, max) rad); None where not given (:meth:`with_machine`).
+    body: Any = None
+    joint_range: Any = None
+    separation: Any = None
 
     @abstractmethod
     def ik(self, euler: ArrayLike, working_mode: ArrayLike = 0, **kwargs: Any) -> Array:
@@ -317,8 +325,39 @@ class SphericalManipulator(ABC):
     def link_arcs(self) -> tuple[float, float]:
         """``(alpha1, alpha2)``: arcs (rad) of the proximal and distal links."""
 
+    def with_machine(self, *, body: Any = None, joint_range: Any = None,
+                     separation: Any = None) -> SphericalManipulator:
+        """A copy of the robot carrying the machine around its kinematics.
+
+        Parameters
+        ----------
+        body : LegBody, optional
+            The legs' link tubes and masses.
+        joint_range : JointRange, optional
+        separation : (float, float), optional
+            A coaxial robot's disk separation limits (rad).
+
+        Returns
+        -------
+        SphericalManipulator
+            Equal to this one (the kinematics); its :attr:`body`, :attr:`joint_range` and
+            :attr:`separation` are the ones given.
+        """
+        out = copy.copy(self)
+        out.body, out.joint_range, out.separation = body, joint_range, separation
+        return out
+
+    def masses(self) -> Any:
+        """The :class:`~spmkit.robots.dynamics.MassModel` of the robot's :attr:`body`, or an
+        :class:`~spmkit.errors.InvalidInputError` saying what to give."""
+        if self.body is None or not self.body.has_masses:
+            raise InvalidInputError("the robot carries no masses: load it from a file whose "
+                                    "[robot.body] has a density or the bodies' masses "
+                                    "(spmkit.robots.load), or pass masses=")
+        return self.body.mass_model_of(self)
+
     def inverse_dynamics(self, joints: ArrayLike, velocities: ArrayLike,
-                         accelerations: ArrayLike, masses: Any, *,
+                         accelerations: ArrayLike, masses: Any = None, *,
                          poses: ArrayLike | None = None) -> Array:
         """Actuator torques (..., 3) (N m) of a joint motion; see
         :func:`spmkit.robots.dynamics.inverse_dynamics`.
@@ -327,8 +366,9 @@ class SphericalManipulator(ABC):
         ----------
         joints, velocities, accelerations : array_like, shape (..., 3)
             Readings (rad), rad/s, rad/s^2.
-        masses : MassModel
-            E.g. ``LegBody.mass_model_of(robot)`` of a ``[robot.body]`` with masses.
+        masses : MassModel, optional
+            Default: the robot's own (:meth:`masses`, from the ``[robot.body]`` it was
+            loaded with).
         poses : array_like, shape (..., 3), optional
             The platform's ZYX poses (the assembly mode); default Newton from home.
 
@@ -338,17 +378,19 @@ class SphericalManipulator(ABC):
         """
         from .dynamics import inverse_dynamics
 
-        return inverse_dynamics(self, masses, joints, velocities, accelerations, poses)
+        return inverse_dynamics(self, self.masses() if masses is None else masses, joints,
+                                velocities, accelerations, poses)
 
-    def to_mjcf(self, masses: Any, body: Any = None, **options: Any) -> str:
+    def to_mjcf(self, masses: Any = None, body: Any = None, **options: Any) -> str:
         """The closed chain as MuJoCo MJCF (XML text); see
         :func:`spmkit.integrations.mujoco.to_mjcf` for ``options``.
 
         Parameters
         ----------
-        masses : MassModel
+        masses : MassModel, optional
+            Default: the robot's own (:meth:`masses`).
         body : LegBody, optional
-            The link tubes (capsule geometry).
+            The link tubes (capsule geometry); default the robot's :attr:`body`.
 
         Returns
         -------
@@ -356,7 +398,9 @@ class SphericalManipulator(ABC):
         """
         from ..integrations.mujoco import to_mjcf
 
-        return to_mjcf(self, masses, body, **options)
+        options.setdefault("joint_range", self.joint_range)
+        return to_mjcf(self, self.masses() if masses is None else masses,
+                       self.body if body is None else body, **options)
 
     def distance_to_singularity(self, euler: ArrayLike, *, degrees: bool = False) -> Array:
         """Angular distance from the pose to the legs' singular set.

@@ -222,7 +222,9 @@ def parse_robot(table: Any, source: str = "<robot>", scale: float = 1.0) -> Robo
             body.mass_model_of(robot)  # the masses of this robot's links, checked now
         except SpmkitError as exc:
             raise ck.fail("robot.body", str(exc)) from None
-    return RobotSpec(robot, mode, joint_range, body, _separation(t, ck, scale, robot))
+    separation = _separation(t, ck, scale, robot)
+    robot = robot.with_machine(body=body, joint_range=joint_range, separation=separation)
+    return RobotSpec(robot, mode, joint_range, body, separation)
 
 
 def _separation(t: dict[str, Any], ck: Checker, scale: float, robot: SphericalManipulator

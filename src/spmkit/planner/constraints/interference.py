@@ -49,8 +49,8 @@ class InterferenceConstraint(PathConstraint):
 
     def legs(self, theta: Array, poses: Array) -> tuple[Array, Array, Array]:
         """u (3, 3), v and w (N, 3, 3) from joint values and poses (no IK)."""
-        w = self.robot._intermediate_from_theta(np.asarray(theta, dtype=np.float64))
-        v = self.robot._platform_from_matrix(euler_to_matrix(np.nan_to_num(poses)))
+        w = self.robot.legs.intermediate_axes(np.asarray(theta, dtype=np.float64))
+        v = self.robot.legs.platform_axes_of(euler_to_matrix(np.nan_to_num(poses)))
         v = np.where(np.isfinite(poses).all(-1)[:, None, None], v, np.nan)
         return self.robot.base_axes_array, v, w
 

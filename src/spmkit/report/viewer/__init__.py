@@ -49,7 +49,7 @@ MAX_DRAWN_BALLS = 200
 
 def _platform_axis(robot: Any) -> np.ndarray:
     """The platform's symmetry axis in the moving frame (3,): the mean of the v_i0, unit."""
-    v0 = robot._platform_from_matrix(np.eye(3))  # (3, 3), rows v_i at the home pose
+    v0 = robot.legs.platform_axes  # (3, 3), rows v_i at the home pose
     s = v0.sum(axis=0)
     if np.linalg.norm(s) < 1e-9:  # beta = 90 deg: the normal of the platform plane
         s = np.cross(v0[1] - v0[0], v0[2] - v0[0])
