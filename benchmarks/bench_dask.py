@@ -26,7 +26,7 @@ from _common import SMOKE, print_table, size
 
 
 def batch(folder: Path, n: int) -> list[Path]:
-    from spmkit.cli import _bundled_scenario
+    from spmkit.cli.common import bundled_scenario as _bundled_scenario
 
     text = _bundled_scenario().read_text()
     folder.mkdir(parents=True, exist_ok=True)
@@ -52,7 +52,7 @@ def run_local(paths: list[Path], out: Path, jobs: int, figures: bool) -> float:
 
 def run_dask(paths: list[Path], out: Path, client, figures: bool) -> float:
     from spmkit.batch import plan_on_dask
-    from spmkit.cli import _load_scenario
+    from spmkit.cli.common import load_scenario as _load_scenario
 
     t0 = time.perf_counter()
     tasks = [(p, out / p.stem, _load_scenario(p, None)) for p in paths]

@@ -174,7 +174,7 @@ def test_an_atlas_sweep_on_dask_is_the_local_sweep(cluster, tmp_path, capsys):
 
 def test_a_worker_killed_mid_batch_loses_no_scenario(cluster, tmp_path):
     from spmkit.batch import plan_on_dask
-    from spmkit.cli import _load_scenario
+    from spmkit.cli.common import load_scenario as _load_scenario
 
     src = _batch(tmp_path / "in", 6)
     paths = sorted(src.glob("*.toml"))

@@ -81,7 +81,7 @@ def test_the_limits_of_the_issue_become_a_limit_respecting_plan(tmp_path):
     page = render_report(doc, [])
     assert "Motion limits" in page and "max jerk" in page
     from spmkit.batch import result_row
-    from spmkit.cli import _summary
+    from spmkit.cli.plan import summary as _summary
 
     text = _summary([result_row(p, tmp_path, r)])
     ratio = r.verification.limits["max_velocity"]["ratio"]

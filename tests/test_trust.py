@@ -20,7 +20,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from spmkit import AgileEye, Scenario, plan
-from spmkit.cli import _worker_count, main
+from spmkit.cli import main
+from spmkit.cli.common import worker_count as _worker_count
 from spmkit.errors import (
     InvalidInputError,
     ModelFileError,
@@ -543,13 +544,13 @@ def test_a_long_amplitude_list_is_not_printed_whole(tmp_path):
 def test_warnings_of_a_run_are_shown_once_after_it(monkeypatch):
     import warnings
 
-    import spmkit.cli as cli
+    import spmkit.cli.view as view
 
     def noisy(args):
         warnings.warn("careful", UserWarning, stacklevel=1)
         return 0
 
-    monkeypatch.setattr(cli, "cmd_view", noisy)
+    monkeypatch.setattr(view, "run", noisy)
     with pytest.warns(UserWarning, match="careful") as record:
         assert main(["view", "anywhere"]) == 0
     assert len(record) == 1
@@ -794,7 +795,7 @@ def test_a_scenario_file_whose_name_is_dots_is_refused(tmp_path, capsys):
 
 
 def test_a_bug_in_one_scenario_of_a_batch_is_its_own_row(tmp_path, capsys, monkeypatch):
-    import spmkit.cli as cli
+    import spmkit.cli.plan as cli
 
     src = tmp_path / "in"
     src.mkdir()
