@@ -52,7 +52,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Plan one scenario or a batch and write the outputs; the exit code (1: a scenario has no plan)."""
+    """Plan one scenario or a batch and write the outputs; the exit code (1: no plan)."""
     from .._io import check_batch_folder, check_output_folder
     from ..batch import error_row
 
