@@ -238,11 +238,11 @@ def test_spmkit_calibrate_writes_a_robot_file_that_plans_and_loads(tmp_path, cap
     page = (tmp_path / "p" / "report.html").read_text()
     assert "SPM by its axes, arcs (" in page and "Agile Eye" not in page
     # ... and trains a network (a tiny recipe: the pipeline, not the accuracy, is tested)
-    from spmkit.neural import NeuralFK, defaults
+    from spmkit.neural import NeuralFK, recipes
 
-    monkeypatch.setitem(defaults.RECIPES, "best",
-                        dict(defaults.RECIPES["best"], n=600, max_epochs=5))
-    monkeypatch.setattr(defaults, "N_EVALUATION", 2000)
+    monkeypatch.setitem(recipes.RECIPES, "best",
+                        dict(recipes.RECIPES["best"], n=600, max_epochs=5))
+    monkeypatch.setattr(recipes, "N_EVALUATION", 2000)
     capsys.readouterr()
     assert main(["train", "--robot", str(out), "--out", str(tmp_path / "m"), "--json",
                  "--quiet"]) == 0

@@ -344,5 +344,7 @@ def test_a_loaded_robot_carries_its_masses():
     with pytest.raises(InvalidInputError, match="carries no masses"):
         AgileEye().inverse_dynamics(q, qd, qdd)
     # the MJCF export takes the robot alone too
-    assert robot.to_mjcf() == robot.to_mjcf(robot.body.mass_model_of(robot), robot.body,
-                                           joint_range=robot.joint_range)
+    from spmkit.integrations.mujoco import to_mjcf
+
+    assert to_mjcf(robot) == to_mjcf(robot, robot.body.mass_model_of(robot), robot.body,
+                                     joint_range=robot.joint_range)

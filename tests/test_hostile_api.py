@@ -247,12 +247,12 @@ def test_plan_and_train_refuse_hostile_arguments_first(monkeypatch):
     for bad in (None, "x", 3, object()):
         with pytest.raises(SpmkitError):
             plan(bad)
-    from spmkit.neural import NeuralFK, defaults
+    from spmkit.neural import NeuralFK, recipes
 
     def never(*a, **k):  # validation must refuse before any training
         raise AssertionError("trained")
 
-    monkeypatch.setattr(defaults, "train_for", never)
+    monkeypatch.setattr(recipes, "train_networks", never)
     good = dict(robot=AGILE, recipe="best", seed=0, workspace=None, working_modes=(0,),
                 progress=None)
     for slot, bad in (("robot", "agile-eye"), ("working_modes", 3), ("working_modes", (True,)),

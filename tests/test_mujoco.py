@@ -23,8 +23,7 @@ PAYLOAD = RigidBody(0.3, [0.01, -0.005, 0.04], [1e-4, 2e-4, 1.5e-4, 1e-5, 0.0, -
 def model(robot, body=BODY, **kw):
     masses = MassModel.from_tubes(robot, body, 2700.0, gravity=[0.0, 0.0, -9.81],
                                   payload=PAYLOAD)
-    xml = robot.to_mjcf(masses, body, **kw)
-    assert xml == to_mjcf(robot, masses, body, **kw)
+    xml = to_mjcf(robot, masses, body, **kw)
     m = mujoco.MjModel.from_xml_string(xml)
     assert tuple(m.joint(j).name for j in range(m.njnt)) == JOINT_ORDER
     return m, mujoco.MjData(m), masses

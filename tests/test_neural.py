@@ -113,7 +113,7 @@ def test_sincos2_features_are_sines_cosines_and_their_products(rng):
     assert f.shape == (40, 24) == (40, n_features(3, "sincos2"))
     np.testing.assert_allclose(f, np.stack(expected, axis=-1), rtol=0, atol=1e-15)
     # NumPy's feature-major fast path and the array-API path (JAX in training) agree
-    jnp = pytest.importorskip("spmkit.neural.training")._jax().numpy  # float64 JAX
+    jnp = pytest.importorskip("spmkit.neural.training").jax_x64().numpy  # float64 JAX
     np.testing.assert_allclose(np.asarray(input_features(jnp.asarray(x), "sincos2", jnp)), f,
                                rtol=0, atol=1e-15)
     assert input_features(x.reshape(4, 10, 3), "sincos2").shape == (4, 10, 24)

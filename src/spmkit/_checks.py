@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validation import brief
 from .errors import ScenarioError
 
 __all__ = ["Checker", "is_number"]
@@ -52,7 +53,7 @@ class Checker:
         """A finite real number (times ``scale``); ``positive``: > 0; ``nonneg``: >= 0;
         ``below``: < that bound (after scaling)."""
         if not is_number(v):
-            raise self.fail(fld, f"must be a number, got {_brief(v)}")
+            raise self.fail(fld, f"must be a number, got {brief(v)}")
         try:
             x = float(v)
         except OverflowError:
@@ -63,7 +64,7 @@ class Checker:
         x *= scale
         if not math.isfinite(x):
             raise self.fail(fld, f"must be finite, got {v!r} (too large)")
-        shown = _brief(v) if scale == 1.0 else f"{x:g}"
+        shown = brief(v) if scale == 1.0 else f"{x:g}"
         if positive and not x > 0:
             raise self.fail(fld, f"must be > 0, got {shown}")
         if nonneg and not x >= 0:
@@ -76,12 +77,12 @@ class Checker:
                 most: int | None = None) -> int:
         """An integer (not a bool, not a float) in [least, most]."""
         if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
-            raise self.fail(fld, f"must be an integer, got {_brief(v)}")
+            raise self.fail(fld, f"must be an integer, got {brief(v)}")
         x = int(v)
         if (least is not None and x < least) or (most is not None and x > most):
             span = (f"in {least}..{most}" if least is not None and most is not None
                     else f">= {least}" if least is not None else f"<= {most}")
-            raise self.fail(fld, f"must be an integer {span}, got {_brief(x)}")
+            raise self.fail(fld, f"must be an integer {span}, got {brief(x)}")
         return x
 
     def vector(self, v: Any, fld: str, size: int = 3, *, scale: float = 1.0,
@@ -93,7 +94,7 @@ class Checker:
                                      f"{v.shape}")
             v = v.tolist()
         if not isinstance(v, list | tuple) or len(v) != size:
-            n = f"{len(v)} values" if isinstance(v, list | tuple) else _brief(v)
+            n = f"{len(v)} values" if isinstance(v, list | tuple) else brief(v)
             raise self.fail(fld, f"must be a list of {size} numbers, got {n}")
         out = np.array([self.number(x, f"{fld}[{i}]", scale=scale) for i, x in enumerate(v)])
         if max_abs is not None:
@@ -113,7 +114,7 @@ class Checker:
             v = v.tolist()
         if not isinstance(v, list | tuple):
             raise self.fail(fld, f"must be a list of [{', '.join('x' * columns)}] lists, got "
-                                 f"{_brief(v)}")
+                                 f"{brief(v)}")
         if max_rows is not None and len(v) > max_rows:
             raise self.fail(fld, f"{len(v)} rows, more than the limit of {max_rows}")
         out = np.empty((len(v), columns))
@@ -138,13 +139,13 @@ class Checker:
         """One of ``options`` (strings)."""
         if not isinstance(v, str) or v not in options:
             raise self.fail(fld, f"must be one of {', '.join(map(repr, options))}, got "
-                                 f"{_brief(v)}")
+                                 f"{brief(v)}")
         return v
 
     def text(self, v: Any, fld: str, *, nonempty: bool = False) -> str:
         """A string."""
         if not isinstance(v, str):
-            raise self.fail(fld, f"must be a string, got {_brief(v)}")
+            raise self.fail(fld, f"must be a string, got {brief(v)}")
         if nonempty and not v:
             raise self.fail(fld, "must not be empty")
         return v
@@ -152,7 +153,7 @@ class Checker:
     def boolean(self, v: Any, fld: str) -> bool:
         """``true`` or ``false``."""
         if not isinstance(v, bool | np.bool_):
-            raise self.fail(fld, f"must be true or false, got {_brief(v)}")
+            raise self.fail(fld, f"must be true or false, got {brief(v)}")
         return bool(v)
 
     def table(self, data: Any, fld: str, allowed: set[str]) -> dict[str, Any]:
@@ -164,12 +165,3 @@ class Checker:
             raise self.fail(f"{fld}.{unknown[0]}" if fld else unknown[0],
                             f"unknown key (allowed: {', '.join(sorted(allowed))})")
         return data
-
-
-def _brief(x: Any, limit: int = 60) -> str:
-    """``repr(x)`` shortened (a 400-digit integer, a long string)."""
-    try:
-        text = repr(x)
-    except Exception:  # a hostile __repr__
-        text = f"<{type(x).__name__}>"
-    return text if len(text) <= limit else text[: limit - 3] + "..."

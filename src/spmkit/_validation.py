@@ -23,8 +23,13 @@ def _where(mask: NDArray[np.bool_]) -> str:
     return f"batch element {idx if len(idx) > 1 else idx[0]}{more}"
 
 
-def _brief(x: object, limit: int = 80) -> str:
-    text = repr(x)
+def brief(x: object, limit: int = 80) -> str:
+    """``repr(x)`` shortened to ``limit`` characters (a 400-digit integer, a long string),
+    or ``<type>`` where its ``repr`` fails (a hostile ``__repr__``)."""
+    try:
+        text = repr(x)
+    except Exception:
+        text = f"<{type(x).__name__}>"
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -40,7 +45,7 @@ def _has_bool_or_text(x: list | tuple, depth: int = 0) -> bool:
 
 def check_on_invalid(on_invalid: str) -> None:
     if not isinstance(on_invalid, str) or on_invalid not in ("raise", "nan"):
-        raise InvalidInputError(f"on_invalid must be 'raise' or 'nan', got {_brief(on_invalid)}")
+        raise InvalidInputError(f"on_invalid must be 'raise' or 'nan', got {brief(on_invalid)}")
 
 
 #: Largest magnitude (rad) of an angle: beyond it sin and cos keep no digit of it.
@@ -50,30 +55,30 @@ MAX_ANGLE = 1e6
 def check_flag(value: object, name: str) -> bool:
     """A true bool (``degrees="yes"`` or ``1`` is a mistake, not a yes)."""
     if not isinstance(value, bool | np.bool_):
-        raise InvalidInputError(f"{name} must be True or False, got {_brief(value)}")
+        raise InvalidInputError(f"{name} must be True or False, got {brief(value)}")
     return bool(value)
 
 
-def _to_float_array(x: ArrayLike, name: str) -> NDArray[np.float64]:
+def to_float_array(x: ArrayLike, name: str) -> NDArray[np.float64]:
     """``x`` as a float64 array, or an InvalidInputError: text, bools, objects, complex
     values, ragged lists and integers too large for a float are refused."""
     if isinstance(x, str | bytes) or x is None or isinstance(x, dict | set):
-        raise InvalidInputError(f"{name} must be numeric, got {_brief(x)}")
+        raise InvalidInputError(f"{name} must be numeric, got {brief(x)}")
     if isinstance(x, list | tuple) and _has_bool_or_text(x):
-        raise InvalidInputError(f"{name} must be numbers, got {_brief(x)} (a bool or a string "
+        raise InvalidInputError(f"{name} must be numbers, got {brief(x)} (a bool or a string "
                                 "is not a number)")
     try:
         raw = np.asarray(x)
     except (TypeError, ValueError, OverflowError) as exc:
-        raise InvalidInputError(f"{name} must be numeric, got {_brief(x)}") from exc
+        raise InvalidInputError(f"{name} must be numeric, got {brief(x)}") from exc
     if raw.dtype.kind == "c":
         raise InvalidInputError(f"{name} must be real, got a complex value")
     if raw.dtype.kind not in "iuf":
-        raise InvalidInputError(f"{name} must be numeric, got {_brief(x)}")
+        raise InvalidInputError(f"{name} must be numeric, got {brief(x)}")
     try:
         return np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as exc:
-        raise InvalidInputError(f"{name} must be numeric, got {_brief(x)}") from exc
+        raise InvalidInputError(f"{name} must be numeric, got {brief(x)}") from exc
 
 
 def as_array(x: ArrayLike, name: str, shape: tuple[int, ...] = (), *,
@@ -83,7 +88,7 @@ def as_array(x: ArrayLike, name: str, shape: tuple[int, ...] = (), *,
     ``finite``: refuse NaN and inf.  The typed check of the public functions that
     take plain arrays (rotations, Jacobians): an InvalidInputError, never NumPy's.
     """
-    arr = _to_float_array(x, name)
+    arr = to_float_array(x, name)
     k = len(shape)
     if arr.ndim < k or (k and arr.shape[-k:] != shape):
         want = "(..., " + ", ".join(map(str, shape)) + ")" if k else "any shape"
@@ -97,7 +102,7 @@ def check_choice(value: object, name: str, options: tuple[str, ...]) -> str:
     """One of the string ``options`` (an array or any other object is refused)."""
     if not isinstance(value, str) or value not in options:
         raise InvalidInputError(f"{name} must be one of {', '.join(map(repr, options))}, got "
-                                f"{_brief(value)}")
+                                f"{brief(value)}")
     return value
 
 
@@ -108,21 +113,21 @@ def check_number(value: object, name: str, *, positive: bool = False, nonneg: bo
     float); the bounds inclusive."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer
                                                              | np.floating):
-        raise InvalidInputError(f"{name} must be a number, got {_brief(value)}")
+        raise InvalidInputError(f"{name} must be a number, got {brief(value)}")
     try:
         x = float(value)
     except OverflowError:
-        raise InvalidInputError(f"{name} must be a finite number, got {_brief(value)}") from None
+        raise InvalidInputError(f"{name} must be a finite number, got {brief(value)}") from None
     if not math.isfinite(x):
-        raise InvalidInputError(f"{name} must be finite, got {_brief(value)}")
+        raise InvalidInputError(f"{name} must be finite, got {brief(value)}")
     if integer and x != round(x):
-        raise InvalidInputError(f"{name} must be an integer, got {_brief(value)}")
+        raise InvalidInputError(f"{name} must be an integer, got {brief(value)}")
     if (positive and not x > 0) or (nonneg and not x >= 0) or (low is not None and x < low) or (
             high is not None and x > high):
         span = ("> 0" if positive else ">= 0" if nonneg else
                 f"in [{low:g}, {high:g}]" if low is not None and high is not None else
                 f">= {low:g}" if low is not None else f"<= {high:g}")
-        raise InvalidInputError(f"{name} must be {span}, got {_brief(value)}")
+        raise InvalidInputError(f"{name} must be {span}, got {brief(value)}")
     return x
 
 
@@ -142,7 +147,7 @@ def as_vectors(
         The values are angles: at most ``MAX_ANGLE`` rad in magnitude.
     """
     check_flag(degrees, "degrees")
-    arr = _to_float_array(x, name)
+    arr = to_float_array(x, name)
     if arr.ndim == 0 or arr.shape[-1] != size:
         raise InvalidInputError(
             f"{name} must have shape (..., {size}), got shape {arr.shape}"
@@ -163,14 +168,14 @@ def as_vectors(
 def as_working_mode(mode: ArrayLike, batch_shape: tuple[int, ...]) -> NDArray[np.int64]:
     """Validate a working mode (int or integer array broadcastable to ``batch_shape``)."""
     if isinstance(mode, str | bytes) or mode is None:
-        raise InvalidInputError(f"working_mode must be an integer in 0..7, got {_brief(mode)}")
+        raise InvalidInputError(f"working_mode must be an integer in 0..7, got {brief(mode)}")
     try:
         arr = np.asarray(mode)
     except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"working_mode must be an integer in 0..7, got "
-                                f"{_brief(mode)}") from None
+                                f"{brief(mode)}") from None
     if arr.dtype.kind == "O":
-        raise InvalidInputError(f"working_mode must be an integer in 0..7, got {_brief(mode)}")
+        raise InvalidInputError(f"working_mode must be an integer in 0..7, got {brief(mode)}")
     if arr.dtype.kind not in "iu" and not (
         arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr))
         and np.all(np.abs(arr) < 2**31)

@@ -70,13 +70,13 @@ def plan_remote(path: str, scenario: Any, fk: str | None, figures: bool
     """
     from .planner import plan
     from .planner.scenario import EXPORT_RATE
-    from .report.outputs import _write_all
+    from .report.outputs import write_all
 
     tmp = Path(tempfile.mkdtemp(prefix="spmkit-task-"))
     try:
         try:
             result = plan(scenario, fk=fk)
-            _write_all(result, tmp, rate=max(scenario.options.rate, EXPORT_RATE),
+            write_all(result, tmp, rate=max(scenario.options.rate, EXPORT_RATE),
                        figures=figures, viewer=True)
         except (SpmkitError, OSError) as exc:
             return error_row(Path(path), Path(""), exc), {}

@@ -40,7 +40,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Write the KCI and singular-set map; the exit code."""
     from .._io import atomic_write, check_output_folder, output_transaction
-    from ..report.figures import _figure, save_figure
+    from ..report.figures import new_figure, save_figure
 
     robot = robot_of(args.robot)
     n = args.points
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
                   leave=False):
         kci[i] = robot.kci(euler[i], on_invalid="nan")  # NaN: no IK (outside the workspace)
         dist[i] = robot.distance_to_singularity(euler[i])
-    fig = _figure(1, 1, (6.5, 5.5))
+    fig = new_figure(1, 1, (6.5, 5.5))
     ax = fig.axes[0]
     im = ax.pcolormesh(phi, theta, kci, shading="auto", cmap="viridis")
     ax.contour(phi, theta, dist, levels=[0.05], colors="r", linewidths=0.8)

@@ -41,9 +41,9 @@ def run(args: argparse.Namespace) -> int:
     """Train the networks asked for and write them; the exit code."""
     try:
         from ..neural.defaults import RECIPES, train_default
-        from ..neural.training import _jax
+        from ..neural.training import jax_x64
 
-        _jax()
+        jax_x64()
     except ImportError as exc:
         raise UsageError(f"{exc}") from None
     kinds = list(RECIPES) if args.trainer == "all" else [args.trainer]

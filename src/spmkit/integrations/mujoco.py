@@ -35,10 +35,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
+from .._text import printable
 from .._validation import as_vectors, check_number
 from ..errors import InvalidInputError, SimulationError
-from ..robots.dynamics import LENGTH_UNITS, MassModel, RigidBody, _arc_frame
-from ..rotations import geodesic_distance, matrix_to_euler
+from ..planner.scenario import Ball
+from ..planner.torques import scenario_masses
+from ..robots.body import LegBody
+from ..robots.dynamics import body_motion
+from ..robots.inertia import LENGTH_UNITS, MassModel, RigidBody, arc_frame
+from ..robots.joint_range import JointRange
+from ..rotations import euler_to_matrix, geodesic_distance, matrix_to_euler
 
 __all__ = ["EQUALITY_SOLIMP", "JOINT_ORDER", "PD_BANDWIDTH_HZ", "Simulation", "configuration",
            "joint_velocities", "simulate", "to_mjcf"]
@@ -62,13 +68,11 @@ def _quat(mat: Array) -> str:
 
 def _frames(robot: Any, q: Array, pose: Array) -> tuple[Array, Array, Array]:
     """Proximal and distal link frames (3, 3, 3) and the platform frame (3, 3)."""
-    from ..rotations import euler_to_matrix
-
     u = np.asarray(robot.base_axes_array, dtype=np.float64)
     w = robot.legs.intermediate_axes(q)
     rot = euler_to_matrix(pose)
     v = robot.legs.platform_axes_of(rot)
-    return _arc_frame(u, w), _arc_frame(w, v), rot
+    return arc_frame(u, w), arc_frame(w, v), rot
 
 
 def configuration(robot: Any, joints: ArrayLike, poses: ArrayLike,
@@ -128,8 +132,6 @@ def joint_velocities(robot: Any, joints: ArrayLike, velocities: ArrayLike,
     -------
     ndarray, shape (..., 7)
     """
-    from ..robots.dynamics import body_motion
-
     qd = as_vectors(velocities, "velocities", angle=False)
     bm = body_motion(robot, joints, qd, np.zeros_like(qd), poses)
     v1 = bm.platform_frame @ np.asarray(robot.legs.platform_axes,
@@ -165,19 +167,23 @@ def _arc_capsules(parent: ET.Element, name: str, radius: float, angle: float, tu
                       contype="1", conaffinity="1", margin="0", group="1")
 
 
-def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: int = 0,
-            reference_pose: ArrayLike = (0.0, 0.0, 0.0), start_joints: ArrayLike | None = None,
-            start_pose: ArrayLike | None = None, balls: Any = (), joint_range: Any = None,
-            timestep: float = 2e-4, model_name: str = "spmkit") -> str:
+def to_mjcf(robot: Any, masses: MassModel | None = None, body: Any = None, *,
+            working_mode: int = 0, reference_pose: ArrayLike = (0.0, 0.0, 0.0),
+            start_joints: ArrayLike | None = None, start_pose: ArrayLike | None = None,
+            balls: Any = (), joint_range: Any = None, timestep: float = 2e-4,
+            model_name: str = "spmkit") -> str:
     """The MJCF (XML text) of the closed chain (see the module docstring).
 
     Parameters
     ----------
     robot : SphericalManipulator
-    masses : MassModel
+    masses : MassModel, optional
+        Default: the robot's own (``robot.masses()``, from the ``[robot.body]`` it was
+        loaded with).
     body : LegBody, optional
         The link tubes (capsule geometry; lengths in its unit, written in metres).
-        Without it no geometry is written (the sizes of the markers: 1 m).
+        Default the robot's ``body``; without one no geometry is written (the sizes of
+        the markers: 1 m).
     working_mode : int
     reference_pose : array_like, shape (3,)
         The pose of ``qpos0`` (must be reachable and regular; default home).
@@ -186,7 +192,7 @@ def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: in
     balls : sequence of Ball
         Keep-out balls, drawn as markers.
     joint_range : JointRange, optional
-        Limits of the actuated hinges.
+        Limits of the actuated hinges; default the robot's ``joint_range``.
     timestep : float
         s.
     model_name : str
@@ -196,92 +202,31 @@ def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: in
     str
         MJCF that ``mujoco.MjModel.from_xml_string`` loads.
     """
-    from ..robots.body import LegBody
-
-    if not isinstance(masses, MassModel):
-        raise InvalidInputError(f"masses must be a MassModel, got {type(masses).__name__}")
-    if body is not None and not isinstance(body, LegBody):
-        raise InvalidInputError(f"body must be a LegBody, got {type(body).__name__}")
-    from ..planner.scenario import Ball
-    from ..robots.joint_range import JointRange
-
-    check_number(timestep, "timestep", positive=True)
-    balls = list(balls)
-    if not all(isinstance(b, Ball) for b in balls):
-        raise InvalidInputError("balls must be Ball objects (a scenario's obstacles and "
-                                "singular points)")
-    if joint_range is not None and not isinstance(joint_range, JointRange):
-        raise InvalidInputError(f"joint_range must be a JointRange, got "
-                                f"{type(joint_range).__name__}")
-    from .._text import printable
-
+    masses = robot.masses() if masses is None else masses
+    body = getattr(robot, "body", None) if body is None else body
+    joint_range = getattr(robot, "joint_range", None) if joint_range is None else joint_range
+    balls = _checked_mjcf_inputs(masses, body, balls, joint_range, timestep)
     model_name = printable(str(model_name))  # no control character reaches the XML
     ref = as_vectors(reference_pose, "reference_pose")
     q0 = robot.ik(ref, working_mode)
     if abs(float(np.linalg.det(robot.jacobians(ref, working_mode)[0]))) < 1e-9:
         raise InvalidInputError("the reference pose is singular: give another reference_pose")
-    fp, fd, r0 = _frames(robot, q0, ref)
-    d = np.asarray(robot.joint_directions, dtype=np.float64)
-    arcs = np.asarray(robot.arcs, dtype=np.float64)
     if body is not None and body.unit not in LENGTH_UNITS:
         raise InvalidInputError(f"the body's unit must be one of {', '.join(LENGTH_UNITS)} for "
                                 f"MuJoCo (metres), got {body.unit!r}")
     k = LENGTH_UNITS[body.unit] if body is not None else 1.0
     size = body.scale * k if body is not None else 1.0
-    g = masses.gravity
 
     root = ET.Element("mujoco", model=str(model_name))
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
-    ET.SubElement(root, "option", timestep=f"{timestep:.17g}", gravity=_fmt(g),
+    ET.SubElement(root, "option", timestep=f"{timestep:.17g}", gravity=_fmt(masses.gravity),
                   integrator="RK4", cone="elliptic")
-    world = ET.SubElement(root, "worldbody")
-    ET.SubElement(world, "light", pos="0 0 3", dir="0 0 -1", directional="true")
-    ET.SubElement(world, "geom", name="centre", type="sphere", size=f"{0.03 * size:.17g}",
-                  rgba="0.3 0.3 0.3 1", contype="0", conaffinity="0", group="2")
-    for n, ball in enumerate(balls):
-        from ..rotations import euler_to_matrix
-
-        z = euler_to_matrix(np.asarray(ball.center))[:, 2]
-        rr = 1.3 * size
-        ET.SubElement(world, "site", name=f"ball{n}", type="sphere", pos=_fmt(rr * z),
-                      size=f"{rr * ball.radius:.17g}",
-                      rgba="0.9 0.2 0.2 0.35" if ball.kind == "obstacle" else "0.6 0.2 0.8 0.35")
-    colors = ("0.12 0.47 0.71 1", "1 0.5 0.05 1", "0.17 0.63 0.17 1")
-    platform_body = None
+    world = _world(root, balls, size)
+    fp, fd, r0 = _frames(robot, q0, ref)
     for i in range(3):
-        prox = ET.SubElement(world, "body", name=f"proximal{i + 1}", pos="0 0 0",
-                             quat=_quat(fp[i]))
-        attrs = {"name": f"theta{i + 1}", "type": "hinge", "pos": "0 0 0",
-                 "axis": _fmt([d[i], 0, 0]), "ref": f"{float(q0[i]):.17g}"}
-        if joint_range is not None:
-            attrs["range"] = _fmt([joint_range.lower[i], joint_range.upper[i]])
-        ET.SubElement(prox, "joint", **attrs)
-        _inertial(prox, masses.proximal[i])
-        if body is not None:
-            _arc_capsules(prox, f"proximal{i + 1}", body.proximal_sphere[i] * k, arcs[i, 0],
-                          body.link_radius * k, colors[i])
-        dist = ET.SubElement(prox, "body", name=f"distal{i + 1}", pos="0 0 0",
-                             quat=_quat(fp[i].T @ fd[i]))
-        ET.SubElement(dist, "joint", name=f"beta{i + 1}", type="hinge", pos="0 0 0",
-                      axis="1 0 0")
-        _inertial(dist, masses.distal[i])
-        if body is not None:
-            _arc_capsules(dist, f"distal{i + 1}", body.distal_sphere[i] * k, arcs[i, 1],
-                          body.link_radius * k, colors[i])
+        distal = _leg(world, i, robot, masses, body, joint_range, q0, fp, fd, k)
         if i == 0:
-            platform_body = ET.SubElement(dist, "body", name="platform", pos="0 0 0",
-                                          quat=_quat(fd[0].T @ r0))
-            v1 = np.asarray(robot.legs.platform_axes, dtype=np.float64)[0]
-            ET.SubElement(platform_body, "joint", name="gamma1", type="hinge", pos="0 0 0",
-                          axis=_fmt(v1))
-            _inertial(platform_body, masses.carried)
-            ET.SubElement(platform_body, "site", name="platform_frame", pos="0 0 0",
-                          size=f"{0.05 * size:.17g}", type="sphere", rgba="0.2 0.2 0.2 0.6")
-            ET.SubElement(platform_body, "geom", name="platform_z", type="capsule",
-                          fromto=_fmt([0, 0, 0, 0, 0, 0.6 * size]),
-                          size=f"{0.02 * size:.17g}", rgba="0.2 0.2 0.2 0.6",
-                          contype="0", conaffinity="0", group="2")
-    assert platform_body is not None
+            _platform(distal, robot, masses, fd[0].T @ r0, size)
     eq = ET.SubElement(root, "equality")
     v0 = np.asarray(robot.legs.platform_axes, dtype=np.float64)
     for i in (1, 2):
@@ -303,6 +248,84 @@ def to_mjcf(robot: Any, masses: MassModel, body: Any = None, *, working_mode: in
     ET.SubElement(key, "key", name="start", qpos=_fmt(qpos))
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _checked_mjcf_inputs(masses: Any, body: Any, balls: Any, joint_range: Any,
+                         timestep: float) -> list[Any]:
+    """The inputs of :func:`to_mjcf` checked (typed errors); the balls as a list."""
+    if not isinstance(masses, MassModel):
+        raise InvalidInputError(f"masses must be a MassModel, got {type(masses).__name__}")
+    if body is not None and not isinstance(body, LegBody):
+        raise InvalidInputError(f"body must be a LegBody, got {type(body).__name__}")
+    check_number(timestep, "timestep", positive=True)
+    balls = list(balls)
+    if not all(isinstance(b, Ball) for b in balls):
+        raise InvalidInputError("balls must be Ball objects (a scenario's obstacles and "
+                                "singular points)")
+    if joint_range is not None and not isinstance(joint_range, JointRange):
+        raise InvalidInputError(f"joint_range must be a JointRange, got "
+                                f"{type(joint_range).__name__}")
+    return balls
+
+
+def _world(root: ET.Element, balls: list[Any], size: float) -> ET.Element:
+    """The world body: a light, the centre and the balls' markers."""
+    world = ET.SubElement(root, "worldbody")
+    ET.SubElement(world, "light", pos="0 0 3", dir="0 0 -1", directional="true")
+    ET.SubElement(world, "geom", name="centre", type="sphere", size=f"{0.03 * size:.17g}",
+                  rgba="0.3 0.3 0.3 1", contype="0", conaffinity="0", group="2")
+    for n, ball in enumerate(balls):
+        z = euler_to_matrix(np.asarray(ball.center))[:, 2]
+        rr = 1.3 * size
+        ET.SubElement(world, "site", name=f"ball{n}", type="sphere", pos=_fmt(rr * z),
+                      size=f"{rr * ball.radius:.17g}",
+                      rgba="0.9 0.2 0.2 0.35" if ball.kind == "obstacle" else "0.6 0.2 0.8 0.35")
+    return world
+
+
+_LEG_COLOURS = ("0.12 0.47 0.71 1", "1 0.5 0.05 1", "0.17 0.63 0.17 1")
+
+
+def _leg(world: ET.Element, i: int, robot: Any, masses: MassModel, body: Any,
+         joint_range: Any, q0: Array, fp: Array, fd: Array, k: float) -> ET.Element:
+    """Leg ``i``'s proximal and distal bodies (with their hinges); the distal body."""
+    d = np.asarray(robot.joint_directions, dtype=np.float64)
+    arcs = np.asarray(robot.arcs, dtype=np.float64)
+    prox = ET.SubElement(world, "body", name=f"proximal{i + 1}", pos="0 0 0",
+                         quat=_quat(fp[i]))
+    attrs = {"name": f"theta{i + 1}", "type": "hinge", "pos": "0 0 0",
+             "axis": _fmt([d[i], 0, 0]), "ref": f"{float(q0[i]):.17g}"}
+    if joint_range is not None:
+        attrs["range"] = _fmt([joint_range.lower[i], joint_range.upper[i]])
+    ET.SubElement(prox, "joint", **attrs)
+    _inertial(prox, masses.proximal[i])
+    if body is not None:
+        _arc_capsules(prox, f"proximal{i + 1}", body.proximal_sphere[i] * k, arcs[i, 0],
+                      body.link_radius * k, _LEG_COLOURS[i])
+    dist = ET.SubElement(prox, "body", name=f"distal{i + 1}", pos="0 0 0",
+                         quat=_quat(fp[i].T @ fd[i]))
+    ET.SubElement(dist, "joint", name=f"beta{i + 1}", type="hinge", pos="0 0 0",
+                  axis="1 0 0")
+    _inertial(dist, masses.distal[i])
+    if body is not None:
+        _arc_capsules(dist, f"distal{i + 1}", body.distal_sphere[i] * k, arcs[i, 1],
+                      body.link_radius * k, _LEG_COLOURS[i])
+    return dist
+
+
+def _platform(distal: ET.Element, robot: Any, masses: MassModel, rel: Array,
+              size: float) -> None:
+    """The platform, hung from leg 1's distal body on hinge ``gamma1`` about ``v_1``."""
+    platform = ET.SubElement(distal, "body", name="platform", pos="0 0 0", quat=_quat(rel))
+    v1 = np.asarray(robot.legs.platform_axes, dtype=np.float64)[0]
+    ET.SubElement(platform, "joint", name="gamma1", type="hinge", pos="0 0 0", axis=_fmt(v1))
+    _inertial(platform, masses.carried)
+    ET.SubElement(platform, "site", name="platform_frame", pos="0 0 0",
+                  size=f"{0.05 * size:.17g}", type="sphere", rgba="0.2 0.2 0.2 0.6")
+    ET.SubElement(platform, "geom", name="platform_z", type="capsule",
+                  fromto=_fmt([0, 0, 0, 0, 0, 0.6 * size]),
+                  size=f"{0.02 * size:.17g}", rgba="0.2 0.2 0.2 0.6",
+                  contype="0", conaffinity="0", group="2")
 
 
 #: The replay's feedback: a PD of this bandwidth (Hz, critically damped) on each actuated
@@ -387,9 +410,7 @@ def simulate(scenario: Any, trajectory: Any, *, timestep: float = 1e-4,
     """
     import mujoco
 
-    from ..planner.torques import _masses
-
-    masses = _masses(scenario)
+    masses = scenario_masses(scenario)
     check_number(timestep, "timestep", positive=True)
     check_number(bandwidth_hz, "bandwidth_hz", nonneg=True)
     robot, e0 = scenario.robot, scenario.initial_pose

@@ -9,7 +9,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..rotations import geodesic_distance, wrap_angle
-from .fk import NeuralFK
 
 __all__ = ["accuracy", "error_statistics", "error_vs_singularity"]
 
@@ -24,7 +23,7 @@ def error_statistics(err: Array) -> dict[str, float]:
             "max": float(e.max())}
 
 
-def accuracy(model: NeuralFK, euler: Array, working_mode: int = 0, *,
+def accuracy(model: Any, euler: Array, working_mode: int = 0, *,
              refine: bool = False) -> dict[str, Any]:
     """Errors of ``model`` on poses ``euler`` (n, 3) of the workspace, in degrees.
 
@@ -63,7 +62,7 @@ def accuracy(model: NeuralFK, euler: Array, working_mode: int = 0, *,
     return out
 
 
-def error_vs_singularity(model: NeuralFK, euler: Array, working_mode: int = 0,
+def error_vs_singularity(model: Any, euler: Array, working_mode: int = 0,
                          edges: tuple[float, ...] = (0.0, 0.15, 0.25, 0.4, 0.6, np.inf),
                          ) -> list[dict[str, float]]:
     """Geodesic network error (deg) binned by the pose's distance to the singular set (rad)."""

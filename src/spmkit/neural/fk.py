@@ -42,6 +42,7 @@ from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
 from ..robots.description import describe
 from ..rotations import geodesic_distance, wrap_angle
+from . import recipes
 from .dataset import Workspace
 from .network import CascadeNetwork, input_features
 from .symmetry import Symmetry, check_symmetry, fold, unfold
@@ -511,10 +512,13 @@ class NeuralFK:
             With its recipe, history, workspace and accuracy (fresh poses) in its
             metadata.
         """
-        from .defaults import check_train_arguments, train_for
-
-        modes = check_train_arguments(robot, recipe, seed, workspace, working_modes, progress)
-        return train_for(robot, recipe, seed, workspace, modes, progress)
+        modes = recipes.check_train_arguments(robot, recipe, seed, workspace, working_modes,
+                                              progress)
+        nets, ws, meta, offsets = recipes.train_networks(robot, recipe, seed, workspace, modes,
+                                                         progress)
+        model = cls(robot, nets, ws, meta, "none", offsets)
+        model.metadata["accuracy"] = recipes.fresh_accuracy(model, seed, modes)
+        return model
 
     @classmethod
     def load_default(cls, kind: str = "best") -> NeuralFK:

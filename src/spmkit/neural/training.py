@@ -68,7 +68,9 @@ JACOBIAN_BLOCK_BYTES = 64 << 20
 TEST_EVERY = 10
 
 
-def _jax() -> Any:
+def jax_x64() -> Any:
+    """The ``jax`` module with 64-bit floats enabled (an ImportError naming the extra
+    without JAX)."""
     try:
         import jax
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -95,7 +97,7 @@ class TrainingHistory:
 
 def gdm_step(params: Any, velocity: Any, grad: Any, lr: float, mc: float) -> tuple[Any, Any]:
     """One ``traingdm`` update on matching pytrees: returns (new params, new dX)."""
-    jax = _jax()
+    jax = jax_x64()
     dx = jax.tree_util.tree_map(lambda v, g: mc * v - lr * (1.0 - mc) * g, velocity, grad)
     return jax.tree_util.tree_map(lambda p, d: p + d, params, dx), dx
 
@@ -207,7 +209,7 @@ def train_network(
     network : CascadeNetwork
     history : TrainingHistory
     """
-    jax = _jax()
+    jax = jax_x64()
     x, y = np.asarray(inputs, np.float64), np.asarray(targets, np.float64)
     if x.ndim != 2 or y.ndim != 2 or len(x) != len(y) or len(x) < 4:
         raise InvalidInputError(f"inputs {x.shape} and targets {y.shape} must be (n, d), n >= 4")

@@ -22,13 +22,13 @@ import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .. import robots
-from .._checks import Checker, is_number
+from .._checks import Checker
 from ..errors import ScenarioError, SpmkitError, TrajectoryError
 from ..robots import AgileEye
 from ..robots.base import SphericalManipulator
@@ -36,295 +36,35 @@ from ..robots.body import LegBody
 from ..robots.description import describe
 from ..robots.joint_range import JointRange
 from ..trajectory.joint import JointTrajectory
+from .ball import BALL_KINDS, Ball
 from .balls import BallIndex
-from .metrics import DistanceChoice, principal_euler
+from .limits import LIMIT_ORDERS, Limits, limits_duration
+from .options import CHOICES, PlannerOptions
+from .scenario_file import read_fields, scenario_fields
+from .sizes import (
+    AVOIDANCE_FRACTION,
+    EXPORT_RATE,
+    MAX_ANGLE,
+    MAX_BALLS,
+    MAX_JOINT_TRAVEL,
+    MAX_PLAN_JOINT_STEP,
+    MAX_PLAN_SAMPLES,
+    MAX_SAMPLE_BALLS,
+    MAX_VIA,
+    MAX_WINDOW_SAMPLES,
+    POSE_TOL,
+)
 
-__all__ = ["CHOICES", "EXPORT_RATE", "MAX_ANGLE", "Ball", "Limits", "PlannerOptions",
-           "Scenario"]
+# the scenario's parts, re-exported where they were first defined
+__all__ = ["AVOIDANCE_FRACTION", "BALL_KINDS", "CHOICES", "EXPORT_RATE", "LIMIT_ORDERS",
+           "MAX_ANGLE", "MAX_BALLS", "MAX_JOINT_TRAVEL", "MAX_PLAN_JOINT_STEP",
+           "MAX_PLAN_SAMPLES", "MAX_SAMPLE_BALLS", "MAX_VIA", "MAX_WINDOW_SAMPLES", "POSE_TOL",
+           "Ball", "Limits", "PlannerOptions", "Scenario", "limits_duration"]
 
 Array = NDArray[np.float64]
-FKChoice = Literal["neural", "network", "exact"]
-ObjectiveChoice = Literal["length", "three-segment"]
-ScalingChoice = Literal["paper", "absolute"]
-
-#: Most planning samples (duration x max(rate, EXPORT_RATE)) a scenario may ask for.
-MAX_PLAN_SAMPLES = 1_000_000
-#: Most samples in one detour window (avoidance_duration x rate): the screen evaluates
-#: 481 candidate paths of that many samples at once.
-MAX_WINDOW_SAMPLES = 20_000
-#: Most (planning samples x balls): the planner holds one margin per sample and ball.
-MAX_SAMPLE_BALLS = 50_000_000
-#: The rate (Hz) of the exported trajectory files when the planning rate is lower.
-EXPORT_RATE = 100.0
-#: rad: the planning samples are at least this dense in every joint (planner.rate is
-#: raised for a fast motion, within the sample limits)
-MAX_PLAN_JOINT_STEP = 0.05
-#: Largest absolute angle (rad) accepted for joint angles and poses of a scenario.
-MAX_ANGLE = 1000.0
-MAX_VIA = 100  #: via points in one motion
-#: rad: the largest joint travel bound (speed bound x duration) the verification can check
-MAX_JOINT_TRAVEL = 1e4
-#: Most balls in one scenario.
-MAX_BALLS = 1_000_000
-#: rad: a given pose must be this close to the pose the robot is in (FK, tracked mode)
-POSE_TOL = 1e-6
-#: T* / T without ``motion.avoidance_duration``: the paper's (T* = 1 s of T = 4 s)
-AVOIDANCE_FRACTION = 0.25
 
 #: The robot models a scenario may name (those of :data:`spmkit.robots.MODELS`).
 PLANNER_MODELS: tuple[str, ...] = robots.MODELS
-
-#: The choices of the planner's string options (shared by the TOML parser and the CLI).
-CHOICES: dict[str, tuple[str, ...]] = {
-    "fk": ("neural", "network", "exact"),
-    "model": ("best", "levenberg-marquardt", "paper"),
-    "distance": ("euler", "geodesic"),
-    "objective": ("length", "three-segment"),
-    "scaling": ("paper", "absolute"),
-}
-_KINDS = ("obstacle", "singular point")
-#: The motion limits and the derivative order each bounds.
-LIMIT_ORDERS = {"max_velocity": 1, "max_acceleration": 2, "max_jerk": 3}
-
-
-@dataclass(frozen=True)
-class Ball:
-    """A ball in Euler space: an obstacle, or a singular point to keep ``radius`` away from.
-
-    Parameters
-    ----------
-    center : sequence of 3 floats
-        ZYX Euler angles (rad); kept in the principal form (theta in [-pi/2, pi/2],
-        phi and psi in (-pi, pi]: :func:`~spmkit.planner.metrics.principal_euler`),
-        so ``(phi + pi, pi - theta, psi + pi)``, the same rotation, is the same ball.
-    radius : float
-        rad, >= 0.
-    name : str
-        Free text (names may repeat: results are kept by index).
-    kind : {"obstacle", "singular point"}
-    """
-
-    center: tuple[float, float, float]
-    radius: float
-    name: str = ""
-    kind: Literal["obstacle", "singular point"] = "obstacle"
-
-    def __post_init__(self) -> None:
-        ck = Checker("Ball")
-        c = principal_euler(ck.vector(self.center, "center"))
-        object.__setattr__(self, "center", tuple(float(x) for x in c))
-        object.__setattr__(self, "radius", ck.number(self.radius, "radius", nonneg=True))
-        ck.text(self.name, "name")
-        ck.choice(self.kind, "kind", _KINDS)
-
-    @classmethod
-    def many(cls, centers: Array, radii: Array, names: list[str], kind: str
-             ) -> tuple[Ball, ...]:
-        """Balls from arrays already checked (finite centres (n, 3), radii (n,) >= 0, str
-        names): the centres made principal at once, not ball by ball."""
-        c = principal_euler(np.asarray(centers, dtype=np.float64).reshape(-1, 3))
-        out = []
-        for row, r, name in zip(c.tolist(), np.asarray(radii, dtype=np.float64).tolist(),
-                                names, strict=True):
-            b = object.__new__(cls)
-            object.__setattr__(b, "center", tuple(row))
-            object.__setattr__(b, "radius", r)
-            object.__setattr__(b, "name", name)
-            object.__setattr__(b, "kind", kind)
-            out.append(b)
-        return tuple(out)
-
-    @property
-    def label(self) -> str:
-        """The ball's name, or its kind when it has none."""
-        return self.name or self.kind
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON form: name, kind, center (3 floats, rad) and radius (rad)."""
-        return {"name": self.name, "kind": self.kind, "center": list(self.center),
-                "radius": self.radius}
-
-
-@dataclass(frozen=True, eq=False)
-class Limits:
-    """Motion limits of the joints: each None (no limit), a number, or one per joint (3,).
-
-    ``max_velocity`` rad/s, ``max_acceleration`` rad/s^2, ``max_jerk`` rad/s^3,
-    each > 0.  A plan keeps ``|theta^(k)(t)| <= limit`` at every time (the exact
-    maxima of its derivatives, :meth:`~spmkit.trajectory.JointTrajectory.peaks`).
-    ``max_torque`` (N m, > 0): the actuator torques of the closed chain's inverse
-    dynamics (:mod:`spmkit.planner.torques`; needs the masses of ``[robot.body]``).
-    """
-
-    max_velocity: Any = None
-    max_acceleration: Any = None
-    max_jerk: Any = None
-    max_torque: Any = None
-
-    def __post_init__(self) -> None:
-        ck = Checker("limits")
-        given = 0
-        for name in (*LIMIT_ORDERS, "max_torque"):
-            v = getattr(self, name)
-            if v is not None:
-                arr = ck.per_joint(v, name, positive=True)
-                arr.setflags(write=False)
-                object.__setattr__(self, name, arr)
-                given += 1
-        if not given:
-            raise ck.fail("", "give at least one of max_velocity, max_acceleration, max_jerk, "
-                              "max_torque")
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Limits) and all(
-            (a is None and b is None) or (a is not None and b is not None
-                                          and np.array_equal(a, b))
-            for a, b in ((getattr(self, n), getattr(other, n))
-                         for n in (*LIMIT_ORDERS, "max_torque")))
-
-    __hash__ = None  # type: ignore[assignment]
-
-    def items(self) -> list[tuple[str, int, Array]]:
-        """``(name, derivative order, limit (3,))`` of every limit given."""
-        return [(n, k, getattr(self, n)) for n, k in LIMIT_ORDERS.items()
-                if getattr(self, n) is not None]
-
-    def stretch(self, peaks: Array) -> float:
-        """The factor >= 0 by which a motion with these ``peaks`` (3, 3) (rows: absolute
-        velocity, acceleration and jerk per joint) must be slowed down uniformly to respect the
-        limits: ``max(peak_k / limit_k) ** (1 / k)`` (below 1: it could go faster; 0
-        with only a torque limit)."""
-        return max([float(np.max(peaks[k - 1] / lim)) ** (1.0 / k)
-                    for _, k, lim in self.items()], default=0.0)
-
-    def minimum_duration(self, traj: JointTrajectory) -> float:
-        """The shortest duration (s) of ``traj``'s path, uniformly time-scaled, within the
-        limits."""
-        return traj.duration * self.stretch(traj.peaks())
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON form (rad/s^k per joint, N m; absent limits omitted)."""
-        out = {n: lim.tolist() for n, _, lim in self.items()}
-        if self.max_torque is not None:
-            out["max_torque"] = self.max_torque.tolist()
-        return out
-
-
-@dataclass(frozen=True)
-class PlannerOptions:
-    """Options of the planner (see ``docs/method.md`` for each)."""
-
-    fk: FKChoice = "neural"
-    model: str = "best"
-    min_kci: float | None = None
-    clearance: float = 0.0
-    distance: DistanceChoice = "euler"
-    objective: ObjectiveChoice = "length"
-    scaling: ScalingChoice = "paper"
-    rate: float = 100.0
-    max_weight: float | None = None
-    amplitudes: tuple[float, ...] | None = None
-    kci_length_tolerance: float = 0.10
-    max_iterations: int = 12
-    max_backtracks: int = 16
-    # a model file (:meth:`NeuralFK.save`) for ``fk = "neural"``/``"network"`` instead of
-    # the shipped ``model``: needed for any robot but the Agile Eye; its geometry is checked
-    model_file: str | None = None
-    #: length (the body's unit): the least interference distance kept (with a body)
-    interference_clearance: float = 0.0
-
-    def __post_init__(self) -> None:
-        ck = Checker("planner")
-        ck.source = "planner"
-        for name, options in CHOICES.items():
-            v = getattr(self, name)
-            if not isinstance(v, str) or v not in options:
-                raise ScenarioError(f"planner.{name}: must be one of "
-                                    f"{', '.join(map(repr, options))}, got {v!r}")
-        for name, least in (("rate", 0.0), ("max_weight", 0.0), ("kci_length_tolerance", None)):
-            v = getattr(self, name)
-            if v is None and name == "max_weight":
-                continue
-            bound = f"> {least:g}" if least is not None else ">= 0"
-            if not is_number(v):
-                raise ScenarioError(f"planner.{name}: must be a finite number {bound}, got "
-                                    f"{v!r}")
-            try:
-                x = float(v)
-            except OverflowError:
-                x = math.inf
-            if not (math.isfinite(x) and (x > least if least is not None else x >= 0)):
-                raise ScenarioError(f"planner.{name}: must be a finite number {bound}, got {v!r}")
-            object.__setattr__(self, name, x)
-        if self.min_kci is not None:
-            x = _as_float(self.min_kci)
-            if x is None or not 0 <= x < 1:
-                raise ScenarioError(f"planner.min_kci: must be in [0, 1), got "
-                                    f"{_short_repr(self.min_kci)}")
-            object.__setattr__(self, "min_kci", x)
-        for name in ("clearance", "interference_clearance"):
-            v = getattr(self, name)
-            x = _as_float(v)
-            if x is None or not x >= 0:
-                raise ScenarioError(f"planner.{name}: must be >= 0, got {_short_repr(v)}")
-            object.__setattr__(self, name, x)
-        for name, least in (("max_iterations", 1), ("max_backtracks", 0)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < least:
-                raise ScenarioError(f"planner.{name}: must be an integer >= {least}, got {v!r}")
-            object.__setattr__(self, name, int(v))
-        if self.amplitudes is not None:
-            a = self.amplitudes
-            if isinstance(a, str | bytes) or not isinstance(a, tuple | list) or not a:
-                raise ScenarioError(f"planner.amplitudes: must be a non-empty list of numbers, "
-                                    f"got {a!r}")
-            vals = tuple(sorted(ck.number(x, f"amplitudes[{i}]", positive=True)
-                                for i, x in enumerate(a)))
-            object.__setattr__(self, "amplitudes", vals)
-        if self.model_file is not None and (not isinstance(self.model_file, str)
-                                            or not self.model_file):
-            raise ScenarioError(f"planner.model_file: must be a file name (a string), got "
-                                f"{self.model_file!r}")
-
-    def weight_bound(self) -> float:
-        """Bound on the absolute weights alpha, beta, gamma (0.1 paper scaling, 1 absolute)."""
-        if self.max_weight is not None:
-            return self.max_weight
-        return 0.1 if self.scaling == "paper" else 1.0
-
-    def amplitude_schedule(self) -> tuple[float, ...]:
-        """The values of L tried in turn, from the smallest (the paper starts at L = 0)."""
-        if self.amplitudes is not None:
-            return self.amplitudes
-        if self.scaling == "paper":
-            return (10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0)
-        return (0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0, 1.5)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Every option as a JSON-serialisable dict (the amplitude schedule resolved)."""
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        d["amplitudes"] = list(self.amplitude_schedule())
-        d["max_weight"] = self.weight_bound()
-        return d
-
-
-def _as_float(v: Any) -> float | None:
-    """A finite float of a real number (not a bool), or None."""
-    if not is_number(v):
-        return None
-    try:
-        x = float(v)
-    except OverflowError:
-        return None
-    return x if math.isfinite(x) else None
-
-
-def _short_repr(v: Any, limit: int = 60) -> str:
-    try:
-        text = repr(v)
-    except Exception:
-        text = f"<{type(v).__name__}>"
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 @dataclass(frozen=True)
@@ -452,13 +192,11 @@ class Scenario:
         """The scenario with the duration chosen from its ``[limits]`` (as a file without
         ``motion.duration``: the shortest the base motion keeps them in, the via times
         left to spmkit), validated; None without limits or where they cannot choose one."""
-        from .scenario_file import limits_duration
-
         if self.limits is None:
             return None
         try:
             duration = limits_duration(self.start, self.goal, self.via, self.limits,
-                                       self.robot, self.working_mode, self.body,
+                                       self.robot, self.body,
                                        self.start_pose, self.source, self.via_field)
             return replace(self, duration=max(duration, self.avoidance_duration),
                            via_times=None, duration_from_limits=True).validate()
@@ -495,9 +233,7 @@ class Scenario:
             The file is missing, not TOML, or any field is wrong (the message
             names the file and the field).
         """
-        from .scenario_file import read_scenario
-
-        return read_scenario(path, robot)
+        return cls(**read_fields(path, robot)).validate()
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<scenario>") -> Scenario:
@@ -514,9 +250,7 @@ class Scenario:
         -------
         Scenario
         """
-        from .scenario_file import parse_scenario
-
-        return parse_scenario(data, source)
+        return cls(**scenario_fields(data, source)).validate()
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as a TOML-shaped dict (radians)."""

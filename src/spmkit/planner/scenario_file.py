@@ -54,23 +54,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._checks import Checker
-from ..errors import ScenarioError, SpmkitError, TrajectoryError
+from ..errors import ScenarioError, SpmkitError
 from ..robots.description import RobotSpec, parse_robot
-from ..trajectory.joint import JointTrajectory
 from ..trajectory.target import target_from_dict
-from .scenario import (
-    CHOICES,
-    MAX_ANGLE,
-    MAX_BALLS,
-    MAX_VIA,
-    Ball,
-    Limits,
-    PlannerOptions,
-    Scenario,
-)
+from .ball import Ball
+from .limits import Limits, limits_duration
+from .options import CHOICES, PlannerOptions
+from .sizes import MAX_ANGLE, MAX_BALLS, MAX_VIA
 
-__all__ = ["limits_duration", "nearest_turn", "parse_scenario", "read_scenario",
-           "with_geometry_of"]
+__all__ = ["nearest_turn", "read_fields", "scenario_fields", "with_geometry_of"]
 
 Array = NDArray[np.float64]
 _TOP = {"name", "description", "units", "robot", "motion", "obstacles", "singular_points",
@@ -86,9 +78,10 @@ _PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "sca
 _TWO_PI = 2.0 * np.pi
 
 
-def read_scenario(path: str | Path, robot: RobotSpec | None = None) -> Scenario:
-    """Read and validate a TOML scenario file (see :meth:`Scenario.from_file`); ``robot``'s
-    geometry replaces the file's (:func:`with_geometry_of`)."""
+def read_fields(path: str | Path, robot: RobotSpec | None = None) -> dict[str, Any]:
+    """The fields of the scenario of a TOML file, checked (see :meth:`Scenario.from_file
+    <spmkit.planner.scenario.Scenario.from_file>`); ``robot``'s geometry replaces the
+    file's (:func:`with_geometry_of`)."""
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(f"{p}: no such scenario file")
@@ -98,12 +91,13 @@ def read_scenario(path: str | Path, robot: RobotSpec | None = None) -> Scenario:
         raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
     except RecursionError:
         raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
-    return parse_scenario(data, source=str(p), robot=robot)
+    return scenario_fields(data, source=str(p), robot=robot)
 
 
-def parse_scenario(data: Any, source: str = "<scenario>", robot: RobotSpec | None = None
-                   ) -> Scenario:
-    """Validate a scenario given as a dict (see :meth:`Scenario.from_dict`); ``robot``'s
+def scenario_fields(data: Any, source: str = "<scenario>", robot: RobotSpec | None = None
+                    ) -> dict[str, Any]:
+    """The fields of a scenario given as a dict (the TOML structure), checked (see
+    :meth:`Scenario.from_dict <spmkit.planner.scenario.Scenario.from_dict>`); ``robot``'s
     geometry replaces its robot's (:func:`with_geometry_of`)."""
     return _Parser(source, robot).parse(data)
 
@@ -124,43 +118,6 @@ def with_geometry_of(own: RobotSpec, other: RobotSpec, own_mode: bool) -> RobotS
                      body=own.body if own.body is not None else other.body,
                      separation=own.separation if own.separation is not None
                      else other.separation)
-
-
-def limits_duration(start: Array, goal: Array, via: Array, limits: Limits, robot: Any,
-                    mode: int, body: Any, start_pose: Any, source: str,
-                    via_field: str = "motion.via") -> float:
-    """The shortest duration (s) of the base motion (start to goal through ``via``,
-    uniformly time-scaled) within ``limits``, the torque limit's included (the dynamics
-    with ``body``'s masses, from ``start_pose``'s assembly mode).
-
-    Raises
-    ------
-    ScenarioError
-        The base motion is invalid, gravity alone exceeds the torque limit, or no
-        limit can choose a duration (a torque limit on a massless, gravity-free robot).
-    """
-    from .torques import torque_profile, torque_stretch
-
-    ck = Checker(source)
-    try:
-        unit = JointTrajectory(start, goal, 1.0, via=via)
-    except TrajectoryError as exc:
-        raise ck.fail(via_field if len(via) else "motion", str(exc)) from None
-    duration = limits.minimum_duration(unit)
-    if limits.max_torque is None:
-        return duration
-    probe = Scenario(start=unit.start, goal=unit.goal, duration=1.0, avoidance_duration=1.0,
-                     working_mode=mode, robot=robot, start_pose=start_pose, body=body)
-    factor, j, t = torque_stretch(torque_profile(probe, unit), limits.max_torque)
-    if not np.isfinite(factor):
-        raise ck.fail("limits.max_torque", f"gravity alone needs more than "
-                      f"{limits.max_torque[j]:g} N m on joint {j + 1} (at {t:.3g} of the "
-                      "motion): no duration is slow enough")
-    if factor <= 0 and limits.stretch(unit.peaks()) <= 0:
-        raise ck.fail("limits.max_torque", "the motion needs no torque (massless bodies "
-                      "and no gravity): it cannot choose a duration; give "
-                      "motion.duration or another limit")
-    return max(duration, factor)
 
 
 def nearest_turn(value: Array, previous: Array | None, joint_range: Any = None) -> Array:
@@ -233,7 +190,8 @@ class _Parser:
             raise self.fail(f"{fld}[{k}]", "must be finite")
         return Ball.many(centers, radii, names, kind)
 
-    def parse(self, data: Any) -> Scenario:
+    def parse(self, data: Any) -> dict[str, Any]:
+        """The fields of the :class:`~spmkit.planner.scenario.Scenario` of ``data``."""
         ck = self.ck
         top = ck.table(data, "", _TOP)
         units = top.get("units", "rad")
@@ -242,18 +200,51 @@ class _Parser:
         spec = parse_robot(top.get("robot", {}), self.source, self.scale)
         if self.robot is not None:  # --robot FILE: its geometry, the scenario's machine
             spec = with_geometry_of(spec, self.robot, "working_mode" in top.get("robot", {}))
-        robot, mode = spec.robot, spec.working_mode
         if "motion" not in top:
             raise self.fail("motion", "is missing")
         motion = ck.table(top["motion"], "motion", _MOTION)
-        ends: dict[str, Array] = {}
-        given: dict[str, Array] = {}
+        path = self.motion_path(motion, spec)
+        t_star = None  # (absent: a quarter of the duration, as the paper's T* / T)
+        if "avoidance_duration" in motion:
+            t_star = ck.number(motion["avoidance_duration"], "motion.avoidance_duration",
+                               positive=True)
+        limits = self.limits(top, spec)
+        duration, from_limits, notes = self.duration(motion, limits, t_star, path, spec)
+        popts = ck.table(top.get("planner", {}), "planner", _PLANNER)
+        kw = self.planner_options(popts, spec.robot)
+        for key in ("name", "description"):
+            if key in top:
+                ck.text(top[key], key)
+        via_times = None
+        if "via_times" in motion:
+            if not len(path["via"]):
+                raise self.fail("motion.via_times", "given without via or via_poses")
+            via_times = motion["via_times"]  # checked by the scenario (one time per point)
+        return dict(
+            **path, duration=duration, avoidance_duration=t_star,
+            obstacles=self.balls(top.get("obstacles", []), "obstacles", "obstacle"),
+            singular_points=self.balls(top.get("singular_points", []), "singular_points",
+                                       "singular point"),
+            working_mode=spec.working_mode, options=PlannerOptions(**kw), robot=spec.robot,
+            name=top.get("name", ""), description=top.get("description", ""),
+            source=self.source, via_times=via_times, limits=limits,
+            duration_from_limits=from_limits, notes=tuple(notes), units=units,
+            constraints=self.constraints(top, spec),
+            joint_range=spec.joint_range, body=spec.body,
+            target=(target_from_dict(top["target"], ck, self.scale) if "target" in top
+                    else None))
+
+    def motion_path(self, motion: dict[str, Any], spec: RobotSpec) -> dict[str, Any]:
+        """The base motion's points: start, goal (joints) and the poses given for them,
+        the via points (joints), their poses and their field."""
         for end in ("start", "goal"):
             joint, pose = end in motion, f"{end}_pose" in motion
             if joint == pose:
                 raise self.fail(f"motion.{end}", f"give exactly one of {end} (joint angles) "
                                                  f"or {end}_pose (Euler angles)")
         chain = _PoseChain(self, spec)
+        ends: dict[str, Array] = {}
+        given: dict[str, Array] = {}
         if "start" in motion:
             ends["start"] = chain.joints(self.angle_vector(motion["start"], "motion.start"))
         else:
@@ -263,72 +254,53 @@ class _Parser:
             ends["goal"] = chain.joints(self.angle_vector(motion["goal"], "motion.goal"))
         else:
             ends["goal"], given["goal"] = chain.pose(motion["goal_pose"], "motion.goal_pose")
-        t_star = None  # (absent: a quarter of the duration, as the paper's T* / T)
-        if "avoidance_duration" in motion:
-            t_star = ck.number(motion["avoidance_duration"], "motion.avoidance_duration",
-                               positive=True)
-        limits = None
-        if "limits" in top:
-            lim = ck.table(top["limits"], "limits", _LIMITS)
-            vals = {k: ck.per_joint(lim[k], f"limits.{k}", positive=True,
-                                    scale=1.0 if k == "max_torque" else self.scale)
-                    for k in sorted(_LIMITS) if k in lim}
-            if not vals:
-                raise self.fail("limits", "give at least one of max_velocity, "
-                                          "max_acceleration, max_jerk, max_torque")
-            if "max_torque" in vals and (spec.body is None or not spec.body.has_masses):
-                raise self.fail("limits.max_torque", "needs the masses: give [robot.body] a "
-                                "density (unit m, cm or mm) or the bodies' masses")
-            limits = Limits(**vals)
-        from_limits = False
-        notes: list[str] = []
+        return {"start": ends["start"], "goal": ends["goal"], "via": via,
+                "via_field": via_field, "via_poses": via_poses,
+                "start_pose": given.get("start"), "goal_pose": given.get("goal")}
+
+    def limits(self, top: dict[str, Any], spec: RobotSpec) -> Limits | None:
+        """The ``[limits]`` table (None without one)."""
+        if "limits" not in top:
+            return None
+        ck = self.ck
+        lim = ck.table(top["limits"], "limits", _LIMITS)
+        vals = {k: ck.per_joint(lim[k], f"limits.{k}", positive=True,
+                                scale=1.0 if k == "max_torque" else self.scale)
+                for k in sorted(_LIMITS) if k in lim}
+        if not vals:
+            raise self.fail("limits", "give at least one of max_velocity, "
+                                      "max_acceleration, max_jerk, max_torque")
+        if "max_torque" in vals and (spec.body is None or not spec.body.has_masses):
+            raise self.fail("limits.max_torque", "needs the masses: give [robot.body] a "
+                            "density (unit m, cm or mm) or the bodies' masses")
+        return Limits(**vals)
+
+    def duration(self, motion: dict[str, Any], limits: Limits | None, t_star: float | None,
+                 path: dict[str, Any], spec: RobotSpec) -> tuple[float, bool, list[str]]:
+        """``motion.duration``, or the shortest the limits allow: (s, from the limits,
+        notes)."""
         if "duration" in motion:
-            duration = ck.number(motion["duration"], "motion.duration", positive=True)
-        elif limits is not None:
-            if "via_times" in motion:
-                raise self.fail("motion.via_times", "give it with motion.duration; with "
-                                "[limits] alone, spmkit chooses the via times")
-            if np.array_equal(ends["start"], ends["goal"]) and not len(via):
-                duration = 1.0  # (a tracking scenario's: nothing to plan, any duration)
-            else:
-                duration = limits_duration(ends["start"], ends["goal"], via, limits, robot,
-                                           mode, spec.body, given.get("start"), self.source,
-                                           via_field)
-            from_limits = True
-            if t_star is not None and t_star > duration:
-                notes.append(f"motion.duration: the limits allow {duration:.4g} s, shorter than "
-                             f"motion.avoidance_duration = {t_star:g} s; the motion takes "
-                             f"{t_star:g} s (leave avoidance_duration out to scale it with "
-                             "the duration)")
-                duration = t_star
-        else:
+            return self.ck.number(motion["duration"], "motion.duration", positive=True), \
+                False, []
+        if limits is None:
             raise self.fail("motion.duration", "is missing (or give a [limits] table)")
-        popts = ck.table(top.get("planner", {}), "planner", _PLANNER)
-        kw = self.planner_options(popts, robot)
-        for key in ("name", "description"):
-            if key in top:
-                ck.text(top[key], key)
-        via_times = None
         if "via_times" in motion:
-            if not len(via):
-                raise self.fail("motion.via_times", "given without via or via_poses")
-            via_times = motion["via_times"]  # checked by the scenario (one time per point)
-        scenario = Scenario(
-            start=ends["start"], goal=ends["goal"], duration=duration,
-            avoidance_duration=t_star,
-            obstacles=self.balls(top.get("obstacles", []), "obstacles", "obstacle"),
-            singular_points=self.balls(top.get("singular_points", []), "singular_points",
-                                       "singular point"),
-            working_mode=mode, options=PlannerOptions(**kw), robot=robot,
-            name=top.get("name", ""), description=top.get("description", ""),
-            source=self.source, via=via, via_field=via_field, via_times=via_times,
-            start_pose=given.get("start"), goal_pose=given.get("goal"), via_poses=via_poses,
-            limits=limits, duration_from_limits=from_limits, notes=tuple(notes), units=units,
-            constraints=self.constraints(top, spec),
-            joint_range=spec.joint_range, body=spec.body,
-            target=(target_from_dict(top["target"], ck, self.scale) if "target" in top
-                    else None))
-        return scenario.validate()
+            raise self.fail("motion.via_times", "give it with motion.duration; with "
+                            "[limits] alone, spmkit chooses the via times")
+        notes: list[str] = []
+        if np.array_equal(path["start"], path["goal"]) and not len(path["via"]):
+            duration = 1.0  # (a tracking scenario's: nothing to plan, any duration)
+        else:
+            duration = limits_duration(path["start"], path["goal"], path["via"], limits,
+                                       spec.robot, spec.body, path["start_pose"],
+                                       self.source, path["via_field"])
+        if t_star is not None and t_star > duration:
+            notes.append(f"motion.duration: the limits allow {duration:.4g} s, shorter than "
+                         f"motion.avoidance_duration = {t_star:g} s; the motion takes "
+                         f"{t_star:g} s (leave avoidance_duration out to scale it with "
+                         "the duration)")
+            duration = t_star
+        return duration, True, notes
 
     def constraints(self, top: dict[str, Any], spec: RobotSpec) -> tuple[Any, ...]:
         """The file's constraints on the configurations: ``[workspace]`` tilt (and

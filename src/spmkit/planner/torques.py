@@ -56,13 +56,19 @@ class TorqueProfile:
         return np.abs(self.torque).max(axis=0)
 
 
-def _masses(scenario: Any) -> Any:
-    body = scenario.body
-    masses = body.mass_model_of(scenario.robot) if body is not None else None
+def body_masses(robot: Any, body: Any) -> Any:
+    """The :class:`~spmkit.robots.inertia.MassModel` of ``robot``'s legs in ``body`` (a
+    LegBody or None), or a :class:`~spmkit.errors.ScenarioError` saying what to give."""
+    masses = body.mass_model_of(robot) if body is not None else None
     if masses is None:
         raise ScenarioError("torques need an inertial model: give [robot.body] a density (and "
                             "a unit of m, cm or mm) or the bodies' masses")
     return masses
+
+
+def scenario_masses(scenario: Any) -> Any:
+    """:func:`body_masses` of a scenario's robot and ``[robot.body]``."""
+    return body_masses(scenario.robot, scenario.body)
 
 
 def torque_profile(scenario: Any, traj: Any, rate_hz: float = TORQUE_RATE_HZ, *,
@@ -83,15 +89,21 @@ def torque_profile(scenario: Any, traj: Any, rate_hz: float = TORQUE_RATE_HZ, *,
     -------
     TorqueProfile
     """
-    masses = _masses(scenario)
+    return motion_torques(scenario.robot, scenario_masses(scenario), scenario.initial_pose,
+                          traj, rate_hz, times=times)
+
+
+def motion_torques(robot: Any, masses: Any, start_pose: Any, traj: Any,
+                   rate_hz: float = TORQUE_RATE_HZ, *, times: Any = None) -> TorqueProfile:
+    """:func:`torque_profile` of a robot's joint motion ``traj`` with ``masses`` (a
+    MassModel), in the assembly mode of ``start_pose`` (3,) (the pose at its start)."""
     if times is None:
         n = max(2001, int(np.ceil(traj.duration * rate_hz)) + 1)
         t = np.linspace(traj.t0, traj.end_time, n)
     else:
         t = np.asarray(times, dtype=np.float64)
     q, qd, qdd = traj.derivatives(t, 2)
-    robot = scenario.robot
-    poses = robot.fk_path(q, scenario.initial_pose)
+    poses = robot.fk_path(q, start_pose)
     tau = robot.inverse_dynamics(q, qd, qdd, masses, poses=poses)
     zero = np.zeros_like(q)
     grav = (robot.inverse_dynamics(q, zero, zero, masses, poses=poses)

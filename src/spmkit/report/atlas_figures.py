@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .figures import _figure
+from .figures import new_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -19,7 +19,7 @@ __all__ = ["plot_feasibility", "plot_sweep", "plot_workspace_map"]
 def plot_workspace_map(wmap: WorkspaceMap, psi: float = 0.0) -> Figure:
     """KCI (0 = unreachable) and distance to singularity on the slice nearest ``psi`` (rad)."""
     k = int(np.argmin(np.abs(np.angle(np.exp(1j * (wmap.psi - psi))))))
-    fig = _figure(1, 2, (11.0, 4.6))
+    fig = new_figure(1, 2, (11.0, 4.6))
     ext = np.rad2deg([wmap.phi[0], wmap.phi[-1], wmap.theta[0], wmap.theta[-1]])
     a0, a1 = fig.axes
     im = a0.imshow(wmap.kci[:, :, k].T, origin="lower", extent=ext, aspect="auto",
@@ -43,7 +43,7 @@ def plot_workspace_map(wmap: WorkspaceMap, psi: float = 0.0) -> Figure:
 
 def plot_feasibility(rows: list[dict[str, Any]]) -> Figure:
     """Start-goal pairs in (phi, theta): green where the planner found a verified plan."""
-    fig = _figure(1, 1, (6.0, 5.0))
+    fig = new_figure(1, 1, (6.0, 5.0))
     ax = fig.axes[0]
     for r in rows:
         a, b = np.rad2deg(r["start_pose"]), np.rad2deg(r["goal_pose"])
@@ -67,7 +67,7 @@ def plot_sweep(sweep: SweepResult) -> Figure:
     pairs = [(i, j) for n, i in enumerate(varying) for j in varying[n + 1:]]
     cols = max(1, min(3, len(pairs) + 1))
     rows = int(np.ceil((len(pairs) + 1) / cols))
-    fig = _figure(rows, cols, (4.2 * cols, 3.6 * rows))
+    fig = new_figure(rows, cols, (4.2 * cols, 3.6 * rows))
     gci = np.where(sweep.valid, sweep.gci, np.nan)
     for ax, (i, j) in zip(fig.axes, pairs, strict=False):
         xs, ys = np.unique(deg[:, i]), np.unique(deg[:, j])

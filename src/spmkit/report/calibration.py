@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._version import __version__
-from .figures import _figure
+from .figures import new_figure
 from .html import BASE_STYLE, _fmt, _table
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -34,7 +34,7 @@ def plot_calibration_residuals(before: ArrayLike, after: ArrayLike) -> Figure:
     matplotlib.figure.Figure
         Two panels, each with the standard normal density for reference.
     """
-    fig = _figure(1, 2, (9.0, 3.4))
+    fig = new_figure(1, 2, (9.0, 3.4))
     grid = np.linspace(-6, 6, 241)
     density = np.exp(-grid ** 2 / 2) / np.sqrt(2 * np.pi)
     for ax, values, title in zip(fig.axes, (before, after), ("nominal robot", "calibrated robot"),

@@ -51,7 +51,8 @@ def _text(label: str, limit: int = 40) -> str:
     return text.replace("$", r"\$")
 
 
-def _figure(rows: int, cols: int, size: tuple[float, float]) -> Figure:
+def new_figure(rows: int, cols: int, size: tuple[float, float]) -> Figure:
+    """A matplotlib Figure (no pyplot state) of ``rows`` x ``cols`` axes, ``size`` inches."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, layout="constrained")
@@ -107,7 +108,7 @@ def plot_avoidance_term(which: str = "both", samples: int = 1001) -> Figure:
     names = ["displacement S*", "velocity dS*/dtau*", "acceleration d2S*/dtau*2",
              "jerk d3S*/dtau*3"]
     tau = np.linspace(0.0, 1.0, samples)
-    fig = _figure(1, len(panels), (3.6 * len(panels), 3.0))
+    fig = new_figure(1, len(panels), (3.6 * len(panels), 3.0))
     for ax, k in zip(fig.axes, panels, strict=True):
         ax.plot(tau, avoidance_term(tau, k), color="tab:red")
         ax.axhline(0.0, color="0.6", lw=0.6)
@@ -138,7 +139,7 @@ def plot_joint_trajectory(traj: JointTrajectory, rate_hz: float = 500.0,
         :func:`save_figure`.
     """
     s = traj.sample(rate_hz)
-    fig = _figure(4, 1, (8.0, 8.5))
+    fig = new_figure(4, 1, (8.0, 8.5))
     labels = [("position", "rad"), ("velocity", "rad/s"), ("acceleration", "rad/s^2"),
               ("jerk", "rad/s^3")]
     for ax, (name, unit) in zip(fig.axes, labels, strict=True):
@@ -175,7 +176,7 @@ def plot_torques(torques: dict[str, Any]) -> Figure:
     """
     t = np.asarray(torques["times"])
     tau, grav = np.asarray(torques["torque"]), np.asarray(torques["gravity_torque"])
-    fig = _figure(1, 1, (8.0, 3.6))
+    fig = new_figure(1, 1, (8.0, 3.6))
     ax = fig.axes[0]
     for j in range(3):
         ax.plot(t, tau[:, j], color=_JOINT_COLORS[j], label=f"theta{j + 1}")
@@ -205,7 +206,7 @@ def plot_simulation(sim: Any) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    fig = _figure(2, 1, (8.0, 5.5))
+    fig = new_figure(2, 1, (8.0, 5.5))
     err = sim.simulated - sim.planned
     mid = 0.5 * (sim.times[1:] + sim.times[:-1])
     for j in range(3):
@@ -240,7 +241,7 @@ _PROCEDURE = (
 
 def plot_procedure() -> Figure:
     """The planning procedure as a flowchart (the paper's Fig. 11), as spmkit runs it."""
-    fig = _figure(1, 1, (9.0, 7.5))
+    fig = new_figure(1, 1, (9.0, 7.5))
     ax = fig.axes[0]
     ax.set_axis_off()
     ax.set_xlim(-0.02, 0.82)
@@ -302,7 +303,7 @@ def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None =
     from ..planner.result import report_paths
 
     s = result.scenario
-    fig = _figure(1, 1, (7.5, 6.5))
+    fig = new_figure(1, 1, (7.5, 6.5))
     fig.clf()
     ax = fig.add_subplot(projection="3d")
     planned, baseline = paths if paths is not None else report_paths(result)
@@ -361,7 +362,7 @@ def plot_kci(result: PlanResult, paths: tuple[PathStats, PathStats] | None = Non
 
     s = result.scenario
     new, base = paths if paths is not None else report_paths(result)
-    fig = _figure(2, 1, (8.0, 6.0))
+    fig = new_figure(2, 1, (8.0, 6.0))
     ax = fig.axes[0]
     ax.plot(base.times, base.kci, color="0.5", ls="--", label="straight path")
     ax.plot(new.times, new.kci, color="tab:blue", label="planned path")
@@ -420,7 +421,7 @@ def plot_detour_geometry(result: PlanResult, index: int = 0) -> Figure:
     others = [x for x in traj.detours if x is not d]
     before = traj.with_detours(others).at(t)
     after = traj.at(t)
-    fig = _figure(1, 1, (7.0, 6.0))
+    fig = new_figure(1, 1, (7.0, 6.0))
     fig.clf()
     ax = fig.add_subplot(projection="3d")
     ax.plot(*before.T, color="0.5", ls="--", label="path before the detour")
@@ -470,7 +471,7 @@ def plot_singular_set(limit: float = np.pi, samples: int = 200) -> Figure:
         Not managed by pyplot (safe in threads and servers); save it with
         :func:`save_figure`.
     """
-    fig = _figure(1, 1, (7.0, 6.0))
+    fig = new_figure(1, 1, (7.0, 6.0))
     fig.clf()
     ax = fig.add_subplot(projection="3d")
     th = np.linspace(-limit, limit, samples)
@@ -519,7 +520,7 @@ def plot_neural_comparison(model: NeuralFK, n: int = 300, seed: int = 1,
     rng = np.random.default_rng(seed)
     exact = model.workspace.sample(n, rng)
     net = model.predict(model.robot.ik(exact, working_mode), working_mode)
-    fig3 = _figure(1, 1, (6.5, 6.0))
+    fig3 = new_figure(1, 1, (6.5, 6.0))
     fig3.clf()
     ax = fig3.add_subplot(projection="3d")
     ax.scatter(*exact.T, s=12, facecolors="none", edgecolors="tab:blue", label="exact (IK data)")
@@ -531,7 +532,7 @@ def plot_neural_comparison(model: NeuralFK, n: int = 300, seed: int = 1,
     ax.set_title("Exact vs network FK on test poses (Fig. 3)")
     figs = [fig3]
     for j, name, num in ((1, "theta", 4), (2, "psi", 5)):
-        f = _figure(1, 1, (6.0, 5.0))
+        f = new_figure(1, 1, (6.0, 5.0))
         ax = f.axes[0]
         ax.scatter(exact[:, 0], exact[:, j], s=14, facecolors="none", edgecolors="tab:blue",
                    label="exact")
@@ -559,7 +560,7 @@ def plot_training_performance(model: NeuralFK) -> Figure:
         :func:`save_figure`.
     """
     hist = model.metadata["history"]["0"]
-    fig = _figure(1, 1, (6.5, 4.5))
+    fig = new_figure(1, 1, (6.5, 4.5))
     ax = fig.axes[0]
     ax.semilogy(hist["train"]["epoch"], hist["train"]["mse"], label="train")
     if hist["test"]["mse"]:

@@ -65,14 +65,17 @@ def write_plan_outputs(result: PlanResult, out_dir: str | Path, *, rate: float =
     (:class:`~spmkit.errors.OutputError` otherwise).  Returns the final paths.
     """
     with output_transaction(out_dir) as tmp:
-        written = _write_all(result, tmp, rate=rate, figures=figures, viewer=viewer,
+        written = write_all(result, tmp, rate=rate, figures=figures, viewer=viewer,
                              simulation=simulation)
     final = Path(out_dir)
     return [final / p.relative_to(tmp) for p in written] + [final / "manifest.json"]
 
 
-def _write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
+def write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
                viewer: bool, simulation: Any = None) -> list[Path]:
+    """Write every output of a plan into the folder ``out`` (plan.json, the trajectory
+    files at ``rate`` Hz, report.html, the figures and the viewer when asked); the paths
+    written."""
     doc = plan_document(result)
     sample = result.trajectory.sample(rate)
     torques = torque_document(result, sample.time)

@@ -45,9 +45,9 @@ def track_document(result: TrackResult, scenario: Any) -> dict[str, Any]:
 
 def plot_tracking(result: TrackResult, min_kci: float | None = None) -> Any:
     """Tracking error, limit ratios, KCI and clearance over time, the statuses as bands."""
-    from .figures import _figure
+    from .figures import new_figure
 
-    fig = _figure(4, 1, (8.0, 9.0))
+    fig = new_figure(4, 1, (8.0, 9.0))
     ax = fig.axes
     t = result.time
     for a in ax:
@@ -95,7 +95,7 @@ def tracking_frames(result: TrackResult, scenario: Any) -> dict[str, object]:
     ``VIEWER_FPS``: the commanded platform, and the target as ``target_pointer``."""
     from ..planner.metrics import center_distances
     from ..rotations import euler_to_matrix
-    from .viewer import MAX_DRAWN_BALLS, _label, _mode_text, pointer_directions
+    from .viewer import MAX_DRAWN_BALLS, mode_text, pointer_directions, robot_label
 
     step = max(1, round(1.0 / (VIEWER_FPS * result.dt)))
     k = np.r_[np.arange(0, len(result.time), step), len(result.time) - 1]
@@ -125,7 +125,7 @@ def tracking_frames(result: TrackResult, scenario: Any) -> dict[str, object]:
             "balls": balls, "balls_total": len(scenario.balls), "via_time": [],
             "via_pointer": [], "detours": [], "min_kci": scenario.options.min_kci,
             "arcs_deg": [float(np.rad2deg(a1)), float(np.rad2deg(a2))],
-            "mode_text": _mode_text(scenario.working_mode), "robot_label": _label(robot),
+            "mode_text": mode_text(scenario.working_mode), "robot_label": robot_label(robot),
             "body": None, "joints": None}
 
 

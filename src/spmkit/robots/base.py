@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import copy
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from functools import cached_property
 from typing import Any
 
@@ -38,7 +38,7 @@ from ..singularities import (
     singularity_type_from_jacobians,
 )
 from .closure import newton_closure
-from .legs import LegGeometry, leg_geometry
+from .legs import LegContract, LegGeometry, leg_geometry
 
 __all__ = ["PATH_STRIDE", "LegGeometry", "SphericalManipulator"]
 
@@ -55,7 +55,7 @@ LONG_PATH = 256
 WHOLE_TURN = 2.0 * np.pi - 1e-9
 
 
-class SphericalManipulator(ABC):
+class SphericalManipulator(LegContract):
     """Common interface of spmkit's SPM models.
 
     Subclasses provide :meth:`ik`, :meth:`fk` and :meth:`leg_vectors`; the
@@ -380,27 +380,6 @@ class SphericalManipulator(ABC):
 
         return inverse_dynamics(self, self.masses() if masses is None else masses, joints,
                                 velocities, accelerations, poses)
-
-    def to_mjcf(self, masses: Any = None, body: Any = None, **options: Any) -> str:
-        """The closed chain as MuJoCo MJCF (XML text); see
-        :func:`spmkit.integrations.mujoco.to_mjcf` for ``options``.
-
-        Parameters
-        ----------
-        masses : MassModel, optional
-            Default: the robot's own (:meth:`masses`).
-        body : LegBody, optional
-            The link tubes (capsule geometry); default the robot's :attr:`body`.
-
-        Returns
-        -------
-        str
-        """
-        from ..integrations.mujoco import to_mjcf
-
-        options.setdefault("joint_range", self.joint_range)
-        return to_mjcf(self, self.masses() if masses is None else masses,
-                       self.body if body is None else body, **options)
 
     def distance_to_singularity(self, euler: ArrayLike, *, degrees: bool = False) -> Array:
         """Angular distance from the pose to the legs' singular set.

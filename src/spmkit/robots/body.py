@@ -32,6 +32,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_vectors, check_flag, check_number, check_on_invalid, fail_or_nan
 from ..errors import InvalidInputError, UnreachablePoseError
+from .inertia import MassModel, RigidBody, check_density
+from .legs import check_robot
 
 __all__ = ["LINK_PAIRS", "LegBody", "arc_angle", "point_arc_angle"]
 
@@ -221,7 +223,6 @@ class LegBody:
         if not isinstance(self.unit, str):
             raise InvalidInputError(f"unit must be a string, got {self.unit!r}")
         if self.density is not None:
-            from .dynamics import check_density
 
             object.__setattr__(self, "density", check_density(self.density, self.unit))
         if self.gravity is not None:
@@ -245,7 +246,6 @@ class LegBody:
     def mass_model_of(self, robot: Any) -> Any:
         """The :class:`~spmkit.robots.dynamics.MassModel` of ``robot``'s legs in this body,
         or None without masses (``robot`` None: only check the inputs)."""
-        from .dynamics import MassModel, RigidBody
 
         if not self.has_masses:
             return None
@@ -372,10 +372,7 @@ class LegBody:
         ndarray, shape (...)
             Length (the body's unit); negative where two tubes overlap.
         """
-        from .base import SphericalManipulator
-
-        if not isinstance(robot, SphericalManipulator):
-            raise InvalidInputError(f"robot must be a robot model, got {type(robot).__name__}")
+        check_robot(robot)
         check_flag(return_pair, "return_pair")
         check_on_invalid(on_invalid)
         u, v, w = robot.leg_vectors(euler, working_mode, degrees=degrees, on_invalid="nan")

@@ -13,6 +13,7 @@ export and calibration read them from there.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
 
-__all__ = ["LegGeometry", "leg_geometry"]
+__all__ = ["LegContract", "LegGeometry", "leg_geometry"]
 
 Array = NDArray[np.float64]
 
@@ -103,3 +104,22 @@ def leg_geometry(intermediate: object, platform: object, base_axes: ArrayLike,
     for x in arrays:
         x.setflags(write=False)
     return LegGeometry(*arrays)
+
+
+class LegContract(ABC):
+    """What every robot model gives the modules that compute with a mechanism (the
+    dynamics, the link bodies, the MJCF export): its :attr:`legs`.  The kinematic robot
+    models (:class:`~spmkit.robots.base.SphericalManipulator`) are the implementations;
+    the consumers test ``isinstance(robot, LegContract)``, so that they need not import
+    the robot models (and the robot models may call them)."""
+
+    @property
+    @abstractmethod
+    def legs(self) -> LegGeometry:
+        """The :class:`LegGeometry` of the robot."""
+
+
+def check_robot(robot: object, name: str = "robot") -> None:
+    """An :class:`~spmkit.errors.InvalidInputError` unless ``robot`` is a robot model."""
+    if not isinstance(robot, LegContract):
+        raise InvalidInputError(f"{name} must be a robot model, got {type(robot).__name__}")

@@ -35,7 +35,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import _brief, as_array, check_number
+from .._validation import as_array, brief, check_number
 from ..errors import InvalidInputError, TrajectoryError
 from .profiles import (
     _check_derivative,
@@ -72,7 +72,7 @@ def _finite_vector(x: ArrayLike, name: str) -> Array:
     try:
         arr = np.array(as_array(x, name, finite=False), dtype=np.float64)
     except InvalidInputError:
-        raise TrajectoryError(f"{name} must be 3 numbers, got {_brief(x)}") from None
+        raise TrajectoryError(f"{name} must be 3 numbers, got {brief(x)}") from None
     if arr.shape != (3,):
         raise TrajectoryError(f"{name} must have shape (3,), got {arr.shape}")
     if not np.isfinite(arr).all():

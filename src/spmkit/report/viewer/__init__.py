@@ -61,7 +61,8 @@ def pointer_directions(robot: Any, poses: np.ndarray) -> np.ndarray:
     return euler_to_matrix(np.asarray(poses, dtype=np.float64)) @ _platform_axis(robot)
 
 
-def _mode_text(mode: int) -> str:
+def mode_text(mode: int) -> str:
+    """``"working mode 5 (legs - + -)"``: a working mode and its legs' branches."""
     bits = [(mode >> i) & 1 for i in range(3)]
     return f"working mode {mode} (legs {' '.join('+-'[b] for b in bits)})"
 
@@ -101,7 +102,7 @@ def viewer_data(result: PlanResult,
             "detours": [[d.start_time, d.end_time] for d in result.trajectory.detours],
             "min_kci": s.options.min_kci, "arcs_deg": [float(np.rad2deg(a1)),
                                                       float(np.rad2deg(a2))],
-            "mode_text": _mode_text(s.working_mode), "robot_label": _label(s.robot),
+            "mode_text": mode_text(s.working_mode), "robot_label": robot_label(s.robot),
             "body": _body_data(s, st.poses), "joints": _joint_data(s, st.theta)}
 
 
@@ -136,7 +137,7 @@ def _joint_data(s: Any, theta: np.ndarray) -> dict[str, object] | None:
             "joint": (np.argmin(np.nan_to_num(m, nan=-np.inf), axis=-1) + 1).tolist()}
 
 
-def _label(robot: object) -> str:
+def robot_label(robot: object) -> str:
     """A short name of the robot for the viewer: the model and its geometry."""
     geometry = [getattr(robot, k) for k in ("alpha1", "alpha2", "beta", "gamma")
                 if hasattr(robot, k)]
