@@ -128,3 +128,71 @@ def test_atlas_mistakes_are_one_line_and_exit_2(tmp_path, capsys, argv, message)
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_atlas_maps_and_plans_within_a_constraint(tmp_path, capsys):
+    # issue 33: the atlas honours the constraint set (here the scenario's [workspace] tilt)
+    from spmkit.constraints import TiltTorsion
+
+    robot = AgileEye()
+    cone = TiltTorsion(np.radians(30))
+    wmap = workspace_map(robot, 0, 11, constraints=[cone])
+    assert wmap.constraints == ("tilt and torsion",)
+    # independently: the tilt of the platform's axis R s from s, s = (1, 1, 1)/sqrt(3)
+    grid = np.stack(np.meshgrid(wmap.phi, wmap.theta, wmap.psi, indexing="ij"), axis=-1)
+    s = np.ones(3) / np.sqrt(3)
+    axis = Rotation.from_euler("ZYX", grid.reshape(-1, 3)).apply(s).reshape(grid.shape)
+    tilt = np.arccos(np.clip(axis @ s, -1, 1))
+    np.testing.assert_allclose(wmap.constraint_margin[wmap.reachable],
+                               np.radians(30) - tilt[wmap.reachable], atol=1e-12)
+    assert np.isnan(wmap.constraint_margin[~wmap.reachable]).all()
+    frac = wmap.summary()
+    w = np.broadcast_to(np.cos(wmap.theta)[None, :, None], tilt.shape)
+    inside = wmap.reachable & (tilt <= np.radians(30))
+    assert frac["within_constraints_fraction"] == pytest.approx(w[inside].sum() / w.sum(),
+                                                                abs=1e-12)
+    assert frac["usable_fraction"] < frac["singularity_free_fraction"]
+    assert not wmap.usable()[~inside].any()
+    # the planner's pairs start and end inside the cone, and the plans keep it
+    rows = feasibility(robot, 0, 2, min_kci=0.2, seed=3, constraints=[cone])
+    for r in rows:
+        for pose in (r["start_pose"], r["goal_pose"]):
+            z = Rotation.from_euler("ZYX", pose).apply(s)
+            assert np.arccos(np.clip(z @ s, -1, 1)) <= np.radians(30)
+    with pytest.raises(InvalidInputError, match="Constraint"):
+        workspace_map(robot, 0, 5, constraints=[object()])
+    # the command reads it from the scenario
+    scen = tmp_path / "cone.toml"
+    scen.write_text("[motion]\nstart_pose = [0.0, 0.0, 0.0]\ngoal_pose = [0.1, 0.0, 0.0]\n"
+                    "duration = 4.0\n[workspace]\ntilt = 0.5\n")
+    out = tmp_path / "atlas"
+    assert main(["atlas", str(scen), "--out", str(out), "--points", "9", "--pairs", "1",
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert 0 < summary["workspace"]["within_constraints_fraction"] < 0.5
+    with np.load(out / "workspace_map.npz") as z:
+        assert z["constraint_margin"].shape == (9, 9, 9)
+
+
+def test_a_sweep_measures_the_share_within_the_constraints():
+    from spmkit.constraints import DiskSeparation, TiltTorsion
+
+    geometry = sweep_grid({"alpha1": [54, 90], "alpha2": 90, "beta": 90, "gamma": [0, 60]},
+                          degrees=True)
+    cone = TiltTorsion(np.radians(40))
+    sweep = geometry_sweep(geometry, samples=256, seed=2, constraints=[cone])
+    e = Rotation.random(256, random_state=np.random.default_rng(2)).as_euler("ZYX")
+    for g, frac in zip(geometry, sweep.within_constraints_fraction, strict=True):
+        robot = SphericalParallelManipulator(*g)
+        th = robot.ik(e, 0, on_invalid="nan")
+        ok = np.isfinite(th).all(axis=1)
+        s = robot.symmetry_axis  # each geometry's own axis
+        z = Rotation.from_euler("ZYX", e).apply(s)
+        inside = ok & (np.arccos(np.clip(z @ s, -1, 1)) <= np.radians(40))
+        assert frac == pytest.approx(inside.mean(), abs=1e-12)
+    assert "within_constraints_fraction" in sweep.rows()[0]
+    # a separation limit applies to the coaxial geometries (gamma = 0) only: NaN elsewhere
+    sep = geometry_sweep(geometry, samples=64, constraints=[DiskSeparation(0.5, 3.0)])
+    coaxial = geometry[:, 3] == 0
+    assert np.isfinite(sep.within_constraints_fraction[coaxial]).all()
+    assert np.isnan(sep.within_constraints_fraction[~coaxial]).all()

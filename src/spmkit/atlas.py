@@ -39,10 +39,12 @@ from numpy.typing import NDArray
 
 from ._validation import as_array, check_flag
 from ._version import __version__
+from .constraints import Constraint, check_constraint, margins_of
 from .errors import InvalidInputError, SpmkitError
 from .robots.base import SphericalManipulator
 from .robots.body import LegBody
 from .robots.joint_range import JointRange
+from .rotations import euler_to_matrix
 
 __all__ = ["GEOMETRY_KEYS", "MAX_GEOMETRIES", "SweepResult", "WorkspaceMap", "atlas_metadata",
            "feasibility", "geometry_sweep", "sweep_chunk", "sweep_grid", "workspace_map"]
@@ -84,6 +86,11 @@ class WorkspaceMap:
     interference : ndarray, shape (P, Q, R), or None
         The legs' interference distance (the body's unit; NaN where unreachable;
         None: no body given), see :meth:`~spmkit.robots.body.LegBody.interference_distance`.
+    constraint_margin : ndarray, shape (P, Q, R), or None
+        The least margin of the constraints given (:mod:`spmkit.constraints`; each in its
+        unit, ``>= 0`` holds; NaN where unreachable; None: no constraint given).
+    constraints : tuple of str
+        Their names.
     """
 
     phi: Array
@@ -96,15 +103,20 @@ class WorkspaceMap:
     robot: dict[str, Any] = field(default_factory=dict)
     in_range: NDArray[np.bool_] | None = None
     interference: Array | None = None
+    constraint_margin: Array | None = None
+    constraints: tuple[str, ...] = ()
 
     def usable(self, kci_threshold: float = 0.05) -> NDArray[np.bool_]:
         """Poses (P, Q, R) the machine can hold: reachable, ``KCI >= kci_threshold``,
-        inside the joint ranges and free of leg interference (those given)."""
+        inside the joint ranges, free of leg interference and within the constraints
+        (those given)."""
         ok = self.reachable & (self.kci >= kci_threshold)
         if self.in_range is not None:
             ok &= self.in_range
         if self.interference is not None:
             ok &= self._interference_free()
+        if self.constraint_margin is not None:
+            ok &= np.nan_to_num(self.constraint_margin, nan=-1.0) >= 0
         return ok
 
     def _interference_free(self) -> NDArray[np.bool_]:
@@ -126,8 +138,9 @@ class WorkspaceMap:
             ``reachable_fraction``, ``gci`` (the workspace-averaged KCI),
             ``singularity_free_fraction`` and ``kci_threshold``; with joint ranges
             ``in_range_fraction``, with a body ``interference_free_fraction``
-            (reachable without leg interference), and with either
-            ``usable_fraction`` (:meth:`usable`).
+            (reachable without leg interference), with constraints
+            ``within_constraints_fraction`` (reachable, every margin >= 0), and with
+            any of these ``usable_fraction`` (:meth:`usable`).
         """
         w = np.broadcast_to(_haar_weights(self.theta)[None, :, None], self.kci.shape)
         total = float(w.sum())
@@ -142,14 +155,18 @@ class WorkspaceMap:
         if self.interference is not None:
             out["interference_free_fraction"] = float(w[self._interference_free()].sum()
                                                       / total)
-        if self.in_range is not None or self.interference is not None:
+        if self.constraint_margin is not None:
+            within = np.nan_to_num(self.constraint_margin, nan=-1.0) >= 0
+            out["within_constraints_fraction"] = float(w[within].sum() / total)
+        if (self.in_range is not None or self.interference is not None
+                or self.constraint_margin is not None):
             out["usable_fraction"] = float(w[self.usable(kci_threshold)].sum() / total)
         return out
 
 
 def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: int = 41, *,
-                  joint_range: JointRange | None = None, body: LegBody | None = None
-                  ) -> WorkspaceMap:
+                  joint_range: JointRange | None = None, body: LegBody | None = None,
+                  constraints: Sequence[Constraint] = ()) -> WorkspaceMap:
     """Reachability, KCI and distance to singularity on a cubic grid of ZYX Euler angles.
 
     ``points`` (3..201) per axis: phi and psi over [-pi, pi) (periodic, no
@@ -168,6 +185,8 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
         Also map where the joints stay inside their ranges.
     body : LegBody, optional
         Also map the legs' interference distance.
+    constraints : sequence of Constraint
+        Also map their least margin (:mod:`spmkit.constraints`).
 
     Returns
     -------
@@ -176,6 +195,7 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
     points = _integer("points", points, 3, MAX_MAP_POINTS)
     mode = _mode(robot, working_mode)
     _check_machine(joint_range, body)
+    bound = _bound_constraints(constraints, robot)
     ang = np.linspace(-np.pi, np.pi, points, endpoint=False)
     edges = np.linspace(-np.pi / 2, np.pi / 2, points + 1)
     pitch = 0.5 * (edges[:-1] + edges[1:])  # cell centres: no pole, the midpoint rule
@@ -184,6 +204,7 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
     kci, distance = np.zeros(shape), np.zeros(shape)
     in_range = np.zeros(shape, dtype=bool) if joint_range is not None else None
     interference = np.full(shape, np.nan) if body is not None else None
+    margin = np.full(shape, np.nan) if bound else None
     for i, phi in enumerate(ang):  # one phi slice at a time: memory ~ points^2
         e = np.stack(np.meshgrid([phi], pitch, ang, indexing="ij"), axis=-1)[0]
         th = robot.ik(e, mode, on_invalid="nan")
@@ -195,9 +216,31 @@ def workspace_map(robot: SphericalManipulator, working_mode: int = 0, points: in
                 in_range[i][ok] = joint_range.contains(th[ok])
             if interference is not None:
                 interference[i][ok] = body.interference_distance(robot, e[ok], mode)
+            if margin is not None:
+                margin[i][ok] = _least_margin(bound, th[ok], euler_to_matrix(e[ok]))
         distance[i] = robot.distance_to_singularity(e)
     return WorkspaceMap(ang, pitch, ang, reachable, kci, distance, mode, robot.metadata(),
-                        in_range, interference)
+                        in_range, interference, margin, tuple(c.name for c in bound))
+
+
+def _bound_constraints(constraints: Any, robot: SphericalManipulator) -> list[Constraint]:
+    """The constraints checked (:func:`~spmkit.constraints.check_constraint`), each bound
+    to ``robot`` (:meth:`~spmkit.constraints.Constraint.for_robot`)."""
+    if isinstance(constraints, Constraint) or not isinstance(constraints, Sequence | tuple):
+        raise InvalidInputError(f"constraints must be a sequence of Constraint, got "
+                                f"{type(constraints).__name__}")
+    return [check_constraint(c, f"constraints[{k}]").for_robot(robot)
+            for k, c in enumerate(constraints)]
+
+
+def _least_margin(constraints: Sequence[Constraint], joints: Array, rotations: Array) -> Array:
+    """The least margin (N,) of ``constraints`` at configurations (joints (N, 3) rad,
+    platform rotations (N, 3, 3)): every column of every constraint (each in its unit);
+    ``>= 0``: all hold."""
+    out = np.full(len(joints), np.inf)
+    for c in constraints:
+        out = np.minimum(out, margins_of(c, joints, rotations).min(axis=1))
+    return out
 
 
 def _check_machine(joint_range: Any, body: Any) -> None:
@@ -226,7 +269,8 @@ def _mode(robot: SphericalManipulator, working_mode: int) -> int:
 
 def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int = 40, *,
                 min_kci: float = 0.1, duration: float = 4.0, seed: int = 0,
-                progress: Callable[[], None] | None = None) -> list[dict[str, Any]]:
+                progress: Callable[[], None] | None = None,
+                constraints: Sequence[Constraint] = ()) -> list[dict[str, Any]]:
     """The planner (exact FK) between ``pairs`` seeded random start/goal poses.
 
     Start and goal are drawn uniformly from the robot's default workspace
@@ -251,6 +295,9 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
         Seed of the poses.
     progress : callable(), optional
         Called after each pair.
+    constraints : sequence of Constraint
+        Kept by the planner (:mod:`spmkit.constraints`); the poses are drawn where they
+        hold.
 
     Returns
     -------
@@ -266,6 +313,7 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
         raise InvalidInputError(f"min_kci must lie in (0, 1), got {min_kci!r}")
     mode = _mode(robot, working_mode)
     seed = _integer("seed", seed, 0)
+    bound = _bound_constraints(constraints, robot)
     box = default_workspace(robot, (mode,))
     rng = np.random.default_rng(seed)
     poses = np.empty((0, 3))
@@ -274,12 +322,15 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
         th = robot.ik(cand, mode, on_invalid="nan")
         ok = np.isfinite(th).all(axis=-1)
         ok[ok] = robot.kci(cand[ok], mode) >= min_kci
+        if bound and ok.any():
+            ok[ok] = _least_margin(bound, th[ok], euler_to_matrix(cand[ok])) >= 0
         poses = np.r_[poses, cand[ok]]
         if len(poses) >= 2 * pairs:
             break
     if len(poses) < 2 * pairs:
         raise InvalidInputError(f"the default workspace has too few poses with KCI >= "
-                                f"{min_kci} in working mode {mode}")
+                                f"{min_kci} in working mode {mode}"
+                                + (" within the constraints" if bound else ""))
     rows = []
     options = PlannerOptions(fk="exact", min_kci=float(min_kci))
     for k in range(pairs):
@@ -289,7 +340,7 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
         try:
             scenario = Scenario(start, goal, duration, 0.25 * duration, working_mode=mode,
                                 options=options, robot=robot, start_pose=a, goal_pose=b,
-                                name=f"pair {k}").validate()
+                                name=f"pair {k}", constraints=tuple(constraints)).validate()
             result = plan(scenario)
             row = {"success": bool(result.success), "detours": len(result.detours),
                    "reason": result.reason}
@@ -321,6 +372,9 @@ class SweepResult:
         With joint ranges: the share of SO(3) reachable with every joint in range.
     interference_free_fraction : ndarray, shape (G,), or None
         With a body: the share of SO(3) reachable without leg interference.
+    within_constraints_fraction : ndarray, shape (G,), or None
+        With constraints: the share of SO(3) reachable within every one (each bound to
+        the geometry, :meth:`~spmkit.constraints.Constraint.for_robot`).
     """
 
     geometry: Array
@@ -335,6 +389,7 @@ class SweepResult:
     wall_time_s: float = 0.0
     in_range_fraction: Array | None = None
     interference_free_fraction: Array | None = None
+    within_constraints_fraction: Array | None = None
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per geometry (angles in degrees), for CSV and JSON.
@@ -344,12 +399,15 @@ class SweepResult:
         list of dict
             ``alpha1_deg`` .. ``gamma_deg``, ``valid``, ``reachable_fraction``,
             ``gci``, ``singularity_free_fraction`` (and ``in_range_fraction``,
-            ``interference_free_fraction`` when measured).
+            ``interference_free_fraction``, ``within_constraints_fraction`` when
+            measured).
         """
         deg = np.rad2deg(self.geometry)
         extra = {k: v for k, v in (("in_range_fraction", self.in_range_fraction),
                                    ("interference_free_fraction",
-                                    self.interference_free_fraction)) if v is not None}
+                                    self.interference_free_fraction),
+                                   ("within_constraints_fraction",
+                                    self.within_constraints_fraction)) if v is not None}
         return [{**{f"{k}_deg": float(deg[i, j]) for j, k in enumerate(GEOMETRY_KEYS)},
                  "valid": bool(self.valid[i]),
                  "reachable_fraction": float(self.reachable_fraction[i]),
@@ -407,16 +465,17 @@ def _uniform_rotations(samples: int, seed: int) -> Array:
 
 def sweep_chunk(geometry: Array, working_mode: int, samples: int, kci_threshold: float,
                 seed: int, joint_range: JointRange | None = None,
-                body: LegBody | None = None) -> Array:
-    """The measures (G, 6) of geometries (G, 4): valid, reachable, GCI, singularity-free,
-    in range, interference-free (the last two NaN without ranges or body).
+                body: LegBody | None = None, constraints: Sequence[Constraint] = ()) -> Array:
+    """The measures (G, 7) of geometries (G, 4): valid, reachable, GCI, singularity-free,
+    in range, interference-free, within the constraints (the last three NaN without
+    ranges, body or constraints).
 
     The unit of work of :func:`geometry_sweep` (runs on a worker).
     """
     from .robots.general import SphericalParallelManipulator
 
     e = _uniform_rotations(samples, seed)
-    out = np.full((len(geometry), 6), np.nan)
+    out = np.full((len(geometry), 7), np.nan)
     out[:, 0] = 0.0
     for i, g in enumerate(np.asarray(geometry, dtype=np.float64)):
         try:
@@ -436,6 +495,14 @@ def sweep_chunk(geometry: Array, working_mode: int, samples: int, kci_threshold:
         if body is not None:
             d = body.interference_distance(robot, e[ok], working_mode) if ok.any() else []
             out[i, 5] = np.count_nonzero(np.asarray(d) >= 0) / samples
+        if constraints:
+            try:
+                bound = [c.for_robot(robot) for c in constraints]
+            except InvalidInputError:  # one that needs what this geometry lacks (a
+                continue               # separation limit on a non-coaxial SPM): NaN
+            m = (_least_margin(bound, th[ok], euler_to_matrix(e[ok])) if ok.any()
+                 else np.empty(0))
+            out[i, 6] = np.count_nonzero(m >= 0) / samples
     return out
 
 
@@ -444,7 +511,8 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
                    jobs: int = 1, client: Any = None,
                    progress: Callable[[int], None] | None = None,
                    joint_range: JointRange | None = None,
-                   body: LegBody | None = None) -> SweepResult:
+                   body: LegBody | None = None,
+                   constraints: Sequence[Constraint] = ()) -> SweepResult:
     """Reachable fraction, GCI and singularity-free fraction of every geometry (G, 4) (rad).
 
     The geometries are cut into chunks of ``chunk``; they run on the Dask
@@ -476,6 +544,9 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
         Also measure the share of SO(3) reachable inside these joint ranges.
     body : LegBody, optional
         Also measure the share of SO(3) reachable without leg interference.
+    constraints : sequence of Constraint
+        Also measure the share of SO(3) reachable within them (each bound to every
+        geometry in turn).
 
     Returns
     -------
@@ -494,9 +565,26 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
     working_mode = _integer("working_mode", working_mode, 0, 7)  # every symmetric SPM: 8
     seed = _integer("seed", seed, 0)
     _check_machine(joint_range, body)
+    if isinstance(constraints, Constraint) or not isinstance(constraints, Sequence | tuple):
+        raise InvalidInputError(f"constraints must be a sequence of Constraint, got "
+                                f"{type(constraints).__name__}")
+    checked = tuple(check_constraint(c, f"constraints[{k}]") for k, c in enumerate(constraints))
     t0 = time.perf_counter()
     pieces = [g[i:i + chunk] for i in range(0, len(g), chunk)]
-    args = (working_mode, samples, float(kci_threshold), seed, joint_range, body)
+    args = (working_mode, samples, float(kci_threshold), seed, joint_range, body, checked)
+    out = np.concatenate(_run_chunks(pieces, args, client, jobs, progress))
+    return SweepResult(g, out[:, 0] == 1.0, out[:, 1], out[:, 2], out[:, 3], samples,
+                       working_mode, float(kci_threshold), seed,
+                       time.perf_counter() - t0,
+                       out[:, 4] if joint_range is not None else None,
+                       out[:, 5] if body is not None else None,
+                       out[:, 6] if checked else None)
+
+
+def _run_chunks(pieces: list[Array], args: tuple[Any, ...], client: Any, jobs: int,
+                progress: Callable[[int], None] | None) -> list[Array]:
+    """:func:`sweep_chunk` of every piece, in order: on the Dask ``client``, else on
+    ``jobs`` local processes."""
     results: list[Array | None] = [None] * len(pieces)
     if client is not None:
         import uuid
@@ -535,12 +623,7 @@ def geometry_sweep(geometry: Array, *, working_mode: int = 0, samples: int = 204
             results[k] = r
             if progress is not None:
                 progress(len(pieces[k]))
-    out = np.concatenate([r for r in results if r is not None])
-    return SweepResult(g, out[:, 0] == 1.0, out[:, 1], out[:, 2], out[:, 3], samples,
-                       working_mode, float(kci_threshold), seed,
-                       time.perf_counter() - t0,
-                       out[:, 4] if joint_range is not None else None,
-                       out[:, 5] if body is not None else None)
+    return [r for r in results if r is not None]
 
 
 def atlas_metadata(robot: SphericalManipulator, **extra: Any) -> dict[str, Any]:

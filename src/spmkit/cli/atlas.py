@@ -59,9 +59,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
-
     """Map the workspace of the scenario's robot and sweep geometries; the exit code."""
     from .. import atlas
     from .._io import atomic_write, check_output_folder, output_transaction
@@ -79,6 +77,34 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--mode must lie in [0, {robot.n_working_modes - 1}]")
     geometry = sweep_spec(args.sweep, robot) if args.sweep else None
     jobs = worker_count(args.jobs, len(geometry) if geometry is not None else 1)
+    _check_sizes(args, geometry)
+    client = None
+    if args.scheduler is not None and geometry is not None:
+        from ..batch import connect
+
+        client = connect(args.scheduler)
+    summary: dict[str, Any] = atlas.atlas_metadata(
+        robot, working_mode=mode, seed=args.seed, scenario=str(path))
+    say = (lambda *a: None) if args.quiet or args.json else (
+        lambda *a: print(*a, file=sys.stderr))
+    try:
+        with output_transaction(out) as tmp:
+            if not args.no_maps:
+                _write_maps(args, tmp, scenario, mode, summary, say)
+            if geometry is not None:
+                _write_sweep(args, tmp, scenario, mode, geometry, jobs, client, summary, say)
+            atomic_write(tmp / "atlas.json", lambda f: json.dump(summary, f, indent=2))
+    finally:
+        if client is not None:
+            client.close()
+    emit(args, summary, _summary_text(summary, path, mode, out))
+    return EXIT_OK
+
+
+def _check_sizes(args: argparse.Namespace, geometry: Any) -> None:
+    """The sizes and thresholds of the arguments within their ranges (UsageError)."""
+    from .. import atlas
+
     if args.scheduler is not None and geometry is None:
         raise UsageError("--scheduler runs the sweep's chunks on Dask: give --sweep too")
     if args.points is not None and not 3 <= args.points <= atlas.MAX_MAP_POINTS:
@@ -91,80 +117,89 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--samples must lie in [16, {atlas.MAX_SAMPLES}]")
     if not 0 <= args.kci_threshold < 1:
         raise UsageError("--kci-threshold must lie in [0, 1)")
-    client = None
-    if args.scheduler is not None and geometry is not None:
-        from ..batch import connect
 
-        client = connect(args.scheduler)
-    from ..report.atlas_figures import plot_feasibility, plot_sweep, plot_workspace_map
+
+def _write_maps(args: argparse.Namespace, tmp: Path, scenario: Any, mode: int,
+                summary: dict[str, Any], say: Any) -> None:
+    """The workspace map and the planner's start-goal pairs, into ``tmp`` and ``summary``."""
+    from .. import atlas
+    from .._io import atomic_write
+    from ..report.atlas_figures import plot_feasibility, plot_workspace_map
     from ..report.figures import save_figure
 
-    summary: dict[str, Any] = atlas.atlas_metadata(
-        robot, working_mode=mode, seed=args.seed, scenario=str(path))
-    say = (lambda *a: None) if args.quiet or args.json else (
-        lambda *a: print(*a, file=sys.stderr))
-    try:
-        with output_transaction(out) as tmp:
-            if not args.no_maps:
-                t0 = time.perf_counter()
-                wmap = atlas.workspace_map(robot, mode, args.points or 41,
-                                           joint_range=scenario.joint_range,
-                                           body=scenario.body)
-                summary["workspace"] = wmap.summary(args.kci_threshold) | {
-                    "points": len(wmap.phi), "wall_time_s": time.perf_counter() - t0}
-                atomic_write(tmp / "workspace_map.npz", lambda f: np.savez_compressed(
-                    f, phi=wmap.phi, theta=wmap.theta, psi=wmap.psi,
-                    reachable=wmap.reachable, kci=wmap.kci, distance=wmap.distance,
-                    **({"in_range": wmap.in_range} if wmap.in_range is not None else {}),
-                    **({"interference": wmap.interference}
-                       if wmap.interference is not None else {}),
-                    metadata=json.dumps(summary)), binary=True)
-                save_figure(plot_workspace_map(wmap, float(scenario.initial_pose[2])),
-                            tmp / "workspace_map")
-                say(f"workspace map: {len(wmap.phi)}^3 poses in "
-                    f"{summary['workspace']['wall_time_s']:.2f} s")
-                t0 = time.perf_counter()
-                with progress(args, args.pairs, "planner pairs", "pair") as bar:
-                    pairs = atlas.feasibility(robot, mode, args.pairs, min_kci=args.min_kci,
-                                              seed=args.seed, progress=bar.update)
-                summary["feasibility"] = {
-                    "pairs": len(pairs), "feasible": sum(r["success"] for r in pairs),
-                    "min_kci": args.min_kci, "wall_time_s": time.perf_counter() - t0}
-                rows = ["start_phi,start_theta,start_psi,goal_phi,goal_theta,goal_psi,"
-                        "success,detours,wall_time_s"] + [
-                    ",".join([*(f"{x:.12g}" for x in (*r["start_pose"], *r["goal_pose"])),
-                              str(int(r["success"])), str(r["detours"]),
-                              f"{r['wall_time_s']:.4f}"]) for r in pairs]
-                atomic_write(tmp / "feasibility.csv", lambda f: f.write("\n".join(rows) + "\n"))
-                if pairs:
-                    save_figure(plot_feasibility(pairs), tmp / "feasibility")
-            if geometry is not None:
-                with progress(args, len(geometry), "sweep", "geometry") as bar:
-                    sweep = atlas.geometry_sweep(
-                        geometry, working_mode=mode, samples=args.samples,
-                        kci_threshold=args.kci_threshold, seed=args.seed, client=client,
-                        jobs=jobs, progress=bar.update, joint_range=scenario.joint_range,
-                        body=scenario.body)
-                summary["sweep"] = {"geometries": len(geometry), "samples": args.samples,
-                                    "valid": int(sweep.valid.sum()),
-                                    "kci_threshold": args.kci_threshold,
-                                    "scheduler": args.scheduler,
-                                    "wall_time_s": sweep.wall_time_s}
-                table = sweep.rows()
-                if sweep.valid.any():
-                    best = int(np.nanargmax(np.where(sweep.valid, sweep.gci, np.nan)))
-                    summary["sweep"]["best_gci"] = table[best]
-                head = list(table[0])
-                lines = [",".join(head)] + [",".join(
-                    f"{r[k]:.10g}" if isinstance(r[k], float) else str(int(r[k]))
-                    for k in head) for r in table]
-                atomic_write(tmp / "sweep.csv", lambda f: f.write("\n".join(lines) + "\n"))
-                save_figure(plot_sweep(sweep), tmp / "sweep")
-                say(f"sweep: {len(geometry)} geometries in {sweep.wall_time_s:.2f} s")
-            atomic_write(tmp / "atlas.json", lambda f: json.dump(summary, f, indent=2))
-    finally:
-        if client is not None:
-            client.close()
+    robot = scenario.robot
+    t0 = time.perf_counter()
+    wmap = atlas.workspace_map(robot, mode, args.points or 41,
+                               joint_range=scenario.joint_range, body=scenario.body,
+                               constraints=scenario.constraints)
+    summary["workspace"] = wmap.summary(args.kci_threshold) | {
+        "points": len(wmap.phi), "wall_time_s": time.perf_counter() - t0}
+    atomic_write(tmp / "workspace_map.npz", lambda f: np.savez_compressed(
+        f, phi=wmap.phi, theta=wmap.theta, psi=wmap.psi,
+        reachable=wmap.reachable, kci=wmap.kci, distance=wmap.distance,
+        **({"in_range": wmap.in_range} if wmap.in_range is not None else {}),
+        **({"interference": wmap.interference}
+           if wmap.interference is not None else {}),
+        **({"constraint_margin": wmap.constraint_margin}
+           if wmap.constraint_margin is not None else {}),
+        metadata=json.dumps(summary)), binary=True)
+    save_figure(plot_workspace_map(wmap, float(scenario.initial_pose[2])),
+                tmp / "workspace_map")
+    say(f"workspace map: {len(wmap.phi)}^3 poses in "
+        f"{summary['workspace']['wall_time_s']:.2f} s")
+    t0 = time.perf_counter()
+    with progress(args, args.pairs, "planner pairs", "pair") as bar:
+        pairs = atlas.feasibility(robot, mode, args.pairs, min_kci=args.min_kci,
+                                  seed=args.seed, progress=bar.update,
+                                  constraints=scenario.constraints)
+    summary["feasibility"] = {
+        "pairs": len(pairs), "feasible": sum(r["success"] for r in pairs),
+        "min_kci": args.min_kci, "wall_time_s": time.perf_counter() - t0}
+    rows = ["start_phi,start_theta,start_psi,goal_phi,goal_theta,goal_psi,"
+            "success,detours,wall_time_s"] + [
+        ",".join([*(f"{x:.12g}" for x in (*r["start_pose"], *r["goal_pose"])),
+                  str(int(r["success"])), str(r["detours"]),
+                  f"{r['wall_time_s']:.4f}"]) for r in pairs]
+    atomic_write(tmp / "feasibility.csv", lambda f: f.write("\n".join(rows) + "\n"))
+    if pairs:
+        save_figure(plot_feasibility(pairs), tmp / "feasibility")
+
+
+def _write_sweep(args: argparse.Namespace, tmp: Path, scenario: Any, mode: int,
+                 geometry: Any, jobs: int, client: Any, summary: dict[str, Any],
+                 say: Any) -> None:
+    """The geometry sweep, into ``tmp`` and ``summary``."""
+    from .. import atlas
+    from .._io import atomic_write
+    from ..report.atlas_figures import plot_sweep
+    from ..report.figures import save_figure
+
+    with progress(args, len(geometry), "sweep", "geometry") as bar:
+        sweep = atlas.geometry_sweep(
+            geometry, working_mode=mode, samples=args.samples,
+            kci_threshold=args.kci_threshold, seed=args.seed, client=client,
+            jobs=jobs, progress=bar.update, joint_range=scenario.joint_range,
+            body=scenario.body, constraints=scenario.constraints)
+    summary["sweep"] = {"geometries": len(geometry), "samples": args.samples,
+                        "valid": int(sweep.valid.sum()),
+                        "kci_threshold": args.kci_threshold,
+                        "scheduler": args.scheduler,
+                        "wall_time_s": sweep.wall_time_s}
+    table = sweep.rows()
+    if sweep.valid.any():
+        best = int(np.nanargmax(np.where(sweep.valid, sweep.gci, np.nan)))
+        summary["sweep"]["best_gci"] = table[best]
+    head = list(table[0])
+    lines = [",".join(head)] + [",".join(
+        f"{r[k]:.10g}" if isinstance(r[k], float) else str(int(r[k]))
+        for k in head) for r in table]
+    atomic_write(tmp / "sweep.csv", lambda f: f.write("\n".join(lines) + "\n"))
+    save_figure(plot_sweep(sweep), tmp / "sweep")
+    say(f"sweep: {len(geometry)} geometries in {sweep.wall_time_s:.2f} s")
+
+
+def _summary_text(summary: dict[str, Any], path: Path, mode: int, out: Path) -> str:
+    """The lines printed after an atlas run."""
     text = [f"atlas of {path.name} (working mode {mode}) -> {out}"]
     if "workspace" in summary:
         w = summary["workspace"]
@@ -182,8 +217,7 @@ def run(args: argparse.Namespace) -> int:
             text.append("  best GCI {:.4f} at alpha1 {:.4g}, alpha2 {:.4g}, beta {:.4g}, "
                         "gamma {:.4g} deg".format(b["gci"], b["alpha1_deg"], b["alpha2_deg"],
                                                   b["beta_deg"], b["gamma_deg"]))
-    emit(args, summary, "\n".join(text))
-    return EXIT_OK
+    return "\n".join(text)
 
 
 def sweep_spec(text: str, robot: Any) -> Any:

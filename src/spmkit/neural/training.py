@@ -211,21 +211,11 @@ def train_network(
     """
     jax = jax_x64()
     x, y = np.asarray(inputs, np.float64), np.asarray(targets, np.float64)
-    if x.ndim != 2 or y.ndim != 2 or len(x) != len(y) or len(x) < 4:
-        raise InvalidInputError(f"inputs {x.shape} and targets {y.shape} must be (n, d), n >= 4")
-    if trainer not in ("paper", "levenberg-marquardt"):
-        raise InvalidInputError(
-            f"trainer must be 'paper' or 'levenberg-marquardt', got {trainer!r}")
+    _check_training(x, y, trainer, outputs, precision)
     fx = input_features(x, features)
-    if outputs not in OUTPUTS:
-        raise InvalidInputError(f"outputs must be 'linear' or 'atan2', got {outputs!r}")
     sizes = (fx.shape[1], *(int(h) for h in hidden), y.shape[1] * (2 if outputs == "atan2" else 1))
     in_range = np.stack([fx.min(0), fx.max(0)])
     out_range = np.stack([y.min(0), y.max(0)])
-    if precision not in ("float64", "float32"):
-        raise InvalidInputError(f"precision must be 'float64' or 'float32', got {precision!r}")
-    if precision == "float32" and trainer != "paper":
-        raise InvalidInputError("precision='float32' is for the 'paper' trainer; LM needs float64")
     params0 = init_params(sizes, architecture, seed, init)
     if outputs == "atan2":
         # start every angle near 0 and away from atan2's singular point (0, 0): the
@@ -234,41 +224,13 @@ def train_network(
         b_last[1::2] = 1.0
         params0[-1] = (0.1 * w_last, b_last)
     jnp = jax.numpy
-
-    def losses(dtype: Any, batch_last: bool = False) -> tuple[Any, Any]:
-        """``error`` (n, d_out) and ``mse`` in arithmetic ``dtype`` (batch-last layers)."""
-        lo, hi = (jnp.asarray(a, dtype) for a in in_range)
-        target_range = jnp.asarray(out_range, dtype)
-
-        def error(params: Any, xr: Any, yr: Any) -> Any:
-            xs = mapminmax(input_features(xr, features, jnp), lo, hi)
-            ys = (forward(params, xs.T, sizes, architecture, jnp, batch_last=True).T
-                  if batch_last else forward(params, xs, sizes, architecture, jnp))
-            e = output_layer(ys, outputs, target_range, jnp) - yr
-            return e if outputs == "linear" else jnp.mod(e + jnp.pi, 2 * jnp.pi) - jnp.pi
-
-        def mse(params: Any, xr: Any, yr: Any) -> Any:
-            return jnp.mean(error(params, xr, yr) ** 2)
-
-        return error, mse
-
+    losses = _Losses(jnp, in_range, out_range, features, sizes, architecture, outputs)
     error, mse = losses(jnp.float64)
     t0 = time.perf_counter()
     if trainer == "paper":
-        dtype = np.float32 if precision == "float32" else np.float64
-        cast = (lambda a: np.asarray(a, dtype))  # noqa: E731
-        test_cast = (cast(test[0]), cast(test[1])) if test is not None else None
         goal = PAPER_GOAL if goal is None else goal
-        # float32 sums carry ~1e-6 relative error: aim 1e-4 below the goal, so the
-        # float64 MSE of the result meets it too (checked below)
-        params, hist = _train_gdm(jax, losses(dtype, batch_last=True)[0],
-                                  jax.tree_util.tree_map(cast, params0), cast(x), cast(y),
-                                  test_cast, max_epochs or 200_000,
-                                  goal * (1 - 1e-4) if dtype == np.float32 else goal,
-                                  lr, mc, progress)
-        params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float64), params)
-        if hist.stop_reason == "goal" and float(mse(params, x, y)) > goal:
-            hist.stop_reason = "goal in float32 only"
+        params, hist = _train_paper(jax, losses, params0, x, y, test, max_epochs or 200_000,
+                                    goal, lr, mc, precision, progress)
         info = {"trainer": "paper (traingdm)", "lr": lr, "mc": mc, "precision": precision}
     else:
         params, hist = _train_lm(jax, error, mse, params0, x, y, test, max_epochs or 1000,
@@ -284,6 +246,73 @@ def train_network(
     net = CascadeNetwork(sizes, [(np.asarray(w), np.asarray(b)) for w, b in params],
                          in_range, out_range, architecture, info, features, outputs)
     return net, hist
+
+
+def _check_training(x: Array, y: Array, trainer: str, outputs: str, precision: str) -> None:
+    """The arguments of :func:`train_network` checked before any work (typed errors)."""
+    if x.ndim != 2 or y.ndim != 2 or len(x) != len(y) or len(x) < 4:
+        raise InvalidInputError(f"inputs {x.shape} and targets {y.shape} must be (n, d), n >= 4")
+    if trainer not in ("paper", "levenberg-marquardt"):
+        raise InvalidInputError(
+            f"trainer must be 'paper' or 'levenberg-marquardt', got {trainer!r}")
+    if outputs not in OUTPUTS:
+        raise InvalidInputError(f"outputs must be 'linear' or 'atan2', got {outputs!r}")
+    if precision not in ("float64", "float32"):
+        raise InvalidInputError(f"precision must be 'float64' or 'float32', got {precision!r}")
+    if precision == "float32" and trainer != "paper":
+        raise InvalidInputError("precision='float32' is for the 'paper' trainer; LM needs float64")
+
+
+@dataclass(frozen=True)
+class _Losses:
+    """The training losses of a network: ``losses(dtype, batch_last)`` gives ``error``
+    (n, d_out) and ``mse`` in arithmetic ``dtype`` (batch-last layers)."""
+
+    jnp: Any
+    in_range: Array
+    out_range: Array
+    features: str
+    sizes: tuple[int, ...]
+    architecture: str
+    outputs: str
+
+    def __call__(self, dtype: Any, batch_last: bool = False) -> tuple[Any, Any]:
+        jnp, outputs = self.jnp, self.outputs
+        lo, hi = (jnp.asarray(a, dtype) for a in self.in_range)
+        target_range = jnp.asarray(self.out_range, dtype)
+
+        def error(params: Any, xr: Any, yr: Any) -> Any:
+            xs = mapminmax(input_features(xr, self.features, jnp), lo, hi)
+            ys = (forward(params, xs.T, self.sizes, self.architecture, jnp, batch_last=True).T
+                  if batch_last else forward(params, xs, self.sizes, self.architecture, jnp))
+            e = output_layer(ys, outputs, target_range, jnp) - yr
+            return e if outputs == "linear" else jnp.mod(e + jnp.pi, 2 * jnp.pi) - jnp.pi
+
+        def mse(params: Any, xr: Any, yr: Any) -> Any:
+            return jnp.mean(error(params, xr, yr) ** 2)
+
+        return error, mse
+
+
+def _train_paper(jax: Any, losses: _Losses, params0: Any, x: Array, y: Array,
+                 test: tuple[Array, Array] | None, max_epochs: int, goal: float, lr: float,
+                 mc: float, precision: str, progress: Any) -> tuple[Any, TrainingHistory]:
+    """The ``"paper"`` trainer (``traingdm``) in ``precision``; float64 weights."""
+    jnp = jax.numpy
+    dtype = np.float32 if precision == "float32" else np.float64
+    cast = (lambda a: np.asarray(a, dtype))  # noqa: E731
+    test_cast = (cast(test[0]), cast(test[1])) if test is not None else None
+    # float32 sums carry ~1e-6 relative error: aim 1e-4 below the goal, so the
+    # float64 MSE of the result meets it too (checked below)
+    params, hist = _train_gdm(jax, losses(dtype, batch_last=True)[0],
+                              jax.tree_util.tree_map(cast, params0), cast(x), cast(y),
+                              test_cast, max_epochs,
+                              goal * (1 - 1e-4) if dtype == np.float32 else goal,
+                              lr, mc, progress)
+    params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float64), params)
+    if hist.stop_reason == "goal" and float(losses(jnp.float64)[1](params, x, y)) > goal:
+        hist.stop_reason = "goal in float32 only"
+    return params, hist
 
 
 def _train_gdm(jax: Any, error: Any, params0: Any, x: Array, y: Array,
@@ -362,38 +391,11 @@ def _train_lm(jax: Any, error: Any, mse: Any, params0: Any, x: Array, y: Array,
     xtr, ytr, xv, yv = x[tr_idx], y[tr_idx], x[val_idx], y[val_idx]
     flat0, unravel = ravel_pytree(jax.tree_util.tree_map(jnp.asarray, params0))
 
-    def residuals(flat: Any) -> Any:
-        return error(unravel(flat), xtr, ytr).ravel()
-
-    def one(flat: Any, xi: Any, yi: Any) -> Any:
-        return error(unravel(flat), xi[None], yi[None])[0]
-
-    # per-sample Jacobians by reverse mode (3 outputs each), vectorised over samples:
-    # ~20x faster than forward mode over all parameters
-    sample_jacobians = jax.vmap(jax.jacrev(one), in_axes=(None, 0, 0))
-
-    @jax.jit
-    def block_jacobian(flat: Any, xb: Any, yb: Any) -> Any:
-        r = error(unravel(flat), xb, yb)  # (n, d_out)
-        return r.ravel(), sample_jacobians(flat, xb, yb).reshape(r.size, -1)
-
-    # J^T J by BLAS (NumPy's matmul is 2x faster than XLA's einsum here), from
-    # Jacobian blocks of <= 64 MB (at most two block shapes, so two compilations)
-    n_blocks = max(1, -(-ytr.size * flat0.size * 8 // JACOBIAN_BLOCK_BYTES))
-    blocks = list(zip(np.array_split(xtr, n_blocks), np.array_split(ytr, n_blocks),
-                      strict=True))
-
-    def linearize(flat: Any) -> tuple[Array, Array, Array]:
-        r_all, jtj, jtr = [], 0.0, 0.0
-        for xb, yb in blocks:
-            r, jac = (np.asarray(a) for a in block_jacobian(flat, xb, yb))
-            jtj, jtr = jtj + jac.T @ jac, jtr + jac.T @ r
-            r_all.append(r)
-        return np.concatenate(r_all), jtj, jtr
+    linearize = _linearizer(jax, error, unravel, flat0.size, xtr, ytr)
 
     @jax.jit
     def train_loss(flat: Any) -> Any:
-        return jnp.mean(residuals(flat) ** 2)
+        return jnp.mean(error(unravel(flat), xtr, ytr).ravel() ** 2)
 
     @jax.jit
     def losses(flat: Any) -> Any:
@@ -412,15 +414,7 @@ def _train_lm(jax: Any, error: Any, mse: Any, params0: Any, x: Array, y: Array,
         if np.max(np.abs(jtr)) * 2 / len(r) < min_grad:
             hist.stop_reason = "min_grad"
             break
-        improved = False
-        while mu <= 1e10:
-            step = np.linalg.solve(jtj + mu * np.eye(len(jtj)), -jtr)
-            cand = flat + step
-            new = float(train_loss(cand))
-            if new < loss:
-                flat, mu, improved = cand, max(mu * 0.1, 1e-20), True
-                break
-            mu *= 10.0
+        flat, mu, improved = _lm_step(flat, mu, loss, jtj, jtr, train_loss)
         if not improved:
             hist.stop_reason = "mu_max"
             break
@@ -445,3 +439,50 @@ def _train_lm(jax: Any, error: Any, mse: Any, params0: Any, x: Array, y: Array,
             hist.stop_reason = "goal"
             break
     return unravel(best_flat if n_val else flat), hist
+
+
+def _linearizer(jax: Any, error: Any, unravel: Any, n_params: int, xtr: Array,
+                ytr: Array) -> Any:
+    """``linearize(flat)`` -> the residuals (m,), ``J^T J`` and ``J^T r`` of the training
+    set at the flat parameters."""
+
+    def one(flat: Any, xi: Any, yi: Any) -> Any:
+        return error(unravel(flat), xi[None], yi[None])[0]
+
+    # per-sample Jacobians by reverse mode (3 outputs each), vectorised over samples:
+    # ~20x faster than forward mode over all parameters
+    sample_jacobians = jax.vmap(jax.jacrev(one), in_axes=(None, 0, 0))
+
+    @jax.jit
+    def block_jacobian(flat: Any, xb: Any, yb: Any) -> Any:
+        r = error(unravel(flat), xb, yb)  # (n, d_out)
+        return r.ravel(), sample_jacobians(flat, xb, yb).reshape(r.size, -1)
+
+    # J^T J by BLAS (NumPy's matmul is 2x faster than XLA's einsum here), from
+    # Jacobian blocks of <= 64 MB (at most two block shapes, so two compilations)
+    n_blocks = max(1, -(-ytr.size * n_params * 8 // JACOBIAN_BLOCK_BYTES))
+    blocks = list(zip(np.array_split(xtr, n_blocks), np.array_split(ytr, n_blocks),
+                      strict=True))
+
+    def linearize(flat: Any) -> tuple[Array, Array, Array]:
+        r_all, jtj, jtr = [], 0.0, 0.0
+        for xb, yb in blocks:
+            r, jac = (np.asarray(a) for a in block_jacobian(flat, xb, yb))
+            jtj, jtr = jtj + jac.T @ jac, jtr + jac.T @ r
+            r_all.append(r)
+        return np.concatenate(r_all), jtj, jtr
+
+    return linearize
+
+
+def _lm_step(flat: Any, mu: float, loss: float, jtj: Array, jtr: Array,
+             train_loss: Any) -> tuple[Any, float, bool]:
+    """One Levenberg-Marquardt step: the damping raised tenfold until the loss falls
+    (then lowered tenfold), up to 1e10; (parameters, damping, whether it fell)."""
+    while mu <= 1e10:
+        step = np.linalg.solve(jtj + mu * np.eye(len(jtj)), -jtr)
+        cand = flat + step
+        if float(train_loss(cand)) < loss:
+            return cand, max(mu * 0.1, 1e-20), True
+        mu *= 10.0
+    return flat, mu, False
