@@ -223,7 +223,7 @@ def test_a_fast_motion_is_sampled_densely_enough_to_track():
     # a coaxial SPM turning 30 rad in 10 s: planner.rate (100 Hz) would step 0.07 rad per
     # sample at the peak speed; the planning rate rises to keep the joints' steps small
     from spmkit import Scenario, plan
-    from spmkit.planner.scenario import MAX_PLAN_JOINT_STEP
+    from spmkit.planner.sizes import MAX_PLAN_JOINT_STEP
 
     s = Scenario.from_dict({
         "robot": {"model": "spm", "alpha1": 1.0471975511965976, "alpha2": 1.3089969389957472,

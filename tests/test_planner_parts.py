@@ -7,6 +7,7 @@ allowed, the raw network's p99 margin dropped (and, in test_trust.py,
 verification at the planning rate).
 """
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from spmkit.planner import verification as ver
 from spmkit.planner.conflicts import PathEvaluator, find_conflicts
 from spmkit.planner.constraints import PathConstraint
 from spmkit.planner.metrics import center_distances
-from spmkit.planner.scenario import Ball, PlannerOptions
+from spmkit.planner.scenario import Ball, Limits, PlannerOptions
 from spmkit.rotations import wrap_angle
 from spmkit.trajectory import Detour, JointTrajectory
 
@@ -499,6 +500,22 @@ def test_two_failures_are_both_reported():
     assert not ok and checks.passed is False
     assert why.startswith("verification: ball (obstacles[0]) violated by ")
     assert "; endpoints off by 1e-06 rad" in why
+    # the verification is a list of checks, each an outcome: the reason is their messages
+    by_name = {c.name: c for c in checks.checks}
+    assert [c.name for c in checks.checks] == ["certified", "assembly mode", "C3 continuity",
+                                               "endpoints"]
+    assert not by_name["certified"].passed and not by_name["endpoints"].passed
+    assert by_name["assembly mode"].passed and by_name["C3 continuity"].passed
+    assert by_name["endpoints"].value == pytest.approx(1e-6, rel=1e-6)
+    assert why == "verification: " + "; ".join(c.message for c in checks.checks
+                                                if not c.passed)
+    doc = checks.to_dict()["checks"]
+    assert [d["passed"] for d in doc] == [False, True, True, False]
+    # a clean motion passes every check, the limits' among them
+    clean = replace(s, obstacles=(), limits=Limits(max_velocity=1.0)).validate()
+    ok, why, checks, _ = ver.verify(clean, JointTrajectory(START, GOAL, 4.0))
+    assert ok and why == "" and all(c.passed for c in checks.checks)
+    assert "limits.max_velocity" in {c.name for c in checks.checks}
 
 
 def test_geodesic_verification_measures_geodesic_margins():

@@ -305,7 +305,6 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
         One per pair: ``start_pose``, ``goal_pose`` (rad), ``success``,
         ``detours``, ``reason``, ``wall_time_s``.
     """
-    from .neural.dataset import default_workspace
     from .planner import PlannerOptions, Scenario, plan
 
     pairs = _integer("pairs", pairs, 0, MAX_PAIRS)
@@ -314,23 +313,7 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
     mode = _mode(robot, working_mode)
     seed = _integer("seed", seed, 0)
     bound = _bound_constraints(constraints, robot)
-    box = default_workspace(robot, (mode,))
-    rng = np.random.default_rng(seed)
-    poses = np.empty((0, 3))
-    for _ in range(50):  # rejection sampling of regular poses
-        cand = box.sample(max(4 * pairs, 64), rng)
-        th = robot.ik(cand, mode, on_invalid="nan")
-        ok = np.isfinite(th).all(axis=-1)
-        ok[ok] = robot.kci(cand[ok], mode) >= min_kci
-        if bound and ok.any():
-            ok[ok] = _least_margin(bound, th[ok], euler_to_matrix(cand[ok])) >= 0
-        poses = np.r_[poses, cand[ok]]
-        if len(poses) >= 2 * pairs:
-            break
-    if len(poses) < 2 * pairs:
-        raise InvalidInputError(f"the default workspace has too few poses with KCI >= "
-                                f"{min_kci} in working mode {mode}"
-                                + (" within the constraints" if bound else ""))
+    poses = _regular_poses(robot, mode, 2 * pairs, min_kci, bound, seed)
     rows = []
     options = PlannerOptions(fk="exact", min_kci=float(min_kci))
     for k in range(pairs):
@@ -351,6 +334,30 @@ def feasibility(robot: SphericalManipulator, working_mode: int = 0, pairs: int =
         if progress is not None:
             progress()
     return rows
+
+
+def _regular_poses(robot: SphericalManipulator, mode: int, count: int, min_kci: float,
+                   constraints: list[Constraint], seed: int) -> Array:
+    """At least ``count`` seeded uniform poses (k, 3) of the robot's default workspace where
+    the mode is reachable with ``KCI >= min_kci`` within the constraints (rejection)."""
+    from .neural.dataset import default_workspace
+
+    box = default_workspace(robot, (mode,))
+    rng = np.random.default_rng(seed)
+    poses = np.empty((0, 3))
+    for _ in range(50):
+        cand = box.sample(max(2 * count, 64), rng)
+        th = robot.ik(cand, mode, on_invalid="nan")
+        ok = np.isfinite(th).all(axis=-1)
+        ok[ok] = robot.kci(cand[ok], mode) >= min_kci
+        if constraints and ok.any():
+            ok[ok] = _least_margin(constraints, th[ok], euler_to_matrix(cand[ok])) >= 0
+        poses = np.r_[poses, cand[ok]]
+        if len(poses) >= count:
+            return poses
+    raise InvalidInputError(f"the default workspace has too few poses with KCI >= "
+                            f"{min_kci} in working mode {mode}"
+                            + (" within the constraints" if constraints else ""))
 
 
 @dataclass(frozen=True)

@@ -69,7 +69,7 @@ def plan_remote(path: str, scenario: Any, fk: str | None, figures: bool
     user mistake is returned as an error row (no retry: it would fail again).
     """
     from .planner import plan
-    from .planner.scenario import EXPORT_RATE
+    from .planner.sizes import EXPORT_RATE
     from .report.outputs import write_all
 
     tmp = Path(tempfile.mkdtemp(prefix="spmkit-task-"))

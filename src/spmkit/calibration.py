@@ -545,36 +545,13 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
     if not isinstance(frames, bool | np.bool_):
         raise InvalidInputError(f"frames must be True or False, got {frames!r}")
     k = len(PARAMETER_NAMES)
-    if frames:
-        base0, plat0 = _initial_frames(robot, q, Rotation.from_matrix(meas))
-        # reduced coordinates z: the robot's deviations orthogonal to rigid rotations
-        basis = np.zeros((k + 6, k))
-        basis[:k, :k - 6] = null_space(rigid_directions(robot))
-        basis[k:, k - 6:] = np.eye(6)
-    else:
-        base0 = plat0 = Rotation.identity()
-        basis = np.eye(k)
-
-    def split(x: Array) -> tuple[AxesSPM, Array]:
-        rot = meas
-        if frames:
-            b = (Rotation.from_rotvec(x[k:k + 3]) * base0).as_matrix()
-            p = (Rotation.from_rotvec(x[k + 3:]) * plat0).as_matrix()
-            rot = b.T @ meas @ p.T
-        return robot_from_parameters(robot, x[:k]), rot
-
-    def residuals(z: Array) -> Array:
-        try:
-            r, rot = split(basis @ z)
-        except InvalidInputError:  # an arc left (0, pi): as far as it gets
-            return np.full(3 * len(q), 1e6)
-        return _normalised(r, q, rot, sq, sr).ravel()
-
+    base0, plat0, basis = _coordinates(robot, q, meas, frames)
+    residuals = _Residuals(robot, q, meas, sq, sr, frames, base0, plat0, basis)
     z0 = np.zeros(basis.shape[1])
     before = residuals(z0).reshape(-1, 3)
     fit = least_squares(residuals, z0, method="trf", loss="soft_l1", f_scale=3.0,
-                        x_scale=np.full(len(z0), 1e-2), xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                        max_nfev=200)
+                        x_scale=np.full(len(z0), 1e-2), xtol=1e-12, ftol=1e-12,
+                        gtol=1e-12, max_nfev=200)
     z = fit.x
     after = residuals(z).reshape(-1, 3)
     outliers = np.abs(after).max(axis=1) > OUTLIER_SIGMA
@@ -584,8 +561,76 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
             f"the measurements do not fit the robot: {int(outliers.sum())} of {len(q)} poses "
             f"stay beyond {OUTLIER_SIGMA:g} standard deviations (another robot, frame, unit "
             "or quaternion order?)")
-    keep = np.repeat(~outliers, 3)
-    jac = _jacobian(residuals, z)[keep]
+    jac = _jacobian(residuals, z)[np.repeat(~outliers, 3)]
+    sv, cov, std, unseen = _statistics(jac, basis)
+    x = basis @ z
+    names = PARAMETER_NAMES
+    base = plat = Rotation.identity()
+    if frames:
+        base = Rotation.from_rotvec(x[k:k + 3]) * base0
+        plat = Rotation.from_rotvec(x[k + 3:]) * plat0
+        x = np.concatenate([x[:k], base.as_rotvec(), plat.as_rotvec()])
+        names = PARAMETER_NAMES + FRAME_NAMES
+    if len(unseen):
+        warnings.warn(CalibrationWarning(unidentified_message(len(unseen))), stacklevel=2)
+    return CalibrationResult(
+        robot_from_parameters(robot, x[:k]), robot, x, std, sv, unseen, outliers,
+        _rms(before, outliers), _rms(after, outliers), sq, sr, before, after, cov, names,
+        base, plat, {"poses": len(q), "outliers": int(outliers.sum()), "nfev": int(fit.nfev),
+                     "loss": "soft_l1", "f_scale": 3.0, "frames": frames})
+
+
+@dataclass(frozen=True)
+class _Residuals:
+    """The normalised residuals (3 N,) of the fit at its coordinates ``z`` (the robot's
+    parameters, with ``frames`` the rotations of B and P from their initial values)."""
+
+    robot: AxesSPM
+    q: Array
+    meas: Array
+    sq: float
+    sr: float
+    frames: bool
+    base0: Rotation
+    plat0: Rotation
+    basis: Array
+
+    def __call__(self, z: Array) -> Array:
+        x, k, rot = self.basis @ z, len(PARAMETER_NAMES), self.meas
+        try:
+            r = robot_from_parameters(self.robot, x[:k])
+        except InvalidInputError:  # an arc left (0, pi): as far as it gets
+            return np.full(3 * len(self.q), 1e6)
+        if self.frames:
+            b = (Rotation.from_rotvec(x[k:k + 3]) * self.base0).as_matrix()
+            p = (Rotation.from_rotvec(x[k + 3:]) * self.plat0).as_matrix()
+            rot = b.T @ self.meas @ p.T
+        return _normalised(r, self.q, rot, self.sq, self.sr).ravel()
+
+
+def _rms(r: Array, outliers: Array) -> float:
+    """The RMS of the normalised residuals (N, 3) of the inliers."""
+    return float(np.sqrt(np.mean(r[~outliers] ** 2)))
+
+
+def _coordinates(robot: AxesSPM, q: Array, meas: Array, frames: bool
+                 ) -> tuple[Rotation, Rotation, Array]:
+    """The initial frames B and P, and the basis (k [+ 6], m) of the fit's coordinates:
+    with ``frames`` the robot's deviations orthogonal to rigid rotations, and the frames'."""
+    k = len(PARAMETER_NAMES)
+    if not frames:
+        return Rotation.identity(), Rotation.identity(), np.eye(k)
+    base0, plat0 = _initial_frames(robot, q, Rotation.from_matrix(meas))
+    basis = np.zeros((k + 6, k))
+    basis[:k, :k - 6] = null_space(rigid_directions(robot))
+    basis[k:, k - 6:] = np.eye(6)
+    return base0, plat0, basis
+
+
+def _statistics(jac: Array, basis: Array) -> tuple[Array, Array, Array, Array]:
+    """From the inliers' Jacobian (in the fit's coordinates): its singular values, the
+    parameters' covariance and standard deviations (inf where not identified) and the
+    unit combinations of parameters the data cannot see."""
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
     seen = ((sv > OBSERVABLE_RTOL * sv[0]) & (sv * IDENTIFIED_STD > 1.0) if sv[0] > 0
             else np.zeros(len(sv), dtype=bool))
@@ -595,23 +640,7 @@ def calibrate(robot: AxesSPM, joints: ArrayLike, orientations: Rotation, *,
     # a parameter in a combination the data cannot see is not identified: no finite std
     blind = (np.linalg.norm(unseen, axis=0) > 1e-6 if len(unseen)
              else np.zeros(len(std), dtype=bool))
-    std = np.where(blind, np.inf, std)
-    x = basis @ z
-    names = PARAMETER_NAMES
-    base = plat = Rotation.identity()
-    if frames:
-        base = Rotation.from_rotvec(x[k:k + 3]) * base0
-        plat = Rotation.from_rotvec(x[k + 3:]) * plat0
-        x = np.concatenate([x[:k], base.as_rotvec(), plat.as_rotvec()])
-        names = PARAMETER_NAMES + FRAME_NAMES
-    rms = lambda r: float(np.sqrt(np.mean(r[~outliers] ** 2)))  # noqa: E731
-    if len(unseen):
-        warnings.warn(CalibrationWarning(unidentified_message(len(unseen))), stacklevel=2)
-    return CalibrationResult(
-        robot_from_parameters(robot, x[:k]), robot, x, std, sv, unseen, outliers,
-        rms(before), rms(after), sq, sr, before, after, cov, names, base, plat,
-        {"poses": len(q), "outliers": int(outliers.sum()), "nfev": int(fit.nfev),
-         "loss": "soft_l1", "f_scale": 3.0, "frames": frames})
+    return sv, cov, np.where(blind, np.inf, std), unseen
 
 
 def unidentified_message(count: int) -> str:

@@ -58,12 +58,10 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate the robot from the measurements and write its file and report; the exit code."""
-    import tomli_w
     from scipy.spatial.transform import Rotation
 
     from .. import calibration
     from .._io import atomic_write
-    from ..robots.description import describe
 
     out = Path(args.out)
     if out.suffix != ".toml" or out.is_dir():
@@ -91,45 +89,72 @@ def run(args: argparse.Namespace) -> int:
     if len(res.unobservable) and not args.force:
         raise UsageError(calibration.unidentified_message(len(res.unobservable))
                          + "; nothing written (--force writes the file anyway)")
+    summary = _summary(args, res, spec, joints, measured, out)
+    from ..report.calibration import plot_calibration_residuals, render_calibration_report
+
+    page = render_calibration_report(summary, plot_calibration_residuals(
+        res.residuals_nominal, res.residuals))
+    text = _robot_file(args, res, spec, len(joints), len(summary["outliers"]))
+    atomic_write(out, lambda f: f.write(text))
+    atomic_write(report, lambda f: f.write(page))
+    emit(args, summary, _lines(res, summary, out, report))
+    return EXIT_OK
+
+
+def _summary(args: argparse.Namespace, res: Any, spec: Any, joints: np.ndarray,
+             measured: Any, out: Path) -> dict[str, Any]:
+    """The JSON summary of a calibration (``--json``, and the report's)."""
+    from .. import calibration
+    from ..robots.description import describe
+
     fit = calibration.orientation_errors(res.robot, joints, res.to_robot_frame(measured))
     fit = fit[~res.outliers & np.isfinite(fit)]
     fk_rms = float(np.rad2deg(np.sqrt(np.mean(fit ** 2)))) if fit.size else None
     predicted = np.rad2deg(res.predicted_error(working_mode=spec.working_mode))
     predicted = predicted[~np.isnan(predicted)]
-    table = res.table()
-    summary = {"robot": describe(res.robot), "robot_file": str(out), "poses": len(joints),
-               "outliers": np.flatnonzero(res.outliers).tolist(),
-               "rms_before": res.rms_before, "rms_after": res.rms_after,
-               "fk_error_rms_deg": fk_rms,
-               "predicted_error_deg": {"poses": int(predicted.size)} | {
-                   k: finite_or_none(f(predicted)) if np.isfinite(predicted).all() else None
-                   for k, f in (
-                       ("median", np.median), ("p95", lambda x: np.percentile(x, 95)),
-                       ("max", np.max))} if predicted.size else None,
-               "frames": {"base_quat": res.base_frame.as_quat().tolist(),
-                          "platform_quat": res.platform_frame.as_quat().tolist()}
-               if args.frames else None,
-               "singular_values": res.singular_values.tolist(),
-               "unobservable": len(res.unobservable), "parameters": table,
-               "spmkit_version": __version__}
+    return {"robot": describe(res.robot), "robot_file": str(out), "poses": len(joints),
+            "outliers": np.flatnonzero(res.outliers).tolist(),
+            "rms_before": res.rms_before, "rms_after": res.rms_after,
+            "fk_error_rms_deg": fk_rms,
+            "predicted_error_deg": {"poses": int(predicted.size)} | {
+                k: finite_or_none(f(predicted)) if np.isfinite(predicted).all() else None
+                for k, f in (
+                    ("median", np.median), ("p95", lambda x: np.percentile(x, 95)),
+                    ("max", np.max))} if predicted.size else None,
+            "frames": {"base_quat": res.base_frame.as_quat().tolist(),
+                       "platform_quat": res.platform_frame.as_quat().tolist()}
+            if args.frames else None,
+            "singular_values": res.singular_values.tolist(),
+            "unobservable": len(res.unobservable), "parameters": res.table(),
+            "spmkit_version": __version__}
+
+
+def _robot_file(args: argparse.Namespace, res: Any, spec: Any, poses: int,
+                outliers: int) -> str:
+    """The calibrated robot's TOML file (a comment saying how it was made)."""
+    import tomli_w
+
+    from .. import calibration
+    from ..robots.description import describe
+
     robot_table = describe(res.robot) | {"working_mode": spec.working_mode}
     blind = args.frames and not np.isfinite(res.std[len(calibration.PARAMETER_NAMES):]).all()
     frames = (f"# measurement frames (x, y, z, w): base {quat_text(res.base_frame)}, platform "
               f"{quat_text(res.platform_frame)}"
               + (" (not identified: the poses cannot tell them)" if blind else "") + "\n"
               if args.frames else "")
-    text = (f"# calibrated by spmkit {__version__} from {len(joints)} poses "
-            f"({len(summary['outliers'])} outliers); normalised residual RMS "
+    return (f"# calibrated by spmkit {__version__} from {poses} poses "
+            f"({outliers} outliers); normalised residual RMS "
             f"{res.rms_before:.3g} -> {res.rms_after:.3g}\n{frames}"
             + tomli_w.dumps({"units": "rad", "robot": robot_table}))
-    from ..report.calibration import plot_calibration_residuals, render_calibration_report
 
-    page = render_calibration_report(summary, plot_calibration_residuals(
-        res.residuals_nominal, res.residuals))
-    atomic_write(out, lambda f: f.write(text))
-    atomic_write(report, lambda f: f.write(page))
-    pe = summary["predicted_error_deg"]
-    lines = [f"calibrated {len(joints)} poses -> {printable(str(out))} (report "
+
+def _lines(res: Any, summary: dict[str, Any], out: Path, report: Path) -> str:
+    """What ``spmkit calibrate`` prints."""
+    from .. import calibration
+
+    pe, fk_rms = summary["predicted_error_deg"], summary["fk_error_rms_deg"]
+    lines = [f"calibrated {summary['poses']} poses -> {printable(str(out))} (report "
              f"{printable(str(report))})",
              f"  normalised residual RMS {res.rms_before:.3g} (nominal) -> "
              f"{res.rms_after:.3g}; FK error RMS "
@@ -147,9 +172,8 @@ def run(args: argparse.Namespace) -> int:
     lines += [f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {r['std_deg']:>11.4f}   "
               f"[{r['ci99_deg'][0]:.4f}, {r['ci99_deg'][1]:.4f}]" if r["std_deg"] is not None
               else f"  {r['name']:<18} {r['deviation_deg']:>15.4f} {'inf':>11}   unobservable"
-              for r in table]
-    emit(args, summary, "\n".join(lines))
-    return EXIT_OK
+              for r in summary["parameters"]]
+    return "\n".join(lines)
 
 
 def read_measurements(path: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._text import printable
 from ..errors import SpmkitError
-from ..planner.scenario import CHOICES
+from ..planner.options import CHOICES
 
 __all__ = ["EXIT_INFEASIBLE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_TERMINATED", "EXIT_USAGE",
            "Parser", "UsageError", "add_planning_options", "add_triple", "bundled_scenario",
@@ -37,6 +37,7 @@ class Parser(argparse.ArgumentParser):
     """argparse with one-line usage errors (exit code 2), like every other user mistake."""
 
     def error(self, message: str) -> NoReturn:
+        """One line on stderr and exit code 2 (a usage mistake)."""
         print(f"spmkit: error: {short(message)} (see '{self.prog} --help')", file=sys.stderr)
         sys.exit(EXIT_USAGE)
 
@@ -53,6 +54,7 @@ def number_type(*, positive: bool) -> Any:
                 f"must be a finite number{' > 0' if positive else ''}, got {text!r}")
         return x
 
+    parse.__doc__ = f"``text`` as a finite float{' > 0' if positive else ''} (argparse type)."
     return parse
 
 

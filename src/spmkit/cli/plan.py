@@ -9,7 +9,7 @@ from typing import Any
 
 from .._text import printable
 from ..errors import SpmkitError
-from ..planner.scenario import EXPORT_RATE
+from ..planner.sizes import EXPORT_RATE
 from .common import (
     EXIT_INFEASIBLE,
     EXIT_OK,

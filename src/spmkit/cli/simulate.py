@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.scenario import EXPORT_RATE
+from ..planner.sizes import EXPORT_RATE
 from .common import (
     EXIT_INFEASIBLE,
     EXIT_OK,

@@ -12,7 +12,7 @@ constraints:
   one common point makes the pair a hinge about ``v_i``;
 * every body's frame at ``qpos0`` is its frame at the reference pose (bodies in
   spmkit's link frames, :mod:`spmkit.robots.dynamics`), so the inertias are the
-  :class:`~spmkit.robots.dynamics.MassModel` 's as they are;
+  :class:`~spmkit.robots.inertia.MassModel` 's as they are;
 * the link tubes as chains of capsules along their arcs (collisions between links
   of different legs; a body never collides with its parent), the keep-out balls
   as markers (the platform's z axis at each ball's centre orientation, on the
@@ -243,9 +243,8 @@ def to_mjcf(robot: Any, masses: MassModel | None = None, body: Any = None, *,
     se = as_vectors(start_pose, "start_pose") if start_pose is not None else ref
     if sq.shape != (3,) or se.shape != (3,):
         raise InvalidInputError("start_joints and start_pose must have shape (3,)")
-    qpos = configuration(robot, sq, se, ref, working_mode)
-    key = ET.SubElement(root, "keyframe")
-    ET.SubElement(key, "key", name="start", qpos=_fmt(qpos))
+    ET.SubElement(ET.SubElement(root, "keyframe"), "key", name="start",
+                  qpos=_fmt(configuration(robot, sq, se, ref, working_mode)))
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
 
@@ -383,6 +382,26 @@ class Simulation:
                 "steps": len(self.times) - 1, "gains": self.gains}
 
 
+def _pd_gains(robot: Any, masses: MassModel, q0: Array, pose0: Array,
+              bandwidth_hz: float) -> tuple[Array, Array]:
+    """The PD's gains (3,), (3,): critically damped at ``bandwidth_hz`` on the joint-space
+    inertia at the start (the torques of unit accelerations, without gravity)."""
+    bare = MassModel(masses.proximal, masses.distal, masses.platform, masses.payload)
+    inertia = np.abs(np.diagonal(robot.inverse_dynamics(
+        np.broadcast_to(q0, (3, 3)), np.zeros((3, 3)), np.eye(3), bare,
+        poses=np.broadcast_to(pose0, (3, 3)))))
+    w = 2 * np.pi * bandwidth_hz
+    return w ** 2 * inertia, 2 * w * inertia
+
+
+def _platform_gap(robot: Any, m: Any, d: Any, joints: Array, near: Array) -> float:
+    """The rotation (rad) between MuJoCo's platform and spmkit's FK of its joints (inf
+    where the FK does not converge)."""
+    fk, ok = robot.refine_fk(joints, near)
+    here = matrix_to_euler(d.xmat[m.body("platform").id].reshape(3, 3))
+    return float(geodesic_distance(here, fk)) if ok else np.inf
+
+
 def simulate(scenario: Any, trajectory: Any, *, timestep: float = 1e-4,
              bandwidth_hz: float = PD_BANDWIDTH_HZ, contacts: bool = True) -> Simulation:
     """Replay a trajectory in MuJoCo: spmkit's torques as feed-forward, plus a weak PD.
@@ -428,13 +447,7 @@ def simulate(scenario: Any, trajectory: Any, *, timestep: float = 1e-4,
     mid = t[:-1] + timestep / 2
     qm, qdm, qddm = trajectory.derivatives(mid, 2)
     tau = robot.inverse_dynamics(qm, qdm, qddm, masses, poses=robot.fk_path(qm, e0))
-    # joint-space inertia at the start (the torques of unit accelerations, no gravity)
-    bare = MassModel(masses.proximal, masses.distal, masses.platform, masses.payload)
-    inertia = np.abs(np.diagonal(robot.inverse_dynamics(
-        np.broadcast_to(q[0], (3, 3)), np.zeros((3, 3)), np.eye(3), bare,
-        poses=np.broadcast_to(poses[0], (3, 3)))))
-    w = 2 * np.pi * bandwidth_hz
-    kp, kd = w ** 2 * inertia, 2 * w * inertia
+    kp, kd = _pd_gains(robot, masses, q[0], poses[0], bandwidth_hz)
     d.qpos[:] = configuration(robot, q[0], poses[0], e0, scenario.working_mode)
     d.qvel[:] = joint_velocities(robot, q[0], qd[0], poses[0])
     act = np.array([m.joint(f"theta{i}").qposadr[0] for i in (1, 2, 3)])
@@ -463,9 +476,7 @@ def simulate(scenario: Any, trajectory: Any, *, timestep: float = 1e-4,
             if d.ne:
                 loop = max(loop, float(np.abs(d.efc_pos[:d.ne]).max()))
             if k % every == 0 or k == n - 1:
-                fk, ok = robot.refine_fk(sim[k + 1], poses[k + 1])
-                here = matrix_to_euler(d.xmat[m.body("platform").id].reshape(3, 3))
-                gap = max(gap, float(geodesic_distance(here, fk)) if ok else np.inf)
+                gap = max(gap, _platform_gap(robot, m, d, sim[k + 1], poses[k + 1]))
     finally:
         mujoco.set_mju_user_warning(previous)
     return Simulation(t, q, sim, tau, fb, gap, loop, touching,

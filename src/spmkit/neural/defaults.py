@@ -22,7 +22,7 @@ from .fk import NeuralFK, mode_chart
 from .recipes import RECIPES, histories_metadata
 from .symmetry import fold_data
 
-__all__ = ["RECIPES", "evaluate_default", "train_default"]
+__all__ = ["evaluate_default", "train_default"]
 
 
 def train_default(kind: str, seed: int = 0, *, shared: bool = True,

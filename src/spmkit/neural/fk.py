@@ -494,7 +494,7 @@ class NeuralFK:
         ----------
         robot : SphericalManipulator
         recipe : {"best", "levenberg-marquardt", "paper"}
-            The recipes of the shipped models (:data:`spmkit.neural.defaults.RECIPES`),
+            The recipes of the shipped models (:data:`spmkit.neural.recipes.RECIPES`),
             without the Agile Eye's half-turn fold.
         seed : int
             Seed of the data, the weights and the split.

@@ -145,25 +145,13 @@ def init_params(layer_sizes: tuple[int, ...], architecture: Architecture, seed: 
 
 
 def train_network(
-    inputs: Array,
-    targets: Array,
-    *,
-    trainer: Trainer = "levenberg-marquardt",
-    hidden: tuple[int, ...] = (20, 7),
-    architecture: Architecture = "cascade",
-    features: Features = "angles",
-    outputs: Outputs = "linear",
-    seed: int = 0,
-    test: tuple[Array, Array] | None = None,
-    max_epochs: int | None = None,
-    goal: float | None = None,
-    lr: float = 0.4,
-    mc: float = 0.95,
-    validation_fraction: float = 0.15,
-    max_fail: int = 6,
-    min_grad: float = 1e-7,
-    init: Init = "glorot",
-    precision: Precision = "float64",
+    inputs: Array, targets: Array, *, trainer: Trainer = "levenberg-marquardt",
+    hidden: tuple[int, ...] = (20, 7), architecture: Architecture = "cascade",
+    features: Features = "angles", outputs: Outputs = "linear", seed: int = 0,
+    test: tuple[Array, Array] | None = None, max_epochs: int | None = None,
+    goal: float | None = None, lr: float = 0.4, mc: float = 0.95,
+    validation_fraction: float = 0.15, max_fail: int = 6, min_grad: float = 1e-7,
+    init: Init = "glorot", precision: Precision = "float64",
     progress: Callable[[int, float], None] | None = None,
 ) -> tuple[CascadeNetwork, TrainingHistory]:
     """Train a network mapping ``inputs`` (n, d_in) to ``targets`` (n, d_out).
@@ -206,26 +194,16 @@ def train_network(
 
     Returns
     -------
-    network : CascadeNetwork
-    history : TrainingHistory
+    network, history : CascadeNetwork, TrainingHistory
     """
-    jax = jax_x64()
-    x, y = np.asarray(inputs, np.float64), np.asarray(targets, np.float64)
+    jax, x, y = jax_x64(), np.asarray(inputs, np.float64), np.asarray(targets, np.float64)
     _check_training(x, y, trainer, outputs, precision)
     fx = input_features(x, features)
     sizes = (fx.shape[1], *(int(h) for h in hidden), y.shape[1] * (2 if outputs == "atan2" else 1))
-    in_range = np.stack([fx.min(0), fx.max(0)])
-    out_range = np.stack([y.min(0), y.max(0)])
-    params0 = init_params(sizes, architecture, seed, init)
-    if outputs == "atan2":
-        # start every angle near 0 and away from atan2's singular point (0, 0): the
-        # pairs (a, b) begin near (0, 1)
-        w_last, b_last = params0[-1]
-        b_last[1::2] = 1.0
-        params0[-1] = (0.1 * w_last, b_last)
-    jnp = jax.numpy
-    losses = _Losses(jnp, in_range, out_range, features, sizes, architecture, outputs)
-    error, mse = losses(jnp.float64)
+    params0 = _initial_params(sizes, architecture, seed, init, outputs)
+    losses = _Losses(jax.numpy, np.stack([fx.min(0), fx.max(0)]),
+                     np.stack([y.min(0), y.max(0)]), features, sizes, architecture, outputs)
+    error, mse = losses(jax.numpy.float64)
     t0 = time.perf_counter()
     if trainer == "paper":
         goal = PAPER_GOAL if goal is None else goal
@@ -240,12 +218,25 @@ def train_network(
                 "min_grad": min_grad}
     hist.wall_time = time.perf_counter() - t0
     info.update({"seed": seed, "init": init, "epochs": hist.epochs,
-                 "stop_reason": hist.stop_reason,
-                 "final_train_mse": float(mse(params, x, y)),
+                 "stop_reason": hist.stop_reason, "final_train_mse": float(mse(params, x, y)),
                  "train_seconds": round(hist.wall_time, 3), "n_train": len(x)})
     net = CascadeNetwork(sizes, [(np.asarray(w), np.asarray(b)) for w, b in params],
-                         in_range, out_range, architecture, info, features, outputs)
+                         losses.in_range, losses.out_range, architecture, info, features,
+                         outputs)
     return net, hist
+
+
+def _initial_params(sizes: tuple[int, ...], architecture: str, seed: int, init: str,
+                    outputs: str) -> list[tuple[Array, Array]]:
+    """:func:`init_params`, with an ``"atan2"`` output layer started near angle 0."""
+    params0 = init_params(sizes, architecture, seed, init)
+    if outputs == "atan2":
+        # start every angle near 0 and away from atan2's singular point (0, 0): the
+        # pairs (a, b) begin near (0, 1)
+        w_last, b_last = params0[-1]
+        b_last[1::2] = 1.0
+        params0[-1] = (0.1 * w_last, b_last)
+    return params0
 
 
 def _check_training(x: Array, y: Array, trainer: str, outputs: str, precision: str) -> None:

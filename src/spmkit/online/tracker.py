@@ -188,39 +188,12 @@ class Tracker:
                  distance: str = "euler", joint_range: Any = None, body: Any = None,
                  interference_clearance: float = 0.0, rate_hz: float = 1000.0,
                  compiled: bool | None = None, constraints: Any = ()) -> None:
-        from ..planner.scenario import Ball, Limits
-        from ..robots.base import SphericalManipulator
-        from ..robots.body import LegBody
-        from ..robots.joint_range import JointRange
-
         try:
             import ruckig
         except ImportError:
             raise SpmkitError("the tracker needs ruckig: pip install 'spmkit[online]'") from None
-        if not isinstance(robot, SphericalManipulator):
-            raise InvalidInputError(f"robot must be a spmkit robot, got {type(robot).__name__}")
-        if not isinstance(limits, Limits):
-            raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
-        if limits.max_velocity is None or limits.max_acceleration is None:
-            raise InvalidInputError("the tracker needs limits.max_velocity and "
-                                    "limits.max_acceleration")
-        if limits.max_torque is not None:
-            raise InvalidInputError("the tracker does not enforce max_torque; remove it from "
-                                    "the limits (plan offline to keep a torque limit)")
-        if isinstance(working_mode, bool) or not isinstance(working_mode, int | np.integer) \
-                or not 0 <= int(working_mode) < robot.n_working_modes:
-            raise InvalidInputError(f"working_mode must be an integer 0..."
-                                    f"{robot.n_working_modes - 1}, got {working_mode!r}")
-        if not isinstance(balls, list | tuple) or not all(isinstance(b, Ball) for b in balls):
-            raise InvalidInputError("balls must be a list or tuple of Ball")
-        if not isinstance(distance, str) or distance not in ("euler", "geodesic"):
-            raise InvalidInputError(f"distance must be 'euler' or 'geodesic', got {distance!r}")
-        if joint_range is not None and not isinstance(joint_range, JointRange):
-            raise InvalidInputError("joint_range must be a JointRange or None")
-        if body is not None and not isinstance(body, LegBody):
-            raise InvalidInputError("body must be a LegBody or None")
-        if compiled is not None and not isinstance(compiled, bool):
-            raise InvalidInputError(f"compiled must be True, False or None, got {compiled!r}")
+        _check_tracker_inputs(robot, limits, working_mode, balls, distance, joint_range, body,
+                              compiled)
         self.robot, self.limits = robot, limits
         self.working_mode = int(working_mode)
         self.balls = tuple(balls)
@@ -231,7 +204,6 @@ class Tracker:
         # (the robot's own, where it carries them: spmkit.robots.load of a robot file)
         self.joint_range = joint_range if joint_range is not None else robot.joint_range
         self.body = body if body is not None else robot.body
-        joint_range, body = self.joint_range, self.body
         self.interference_clearance = check_number(interference_clearance,
                                                    "interference_clearance", nonneg=True)
         self.rate_hz = check_number(rate_hz, "rate_hz", low=1.0, high=1e5)
@@ -241,35 +213,10 @@ class Tracker:
                               "could not be imported")
         self.compiled = HAVE_NUMBA if compiled is None else compiled
         self._k = _Kernels(self.compiled)
-
-        # (writable copies: numba compiles read-only arrays as another type)
-        self._vmax = np.array(limits.max_velocity, dtype=np.float64)
-        self._amax = np.array(limits.max_acceleration, dtype=np.float64)
-        self._jmax = (np.full(3, np.inf) if limits.max_jerk is None
-                      else np.array(limits.max_jerk, dtype=np.float64))
-        self._geodesic = distance == "geodesic"
-        if self.balls:
-            self._centers = np.array([b.center for b in self.balls], dtype=np.float64)
-            self._radii = np.array([b.radius for b in self.balls], dtype=np.float64)
-        else:
-            self._centers, self._radii = np.zeros((0, 3)), np.zeros(0)
-        self._center_rots = kern.euler_matrices(self._centers)
-        # (writable C-contiguous copies: numba compiles a read-only or strided array as
-        # another type, so every robot shares one compiled kernel)
-        legs = robot.legs  # the robot's leg contract (one copy of the mechanism)
-        self._legs = tuple(np.array(x, order="C") for x in legs.joint_terms)
-        self._p = np.array(legs.platform_axes, dtype=np.float64, order="C")
-        self._closure = np.array(legs.closure, dtype=np.float64)
-        self._u = np.array(legs.base_axes, dtype=np.float64, order="C")
-        self._zero3 = np.zeros(3)
+        self._kernel_arrays()
         #: the KCI every set-point and certified stop keeps
         self.kci_bound = KCI_FLOOR if self.min_kci is None else self.min_kci
         self._min_kci = self.kci_bound
-        if joint_range is None:
-            self._lower, self._upper = np.full(3, -np.inf), np.full(3, np.inf)
-        else:
-            self._lower = np.array(joint_range.lower, dtype=np.float64)
-            self._upper = np.array(joint_range.upper, dtype=np.float64)
         #: the constraints on the configurations beyond the compiled ones (with the robot's
         #: disk separation where it carries one and no constraint of that name is given)
         self.constraints = TrackedConstraints(_with_separation(constraints, robot), robot)
@@ -280,8 +227,41 @@ class Tracker:
                                     self._closure, self._k)
         # compile (or load) the kernels before the loop
         self._k.principal(np.zeros((1, 3)))
-
         self._ruckig = ruckig
+        self._generators(ruckig)
+        self._state: tuple[Array, Array, Array] | None = None
+
+    def _kernel_arrays(self) -> None:
+        """The arrays the compiled kernels read: limits, balls, the leg contract, ranges.
+        (Writable C-contiguous copies: numba compiles a read-only or strided array as
+        another type, so every robot shares one compiled kernel.)"""
+        limits = self.limits
+        self._vmax = np.array(limits.max_velocity, dtype=np.float64)
+        self._amax = np.array(limits.max_acceleration, dtype=np.float64)
+        self._jmax = (np.full(3, np.inf) if limits.max_jerk is None
+                      else np.array(limits.max_jerk, dtype=np.float64))
+        self._geodesic = self.distance == "geodesic"
+        if self.balls:
+            self._centers = np.array([b.center for b in self.balls], dtype=np.float64)
+            self._radii = np.array([b.radius for b in self.balls], dtype=np.float64)
+        else:
+            self._centers, self._radii = np.zeros((0, 3)), np.zeros(0)
+        self._center_rots = kern.euler_matrices(self._centers)
+        legs = self.robot.legs  # the robot's leg contract (one copy of the mechanism)
+        self._legs = tuple(np.array(x, order="C") for x in legs.joint_terms)
+        self._p = np.array(legs.platform_axes, dtype=np.float64, order="C")
+        self._closure = np.array(legs.closure, dtype=np.float64)
+        self._u = np.array(legs.base_axes, dtype=np.float64, order="C")
+        self._zero3 = np.zeros(3)
+        if self.joint_range is None:
+            self._lower, self._upper = np.full(3, -np.inf), np.full(3, np.inf)
+        else:
+            self._lower = np.array(self.joint_range.lower, dtype=np.float64)
+            self._upper = np.array(self.joint_range.upper, dtype=np.float64)
+
+    def _generators(self, ruckig: Any) -> None:
+        """Ruckig's generators: the period's (position control, the joints in step) and
+        the stop's (velocity control to rest)."""
         self._otg = ruckig.Ruckig(3, self.dt)
         self._inp, self._out = ruckig.InputParameter(3), ruckig.OutputParameter(3)
         self._stop_otg = ruckig.Ruckig(3)
@@ -297,7 +277,6 @@ class Tracker:
         # the joints move in step: a rest-to-rest move is a straight line in joint space
         # (its pose path starts along the chord), as the planner's motions are
         self._inp.synchronization = ruckig.Synchronization.Phase
-        self._state: tuple[Array, Array, Array] | None = None
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -1110,3 +1089,37 @@ def _triple(value: Any, name: str) -> Array:
     if out.shape != (3,):
         raise InvalidInputError(f"{name} must have shape (3,), got {out.shape}")
     return out
+
+
+def _check_tracker_inputs(robot: Any, limits: Any, working_mode: Any, balls: Any,
+                          distance: Any, joint_range: Any, body: Any, compiled: Any) -> None:
+    """The arguments of :class:`Tracker` checked (typed errors naming them)."""
+    from ..planner.scenario import Ball, Limits
+    from ..robots.base import SphericalManipulator
+    from ..robots.body import LegBody
+    from ..robots.joint_range import JointRange
+
+    if not isinstance(robot, SphericalManipulator):
+        raise InvalidInputError(f"robot must be a spmkit robot, got {type(robot).__name__}")
+    if not isinstance(limits, Limits):
+        raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
+    if limits.max_velocity is None or limits.max_acceleration is None:
+        raise InvalidInputError("the tracker needs limits.max_velocity and "
+                                "limits.max_acceleration")
+    if limits.max_torque is not None:
+        raise InvalidInputError("the tracker does not enforce max_torque; remove it from "
+                                "the limits (plan offline to keep a torque limit)")
+    if isinstance(working_mode, bool) or not isinstance(working_mode, int | np.integer) \
+            or not 0 <= int(working_mode) < robot.n_working_modes:
+        raise InvalidInputError(f"working_mode must be an integer 0..."
+                                f"{robot.n_working_modes - 1}, got {working_mode!r}")
+    if not isinstance(balls, list | tuple) or not all(isinstance(b, Ball) for b in balls):
+        raise InvalidInputError("balls must be a list or tuple of Ball")
+    if not isinstance(distance, str) or distance not in ("euler", "geodesic"):
+        raise InvalidInputError(f"distance must be 'euler' or 'geodesic', got {distance!r}")
+    if joint_range is not None and not isinstance(joint_range, JointRange):
+        raise InvalidInputError("joint_range must be a JointRange or None")
+    if body is not None and not isinstance(body, LegBody):
+        raise InvalidInputError("body must be a LegBody or None")
+    if compiled is not None and not isinstance(compiled, bool):
+        raise InvalidInputError(f"compiled must be True, False or None, got {compiled!r}")

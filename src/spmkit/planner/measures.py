@@ -124,6 +124,37 @@ class PathStats:
 
 
 @dataclass(frozen=True)
+class Check:
+    """The outcome of one check of a verification.
+
+    Attributes
+    ----------
+    name : str
+        What is checked (``"certified"``, ``"endpoints"``, ``"limits.max_jerk"``, ...).
+    passed : bool
+    value : float or None
+        The measure the check compares with its tolerance (an error in rad, a ratio to a
+        limit; None where the check is a yes or no).
+    message : str
+        What failed ('' if it passed).
+    """
+
+    name: str
+    passed: bool
+    value: float | None = None
+    message: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form."""
+        value = (float(self.value) if self.value is not None and np.isfinite(self.value)
+                 else None)  # (JSON has no inf: a via point missing altogether)
+        out: dict[str, Any] = {"name": self.name, "passed": self.passed, "value": value}
+        if self.message:
+            out["message"] = self.message
+        return out
+
+
+@dataclass(frozen=True)
 class Verification:
     """The outcome of every check of a plan's verification.
 
@@ -158,6 +189,8 @@ class Verification:
     limits : dict
         Per motion limit: the limit and the exact peak per joint, the certified
         bound, the largest ratio and ``ok`` (empty without limits).
+    checks : tuple of Check
+        Every check made, in order: ``passed`` is that all of them passed.
     """
 
     passed: bool
@@ -177,6 +210,7 @@ class Verification:
     via_pose_error: float | None = None
     constraints: dict[str, dict[str, Any]] = field(default_factory=dict)
     limits: dict[str, dict[str, Any]] = field(default_factory=dict)
+    checks: tuple[Check, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form: what ``plan.json`` holds (checks that were not made are absent)."""
@@ -198,5 +232,6 @@ class Verification:
             out["constraints"] = self.constraints
         if self.limits:
             out["limits"] = self.limits
+        out["checks"] = [c.to_dict() for c in self.checks]
         out["passed"] = self.passed
         return out

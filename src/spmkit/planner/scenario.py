@@ -36,10 +36,10 @@ from ..robots.body import LegBody
 from ..robots.description import describe
 from ..robots.joint_range import JointRange
 from ..trajectory.joint import JointTrajectory
-from .ball import BALL_KINDS, Ball
+from .ball import Ball
 from .balls import BallIndex
-from .limits import LIMIT_ORDERS, Limits, limits_duration
-from .options import CHOICES, PlannerOptions
+from .limits import Limits, limits_duration
+from .options import PlannerOptions
 from .scenario_file import read_fields, scenario_fields
 from .sizes import (
     AVOIDANCE_FRACTION,
@@ -55,11 +55,8 @@ from .sizes import (
     POSE_TOL,
 )
 
-# the scenario's parts, re-exported where they were first defined
-__all__ = ["AVOIDANCE_FRACTION", "BALL_KINDS", "CHOICES", "EXPORT_RATE", "LIMIT_ORDERS",
-           "MAX_ANGLE", "MAX_BALLS", "MAX_JOINT_TRAVEL", "MAX_PLAN_JOINT_STEP",
-           "MAX_PLAN_SAMPLES", "MAX_SAMPLE_BALLS", "MAX_VIA", "MAX_WINDOW_SAMPLES", "POSE_TOL",
-           "Ball", "Limits", "PlannerOptions", "Scenario", "limits_duration"]
+# (Ball, Limits and PlannerOptions, the scenario's parts, are also importable from here)
+__all__ = ["Ball", "Limits", "PlannerOptions", "Scenario"]
 
 Array = NDArray[np.float64]
 
@@ -339,22 +336,7 @@ class Scenario:
         via = ck.matrix(self.via, self.via_field, max_rows=MAX_VIA, max_abs=MAX_ANGLE)
         object.__setattr__(self, "via", via)
         if self.via_times is not None:
-            vt = self.via_times
-            if isinstance(vt, np.ndarray):
-                vt = vt.tolist() if vt.ndim == 1 else vt
-            if not isinstance(vt, list | tuple) or len(vt) != len(via):
-                n = len(vt) if isinstance(vt, list | tuple) else type(vt).__name__
-                raise ck.fail("motion.via_times", f"must be a list of {len(via)} times (one per "
-                                                  f"via point), got {n}")
-            t = ck.vector(vt, "motion.via_times", len(via))
-            for i, x in enumerate(t):
-                if not 0.0 < x < self.duration:
-                    raise ck.fail(f"motion.via_times[{i}]", f"must lie inside (0, "
-                                  f"{self.duration:g}) s (the motion), got {x:g}")
-                if i and not x > t[i - 1]:
-                    raise ck.fail(f"motion.via_times[{i}]", f"must be later than via_times["
-                                  f"{i - 1}] = {t[i - 1]:g} s, got {x:g}")
-            object.__setattr__(self, "via_times", t)
+            object.__setattr__(self, "via_times", self._checked_via_times(ck, len(via)))
         for name in ("start_pose", "goal_pose"):
             v = getattr(self, name)
             if v is not None:
@@ -367,17 +349,7 @@ class Scenario:
                 raise ck.fail("motion.via_poses", f"{len(vp)} poses for {len(via)} via points")
             object.__setattr__(self, "via_poses", vp)
         for name, kinds in (("obstacles", "obstacle"), ("singular_points", "singular point")):
-            items = getattr(self, name)
-            if isinstance(items, str | bytes | dict) or not isinstance(items, tuple | list):
-                raise ck.fail(name, f"must be a tuple of Ball, got {type(items).__name__}")
-            if len(items) > MAX_BALLS:
-                raise ck.fail(name, f"{len(items)} balls, more than the limit of {MAX_BALLS}")
-            for k, b in enumerate(items):
-                if not isinstance(b, Ball):
-                    raise ck.fail(f"{name}[{k}]", f"must be a Ball, got {type(b).__name__}")
-                if b.kind != kinds:
-                    raise ck.fail(f"{name}[{k}]", f"is a {b.kind!r} ball among the {name}")
-            object.__setattr__(self, name, tuple(items))
+            object.__setattr__(self, name, _checked_balls(ck, getattr(self, name), name, kinds))
         if self.limits is not None and not isinstance(self.limits, Limits):
             raise ck.fail("limits", f"must be Limits, got {type(self.limits).__name__}")
         ck.boolean(self.duration_from_limits, "duration_from_limits")
@@ -396,6 +368,25 @@ class Scenario:
         ck.text(self.via_field, "via_field")
         ck.choice(self.units, "units", ("rad", "deg"))
         object.__setattr__(self, "constraints", checked_constraints(self.constraints, ck))
+
+    def _checked_via_times(self, ck: Checker, count: int) -> Array:
+        """``via_times``: one time per via point, increasing, inside the motion."""
+        vt = self.via_times
+        if isinstance(vt, np.ndarray):
+            vt = vt.tolist() if vt.ndim == 1 else vt
+        if not isinstance(vt, list | tuple) or len(vt) != count:
+            n = len(vt) if isinstance(vt, list | tuple) else type(vt).__name__
+            raise ck.fail("motion.via_times", f"must be a list of {count} times (one per "
+                                              f"via point), got {n}")
+        t = ck.vector(vt, "motion.via_times", count)
+        for i, x in enumerate(t):
+            if not 0.0 < x < self.duration:
+                raise ck.fail(f"motion.via_times[{i}]", f"must lie inside (0, "
+                              f"{self.duration:g}) s (the motion), got {x:g}")
+            if i and not x > t[i - 1]:
+                raise ck.fail(f"motion.via_times[{i}]", f"must be later than via_times["
+                              f"{i - 1}] = {t[i - 1]:g} s, got {x:g}")
+        return t
 
     def _check_geometry(self) -> None:
         where = self.source
@@ -557,6 +548,21 @@ class Scenario:
 
 #: the keys of the built-in path constraints: a constraint of the scenario may not take one
 BUILT_IN_KEYS = ("balls", "kci", "joint_range", "interference")
+
+
+def _checked_balls(ck: Checker, items: Any, name: str, kind: str) -> tuple[Ball, ...]:
+    """A scenario's obstacles or singular points: a tuple of at most :data:`MAX_BALLS`
+    Ball of ``kind``."""
+    if isinstance(items, str | bytes | dict) or not isinstance(items, tuple | list):
+        raise ck.fail(name, f"must be a tuple of Ball, got {type(items).__name__}")
+    if len(items) > MAX_BALLS:
+        raise ck.fail(name, f"{len(items)} balls, more than the limit of {MAX_BALLS}")
+    for k, b in enumerate(items):
+        if not isinstance(b, Ball):
+            raise ck.fail(f"{name}[{k}]", f"must be a Ball, got {type(b).__name__}")
+        if b.kind != kind:
+            raise ck.fail(f"{name}[{k}]", f"is a {b.kind!r} ball among the {name}")
+    return tuple(items)
 
 
 def checked_constraints(items: Any, ck: Checker) -> tuple[Any, ...]:

@@ -57,9 +57,10 @@ from .constraints import (
     PathConstraint,
     scenario_constraints,
 )
-from .measures import PathStats, Verification
+from .measures import Check, PathStats, Verification
 from .metrics import pose_distance
-from .scenario import POSE_TOL, Scenario
+from .scenario import Scenario
+from .sizes import POSE_TOL
 
 __all__ = [
     "ARC_FACTOR",
@@ -229,6 +230,45 @@ def sampled(scenario: Scenario, traj: JointTrajectory, times: Array) -> DenseChe
     return check
 
 
+def _uncertified(check: DenseCheck, traj: JointTrajectory, metric: str) -> Array:
+    """The intervals (n - 1,) of the samples not yet certified: a pose step beyond
+    :data:`POSE_STEP`, or a constraint's bound between the samples below 0 (each part's
+    ``certified`` updated)."""
+    t, poses, theta = check.times, check.poses, check.theta
+    need = ~(pose_distance(poses[:-1], poses[1:], metric) <= POSE_STEP)
+    for part in check.parts:
+        if not part.margins.shape[1]:
+            continue
+        c = part.constraint
+        low = (0.5 * (part.margins[:-1] + part.margins[1:])
+               - c.slack(theta, poses, t, part.margins, part.cols, traj))
+        part.certified = min(part.far_bound, float(low.min()))
+        need |= (low < 0).any(axis=1)
+    return need
+
+
+def _refine(check: DenseCheck, scenario: Scenario, traj: JointTrajectory,
+            idx: Array) -> str:
+    """Insert the midpoints of the intervals ``idx`` (their poses by the FK near the
+    sample before, their margins); what failed ('' if none)."""
+    t, poses = check.times, check.poses
+    tm = 0.5 * (t[idx] + t[idx + 1])
+    th = traj.at(tm)
+    pm = scenario.robot.fk(th, near=poses[idx], on_invalid="nan")
+    if not np.isfinite(pm).all():
+        k = int(np.flatnonzero(~np.isfinite(pm).all(-1))[0])
+        return f"the forward kinematics is degenerate at t = {tm[k]:.6f} s"
+    at = idx + 1
+    check.times = np.insert(t, at, tm)
+    check.theta = np.insert(check.theta, at, th, axis=0)
+    check.poses = np.insert(poses, at, pm, axis=0)
+    check.kci = np.insert(check.kci, at, _kci(scenario, pm))
+    for part in check.parts:
+        part.margins = np.insert(part.margins, at,
+                                 part.constraint.margins(th, pm, part.cols), axis=0)
+    return ""
+
+
 def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = None,
                 t_hi: float | None = None, first_pose: Array | None = None,
                 complete: bool = True) -> DenseCheck:
@@ -273,23 +313,14 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
     try:
         for rounds in range(MAX_ROUNDS + 1):
             check.rounds = rounds
-            t, poses, theta = check.times, check.poses, check.theta
             why = _violation(check)
             if why:
                 check.ok, check.reason = False, why
                 return check
-            chord = pose_distance(poses[:-1], poses[1:], metric)
-            need = ~(chord <= POSE_STEP)
-            for part in check.parts:
-                if not part.margins.shape[1]:
-                    continue
-                c = part.constraint
-                low = (0.5 * (part.margins[:-1] + part.margins[1:])
-                       - c.slack(theta, poses, t, part.margins, part.cols, traj))
-                part.certified = min(part.far_bound, float(low.min()))
-                need |= (low < 0).any(axis=1)
+            need = _uncertified(check, traj, metric)
             if not need.any():
                 return check
+            t = check.times
             stuck = need & (np.diff(t) < MIN_INTERVAL)
             if stuck.any() or rounds == MAX_ROUNDS:
                 k = int(np.flatnonzero(stuck if stuck.any() else need)[0])
@@ -301,22 +332,10 @@ def dense_check(scenario: Scenario, traj: JointTrajectory, t_lo: float | None = 
             if len(t) + len(idx) > MAX_VERIFY_SAMPLES:
                 check.ok, check.reason = False, "too many samples needed to certify the path"
                 return check
-            tm = 0.5 * (t[idx] + t[idx + 1])
-            th = traj.at(tm)
-            pm = robot.fk(th, near=poses[idx], on_invalid="nan")
-            if not np.isfinite(pm).all():
-                k = int(np.flatnonzero(~np.isfinite(pm).all(-1))[0])
-                check.ok = False
-                check.reason = f"the forward kinematics is degenerate at t = {tm[k]:.6f} s"
+            why = _refine(check, scenario, traj, idx)
+            if why:
+                check.ok, check.reason = False, why
                 return check
-            at = idx + 1
-            check.times = np.insert(t, at, tm)
-            check.theta = np.insert(theta, at, th, axis=0)
-            check.poses = np.insert(poses, at, pm, axis=0)
-            check.kci = np.insert(check.kci, at, _kci(scenario, pm))
-            for part in check.parts:
-                part.margins = np.insert(part.margins, at,
-                                         part.constraint.margins(th, pm, part.cols), axis=0)
     finally:  # every way out: the measured columns' smallest margins
         check.update_lowest()
     return check  # pragma: no cover - the loop returns
@@ -534,7 +553,6 @@ def verify(scenario: Scenario, traj: JointTrajectory
         The clearances, KCI, margins and lengths on the certified samples
         (``samples == 0`` if the pose path does not exist).
     """
-    o = scenario.options
     check = dense_check(scenario, traj)
     method = (f"exact FK with mode tracking; samples refined until every interval is "
               f"certified for every constraint (pose step <= {POSE_STEP} rad, each "
@@ -542,55 +560,19 @@ def verify(scenario: Scenario, traj: JointTrajectory
               f"rate")
     limits = limit_rows(scenario, traj)
     if not len(check.times):
-        failures = [check.reason] + [f"limits.{n}: peak {r['ratio']:.3g} x the limit (joint "
-                                     f"{r['joint']})" for n, r in limits.items() if not r["ok"]]
-        return (False, "verification: " + "; ".join(failures),
+        outcomes = [Check("pose path", False, None, check.reason), *_limit_checks(limits)]
+        return (False, "verification: " + "; ".join(c.message for c in outcomes
+                                                     if not c.passed),
                 Verification(passed=False, method=method, samples=0,
                              refinement_rounds=check.rounds,
-                             assembly_mode_continuous=False, limits=limits),
+                             assembly_mode_continuous=False, limits=limits,
+                             checks=tuple(outcomes)),
                 PathStats(samples=0))
     stats = statistics(scenario, check)
-    failures = [check.reason] if not check.ok else []
-    continuous, why = _continuity(scenario, check)
-    if not continuous:
-        failures.append(f"the assembly mode is not continuous: {why}")
-    margins = check.lowest
-    kci_bound = None if o.min_kci is None else bool(stats.min_kci >= o.min_kci)
-    c3, excess = _c3_ok(traj)
-    if not c3:
-        failures.append(f"derivative jump {excess:.3g} at a window edge")
-    end_err = float(max(np.abs(traj.at(traj.t0) - scenario.start).max(),
-                        np.abs(traj.at(traj.end_time) - scenario.goal).max()))
-    if end_err > 1e-12:
-        failures.append(f"endpoints off by {end_err:.3g} rad")
-    via_err = None
-    if len(scenario.via):
-        via_err = float(np.abs(traj.at(traj.via_times) - scenario.via).max()) if len(
-            traj.via) == len(scenario.via) else np.inf
-        if not via_err <= 1e-9:
-            failures.append(f"via points off by {via_err:.3g} rad")
-    goal_pose_err = via_pose_err = None
-    if scenario.goal_pose is not None:  # the pose reached, in the tracked mode
-        goal_pose_err = float(geodesic_distance(check.poses[-1], scenario.goal_pose))
-        if not goal_pose_err <= POSE_TOL:
-            failures.append(f"the motion ends {goal_pose_err:.3g} rad from motion.goal_pose "
-                            "(another assembly mode)")
-    if scenario.via_poses is not None and len(traj.via) == len(scenario.via):
-        at = _pose_at(scenario, check, traj, traj.via_times)
-        gaps = geodesic_distance(at, scenario.via_poses)
-        via_pose_err = float(gaps.max())
-        if not via_pose_err <= POSE_TOL:
-            k = int(np.argmax(gaps))
-            failures.append(f"the motion passes {via_pose_err:.3g} rad from "
-                            f"motion.via_poses[{k}] (another assembly mode)")
-    for name, row in limits.items():
-        if not row["ok"]:
-            what = ("its torque bound between samples reaches" if name == "max_torque"
-                    else "the motion reaches")
-            ratio = row["bound_ratio"] if name == "max_torque" else row["ratio"]
-            failures.append(f"limits.{name}: {what} {ratio:.6g} x the limit on joint "
-                            f"{row['joint']}" + (f" (near t = {row['time']:.4g} s)"
-                                                 if "time" in row else ""))
+    outcomes = [c for run in CHECKS for c in run(scenario, traj, check)]
+    outcomes += _limit_checks(limits)
+    value = {c.name: c.value for c in outcomes}
+    o, margins = scenario.options, check.lowest
     rows = {p.constraint.key: {"title": p.constraint.title, "unit": p.constraint.unit,
                                "min_margin": (float(p.lowest.min()) if p.constraint.size
                                               else None),
@@ -598,18 +580,99 @@ def verify(scenario: Scenario, traj: JointTrajectory
                                                         if check.ok and p.constraint.size
                                                         else None)}
             for p in check.parts}
+    failures = [c.message for c in outcomes if not c.passed]
     checks = Verification(
         passed=not failures, method=method, samples=len(check.times),
-        refinement_rounds=check.rounds, assembly_mode_continuous=continuous,
+        refinement_rounds=check.rounds,
+        assembly_mode_continuous=bool(next(c.passed for c in outcomes
+                                           if c.name == "assembly mode")),
         certified=check.ok,
         min_margin=float(margins.min()) if margins.size else None,
         certified_min_margin=(check.certified_margin if margins.size and check.ok
                               else None),
-        kci_bound=kci_bound, c3_continuous=c3, c3_excess=excess, endpoint_error=end_err,
-        via_error=via_err, goal_pose_error=goal_pose_err, via_pose_error=via_pose_err,
-        constraints=rows, limits=limits)
+        kci_bound=None if o.min_kci is None else bool(stats.min_kci >= o.min_kci),
+        c3_continuous=bool(next(c.passed for c in outcomes if c.name == "C3 continuity")),
+        c3_excess=value["C3 continuity"], endpoint_error=value["endpoints"],
+        via_error=value.get("via points"), goal_pose_error=value.get("goal pose"),
+        via_pose_error=value.get("via poses"), constraints=rows, limits=limits,
+        checks=tuple(outcomes))
     reason = "; ".join(failures)
     return not failures, (f"verification: {reason}" if reason else ""), checks, stats
+
+
+def _certified(scenario: Scenario, traj: JointTrajectory, check: DenseCheck) -> list[Check]:
+    """Every interval between samples certified for every constraint."""
+    return [Check("certified", check.ok, check.certified_margin if check.lowest.size else None,
+                  "" if check.ok else check.reason)]
+
+
+def _assembly_mode(scenario: Scenario, traj: JointTrajectory,
+                   check: DenseCheck) -> list[Check]:
+    """The exact FK follows one assembly mode along the whole path."""
+    continuous, why = _continuity(scenario, check)
+    return [Check("assembly mode", continuous, None,
+                  "" if continuous else f"the assembly mode is not continuous: {why}")]
+
+
+def _c3(scenario: Scenario, traj: JointTrajectory, check: DenseCheck) -> list[Check]:
+    """Derivatives 0..3 continuous at every window edge and via time."""
+    c3, excess = _c3_ok(traj)
+    return [Check("C3 continuity", c3, excess,
+                  "" if c3 else f"derivative jump {excess:.3g} at a window edge")]
+
+
+def _endpoints(scenario: Scenario, traj: JointTrajectory, check: DenseCheck) -> list[Check]:
+    """The motion starts at the start and ends at the goal (joints, 1e-12 rad), through
+    the via points (1e-9 rad)."""
+    end_err = float(max(np.abs(traj.at(traj.t0) - scenario.start).max(),
+                        np.abs(traj.at(traj.end_time) - scenario.goal).max()))
+    out = [Check("endpoints", end_err <= 1e-12, end_err,
+                 "" if end_err <= 1e-12 else f"endpoints off by {end_err:.3g} rad")]
+    if len(scenario.via):
+        via_err = float(np.abs(traj.at(traj.via_times) - scenario.via).max()) if len(
+            traj.via) == len(scenario.via) else np.inf
+        ok = bool(via_err <= 1e-9)
+        out.append(Check("via points", ok, via_err,
+                         "" if ok else f"via points off by {via_err:.3g} rad"))
+    return out
+
+
+def _given_poses(scenario: Scenario, traj: JointTrajectory, check: DenseCheck) -> list[Check]:
+    """The poses reached (the tracked assembly mode) are the goal and via poses given,
+    within :data:`POSE_TOL`."""
+    out = []
+    if scenario.goal_pose is not None:
+        err = float(geodesic_distance(check.poses[-1], scenario.goal_pose))
+        ok = bool(err <= POSE_TOL)
+        out.append(Check("goal pose", ok, err, "" if ok else
+                         f"the motion ends {err:.3g} rad from motion.goal_pose "
+                         "(another assembly mode)"))
+    if scenario.via_poses is not None and len(traj.via) == len(scenario.via):
+        at = _pose_at(scenario, check, traj, traj.via_times)
+        gaps = geodesic_distance(at, scenario.via_poses)
+        err, ok = float(gaps.max()), bool(gaps.max() <= POSE_TOL)
+        out.append(Check("via poses", ok, err, "" if ok else
+                         f"the motion passes {err:.3g} rad from motion.via_poses"
+                         f"[{int(np.argmax(gaps))}] (another assembly mode)"))
+    return out
+
+
+def _limit_checks(limits: dict[str, dict[str, Any]]) -> list[Check]:
+    """Each motion limit kept (the exact peaks; a torque's bound between samples)."""
+    out = []
+    for name, row in limits.items():
+        what = ("its torque bound between samples reaches" if name == "max_torque"
+                else "the motion reaches")
+        ratio = row["bound_ratio"] if name == "max_torque" else row["ratio"]
+        out.append(Check(f"limits.{name}", bool(row["ok"]), float(ratio), "" if row["ok"] else
+                         f"limits.{name}: {what} {ratio:.6g} x the limit on joint "
+                         f"{row['joint']}" + (f" (near t = {row['time']:.4g} s)"
+                                              if "time" in row else "")))
+    return out
+
+
+#: The checks of :func:`verify` on a pose path that exists, in order (then the limits').
+CHECKS = (_certified, _assembly_mode, _c3, _endpoints, _given_poses)
 
 
 def _pose_at(scenario: Scenario, check: DenseCheck, traj: JointTrajectory,

@@ -30,7 +30,7 @@ from ..trajectory.joint import Detour, JointTrajectory
 from ..trajectory.profiles import avoidance_term
 from .conflicts import NEAR_STRIDE, Conflict, PathEvaluator
 from .constraints import BLOCK_ELEMENTS, SCREEN_REACH, PathConstraint
-from .scenario import MAX_WINDOW_SAMPLES
+from .sizes import MAX_WINDOW_SAMPLES
 from .verification import dense_check
 
 __all__ = ["COARSE_SAMPLES", "FD_STEP", "FINE_BATCH", "POLISH_MAXITER", "SQP_FTOL",

@@ -71,6 +71,60 @@ def write_plan_outputs(result: PlanResult, out_dir: str | Path, *, rate: float =
     return [final / p.relative_to(tmp) for p in written] + [final / "manifest.json"]
 
 
+def _write_trajectory(sample: Any, doc: dict[str, Any], out: Path, rate: float,
+                      success: bool) -> list[Path]:
+    """The sampled trajectory as CSV, JSON, NPZ and ROS YAML (and the via points' CSV)."""
+    via = doc["via"]
+    meta = doc["metadata"] | {"rate_hz": rate, "success": success, "via": via}
+    write_csv(sample, out / "trajectory.csv")
+    write_json(sample, out / "trajectory.json", meta)
+    write_npz(sample, out / "trajectory.npz", meta)
+    notes = [f"via point {k}: t = {t:.9g} s, joints {list(q)} rad, pose {list(p)} rad"
+             for k, (t, q, p) in enumerate(zip(via["times"], via["joints"], via["poses"],
+                                               strict=True))]
+    write_ros_yaml(sample, out / "trajectory_ros.yaml", comments=notes)
+    written = [out / n for n in ("trajectory.csv", "trajectory.json", "trajectory.npz",
+                                 "trajectory_ros.yaml")]
+    if via["times"]:  # the CSV holds samples only: the via points get their own file
+        rows = ["time,theta1,theta2,theta3,phi,theta,psi"] + [
+            ",".join(f"{x:.12g}" for x in (t, *q, *p))
+            for t, q, p in zip(via["times"], via["joints"], via["poses"], strict=True)]
+        atomic_write(out / "via_points.csv", lambda f: f.write("\n".join(rows) + "\n"))
+        written.append(out / "via_points.csv")
+    return written
+
+
+def _write_figures(result: PlanResult, paths: Any, torques: Any, simulation: Any,
+                   out: Path) -> list[Path]:
+    """The plan's figures (the paths, KCI, joints, detours; torques and the simulation
+    where given), each as PNG and SVG."""
+    from .figures import (
+        plot_detour_geometry,
+        plot_joint_trajectory,
+        plot_kci,
+        plot_path_3d,
+        save_figure,
+    )
+
+    figs = {"fig12_path_euler": plot_path_3d(result, paths),
+            "kci_clearance": plot_kci(result, paths),
+            "joint_curves": plot_joint_trajectory(result.trajectory)}
+    if torques is not None:
+        from .figures import plot_torques
+
+        figs["torque_curves"] = plot_torques(torques)
+    if simulation is not None:
+        from .figures import plot_simulation
+
+        figs["simulation"] = plot_simulation(simulation)
+    for k in range(len(result.trajectory.detours)):
+        figs[f"fig10_detour_{k + 1}"] = plot_detour_geometry(result, k)
+    written: list[Path] = []
+    for name, fig in figs.items():
+        written += save_figure(fig, out / name)
+    return written
+
+
 def write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
                viewer: bool, simulation: Any = None) -> list[Path]:
     """Write every output of a plan into the folder ``out`` (plan.json, the trajectory
@@ -83,24 +137,7 @@ def write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
         doc["torques"] = torques
     if simulation is not None:
         doc["simulation"] = simulation.to_dict()
-    meta = doc["metadata"] | {"rate_hz": rate, "success": result.success, "via": doc["via"]}
-    written = []
-    write_csv(sample, out / "trajectory.csv")
-    write_json(sample, out / "trajectory.json", meta)
-    write_npz(sample, out / "trajectory.npz", meta)
-    via = doc["via"]
-    notes = [f"via point {k}: t = {t:.9g} s, joints {list(q)} rad, pose {list(p)} rad"
-             for k, (t, q, p) in enumerate(zip(via["times"], via["joints"], via["poses"],
-                                               strict=True))]
-    write_ros_yaml(sample, out / "trajectory_ros.yaml", comments=notes)
-    written += [out / n for n in ("trajectory.csv", "trajectory.json", "trajectory.npz",
-                                  "trajectory_ros.yaml")]
-    if via["times"]:  # the CSV holds samples only: the via points get their own file
-        rows = ["time,theta1,theta2,theta3,phi,theta,psi"] + [
-            ",".join(f"{x:.12g}" for x in (t, *q, *p))
-            for t, q, p in zip(via["times"], via["joints"], via["poses"], strict=True)]
-        atomic_write(out / "via_points.csv", lambda f: f.write("\n".join(rows) + "\n"))
-        written.append(out / "via_points.csv")
+    written = _write_trajectory(sample, doc, out, rate, result.success)
     # indented for a reader; a large document (thousands of balls) compact, in C
     big = len(result.scenario.balls) > LARGE_DOCUMENT_BALLS
     atomic_write(out / "plan.json",
@@ -116,33 +153,9 @@ def write_all(result: PlanResult, out: Path, *, rate: float, figures: bool,
 
         atomic_write(out / "simulation.npz", dump, binary=True)
         written.append(out / "simulation.npz")
-    fig_paths: list[Path] = []
     paths = report_paths(result) if figures or viewer else None  # one sampling for all
-    if figures:
-        from .figures import (
-            plot_detour_geometry,
-            plot_joint_trajectory,
-            plot_kci,
-            plot_path_3d,
-            save_figure,
-        )
-
-        figs = {"fig12_path_euler": plot_path_3d(result, paths),
-                "kci_clearance": plot_kci(result, paths),
-                "joint_curves": plot_joint_trajectory(result.trajectory)}
-        if torques is not None:
-            from .figures import plot_torques
-
-            figs["torque_curves"] = plot_torques(torques)
-        if simulation is not None:
-            from .figures import plot_simulation
-
-            figs["simulation"] = plot_simulation(simulation)
-        for k in range(len(result.trajectory.detours)):
-            figs[f"fig10_detour_{k + 1}"] = plot_detour_geometry(result, k)
-        for name, fig in figs.items():
-            fig_paths += save_figure(fig, out / name)
-        written += fig_paths
+    fig_paths = _write_figures(result, paths, torques, simulation, out) if figures else []
+    written += fig_paths
     viewer_html = ""
     if viewer:
         from .viewer import viewer_section

@@ -107,6 +107,18 @@ def _single(x: Any, degrees: Any) -> tuple[float, float, float] | None:
     return a, b, c
 
 
+def _filled(box: Array, bad: NDArray[np.bool_]) -> Array:
+    """``box`` (..., N, 3) with each ``bad`` sample replaced by its nearest good one
+    before it (the first good one after it at the start of a path)."""
+    n = box.shape[-2]
+    idx = np.where(bad, -1, np.arange(n))
+    fwd = np.maximum.accumulate(idx, axis=-1)
+    bwd = np.flip(np.minimum.accumulate(np.flip(np.where(bad, n, np.arange(n)), -1),
+                                        axis=-1), -1)
+    fill = np.where(fwd >= 0, fwd, np.minimum(bwd, n - 1))
+    return np.take_along_axis(box, fill[..., None], axis=-2)
+
+
 class AgileEye(SphericalManipulator):
     """The Agile Eye with closed-form inverse and forward kinematics.
 
@@ -321,13 +333,7 @@ class AgileEye(SphericalManipulator):
             fail_or_nan(box, bad, "raise", SingularPoseError,
                         "the path passes through a degenerate forward kinematics")
         if bad.any():  # track across degenerate samples with their nearest valid neighbour
-            n = t.shape[-2]
-            idx = np.where(bad, -1, np.arange(n))
-            fwd = np.maximum.accumulate(idx, axis=-1)
-            bwd = np.flip(np.minimum.accumulate(np.flip(np.where(bad, n, np.arange(n)), -1),
-                                                axis=-1), -1)
-            fill = np.where(fwd >= 0, fwd, np.minimum(bwd, n - 1))
-            box = np.take_along_axis(box, fill[..., None], axis=-2)
+            box = _filled(box, bad)
         mats = euler_to_matrix(box)
         # the rotation from A to B K (K in the Klein group, diagonal) has trace
         # sum_i (A^T B)_ii K_ii: the diagonal of A^T B picks the nearest K and its angle
@@ -352,6 +358,13 @@ class AgileEye(SphericalManipulator):
             )
         labels = np.bitwise_xor.accumulate(
             np.concatenate([h0[..., None], step], axis=-1).astype(np.int64), axis=-1)
+        return self._tracked(box, labels, bad, far0, far, return_modes)
+
+    def _tracked(self, box: Array, labels: NDArray[np.int64], bad: NDArray[np.bool_],
+                 far0: NDArray[np.bool_], far: NDArray[np.bool_], return_modes: bool
+                 ) -> Array | tuple[Array, NDArray[np.int64]]:
+        """The poses (..., N, 3) of the mode labels (NaN, label -1, at the degenerate
+        samples, after a far start and at both samples of every jump)."""
         poses = np.take_along_axis(self._modes_from_box(box), labels[..., None, None],
                                    axis=-2)[..., 0, :]
         invalid = bad | far0[..., None]

@@ -373,6 +373,24 @@ class AxesSPM(SphericalManipulator):
             except ValueError:
                 raise InvalidInputError(f"near {r0.shape} does not broadcast against theta "
                                         f"{t.shape}") from None
+        euler, count, picked, degenerate = self._solve_all(flat, ref, include_singular)
+        if ref is not None:
+            bad = (count == 0) | degenerate
+            out = fail_or_nan(picked.reshape(batch + (3,)), bad.reshape(batch), on_invalid,
+                              SingularPoseError, "no assembly mode exists")
+        else:  # a continuum of poses (self-motion): no isolated assembly mode
+            euler[degenerate] = np.nan
+            count[degenerate] = 0
+            out = euler.reshape(batch + (_MAX_MODES, 3))
+        if degrees:
+            out = np.rad2deg(out)
+        return (out, count.reshape(batch)) if return_count else out
+
+    def _solve_all(self, flat: Array, ref: Array | None, include_singular: bool
+                   ) -> tuple[Array, NDArray[np.int64], Array, NDArray[np.bool_]]:
+        """The closure solver on joint values (n, 3), in blocks: the ZYX poses (n, 8, 3)
+        kept (NaN padded), their count (n,), the one nearest ``ref`` (n, 3) (NaN without
+        ``ref`` or any), and which joint values have a continuum of poses (n,)."""
         n = len(flat)
         euler = np.full((n, _MAX_MODES, 3), np.nan)
         count = np.zeros(n, dtype=np.int64)
@@ -400,14 +418,4 @@ class AxesSPM(SphericalManipulator):
                 d[pose, slot] = matrix_geodesic_distance(euler_to_matrix(ref[lo + pose]), rot)
                 rows = np.flatnonzero(np.isfinite(d).any(axis=1))
                 picked[lo + rows] = euler[lo + rows, np.argmin(d[rows], axis=1)]
-        if ref is not None:
-            bad = (count == 0) | degenerate
-            out = fail_or_nan(picked.reshape(batch + (3,)), bad.reshape(batch), on_invalid,
-                              SingularPoseError, "no assembly mode exists")
-        else:  # a continuum of poses (self-motion): no isolated assembly mode
-            euler[degenerate] = np.nan
-            count[degenerate] = 0
-            out = euler.reshape(batch + (_MAX_MODES, 3))
-        if degrees:
-            out = np.rad2deg(out)
-        return (out, count.reshape(batch)) if return_count else out
+        return euler, count, picked, degenerate

@@ -55,6 +55,18 @@ LONG_PATH = 256
 WHOLE_TURN = 2.0 * np.pi - 1e-9
 
 
+def _jumps(first: Array, rots: Array, max_step: float) -> NDArray[np.bool_]:
+    """The samples (P, N) of rotation paths (P, N, 3, 3) more than ``max_step`` (rad)
+    from their neighbours (the first from ``first`` (P, 3, 3)): both samples of a jump."""
+    jump = np.zeros(rots.shape[:2], dtype=bool)
+    jump[:, 0] = matrix_geodesic_distance(first, rots[:, 0]) > max_step
+    if rots.shape[1] > 1:
+        far = matrix_geodesic_distance(rots[:, :-1], rots[:, 1:]) > max_step
+        jump[:, :-1] |= far
+        jump[:, 1:] |= far
+    return jump
+
+
 class SphericalManipulator(LegContract):
     """Common interface of spmkit's SPM models.
 
@@ -64,13 +76,25 @@ class SphericalManipulator(LegContract):
 
     #: Number of working modes (IK branches, 2 per leg).
     n_working_modes: int = 8
-    #: The machine around the kinematics, which a robot file's ``[robot]`` table describes
-    #: (:func:`spmkit.robots.load`, a scenario's robot): the legs' link tubes and masses
-    #: (``LegBody``), the joints' ranges (``JointRange``) and a coaxial robot's disk
-    #: separation limits ((min, max) rad); None where not given (:meth:`with_machine`).
-    body: Any = None
-    joint_range: Any = None
-    separation: Any = None
+    # The machine around the kinematics, which a robot file's ``[robot]`` table describes
+    # (spmkit.robots.load, a scenario's robot); None where not given (with_machine).
+    _machine: tuple[Any, Any, Any] = (None, None, None)
+
+    @property
+    def body(self) -> Any:
+        """The legs' link tubes and masses (:class:`~spmkit.robots.body.LegBody`), or
+        None."""
+        return self._machine[0]
+
+    @property
+    def joint_range(self) -> Any:
+        """The joints' ranges (:class:`~spmkit.robots.joint_range.JointRange`), or None."""
+        return self._machine[1]
+
+    @property
+    def separation(self) -> Any:
+        """A coaxial robot's disk separation limits ``(min, max)`` (rad), or None."""
+        return self._machine[2]
 
     @abstractmethod
     def ik(self, euler: ArrayLike, working_mode: ArrayLike = 0, **kwargs: Any) -> Array:
@@ -344,11 +368,11 @@ class SphericalManipulator(LegContract):
             :attr:`separation` are the ones given.
         """
         out = copy.copy(self)
-        out.body, out.joint_range, out.separation = body, joint_range, separation
+        out._machine = (body, joint_range, separation)
         return out
 
     def masses(self) -> Any:
-        """The :class:`~spmkit.robots.dynamics.MassModel` of the robot's :attr:`body`, or an
+        """The :class:`~spmkit.robots.inertia.MassModel` of the robot's :attr:`body`, or an
         :class:`~spmkit.errors.InvalidInputError` saying what to give."""
         if self.body is None or not self.body.has_masses:
             raise InvalidInputError("the robot carries no masses: load it from a file whose "
@@ -533,13 +557,7 @@ class SphericalManipulator(LegContract):
         sol = self._newton_closure(w, guess, 12, 1e-13)
         rots = sol["rot"]
         good = sol["ok"] & c_good[:, left] & (np.sign(sol["det_j"]) == sign[:, None])
-        jump = np.zeros_like(good)
-        jump[:, 0] = matrix_geodesic_distance(ref0, rots[:, 0]) > max_step
-        if n > 1:
-            far = matrix_geodesic_distance(rots[:, :-1], rots[:, 1:]) > max_step
-            jump[:, :-1] |= far
-            jump[:, 1:] |= far
-        good &= ~jump
+        good &= ~_jumps(ref0, rots, max_step)
         poses = np.where(good[..., None], matrix_to_euler(rots), np.nan)
         poses = fail_or_nan(poses.reshape(batch + (n, 3)), ~good.reshape(batch + (n,)),
                             on_invalid, AssemblyModeJumpError,
@@ -547,12 +565,17 @@ class SphericalManipulator(LegContract):
                             "(sample finer or avoid the singularity)")
         if not return_modes:
             return poses
+        return poses, self._mode_indices(t, poses, good.reshape(batch + (n,)))
+
+    def _mode_indices(self, t: Array, poses: Array, good: NDArray[np.bool_]
+                      ) -> NDArray[np.int64]:
+        """The index (..., N) of each tracked pose among the sorted solutions of
+        :meth:`fk` of its joints (-1 where none is within 1e-6 rad, or not ``good``)."""
         every = self.fk(t, on_invalid="nan")  # (..., N, 8, 3)
         d = matrix_geodesic_distance(euler_to_matrix(np.nan_to_num(poses))[..., None, :, :],
                                      euler_to_matrix(np.nan_to_num(every)))
         d = np.where(np.isfinite(every).all(-1), d, np.inf)
-        modes = np.where(good.reshape(batch + (n,)) & (d.min(-1) < 1e-6), d.argmin(-1), -1)
-        return poses, modes
+        return np.where(good & (d.min(-1) < 1e-6), d.argmin(-1), -1)
 
     def _track_newton(self, w: Array, q: Array, prev: Array, max_step: float
                       ) -> tuple[Array, NDArray[np.bool_], Array]:

@@ -198,12 +198,12 @@ class LegBody:
         for masses from a density.
     density : float, optional
         kg/m^3 of the link tubes (the inertial model's default masses:
-        :meth:`~spmkit.robots.dynamics.MassModel.from_tubes`).
+        :meth:`~spmkit.robots.inertia.MassModel.from_tubes`).
     gravity : array_like, shape (3,), optional
         m/s^2 in the base frame (default: none).
     inertias : dict, optional
         Given bodies, replacing the tubes' values: ``proximal``, ``distal`` (a
-        :class:`~spmkit.robots.dynamics.RigidBody` or 3), ``platform``, ``payload``.
+        :class:`~spmkit.robots.inertia.RigidBody` or 3), ``platform``, ``payload``.
     """
 
     proximal_sphere: Any
@@ -244,7 +244,7 @@ class LegBody:
         return self.density is not None or bool(self.inertias)
 
     def mass_model_of(self, robot: Any) -> Any:
-        """The :class:`~spmkit.robots.dynamics.MassModel` of ``robot``'s legs in this body,
+        """The :class:`~spmkit.robots.inertia.MassModel` of ``robot``'s legs in this body,
         or None without masses (``robot`` None: only check the inputs)."""
 
         if not self.has_masses:

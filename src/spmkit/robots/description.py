@@ -144,6 +144,46 @@ def load(path: str | Path) -> SphericalManipulator:
     return load_spec(path).robot
 
 
+def _joint_range(t: dict[str, Any], ck: Checker, scale: float) -> JointRange | None:
+    """``joint_min`` and ``joint_max`` of a ``[robot]`` table (both or neither)."""
+    if "joint_min" not in t and "joint_max" not in t:
+        return None
+    if "joint_min" not in t or "joint_max" not in t:
+        missing = "joint_min" if "joint_min" not in t else "joint_max"
+        raise ck.fail(f"robot.{missing}", "is missing (give both joint_min and joint_max)")
+    lo = ck.per_joint(t["joint_min"], "robot.joint_min", scale=scale)
+    hi = ck.per_joint(t["joint_max"], "robot.joint_max", scale=scale)
+    try:
+        return JointRange(lo, hi)
+    except SpmkitError as exc:
+        raise ck.fail("robot.joint_max", str(exc)) from None
+
+
+def _body(table: Any, ck: Checker, robot: SphericalManipulator) -> LegBody:
+    """The ``[robot.body]`` table (its masses checked for ``robot``'s links)."""
+    b = ck.table(table, "robot.body", _BODY_KEYS)
+    for req in ("proximal_sphere", "distal_sphere"):
+        if req not in b:
+            raise ck.fail(f"robot.body.{req}", "is missing")
+    radii = {k: ck.per_joint(b[k], f"robot.body.{k}", positive=True)
+             for k in ("proximal_sphere", "distal_sphere")}
+    r = ck.number(b.get("link_radius", 0.0), "robot.body.link_radius", nonneg=True)
+    unit = ck.text(b.get("unit", ""), "robot.body.unit")
+    density = (ck.number(b["density"], "robot.body.density", nonneg=True)
+               if "density" in b else None)
+    gravity = ck.vector(b["gravity"], "robot.body.gravity") if "gravity" in b else None
+    inertias = {key: _rigid_bodies(b[key], f"robot.body.{key}", ck,
+                                   key in ("proximal", "distal"))
+                for key in ("proximal", "distal", "platform", "payload") if key in b}
+    try:
+        body = LegBody(radii["proximal_sphere"], radii["distal_sphere"], r, unit, density,
+                       gravity, inertias)
+        body.mass_model_of(robot)  # the masses of this robot's links, checked now
+    except SpmkitError as exc:
+        raise ck.fail("robot.body", str(exc)) from None
+    return body
+
+
 def parse_robot(table: Any, source: str = "<robot>", scale: float = 1.0) -> RobotSpec:
     """Build the robot, its working mode, joint range and body from a ``[robot]`` table.
 
@@ -188,40 +228,8 @@ def parse_robot(table: Any, source: str = "<robot>", scale: float = 1.0) -> Robo
         raise ck.fail("robot", str(exc)) from None
     mode = ck.integer(t.get("working_mode", 0), "robot.working_mode", 0,
                       robot.n_working_modes - 1)
-    joint_range = None
-    if "joint_min" in t or "joint_max" in t:
-        if "joint_min" not in t or "joint_max" not in t:
-            missing = "joint_min" if "joint_min" not in t else "joint_max"
-            raise ck.fail(f"robot.{missing}", "is missing (give both joint_min and joint_max)")
-        lo = ck.per_joint(t["joint_min"], "robot.joint_min", scale=scale)
-        hi = ck.per_joint(t["joint_max"], "robot.joint_max", scale=scale)
-        try:
-            joint_range = JointRange(lo, hi)
-        except SpmkitError as exc:
-            raise ck.fail("robot.joint_max", str(exc)) from None
-    body = None
-    if "body" in t:
-        b = ck.table(t["body"], "robot.body", _BODY_KEYS)
-        for req in ("proximal_sphere", "distal_sphere"):
-            if req not in b:
-                raise ck.fail(f"robot.body.{req}", "is missing")
-        radii = {k: ck.per_joint(b[k], f"robot.body.{k}", positive=True)
-                 for k in ("proximal_sphere", "distal_sphere")}
-        r = ck.number(b.get("link_radius", 0.0), "robot.body.link_radius", nonneg=True)
-        unit = ck.text(b.get("unit", ""), "robot.body.unit")
-        density = (ck.number(b["density"], "robot.body.density", nonneg=True)
-                   if "density" in b else None)
-        gravity = ck.vector(b["gravity"], "robot.body.gravity") if (
-            "gravity" in b) else None
-        inertias = {key: _rigid_bodies(b[key], f"robot.body.{key}", ck,
-                                       key in ("proximal", "distal"))
-                    for key in ("proximal", "distal", "platform", "payload") if key in b}
-        try:
-            body = LegBody(radii["proximal_sphere"], radii["distal_sphere"], r, unit, density,
-                           gravity, inertias)
-            body.mass_model_of(robot)  # the masses of this robot's links, checked now
-        except SpmkitError as exc:
-            raise ck.fail("robot.body", str(exc)) from None
+    joint_range = _joint_range(t, ck, scale)
+    body = _body(t["body"], ck, robot) if "body" in t else None
     separation = _separation(t, ck, scale, robot)
     robot = robot.with_machine(body=body, joint_range=joint_range, separation=separation)
     return RobotSpec(robot, mode, joint_range, body, separation)

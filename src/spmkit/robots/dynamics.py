@@ -40,11 +40,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import as_vectors
 from ..errors import InvalidInputError
-from .inertia import LENGTH_UNITS, MassModel, RigidBody, arc_frame, arc_tube, check_density
+from .inertia import MassModel, RigidBody, arc_frame, arc_tube
 from .legs import check_robot
 
-__all__ = ["LENGTH_UNITS", "BodyMotion", "MassModel", "RigidBody", "arc_tube", "body_motion",
-           "check_density", "inverse_dynamics", "static_torques"]
+# (the inertial model's classes, of spmkit.robots.inertia, are also importable from here)
+__all__ = ["BodyMotion", "MassModel", "RigidBody", "arc_tube", "body_motion",
+           "inverse_dynamics", "static_torques"]
 
 Array = NDArray[np.float64]
 CLOSURE_TOL = 1e-7  #: the closure residual of poses given to the dynamics, at most
