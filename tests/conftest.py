@@ -87,3 +87,41 @@ def pytest_configure(config):
     for target in ([0.6, 0.0, 0.0], [0.35, 0.0, 0.0]):
         for _ in range(60):
             tracker.step(np.array(target), np.zeros(3))
+
+
+# ------------------------------------------------------------------ the command line
+def run_main(capsys, *argv):
+    """``spmkit ARGV`` in this process: (exit code, stdout, stderr)."""
+    from spmkit.cli import main
+
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+class CliResult:
+    """What a command gave, as :class:`subprocess.CompletedProcess` holds it."""
+
+    def __init__(self, code, out, err):
+        self.returncode, self.stdout, self.stderr = code, out, err
+
+
+def run_cli(capsys, *argv):
+    """``spmkit ARGV`` in this process (no interpreter start-up), as a CliResult."""
+    return CliResult(*run_main(capsys, *argv))
+
+
+def cli(*argv, timeout=180, **kw):
+    """``python -m spmkit ARGV`` in a subprocess."""
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "spmkit", *map(str, argv)],
+                          capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def one_line_error(res, code=2):
+    """The one line of stderr of a command that failed with ``code``, no traceback."""
+    assert res.returncode == code, (res.returncode, res.stderr)
+    assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1, res.stderr
+    return res.stderr

@@ -6,17 +6,12 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import run_main as run
 
 from spmkit import AgileEye, __version__
 from spmkit.cli import main
 
 robot = AgileEye()
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_fk_json_agrees_with_api(capsys):

@@ -10,18 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import BASE_SCENARIO
+from conftest import run_main as run
 
 from spmkit import Scenario, plan
 from spmkit.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper_scenario.toml"
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 @pytest.fixture(scope="module")

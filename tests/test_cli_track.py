@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_main as run
 
 from spmkit import Scenario
 from spmkit.cli import main
@@ -15,12 +16,6 @@ from spmkit.rotations import geodesic_distance
 pytest.importorskip("ruckig")
 ROOT = Path(__file__).resolve().parents[1]
 TRACKING = ROOT / "examples" / "tracking_scenario.toml"
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,12 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
+from conftest import cli, one_line_error
 
 from spmkit.cli import main
 
@@ -243,3 +245,38 @@ def test_a_server_that_is_not_a_scheduler_is_one_line_and_exit_2(tmp_path):
         server.close()
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert proc.stderr.startswith("spmkit: error: cannot connect to")
+
+
+# ------------------------------------------------------------ careless and hostile input
+# (each failed on the code before the fix it guards: the trust rounds' findings)
+def test_a_server_that_accepts_and_never_answers_is_refused_within_the_timeout(tmp_path):
+    pytest.importorskip("distributed")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    port = server.getsockname()[1]
+    held = []
+    stop = threading.Event()
+
+    def accept():
+        server.settimeout(0.5)
+        while not stop.is_set():
+            try:
+                held.append(server.accept()[0])  # accept, then stay silent
+            except OSError:
+                continue
+
+    threading.Thread(target=accept, daemon=True).start()
+    try:
+        t0 = time.perf_counter()
+        other = tmp_path / "other.toml"
+        other.write_text(PAPER.read_text())
+        res = cli("plan", PAPER, other, "--out", tmp_path / "o", "--scheduler",
+                  f"tcp://127.0.0.1:{port}", timeout=60)
+        assert "sent no Dask handshake" in one_line_error(res)
+        assert time.perf_counter() - t0 < 20
+    finally:
+        stop.set()
+        for c in held:
+            c.close()
+        server.close()

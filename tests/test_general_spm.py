@@ -1,6 +1,8 @@
 """General symmetric 3-RRR SPM: IK per leg, numerical FK (all modes), Agile Eye equivalence."""
 
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -237,3 +239,69 @@ def test_a_fast_motion_is_sampled_densely_enough_to_track():
     assert r.success and r.verification.passed, r.reason
     np.testing.assert_allclose(r.stats.final_pose, s.robot.fk_path(
         s.trajectory().at(np.linspace(0, 10, 20001)), s.initial_pose)[-1], atol=1e-9)
+
+
+# ------------------------------------------------------------ careless and hostile input
+# (each failed on the code before the fix it guards: the trust rounds' findings)
+def test_general_fk_memory_is_bounded_and_its_special_cases_are_right():
+    code = ("import numpy as np, resource\n"
+            "from spmkit import SphericalParallelManipulator as S\n"
+            "r = S(60, 80, 40, 50, degrees=True)\n"
+            "th = np.random.default_rng(0).uniform(-3, 3, (60000, 3))\n"
+            "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+            "out = r.fk(th, on_invalid='nan')\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert int(res.stdout) < 250_000  # kB: 60000 poses in bounded chunks (was ~5.4 GB)
+    # 6 modes where two of them are 3e-5 rad apart (det J ~ 1e-5): not 7
+    r = SphericalParallelManipulator(102.14745356167538, 46.14053915426857, 38.17372619779783,
+                                     56.68679293490785, degrees=True)
+    th = np.array([1.0481118994706309, -2.3636269551353526, -2.366029274378757])
+    assert r.fk(th, include_singular=True, return_count=True)[1] == 6
+    # genuine twins 1.5e-7 rad apart (det J = +-9.4e-8): two modes, not one
+    r = SphericalParallelManipulator(74.38319313879781, 52.38509575922219, 106.54026815951953,
+                                     70.04746955359512, degrees=True)
+    th = np.array([0.7420845694246618, -3.0318320734804125, 2.0366357780985522])
+    sols, count = r.fk(th, include_singular=True, return_count=True)
+    assert count == 4
+    rot = Rotation.from_euler("ZYX", sols[:count]).as_matrix()
+    # each within the twins' conditioning (sqrt(eps / F'') ~ 1e-8 rad) of the solutions
+    # polished to 50 digits by mpmath, whose closest pair is the twins, 1.483e-7 rad apart
+    from closure_reference import high_precision_modes
+
+    angle, error = high_precision_modes(
+        (74.38319313879781, 52.38509575922219, 106.54026815951953, 70.04746955359512), th,
+        Rotation.from_matrix(rot).as_rotvec())
+    assert max(error(i, rot[i]) for i in range(count)) < 2e-8
+    gaps = sorted(angle(i, j) for i in range(count) for j in range(i + 1, count))
+    assert 1e-7 < gaps[0] < 2e-7 < 1e-3 < gaps[1]
+    # independently: each solution closes the three legs (w_i . v_i = cos alpha2)
+    w = r._intermediate_axes(th)
+    v = np.einsum("kij,lj->kli", rot, r.platform_axes)
+    np.testing.assert_allclose(np.einsum("lj,klj->kl", w, v), np.cos(r.alpha2), atol=1e-12)
+
+
+def test_general_fk_path_never_switches_between_twin_branches():
+    # near a fold (det J = 0) two assembly modes merge; a path that crosses the fold
+    # must end (NaN), never continue on the other branch (det J of the other sign)
+    r = SphericalParallelManipulator(74.38319313879781, 52.38509575922219, 106.54026815951953,
+                                     70.04746955359512, degrees=True)
+    th0 = np.array([0.7420845694246618, -3.0318320734804125, 2.0366357780985522])
+    assert r.fk(th0, include_singular=True, return_count=True)[1] == 4  # the twins are there
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        d = rng.normal(size=3)
+        d *= 2e-3 / np.linalg.norm(d)
+        path = th0 + np.linspace(-1, 1, 81)[:, None] * d
+        start = r.fk(path[0], on_invalid="nan")
+        start = start[np.isfinite(start).all(-1)]
+        for p0 in start:
+            poses = r.fk_path(path, p0, on_invalid="nan")
+            ok = np.isfinite(poses).all(-1)
+            if ok.sum() < 2:
+                continue
+            j, _ = r.jacobians(poses[ok], 0, on_invalid="nan")
+            det = np.linalg.det(j)
+            assert np.all(np.sign(det) == np.sign(det[0]))

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from spmkit import AgileEye, AxesSPM, SphericalParallelManipulator, atlas, plan, robots
 from spmkit import rotations as rot
 from spmkit import singularities as sing
-from spmkit.errors import SpmkitError
+from spmkit.errors import InvalidInputError, SpmkitError
 from spmkit.planner import Limits, PlannerOptions, Scenario
 from spmkit.planner.scenario import Ball
 from spmkit.robots import JointRange, LegBody
@@ -288,3 +288,35 @@ def test_a_bare_import_gives_every_subpackage_and_the_named_api():
     import spmkit
 
     assert set(spmkit.SUBMODULES) <= set(dir(spmkit))
+
+
+# ------------------------------------------------------------ careless and hostile input
+# (each failed on the code before the fix it guards: the trust rounds' findings)
+robot = AgileEye()
+
+
+agile = AgileEye()
+
+
+@pytest.mark.parametrize("call", [
+    lambda: robot.kci([0.1, 0.2, 0.3], norm="bogus"),
+    lambda: robot.kci([0.1, 0.2, 0.3], matrix="bogus"),
+    lambda: robot.ik([0.1 + 1e-3j, 0.2, 0.3]),
+    lambda: robot.ik(np.array([0.1, 0.2, 0.3], dtype=complex)),
+    lambda: robot.ik([np.complex128(0.1), 0.2, 0.3]),
+    lambda: robot.fk(np.zeros((5, 3), dtype=complex)),
+])
+def test_bad_arguments_raise_spmkit_errors(call):
+    with pytest.raises(InvalidInputError):
+        call()
+
+
+def test_flags_are_bools_and_angles_are_numbers():
+    from spmkit.errors import InvalidInputError
+
+    for bad in ("yes", 1, None):
+        with pytest.raises(InvalidInputError, match="degrees must be True or False"):
+            agile.ik([0.1, 0.2, 0.3], degrees=bad)
+    for bad in ("0.1 0.2 0.3", ["a", "b", "c"], [True, 0.2, 0.3]):
+        with pytest.raises(InvalidInputError):
+            agile.kci(bad)

@@ -2,9 +2,12 @@
 
 import io
 import json
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import one_line_error, run_cli
 
 from spmkit import AgileEye, SphericalParallelManipulator
 from spmkit.errors import InvalidInputError, ModelFileError, SingularPoseError
@@ -490,3 +493,71 @@ def test_folded_scaling_holds_for_random_networks(architecture, rng):
     xs = mapminmax(np.concatenate([np.sin(x), np.cos(x)], axis=1), *in_range)
     plain = unmapminmax(forward(params, xs, sizes, architecture), *out_range)
     np.testing.assert_allclose(net(x), plain, rtol=0, atol=1e-12)
+
+
+# ------------------------------------------------------------ careless and hostile input
+# (each failed on the code before the fix it guards: the trust rounds' findings)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+PAPER = ROOT / "examples" / "paper_scenario.toml"
+
+
+@pytest.mark.parametrize("metadata", ["1.0", "[1, 2]", "null", '"text"',
+                                      '{"format": "spmkit-neural-fk", "format_version": 1, '
+                                      '"robot": "agile-eye"}'])
+def test_model_files_with_odd_metadata_raise_model_file_error(tmp_path, metadata):
+    p = tmp_path / "m.npz"
+    np.savez(p, metadata=np.array(metadata))
+    with pytest.raises(ModelFileError):
+        NeuralFK.load(p)
+
+
+def test_a_single_array_file_is_not_a_model(tmp_path):
+    p = tmp_path / "m.npy"
+    np.save(p, np.zeros(3))
+    with pytest.raises(ModelFileError, match=r"not an \.npz"):
+        NeuralFK.load(p)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--out", "FILE"], "exists and is not a folder"),
+    (["--out", ""], "the folder name is empty"),
+    (["--out", "/proc/spmkit-no"], "cannot write into"),
+    (["--robot", ""], "--robot: empty"),
+    (["--robot", "PAPER", "--per-mode"], "--per-mode"),
+])
+def test_train_refuses_its_arguments_before_training(tmp_path, capsys, argv, message):
+    pytest.importorskip("jax")
+    f = tmp_path / "file"
+    f.write_text("x")
+    argv = [str(f) if a == "FILE" else str(PAPER) if a == "PAPER" else a for a in argv]
+    t0 = time.perf_counter()
+    res = run_cli(capsys, "train", *argv, "--quiet")
+    assert message in one_line_error(res)
+    assert time.perf_counter() - t0 < 30  # long before a network would train
+
+
+def test_model_files_with_bad_arrays_or_numbers_are_refused(tmp_path):
+    from spmkit.errors import ModelFileError
+    from spmkit.neural import NeuralFK
+    from spmkit.neural.fk import DEFAULT_MODELS  # noqa: F401
+
+    src = ROOT / "src" / "spmkit" / "neural" / "models" / "best.npz"
+    with np.load(src) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["metadata"]))
+    key = next(k for k in arrays if k.endswith("W0"))
+    for bad in (arrays[key].astype(np.float16), arrays[key].astype(complex),
+                arrays[key].astype(str), np.full_like(arrays[key], np.nan)):
+        p = tmp_path / "bad.npz"
+        np.savez(p, **(arrays | {key: bad}))
+        with pytest.raises(ModelFileError):
+            NeuralFK.load(p)
+    m = json.loads(json.dumps(meta))
+    mode = next(iter(m["accuracy"]["network"]))
+    m["accuracy"]["network"][mode]["geodesic_deg"]["p99"] = float("nan")
+    p = tmp_path / "nan.npz"
+    np.savez(p, **(arrays | {"metadata": np.array(json.dumps(m))}))
+    with pytest.raises(ModelFileError, match="p99"):
+        NeuralFK.load(p)

@@ -475,7 +475,7 @@ def test_when_ruckigs_phase_synchronised_stop_raises_a_time_synchronised_one_is_
     assert sp.status in ("braking", "holding") and "jerk-limited" in sp.reason
 
 
-# ------------------------------------------------------------------- found by a red team
+# ------------------------------------------------------------ careless and hostile input
 def test_reset_refuses_a_state_whose_acceleration_overshoots_the_velocity_limit():
     t = Tracker(spmkit.AgileEye(), LIMITS)
     t.reset(np.zeros(3), pose=np.zeros(3))

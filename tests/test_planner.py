@@ -6,12 +6,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import BASE_SCENARIO
+from scipy.spatial.transform import Rotation
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.errors import AssemblyModeJumpError, PlanningError, ScenarioError
-from spmkit.planner.metrics import ball_distance
+from spmkit.planner.metrics import ball_distance, principal_euler
 from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.planner.verification import verify
+from spmkit.rotations import geodesic_distance
 from spmkit.trajectory import JointTrajectory
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -216,3 +218,85 @@ def test_a_straight_path_through_a_singularity_is_detoured():
     assert r.success, r.reason
     assert r.initial_conflicts and "singularity" in r.initial_conflicts[0]
     assert _independently_clear(r)  # fk_path at 2 kHz raises on any jump
+
+
+# ------------------------------------------------------------ careless and hostile input
+# (each failed on the code before the fix it guards: the trust rounds' findings)
+# a motion whose KCI dips in the middle (0.354 at the start, 0.120 at t = 1.98 s, 0.407 at
+# the goal): the KCI bound is then tested between samples, away from the ends
+DIP_START, DIP_GOAL = np.array([0.939, 0.2691, -0.8432]), np.array([-0.851, -0.0749, -0.8974])
+
+
+def dip_scenario(min_kci=None, **kw):
+    s, g = robot.ik(DIP_START), robot.ik(DIP_GOAL)
+    return Scenario(s, g, 4.0, 1.0, options=PlannerOptions(fk="exact", min_kci=min_kci, **kw))
+
+
+START, GOAL = np.array([1.3206, -0.0337, -1.1890]), np.array([1.3461, -0.1918, -0.3439])
+
+
+agile = AgileEye()
+
+
+def test_the_planner_detours_around_a_kci_dip():
+    s = dip_scenario(0.15).validate()
+    r = plan(s)
+    assert r.initial_conflicts and r.initial_conflicts[0].startswith("KCI below 0.15")
+    assert r.success, r.reason
+    assert r.stats.min_kci >= 0.15
+
+
+def test_the_first_grid_moves_the_joints_by_at_most_the_joint_step():
+    from spmkit.planner.verification import JOINT_STEP, dense_check
+
+    s = Scenario.from_file(PAPER).with_options(fk="exact")
+    for traj in (JointTrajectory(s.start, s.goal, s.duration), plan(s).trajectory):
+        check = dense_check(s.with_options(min_kci=None), traj)
+        steps = np.linalg.norm(np.diff(check.theta, axis=0), axis=1)
+        assert steps.max() <= JOINT_STEP
+        assert check.times[0] == 0.0 and check.times[-1] == s.duration
+
+
+def test_a_ball_centre_in_its_twin_euler_form_is_the_same_ball(tmp_path):
+    text = PAPER.read_text()
+    c = np.array([-1.0716, 1.1632, 0.4888])
+    twin = np.array([c[0] + np.pi, np.pi - c[1], c[2] + np.pi])
+    # independently (scipy): the twin is the same rotation
+    assert Rotation.from_euler("ZYX", twin).approx_equal(Rotation.from_euler("ZYX", c))
+    np.testing.assert_allclose(principal_euler(twin), c, atol=1e-12)
+    p = tmp_path / "twin.toml"
+    p.write_text(text.replace("center = [-1.0716, 1.1632, 0.4888]",
+                              f"center = {twin.tolist()}"))
+    a, b = plan(Scenario.from_file(PAPER), fk="exact"), plan(Scenario.from_file(p), fk="exact")
+    assert a.success and b.success and len(b.detours) == len(a.detours) >= 1
+    assert b.stats.clearance[0]["min_clearance"] == pytest.approx(
+        a.stats.clearance[0]["min_clearance"], abs=1e-9)
+    # the planned path keeps the ball's radius from the centre, measured from the twin
+    # form with scipy's own Euler angles of the dense exact path
+    t = np.linspace(0, 4, 8001)
+    poses = agile.fk_path(b.trajectory.at(t), agile.fk(START)[0])
+    d = np.linalg.norm(np.angle(np.exp(1j * (
+        Rotation.from_euler("ZYX", poses).as_euler("ZYX")
+        - Rotation.from_euler("ZYX", twin).as_euler("ZYX")))), axis=1)
+    assert d.min() >= 0.05 - 1e-6
+    # and the straight path would not (the premise: this ball needs its detour)
+    base = agile.fk_path(JointTrajectory(START, GOAL, 4.0).at(t), agile.fk(START)[0])
+    assert (geodesic_distance(base, principal_euler(twin)) < 0.05).any()
+
+
+def test_a_tiny_ball_between_planning_samples_is_detoured_and_verified():
+    tr = JointTrajectory(START, GOAL, 4.0)
+    t_ball = 2.035  # between the 100 Hz samples 2.03 and 2.04
+    c = agile.fk_path(tr.at(np.array([0.0, t_ball])), agile.fk(START)[0])[-1]
+    s = Scenario(START, GOAL, 4.0, 1.0, obstacles=(Ball(tuple(c), 0.003, "tiny"),),
+                 options=PlannerOptions(fk="exact")).validate()
+    r = plan(s)
+    assert r.success and r.verification.passed and len(r.detours) >= 1, r.reason
+    # independently: 20 kHz exact FK keeps the radius
+    t = np.linspace(0, 4, 80001)
+    poses = agile.fk_path(r.trajectory.at(t), agile.fk(START)[0])
+    d = np.linalg.norm(np.angle(np.exp(1j * (poses - c))), axis=1)
+    assert d.min() >= 0.003
+    # and the planning samples alone never see it (the premise)
+    samples = agile.fk_path(tr.at(tr.times(100.0)), agile.fk(START)[0])
+    assert np.linalg.norm(np.angle(np.exp(1j * (samples - c))), axis=1).min() > 0.003

@@ -3,7 +3,7 @@
 The mutants these tests were written against: the SLSQP call deleted, the plane
 equality of Eq. (14) removed, the plane grid's offset removed, the KCI
 preference rule dropped, Eq. (13) and Eqs. (17)-(18) swapped, overlapping windows
-allowed, the raw network's p99 margin dropped (and, in test_trust.py,
+allowed, the raw network's p99 margin dropped (and, in test_verification.py,
 verification at the planning rate).
 """
 

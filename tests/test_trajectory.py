@@ -1,5 +1,7 @@
 """The 4-5-6-7 profile, the avoidance term S*, and C3 joint trajectories."""
 
+import time
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -382,3 +384,26 @@ def test_trajectory_errors_name_the_argument(kwargs, message):
 def test_a_bad_sampling_rate_names_rate_hz():
     with pytest.raises(TrajectoryError, match="rate_hz"):
         JointTrajectory(START, GOAL, 4.0).times(0.0)
+
+
+# ------------------------------------------------------------ careless and hostile input
+# (each failed on the code before the fix it guards: the trust rounds' findings)
+def test_the_speed_bound_is_an_upper_bound():
+    from spmkit.trajectory import Detour
+
+    tr = JointTrajectory(START, GOAL, 4.0, [Detour(0.5, 1.0, 10, [0.1, -0.05, 0.02]),
+                                            Detour(2.0, 0.7, 200, [0.01, 0.1, -0.1])])
+    t = np.linspace(0, 4, 400_001)
+    peak = np.linalg.norm(tr.at(t, 1), axis=1).max()
+    assert peak <= tr.speed_bound() and peak >= 0.5 * tr.speed_bound()
+
+
+@pytest.mark.parametrize("rate", [1e300, 1e9])
+def test_sampling_a_trajectory_is_bounded(rate):
+    tr = JointTrajectory(START, GOAL, 4.0)
+    t = time.perf_counter()
+    with pytest.raises(TrajectoryError, match="samples is more than the limit"):
+        tr.sample(rate)
+    with pytest.raises(TrajectoryError):
+        JointTrajectory(START, GOAL, 1e300).times(1.0)
+    assert time.perf_counter() - t < 1.0

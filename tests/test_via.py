@@ -1,6 +1,7 @@
 """Motions through via poses: the C3 base, the planner on top of it, and every bad input."""
 
 import json
+import tomllib
 
 import numpy as np
 import pytest
@@ -342,3 +343,25 @@ def test_a_start_pose_that_is_not_the_starts_pose_is_refused():
                                             r"assembly mode of motion.start"):
         s.validate()
     Scenario(START, GOAL, 6.0, 1.0, start_pose=np.array(START_POSE)).validate()
+
+
+# ------------------------------------------------------------ careless and hostile input
+# (each failed on the code before the fix it guards: the trust rounds' findings)
+def test_coaxial_vias_turn_the_way_the_poses_go(tmp_path):
+    text = ('units = "deg"\n[robot]\nmodel = "spm"\nalpha1 = 60\nalpha2 = 75\nbeta = 70\n'
+            'gamma = 0\n[motion]\nstart_pose = [0, 0, 0]\nvia_poses = [[120, 0, 0]]\n'
+            'goal_pose = [240, 0, 0]\nduration = 6.0\navoidance_duration = 1.0\n'
+            '[planner]\nfk = "exact"\n')
+    s = Scenario.from_dict(tomllib.loads(text))
+    r = plan(s)
+    assert r.success, r.reason
+    t = np.linspace(0, 6, 6001)
+    th = r.trajectory.at(t)
+    # the common turn of the three coaxial joints (about the downward axis) goes one way
+    # through 120 deg to 240 deg, never back through 0
+    turn = np.rad2deg(th.mean(axis=1) - th[0].mean())
+    assert np.all(np.diff(turn) <= 1e-9) and turn[-1] == pytest.approx(-240, abs=1e-6)
+    # independently: the platform's yaw (exact FK, tracked) is unwrapped monotone to 240
+    poses = s.robot.fk_path(th, s.initial_pose)
+    yaw = np.rad2deg(np.unwrap(poses[:, 0]))
+    assert yaw[-1] - yaw[0] == pytest.approx(240, abs=1e-3)
