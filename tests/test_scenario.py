@@ -171,13 +171,48 @@ def test_the_scenario_keeps_what_the_file_says(tmp_path):
 
 
 def test_planner_option_messages_say_the_bound():
-    with pytest.raises(ScenarioError, match=r"planner.rate: must be a finite number > 0"):
+    with pytest.raises(ScenarioError, match=r"^planner.rate: must be > 0, got 0.0$"):
         PlannerOptions(rate=0.0)
-    with pytest.raises(ScenarioError, match=r"planner.kci_length_tolerance: must be a finite "
-                                            r"number >= 0"):
+    with pytest.raises(ScenarioError, match=r"^planner.kci_length_tolerance: must be >= 0"):
         PlannerOptions(kci_length_tolerance=-1e-3)
     assert PlannerOptions(kci_length_tolerance=0.0).kci_length_tolerance == 0.0
     assert PlannerOptions(min_kci=0.0).min_kci == 0.0
+
+
+@pytest.mark.parametrize(("key", "bad"), [
+    ("fk", "magic"), ("model", 3), ("min_kci", 1.0), ("min_kci", -0.5), ("clearance", -0.1),
+    ("distance", "manhattan"), ("objective", ""), ("scaling", None), ("rate", 0),
+    ("rate", True), ("max_weight", -1.0), ("amplitudes", []), ("amplitudes", [1.0, -2.0]),
+    ("kci_length_tolerance", float("inf")), ("max_iterations", 0), ("max_iterations", 2.0),
+    ("max_backtracks", -1), ("model_file", ""), ("interference_clearance", -1e-9),
+])
+def test_one_field_schema_gives_a_file_and_the_api_the_same_message(key, bad):
+    # issue 33 section 4: one statement of each option's bounds, read by the TOML parser,
+    # the dataclass and the command line
+    from spmkit.planner.options import PLANNER_FIELDS
+
+    assert set(PLANNER_FIELDS) == set(PlannerOptions.__dataclass_fields__)
+    with pytest.raises(ScenarioError) as in_code:
+        PlannerOptions(**{key: bad})
+    assert str(in_code.value).startswith(f"planner.{key}")
+    if bad is not None:  # (TOML has no null: a file cannot say it)
+        with pytest.raises(ScenarioError) as in_file:
+            Scenario.from_dict(tomllib.loads(BASE_SCENARIO) | {"planner": {key: bad}})
+        assert str(in_file.value) == f"<scenario>: {in_code.value}"
+    # every option's default passes its own check
+    assert PlannerOptions() == PlannerOptions(**{k: f.default for k, f in
+                                                 PLANNER_FIELDS.items()})
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--rate", "0"], "argument --rate: must be > 0, got 0.0"),
+    (["--rate", "x"], "argument --rate: must be a number, got 'x'"),
+    (["--rate", "nan"], "argument --rate: must be finite, got nan"),
+    (["--fk", "magic"], "argument --fk: invalid choice: 'magic'"),
+])
+def test_the_command_line_reads_the_same_fields(tmp_path, argv, message):
+    res = cli("plan", tmp_path / "none.toml", "--out", tmp_path / "o", *argv)
+    assert message in one_line_error(res)
 
 
 def test_a_goal_pose_in_another_assembly_mode_is_refused_naming_the_modes(tmp_path):

@@ -46,7 +46,8 @@ class Checker:
 
     def fail(self, fld: str, msg: str) -> ScenarioError:
         """The error for field ``fld`` (``""``: the scenario as a whole)."""
-        return ScenarioError(f"{self.source}: {fld}: {msg}" if fld else f"{self.source}: {msg}")
+        where = f"{self.source}: " if self.source else ""
+        return ScenarioError(f"{where}{fld}: {msg}" if fld else f"{where}{msg}")
 
     def number(self, v: Any, fld: str, *, positive: bool = False, nonneg: bool = False,
                below: float | None = None, scale: float = 1.0) -> float:

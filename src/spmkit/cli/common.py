@@ -16,7 +16,7 @@ import numpy as np
 
 from .._text import printable
 from ..errors import SpmkitError
-from ..planner.options import CHOICES
+from ..planner.options import PLANNER_FIELDS
 
 __all__ = ["EXIT_INFEASIBLE", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_TERMINATED", "EXIT_USAGE",
            "Parser", "UsageError", "add_planning_options", "add_triple", "bundled_scenario",
@@ -268,10 +268,11 @@ def add_triple(p: argparse.ArgumentParser, what: str) -> None:
 
 def add_planning_options(p: argparse.ArgumentParser) -> None:
     """``--fk`` and ``--rate``: how the commands that plan (plan, simulate) plan."""
-    p.add_argument("--fk", choices=CHOICES["fk"],
-                   help="forward kinematics used for planning (default: the scenario's)")
-    p.add_argument("--rate", type=positive_float,
-                   help="planning sample rate in Hz (default: the scenario's, 100)")
+    for name in ("fk", "rate"):
+        fld = PLANNER_FIELDS[name]
+        p.add_argument(f"--{name}", choices=fld.choices or None,
+                       type=fld.argparse_type(f"--{name}") if not fld.choices else None,
+                       help=f"{fld.help} (default: the scenario's planner.{name})")
 
 
 def num_text(x: float | None, spec: str) -> str:

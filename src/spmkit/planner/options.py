@@ -2,36 +2,140 @@
 
 from __future__ import annotations
 
-import math
+import argparse
 from dataclasses import dataclass
 from typing import Any, Literal
 
-import numpy as np
-
-from .._checks import Checker, is_number
+from .._checks import Checker
 from .._validation import brief
 from ..errors import ScenarioError
 from .metrics import DistanceChoice
 
-__all__ = ["CHOICES", "PlannerOptions"]
+__all__ = ["CHOICES", "PLANNER_FIELDS", "Field", "PlannerOptions"]
 
 FKChoice = Literal["neural", "network", "exact"]
 ObjectiveChoice = Literal["length", "three-segment"]
 ScalingChoice = Literal["paper", "absolute"]
 
-#: The choices of the planner's string options (shared by the TOML parser and the CLI).
-CHOICES: dict[str, tuple[str, ...]] = {
-    "fk": ("neural", "network", "exact"),
-    "model": ("best", "levenberg-marquardt", "paper"),
-    "distance": ("euler", "geodesic"),
-    "objective": ("length", "three-segment"),
-    "scaling": ("paper", "absolute"),
+@dataclass(frozen=True)
+class Field:
+    """One planner option: its kind, bounds and help, the only statement of them.
+
+    The TOML parser (``[planner]``), :class:`PlannerOptions` and the command line's
+    options (:meth:`argparse_type`) check a value with :meth:`check`, so that a value
+    refused in one is refused in all with the same message.
+
+    Attributes
+    ----------
+    kind : {"choice", "number", "integer", "numbers", "file"}
+        One of ``choices``; a finite number; an integer; a non-empty list of numbers
+        > 0 (kept sorted); a file name.
+    default : object
+    choices : tuple of str
+    low : float or None
+        The least value (``open_low``: excluded).
+    below : float or None
+        Values must be below it.
+    angle : bool
+        An angle: in a file in the scenario's ``units``.
+    optional : bool
+        None is a value (the option's default is None).
+    help : str
+    """
+
+    kind: str
+    default: Any
+    choices: tuple[str, ...] = ()
+    low: float | None = None
+    open_low: bool = False
+    below: float | None = None
+    angle: bool = False
+    optional: bool = False
+    help: str = ""
+
+    def check(self, ck: Checker, value: Any, fld: str, scale: float = 1.0) -> Any:
+        """``value`` checked (and converted: float, int, tuple) for field ``fld``; ``scale``:
+        radians per unit of an angle's value (a file in degrees)."""
+        if value is None and self.optional:
+            return None
+        if self.kind == "choice":
+            return ck.choice(value, fld, self.choices)
+        if self.kind == "integer":
+            return ck.integer(value, fld, None if self.low is None else int(self.low))
+        if self.kind == "file":
+            if not isinstance(value, str) or not value:
+                raise ck.fail(fld, f"must be a file name (a string), got {brief(value)}")
+            return value
+        if self.kind == "numbers":
+            if isinstance(value, str | bytes) or not isinstance(value, list | tuple) \
+                    or not value:
+                raise ck.fail(fld, f"must be a non-empty list of numbers, got {brief(value)}")
+            return tuple(sorted(ck.number(x, f"{fld}[{i}]", positive=True)
+                                for i, x in enumerate(value)))
+        zero = self.low == 0.0
+        return ck.number(value, fld, positive=zero and self.open_low,
+                         nonneg=zero and not self.open_low, below=self.below,
+                         scale=scale if self.angle else 1.0)
+
+    def argparse_type(self, option: str) -> Any:
+        """The ``type=`` of a command-line option for this field (its messages the
+        same as a file's, without the file)."""
+
+        def parse(text: str) -> Any:
+            try:
+                value = float(text) if self.kind == "number" else text
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+            try:
+                return self.check(Checker(""), value, option)
+            except ScenarioError as exc:
+                raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[-1]) from None
+
+        parse.__doc__ = f"``{option}`` checked as the planner option ({self.help})."
+        return parse
+
+
+#: The planner's options (``[planner]`` of a scenario, :class:`PlannerOptions`), in order.
+PLANNER_FIELDS: dict[str, Field] = {
+    "fk": Field("choice", "neural", ("neural", "network", "exact"),
+                help="the forward kinematics used for planning"),
+    "model": Field("choice", "best", ("best", "levenberg-marquardt", "paper"),
+                   help="the shipped network for fk = neural or network"),
+    "min_kci": Field("number", None, low=0.0, below=1.0, optional=True,
+                     help="the least KCI kept along the motion"),
+    "clearance": Field("number", 0.0, low=0.0, angle=True,
+                       help="the margin kept from every ball (an angle)"),
+    "distance": Field("choice", "euler", ("euler", "geodesic"),
+                      help="the metric of the balls"),
+    "objective": Field("choice", "length", ("length", "three-segment"),
+                       help="what a detour minimises"),
+    "scaling": Field("choice", "paper", ("paper", "absolute"),
+                     help="the scaling of the detour weights"),
+    "rate": Field("number", 100.0, low=0.0, open_low=True,
+                  help="the planning sample rate (Hz)"),
+    "max_weight": Field("number", None, low=0.0, open_low=True, optional=True,
+                        help="the bound on the detour weights"),
+    "amplitudes": Field("numbers", None, optional=True,
+                        help="the detour amplitudes L tried in turn"),
+    "kci_length_tolerance": Field("number", 0.10, low=0.0,
+                                  help="the path length a KCI preference may add"),
+    "max_iterations": Field("integer", 12, low=1, help="SQP iterations per window"),
+    "max_backtracks": Field("integer", 16, low=0, help="window backtracks"),
+    "model_file": Field("file", None, optional=True,
+                        help="a model file (NeuralFK.save) instead of the shipped networks"),
+    "interference_clearance": Field("number", 0.0, low=0.0,
+                                    help="the least interference distance kept (length)"),
 }
+
+#: The choices of the planner's string options.
+CHOICES: dict[str, tuple[str, ...]] = {k: f.choices for k, f in PLANNER_FIELDS.items()
+                                       if f.kind == "choice"}
 
 
 @dataclass(frozen=True)
 class PlannerOptions:
-    """Options of the planner (see ``docs/method.md`` for each)."""
+    """Options of the planner (see ``docs/method.md`` for each; :data:`PLANNER_FIELDS`
+    states their kinds and bounds)."""
 
     fk: FKChoice = "neural"
     model: str = "best"
@@ -53,57 +157,10 @@ class PlannerOptions:
     interference_clearance: float = 0.0
 
     def __post_init__(self) -> None:
-        ck = Checker("planner")
-        ck.source = "planner"
-        for name, options in CHOICES.items():
-            v = getattr(self, name)
-            if not isinstance(v, str) or v not in options:
-                raise ScenarioError(f"planner.{name}: must be one of "
-                                    f"{', '.join(map(repr, options))}, got {v!r}")
-        for name, least in (("rate", 0.0), ("max_weight", 0.0), ("kci_length_tolerance", None)):
-            v = getattr(self, name)
-            if v is None and name == "max_weight":
-                continue
-            bound = f"> {least:g}" if least is not None else ">= 0"
-            if not is_number(v):
-                raise ScenarioError(f"planner.{name}: must be a finite number {bound}, got "
-                                    f"{v!r}")
-            try:
-                x = float(v)
-            except OverflowError:
-                x = math.inf
-            if not (math.isfinite(x) and (x > least if least is not None else x >= 0)):
-                raise ScenarioError(f"planner.{name}: must be a finite number {bound}, got {v!r}")
-            object.__setattr__(self, name, x)
-        if self.min_kci is not None:
-            x = _as_float(self.min_kci)
-            if x is None or not 0 <= x < 1:
-                raise ScenarioError(f"planner.min_kci: must be in [0, 1), got "
-                                    f"{brief(self.min_kci)}")
-            object.__setattr__(self, "min_kci", x)
-        for name in ("clearance", "interference_clearance"):
-            v = getattr(self, name)
-            x = _as_float(v)
-            if x is None or not x >= 0:
-                raise ScenarioError(f"planner.{name}: must be >= 0, got {brief(v)}")
-            object.__setattr__(self, name, x)
-        for name, least in (("max_iterations", 1), ("max_backtracks", 0)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < least:
-                raise ScenarioError(f"planner.{name}: must be an integer >= {least}, got {v!r}")
-            object.__setattr__(self, name, int(v))
-        if self.amplitudes is not None:
-            a = self.amplitudes
-            if isinstance(a, str | bytes) or not isinstance(a, tuple | list) or not a:
-                raise ScenarioError(f"planner.amplitudes: must be a non-empty list of numbers, "
-                                    f"got {a!r}")
-            vals = tuple(sorted(ck.number(x, f"amplitudes[{i}]", positive=True)
-                                for i, x in enumerate(a)))
-            object.__setattr__(self, "amplitudes", vals)
-        if self.model_file is not None and (not isinstance(self.model_file, str)
-                                            or not self.model_file):
-            raise ScenarioError(f"planner.model_file: must be a file name (a string), got "
-                                f"{self.model_file!r}")
+        ck = Checker("")
+        for name, fld in PLANNER_FIELDS.items():
+            object.__setattr__(self, name, fld.check(ck, getattr(self, name),
+                                                     f"planner.{name}"))
 
     def weight_bound(self) -> float:
         """Bound on the absolute weights alpha, beta, gamma (0.1 paper scaling, 1 absolute)."""
@@ -125,14 +182,3 @@ class PlannerOptions:
         d["amplitudes"] = list(self.amplitude_schedule())
         d["max_weight"] = self.weight_bound()
         return d
-
-
-def _as_float(v: Any) -> float | None:
-    """A finite float of a real number (not a bool), or None."""
-    if not is_number(v):
-        return None
-    try:
-        x = float(v)
-    except OverflowError:
-        return None
-    return x if math.isfinite(x) else None

@@ -58,8 +58,8 @@ from ..errors import ScenarioError, SpmkitError
 from ..robots.description import RobotSpec, parse_robot
 from ..trajectory.target import target_from_dict
 from .ball import Ball
-from .limits import Limits, limits_duration
-from .options import CHOICES, PlannerOptions
+from .limits import LIMIT_ORDERS, Limits, limits_duration
+from .options import PLANNER_FIELDS, PlannerOptions
 from .sizes import MAX_ANGLE, MAX_BALLS, MAX_VIA
 
 __all__ = ["nearest_turn", "read_fields", "scenario_fields", "with_geometry_of"]
@@ -71,10 +71,8 @@ _WORKSPACE = {"tilt", "torsion"}
 _MOTION = {"start", "goal", "start_pose", "goal_pose", "duration", "avoidance_duration",
            "via", "via_poses", "via_times"}
 _BALL = {"center", "radius", "name"}
-_LIMITS = {"max_velocity", "max_acceleration", "max_jerk", "max_torque"}
-_PLANNER = {"fk", "model", "min_kci", "clearance", "distance", "objective", "scaling",
-            "rate", "max_weight", "amplitudes", "kci_length_tolerance", "max_iterations",
-            "max_backtracks", "model_file", "interference_clearance"}
+_LIMITS = {*LIMIT_ORDERS, "max_torque"}
+_PLANNER = set(PLANNER_FIELDS)
 _TWO_PI = 2.0 * np.pi
 
 
@@ -326,16 +324,14 @@ class _Parser:
         return tuple(out)
 
     def planner_options(self, popts: dict[str, Any], robot: Any) -> dict[str, Any]:
-        ck = self.ck
-        kw: dict[str, Any] = {}
-        for key, options in CHOICES.items():
-            if key in popts:
-                kw[key] = ck.choice(popts[key], f"planner.{key}", options)
-        if "model_file" in popts:
-            mf = popts["model_file"]
-            if not isinstance(mf, str) or not mf:
-                raise self.fail("planner.model_file", "must be a file name (a string)")
+        """The ``[planner]`` table's options, each checked by its field
+        (:data:`~spmkit.planner.options.PLANNER_FIELDS`); a model file found next to
+        the scenario."""
+        kw = {key: PLANNER_FIELDS[key].check(self.ck, value, f"planner.{key}", self.scale)
+              for key, value in popts.items()}
+        if "model_file" in kw:
             base = Path(self.source).parent if self.source != "<scenario>" else Path(".")
+            mf = kw["model_file"]
             path = (base / mf) if not Path(mf).is_absolute() else Path(mf)
             if not path.is_file():
                 raise self.fail("planner.model_file", f"no such model file: {path}")
@@ -343,31 +339,6 @@ class _Parser:
             kw.setdefault("fk", "neural")
         if robot.name != "agile-eye" and "fk" not in kw:
             kw["fk"] = "exact"  # the shipped networks are the Agile Eye's
-        if "min_kci" in popts:
-            kw["min_kci"] = ck.number(popts["min_kci"], "planner.min_kci", nonneg=True,
-                                      below=1.0)
-        if "clearance" in popts:
-            kw["clearance"] = ck.number(popts["clearance"], "planner.clearance", nonneg=True,
-                                        scale=self.scale)
-        if "interference_clearance" in popts:
-            kw["interference_clearance"] = ck.number(popts["interference_clearance"],
-                                                     "planner.interference_clearance",
-                                                     nonneg=True)
-        for key in ("rate", "max_weight"):
-            if key in popts:
-                kw[key] = ck.number(popts[key], f"planner.{key}", positive=True)
-        if "kci_length_tolerance" in popts:
-            kw["kci_length_tolerance"] = ck.number(popts["kci_length_tolerance"],
-                                                   "planner.kci_length_tolerance", nonneg=True)
-        for key, least in (("max_iterations", 1), ("max_backtracks", 0)):
-            if key in popts:
-                kw[key] = ck.integer(popts[key], f"planner.{key}", least)
-        if "amplitudes" in popts:
-            a = popts["amplitudes"]
-            if not isinstance(a, list) or not a:
-                raise self.fail("planner.amplitudes", "must be a non-empty list of numbers")
-            kw["amplitudes"] = tuple(sorted(ck.number(x, f"planner.amplitudes[{i}]",
-                                                      positive=True) for i, x in enumerate(a)))
         return kw
 
     def via_points(self, motion: dict[str, Any], chain: _PoseChain
