@@ -29,7 +29,7 @@ import numpy as np
 from _common import SMOKE, print_table, size, verdict
 
 from spmkit import AgileEye, Scenario, plan
-from spmkit.planner.metrics import center_distances
+from spmkit.metrics import center_distances
 from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.trajectory import JointTrajectory
 

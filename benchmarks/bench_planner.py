@@ -24,8 +24,8 @@ import numpy as np
 from _common import median_time, print_table, size, verdict
 
 from spmkit import AgileEye, Scenario, plan
+from spmkit.metrics import ball_distance
 from spmkit.neural import Workspace
-from spmkit.planner.metrics import ball_distance
 from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.trajectory import JointTrajectory
 from spmkit.trajectory.profiles import normal_polynomial

@@ -77,7 +77,8 @@ html_show_sourcelink = False
 PUBLIC = ["spmkit", "spmkit.robots", "spmkit.trajectory", "spmkit.neural", "spmkit.planner",
           "spmkit.constraints",
           "spmkit.online", "spmkit.errors", "spmkit.atlas", "spmkit.calibration", "spmkit.batch",
-          "spmkit.rotations", "spmkit.singularities", "spmkit.report", "spmkit.cli"]
+          "spmkit.rotations", "spmkit.metrics", "spmkit.singularities", "spmkit.report",
+          "spmkit.cli"]
 
 
 def public_modules() -> list[str]:
@@ -151,6 +152,9 @@ def _write_api_pages(app) -> None:
         if not path.exists() or path.read_text() != text:  # unchanged pages stay cached
             path.write_text(text)
         pages.append(name)
+    for stale in out.glob("*.rst"):  # a module that was moved or removed since
+        if stale.stem not in pages:
+            stale.unlink()
     index = ["API reference", "=============", "",
              "Every public name of spmkit, generated from the docstrings (numpydoc format:",
              "shapes, units and conventions in each). Conventions everywhere: ZYX intrinsic",

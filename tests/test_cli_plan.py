@@ -154,7 +154,7 @@ def test_the_report_names_the_closest_item_and_both_paths_margins(tmp_path):
     # an empty "Figures" heading without figures; the obstacles row left the straight
     # path's margin blank although it entered a ball
     from spmkit import Scenario, plan
-    from spmkit.planner.metrics import center_distances
+    from spmkit.metrics import center_distances
     from spmkit.report.html import render_report
     from spmkit.report.outputs import plan_document
 

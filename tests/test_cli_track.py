@@ -9,8 +9,8 @@ from conftest import run_main as run
 
 from spmkit import Scenario
 from spmkit.cli import main
+from spmkit.metrics import center_distances
 from spmkit.online import STATUSES
-from spmkit.planner.metrics import center_distances
 from spmkit.rotations import geodesic_distance
 
 pytest.importorskip("ruckig")

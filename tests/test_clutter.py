@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from spmkit import AgileEye, Scenario, plan
+from spmkit.metrics import center_distances
 from spmkit.planner import sqp
 from spmkit.planner.balls import DENSE_BALLS, BallIndex
 from spmkit.planner.conflicts import Conflict
-from spmkit.planner.metrics import center_distances
 from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.planner.verification import verify
 from spmkit.trajectory import Detour, JointTrajectory

@@ -346,3 +346,110 @@ def test_spmkit_constraints_resolves_after_a_bare_import():
     code = "import spmkit; assert spmkit.constraints.Constraint and spmkit.constraints.TiltTorsion"
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
     assert spmkit.constraints.DiskSeparation is DiskSeparation
+
+
+def test_the_built_ins_are_constraints_of_the_same_class():
+    # issue 33 section 1: balls, KCI, joint ranges and interference are Constraints (their
+    # margins at configurations, names, units, labels and Lipschitz bounds), the planner's
+    # path protocol a part of that one class; nothing outside spmkit.constraints tests types
+    from spmkit.constraints import (
+        BallConstraint,
+        ConfigurationConstraint,
+        InterferenceConstraint,
+        JointRangeConstraint,
+        KCIConstraint,
+        PathConstraint,
+    )
+    from spmkit.planner.constraints import scenario_constraints
+    from spmkit.planner.scenario import Ball, PlannerOptions
+    from spmkit.robots.body import LegBody
+    from spmkit.robots.joint_range import JointRange
+
+    robot = AgileEye()
+    start, goal = np.array([1.3206, -0.0337, -1.1890]), np.array([1.3461, -0.1918, -0.3439])
+    s = Scenario(start, goal, 4.0, 1.0, robot=robot,
+                 obstacles=(Ball((0.1, 0.0, 0.0), 0.05, "a"), Ball((-0.2, 0.1, 0.3), 0.1, "b")),
+                 options=PlannerOptions(fk="exact", min_kci=0.02, distance="geodesic"),
+                 joint_range=JointRange([-2.0] * 3, [2.0] * 3),
+                 body=LegBody([0.04, 0.05, 0.06], [0.07, 0.08, 0.09], 0.003, "m"),
+                 constraints=(TiltTorsion(3.0),)).validate()
+    built = scenario_constraints(s)
+    kinds = [BallConstraint, KCIConstraint, JointRangeConstraint, InterferenceConstraint,
+             ConfigurationConstraint]
+    assert [type(c) for c in built] == kinds
+    assert all(isinstance(c, Constraint) and isinstance(c, PathConstraint) for c in built)
+    rng = np.random.default_rng(5)
+    q = robot.ik(rng.uniform(-0.4, 0.4, (20, 3)), 0)
+    poses = robot.fk_path(np.linspace(q[0], q[1], 400), robot.fk(q[0])[0])
+    theta = np.linspace(q[0], q[1], 400)
+    rots = euler_to_matrix(poses)
+    for c in built:
+        assert c.name == c.key and c.labels(c.size) == [c.label(k) for k in range(c.size)]
+        m = c.margins(theta, rots)  # the public protocol, at configurations
+        np.testing.assert_allclose(m, c.path_margins(theta, poses, np.arange(c.size)),
+                                   rtol=0, atol=1e-12)
+        assert np.array_equal(margins_of(c, theta, rots), m)
+    # independently: a ball's geodesic margin, and a joint's distance to its stops
+    ball = built[0]
+    d = (Rotation.from_matrix(rots).inv() * Rotation.from_euler("ZYX", [0.1, 0.0, 0.0])
+         ).magnitude()
+    np.testing.assert_allclose(ball.margins(theta, rots)[:, 0], d - 0.05, atol=1e-12)
+    joints = built[2]
+    np.testing.assert_allclose(joints.margins(theta, rots),
+                               np.minimum(theta + 2.0, 2.0 - theta), atol=1e-15)
+    # the bounds of the constants they state hold between every other sample of the path
+    every = slice(None, None, 8)
+    for c in (ball, joints):
+        sub_t, sub_r = theta[every], rots[every]
+        sub_m = c.margins(sub_t, sub_r)
+        turn = Rotation.from_matrix(sub_r[:-1]).inv() * Rotation.from_matrix(sub_r[1:])
+        # the platform's rotation between the samples, bounded by the dense path's turn
+        dense = Rotation.from_matrix(rots[:-1]).inv() * Rotation.from_matrix(rots[1:])
+        steps = np.add.reduceat(dense.magnitude(), np.arange(0, len(rots) - 1, 8))[:len(turn)]
+        jsteps = np.abs(np.diff(sub_t, axis=0)).max(axis=1)
+        low = c.bound(sub_t, sub_r, sub_m, steps, jsteps)
+        full = c.margins(theta, rots)
+        for k in range(len(low)):
+            seg = full[8 * k:8 * k + 9]
+            assert (seg.min(axis=0) >= low[k] - 1e-12).all()
+    # no Lipschitz constant is claimed where none holds: the bound is then -inf
+    kci = built[1]
+    assert math.isinf(kci.rotation_lipschitz)
+    mk = kci.margins(theta[:3], rots[:3])
+    assert np.all(kci.bound(theta[:3], rots[:3], mk, np.full(2, 0.01), np.full(2, 0.01))
+                  == -np.inf)
+
+
+def test_the_tracker_and_the_planner_bound_a_margin_by_the_same_rules():
+    # issue 33: the tracker's kernels restated the planner's between-sample rules; both
+    # now compile or call spmkit.constraints.rules: the same bounds on the same samples
+    from spmkit.constraints import BallConstraint, KCIConstraint
+    from spmkit.metrics import pose_distance
+    from spmkit.online import _kernels as kern
+    from spmkit.planner.constraints import ARC_FACTOR, KCI_SLOPE_FACTOR
+    from spmkit.planner.scenario import Ball, PlannerOptions
+
+    robot = AgileEye()
+    start, goal = np.array([1.3206, -0.0337, -1.1890]), np.array([1.3461, -0.1918, -0.3439])
+    balls = (Ball((0.2, -0.1, 0.0), 0.05, "a"), Ball((-0.1, 0.3, 0.2), 0.1, "b"))
+    s = Scenario(start, goal, 4.0, 1.0, robot=robot, obstacles=balls,
+                 options=PlannerOptions(fk="exact", min_kci=0.01, clearance=0.01,
+                                        distance="geodesic")).validate()
+    theta = np.linspace(start, goal, 40)
+    poses = robot.fk_path(theta, s.initial_pose)
+    rots = euler_to_matrix(poses)
+    kci = robot.kci_from_joints(theta, poses)
+    chord = pose_distance(poses[:-1], poses[1:], "geodesic")
+    centers = np.array([b.center for b in balls])
+    ball_low, k, kci_low, _ = kern.path_bounds(
+        theta, poses, rots, kci, np.zeros((40, 3)), np.full(39, 0.1), chord, centers,
+        kern.euler_matrices(centers), np.array([b.radius for b in balls]), 0.01, True, 0.01,
+        np.full(3, -10.0), np.full(3, 10.0), np.ones(3), np.ones(3), ARC_FACTOR,
+        KCI_SLOPE_FACTOR)
+    for c, low in ((BallConstraint(s), ball_low), (KCIConstraint(s), kci_low)):
+        cols = np.arange(c.size)
+        m = c.path_margins(theta, poses, cols)
+        planner = (0.5 * (m[:-1] + m[1:]) - c.slack(theta, poses, np.arange(40.0), m, cols,
+                                                    s.trajectory())).min()
+        assert low == pytest.approx(planner, rel=0, abs=1e-12)
+    assert k in (0, 1)

@@ -122,7 +122,7 @@ CORE = [
                                          "geodesic_distance", "axis_angle_matrix", "cross",
                                          "euler_to_quaternion", "quaternion_to_matrix",
                                          "rotvec_compose")],
-    *[f"spmkit.planner.metrics.{f}" for f in ("ball_distance", "center_distances",
+    *[f"spmkit.metrics.{f}" for f in ("ball_distance", "center_distances",
                                                 "pose_distance")],
     *[f"spmkit.planner.result.{f}" for f in ("via_points", "path_statistics", "report_paths")],
     *[f"spmkit.trajectory.joint.JointTrajectory.{m}" for m in ("derivatives", "with_detours")],

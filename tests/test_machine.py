@@ -145,7 +145,7 @@ def test_a_refusal_suggests_only_a_duration_at_which_the_scenario_plans(tmp_path
 def _inside_times(result, ball_index, n=40_001):
     """The times (s) at which the straight path, on the plan's final clock, is inside
     ball ``ball_index`` (independent: dense samples, the robot's own tracked FK)."""
-    from spmkit.planner.metrics import center_distances
+    from spmkit.metrics import center_distances
 
     s = result.scenario
     base = result.trajectory.with_detours([])
@@ -497,10 +497,10 @@ def test_the_interference_bound_between_samples_holds():
     th = tr.at(coarse)
     poses = s.robot.fk_path(th, s.initial_pose)
     cols = np.arange(c.size)
-    m = c.margins(th, poses, cols)
+    m = c.path_margins(th, poses, cols)
     lower = 0.5 * (m[:-1] + m[1:]) - c.slack(th, poses, coarse, m, cols, tr)
     fine = np.linspace(0, 4, 20001)
-    fm = c.margins(tr.at(fine), s.robot.fk_path(tr.at(fine), s.initial_pose), cols)
+    fm = c.path_margins(tr.at(fine), s.robot.fk_path(tr.at(fine), s.initial_pose), cols)
     k = np.clip(np.searchsorted(coarse, fine, side="right") - 1, 0, len(coarse) - 2)
     assert np.all(fm >= lower[k] - 1e-12)  # the certified bound is below every fine sample
 

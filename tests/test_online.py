@@ -19,10 +19,10 @@ from hypothesis import strategies as st
 import spmkit
 from spmkit._numba import HAVE_NUMBA
 from spmkit.errors import InvalidInputError, ScenarioError, SpmkitError
+from spmkit.metrics import center_distances, pose_distance
 from spmkit.online import STATUSES, Tracker, TrackerError, track
 from spmkit.online import _kernels as kern
 from spmkit.online.tracker import GOAL_MARGIN
-from spmkit.planner.metrics import center_distances, pose_distance
 from spmkit.planner.scenario import Ball, Limits, Scenario
 from spmkit.robots.joint_range import JointRange
 from spmkit.rotations import euler_to_matrix, geodesic_distance, matrix_geodesic_distance

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.errors import AssemblyModeJumpError, PlanningError, ScenarioError
-from spmkit.planner.metrics import ball_distance, principal_euler
+from spmkit.metrics import ball_distance, principal_euler
 from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.planner.verification import verify
 from spmkit.rotations import geodesic_distance

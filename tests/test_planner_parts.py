@@ -17,11 +17,11 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from spmkit import AgileEye, Scenario, plan
+from spmkit.metrics import center_distances
 from spmkit.planner import sqp, window
 from spmkit.planner import verification as ver
 from spmkit.planner.conflicts import PathEvaluator, find_conflicts
 from spmkit.planner.constraints import PathConstraint
-from spmkit.planner.metrics import center_distances
 from spmkit.planner.scenario import Ball, Limits, PlannerOptions
 from spmkit.rotations import wrap_angle
 from spmkit.trajectory import Detour, JointTrajectory
@@ -538,7 +538,7 @@ class _Given(PathConstraint):
     def size(self):
         return self._m.shape[1]
 
-    def margins(self, theta, poses, cols, fast=False):
+    def path_margins(self, theta, poses, cols, fast=False):
         return self._m[:, cols]
 
     def slack(self, *args):
@@ -546,6 +546,9 @@ class _Given(PathConstraint):
 
     def label(self, col):
         return f"{self.key} {col}"
+
+    def ball_of(self, col):  # (the stand-in of the balls: its columns are balls)
+        return int(col) if self.key == "balls" else None
 
 
 class _Fixed:

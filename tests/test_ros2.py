@@ -28,7 +28,7 @@ from std_msgs.msg import String  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from spmkit.integrations.ros2 import euler_to_quaternion_xyzw, quaternion_to_euler  # noqa: E402
-from spmkit.planner.metrics import center_distances  # noqa: E402
+from spmkit.metrics import center_distances  # noqa: E402
 from spmkit.planner.scenario import Scenario  # noqa: E402
 from spmkit.rotations import geodesic_distance  # noqa: E402
 

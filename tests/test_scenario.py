@@ -12,7 +12,7 @@ from conftest import BASE_SCENARIO, cli, one_line_error, run_cli
 
 from spmkit import AgileEye, Scenario, plan
 from spmkit.errors import ScenarioError
-from spmkit.planner.metrics import principal_euler
+from spmkit.metrics import principal_euler
 from spmkit.planner.scenario import PlannerOptions
 from spmkit.rotations import geodesic_distance
 from spmkit.trajectory import JointTrajectory

@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from spmkit import AgileEye, Scenario, plan
-from spmkit.planner.metrics import ball_distance
+from spmkit.metrics import ball_distance
 from spmkit.planner.scenario import Ball, PlannerOptions
 from spmkit.planner.verification import POSE_STEP, verify
 from spmkit.trajectory import JointTrajectory

@@ -32,8 +32,8 @@ __all__ = [
 
 #: The subpackages and modules ``spmkit.<name>`` gives after a bare ``import spmkit``.
 SUBMODULES = ("atlas", "batch", "calibration", "cli", "constraints", "errors", "integrations",
-              "neural", "online", "planner", "report", "robots", "rotations", "singularities",
-              "trajectory")
+              "metrics", "neural", "online", "planner", "report", "robots", "rotations",
+              "singularities", "trajectory")
 
 _LAZY = {
     "AgileEye": ("robots", "AgileEye"),

@@ -25,10 +25,25 @@ tracker's certificate of every period and its stops, plan.json and the reports
 all honour it.  Built-in keep-ins of the same kind: :class:`TiltTorsion` (the
 scenario's ``[workspace] tilt``, ``torsion``) and :class:`DiskSeparation` (a coaxial
 SPM's ``[robot] separation_min``, ``separation_max``).
+
+The scenario's other constraints are constraints of the same class too, with the
+planner's path protocol (:class:`PathConstraint`: margins along sampled paths, the
+columns near a pose, a certified bound between samples from the motion):
+:class:`BallConstraint` (obstacles and singular points), :class:`KCIConstraint`,
+:class:`JointRangeConstraint`, :class:`InterferenceConstraint`; a constraint of yours
+is measured on a plan's paths as a :class:`ConfigurationConstraint`.
 """
 
+from .balls import BallConstraint
 from .base import Constraint, check_constraint, margins_of
+from .configuration import ConfigurationConstraint
+from .interference import InterferenceConstraint
+from .joints import JointRangeConstraint
+from .kci import KCIConstraint
+from .path import PathConstraint
 from .separation import DiskSeparation
 from .workspace import TiltTorsion
 
-__all__ = ["Constraint", "DiskSeparation", "TiltTorsion", "check_constraint", "margins_of"]
+__all__ = ["BallConstraint", "ConfigurationConstraint", "Constraint", "DiskSeparation",
+           "InterferenceConstraint", "JointRangeConstraint", "KCIConstraint", "PathConstraint",
+           "TiltTorsion", "check_constraint", "margins_of"]

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._numba import njit
+from ..constraints import rules
 from ..robots.closure import is_regular, newton, regularity
 from ..robots.closure.newton import quaternion_of
 
@@ -276,49 +277,43 @@ def config_margins(theta: Array, euler: Array, rots: Array, kci: Array, centers:
     return out
 
 
+_interval_bound = njit(cache=True)(rules.interval_bound)
+_kci_change = njit(cache=True)(rules.kci_change)
+
+
 @njit(cache=True)
 def path_bounds(theta: Array, euler: Array, rots: Array, kci: Array, speed: Array,
                 dt: Array, chord: Array, centers: Array, center_rots: Array, radii: Array,
                 clearance: float, geodesic: bool, min_kci: float, lower: Array,
                 upper: Array, vmax: Array, amax: Array, arc_factor: float,
                 slope_factor: float) -> tuple[float, int, float, float]:
-    """Certified lower bounds over a sampled motion (N samples, N-1 intervals), the rules of
-    :mod:`spmkit.planner.constraints`: a ball's margin >= (m_a + m_b - arc_factor c) / 2;
-    the KCI's >= (m_a + m_b) / 2 - slope_factor s arc_factor c / 2 with s the largest
-    sampled slope of the interval and its neighbours; a joint's >= (m_a + m_b - V dt) / 2,
-    V = min(vmax, max(|v_a|, |v_b|) + amax dt / 2).  Returns (ball bound, its ball, KCI
-    bound, joint-range bound)."""
+    """Certified lower bounds over a sampled motion (N samples, N-1 intervals), by the
+    rules of :mod:`spmkit.constraints.rules` (the planner's constraints' own): a ball's
+    margin moves by at most ``arc_factor c``; the KCI's by :func:`~spmkit.constraints.
+    rules.kci_change`; a joint's by ``V dt``, V = min(vmax, max(|v_a|, |v_b|) + amax dt /
+    2) (its speed bound over the period).  Returns (ball bound, its ball, KCI bound,
+    joint-range bound)."""
     n, nb = euler.shape[0], centers.shape[0]
     m = ball_margins(euler, rots, centers, center_rots, radii, geodesic)
     ball_low, ball_k = np.inf, -1
+    turn = arc_factor * chord
     for j in range(nb):
-        for k in range(n):
-            if n == 1:
-                val = m[k, j] - clearance
-            elif k == n - 1:
-                break
-            else:
-                val = 0.5 * (m[k, j] + m[k + 1, j] - arc_factor * chord[k]) - clearance
-            if val < ball_low:
-                ball_low, ball_k = val, j
-    kci_low = kci[0] - min_kci if n == 1 else np.inf
-    for k in range(n - 1):
-        s = abs(kci[k + 1] - kci[k]) / max(chord[k], 1e-300)
-        if k > 0:
-            s = max(s, abs(kci[k] - kci[k - 1]) / max(chord[k - 1], 1e-300))
-        if k < n - 2:
-            s = max(s, abs(kci[k + 2] - kci[k + 1]) / max(chord[k + 1], 1e-300))
-        val = 0.5 * (kci[k] + kci[k + 1]) - min_kci - slope_factor * s * 0.5 * arc_factor * chord[k]
-        kci_low = min(kci_low, val)
+        col = m[:, j] - clearance
+        low = col[0] if n == 1 else _interval_bound(col, turn).min()
+        if low < ball_low:
+            ball_low, ball_k = low, j
+    margin = kci - min_kci
+    kci_low = (margin[0] if n == 1 else
+               _interval_bound(margin, _kci_change(margin, chord, slope_factor,
+                                                   arc_factor)).min())
     range_low = np.inf
     for i in range(3):
+        stop = np.minimum(theta[:, i] - lower[i], upper[i] - theta[:, i])
         if n == 1:
-            range_low = min(range_low, theta[0, i] - lower[i], upper[i] - theta[0, i])
-        for k in range(n - 1):
-            ma = min(theta[k, i] - lower[i], upper[i] - theta[k, i])
-            mb = min(theta[k + 1, i] - lower[i], upper[i] - theta[k + 1, i])
-            v = min(vmax[i], max(speed[k, i], speed[k + 1, i]) + 0.5 * amax[i] * dt[k])
-            range_low = min(range_low, 0.5 * (ma + mb - v * dt[k]))
+            range_low = min(range_low, stop[0])
+            continue
+        v = np.minimum(vmax[i], np.maximum(speed[:-1, i], speed[1:, i]) + 0.5 * amax[i] * dt)
+        range_low = min(range_low, _interval_bound(stop, v * dt).min())
     return ball_low, ball_k, kci_low, range_low
 
 

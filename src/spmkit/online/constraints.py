@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..constraints import Constraint, check_constraint, margins_of
+from ..constraints.path import ARC_FACTOR
 from ..errors import InvalidInputError
-from ..planner.constraints.base import ARC_FACTOR
 from ..rotations import matrix_geodesic_distance
 
 __all__ = ["TrackedConstraints"]

@@ -35,9 +35,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._numba import HAVE_NUMBA
 from .._validation import as_vectors, check_number
+from ..constraints.path import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY
 from ..errors import InvalidInputError, SpmkitError
-from ..planner.constraints.base import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY
-from ..planner.metrics import principal_euler
+from ..metrics import principal_euler
 from ..robots.base import WHOLE_TURN
 from ..rotations import wrap_angle
 from . import _kernels as kern
@@ -164,7 +164,7 @@ class Tracker:
     clearance : float
         rad, extra distance to every ball.
     distance : {"euler", "geodesic"}
-        The balls' metric (:mod:`spmkit.planner.metrics`).
+        The balls' metric (:mod:`spmkit.metrics`).
     joint_range : JointRange or None
         Default: the robot's (:attr:`~spmkit.robots.base.SphericalManipulator.joint_range`).
     body : LegBody or None

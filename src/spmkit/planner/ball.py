@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._checks import Checker
-from .metrics import principal_euler
+from ..metrics import principal_euler
 
 __all__ = ["BALL_KINDS", "Ball"]
 
@@ -26,7 +26,7 @@ class Ball:
     ----------
     center : sequence of 3 floats
         ZYX Euler angles (rad); kept in the principal form (theta in [-pi/2, pi/2],
-        phi and psi in (-pi, pi]: :func:`~spmkit.planner.metrics.principal_euler`),
+        phi and psi in (-pi, pi]: :func:`~spmkit.metrics.principal_euler`),
         so ``(phi + pi, pi - theta, psi + pi)``, the same rotation, is the same ball.
     radius : float
         rad, >= 0.

@@ -110,7 +110,7 @@ class BallIndex:
         n = len(self)
         p = np.asarray(poses, dtype=np.float64)
         if stride > 1 and n > DENSE_BALLS and p.ndim >= 2 and p.shape[-2] > 2 * stride:
-            from .metrics import pose_distance
+            from ..metrics import pose_distance
 
             m = p.shape[-2]
             keep = np.unique(np.r_[np.arange(0, m, stride), m - 1])
@@ -172,7 +172,7 @@ class BallIndex:
             arc length ``h`` of a strided row, so no row is closer than the
             strided rows' nearest minus ``h`` (the triangle inequality).
         """
-        from .metrics import center_distances, pose_distance
+        from ..metrics import center_distances, pose_distance
 
         p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         n, m = len(self), len(p)

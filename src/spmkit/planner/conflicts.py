@@ -81,10 +81,11 @@ class PathEvaluator:
         self.strategy = strategy if strategy is not None else fk_strategy(scenario, fk, model)
         self.fk = self.strategy.name
         self.extra_margin = self.strategy.margin
-        #: The scenario's constraints; the balls' margins include the strategy's margin.
+        #: The scenario's balls (their margins include the strategy's margin)
+        self.balls = BallConstraint(scenario, self.extra_margin)
+        #: The scenario's constraints, the balls among them.
         self.constraints: list[PathConstraint] = scenario_constraints(scenario,
-                                                                      self.extra_margin)
-        self.balls: BallConstraint = self.constraints[0]  # type: ignore[assignment]
+                                                                      balls=self.balls)
         self.centers, self.radii = scenario.ball_centers, scenario.ball_radii
 
     def poses(self, theta: Array, first_pose: Array | None = None) -> Array:
@@ -110,7 +111,7 @@ class PathEvaluator:
     def margins(self, poses: Array, balls: Index | None = None) -> Array:
         """Ball margins (N, k): distance - radius - clearance (rad); -inf where no FK."""
         cols = np.arange(self.balls.size) if balls is None else np.asarray(balls)
-        return self.balls.margins(None, poses, cols)  # type: ignore[arg-type]
+        return self.balls.path_margins(None, poses, cols)  # type: ignore[arg-type]
 
     def kci(self, poses: Array, method: str = "svd", theta: Array | None = None) -> Array:
         """KCI (N,) of poses (N, 3); 0 where a pose has no FK (closed form from ``theta``)."""
@@ -146,10 +147,10 @@ def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list
     owner = np.full((len(times), 2), -1, dtype=np.intp)  # (constraint, column)
     margins_by: list[tuple[PathConstraint, Index, Array]] = []
     for ci, c in enumerate(evaluator.constraints):
-        cols = c.active(poses, 0.0, NEAR_STRIDE) if c.key == "balls" else np.arange(c.size)
+        cols = c.active(poses, 0.0, NEAR_STRIDE)
         if not len(cols):
             continue
-        m = c.margins(theta, poses, cols, fast=True)
+        m = c.path_margins(theta, poses, cols, fast=True)
         margins_by.append((c, cols, m))
         rel = m.min(axis=1) / c.safety
         col = cols[np.argmin(m, axis=1)]
@@ -173,10 +174,8 @@ def find_conflicts(evaluator: PathEvaluator, times: Array, theta: Array) -> list
         jcol = int(np.flatnonzero(cols == col)[0])
         i = k + int(np.argmin(m[seg, jcol]))
         depth = float(m[seg, jcol].min())
-        conflicts.append(Conflict(times[k], times[j], times[i],
-                                  col if c.key == "balls" else None, depth,
-                                  constraint=c.key, column=col,
-                                  what="" if c.key == "balls" else c.label(col)))
+        conflicts.append(Conflict(times[k], times[j], times[i], c.ball_of(col), depth,
+                                  constraint=c.key, column=col, what=c.label(col)))
     return conflicts
 
 
@@ -203,8 +202,7 @@ def conflicts_from_check(scenario: Scenario, check: Any) -> list[Conflict]:
             col = int(part.cols[col_i])
             # the run spans to the neighbouring (free) samples: its true extent
             lo, hi = t[max(k - 1, 0)], t[min(j + 1, len(t) - 1)]
-            out.append(Conflict(float(lo), float(hi), float(t[i]),
-                                col if c.key == "balls" else None,
+            out.append(Conflict(float(lo), float(hi), float(t[i]), c.ball_of(col),
                                 float(part.margins[seg, col_i].min()), constraint=c.key,
-                                column=col, what="" if c.key == "balls" else c.label(col)))
+                                column=col, what=c.label(col)))
     return sorted(out, key=lambda x: x.t_start)

@@ -9,7 +9,7 @@ from typing import Any, Literal
 from .._checks import Checker
 from .._validation import brief
 from ..errors import ScenarioError
-from .metrics import DistanceChoice
+from ..metrics import DistanceChoice
 
 __all__ = ["CHOICES", "PLANNER_FIELDS", "Field", "PlannerOptions"]
 

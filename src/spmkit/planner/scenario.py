@@ -468,7 +468,7 @@ class Scenario:
             raise ScenarioError(f"{where}: {label}: KCI {kci:.4g} is below "
                                 f"planner.min_kci = {o.min_kci}")
         if len(self.balls):
-            from .metrics import center_distances
+            from ..metrics import center_distances
 
             d = center_distances(pose, self.ball_centers, o.distance)
             inside = np.flatnonzero(d < self.ball_radii + o.clearance)

@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import AssemblyModeJumpError, SingularPoseError
+from ..metrics import pose_distance
 from ..robots.closure import newton_closure
 from ..rotations import euler_to_quaternion, geodesic_distance, wrap_angle
 from ..trajectory.joint import JointTrajectory
@@ -53,12 +54,10 @@ from .constraints import (
     ARC_FACTOR,
     BLOCK_ELEMENTS,
     POSE_STEP,
-    BallConstraint,
     PathConstraint,
     scenario_constraints,
 )
 from .measures import Check, PathStats, Verification
-from .metrics import pose_distance
 from .scenario import Scenario
 from .sizes import POSE_TOL
 
@@ -186,13 +185,8 @@ def _parts(scenario: Scenario, constraints: list[PathConstraint], t: Array, thet
     measured in full."""
     parts = []
     for c in constraints:
-        if isinstance(c, BallConstraint):
-            cols, m, lowest, t_lowest, far = c.cull(t, poses, complete)
-            parts.append(CheckPart(c, cols, m, lowest, t_lowest, far, far))
-        else:
-            cols = np.arange(c.size)
-            m = c.margins(theta, poses, cols)
-            parts.append(CheckPart(c, cols, m, np.full(c.size, np.inf), np.zeros(c.size)))
+        cols, m, lowest, t_lowest, far = c.first_grid(t, theta, poses, complete)
+        parts.append(CheckPart(c, cols, m, lowest, t_lowest, far, far))
     return parts
 
 
@@ -265,7 +259,7 @@ def _refine(check: DenseCheck, scenario: Scenario, traj: JointTrajectory,
     check.kci = np.insert(check.kci, at, _kci(scenario, pm))
     for part in check.parts:
         part.margins = np.insert(part.margins, at,
-                                 part.constraint.margins(th, pm, part.cols), axis=0)
+                                 part.constraint.path_margins(th, pm, part.cols), axis=0)
     return ""
 
 

@@ -59,7 +59,9 @@ class DetourSolution:
     conflict: Conflict
     length: float  # objective value (rad)
     mean_kci: float  # over the window samples
-    min_margin: float  # over the balls within SCREEN_REACH of the window (inf if none)
+    #: each constraint's least margin over the window's samples (its unit; the balls':
+    #: those within SCREEN_REACH of the window, inf if none)
+    min_margins: dict[str, float]
     tried: tuple[tuple[float, int, int], ...]  # (L, starts run, feasible solutions)
     evaluations: int
 
@@ -195,9 +197,8 @@ class WindowProblem:
         base_poses = evaluator.poses(self.base, first_pose)
         self.base_poses = base_poses
         for c in evaluator.constraints:
-            cols = (c.active(base_poses, c.safety, NEAR_STRIDE) if c.key == "balls"
-                    else np.arange(c.size))
-            m = c.margins(self.base, base_poses, cols, fast=True)
+            cols = c.active(base_poses, c.safety, NEAR_STRIDE)
+            m = c.path_margins(self.base, base_poses, cols, fast=True)
             self.parts.append(_Part(c, cols, m))
         # S* vanishes at the window's edges and windows never overlap, so the path at an
         # edge sample is final: a window whose edge lies in a violation can never clear it
@@ -209,7 +210,8 @@ class WindowProblem:
     # ---------------------------------------------------------------- measuring
     def measure(self, deflections: Array, rows: Array | None = None, mean_kci: bool = False
                 ) -> tuple[Array, Array, Array, Array]:
-        """For deflections (C, 3): constraint values (C, M), length, mean KCI, min ball margin.
+        """For deflections (C, 3): constraint values (C, M), length, mean KCI, and the least
+        margin of each constraint (C, len(parts)) over the window's samples.
 
         ``rows`` selects window samples (default: all; the length is then that of the
         selected samples' polyline).  ``mean_kci`` asks for the mean KCI by SVD (else
@@ -228,10 +230,7 @@ class WindowProblem:
         its least margin per candidate (C,)."""
         c = part.c
         cands, m = paths.shape[:2]
-        if c.key == "balls":
-            cols = c.active(poses, SCREEN_REACH, NEAR_STRIDE)
-        else:
-            cols = part.cols
+        cols = c.active(poses, SCREEN_REACH, NEAR_STRIDE)
         if not len(cols):
             return np.full((cands, m), c.cap), np.full(cands, np.inf)
         need = np.full((m, len(cols)), c.safety)
@@ -244,7 +243,7 @@ class WindowProblem:
         for i in range(0, cands, chunk):
             th = paths[i:i + chunk].reshape(-1, 3)
             po = poses[i:i + chunk].reshape(-1, 3)
-            mg = c.margins(th, po, cols, fast=True).reshape(-1, m, len(cols))
+            mg = c.path_margins(th, po, cols, fast=True).reshape(-1, m, len(cols))
             value[i:i + chunk] = np.minimum((mg - need).min(axis=2), c.cap)
             low[i:i + chunk] = mg.min(axis=(1, 2))
         return value, low
@@ -256,12 +255,12 @@ class WindowProblem:
         paths = self.base[r] + self.shape[r] * deflections[:, None, :]  # (C, N, 3)
         c, m = paths.shape[:2]
         poses = self.ev.poses(paths, self.first_pose)
-        blocks, low = [], np.full(c, np.inf)
+        blocks, lows = [], []
         for part in self.parts:
             value, least = self._constraint_values(part, paths, poses, r)
             blocks.append(value)
-            if part.c.key == "balls":
-                low = least
+            lows.append(least)
+        low = np.stack(lows, axis=1) if lows else np.zeros((c, 0))
         kci = np.full((c, m), np.nan)
         if mean_kci:
             kci = self.ev.kci(poses.reshape(-1, 3), "svd", paths.reshape(-1, 3)).reshape(c, m)
@@ -418,8 +417,9 @@ class WindowProblem:
             candidate = self.traj.with_detours([*self.traj.detours, detour])
             if dense_check(self.s, candidate, t0, t0 + t_star, self.first_pose,
                            complete=False).ok:
+                lows = {p.c.key: float(f_low[pick, k]) for k, p in enumerate(self.parts)}
                 return DetourSolution(detour, self.conflict, float(f_len[pick]),
-                                      float(f_kci[pick]), float(f_low[pick]), tuple(tried),
+                                      float(f_kci[pick]), lows, tuple(tried),
                                       self.evaluations)
         tried.append((amplitude, 0, 0))  # feasible at the samples only: not accepted
         return tried

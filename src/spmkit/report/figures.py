@@ -372,7 +372,7 @@ def plot_kci(result: PlanResult, paths: tuple[PathStats, PathStats] | None = Non
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     ax = fig.axes[1]
-    from ..planner.metrics import ball_distance
+    from ..metrics import ball_distance
 
     shown = new.closest_balls(MAX_BALL_CURVES)
     for row in shown:

@@ -93,7 +93,7 @@ def _status_bands(ax: Any, t: Any, status: Any) -> None:
 def tracking_frames(result: TrackResult, scenario: Any) -> dict[str, object]:
     """The viewer's frames (:func:`~spmkit.report.viewer.viewer_data`'s keys) at
     ``VIEWER_FPS``: the commanded platform, and the target as ``target_pointer``."""
-    from ..planner.metrics import center_distances
+    from ..metrics import center_distances
     from ..rotations import euler_to_matrix
     from .viewer import MAX_DRAWN_BALLS, mode_text, pointer_directions, robot_label
 

@@ -1,4 +1,7 @@
-"""The constraints a plan keeps over its whole motion, each a :class:`PathConstraint`.
+"""The constraints a plan keeps over its whole motion (:func:`scenario_constraints`).
+
+Each is a :class:`~spmkit.constraints.path.PathConstraint` of :mod:`spmkit.constraints`
+(re-exported here):
 
 * :class:`BallConstraint`: obstacles and singular points (``planner.clearance``);
 * :class:`KCIConstraint`: ``planner.min_kci``;
@@ -16,12 +19,19 @@ from __future__ import annotations
 
 from typing import Any
 
-from .balls import BLOCK_ELEMENTS, BallConstraint
-from .base import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY, SCREEN_REACH, PathConstraint
-from .configuration import ConfigurationConstraint
-from .interference import InterferenceConstraint
-from .joints import JointRangeConstraint
-from .kci import KCIConstraint
+from ...constraints.balls import BLOCK_ELEMENTS, BallConstraint
+from ...constraints.configuration import ConfigurationConstraint
+from ...constraints.interference import InterferenceConstraint
+from ...constraints.joints import JointRangeConstraint
+from ...constraints.kci import KCIConstraint
+from ...constraints.path import (
+    ARC_FACTOR,
+    KCI_SLOPE_FACTOR,
+    POSE_STEP,
+    SAFETY,
+    SCREEN_REACH,
+    PathConstraint,
+)
 
 __all__ = ["ARC_FACTOR", "BLOCK_ELEMENTS", "KCI_SLOPE_FACTOR", "POSE_STEP", "SAFETY",
            "SCREEN_REACH", "BallConstraint", "ConfigurationConstraint",
@@ -29,7 +39,8 @@ __all__ = ["ARC_FACTOR", "BLOCK_ELEMENTS", "KCI_SLOPE_FACTOR", "POSE_STEP", "SAF
            "scenario_constraints"]
 
 
-def scenario_constraints(scenario: Any, pad: float = 0.0) -> list[PathConstraint]:
+def scenario_constraints(scenario: Any, pad: float = 0.0, *,
+                         balls: PathConstraint | None = None) -> list[PathConstraint]:
     """The constraints of a scenario, in a fixed order: balls, KCI, joint ranges, interference,
     then the scenario's :class:`~spmkit.constraints.Constraint` objects in their order.
 
@@ -38,6 +49,8 @@ def scenario_constraints(scenario: Any, pad: float = 0.0) -> list[PathConstraint
     scenario : Scenario
     pad : float
         Extra ball margin (rad): the raw network's stated error.
+    balls : BallConstraint, optional
+        The scenario's balls, already made (``pad`` is then theirs).
 
     Returns
     -------
@@ -45,7 +58,7 @@ def scenario_constraints(scenario: Any, pad: float = 0.0) -> list[PathConstraint
         Only the kinds the scenario declares (the balls always: their column set
         may be empty).
     """
-    out: list[PathConstraint] = [BallConstraint(scenario, pad)]
+    out: list[PathConstraint] = [balls if balls is not None else BallConstraint(scenario, pad)]
     if scenario.options.min_kci is not None:
         out.append(KCIConstraint(scenario))
     if scenario.joint_range is not None:

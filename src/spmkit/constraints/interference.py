@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ...robots.body import LINK_PAIRS
-from ...rotations import euler_to_matrix
-from .base import ARC_FACTOR, SAFETY, PathConstraint
+from ..robots.body import LINK_PAIRS
+from ..rotations import euler_to_matrix
+from .path import ARC_FACTOR, SAFETY, PathConstraint
 
 __all__ = ["InterferenceConstraint"]
 
@@ -54,7 +54,8 @@ class InterferenceConstraint(PathConstraint):
         v = np.where(np.isfinite(poses).all(-1)[:, None, None], v, np.nan)
         return self.robot.base_axes_array, v, w
 
-    def margins(self, theta: Array, poses: Array, cols: Index, *, fast: bool = False) -> Array:
+    def path_margins(self, theta: Array, poses: Array, cols: Index, *,
+                     fast: bool = False) -> Array:
         """``distance - 2 link_radius - clearance`` (N, len(cols)); -inf where a pose is NaN."""
         u, v, w = self.legs(theta, poses)
         d = self.body.pair_distances(u, v, w)[:, cols] - 2 * self.body.link_radius - self.clearance

@@ -15,7 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..metrics import pose_distance
-from .base import ARC_FACTOR, KCI_SLOPE_FACTOR, SAFETY, PathConstraint
+from .path import ARC_FACTOR, KCI_SLOPE_FACTOR, SAFETY, PathConstraint
+from .rules import kci_change
 
 __all__ = ["KCIConstraint"]
 
@@ -55,7 +56,8 @@ class KCIConstraint(PathConstraint):
                                                     on_invalid="nan"))
         return out
 
-    def margins(self, theta: Array, poses: Array, cols: Index, *, fast: bool = False) -> Array:
+    def path_margins(self, theta: Array, poses: Array, cols: Index, *,
+                     fast: bool = False) -> Array:
         """``KCI - min_kci`` (N, 1); -inf where a pose has no FK."""
         m = self.kci(theta, poses, fast=fast) - self.min_kci
         m = np.where(np.isfinite(poses).all(-1), m, -np.inf)
@@ -65,10 +67,8 @@ class KCIConstraint(PathConstraint):
               traj: Any) -> Array:
         """``KCI_SLOPE_FACTOR x local slope x ARC_FACTOR c / 2`` (N-1, 1)."""
         chord = pose_distance(poses[:-1], poses[1:], self.scenario.options.distance)
-        k = margins[:, 0]
-        slope = np.abs(np.diff(k)) / np.maximum(chord, 1e-300)
-        local = np.maximum(slope, np.maximum(np.r_[slope[1:], 0.0], np.r_[0.0, slope[:-1]]))
-        return (0.5 * KCI_SLOPE_FACTOR * local * ARC_FACTOR * chord)[:, None]
+        k = np.ascontiguousarray(margins[:, 0], dtype=np.float64)
+        return (0.5 * kci_change(k, chord, KCI_SLOPE_FACTOR, ARC_FACTOR))[:, None]
 
     def label(self, col: int) -> str:
         """``"KCI below 0.02"``."""

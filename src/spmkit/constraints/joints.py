@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .base import SAFETY, PathConstraint
+from .path import SAFETY, PathConstraint
 
 __all__ = ["JointRangeConstraint"]
 
@@ -29,6 +29,9 @@ class JointRangeConstraint(PathConstraint):
     noun = "joints"
     title = "joint ranges"
     unit = "rad"
+    #: a joint's distance to a stop changes by at most its own travel
+    rotation_lipschitz = 0.0
+    joint_lipschitz = 1.0
 
     def __init__(self, scenario: Any) -> None:
         self.range = scenario.joint_range
@@ -39,7 +42,8 @@ class JointRangeConstraint(PathConstraint):
         """Three joints."""
         return 3
 
-    def margins(self, theta: Array, poses: Array, cols: Index, *, fast: bool = False) -> Array:
+    def path_margins(self, theta: Array, poses: Array, cols: Index, *,
+                     fast: bool = False) -> Array:
         """Distance (N, len(cols)) of each joint to its nearer stop (rad)."""
         m = self.range.margins(theta)[:, cols]
         return np.where(np.isfinite(m), m, -np.inf)

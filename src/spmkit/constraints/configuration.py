@@ -1,4 +1,4 @@
-"""A :class:`spmkit.constraints.Constraint` (a user's, or a built-in keep-in) on a path.
+"""A :class:`~spmkit.constraints.Constraint` (a user's, or a built-in keep-in) on a path.
 
 Its margins at the path's samples come from the constraint itself (joints and
 the platform's rotation of each sample, in the tracked assembly mode); its bound
@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ...constraints import Constraint, margins_of
-from ...rotations import euler_to_matrix, matrix_geodesic_distance
-from .base import ARC_FACTOR, SAFETY, PathConstraint
+from ..rotations import euler_to_matrix, matrix_geodesic_distance
+from .base import Constraint, margins_of
+from .path import ARC_FACTOR, SAFETY, PathConstraint
 
 __all__ = ["ConfigurationConstraint"]
 
@@ -43,6 +43,8 @@ class ConfigurationConstraint(PathConstraint):
         self.key = constraint.name
         self.title = constraint.name
         self.unit = constraint.unit
+        self.rotation_lipschitz = constraint.rotation_lipschitz
+        self.joint_lipschitz = constraint.joint_lipschitz
         self.safety = SAFETY
         start = euler_to_matrix(np.asarray(scenario.initial_pose)[None])
         self._size = margins_of(constraint, np.asarray(scenario.start)[None], start).shape[1]
@@ -53,7 +55,18 @@ class ConfigurationConstraint(PathConstraint):
         """Its columns (fixed: what it gave at the start)."""
         return self._size
 
-    def margins(self, theta: Array, poses: Array, cols: Index, *, fast: bool = False) -> Array:
+    def margins(self, joints: Array, rotations: Array) -> Array:
+        """The wrapped constraint's margins (N, size), checked (:func:`margins_of`)."""
+        return margins_of(self.constraint, joints, rotations, self._size)
+
+    def bound(self, joints: Array, rotations: Array, margins: Array, rotation_steps: Array,
+              joint_steps: Array) -> Array:
+        """The wrapped constraint's bound."""
+        return np.asarray(self.constraint.bound(joints, rotations, margins, rotation_steps,
+                                                joint_steps))
+
+    def path_margins(self, theta: Array, poses: Array, cols: Index, *,
+                     fast: bool = False) -> Array:
         """The constraint's margins (N, len(cols)) at the samples (-inf without FK)."""
         shape = poses.shape[:-1]
         flat_t, flat_p = theta.reshape(-1, 3), poses.reshape(-1, 3)

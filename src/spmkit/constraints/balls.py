@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ...rotations import wrap_angle
 from ..metrics import center_distances, pose_distance
-from .base import ARC_FACTOR, POSE_STEP, SAFETY, SCREEN_REACH, PathConstraint
+from ..rotations import wrap_angle
+from .path import ARC_FACTOR, POSE_STEP, SAFETY, SCREEN_REACH, PathConstraint
 
 __all__ = ["BLOCK_ELEMENTS", "BallConstraint"]
 
@@ -51,6 +51,10 @@ class BallConstraint(PathConstraint):
         self.pad = self.clearance + pad
         self.safety = SAFETY
         self.cap = SCREEN_REACH - SAFETY
+        # the geodesic distance to a point is 1-Lipschitz in the platform's rotation; the
+        # wrapped Euler distance has no such constant (near theta = +-pi/2)
+        self.rotation_lipschitz = 1.0 if self.metric == "geodesic" else float("inf")
+        self.joint_lipschitz = 0.0
 
     @property
     def size(self) -> int:
@@ -62,7 +66,8 @@ class BallConstraint(PathConstraint):
         (:meth:`~spmkit.planner.balls.BallIndex.near`)."""
         return self.index.near(poses, reach + self.pad, stride)
 
-    def margins(self, theta: Array, poses: Array, cols: Index, *, fast: bool = False) -> Array:
+    def path_margins(self, theta: Array, poses: Array, cols: Index, *,
+                     fast: bool = False) -> Array:
         """``distance - radius - clearance - pad`` (N, len(cols)); -inf where a pose is NaN."""
         if not len(cols):
             return np.empty((len(poses), 0))
@@ -89,8 +94,12 @@ class BallConstraint(PathConstraint):
         ref = s.robot.ik(np.array(ball.center), s.working_mode, on_invalid="nan")
         return near + wrap_angle(ref - near) if np.isfinite(ref).all() else None
 
-    def cull(self, t: Array, poses: Array, complete: bool) -> tuple[Index, Array, Array, Array,
-                                                                      float]:
+    def ball_of(self, col: int) -> int | None:
+        """Column ``col`` is ball ``col`` of ``scenario.balls``."""
+        return int(col)
+
+    def first_grid(self, t: Array, theta: Array, poses: Array, complete: bool
+                   ) -> tuple[Index, Array, Array, Array, float]:
         """The verification's first grid: the balls that need their margins kept.
 
         Every ball gets a lower bound of its distance to the samples and a sample
@@ -135,7 +144,7 @@ class BallConstraint(PathConstraint):
         step = max(1, BLOCK_ELEMENTS // max(len(t), 1))
         for lo in range(0, len(maybe), step):
             idx = maybe[lo:lo + step]
-            m = self.margins(None, poses, idx)  # type: ignore[arg-type]
+            m = self.path_margins(None, poses, idx)  # type: ignore[arg-type]
             j = np.argmin(m, axis=0)
             lowest[idx], t_lowest[idx] = m[j, np.arange(len(idx))], t[j]
             bound = 0.5 * (m[:-1] + m[1:] - ARC_FACTOR * chord[:, None]).min(axis=0)

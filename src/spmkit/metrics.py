@@ -21,6 +21,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .rotations import geodesic_distance
+
 __all__ = ["DistanceChoice", "ball_distance", "center_distances", "pose_distance",
            "principal_euler",
            "wrapped_norm"]
@@ -101,8 +103,6 @@ def center_distances(poses: ArrayLike, centers: ArrayLike, metric: DistanceChoic
     c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
     if metric == "euler":
         return wrapped_norm(p - c)
-    from ..rotations import geodesic_distance
-
     return geodesic_distance(p, c)
 
 
@@ -122,8 +122,6 @@ def pose_distance(a: ArrayLike, b: ArrayLike, metric: DistanceChoice) -> Array:
     """
     if metric == "euler":
         return wrapped_norm(np.asarray(b, dtype=np.float64) - np.asarray(a, dtype=np.float64))
-    from ..rotations import geodesic_distance
-
     return geodesic_distance(a, b)
 
 
