@@ -524,6 +524,23 @@ def test_a_ball_right_on_the_line_to_the_target_is_gone_round():
     assert geodesic_distance(out[-1].pose, target) < 1e-6
 
 
+@pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_ball_dead_ahead_on_any_axis_is_gone_round(axis, sign):
+    # a ball straight between the pose and the target along phi, theta or psi: the slide
+    # along its boundary reaches the target (along psi it held 0.39 rad short for ever:
+    # the long slide's stop cut into the keep-out at every period; shorter ones do not)
+    centre = np.zeros(3)
+    centre[axis] = 0.3 * sign
+    ball = Ball(tuple(centre), 0.1, "dead ahead")
+    t = Tracker(spmkit.AgileEye(), LIMITS, balls=(ball,))
+    t.reset(np.zeros(3), pose=np.zeros(3))
+    start = start_of(t)
+    out = [t.step(2 * centre) for _ in range(2000)]
+    check_run(t, out, start, clearance=0.0, min_kci=None, joints=None, balls=(ball,))
+    assert geodesic_distance(out[-1].pose, 2 * centre) < 1e-6
+
+
 def test_a_low_rate_tracker_moves_and_keeps_its_limits():
     t = Tracker(spmkit.AgileEye(), LIMITS, balls=BALLS, rate_hz=2.0)
     t.reset(np.zeros(3), pose=np.zeros(3))

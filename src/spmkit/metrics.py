@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .rotations import geodesic_distance
+from .rotations import geodesic_distance, wrap_angle
 
 __all__ = ["DistanceChoice", "ball_distance", "center_distances", "pose_distance",
            "principal_euler",
@@ -33,12 +33,6 @@ DistanceChoice = Literal["euler", "geodesic"]
 _TWO_PI = 2.0 * np.pi
 #: rad: a ZYX theta this little beyond +-pi/2 is +-pi/2 rounded (1.5708), not a twin triple
 HALF_PI_ROUNDING = 1e-5
-
-
-def _wrap(x: Array) -> Array:
-    """Angles wrapped to (-pi, pi]."""
-    y = np.mod(x + np.pi, _TWO_PI) - np.pi
-    return np.where(y == -np.pi, np.pi, y)
 
 
 def principal_euler(euler: ArrayLike) -> Array:
@@ -65,13 +59,13 @@ def principal_euler(euler: ArrayLike) -> Array:
               & (psi > -np.pi) & (psi <= np.pi))
     if inside.all():
         return e
-    t = _wrap(theta)
+    t = wrap_angle(theta)
     rounded = (np.abs(t) > np.pi / 2) & (np.abs(t) <= np.pi / 2 + HALF_PI_ROUNDING)
     t = np.where(rounded, np.copysign(np.pi / 2, t), t)
     flip = np.abs(t) > np.pi / 2
     t = np.where(flip, np.where(t > 0, np.pi - t, -np.pi - t), t)
-    out = np.stack([_wrap(phi + np.where(flip, np.pi, 0.0)), t,
-                    _wrap(psi + np.where(flip, np.pi, 0.0))], axis=-1)
+    out = np.stack([wrap_angle(phi + np.where(flip, np.pi, 0.0)), t,
+                    wrap_angle(psi + np.where(flip, np.pi, 0.0))], axis=-1)
     return np.where(inside[..., None], e, out)
 
 

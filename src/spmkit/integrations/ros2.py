@@ -35,6 +35,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..rotations import wrap_angle
+
 __all__ = ["DEFAULT_JOINT_NAMES", "STALE_TARGET", "TrackerNode", "quaternion_to_euler", "run_node"]
 
 DEFAULT_JOINT_NAMES = ("theta1", "theta2", "theta3")
@@ -116,8 +118,7 @@ class _NodeLogic:
         now = stamp if stamp > 0 else time.monotonic()
         with self._lock:
             if self._last_target is not None and now > self._last_target[0]:
-                d = e - self._last_target[1]
-                d = np.mod(d + np.pi, 2 * np.pi) - np.pi
+                d = wrap_angle(e - self._last_target[1])
                 self.target_rate = d / (now - self._last_target[0])
             self._last_target = (now, e)
             self.target = e

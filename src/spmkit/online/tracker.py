@@ -78,6 +78,8 @@ _GOAL_REASONS = {1: "has no IK in the working mode",
 SLIDE_STEP = 0.1
 #: rad: how far outside the blocking ball's keep-out the slide aims
 SLIDE_HEIGHT = 4.0 * GOAL_MARGIN
+#: the slides tried in turn, as fractions of the full one
+SLIDE_SCALES = (1.0, 0.3, 0.1)
 #: velocities below this (rad/s) count as at rest
 REST = 1e-9
 #: the KCI kept without ``min_kci``: near a singularity the forward kinematics cannot
@@ -230,6 +232,8 @@ class Tracker:
         self._ruckig = ruckig
         self._generators(ruckig)
         self._state: tuple[Array, Array, Array] | None = None
+        # the side a ball is gone round on, once chosen (its coordinates' tangent), by ball
+        self._sides: dict[int, Array] = {}
 
     def _kernel_arrays(self) -> None:
         """The arrays the compiled kernels read: limits, balls, the leg contract, ranges.
@@ -407,6 +411,7 @@ class Tracker:
         self._goal, self._goal_pose = q.copy(), self._pose.copy()
         self._goal_velocity = np.zeros(3)
         self._blocker = -1
+        self._sides = {}
         self._cache: tuple[Any, ...] | None = None
         self._status, self._reason = "tracking", ""
         ok_now, reason = self._pose_safe(q[None], euler, rots, kci, margin=0.0)
@@ -459,9 +464,9 @@ class Tracker:
         # blocked by a ball on the way to a goal beyond it: slide along its boundary
         if self._blocker >= 0:
             k = self._blocker
-            via = self._slide(k)
-            if via is not None and not self._try(via, np.zeros(3)):
-                return self._setpoint(reason=f"sliding along {self._label(k)}")
+            for via in self._slides(k):  # a shorter slide where a long one's stop cuts in
+                if not self._try(via, np.zeros(3)):
+                    return self._setpoint(reason=f"sliding along {self._label(k)}")
         # follow the stop certified at the previous period
         stop = self._stop
         stop.t += self.dt
@@ -560,9 +565,21 @@ class Tracker:
         self._time += self.dt
         return ""
 
-    def _slide(self, k: int) -> Array | None:
-        """Joints of a pose SLIDE_STEP along ball k's boundary toward the goal pose, from the
-        commanded pose (the step's component into the ball removed), or None."""
+    def _slides(self, k: int) -> list[Array]:
+        """The slides along ball k's boundary to try in turn (:meth:`_slide`): SLIDE_STEP
+        ahead, then shorter (a slower approach whose stop stays outside the keep-out)."""
+        out = []
+        for scale in SLIDE_SCALES:
+            via = self._slide(k, scale)
+            if via is None:
+                break
+            out.append(via)
+        return out
+
+    def _slide(self, k: int, scale: float = 1.0) -> Array | None:
+        """Joints of a pose ``scale`` x SLIDE_STEP along ball k's boundary toward the goal
+        pose, from the commanded pose (the step's component into the ball removed), or
+        None."""
         x0 = self._ball_coords(self._pose, k)
         xg = self._ball_coords(self._goal_pose, k)
         r0 = float(np.linalg.norm(x0))
@@ -576,15 +593,23 @@ class Tracker:
         tangent = d - into * n
         size = float(np.linalg.norm(tangent))
         if size < 0.05 * float(np.linalg.norm(d)):
-            # the goal (nearly) right behind the ball's centre: go round on a fixed side
-            axis = np.eye(3)[int(np.argmin(np.abs(n)))]
-            tangent = np.cross(n, axis)
+            # the goal (nearly) right behind the ball's centre: go round on one side, kept
+            # from step to step (a side chosen again at every step can swing back)
+            side = self._sides.get(k)
+            if side is None:
+                side = np.cross(n, np.eye(3)[int(np.argmin(np.abs(n)))])
+                self._sides[k] = side
+            tangent = side - float(side @ n) * n
+            if float(np.linalg.norm(tangent)) < 1e-9:
+                tangent = np.cross(n, np.eye(3)[int(np.argmin(np.abs(n)))])
             size = float(np.linalg.norm(d))
             tangent *= size / float(np.linalg.norm(tangent))
+        else:
+            self._sides.pop(k, None)
         # a chord of length s between boundary points dips s^2 / (2 r) below the outer one:
         # the slide's target lies SLIDE_HEIGHT out, s short enough for the chord to clear
         radius = self._radii[k] + self.clearance + SLIDE_HEIGHT
-        step = min(SLIDE_STEP, 0.7 * math.sqrt(2.0 * radius * SLIDE_HEIGHT))
+        step = scale * min(SLIDE_STEP, 0.7 * math.sqrt(2.0 * radius * SLIDE_HEIGHT))
         x = x0 + step * tangent / size
         x *= radius / float(np.linalg.norm(x))
         return self._safe_joints(self._from_ball_coords(x, k))
@@ -627,7 +652,7 @@ class Tracker:
         distance: wrapped Euler differences, or the rotation vector of Rc^T R."""
         c = self._centers[k]
         if not self._geodesic:
-            return np.mod(pose - c + np.pi, 2.0 * np.pi) - np.pi
+            return wrap_angle(pose - c)
         from scipy.spatial.transform import Rotation
 
         return (Rotation.from_euler("ZYX", c).inv()

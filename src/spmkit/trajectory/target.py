@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
-from ..rotations import euler_to_matrix, matrix_to_euler
+from ..rotations import euler_to_matrix, matrix_to_euler, wrap_angle
 
 __all__ = ["MAX_TARGET_POSES", "MAX_TRACK_DURATION", "Lissajous", "TimedPoses",
            "target_from_dict"]
@@ -65,7 +65,7 @@ class TimedPoses:
         # rotation) the representative nearest the previous one
         p = principal_euler(p)
         for k in range(1, len(p)):
-            p[k] = p[k - 1] + np.mod(p[k] - p[k - 1] + np.pi, _TWO_PI) - np.pi
+            p[k] = p[k - 1] + wrap_angle(p[k] - p[k - 1])
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "poses", p)
         if self.interpolation == "cubic" and len(t) > 1:
