@@ -45,6 +45,22 @@ goal = [1.3461, -0.1918, -0.3439]
 duration = 4.0
 avoidance_duration = 1.0
 """
+#: BASE_SCENARIO planned with the exact forward kinematics.
+FREE = BASE_SCENARIO + '\n[planner]\nfk = "exact"\n'
+
+
+def manifest_matches(folder):
+    """The manifest of an output folder, checked against its files (names, sizes, SHA-256)."""
+    import hashlib
+    import json
+
+    doc = json.loads((folder / "manifest.json").read_text())
+    files = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
+    assert files - {"manifest.json"} == set(doc["files"])
+    for name, info in doc["files"].items():
+        data = (folder / name).read_bytes()
+        assert len(data) == info["bytes"] and hashlib.sha256(data).hexdigest() == info["sha256"]
+    return doc
 
 
 def _interruptible() -> None:

@@ -10,27 +10,12 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import BASE_SCENARIO, cli, one_line_error, run_cli, run_main
+from conftest import BASE_SCENARIO, FREE, cli, manifest_matches, one_line_error, run_cli, run_main
 
 from spmkit.cli import main
 from spmkit.cli.common import worker_count as _worker_count
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-FREE = BASE_SCENARIO + '\n[planner]\nfk = "exact"\n'
-
-
-def manifest_matches(folder):
-    import hashlib
-
-    doc = json.loads((folder / "manifest.json").read_text())
-    files = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
-    assert files - {"manifest.json"} == set(doc["files"])
-    for name, info in doc["files"].items():
-        data = (folder / name).read_bytes()
-        assert len(data) == info["bytes"] and hashlib.sha256(data).hexdigest() == info["sha256"]
-    return doc
 
 
 def test_a_scenario_without_balls_plans_in_text_json_and_batch(tmp_path, capsys):

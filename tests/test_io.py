@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import BASE_SCENARIO, one_line_error, run_cli, run_main
+from conftest import FREE, manifest_matches, one_line_error, run_cli, run_main
 
 from spmkit import Scenario, plan
 from spmkit.cli import main
@@ -20,21 +20,6 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 PAPER = ROOT / "examples" / "paper_scenario.toml"
-
-
-FREE = BASE_SCENARIO + '\n[planner]\nfk = "exact"\n'
-
-
-def manifest_matches(folder):
-    import hashlib
-
-    doc = json.loads((folder / "manifest.json").read_text())
-    files = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
-    assert files - {"manifest.json"} == set(doc["files"])
-    for name, info in doc["files"].items():
-        data = (folder / name).read_bytes()
-        assert len(data) == info["bytes"] and hashlib.sha256(data).hexdigest() == info["sha256"]
-    return doc
 
 
 def test_a_new_plan_leaves_no_stale_file(tmp_path):

@@ -10,12 +10,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from conftest import BASE_SCENARIO
+from conftest import FREE
 
 from spmkit import Scenario, plan
-
-FREE = BASE_SCENARIO + '\n[planner]\nfk = "exact"\n'
-
 
 HOSTILE = ["<!--<script>", "</script><script>document.title='pwned'</script>", "a & b > c",
            "line\u2028sep\u2029", "quote\" ' `"]

@@ -175,15 +175,8 @@ class _NodeLogic:
             object.__setattr__(sc, "_validated", False)
             result = plan(sc, fk="exact")
             sample = result.trajectory.sample(100.0)
-            JointTrajectory_ = self._msgs["JointTrajectory"]
-            Point = self._msgs["JointTrajectoryPoint"]
-            m = JointTrajectory_()
-            m.header.stamp = self.get_clock().now().to_msg()
-            m.header.frame_id = self.frame_id
-            m.joint_names = self.joint_names
-            for t, p, v, a in zip(sample.time, sample.position, sample.velocity,
-                                  sample.acceleration, strict=True):
-                m.points.append(_point(Point, t, p, v, a))
+            m = self._trajectory_msg(zip(sample.time, sample.position, sample.velocity,
+                                         sample.acceleration, strict=True))
             self.pub_plan.publish(m)
             self._status({"plan": "feasible" if result.success else "failed",
                           "reason": result.reason, "duration": result.trajectory.duration,
@@ -226,20 +219,25 @@ class _NodeLogic:
             sp = self.last_sp
             err = (None if self.measured is None
                    else float(np.abs(self.measured - sp.position).max()))
-        JointTrajectory_ = self._msgs["JointTrajectory"]
-        Point = self._msgs["JointTrajectoryPoint"]
-        m = JointTrajectory_()
-        m.header.stamp = self.get_clock().now().to_msg()
-        m.header.frame_id = self.frame_id
-        m.joint_names = self.joint_names
-        for p in points:
-            m.points.append(_point(Point, p.time - sp.time, p.position, p.velocity,
-                                   p.acceleration))
+        m = self._trajectory_msg((p.time - sp.time, p.position, p.velocity, p.acceleration)
+                                 for p in points)
         self.pub_traj.publish(m)
         self._status({"status": sp.status, "reason": sp.reason, "kci": sp.kci,
                       "clearance": None if not np.isfinite(sp.clearance) else sp.clearance,
                       "measured_tracking_error": err, "compute_ms": self.compute_ms,
                       "time": sp.time})
+
+    def _trajectory_msg(self, points: Any) -> Any:
+        """A ``trajectory_msgs/JointTrajectory`` stamped now, of ``(time from start,
+        positions, velocities, accelerations)`` tuples."""
+        m = self._msgs["JointTrajectory"]()
+        m.header.stamp = self.get_clock().now().to_msg()
+        m.header.frame_id = self.frame_id
+        m.joint_names = self.joint_names
+        point = self._msgs["JointTrajectoryPoint"]
+        for t, p, v, a in points:
+            m.points.append(_point(point, t, p, v, a))
+        return m
 
     def _status(self, payload: dict[str, Any]) -> None:
         self.pub_status.publish(self._msgs["String"](data=json.dumps(payload)))
