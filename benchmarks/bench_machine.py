@@ -8,10 +8,13 @@ obstacles) and random per-joint limits of velocity, acceleration and jerk, the
 planner (``spmkit.plan``, no ``motion.duration``: the shortest duration within
 the limits) is compared with the baseline computed in the same run: ruckig's
 time-optimal, jerk-limited, rest-to-rest duration for the same start, goal and
-limits, a lower bound of any motion between them.  The planned motion is checked
-against the limits by the verification (exact derivative peaks).  A straight
-motion that crosses a singularity is refused by the verification (its assembly
-mode changes); such draws are counted and replaced.
+limits, a lower bound of any motion between them.  The same motions are planned
+with ``[planner] profile = "time-optimal"`` (target: at most 1.02x ruckig's), and
+the first 40 again with a ball (0.08 rad) on the straight motion's way, with both
+profiles (target: the time-optimal plan shorter in every case; the ratio printed).
+The planned motion is checked against the limits by the verification (exact
+derivative peaks).  A straight motion that crosses a singularity is refused by the
+verification (its assembly mode changes); such draws are counted and replaced.
 
 The interference distance of a symmetric SPM with the Agile Eye's arcs and a
 body (six spheres, tubes) is timed per pose over 10^5 random poses, against the
@@ -33,12 +36,21 @@ from spmkit.robots.body import LINK_PAIRS
 N_MOTIONS = size(100, 2)
 
 
-def scenario(start, goal, v, a, j) -> Scenario:
+def scenario(start, goal, v, a, j, profile="4-5-6-7", obstacles=()) -> Scenario:
     return Scenario.from_dict({
         "motion": {"start": list(start), "goal": list(goal), "avoidance_duration": 0.5},
         "limits": {"max_velocity": list(v), "max_acceleration": list(a),
                    "max_jerk": list(j)},
-        "planner": {"fk": "exact"}})
+        "obstacles": list(obstacles),
+        "planner": {"fk": "exact", "profile": profile}})
+
+
+def obstacle_on_the_way(s: Scenario) -> dict:
+    """A ball (0.08 rad) centred on the straight motion's pose at 45 % of its duration."""
+    traj = s.trajectory()
+    poses = s.robot.fk_path(traj.at(np.linspace(traj.t0, traj.end_time, 201)),
+                            s.initial_pose)
+    return {"name": "on the way", "center": poses[90].tolist(), "radius": 0.08}
 
 
 def _arc_points(a, b, radius, n=64):
@@ -85,6 +97,7 @@ def interference_rows():
 def main() -> None:
     rng = np.random.default_rng(0)
     ratios, times, failures, singular = [], [], 0, 0
+    fast_ratios, motions = [], []
     while len(ratios) < N_MOTIONS:
         start, goal = rng.uniform(-1.2, 1.2, (2, 3))
         v, a, j = rng.uniform(0.5, 3.0, 3), rng.uniform(1.0, 10.0, 3), rng.uniform(5.0, 50.0, 3)
@@ -101,8 +114,22 @@ def main() -> None:
         if not (r.success and all(row["ok"] for row in r.verification.limits.values())):
             failures += 1
             continue
+        fast = plan(scenario(start, goal, v, a, j, "time-optimal"))
+        motions.append((start, goal, v, a, j, s))
         ratios.append(r.trajectory.duration / ruckig_duration(start, goal, v, a, j))
-    ratios = np.array(ratios)
+        fast_ratios.append(fast.trajectory.duration / ruckig_duration(start, goal, v, a, j)
+                           if fast.success and fast.verification.passed else np.inf)
+    ratios, fast_ratios = np.array(ratios), np.array(fast_ratios)
+    obstructed = []  # (time-optimal / 4-5-6-7 duration) with a ball on the way
+    for start, goal, v, a, j, s in motions[:size(40, 2)]:
+        ball = obstacle_on_the_way(s)
+        slow = plan(scenario(start, goal, v, a, j, obstacles=[ball]))
+        fast = plan(scenario(start, goal, v, a, j, "time-optimal", [ball]))
+        if not slow.success:
+            continue
+        obstructed.append(fast.trajectory.duration / slow.trajectory.duration
+                          if fast.success and fast.verification.passed else np.inf)
+    obstructed = np.array(obstructed)
     rows = [
         ("plan within limits, no obstacles (one plan)", f"{np.median(times) * 1e3:.1f} ms",
          "-", "-"),
@@ -113,6 +140,12 @@ def main() -> None:
          ">= 1", verdict(ratios.min() >= 1 - 1e-9)),
         ("duration / ruckig time-optimal duration, worst", f"{ratios.max():.3f}", "-", "-"),
         ("duration / ruckig time-optimal duration, best", f"{ratios.min():.3f}", "-", "-"),
+        ('profile = "time-optimal": duration / ruckig\'s, worst (all verified)',
+         f"{fast_ratios.max():.6f}", "<= 1.02", verdict(fast_ratios.max() <= 1.02)),
+        (f'with a ball on the way ({len(obstructed)} plans): time-optimal / 4-5-6-7 '
+         "duration, median", f"{np.median(obstructed):.3f}", "< 1", "-"),
+        ("with a ball on the way: time-optimal / 4-5-6-7 duration, worst",
+         f"{obstructed.max():.3f}", "< 1 in every case", verdict(obstructed.max() < 1.0)),
     ]
     print_table(f"Limit-respecting plans against ruckig ({N_MOTIONS} random motions)", rows)
     print_table("Leg interference distance", interference_rows())

@@ -44,7 +44,7 @@ def result_row(path: Path, out_dir: Path, result: Any) -> dict[str, Any]:
             "min_kci": result.stats.min_kci, "mean_kci": result.stats.mean_kci,
             "min_clearance": result.stats.min_clearance,
             "joint_path_length": result.stats.joint_path_length,
-            "duration": result.trajectory.duration,
+            "duration": result.trajectory.duration, "profile": result.trajectory.profile,
             "limits": ({k: v["ratio"] for k, v in result.verification.limits.items()}
                        if result.verification is not None else {}),
             "min_joint_margin": result.stats.min_joint_margin,

@@ -164,7 +164,8 @@ def summary(rows: list[dict[str, Any]]) -> str:
             lines.append("  detour  t0*[s]  T*[s]       L     alpha      beta     gamma  "
                          "meanKCI  avoids")
         else:
-            lines.append("  no detour needed: the straight 4-5-6-7 path is free")
+            lines.append(f"  no detour needed: the straight {r.get('profile', '4-5-6-7')} "
+                         "path is free")
         for k, d in enumerate(r["detours"], 1):
             lines.append(f"  {k:6d}  {d['t0']:6.3f}  {d['T_star']:5.2f}  {d['L']:6g}  "
                          f"{d['alpha']:8.4f}  {d['beta']:8.4f}  {d['gamma']:8.4f}  "

@@ -155,6 +155,11 @@ def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
          model: Any = None, constraints: Any = ()) -> PlanResult:
     """Plan a smooth (C3) trajectory that avoids the scenario's obstacles and singular points.
 
+    (C2 with ``[planner] profile = "time-optimal"``: ruckig's jerk-limited time-optimal
+    base motion within the limits, the detours on top; where the detours slow the plan
+    down, it is planned again with windows as long as the slowed plan's and the shorter
+    verified plan is kept.)
+
     Parameters
     ----------
     scenario : Scenario
@@ -188,7 +193,30 @@ def plan(scenario: Scenario, *, fk: str | FKStrategy | None = None,
                             f"got {type(constraints).__name__}")
     if constraints:
         scenario = replace(scenario, constraints=(*scenario.constraints, *constraints))
-    return _plan(scenario, fk, model, suggest=True)
+    result = _plan(scenario, fk, model, suggest=True)
+    again = _with_longer_windows(scenario, result)
+    if again is not None:
+        other = _plan(again, fk, model, suggest=False)
+        if other.success and (not result.success
+                              or other.trajectory.duration < result.trajectory.duration):
+            return other
+    return result
+
+
+def _with_longer_windows(scenario: Scenario, result: PlanResult) -> Scenario | None:
+    """A time-optimal base is at its limits nearly everywhere, so a detour's peaks add to
+    the base's and the plan slows down, its windows with it: the scenario again with
+    windows as long as the slowed plan's (their detours' peaks far lower), else None."""
+    final = result.scenario
+    if (scenario.options.profile != "time-optimal" or not scenario.duration_from_limits
+            or not result.detours
+            or not final.avoidance_duration > scenario.avoidance_duration * (1 + 1e-9)):
+        return None
+    try:
+        return replace(scenario, avoidance_duration=min(final.avoidance_duration,
+                                                        scenario.duration)).validate()
+    except ScenarioError:
+        return None
 
 
 def _plan(scenario: Scenario, fk: str | FKStrategy | None, model: Any, *,

@@ -13,11 +13,15 @@ from ..errors import TrajectoryError
 from ..trajectory.joint import JointTrajectory
 from .torques import body_masses, motion_torques, torque_stretch
 
-__all__ = ["LIMIT_ORDERS", "Limits", "limits_duration"]
+__all__ = ["LIMIT_ORDERS", "PROFILES", "Limits", "base_motion", "check_profile",
+           "limits_duration"]
 
 Array = NDArray[np.float64]
 #: The motion limits and the derivative order each bounds.
 LIMIT_ORDERS = {"max_velocity": 1, "max_acceleration": 2, "max_jerk": 3}
+#: The base motions (``[planner] profile``): the paper's 4-5-6-7 polynomial (C3), or
+#: ruckig's jerk-limited time-optimal motion under the limits (C2)
+PROFILES = ("4-5-6-7", "time-optimal")
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,12 +89,52 @@ class Limits:
         return out
 
 
+def base_motion(start: Array, goal: Array, duration: float | None, via: Array,
+                via_times: Array | None, limits: Limits | None, profile: str,
+                source: str = "<scenario>") -> JointTrajectory:
+    """A scenario's base motion: start to goal through ``via``, the 4-5-6-7 over
+    ``duration`` (at ``via_times``), or the time-optimal one within ``limits``
+    uniformly time-scaled to ``duration`` (None: its own, the shortest).
+
+    Raises
+    ------
+    ScenarioError
+        ``profile = "time-optimal"`` without the three kinematic limits, or with
+        ``via_times`` (the time-optimal chain times its via points).
+    TrajectoryError
+        The motion is invalid (a via point equal to its neighbour, ...).
+    """
+    resting = not len(via) and np.array_equal(start, goal)  # (a tracking scenario's)
+    if profile == "4-5-6-7" or resting:
+        return JointTrajectory(start, goal, 1.0 if duration is None else duration, via=via,
+                               via_times=via_times)
+    check_profile(profile, limits, via_times, source)
+    return JointTrajectory.time_optimal(start, goal, limits.max_velocity,
+                                        limits.max_acceleration, limits.max_jerk,
+                                        duration=duration, via=via if len(via) else None)
+
+
+def check_profile(profile: str, limits: Limits | None, via_times: Array | None,
+                  source: str = "<scenario>") -> None:
+    """Refuse (ScenarioError) a time-optimal ``profile`` without the three kinematic limits,
+    or with ``via_times`` (the time-optimal chain times its via points)."""
+    if profile != "time-optimal":
+        return
+    ck = Checker(source)
+    if limits is None or any(getattr(limits, n) is None for n in LIMIT_ORDERS):
+        raise ck.fail("planner.profile", "'time-optimal' needs [limits] max_velocity, "
+                                         "max_acceleration and max_jerk")
+    if via_times is not None and len(via_times):
+        raise ck.fail("motion.via_times", "the time-optimal profile times its via points "
+                                          "itself: leave via_times out")
+
+
 def limits_duration(start: Array, goal: Array, via: Array, limits: Limits, robot: Any,
                     body: Any, start_pose: Any, source: str,
-                    via_field: str = "motion.via") -> float:
-    """The shortest duration (s) of the base motion (start to goal through ``via``,
-    uniformly time-scaled) within ``limits``, the torque limit's included (the dynamics
-    with ``body``'s masses, from ``start_pose``'s assembly mode).
+                    via_field: str = "motion.via", profile: str = "4-5-6-7") -> float:
+    """The shortest duration (s) of the base motion (start to goal through ``via``, the
+    ``profile``'s, uniformly time-scaled) within ``limits``, the torque limit's included
+    (the dynamics with ``body``'s masses, from ``start_pose``'s assembly mode).
 
     Raises
     ------
@@ -100,10 +144,11 @@ def limits_duration(start: Array, goal: Array, via: Array, limits: Limits, robot
     """
     ck = Checker(source)
     try:
-        unit = JointTrajectory(start, goal, 1.0, via=via)
+        unit = base_motion(start, goal, None, via, None, limits, profile, source)
     except TrajectoryError as exc:
         raise ck.fail(via_field if len(via) else "motion", str(exc)) from None
     duration = limits.minimum_duration(unit)
+    unit = unit.scaled(1.0 / unit.duration)  # (the shape at 1 s, for the torques)
     if limits.max_torque is None:
         return duration
     first = (np.asarray(start_pose, dtype=np.float64) if start_pose is not None

@@ -175,7 +175,8 @@ class Verification:
     kci_bound : bool or None
         ``min_kci`` holds (None: no bound asked).
     c3_continuous : bool or None
-        Derivatives 0..3 are continuous at every window edge and via time.
+        Derivatives 0..3 are continuous at every window edge and via time (0..2 on a
+        time-optimal base: its jerk steps between ruckig's phases).
     c3_excess : float or None
         Largest derivative jump beyond the finite-difference allowance.
     endpoint_error, via_error : float or None

@@ -16,6 +16,7 @@ __all__ = ["CHOICES", "PLANNER_FIELDS", "Field", "PlannerOptions"]
 FKChoice = Literal["neural", "network", "exact"]
 ObjectiveChoice = Literal["length", "three-segment"]
 ScalingChoice = Literal["paper", "absolute"]
+ProfileChoice = Literal["4-5-6-7", "time-optimal"]
 
 @dataclass(frozen=True)
 class Field:
@@ -125,6 +126,9 @@ PLANNER_FIELDS: dict[str, Field] = {
                         help="a model file (NeuralFK.save) instead of the shipped networks"),
     "interference_clearance": Field("number", 0.0, low=0.0,
                                     help="the least interference distance kept (length)"),
+    "profile": Field("choice", "4-5-6-7", ("4-5-6-7", "time-optimal"),
+                     help="the base motion: the paper's 4-5-6-7 polynomial (C3) or the "
+                          "jerk-limited time-optimal one within [limits] (ruckig's, C2)"),
 }
 
 #: The choices of the planner's string options.
@@ -155,6 +159,8 @@ class PlannerOptions:
     model_file: str | None = None
     #: length (the body's unit): the least interference distance kept (with a body)
     interference_clearance: float = 0.0
+    #: the base motion: "4-5-6-7" (Eq. 9) or "time-optimal" (ruckig's, needs the limits)
+    profile: ProfileChoice = "4-5-6-7"
 
     def __post_init__(self) -> None:
         ck = Checker("")

@@ -38,7 +38,7 @@ from ..robots.joint_range import JointRange
 from ..trajectory.joint import JointTrajectory
 from .ball import Ball
 from .balls import BallIndex
-from .limits import Limits, limits_duration
+from .limits import Limits, base_motion, check_profile, limits_duration
 from .options import PlannerOptions
 from .scenario_file import read_fields, scenario_fields
 from .sizes import (
@@ -140,8 +140,8 @@ class Scenario:
     def trajectory(self) -> JointTrajectory:
         """The base motion: start to goal over the duration, through the via points."""
         try:
-            return JointTrajectory(self.start, self.goal, self.duration, via=self.via,
-                                   via_times=self.via_times)
+            return base_motion(self.start, self.goal, self.duration, self.via,
+                               self.via_times, self.limits, self.options.profile, self.source)
         except TrajectoryError as exc:
             raise ScenarioError(f"{self.source}: {self.via_field}: {exc}") from None
 
@@ -193,8 +193,8 @@ class Scenario:
             return None
         try:
             duration = limits_duration(self.start, self.goal, self.via, self.limits,
-                                       self.robot, self.body,
-                                       self.start_pose, self.source, self.via_field)
+                                       self.robot, self.body, self.start_pose, self.source,
+                                       self.via_field, self.options.profile)
             return replace(self, duration=max(duration, self.avoidance_duration),
                            via_times=None, duration_from_limits=True).validate()
         except ScenarioError:
@@ -263,8 +263,9 @@ class Scenario:
             "motion": {"start": self.start.tolist(), "goal": self.goal.tolist(),
                        "duration": self.duration,
                        "avoidance_duration": self.avoidance_duration}
-            | ({"via": np.asarray(self.via).tolist(),
-                "via_times": self.trajectory().via_times.tolist()} if len(self.via) else {})
+            | ({"via": np.asarray(self.via).tolist()} if len(self.via) else {})
+            | ({"via_times": self.trajectory().via_times.tolist()}
+               if len(self.via) and self.options.profile == "4-5-6-7" else {})
             | ({"start_pose": np.asarray(self.start_pose).tolist()}
                if self.start_pose is not None else {})
             | ({"goal_pose": np.asarray(self.goal_pose).tolist()}
@@ -365,6 +366,7 @@ class Scenario:
         if self.target is not None and not isinstance(self.target, TimedPoses | Lissajous):
             raise ck.fail("target", f"must be a TimedPoses or Lissajous target, got "
                                     f"{type(self.target).__name__}")
+        check_profile(self.options.profile, self.limits, self.via_times, ck.source)
         ck.text(self.via_field, "via_field")
         ck.choice(self.units, "units", ("rad", "deg"))
         object.__setattr__(self, "constraints", checked_constraints(self.constraints, ck))

@@ -207,9 +207,10 @@ class _Parser:
             t_star = ck.number(motion["avoidance_duration"], "motion.avoidance_duration",
                                positive=True)
         limits = self.limits(top, spec)
-        duration, from_limits, notes = self.duration(motion, limits, t_star, path, spec)
         popts = ck.table(top.get("planner", {}), "planner", _PLANNER)
         kw = self.planner_options(popts, spec.robot)
+        duration, from_limits, notes = self.duration(motion, limits, t_star, path, spec,
+                                                     kw.get("profile", "4-5-6-7"))
         for key in ("name", "description"):
             if key in top:
                 ck.text(top[key], key)
@@ -274,7 +275,8 @@ class _Parser:
         return Limits(**vals)
 
     def duration(self, motion: dict[str, Any], limits: Limits | None, t_star: float | None,
-                 path: dict[str, Any], spec: RobotSpec) -> tuple[float, bool, list[str]]:
+                 path: dict[str, Any], spec: RobotSpec, profile: str = "4-5-6-7"
+                 ) -> tuple[float, bool, list[str]]:
         """``motion.duration``, or the shortest the limits allow: (s, from the limits,
         notes)."""
         if "duration" in motion:
@@ -291,7 +293,7 @@ class _Parser:
         else:
             duration = limits_duration(path["start"], path["goal"], path["via"], limits,
                                        spec.robot, spec.body, path["start_pose"],
-                                       self.source, path["via_field"])
+                                       self.source, path["via_field"], profile)
         if t_star is not None and t_star > duration:
             notes.append(f"motion.duration: the limits allow {duration:.4g} s, shorter than "
                          f"motion.avoidance_duration = {t_star:g} s; the motion takes "

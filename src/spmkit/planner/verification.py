@@ -24,7 +24,8 @@ scenario (:mod:`spmkit.planner.constraints`):
    So no ball, however small, can lie between two samples.
 
 Besides the path: the motion limits against the exact maxima of the
-derivatives (:meth:`~spmkit.trajectory.JointTrajectory.peaks`), C3 continuity,
+derivatives (:meth:`~spmkit.trajectory.JointTrajectory.peaks`), C3 continuity (C2 on
+a time-optimal base),
 the joint values at the ends and via points, the poses reached there against
 the poses given (the assembly mode the robot is in), and the assembly mode's
 continuity (the sign of det J never changes along the samples, and every sample
@@ -443,12 +444,13 @@ def measure_path(scenario: Scenario, traj: JointTrajectory) -> PathStats:
 
 
 def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
-    """One-sided limits of derivatives 0..3 agree at every window edge and via time."""
+    """One-sided limits of derivatives 0..``traj.continuity`` (3; 2 on a time-optimal base,
+    whose jerk steps between its phases) agree at every window edge and via time."""
     edges = sorted({e for d in traj.detours for e in (d.start_time, d.end_time)}
                    | {float(t) for t in traj.via_times})
     worst = 0.0
     for e in edges:
-        for k in range(4):
+        for k in range(traj.continuity + 1):
             jump = np.abs(traj.at(e + h, k) - traj.at(e - h, k))
             slope = np.maximum(np.abs(traj.at(e + h, k + 1)), np.abs(traj.at(e - h, k + 1)))
             floor = 1e-12 * max([np.abs(d.gain(traj.stroke)).max()
@@ -585,8 +587,8 @@ def verify(scenario: Scenario, traj: JointTrajectory
         certified_min_margin=(check.certified_margin if margins.size and check.ok
                               else None),
         kci_bound=None if o.min_kci is None else bool(stats.min_kci >= o.min_kci),
-        c3_continuous=bool(next(c.passed for c in outcomes if c.name == "C3 continuity")),
-        c3_excess=value["C3 continuity"], endpoint_error=value["endpoints"],
+        c3_continuous=bool(next(c.passed for c in outcomes if c.name == _smooth(traj))),
+        c3_excess=value[_smooth(traj)], endpoint_error=value["endpoints"],
         via_error=value.get("via points"), goal_pose_error=value.get("goal pose"),
         via_pose_error=value.get("via poses"), constraints=rows, limits=limits,
         checks=tuple(outcomes))
@@ -608,10 +610,16 @@ def _assembly_mode(scenario: Scenario, traj: JointTrajectory,
                   "" if continuous else f"the assembly mode is not continuous: {why}")]
 
 
+def _smooth(traj: JointTrajectory) -> str:
+    """The name of the continuity check: "C3 continuity" (4-5-6-7), "C2 continuity"."""
+    return f"C{traj.continuity} continuity"
+
+
 def _c3(scenario: Scenario, traj: JointTrajectory, check: DenseCheck) -> list[Check]:
-    """Derivatives 0..3 continuous at every window edge and via time."""
+    """Derivatives 0..3 (0..2 on a time-optimal base) continuous at every window edge and
+    via time."""
     c3, excess = _c3_ok(traj)
-    return [Check("C3 continuity", c3, excess,
+    return [Check(_smooth(traj), c3, excess,
                   "" if c3 else f"derivative jump {excess:.3g} at a window edge")]
 
 

@@ -309,7 +309,7 @@ def plot_path_3d(result: PlanResult, paths: tuple[PathStats, PathStats] | None =
     planned, baseline = paths if paths is not None else report_paths(result)
     base, new = baseline.poses, planned.poses
     ax.plot(*base.T, color="0.5", ls="--", label="base path through the via poses"
-            if len(result.trajectory.via) else "straight 4-5-6-7 path")
+            if len(result.trajectory.via) else f"straight {result.trajectory.profile} path")
     ax.plot(*new.T, color="tab:blue", lw=2, label="planned path")
     ax.scatter(*new[0], color="k", marker="o", label="start")
     ax.scatter(*new[-1], color="k", marker="^", label="goal")

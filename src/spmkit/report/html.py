@@ -20,7 +20,8 @@ _VERIFICATION_LABELS = {
     "min_margin": "smallest sampled ball margin [rad]",
     "certified_min_margin": "ball margin certified between samples [rad]",
     "goal_pose_error": "goal pose error [rad]", "via_pose_error": "via pose error [rad]",
-    "kci_bound": "KCI >= min_kci", "c3_continuous": "C3 at window edges and via times",
+    "kci_bound": "KCI >= min_kci",
+    "c3_continuous": "C3 (C2 time-optimal) at window edges and via times",
     "c3_excess": "largest derivative jump beyond tolerance",
     "endpoint_error": "endpoint error [rad]", "via_error": "via point error [rad]",
     "passed": "passed"}
@@ -157,6 +158,7 @@ def _simulation_section(sim: dict[str, Any] | None) -> str:
 def render_report(plan: dict[str, Any], figures: list[Path], viewer_html: str = "") -> str:
     """The report page as one string; PNG figures are embedded as data URIs."""
     sc = plan["scenario"]
+    profile = html.escape(str(sc.get("planner", {}).get("profile", "4-5-6-7")))
     status = "feasible, verified" if plan["success"] else f"FAILED: {plan['reason']}"
     detours = [[k + 1, _fmt(d["t0"]), _fmt(d["T_star"]), _fmt(d["L"]), _fmt(d["alpha"]),
                 _fmt(d["beta"]), _fmt(d["gamma"]), _fmt(d["mean_kci_window"]), d["avoids"]]
@@ -208,7 +210,7 @@ FK used for planning: {html.escape(plan["fk"])}; planning time {plan["wall_time_
                   "avoids"])}
 <h2>Straight path vs planned path</h2>
 <p>{html.escape(plan["kci_definition"])}.</p>
-{_table(measures, ["measure", "straight 4-5-6-7 path", "planned path"])}
+{_table(measures, ["measure", f"straight {profile} path", "planned path"])}
 {_table(clear, ["ball", "kind", "straight path: min clearance [rad]",
                 "planned: min clearance [rad]"])}
 {clear_note}

@@ -46,6 +46,7 @@ from .profiles import (
     normal_peak_any,
     normal_polynomials,
 )
+from .time_optimal import TimeOptimalProfile
 from .via import ViaProfile, default_via_times
 
 __all__ = [
@@ -296,6 +297,9 @@ def minimum_duration(
 class JointTrajectory:
     """A C3 joint trajectory: the 4-5-6-7 profile of Eq. (9) plus the detours of Eq. (16).
 
+    (Or C2: ruckig's jerk-limited time-optimal base motion plus the detours,
+    :meth:`time_optimal`.)
+
     Parameters
     ----------
     start, goal : array_like, shape (3,)
@@ -331,6 +335,68 @@ class JointTrajectory:
         self.t0 = _finite_scalar(t0, "t0")
         self.via, self.via_times, self._profile = _via(self, via, via_times)
         self._set_detours(detours)
+
+    @classmethod
+    def time_optimal(cls, start: ArrayLike, goal: ArrayLike, max_velocity: ArrayLike,
+                     max_acceleration: ArrayLike, max_jerk: ArrayLike, *,
+                     duration: float | None = None, detours: Sequence[Detour] = (),
+                     t0: float = 0.0, via: ArrayLike | None = None) -> JointTrajectory:
+        """The jerk-limited time-optimal motion (ruckig's, :mod:`.time_optimal`) from rest
+        at ``start`` to rest at ``goal``, through ``via`` without stopping, plus detours.
+
+        Parameters
+        ----------
+        start, goal : array_like, shape (3,)
+            Joint angles (rad).
+        max_velocity, max_acceleration, max_jerk : float or array_like, shape (3,)
+            Per-joint limits (rad/s, rad/s^2, rad/s^3), > 0.
+        duration : float, optional
+            s: the time-optimal motion uniformly time-scaled to last this long (below
+            its own duration it breaks the limits); default: its own.
+        detours, t0, via
+            As in the constructor (the via times are the time-optimal chain's).
+
+        Returns
+        -------
+        JointTrajectory
+            C2 (the jerk steps between ruckig's phases), where the 4-5-6-7 is C3.
+        """
+        lim = (_limits(max_velocity, "max_velocity"),
+               _limits(max_acceleration, "max_acceleration"), _limits(max_jerk, "max_jerk"))
+        q0, q1 = _finite_vector(start, "start"), _finite_vector(goal, "goal")
+        t0 = _finite_scalar(t0, "t0")
+        rough = cls(q0, q1, 1.0, t0=t0, via=via)  # (the via points checked as everywhere)
+        points = np.vstack([q0, rough.via, q1])
+        if np.array_equal(q0, q1) and not len(rough.via):
+            raise TrajectoryError("a time-optimal motion must move the joints (start equals "
+                                  "goal)")
+        profile = TimeOptimalProfile.compute(points, *lim, t0=t0)
+        if duration is not None:
+            profile = profile.scaled(t0, _finite_scalar(duration, "duration", positive=True))
+        return cls._of_profile(profile, detours)
+
+    @classmethod
+    def _of_profile(cls, profile: TimeOptimalProfile, detours: Sequence[Detour]
+                    ) -> JointTrajectory:
+        """The trajectory of a time-optimal base motion plus ``detours``."""
+        new = cls.__new__(cls)
+        new.start, new.goal = profile.start.copy(), profile.goal.copy()
+        new.t0, new.duration = float(profile.times[0]), profile.duration
+        new.via, new.via_times = profile.points[1:-1], profile.times[1:-1]
+        new._profile = profile
+        new._set_detours(detours)
+        return new
+
+    @property
+    def profile(self) -> str:
+        """The base motion's profile: ``"4-5-6-7"`` (Eq. 9, or its via chain) or
+        ``"time-optimal"`` (ruckig's)."""
+        return "time-optimal" if isinstance(self._profile, TimeOptimalProfile) else "4-5-6-7"
+
+    @property
+    def continuity(self) -> int:
+        """The highest derivative continuous everywhere: 3 (4-5-6-7), 2 (time-optimal)."""
+        return 2 if isinstance(self._profile, TimeOptimalProfile) else 3
 
     def _set_detours(self, detours: Sequence[Detour]) -> None:
         """Validate ``detours`` against this motion and keep them, sorted."""
@@ -546,6 +612,8 @@ class JointTrajectory:
         t0 = self.t0
         detours = [Detour(t0 + (d.start_time - t0) * s, d.duration * s, d.amplitude,
                           d.weights, d.scaling) for d in self.detours]
+        if isinstance(self._profile, TimeOptimalProfile):
+            return self._of_profile(self._profile.scaled(t0, self.duration * s), detours)
         via_times = t0 + (np.asarray(self.via_times) - t0) * s if len(self.via) else None
         return JointTrajectory(self.start, self.goal, self.duration * s, detours, t0=t0,
                                via=self.via if len(self.via) else None, via_times=via_times)
@@ -579,6 +647,8 @@ class JointTrajectory:
     def _pieces(self) -> Array:
         """Boundaries of the pieces on which the motion is smooth (C-infinity)."""
         edges = [self.t0, self.end_time, *self.via_times.tolist()]
+        if isinstance(self._profile, TimeOptimalProfile):  # (the jerk steps at its phases)
+            edges += self._profile.breaks.tolist()
         for d in self.detours:
             edges += [d.start_time, d.end_time]
         e = np.unique(np.clip(edges, self.t0, self.end_time))
@@ -711,6 +781,8 @@ class JointTrajectory:
                "detours": [d.to_dict() for d in self.detours]}
         if len(self.via):
             out["via"], out["via_times"] = self.via.tolist(), self.via_times.tolist()
+        if isinstance(self._profile, TimeOptimalProfile):
+            out["profile"] = self._profile.to_dict()
         return out
 
     @classmethod
@@ -722,8 +794,19 @@ class JointTrajectory:
         if not isinstance(detours, list | tuple):
             raise TrajectoryError("detours must be a list of detours")
         try:
+            if "profile" in d:
+                traj = cls._of_profile(TimeOptimalProfile.from_dict(d["profile"]),
+                                       [Detour.from_dict(x) for x in detours])
+                if not (np.array_equal(traj.start, np.asarray(d["start"], dtype=float))
+                        and np.array_equal(traj.goal, np.asarray(d["goal"], dtype=float))
+                        and abs(traj.duration - float(d["duration"])) <= 1e-9):
+                    raise TrajectoryError("the time-optimal profile's start, goal or "
+                                          "duration differ from the trajectory's")
+                return traj
             return cls(d["start"], d["goal"], d["duration"],
                        [Detour.from_dict(x) for x in detours], t0=d.get("t0", 0.0),
                        via=d.get("via"), via_times=d.get("via_times"))
+        except (TypeError, ValueError) as exc:
+            raise TrajectoryError(f"a trajectory must hold numbers ({exc})") from None
         except KeyError as exc:
             raise TrajectoryError(f"a trajectory needs {exc}") from None
