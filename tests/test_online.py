@@ -613,3 +613,34 @@ def test_a_ball_on_the_real_path_is_seen_and_kept():
                                 np.array([ball.center]), "euler")[:, 0] - ball.radius
         assert true.min() >= -1e-9
         np.testing.assert_allclose([sp.clearance for sp in sps], true, atol=1e-9)
+
+
+# ------------------------------------------------------------------- timing
+def test_every_step_is_timed_and_an_overrun_is_counted(monkeypatch):
+    import gc
+
+    import spmkit.online.tracker as tracker_module
+
+    t = agile_tracker()
+    assert gc.get_freeze_count() > 0  # reset froze the collector's view of the set-up
+    assert (t.timing.calls, t.timing.overruns, t.timing.deadline) == (0, 0, t.dt)
+    for k in range(20):
+        t.step(np.array([0.01 * k, 0.0, 0.0]))
+    assert t.timing.calls == 20 and 0 < t.timing.last <= t.timing.worst
+    t.preview(np.zeros(3), 5)  # a preview is not a control period
+    assert t.timing.calls == 20
+    # a clock that says each call took 2 periods: every call an overrun
+    clock = iter(np.arange(0.0, 1000.0, t.dt))
+    monkeypatch.setattr(tracker_module.time, "perf_counter",
+                        lambda: float(next(clock)) * 2.0)
+    before = t.timing.overruns
+    for _ in range(3):
+        t.step(np.zeros(3))
+    assert t.timing.overruns == before + 3
+    assert t.timing.last == pytest.approx(2 * t.dt)
+    d = t.timing.to_dict()
+    assert d["calls"] == 23 and d["deadline_ms"] == pytest.approx(1e3 * t.dt)
+    monkeypatch.undo()
+    t.reset(np.zeros(3), pose=np.zeros(3))  # a reset starts the count anew
+    assert t.timing.calls == 0 and t.timing.overruns == 0
+    gc.unfreeze()

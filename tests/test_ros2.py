@@ -144,6 +144,8 @@ def test_the_node_tracks_a_target_within_limits_and_stops_cleanly():
     goal = s.robot.ik(final, s.working_mode)
     assert np.abs(np.asarray(commands[-1].position) - goal).max() < 1e-6
     assert any(st.get("status") == "tracking" for st in statuses)
+    ticks = [st for st in statuses if "status" in st]  # each reports its missed deadlines
+    assert all(isinstance(st["overruns"], int) and st["worst_compute_ms"] >= 0 for st in ticks)
     assert horizons and len(horizons[-1].points) >= 1
     assert len(horizons[-1].points[0].accelerations) == 3
     assert plans and len(plans[-1].points) > 10, statuses[-5:]

@@ -225,7 +225,8 @@ class _NodeLogic:
         self._status({"status": sp.status, "reason": sp.reason, "kci": sp.kci,
                       "clearance": None if not np.isfinite(sp.clearance) else sp.clearance,
                       "measured_tracking_error": err, "compute_ms": self.compute_ms,
-                      "time": sp.time})
+                      "overruns": self.tracker.timing.overruns,
+                      "worst_compute_ms": 1e3 * self.tracker.timing.worst, "time": sp.time})
 
     def _trajectory_msg(self, points: Any) -> Any:
         """A ``trajectory_msgs/JointTrajectory`` stamped now, of ``(time from start,

@@ -115,7 +115,8 @@ class TrackResult:
             "statuses": self.status_counts(),
             "compute_ms": {"p50": float(np.median(ms)) if len(ms) else None,
                            "p99": float(np.percentile(ms, 99)) if len(ms) else None,
-                           "max": float(ms.max()) if len(ms) else None},
+                           "max": float(ms.max()) if len(ms) else None,
+                           "overruns": int((ms > 1e3 * self.dt).sum())},
         }
 
     def rows(self) -> tuple[list[str], Array]:

@@ -26,7 +26,9 @@ velocity and acceleration are continuous and ``|Delta a| <= max_jerk dt``.
 
 from __future__ import annotations
 
+import gc
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,7 +46,7 @@ from . import _kernels as kern
 from .constraints import TrackedConstraints
 
 __all__ = ["GOAL_MARGIN", "JOINT_STEP", "KCI_FLOOR", "MAX_SAMPLES", "REST_MARGIN", "STATUSES",
-           "SetPoint", "Tracker", "TrackerError"]
+           "SetPoint", "StepTiming", "Tracker", "TrackerError"]
 
 Array = NDArray[np.float64]
 
@@ -232,6 +234,8 @@ class Tracker:
         self._ruckig = ruckig
         self._generators(ruckig)
         self._state: tuple[Array, Array, Array] | None = None
+        #: the compute times of :meth:`step` since the last :meth:`reset`
+        self.timing = StepTiming(self.dt)
         # the side a ball is gone round on, once chosen (its coordinates' tangent), by ball
         self._sides: dict[int, Array] = {}
 
@@ -382,13 +386,19 @@ class Tracker:
         guess = every[int(np.argmin(geodesic_distance(every, near)))]
         saved = self._snapshot() if self._state is not None else None
         try:
-            return self._start(q, v, a, guess)
+            first = self._start(q, v, a, guess)
         except TrackerError:
             if saved is None:
                 self._state = None
             else:  # a refused reset keeps the tracker where it was
                 self._restore(saved)
             raise
+        # the loop's garbage: none of what exists now is ever collected again (a full
+        # collection over it takes tens of ms, a deadline missed; the loop allocates little)
+        gc.collect()
+        gc.freeze()
+        self.timing = StepTiming(self.dt)
+        return first
 
     def _start(self, q: Array, v: Array, a: Array, guess: Array) -> SetPoint:
         """:meth:`reset` of a validated state, near the pose ``guess``."""
@@ -451,7 +461,20 @@ class Tracker:
         Returns
         -------
         SetPoint
+
+        Notes
+        -----
+        Each call measures itself: :attr:`timing` holds the last and the worst compute
+        time and the overruns (calls longer than the control period).
         """
+        begin = time.perf_counter()
+        try:
+            return self._step(target_pose, target_velocity)
+        finally:
+            self.timing.record(time.perf_counter() - begin)
+
+    def _step(self, target_pose: ArrayLike, target_velocity: ArrayLike | None) -> SetPoint:
+        """:meth:`step`, untimed."""
         if self._state is None:
             raise SpmkitError("the tracker has no state: call reset() first")
         target = _triple(target_pose, "target_pose")
@@ -516,7 +539,7 @@ class Tracker:
         try:
             out = []
             for i in range(1, n + 1):
-                sp = self.step(target_pose)
+                sp = self._step(target_pose, None)
                 if i % k == 0:
                     out.append(sp)
             return out
@@ -1030,6 +1053,41 @@ class Tracker:
         move = self.body.link_motion(w[:-1], v[:-1], w[1:], v[1:],  # type: ignore[union-attr]
                                      dt[:, None] * vmax, ARC_FACTOR)
         return bool((0.5 * (m[:-1] + m[1:] - move)).min() >= 0.0)
+
+
+class StepTiming:
+    """The compute times of a tracker's :meth:`Tracker.step` calls.
+
+    Attributes
+    ----------
+    deadline : float
+        s: the control period; a call that takes longer is an overrun.
+    calls, overruns : int
+    last, worst : float
+        s: the last call's and the longest call's compute time.
+    """
+
+    __slots__ = ("calls", "deadline", "last", "overruns", "worst")
+
+    def __init__(self, deadline: float) -> None:
+        self.deadline = float(deadline)
+        self.calls = self.overruns = 0
+        self.last = self.worst = 0.0
+
+    def record(self, seconds: float) -> None:
+        """Count one call of ``seconds``."""
+        self.calls += 1
+        self.last = seconds
+        if seconds > self.worst:
+            self.worst = seconds
+        if seconds > self.deadline:
+            self.overruns += 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (ms)."""
+        return {"calls": self.calls, "overruns": self.overruns,
+                "last_ms": 1e3 * self.last, "worst_ms": 1e3 * self.worst,
+                "deadline_ms": 1e3 * self.deadline}
 
 
 class _Kernels:
