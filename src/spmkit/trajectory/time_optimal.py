@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import SpmkitError, TrajectoryError
-from .via import ViaProfile, default_via_times, via_minimum_duration
+from .via import PointsProfile, ViaProfile, default_via_times, via_minimum_duration
 
 __all__ = ["TimeOptimalProfile"]
 
@@ -37,7 +37,7 @@ Array = NDArray[np.float64]
 _VIA_SHARE = 1.0 - 1e-9
 
 
-class TimeOptimalProfile:
+class TimeOptimalProfile(PointsProfile):
     """A piecewise-cubic joint motion: per joint, phases of constant jerk.
 
     Build it with :meth:`compute` (ruckig) or :meth:`from_dict`; evaluate it with
@@ -145,16 +145,6 @@ class TimeOptimalProfile:
 
     # ------------------------------------------------------------ the motion
     @property
-    def start(self) -> Array:
-        """Joint angles (3,) rad at the start."""
-        return self.points[0]
-
-    @property
-    def goal(self) -> Array:
-        """Joint angles (3,) rad at the goal."""
-        return self.points[-1]
-
-    @property
     def duration(self) -> float:
         """Seconds from the start to the goal."""
         return float(self.times[-1] - self.times[0])
@@ -215,10 +205,6 @@ class TimeOptimalProfile:
         m = min(highest, 3)
         out[:m] = self.peaks().max(axis=1)[:m]
         return out
-
-    def speed_bound(self) -> float:
-        """An upper bound (rad/s) of ``|q'(t)|_2``: the norm of the per-joint velocity peaks."""
-        return float(np.linalg.norm(self.peaks()[0]))
 
     def scaled(self, t0: float, duration: float) -> TimeOptimalProfile:
         """The same path on ``[t0, t0 + duration]``, uniformly time-scaled (the k-th

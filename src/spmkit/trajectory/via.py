@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import TrajectoryError
 
-__all__ = ["ViaProfile", "default_via_times", "distance_via_times", "snap_cost",
+__all__ = ["PointsProfile", "ViaProfile", "default_via_times", "distance_via_times", "snap_cost",
            "via_minimum_duration"]
 
 Array = NDArray[np.float64]
@@ -196,7 +196,32 @@ def default_via_times(points: Array, t0: float, duration: float) -> Array:
     return t0 + duration * np.cumsum(w)[:-1]
 
 
-class ViaProfile:
+class PointsProfile:
+    """A base motion through ``points`` (K + 2, 3): start, via points, goal (rad); the
+    subclasses define its derivatives and :meth:`peaks`."""
+
+    points: Array
+
+    @property
+    def start(self) -> Array:
+        """Joint angles (3,) rad at the start."""
+        return self.points[0]
+
+    @property
+    def goal(self) -> Array:
+        """Joint angles (3,) rad at the goal."""
+        return self.points[-1]
+
+    def peaks(self) -> Array:
+        """Exact peaks (3, 3) of |velocity|, |acceleration|, |jerk| (rows) per joint."""
+        raise NotImplementedError
+
+    def speed_bound(self) -> float:
+        """An upper bound (rad/s) of ``|q'(t)|_2``: the norm of the per-joint velocity peaks."""
+        return float(np.linalg.norm(self.peaks()[0]))
+
+
+class ViaProfile(PointsProfile):
     """The base motion through via points (see the module docstring).
 
     Parameters
@@ -239,16 +264,6 @@ class ViaProfile:
         d = self.knot_derivatives
         self.coefficients = _segment_coefficients(d[:-1], d[1:], h)  # (K+1, 8, 3)
         self._peaks: Array | None = None
-
-    @property
-    def start(self) -> Array:
-        """Joint angles (3,) rad at the start."""
-        return self.points[0]
-
-    @property
-    def goal(self) -> Array:
-        """Joint angles (3,) rad at the goal."""
-        return self.points[-1]
 
     def derivatives(self, t: Array, max_derivative: int) -> Array:
         """Position and derivatives 0..max_derivative (D+1, ..., 3) at times t; rests outside."""
@@ -312,10 +327,6 @@ class ViaProfile:
                                                    & (roots.real >= 0) & (roots.real <= 1)]]
                     out[k - 1] = max(out[k - 1], float(np.abs(pk(s)).max()) / h[i] ** k)
         return out
-
-    def speed_bound(self) -> float:
-        """An upper bound (rad/s) of ``|q'(t)|_2``: the norm of the per-joint velocity peaks."""
-        return float(np.linalg.norm(self.peaks()[0]))
 
     def scaled(self, t0: float, duration: float) -> ViaProfile:
         """The same motion on ``[t0, t0 + duration]`` (time fractions kept)."""
