@@ -69,8 +69,10 @@ REST_MARGIN = 0.25 * SAFETY
 GOAL_MARGIN = 2.0 * SAFETY
 #: samples of the search for the farthest safe pose toward an unsafe target
 SEGMENT_SAMPLES = 16
-#: bisection steps between its last safe and first unsafe sample (the boundary to 1/16/2^10)
-BOUNDARY_STEPS = 10
+#: rounds of BOUNDARY_SAMPLES samples (one batch each) between its last safe and first
+#: unsafe sample: the boundary to 1/16/32^2 of the segment (as 10 bisection steps)
+BOUNDARY_ROUNDS = 2
+BOUNDARY_SAMPLES = 31
 #: why a target is not the goal, by :func:`~spmkit.online._kernels.goal_of`'s code
 _GOAL_REASONS = {1: "has no IK in the working mode",
                  2: "is in another assembly mode than the tracked one",
@@ -231,6 +233,7 @@ class Tracker:
                                     self._closure, self._k)
         # compile (or load) the kernels before the loop
         self._k.principal(np.zeros((1, 3)))
+        self._k.chords(np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1)), True)  # (_follow's)
         self._ruckig = ruckig
         self._generators(ruckig)
         self._state: tuple[Array, Array, Array] | None = None
@@ -776,17 +779,20 @@ class Tracker:
     def _ik(self, poses: Array) -> Array | None:
         """IK (n, 3) in the working mode, each joint the turn nearest the commanded one
         (inside the joint range where one is); None if any pose has none."""
+        j = self._ik_rows(poses)
+        return j if np.isfinite(j).all() else None
+
+    def _ik_rows(self, poses: Array) -> Array:
+        """:meth:`_ik`, with NaN rows where a pose has no IK."""
         q = self._state[0]  # type: ignore[index]
         if self._ik_signs is None:  # the robot's own IK
             j = self.robot.ik(poses, self.working_mode, on_invalid="nan")
             j = q + wrap_angle(j - q)
-            j = np.where(j > self._upper, j - 2 * np.pi,
-                         np.where(j < self._lower, j + 2 * np.pi, j))
-        else:
-            a, b, c = self._legs
-            j = self._k.ik(np.ascontiguousarray(poses), a, b, c, self._p, self._closure,
-                           self._ik_signs, q, self._lower, self._upper)
-        return j if np.isfinite(j).all() else None
+            return np.where(j > self._upper, j - 2 * np.pi,
+                            np.where(j < self._lower, j + 2 * np.pi, j))
+        a, b, c = self._legs
+        return self._k.ik(np.ascontiguousarray(poses), a, b, c, self._p, self._closure,
+                          self._ik_signs, q, self._lower, self._upper)
 
     def _goal_safe(self, joints: Array, poses: Array) -> tuple[NDArray[np.bool_], str]:
         """Whether goal configurations (n, 3) keep GOAL_MARGIN from every constraint, and in
@@ -880,38 +886,42 @@ class Tracker:
             joints = self._safe_joints(p)
             if joints is not None:
                 return joints, p
-        # the farthest safe pose on the way from the commanded pose to the target
+        # the farthest safe pose on the way from the commanded pose to the target: the
+        # segment sampled, then the boundary between the last safe and the first unsafe
+        # sample refined by rounds of samples between them (each round one batch)
         here = self._pose
         diff = wrap_angle(p - here)
         s = np.linspace(1.0, 0.0, SEGMENT_SAMPLES + 1)[:-1]
-        poses = principal_euler(here + s[:, None] * diff)
-        j = self.robot.ik(poses, self.working_mode, on_invalid="nan")
-        reach = np.isfinite(j).all(axis=1)
-        if not reach.any():
-            return None
-        q = self._state[0]  # type: ignore[index]
-        cand = q + wrap_angle(np.where(reach[:, None], j, q) - q)
-        ok, _ = self._goal_safe(cand[reach], poses[reach])
-        good = np.zeros(len(s), dtype=bool)
-        good[reach] = ok
-        k = int(np.argmax(good))
+        good, cand, poses = self._safe_on_segment(here, diff, s)
         if not good.any():
             return None
+        k = int(np.argmax(good))
+        best = (cand[k], poses[k])
         if k == 0:
-            return cand[k], poses[k]
-        # the boundary between the last safe and the first unsafe sample, by bisection:
-        # the target's direction is followed up to the constraint that stops it
-        lo, hi, best = float(s[k]), float(s[k - 1]), (cand[k], poses[k])
-        for _ in range(BOUNDARY_STEPS):
-            mid = 0.5 * (lo + hi)
-            pm = principal_euler(here + mid * diff)
-            jm = self.robot.ik(pm[None], self.working_mode, on_invalid="nan")
-            cm = q + wrap_angle(jm - q)
-            if np.isfinite(jm).all() and self._goal_safe(cm, pm[None])[0][0]:
-                lo, best = mid, (cm[0], pm)
-            else:
-                hi = mid
+            return best
+        lo, hi = float(s[k]), float(s[k - 1])
+        for _ in range(BOUNDARY_ROUNDS):
+            mid = np.linspace(lo, hi, BOUNDARY_SAMPLES + 2)[1:-1]
+            ok, cm, pm = self._safe_on_segment(here, diff, mid)
+            below = np.flatnonzero(~ok)
+            first_bad = int(below[0]) if len(below) else len(mid)
+            if first_bad > 0:  # the farthest safe sample before the first unsafe one
+                lo, best = float(mid[first_bad - 1]), (cm[first_bad - 1], pm[first_bad - 1])
+            if first_bad < len(mid):
+                hi = float(mid[first_bad])
         return best
+
+    def _safe_on_segment(self, here: Array, diff: Array, s: Array
+                         ) -> tuple[NDArray[np.bool_], Array, Array]:
+        """Which poses ``here + s diff`` (s (n,)) are safe goals, their joints and poses
+        (n, 3) (NaN joints where there is no IK)."""
+        poses = principal_euler(here + s[:, None] * diff)
+        cand = self._ik_rows(poses)
+        reach = np.isfinite(cand).all(axis=1)
+        good = np.zeros(len(s), dtype=bool)
+        if reach.any():
+            good[reach] = self._goal_safe(cand[reach], poses[reach])[0]
+        return good, cand, poses
 
     def _push_out(self, p: Array, k: int, radius: float) -> Array:
         """The pose at distance ``radius`` from ball k's centre, on the ray through ``p``
