@@ -657,3 +657,28 @@ def test_the_viewer_shows_the_joint_margin_of_the_continuous_joint_angles():
     expected = np.minimum(theta + 1.0, 5.0 - theta).min(axis=1)
     np.testing.assert_allclose(joints["margin"], expected, atol=1e-6)
     assert min(joints["margin"]) >= 0 and theta.max() > np.pi
+
+
+@pytest.mark.parametrize("robot", [AgileEye(),
+                                   SphericalParallelManipulator(60, 80, 40, 50, degrees=True)],
+                         ids=["agile-eye", "general"])
+def test_the_compiled_link_distances_are_the_numpy_twins(robot):
+    # the compiled rows (used wherever numba compiles) against the vectorised numpy path,
+    # and NaN where a pose has no IK
+    from spmkit.robots import body as bodies
+
+    rng = np.random.default_rng(4)
+    e = rng.uniform(-1.2, 1.2, (4000, 3))
+    u, v, w = robot.leg_vectors(e, 0, on_invalid="nan")
+    w = w.copy()
+    w[:5, 1, 2] = np.nan  # (as where a pose has no IK)
+    fast, ref = bodies._pairs_chord2(u, v, w), bodies._pairs_chord2_numpy(u, v, w)
+    assert np.array_equal(np.isnan(fast), np.isnan(ref)) and np.isnan(ref[:5]).any(axis=1).all()
+    ok = np.isfinite(ref)
+    assert np.abs(fast - ref)[ok].max() <= 1e-14
+    _, v2, w2 = robot.leg_vectors(e + rng.normal(0, 0.02, e.shape), 0, on_invalid="nan")
+    good = np.isfinite(w).all(axis=(1, 2)) & np.isfinite(w2).all(axis=(1, 2))
+    fast = bodies._distal_rotations(w[good], v[good], w2[good], v2[good])
+    ref = bodies._distal_rotations_numpy(w[good], v[good], w2[good], v2[good])
+    assert np.abs(fast - ref).max() <= 1e-7  # (arccos near 0: the rounding of the trace)
+    assert np.abs(np.cos(fast) - np.cos(ref)).max() <= 1e-14

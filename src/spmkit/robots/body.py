@@ -30,8 +30,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._numba import COMPILES
 from .._validation import as_vectors, check_flag, check_number, check_on_invalid, fail_or_nan
 from ..errors import InvalidInputError, UnreachablePoseError
+from . import _body_kernels as _kernels
 from .inertia import MassModel, RigidBody, check_density
 from .legs import check_robot
 
@@ -160,7 +162,16 @@ def arc_angle(a0: ArrayLike, a1: ArrayLike, b0: ArrayLike, b1: ArrayLike) -> Arr
 
 
 def _pairs_chord2(u: Array, v: Array, w: Array) -> Array:
-    """Squared unit-sphere chords (N, 12) of the least angles of the link pairs."""
+    """Squared unit-sphere chords (N, 12) of the least angles of the link pairs (the
+    compiled rows where numba compiles, else :func:`_pairs_chord2_numpy`)."""
+    if COMPILES:
+        return _kernels.pairs_chord2(np.ascontiguousarray(u), np.ascontiguousarray(v),
+                                     np.ascontiguousarray(w), _LINK_A, _LINK_B)
+    return _pairs_chord2_numpy(u, v, w)
+
+
+def _pairs_chord2_numpy(u: Array, v: Array, w: Array) -> Array:
+    """:func:`_pairs_chord2`, vectorised numpy (the compiled rows' twin and reference)."""
     starts = _split(np.concatenate([u, w], axis=-2))  # the six links (N, 6): link * 3 + leg
     stops = _split(np.concatenate([w, v], axis=-2))
     normals = _cross3(starts, stops)
@@ -338,9 +349,7 @@ class LegBody:
             Length bounds: the sum of the two links' largest displacements.
         """
         wa, va, wb, vb = (np.asarray(x, dtype=np.float64) for x in (w_a, v_a, w_b, v_b))
-        # the rotation of each distal link: the geodesic angle between its frames
-        tr = np.einsum("...kij,...kij->...k", _frames(wa, va), _frames(wb, vb))
-        distal = np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0)) * arc_factor
+        distal = _distal_rotations(wa, va, wb, vb) * arc_factor
         prox = np.abs(np.asarray(joint_travel, dtype=np.float64))
         prox, distal = np.broadcast_arrays(prox, distal)
         radii = np.concatenate([self.proximal_sphere, self.distal_sphere])  # (6,)
@@ -385,6 +394,24 @@ class LegBody:
         if return_pair:
             return best, np.argmin(d, axis=-1)
         return best
+
+
+def _distal_rotations(wa: Array, va: Array, wb: Array, vb: Array) -> Array:
+    """The rotation angle (..., 3) of each distal link between two samples' axes
+    (..., 3, 3): the geodesic angle between its frames (compiled rows where numba
+    compiles)."""
+    if COMPILES:
+        shape = np.broadcast_shapes(wa.shape, va.shape, wb.shape, vb.shape)
+        rows = [np.ascontiguousarray(np.broadcast_to(x, shape).reshape(-1, 3, 3))
+                for x in (wa, va, wb, vb)]
+        return _kernels.distal_rotations(*rows).reshape(shape[:-1])
+    return _distal_rotations_numpy(wa, va, wb, vb)
+
+
+def _distal_rotations_numpy(wa: Array, va: Array, wb: Array, vb: Array) -> Array:
+    """:func:`_distal_rotations`, vectorised numpy (the twin and reference)."""
+    tr = np.einsum("...kij,...kij->...k", _frames(wa, va), _frames(wb, vb))
+    return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
 
 
 def _frames(w: Array, v: Array) -> Array:
