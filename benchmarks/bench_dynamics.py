@@ -84,7 +84,8 @@ def main() -> None:
          "-", "-"),
         ("baseline: MuJoCo mj_inverse per sample (+ projection)", f"{base * 1e6:.1f} us / "
          "sample", "-", "-"),
-        ("spmkit / baseline time per sample", f"{(ours / n) / base:.2f}", "-", "-"),
+        ("spmkit / baseline time per sample", f"{(ours / n) / base:.2f}", "<= 0.2",
+         verdict((ours / n) / base <= 0.2)),
         ("largest difference of the torques (2000 samples)", f"{gap:.2g} N m "
          f"(peak {peak:.3g})", "<= 1e-6 N m", verdict(gap <= 1e-6)),
     ]

@@ -348,3 +348,36 @@ def test_a_loaded_robot_carries_its_masses():
 
     assert to_mjcf(robot) == to_mjcf(robot, robot.body.mass_model_of(robot), robot.body,
                                      joint_range=robot.joint_range)
+
+
+@pytest.mark.parametrize("robot", [AgileEye(), GENERAL], ids=["agile-eye", "general"])
+def test_the_compiled_torques_are_the_numpy_twins(robot):
+    # the compiled rows (inverse_dynamics wherever numba compiles) against the vectorised
+    # numpy path, relative to the conditioning of the closure (|det| of the rows w x v)
+    from spmkit.robots import dynamics
+
+    _, q, qd, qdd, e = motion(robot, n=3001)
+    m = masses(robot)
+    fast = robot.inverse_dynamics(q, qd, qdd, m, poses=e)
+    ref = dynamics._torques(robot, m, q, qd, qdd, e)
+    w = robot.legs.intermediate_axes(q)
+    det = np.abs(np.linalg.det(np.cross(w, robot.legs.platform_axes_of(
+        Rotation.from_euler("ZYX", e).as_matrix()))))
+    scale = np.abs(ref).max()
+    assert np.all(np.abs(fast - ref).max(axis=1) <= 1e-13 * scale / np.minimum(det, 1.0))
+    assert np.abs(fast - ref).max() <= 1e-12 * scale / det.min()
+
+
+def test_a_singular_pose_is_refused_by_both_paths(monkeypatch):
+    # every pose singular (the threshold raised above any |det|): both paths refuse it
+    from spmkit.robots import dynamics
+
+    robot = AgileEye()
+    _, q, qd, qdd, e = motion(robot, n=11)
+    m = masses(robot)
+    assert np.isfinite(robot.inverse_dynamics(q, qd, qdd, m, poses=e)).all()
+    monkeypatch.setattr(dynamics, "SINGULAR_DET", 1e9)
+    with pytest.raises(InvalidInputError, match="a pose is singular"):
+        robot.inverse_dynamics(q, qd, qdd, m, poses=e)
+    with pytest.raises(InvalidInputError, match="a pose is singular"):
+        dynamics._torques(robot, m, q, qd, qdd, e)

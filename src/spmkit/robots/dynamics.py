@@ -38,8 +38,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._numba import COMPILES
 from .._validation import as_vectors
 from ..errors import InvalidInputError
+from . import _dynamics_kernels as _kernels
 from .inertia import MassModel, RigidBody, arc_frame, arc_tube
 from .legs import check_robot
 
@@ -49,6 +51,11 @@ __all__ = ["BodyMotion", "MassModel", "RigidBody", "arc_tube", "body_motion",
 
 Array = NDArray[np.float64]
 CLOSURE_TOL = 1e-7  #: the closure residual of poses given to the dynamics, at most
+SINGULAR_DET = 1e-12  #: |det| of the rows w_i x v_i below which a pose is singular
+_NOT_CLOSED = ("the poses do not close the legs with these joints (closure residual {:.3g}): "
+               "give the FK of the joints (fk_path)")
+_SINGULAR = ("a pose is singular (det of the rows w_i x v_i is 0): the platform's motion is "
+             "not determined by the joints")
 _CHUNK = 2048  # samples at a time
 
 
@@ -92,7 +99,10 @@ def _dot(a: Array, b: Array) -> Array:
 
 
 def _inputs(robot: Any, joints: ArrayLike, velocities: ArrayLike, accelerations: ArrayLike,
-            poses: ArrayLike | None) -> tuple[Array, Array, Array, Array]:
+            poses: ArrayLike | None, closure: bool = True
+            ) -> tuple[Array, Array, Array, Array]:
+    """Validated (broadcast) joints, rates, accelerations and poses; ``closure``: check
+    that given poses close the legs (the compiled torques check it themselves)."""
     check_robot(robot)
     q = as_vectors(joints, "joints")
     qd = as_vectors(velocities, "velocities", angle=False)
@@ -115,6 +125,8 @@ def _inputs(robot: Any, joints: ArrayLike, velocities: ArrayLike, accelerations:
             e = np.broadcast_to(e, shape)
         except ValueError:
             raise InvalidInputError(f"poses {e.shape} do not match the joints {shape}") from None
+        if not closure:
+            return q, qd, qdd, e
         # the poses must close the legs with these joints (an assembly mode of them)
         from ..rotations import euler_to_matrix
 
@@ -122,9 +134,7 @@ def _inputs(robot: Any, joints: ArrayLike, velocities: ArrayLike, accelerations:
         v = robot._platform_from_matrix(euler_to_matrix(e))
         gap = np.abs(np.sum(w * v, axis=-1) - robot.closure_values)
         if gap.size and not gap.max() <= CLOSURE_TOL:
-            raise InvalidInputError(f"the poses do not close the legs with these joints "
-                                    f"(closure residual {gap.max():.3g}): give the FK of the "
-                                    "joints (fk_path)")
+            raise InvalidInputError(_NOT_CLOSED.format(float(gap.max())))
     return q, qd, qdd, e
 
 
@@ -161,9 +171,8 @@ def _body_motion(robot: Any, q: Array, qd: Array, qdd: Array, e: Array) -> BodyM
     uw = np.cross(u, w)
     a_mat = np.cross(w, v)  # rows w_i x v_i
     k = _dot(uw, v)  # (u_i x w_i) . v_i
-    if np.any(np.abs(np.linalg.det(a_mat)) < 1e-12):
-        raise InvalidInputError("a pose is singular (det of the rows w_i x v_i is 0): the "
-                                "platform's motion is not determined by the joints")
+    if not np.all(np.abs(np.linalg.det(a_mat)) >= SINGULAR_DET):
+        raise InvalidInputError(_SINGULAR)
     omega = np.linalg.solve(a_mat, (t1 * k)[..., None])[..., 0]
     wd = t1[..., None] * uw
     vd = np.cross(omega[..., None, :], v)
@@ -224,14 +233,39 @@ def inverse_dynamics(robot: Any, masses: MassModel, joints: ArrayLike, velocitie
     """
     if not isinstance(masses, MassModel):
         raise InvalidInputError(f"masses must be a MassModel, got {type(masses).__name__}")
-    q, qd, qdd, e = _inputs(robot, joints, velocities, accelerations, poses)
+    q, qd, qdd, e = _inputs(robot, joints, velocities, accelerations, poses,
+                            closure=not COMPILES)
     shape = q.shape
     q, qd, qdd, e = (x.reshape(-1, 3) for x in (q, qd, qdd, e))
+    if COMPILES:  # the same arithmetic, sample by sample (robots/_dynamics_kernels.py)
+        return _compiled_torques(robot, masses, q, qd, qdd, e).reshape(shape)
     out = np.empty_like(q)
     for i in range(0, len(q), _CHUNK):  # blocks that stay in the cache
         sl = slice(i, i + _CHUNK)
         out[sl] = _torques(robot, masses, q[sl], qd[sl], qdd[sl], e[sl])
     return out.reshape(shape)
+
+
+def _compiled_torques(robot: Any, masses: MassModel, q: Array, qd: Array, qdd: Array,
+                      e: Array) -> Array:
+    """:func:`_torques` by the compiled rows (samples (n, 3) each; the poses' closure and
+    regularity checked there, with :func:`_inputs`' and the numpy path's refusals)."""
+    a, b, c = (np.ascontiguousarray(x) for x in robot.legs.joint_terms)
+    bodies = (*masses.proximal, *masses.distal, masses.carried)
+    inertia = np.array([x.inertia_about_origin for x in bodies])
+    mass = np.array([x.mass for x in bodies], dtype=np.float64)
+    com = np.array([x.com for x in bodies], dtype=np.float64)
+    f = np.ascontiguousarray
+    tau, status, gaps = _kernels.torques(
+        f(q), f(qd), f(qdd), f(e), f(np.asarray(robot.joint_directions, dtype=np.float64)),
+        f(np.asarray(robot.base_axes_array, dtype=np.float64)), a, b, c,
+        f(robot.legs.platform_axes), inertia, mass, com, f(masses.gravity),
+        f(np.asarray(robot.closure_values, dtype=np.float64)), CLOSURE_TOL, SINGULAR_DET)
+    if (status == 1).any():
+        raise InvalidInputError(_NOT_CLOSED.format(float(gaps.max())))
+    if (status == 2).any():
+        raise InvalidInputError(_SINGULAR)
+    return tau
 
 
 def _torques(robot: Any, masses: MassModel, q: Array, qd: Array, qdd: Array,
