@@ -644,3 +644,25 @@ def test_every_step_is_timed_and_an_overrun_is_counted(monkeypatch):
     t.reset(np.zeros(3), pose=np.zeros(3))  # a reset starts the count anew
     assert t.timing.calls == 0 and t.timing.overruns == 0
     gc.unfreeze()
+
+
+def test_a_stop_sampled_from_ruckigs_phases_is_ruckigs_own():
+    # many stop samples are evaluated from ruckig's phases at once: against at_time
+    import spmkit.online.tracker as tracker_module
+
+    t = agile_tracker()
+    for _ in range(30):
+        t.step(np.array([0.25, -0.1, 0.2]))
+    q, v, a = t.state
+    assert np.abs(v).max() > 0.1  # moving: a stop of several phases
+    si = t._stop_inp
+    si.current_position, si.current_velocity, si.current_acceleration = (
+        q.tolist(), v.tolist(), a.tolist())
+    traj = ruckig.Trajectory(3)
+    assert t._calculate_stop(si, traj) is not None
+    n = 4 * tracker_module.PHASE_SAMPLES
+    pos, speed, dt = t._sample_stop(traj, n, include_current=False)
+    ref = np.array([traj.at_time(traj.duration * i / n)[:2] for i in range(n + 1)])
+    assert np.abs(pos - ref[:, 0]).max() <= 1e-12
+    assert np.abs(speed - np.abs(ref[:, 1])).max() <= 1e-11
+    assert np.allclose(dt, traj.duration / n, rtol=0, atol=1e-15)

@@ -42,6 +42,7 @@ from ..errors import InvalidInputError, SpmkitError
 from ..metrics import principal_euler
 from ..robots.base import WHOLE_TURN
 from ..rotations import wrap_angle
+from ..trajectory.time_optimal import phase_derivatives, ruckig_phases
 from . import _kernels as kern
 from .constraints import TrackedConstraints
 
@@ -86,6 +87,8 @@ SLIDE_HEIGHT = 4.0 * GOAL_MARGIN
 SLIDE_SCALES = (1.0, 0.3, 0.1)
 #: velocities below this (rad/s) count as at rest
 REST = 1e-9
+#: stop samples from which they are evaluated from ruckig's phases at once
+PHASE_SAMPLES = 48
 #: the KCI kept without ``min_kci``: near a singularity the forward kinematics cannot
 #: tell the tracked assembly mode from its neighbours (the Agile Eye's folded lock-ups
 #: close for any joints), so the tracker certifies a distance from every singularity
@@ -1033,19 +1036,25 @@ class Tracker:
         with ``include_current``, and the samples ``inside`` the period), and the m - 1
         intervals' durations."""
         duration = traj.duration
-        at = traj.at_time
-        rows = [at(duration * i / n) for i in range(n + 1)]
         h = duration / n
-        if include_current:
-            q, v, a = self._state  # type: ignore[misc]
-            first = [(q.tolist(), v.tolist(), a.tolist())] + (inside or [])
-            rows = first + rows
-            step = self.dt / len(first)
-            dt = np.array([step] * len(first) + [h] * n)
+        # many samples: the phases evaluated at once (a few calls); few: ruckig's, one by one
+        phases = ruckig_phases(traj) if n >= PHASE_SAMPLES else None
+        if phases is not None:
+            d = phase_derivatives(*phases, np.arange(n + 1) * h, 1)
+            pos, vel = d[0], d[1]
+            end = traj.at_time(duration)
+            pos[-1], vel[-1] = end[0], end[1]  # (the end exactly as ruckig's)
         else:
-            dt = np.array([h] * n)
-        arr = np.array(rows)  # (m, 3 (position, velocity, acceleration), 3)
-        return arr[:, 0], np.abs(arr[:, 1]), dt
+            rows = np.array([traj.at_time(duration * i / n)[:2] for i in range(n + 1)])
+            pos, vel = np.ascontiguousarray(rows[:, 0]), rows[:, 1]
+        if not include_current:
+            return pos, np.abs(vel), np.full(n, h)
+        q, v, _ = self._state  # type: ignore[misc]
+        first = [(q, v)] + [(x[0], x[1]) for x in inside or []]
+        pos = np.vstack([np.array([f[0] for f in first]), pos])
+        vel = np.vstack([np.array([f[1] for f in first]), vel])
+        dt = np.concatenate([np.full(len(first), self.dt / len(first)), np.full(n, h)])
+        return pos, np.abs(vel), dt
 
     def _interference_bound(self, theta: Array, rots: Array, speed: Array, dt: Array
                             ) -> bool:

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import SpmkitError, TrajectoryError
 from .via import PointsProfile, ViaProfile, default_via_times, via_minimum_duration
 
-__all__ = ["TimeOptimalProfile"]
+__all__ = ["TimeOptimalProfile", "phase_derivatives", "ruckig_phases"]
 
 Array = NDArray[np.float64]
 #: The share of a limit a via point's velocity or acceleration may take (ruckig needs
@@ -159,19 +159,7 @@ class TimeOptimalProfile(PointsProfile):
         outside ``[times[0], times[-1]]``; derivatives above 3 are 0 (inside a phase)."""
         tt = np.asarray(t, dtype=np.float64)
         flat = tt.ravel()
-        out = np.zeros((max_derivative + 1, flat.size, 3))
-        for j in range(3):
-            k, s, jk = self.knots[j], self.states[j], self.jerks[j]
-            i = np.clip(np.searchsorted(k, flat, side="right") - 1, 0, len(jk) - 1)
-            h = np.clip(flat - k[i], 0.0, k[i + 1] - k[i])
-            p, v, a, jj = s[i, 0], s[i, 1], s[i, 2], jk[i]
-            out[0, :, j] = p + h * (v + h * (a / 2 + h * jj / 6))
-            if max_derivative >= 1:
-                out[1, :, j] = v + h * (a + h * jj / 2)
-            if max_derivative >= 2:
-                out[2, :, j] = a + h * jj
-            if max_derivative >= 3:
-                out[3, :, j] = jj
+        out = phase_derivatives(self.knots, self.states, self.jerks, flat, max_derivative)
         before, after = flat < self.times[0], flat > self.times[-1]
         out[1:, before | after] = 0.0
         out[0, before], out[0, after] = self.points[0], self.points[-1]
@@ -240,6 +228,43 @@ class TimeOptimalProfile(PointsProfile):
             raise TrajectoryError(f"a time-optimal profile needs {exc}") from None
         except (TypeError, ValueError) as exc:
             raise TrajectoryError(f"a time-optimal profile must hold numbers ({exc})") from None
+
+
+def phase_derivatives(knots: Any, states: Any, jerks: Any, t: Array, max_derivative: int
+                      ) -> Array:
+    """Derivatives 0..max_derivative (D+1, n, 3) at times t (n,) of per-joint phases of
+    constant jerk (:class:`TimeOptimalProfile`'s ``knots``, ``states``, ``jerks``); a
+    time outside the knots takes the nearest phase's end state."""
+    out = np.zeros((max_derivative + 1, t.size, 3))
+    for j in range(3):
+        k, s, jk = knots[j], states[j], jerks[j]
+        i = np.clip(np.searchsorted(k, t, side="right") - 1, 0, len(jk) - 1)
+        h = np.clip(t - k[i], 0.0, k[i + 1] - k[i])
+        p, v, a, jj = s[i, 0], s[i, 1], s[i, 2], jk[i]
+        out[0, :, j] = p + h * (v + h * (a / 2 + h * jj / 6))
+        if max_derivative >= 1:
+            out[1, :, j] = v + h * (a + h * jj / 2)
+        if max_derivative >= 2:
+            out[2, :, j] = a + h * jj
+        if max_derivative >= 3:
+            out[3, :, j] = jj
+    return out
+
+
+def ruckig_phases(traj: Any) -> tuple[list[Array], list[Array], list[Array]] | None:
+    """The per-joint phases (knots from 0, states, jerks) of a one-segment ruckig
+    trajectory, or None where it has brake or accel pre-phases (then ask ruckig)."""
+    knots, states, jerks = [], [], []
+    for prof in traj.profiles[0]:
+        if prof.brake.duration != 0.0 or prof.accel.duration != 0.0:
+            return None
+        k = np.empty(8)
+        k[0] = 0.0
+        np.cumsum(prof.t, out=k[1:])
+        knots.append(k)
+        states.append(np.array([prof.p, prof.v, prof.a]).T)
+        jerks.append(np.asarray(prof.j, dtype=np.float64))
+    return knots, states, jerks
 
 
 def _via_states(q: Array, vmax: Array, amax: Array, jmax: Array) -> tuple[Array, Array]:
