@@ -69,11 +69,12 @@ REST_MARGIN = 0.25 * SAFETY
 #: extra margin (each constraint's unit; x the body's size for interference) a goal keeps
 GOAL_MARGIN = 2.0 * SAFETY
 #: samples of the search for the farthest safe pose toward an unsafe target
-SEGMENT_SAMPLES = 16
+SEGMENT_SAMPLES = 32
 #: rounds of BOUNDARY_SAMPLES samples (one batch each) between its last safe and first
-#: unsafe sample: the boundary to 1/16/32^2 of the segment (as 10 bisection steps)
-BOUNDARY_ROUNDS = 2
-BOUNDARY_SAMPLES = 31
+#: unsafe sample: the boundary to 1/32/64 of the segment (each batch one call: a call
+#: costs more than the poses in it)
+BOUNDARY_ROUNDS = 1
+BOUNDARY_SAMPLES = 63
 #: why a target is not the goal, by :func:`~spmkit.online._kernels.goal_of`'s code
 _GOAL_REASONS = {1: "has no IK in the working mode",
                  2: "is in another assembly mode than the tracked one",
@@ -88,7 +89,7 @@ SLIDE_SCALES = (1.0, 0.3, 0.1)
 #: velocities below this (rad/s) count as at rest
 REST = 1e-9
 #: stop samples from which they are evaluated from ruckig's phases at once
-PHASE_SAMPLES = 48
+PHASE_SAMPLES = 24
 #: the KCI kept without ``min_kci``: near a singularity the forward kinematics cannot
 #: tell the tracked assembly mode from its neighbours (the Agile Eye's folded lock-ups
 #: close for any joints), so the tracker certifies a distance from every singularity
@@ -237,6 +238,8 @@ class Tracker:
         # compile (or load) the kernels before the loop
         self._k.principal(np.zeros((1, 3)))
         self._k.chords(np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1)), True)  # (_follow's)
+        phase_derivatives(np.tile(np.arange(8.0), (3, 1)), np.zeros((3, 8, 3)),
+                          np.zeros((3, 7)), np.zeros(2), 1)  # (_sample_stop's)
         self._ruckig = ruckig
         self._generators(ruckig)
         self._state: tuple[Array, Array, Array] | None = None
@@ -979,7 +982,7 @@ class Tracker:
                 self.clearance, self._geodesic, self._min_kci, self._lower, self._upper,
                 self._vmax, self._amax, ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, REST_MARGIN)
             if code == 6 and n < MAX_REFINED_SAMPLES:  # near a boundary: finer samples
-                n = min(MAX_REFINED_SAMPLES, 4 * n)
+                n = min(MAX_REFINED_SAMPLES, 16 * n)
                 continue
             if code != 2:
                 break
@@ -1037,7 +1040,7 @@ class Tracker:
         intervals' durations."""
         duration = traj.duration
         h = duration / n
-        # many samples: the phases evaluated at once (a few calls); few: ruckig's, one by one
+        # many samples: the phases evaluated at once (compiled); few: ruckig's, one by one
         phases = ruckig_phases(traj) if n >= PHASE_SAMPLES else None
         if phases is not None:
             d = phase_derivatives(*phases, np.arange(n + 1) * h, 1)

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._numba import njit
 from ..errors import SpmkitError, TrajectoryError
 from .via import PointsProfile, ViaProfile, default_via_times, via_minimum_duration
 
@@ -97,6 +98,12 @@ class TimeOptimalProfile(PointsProfile):
             self.jerks.append(jk)
         for arr in (self.points, self.times):
             arr.setflags(write=False)
+        if len({len(k) for k in self.knots}) != 1:
+            raise TrajectoryError("time-optimal profile: every joint needs as many phases")
+        # (stacked for the compiled evaluation)
+        self._knots = np.ascontiguousarray(np.stack(self.knots))
+        self._states = np.ascontiguousarray(np.stack(self.states))
+        self._jerks = np.ascontiguousarray(np.stack(self.jerks))
         self._peaks: Array | None = None
 
     # ------------------------------------------------------------ construction
@@ -159,7 +166,8 @@ class TimeOptimalProfile(PointsProfile):
         outside ``[times[0], times[-1]]``; derivatives above 3 are 0 (inside a phase)."""
         tt = np.asarray(t, dtype=np.float64)
         flat = tt.ravel()
-        out = phase_derivatives(self.knots, self.states, self.jerks, flat, max_derivative)
+        out = phase_derivatives(self._knots, self._states, self._jerks,
+                                np.ascontiguousarray(flat), int(max_derivative))
         before, after = flat < self.times[0], flat > self.times[-1]
         out[1:, before | after] = 0.0
         out[0, before], out[0, after] = self.points[0], self.points[-1]
@@ -230,40 +238,43 @@ class TimeOptimalProfile(PointsProfile):
             raise TrajectoryError(f"a time-optimal profile must hold numbers ({exc})") from None
 
 
-def phase_derivatives(knots: Any, states: Any, jerks: Any, t: Array, max_derivative: int
-                      ) -> Array:
+@njit(cache=True)
+def phase_derivatives(knots: Array, states: Array, jerks: Array, t: Array,
+                      max_derivative: int) -> Array:
     """Derivatives 0..max_derivative (D+1, n, 3) at times t (n,) of per-joint phases of
-    constant jerk (:class:`TimeOptimalProfile`'s ``knots``, ``states``, ``jerks``); a
-    time outside the knots takes the nearest phase's end state."""
-    out = np.zeros((max_derivative + 1, t.size, 3))
+    constant jerk: ``knots`` (3, m + 1) (non-decreasing per joint), ``states`` (3, m + 1,
+    3) (position, velocity, acceleration at each knot), ``jerks`` (3, m); a time outside
+    the knots takes the nearest phase's end state (compiled: the tracker samples its
+    stops with it)."""
+    n, m = t.size, jerks.shape[1]
+    out = np.zeros((max_derivative + 1, n, 3))
     for j in range(3):
-        k, s, jk = knots[j], states[j], jerks[j]
-        i = np.clip(np.searchsorted(k, t, side="right") - 1, 0, len(jk) - 1)
-        h = np.clip(t - k[i], 0.0, k[i + 1] - k[i])
-        p, v, a, jj = s[i, 0], s[i, 1], s[i, 2], jk[i]
-        out[0, :, j] = p + h * (v + h * (a / 2 + h * jj / 6))
-        if max_derivative >= 1:
-            out[1, :, j] = v + h * (a + h * jj / 2)
-        if max_derivative >= 2:
-            out[2, :, j] = a + h * jj
-        if max_derivative >= 3:
-            out[3, :, j] = jj
+        k = knots[j]
+        for r in range(n):
+            i = min(max(np.searchsorted(k, t[r], side="right") - 1, 0), m - 1)
+            h = min(max(t[r] - k[i], 0.0), k[i + 1] - k[i])
+            p, v, a, jj = states[j, i, 0], states[j, i, 1], states[j, i, 2], jerks[j, i]
+            out[0, r, j] = p + h * (v + h * (a / 2 + h * jj / 6))
+            if max_derivative >= 1:
+                out[1, r, j] = v + h * (a + h * jj / 2)
+            if max_derivative >= 2:
+                out[2, r, j] = a + h * jj
+            if max_derivative >= 3:
+                out[3, r, j] = jj
     return out
 
 
-def ruckig_phases(traj: Any) -> tuple[list[Array], list[Array], list[Array]] | None:
-    """The per-joint phases (knots from 0, states, jerks) of a one-segment ruckig
-    trajectory, or None where it has brake or accel pre-phases (then ask ruckig)."""
-    knots, states, jerks = [], [], []
-    for prof in traj.profiles[0]:
+def ruckig_phases(traj: Any) -> tuple[Array, Array, Array] | None:
+    """The per-joint phases (knots from 0 (3, 8), states (3, 8, 3), jerks (3, 7)) of a
+    one-segment ruckig trajectory, or None where it has brake or accel pre-phases (then
+    ask ruckig)."""
+    knots, states, jerks = np.zeros((3, 8)), np.empty((3, 8, 3)), np.empty((3, 7))
+    for j, prof in enumerate(traj.profiles[0]):
         if prof.brake.duration != 0.0 or prof.accel.duration != 0.0:
             return None
-        k = np.empty(8)
-        k[0] = 0.0
-        np.cumsum(prof.t, out=k[1:])
-        knots.append(k)
-        states.append(np.array([prof.p, prof.v, prof.a]).T)
-        jerks.append(np.asarray(prof.j, dtype=np.float64))
+        np.cumsum(prof.t, out=knots[j, 1:])
+        states[j, :, 0], states[j, :, 1], states[j, :, 2] = prof.p, prof.v, prof.a
+        jerks[j] = prof.j
     return knots, states, jerks
 
 
