@@ -446,17 +446,21 @@ def measure_path(scenario: Scenario, traj: JointTrajectory) -> PathStats:
 def _c3_ok(traj: JointTrajectory, h: float = 1e-9) -> tuple[bool, float]:
     """One-sided limits of derivatives 0..``traj.continuity`` (3; 2 on a time-optimal base,
     whose jerk steps between its phases) agree at every window edge and via time."""
-    edges = sorted({e for d in traj.detours for e in (d.start_time, d.end_time)}
-                   | {float(t) for t in traj.via_times})
+    edges = np.array(sorted({e for d in traj.detours for e in (d.start_time, d.end_time)}
+                            | {float(t) for t in traj.via_times}))
     worst = 0.0
-    for e in edges:
-        for k in range(traj.continuity + 1):
-            jump = np.abs(traj.at(e + h, k) - traj.at(e - h, k))
-            slope = np.maximum(np.abs(traj.at(e + h, k + 1)), np.abs(traj.at(e - h, k + 1)))
-            floor = 1e-12 * max([np.abs(d.gain(traj.stroke)).max()
-                                 * (2 * np.pi / d.duration) ** k for d in traj.detours] + [1.0])
-            excess = float(np.max(jump - 2.2 * h * slope - floor))
-            worst = max(worst, excess)
+    if not len(edges):
+        return True, worst
+    top = traj.continuity
+    # both sides of every edge at once: orders 0..top and the slope of each
+    der = traj.derivatives(np.concatenate([edges + h, edges - h]), top + 1)
+    right, left = der[:, :len(edges)], der[:, len(edges):]
+    for k in range(top + 1):
+        jump = np.abs(right[k] - left[k])
+        slope = np.maximum(np.abs(right[k + 1]), np.abs(left[k + 1]))
+        floor = 1e-12 * max([np.abs(d.gain(traj.stroke)).max()
+                             * (2 * np.pi / d.duration) ** k for d in traj.detours] + [1.0])
+        worst = max(worst, float(np.max(jump - 2.2 * h * slope - floor)))
     return worst <= 0.0, worst
 
 
