@@ -336,10 +336,10 @@ def test_c3_check_finds_a_small_jump_at_a_window_edge():
             super().__init__(*args, **kw)
             self.jump, self.order = jump, order
 
-        def at(self, t, derivative=0):
-            out = super().at(t, derivative)
-            if derivative == self.order:
-                out = out + self.jump * (np.asarray(t)[..., None] > 1.5)
+        def derivatives(self, t, max_derivative=3):
+            out = super().derivatives(t, max_derivative)
+            if self.order <= max_derivative:
+                out[self.order] += self.jump * (np.asarray(t)[..., None] > 1.5)
             return out
 
     detours = [Detour(0.5, 1.0, 10.0, [0.05, 0.02, -0.03])]
