@@ -26,6 +26,11 @@ def test_closed_form_kci_matches_the_svd(robot):
         np.testing.assert_allclose(robot.kci_from_joints(theta[ok], e[ok],
                                                          method="closed-form"),
                                    svd, rtol=0, atol=1e-9)
+        # the compiled kernel (the planner's screen and the tracker's): to rounding
+        jacobi = robot.kci_from_joints(theta[ok].reshape(-1, 2, 3) if ok.sum() % 2 == 0
+                                       else theta[ok], e[ok].reshape(-1, 2, 3)
+                                       if ok.sum() % 2 == 0 else e[ok], method="jacobi")
+        np.testing.assert_allclose(jacobi.reshape(-1), svd, rtol=0, atol=1e-12)
 
 
 def test_closed_form_kci_at_isotropy_near_singularity_and_on_edge_matrices():

@@ -43,14 +43,15 @@ class KCIConstraint(PathConstraint):
         return 1
 
     def kci(self, theta: Array | None, poses: Array, *, fast: bool = False) -> Array:
-        """KCI (N,) of samples; 0 where a pose has no FK.  ``fast``: the closed form from the
-        joints and poses (no IK); else the SVD of the working mode's Jacobians."""
+        """KCI (N,) of samples; 0 where a pose has no FK.  ``fast``: from the joints and poses
+        (no IK; the compiled kernel, the tracker's); else the SVD of the working mode's
+        Jacobians."""
         s = self.scenario
         ok = np.isfinite(poses).all(-1)
         out = np.zeros(len(poses))
         if ok.any():
             if fast and theta is not None:
-                out[ok] = s.robot.kci_from_joints(theta[ok], poses[ok], method="closed-form")
+                out[ok] = s.robot.kci_from_joints(theta[ok], poses[ok], method="jacobi")
             else:
                 out[ok] = np.nan_to_num(s.robot.kci(poses[ok], s.working_mode,
                                                     on_invalid="nan"))

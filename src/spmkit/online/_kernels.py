@@ -21,6 +21,9 @@ from .._numba import njit
 from ..constraints import rules
 from ..robots.closure import is_regular, newton, regularity
 from ..robots.closure.newton import quaternion_of
+from ..robots.kci_kernels import euler_matrices
+from ..robots.kci_kernels import joint_axes as _joint_axes
+from ..robots.kci_kernels import kci_of as _kci
 
 Array = NDArray[np.float64]
 
@@ -46,27 +49,6 @@ def _euler(r: Array, out: Array) -> None:
     else:
         out[0] = _wrap(math.atan2(r[1, 0], r[0, 0]))
         out[2] = _wrap(math.atan2(r[2, 1], r[2, 2]))
-
-
-@njit(cache=True)
-def euler_matrices(euler: Array) -> Array:
-    """Rotation matrices (N, 3, 3) of ZYX Euler angles (N, 3): R = Rz Ry Rx."""
-    n = euler.shape[0]
-    out = np.empty((n, 3, 3))
-    for k in range(n):
-        cf, sf = math.cos(euler[k, 0]), math.sin(euler[k, 0])
-        ct, st = math.cos(euler[k, 1]), math.sin(euler[k, 1])
-        cp, sp = math.cos(euler[k, 2]), math.sin(euler[k, 2])
-        out[k, 0, 0] = cf * ct
-        out[k, 0, 1] = cf * st * sp - sf * cp
-        out[k, 0, 2] = cf * st * cp + sf * sp
-        out[k, 1, 0] = sf * ct
-        out[k, 1, 1] = sf * st * sp + cf * cp
-        out[k, 1, 2] = sf * st * cp - cf * sp
-        out[k, 2, 0] = -st
-        out[k, 2, 1] = ct * sp
-        out[k, 2, 2] = ct * cp
-    return out
 
 
 @njit(cache=True)
@@ -105,63 +87,6 @@ def fk_samples(theta: Array, guesses: Array, chain: bool, sign: float, a: Array,
         ok[k] = is_regular(err, det_j, det_k, TOL) and (sign == 0.0 or (det_j > 0) == (sign > 0))
         kci[k] = _kci(w, rot, p, u, amat)
     return rots, euler, kci, dets, ok
-
-
-@njit(cache=True)
-def _joint_axes(theta: Array, a: Array, b: Array, c: Array, w: Array) -> None:
-    """``w_i = a_i + b_i cos(theta_i) + c_i sin(theta_i)`` (rows of ``w`` (3, 3))."""
-    for i in range(3):
-        ci, si = math.cos(theta[i]), math.sin(theta[i])
-        for j in range(3):
-            w[i, j] = a[i, j] + b[i, j] * ci + c[i, j] * si
-
-
-@njit(cache=True)
-def _kci(w: Array, rot: Array, p: Array, u: Array, amat: Array) -> float:
-    """1/cond2(K^-1 J) of a configuration: the singular values of A, rows ``(w_i x v_i) /
-    ((w_i x v_i) . u_i)`` (0 where a row of K vanishes); ``amat`` (3, 3) work space."""
-    for i in range(3):
-        v0 = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2]
-        v1 = rot[1, 0] * p[i, 0] + rot[1, 1] * p[i, 1] + rot[1, 2] * p[i, 2]
-        v2 = rot[2, 0] * p[i, 0] + rot[2, 1] * p[i, 1] + rot[2, 2] * p[i, 2]
-        j0 = w[i, 1] * v2 - w[i, 2] * v1
-        j1 = w[i, 2] * v0 - w[i, 0] * v2
-        j2 = w[i, 0] * v1 - w[i, 1] * v0
-        kk = j0 * u[i, 0] + j1 * u[i, 1] + j2 * u[i, 2]
-        if kk == 0.0:
-            return 0.0
-        amat[i, 0], amat[i, 1], amat[i, 2] = j0 / kk, j1 / kk, j2 / kk
-    return singular_ratio(amat)
-
-
-@njit(cache=True)
-def singular_ratio(m: Array) -> float:
-    """sigma_min / sigma_max of a 3 x 3 matrix (modified in place), by one-sided Jacobi
-    rotations of its columns (accurate to rounding)."""
-    for _ in range(30):
-        off = 0.0
-        for i, j in ((0, 1), (0, 2), (1, 2)):
-            alpha = m[0, i] * m[0, i] + m[1, i] * m[1, i] + m[2, i] * m[2, i]
-            beta = m[0, j] * m[0, j] + m[1, j] * m[1, j] + m[2, j] * m[2, j]
-            gamma = m[0, i] * m[0, j] + m[1, i] * m[1, j] + m[2, i] * m[2, j]
-            if gamma == 0.0 or abs(gamma) <= 1e-17 * math.sqrt(alpha * beta):
-                continue
-            off = max(off, abs(gamma) / math.sqrt(alpha * beta))
-            zeta = (beta - alpha) / (2.0 * gamma)
-            t = (1.0 if zeta >= 0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-            c = 1.0 / math.sqrt(1.0 + t * t)
-            s = c * t
-            for r in range(3):
-                a_ri, a_rj = m[r, i], m[r, j]
-                m[r, i] = c * a_ri - s * a_rj
-                m[r, j] = s * a_ri + c * a_rj
-        if off <= 1e-16:
-            break
-    lo, hi = np.inf, 0.0
-    for j in range(3):
-        n = math.sqrt(m[0, j] * m[0, j] + m[1, j] * m[1, j] + m[2, j] * m[2, j])
-        lo, hi = min(lo, n), max(hi, n)
-    return lo / hi if hi > 0 else 0.0
 
 
 @njit(cache=True)

@@ -263,7 +263,7 @@ class WindowProblem:
         low = np.stack(lows, axis=1) if lows else np.zeros((c, 0))
         kci = np.full((c, m), np.nan)
         if mean_kci:
-            kci = self.ev.kci(poses.reshape(-1, 3), "svd", paths.reshape(-1, 3)).reshape(c, m)
+            kci = self.ev.kci(poses.reshape(-1, 3), "jacobi", paths.reshape(-1, 3)).reshape(c, m)
         # a sample without FK (a jump across a singularity, a failed refinement) violates
         has_fk = np.isfinite(poses).all(-1)
         cons = np.concatenate([np.where(has_fk & np.isfinite(b), b, -10.0) for b in blocks],

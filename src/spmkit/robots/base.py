@@ -304,7 +304,7 @@ class SphericalManipulator(LegContract):
         return kci_from_jacobians(J, K, matrix=matrix, norm=norm, method=method)
 
     def kci_from_joints(self, theta: ArrayLike, euler: ArrayLike, *,
-                        method: KCIMethod = "svd") -> Array:
+                        method: KCIMethod | str = "svd") -> Array:
         """KCI of configurations given by their joint angles and pose together.
 
         No inverse kinematics: the intermediate axes come from ``theta``, the
@@ -319,21 +319,33 @@ class SphericalManipulator(LegContract):
             Joint angles (rad).
         euler : array_like, shape (..., 3)
             The ZYX Euler poses of those joint angles (rad).
-        method : {"svd", "closed-form"}
-            As in :meth:`kci`.
+        method : {"svd", "closed-form", "jacobi"}
+            As in :meth:`kci`; ``"jacobi"``: compiled one-sided Jacobi rotations per
+            configuration (:mod:`spmkit.robots.kci_kernels`, the tracker's kernel too;
+            accurate to rounding, the fastest).
 
         Returns
         -------
         ndarray, shape (...)
             The KCI in [0, 1].
         """
-        check_choice(method, "method", ("svd", "closed-form"))
+        check_choice(method, "method", ("svd", "closed-form", "jacobi"))
         t, e = as_vectors(theta, "theta"), as_vectors(euler, "euler")
         try:
             t, e = np.broadcast_arrays(t, e)
         except ValueError:
             raise InvalidInputError(f"theta {t.shape} and euler {e.shape} do not "
                                     "broadcast") from None
+        if method == "jacobi":
+            from .kci_kernels import kci_rows
+
+            legs = self.legs
+            a, b, c = (np.ascontiguousarray(x) for x in legs.joint_terms)
+            rows = kci_rows(np.ascontiguousarray(t.reshape(-1, 3)),
+                            np.ascontiguousarray(e.reshape(-1, 3)), a, b, c,
+                            np.ascontiguousarray(legs.platform_axes),
+                            np.ascontiguousarray(legs.base_axes))
+            return rows.reshape(t.shape[:-1])
         w = self._intermediate_from_theta(t)
         v = self._platform_from_matrix(euler_to_matrix(e))
         w0, w1, w2 = w[..., 0], w[..., 1], w[..., 2]
