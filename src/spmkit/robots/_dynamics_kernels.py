@@ -145,7 +145,7 @@ def torques(q: Array, qd: Array, qdd: Array, e: Array, d: Array, u: Array, ja: A
     ``inertia`` about O (7, 3, 3), ``mass`` (7,), ``com`` (7, 3); gravity ``g`` (3,).
 
     Also a status per sample (0; 1 the pose does not close the legs within
-    ``closure_tol``, the ``closure`` values w_i . v_i = cos alpha2_i; 2 singular: |det|
+    ``closure_tol``, the ``closure`` values w_i . v_i = cos alpha2_i; 2 singular: ``|det|``
     of the rows w_i x v_i below ``singular``; NaN torques there) and the closure gaps."""
     n = q.shape[0]
     out = np.empty((n, 3))

@@ -213,7 +213,8 @@ class PointsProfile:
         return self.points[-1]
 
     def peaks(self) -> Array:
-        """Exact peaks (3, 3) of |velocity|, |acceleration|, |jerk| (rows) per joint."""
+        """Exact peaks (3, 3) of ``|velocity|``, ``|acceleration|``, ``|jerk|`` (rows) per
+        joint."""
         raise NotImplementedError
 
     def speed_bound(self) -> float:
