@@ -1,20 +1,23 @@
-"""The online tracker's compute time per control period, beside ruckig and plan().
+"""The online tracker's compute time per control period and path, beside ruckig and plan().
 
 Run: ``python benchmarks/bench_online.py`` (needs the extra ``online``: ruckig, numba).
 
-The Agile Eye with 10 balls (obstacles and singular points), KCI >= 0.3, joint
-ranges, exact FK, velocity/acceleration/jerk limits; a seeded Lissajous target that
-sweeps through the balls, 10^4 periods at 1 kHz.  Per period, in the same run:
+Three configurations, each with 10 balls (obstacles and singular points), KCI >= 0.3,
+exact FK and velocity/acceleration/jerk limits: the Agile Eye with joint ranges, the
+same with a leg body (its interference kept), and a general SPM (60, 80, 40, 50) deg.
+A seeded Lissajous target sweeps through the balls and jumps every second (now and
+then far out: unreachable, inside a ball, below the KCI bound); 10^4 periods at 1 kHz
+in a plain loop with the garbage collector on.  Per period, in the same run:
 
-* ``Tracker.step``: goal selection, ruckig's step, the certified stop (FK tracked in
-  the assembly mode, every constraint bounded between samples);
+* ``Tracker.step``, by the path the period took (tracking, holding, braking, sliding
+  round a ball, unreachable) and over every period: p50, p99, p99.9, max;
 * ruckig's ``update`` alone toward the target's IK: the bare jerk-limited motion,
   no constraint (the lower bound of any such tracker);
-* today's offline ``plan()`` from the current joints to the target (exact FK), on
-  every 500th period (each call takes far longer than a period).
+* today's offline ``plan()`` from rest at home to the target (exact FK), on every
+  500th period (each call takes far longer than a period).
 
-Targets: p99 <= 1 ms and max <= 5 ms per step, over every period including the first
-(the kernels are compiled or loaded by the constructor and ``reset``).
+Targets: p99 <= 1 ms and max <= 5 ms on every path, including the first period (the
+kernels are compiled or loaded by the constructor and ``reset``).
 """
 
 from __future__ import annotations
