@@ -29,6 +29,7 @@ from __future__ import annotations
 import gc
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -597,16 +598,15 @@ class Tracker:
         self._time += self.dt
         return ""
 
-    def _slides(self, k: int) -> list[Array]:
+    def _slides(self, k: int) -> Iterator[Array]:
         """The slides along ball k's boundary to try in turn (:meth:`_slide`): SLIDE_STEP
-        ahead, then shorter (a slower approach whose stop stays outside the keep-out)."""
-        out = []
+        ahead, then shorter (a slower approach whose stop stays outside the keep-out);
+        each made only when the one before it failed."""
         for scale in SLIDE_SCALES:
             via = self._slide(k, scale)
             if via is None:
-                break
-            out.append(via)
-        return out
+                return
+            yield via
 
     def _slide(self, k: int, scale: float = 1.0) -> Array | None:
         """Joints of a pose ``scale`` x SLIDE_STEP along ball k's boundary toward the goal
@@ -1171,10 +1171,12 @@ def _target_problem(target: Array, rate: Array | None, turns: bool) -> str:
     """Why a target (3,) and its rate cannot be tracked ('' if they can): not finite, or an
     angle of a whole turn where the robot cannot turn whole turns (only a coaxial robot's
     yaw may)."""
-    if not np.isfinite(target).all() or (rate is not None and not np.isfinite(rate).all()):
+    t = target.tolist()  # (scalars: a period's budget has no room for array calls here)
+    if not all(map(math.isfinite, t)) or (rate is not None
+                                          and not all(map(math.isfinite, rate.tolist()))):
         return "is not finite"
-    limit = np.array([np.inf if turns else WHOLE_TURN, WHOLE_TURN, WHOLE_TURN])
-    if (np.abs(target) >= limit).any():
+    if (not turns and abs(t[0]) >= WHOLE_TURN) or abs(t[1]) >= WHOLE_TURN \
+            or abs(t[2]) >= WHOLE_TURN:
         return ("has an angle of a whole turn or more (360 deg): whole turns exist only in "
                 "the yaw of a robot coaxial about the base z axis")
     return ""
