@@ -363,3 +363,24 @@ def goal_of(target: Array, rate: Array, has_rate: bool, near: Array, sign: float
             for i in range(3):
                 qd[i] /= scale
     return 0, -1, pose[0], joints[0], qd, rot[0], kci[0]
+
+
+@njit(cache=True)
+def goals_of(poses: Array, near: Array, sign: float, a: Array, b: Array, c: Array, p: Array,
+             closure: Array, u: Array, signs: Array, centers: Array, center_rots: Array,
+             radii: Array, clearance: float, geodesic: bool, min_kci: float, lower: Array,
+             upper: Array, vmax: Array, margin: float) -> tuple[NDArray[np.int64], Array, Array]:
+    """:func:`goal_of` of many target poses (n, 3) without rates: their codes (n,), joints
+    and principal poses (n, 3) (NaN joints where there is no IK)."""
+    n = poses.shape[0]
+    codes = np.empty(n, dtype=np.int64)
+    joints, out = np.empty((n, 3)), np.empty((n, 3))
+    zero = np.zeros(3)
+    for k in range(n):
+        code, _, pose, j, _, _, _ = goal_of(poses[k], zero, False, near, sign, a, b, c, p,
+                                            closure, u, signs, centers, center_rots, radii,
+                                            clearance, geodesic, min_kci, lower, upper, vmax,
+                                            margin)
+        codes[k] = code
+        joints[k], out[k] = j, pose
+    return codes, joints, out

@@ -444,6 +444,8 @@ class Tracker:
         self._choose_goal(self._pose.copy(), None)  # hold here until a target comes
         self._cache = None
         self._goal_safe(q[None], self._pose[None])  # (loads every kernel before the loop)
+        if self._ik_signs is not None:
+            self._safe_on_segment(self._pose, np.zeros(3), np.zeros(1))
         return self._setpoint()
 
     @property
@@ -669,15 +671,27 @@ class Tracker:
         ``GOAL_MARGIN``; '' if it is safe."""
         if self.body is None and not self.constraints:
             return ""
-        rot = kern.euler_matrices(pose[None])
-        if self.body is not None and (self._interference(joints[None], rot)
-                                      < GOAL_MARGIN * self.body.scale).any():
-            return _GOAL_REASONS[6]
+        return self._beyond(joints[None], kern.euler_matrices(pose[None]))[1]
+
+    def _beyond_ok(self, joints: Array, rots: Array) -> NDArray[np.bool_]:
+        """Whether goals the compiled kernels took (joints (n, 3), rotations (n, 3, 3)) keep
+        GOAL_MARGIN from the legs' interference and :attr:`constraints` too."""
+        return self._beyond(joints, rots)[0]
+
+    def _beyond(self, joints: Array, rots: Array) -> tuple[NDArray[np.bool_], str]:
+        """:meth:`_beyond_ok` and the reason of the first goal that does not."""
+        ok = np.ones(len(joints), dtype=bool)
+        reason = ""
+        if self.body is not None:
+            ok &= (self._interference(joints, rots)
+                   >= GOAL_MARGIN * self.body.scale).all(axis=1)
+            if not ok.all():
+                reason = _GOAL_REASONS[6]
         if self.constraints:
-            ok, why = self.constraints.safe(joints[None], rot, GOAL_MARGIN)
-            if not ok[0]:
-                return why
-        return ""
+            safe, why = self.constraints.safe(joints, rots, GOAL_MARGIN)
+            reason = reason or why
+            ok &= safe
+        return ok, reason
 
     def _ball_coords(self, pose: Array, k: int) -> Array:
         """Coordinates (3,) of a pose about ball k's centre whose norm is the ball metric's
@@ -922,6 +936,18 @@ class Tracker:
         """Which poses ``here + s diff`` (s (n,)) are safe goals, their joints and poses
         (n, 3) (NaN joints where there is no IK)."""
         poses = principal_euler(here + s[:, None] * diff)
+        if self._ik_signs is not None:  # one kernel call: IK, branch and margins of each
+            a, b, c = self._legs
+            codes, cand, poses = self._k.goals(
+                np.ascontiguousarray(poses), self._state[0], self._sign,  # type: ignore[index]
+                a, b, c, self._p, self._closure, self._u, self._ik_signs, self._centers,
+                self._center_rots, self._radii, self.clearance, self._geodesic, self._min_kci,
+                self._lower, self._upper, self._vmax, GOAL_MARGIN)
+            good = codes == 0
+            if good.any() and (self.body is not None or self.constraints):
+                idx = np.flatnonzero(good)
+                good[idx] = self._beyond_ok(cand[idx], kern.euler_matrices(poses[idx]))
+            return good, cand, poses
         cand = self._ik_rows(poses)
         reach = np.isfinite(cand).all(axis=1)
         good = np.zeros(len(s), dtype=bool)
@@ -1125,6 +1151,7 @@ class _Kernels:
         self.principal = pick(kern.principal)
         self.certify = pick(kern.certify_samples)
         self.goal = pick(kern.goal_of)
+        self.goals = pick(kern.goals_of)
 
     def fk(self, theta: Array, guesses: Array, chain: bool, sign: float,
            legs: tuple[Array, Array, Array], p: Array, closure: Array, u: Array
