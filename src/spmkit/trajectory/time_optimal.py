@@ -77,7 +77,7 @@ class TimeOptimalProfile(PointsProfile):
         if len(knots) != 3 or len(states) != 3 or len(jerks) != 3:
             raise TrajectoryError("time-optimal profile: knots, states and jerks per joint (3)")
         self.points, self.times = q, t
-        self.knots, self.states, self.jerks = [], [], []
+        rows: list[tuple[Array, Array, Array]] = []
         for j in range(3):
             k = np.array(knots[j], dtype=np.float64).reshape(-1)
             s = np.array(states[j], dtype=np.float64)
@@ -91,19 +91,15 @@ class TimeOptimalProfile(PointsProfile):
             if np.any(np.diff(k) < 0) or abs(k[0] - t[0]) > 1e-9 or abs(k[-1] - t[-1]) > 1e-9:
                 raise TrajectoryError(f"time-optimal profile, joint {j + 1}: its knots must "
                                       f"rise from {t[0]:.6g} to {t[-1]:.6g} s")
-            for arr in (k, s, jk):
-                arr.setflags(write=False)
-            self.knots.append(k)
-            self.states.append(s)
-            self.jerks.append(jk)
-        for arr in (self.points, self.times):
-            arr.setflags(write=False)
-        if len({len(k) for k in self.knots}) != 1:
+            rows.append((k, s, jk))
+        if len({len(k) for k, _, _ in rows}) != 1:
             raise TrajectoryError("time-optimal profile: every joint needs as many phases")
-        # (stacked for the compiled evaluation)
-        self._knots = np.ascontiguousarray(np.stack(self.knots))
-        self._states = np.ascontiguousarray(np.stack(self.states))
-        self._jerks = np.ascontiguousarray(np.stack(self.jerks))
+        #: per joint (rows): knots (3, m + 1), states (3, m + 1, 3), jerks (3, m)
+        self.knots = np.ascontiguousarray(np.stack([r[0] for r in rows]))
+        self.states = np.ascontiguousarray(np.stack([r[1] for r in rows]))
+        self.jerks = np.ascontiguousarray(np.stack([r[2] for r in rows]))
+        for arr in (self.points, self.times, self.knots, self.states, self.jerks):
+            arr.setflags(write=False)
         self._peaks: Array | None = None
 
     # ------------------------------------------------------------ construction
@@ -129,25 +125,23 @@ class TimeOptimalProfile(PointsProfile):
         lim = [np.broadcast_to(np.asarray(x, dtype=np.float64), (3,)).copy()
                for x in (max_velocity, max_acceleration, max_jerk)]
         vel, acc = _via_states(q, *lim)
-        knots: list[list[float]] = [[t0] for _ in range(3)]
-        states: list[list[list[float]]] = [[[float(q[0, j]), 0.0, 0.0]] for j in range(3)]
-        jerks: list[list[float]] = [[] for _ in range(3)]
+        knots, states, jerks = [np.full((3, 1), t0)], [np.zeros((3, 1, 3))], []
+        states[0][:, 0, 0] = q[0]
         times = [t0]
         for i in range(len(q) - 1):
-            traj = _segment(ruckig, q[i], vel[i], acc[i], q[i + 1], vel[i + 1], acc[i + 1],
-                            lim)
+            traj, phases = _segment(ruckig, q[i], vel[i], acc[i], q[i + 1], vel[i + 1],
+                                    acc[i + 1], lim)
             start, end = times[-1], times[-1] + traj.duration
-            for j, prof in enumerate(traj.profiles[0]):
-                k = start + np.concatenate([[0.0], np.cumsum(prof.t)])
-                k[-1] = end  # (each joint's phases end when the segment does)
-                k = np.minimum(k, end)
-                knots[j] += k[1:].tolist()
-                states[j] += [[p, v, a] for p, v, a in zip(prof.p[1:], prof.v[1:], prof.a[1:],
-                                                           strict=True)]
-                states[j][-1] = [float(q[i + 1, j]), float(vel[i + 1, j]),
-                                 float(acc[i + 1, j])]
-                jerks[j] += list(prof.j)
+            # each joint's phases end when the segment does, at the state asked there
+            k = np.minimum(start + phases[0], end)
+            k[:, -1] = end
+            st = phases[1].copy()
+            st[:, -1] = np.stack([q[i + 1], vel[i + 1], acc[i + 1]], axis=1)
+            knots.append(k[:, 1:])
+            states.append(st[:, 1:])
+            jerks.append(phases[2])
             times.append(end)
+        knots, states, jerks = (np.concatenate(x, axis=1) for x in (knots, states, jerks))
         return cls(q, times, knots, states, jerks)
 
     # ------------------------------------------------------------ the motion
@@ -159,14 +153,14 @@ class TimeOptimalProfile(PointsProfile):
     @property
     def breaks(self) -> Array:
         """Every joint's phase boundaries (sorted, unique): where the jerk may step."""
-        return np.unique(np.concatenate(self.knots))
+        return np.unique(self.knots)
 
     def derivatives(self, t: Array, max_derivative: int) -> Array:
         """Position and derivatives 0..max_derivative (D+1, ..., 3) at times t; rest
         outside ``[times[0], times[-1]]``; derivatives above 3 are 0 (inside a phase)."""
         tt = np.asarray(t, dtype=np.float64)
         flat = tt.ravel()
-        out = phase_derivatives(self._knots, self._states, self._jerks,
+        out = phase_derivatives(self.knots, self.states, self.jerks,
                                 np.ascontiguousarray(flat), int(max_derivative))
         before, after = flat < self.times[0], flat > self.times[-1]
         out[1:, before | after] = 0.0
@@ -294,8 +288,9 @@ def _via_states(q: Array, vmax: Array, amax: Array, jmax: Array) -> tuple[Array,
 
 
 def _segment(ruckig: Any, q0: Array, v0: Array, a0: Array, q1: Array, v1: Array, a1: Array,
-             lim: list[Array]) -> Any:
-    """ruckig's time-synchronised time-optimal motion between two states; where it finds
+             lim: list[Array]) -> tuple[Any, tuple[Array, Array, Array]]:
+    """ruckig's time-synchronised time-optimal motion between two states and its phases
+    (:func:`ruckig_phases`); where it finds
     none, the target's acceleration is dropped, then its velocity halved down to rest (a
     motion from a state within the limits to rest always exists)."""
     otg = ruckig.Ruckig(3)
@@ -314,10 +309,11 @@ def _segment(ruckig: Any, q0: Array, v0: Array, a0: Array, q1: Array, v1: Array,
             res = otg.calculate(inp, traj)
         except ruckig.RuckigError:
             continue
-        ok = res in (ruckig.Result.Working, ruckig.Result.Finished)
-        if ok and all(p.brake.duration == 0.0 and p.accel.duration == 0.0
-                      for p in traj.profiles[0]):
+        if res not in (ruckig.Result.Working, ruckig.Result.Finished):
+            continue
+        phases = ruckig_phases(traj)  # (None: pre-phases, a target outside the limits)
+        if phases is not None:
             v1[:], a1[:] = v, a  # (the state the next segment starts from)
-            return traj
+            return traj, phases
     raise TrajectoryError(f"ruckig finds no time-optimal motion from {q0.tolist()} to "
                           f"{q1.tolist()}")
