@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._numba import HAVE_NUMBA
 from .._validation import as_vectors, check_number
+from ..constraints import rules
 from ..constraints.path import ARC_FACTOR, KCI_SLOPE_FACTOR, POSE_STEP, SAFETY
 from ..errors import InvalidInputError, SpmkitError
 from ..metrics import principal_euler
@@ -671,24 +672,21 @@ class Tracker:
         ``GOAL_MARGIN``; '' if it is safe."""
         if self.body is None and not self.constraints:
             return ""
-        return self._beyond(joints[None], kern.euler_matrices(pose[None]))[1]
+        return self._beyond(joints[None], kern.euler_matrices(pose[None]), GOAL_MARGIN)[1]
 
-    def _beyond_ok(self, joints: Array, rots: Array) -> NDArray[np.bool_]:
-        """Whether goals the compiled kernels took (joints (n, 3), rotations (n, 3, 3)) keep
-        GOAL_MARGIN from the legs' interference and :attr:`constraints` too."""
-        return self._beyond(joints, rots)[0]
-
-    def _beyond(self, joints: Array, rots: Array) -> tuple[NDArray[np.bool_], str]:
-        """:meth:`_beyond_ok` and the reason of the first goal that does not."""
+    def _beyond(self, joints: Array, rots: Array, margin: float
+                ) -> tuple[NDArray[np.bool_], str]:
+        """Whether configurations (joints (n, 3), rotations (n, 3, 3)) keep ``margin`` from
+        what the compiled kernels do not check, the legs' interference (in the body's
+        size) and :attr:`constraints`, and the reason of the first that does not."""
         ok = np.ones(len(joints), dtype=bool)
         reason = ""
         if self.body is not None:
-            ok &= (self._interference(joints, rots)
-                   >= GOAL_MARGIN * self.body.scale).all(axis=1)
+            ok &= (self._interference(joints, rots) >= margin * self.body.scale).all(axis=1)
             if not ok.all():
                 reason = _GOAL_REASONS[6]
         if self.constraints:
-            safe, why = self.constraints.safe(joints, rots, GOAL_MARGIN)
+            safe, why = self.constraints.safe(joints, rots, margin)
             reason = reason or why
             ok &= safe
         return ok, reason
@@ -844,14 +842,8 @@ class Tracker:
             reason = f"has KCI {float(kci.min()):.3g} < {self._kci_text()}"
         elif bad[:, 2].any():
             reason = "is outside the joint ranges"
-        if self.body is not None:
-            d = self._interference(joints, rots)
-            worse = (d < margin * self.body.scale).any(axis=1)
-            if worse.any():
-                reason = reason or "makes the legs interfere"
-                safe &= ~worse
-        if self.constraints:
-            ok, why = self.constraints.safe(joints, rots, margin)
+        if self.body is not None or self.constraints:
+            ok, why = self._beyond(joints, rots, margin)
             reason = reason or why
             safe &= ok
         return safe, reason
@@ -870,10 +862,15 @@ class Tracker:
 
     def _interference(self, joints: Array, rots: Array) -> Array:
         """Interference margins (n, 12): distance - 2 link_radius - clearance."""
+        return self._interference_axes(joints, rots)[0]
+
+    def _interference_axes(self, joints: Array, rots: Array) -> tuple[Array, Array, Array]:
+        """:meth:`_interference` and the intermediate and platform axes (n, 3, 3) it used."""
         w = self.robot.legs.intermediate_axes(joints)
         v = self.robot.legs.platform_axes_of(rots)
         d = self.body.pair_distances(self._u, v, w)  # type: ignore[union-attr]
-        return d - 2.0 * self.body.link_radius - self.interference_clearance  # type: ignore
+        return (d - 2.0 * self.body.link_radius - self.interference_clearance,  # type: ignore
+                w, v)
 
     def _joint_rate(self, pose: Array, joints: Array, rate: Array | None) -> Array:
         """The goal's joint velocity: d IK / d pose . rate, scaled into 0.9 x the limits."""
@@ -946,7 +943,8 @@ class Tracker:
             good = codes == 0
             if good.any() and (self.body is not None or self.constraints):
                 idx = np.flatnonzero(good)
-                good[idx] = self._beyond_ok(cand[idx], kern.euler_matrices(poses[idx]))
+                good[idx] = self._beyond(cand[idx], kern.euler_matrices(poses[idx]),
+                                         GOAL_MARGIN)[0]
             return good, cand, poses
         cand = self._ik_rows(poses)
         reach = np.isfinite(cand).all(axis=1)
@@ -1088,19 +1086,18 @@ class Tracker:
     def _interference_bound(self, theta: Array, rots: Array, speed: Array, dt: Array
                             ) -> bool:
         """The legs' interference margin certified >= 0 over a sampled motion (the rule of
-        :class:`~spmkit.planner.constraints.InterferenceConstraint`)."""
-        m = self._interference(theta, rots)
+        :class:`~spmkit.constraints.InterferenceConstraint`: the interval bound of
+        :mod:`spmkit.constraints.rules` on the links' motion)."""
+        m, w, v = self._interference_axes(theta, rots)
         if not m[-1].min() >= REST_MARGIN * self.body.scale:  # type: ignore[union-attr]
             return False
         if not len(dt):
             return bool(m.min() >= 0.0)
         vmax = np.minimum(self._vmax, np.maximum(speed[:-1], speed[1:])
                           + 0.5 * self._amax * dt[:, None])
-        w = self.robot.legs.intermediate_axes(theta)
-        v = self.robot.legs.platform_axes_of(rots)
         move = self.body.link_motion(w[:-1], v[:-1], w[1:], v[1:],  # type: ignore[union-attr]
                                      dt[:, None] * vmax, ARC_FACTOR)
-        return bool((0.5 * (m[:-1] + m[1:] - move)).min() >= 0.0)
+        return bool(rules.interval_bound(m, move).min() >= 0.0)
 
 
 class StepTiming:
