@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._numba import njit
+from .kci_kernels import euler_rows
 
 Array = NDArray[np.float64]
 
@@ -158,12 +159,7 @@ def torques(q: Array, qd: Array, qdd: Array, e: Array, d: Array, u: Array, ja: A
     for r in range(n):
         t1 = (d[0] * qd[r, 0], d[1] * qd[r, 1], d[2] * qd[r, 2])
         t2 = (d[0] * qdd[r, 0], d[1] * qdd[r, 1], d[2] * qdd[r, 2])
-        cf, sf = math.cos(e[r, 0]), math.sin(e[r, 0])
-        ct, st = math.cos(e[r, 1]), math.sin(e[r, 1])
-        cp, sp = math.cos(e[r, 2]), math.sin(e[r, 2])
-        rot = ((cf * ct, cf * st * sp - sf * cp, cf * st * cp + sf * sp),
-               (sf * ct, sf * st * sp + cf * cp, sf * st * cp - cf * sp),
-               (-st, ct * sp, ct * cp))
+        rot = euler_rows(e[r, 0], e[r, 1], e[r, 2])
         w0, w1, w2 = (_w(ja, jb, jc, 0, q[r, 0]), _w(ja, jb, jc, 1, q[r, 1]),
                       _w(ja, jb, jc, 2, q[r, 2]))
         v0, v1, v2 = _mv(rot, ps[0]), _mv(rot, ps[1]), _mv(rot, ps[2])

@@ -1,4 +1,5 @@
-"""Compiled KCI of configurations (numba): the tracker's and the planner's one kernel.
+"""Compiled KCI of configurations (numba): the tracker's and the planner's one kernel, with
+the ZYX rotation matrix every compiled loop reads (euler_rows, euler_matrices).
 
 ``kci_rows`` is :meth:`~spmkit.robots.base.SphericalManipulator.kci_from_joints` with
 ``method="jacobi"``: per configuration the rows ``(w_i x v_i) / ((w_i x v_i) . u_i)``
@@ -17,9 +18,20 @@ from numpy.typing import NDArray
 
 from .._numba import njit
 
-__all__ = ["euler_matrices", "joint_axes", "kci_of", "kci_rows", "singular_ratio"]
+__all__ = ["euler_matrices", "euler_rows", "joint_axes", "kci_of", "kci_rows", "singular_ratio"]
 
 Array = NDArray[np.float64]
+
+
+@njit(cache=True)
+def euler_rows(phi: float, theta: float, psi: float):  # type: ignore[no-untyped-def]
+    """The rows (three 3-tuples) of R = Rz(phi) Ry(theta) Rx(psi) (ZYX Euler angles)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return ((cf * ct, cf * st * sp - sf * cp, cf * st * cp + sf * sp),
+            (sf * ct, sf * st * sp + cf * cp, sf * st * cp - cf * sp),
+            (-st, ct * sp, ct * cp))
 
 
 @njit(cache=True)
@@ -28,18 +40,9 @@ def euler_matrices(euler: Array) -> Array:
     n = euler.shape[0]
     out = np.empty((n, 3, 3))
     for k in range(n):
-        cf, sf = math.cos(euler[k, 0]), math.sin(euler[k, 0])
-        ct, st = math.cos(euler[k, 1]), math.sin(euler[k, 1])
-        cp, sp = math.cos(euler[k, 2]), math.sin(euler[k, 2])
-        out[k, 0, 0] = cf * ct
-        out[k, 0, 1] = cf * st * sp - sf * cp
-        out[k, 0, 2] = cf * st * cp + sf * sp
-        out[k, 1, 0] = sf * ct
-        out[k, 1, 1] = sf * st * sp + cf * cp
-        out[k, 1, 2] = sf * st * cp - cf * sp
-        out[k, 2, 0] = -st
-        out[k, 2, 1] = ct * sp
-        out[k, 2, 2] = ct * cp
+        r = euler_rows(euler[k, 0], euler[k, 1], euler[k, 2])
+        for i in range(3):
+            out[k, i, 0], out[k, i, 1], out[k, i, 2] = r[i][0], r[i][1], r[i][2]
     return out
 
 
