@@ -55,7 +55,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Calibrate the robot from the measurements and write its file and report; the exit code."""
     from scipy.spatial.transform import Rotation

@@ -32,7 +32,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Write the scenario's closed chain as MJCF; the exit code."""
     from .._io import atomic_write

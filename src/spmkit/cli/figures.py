@@ -24,7 +24,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Regenerate the paper's figures; the exit code."""
     from .._io import check_output_folder, output_transaction

@@ -28,7 +28,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Print the joint values of the poses in the working modes asked; the exit code."""
     robot = robot_of(args.robot)

@@ -27,7 +27,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Print the KCI and the distance to singularity of the poses; the exit code."""
     robot = robot_of(args.robot)

@@ -50,7 +50,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Plan one scenario or a batch and write the outputs; the exit code (1: no plan)."""
     from .._io import check_batch_folder, check_output_folder

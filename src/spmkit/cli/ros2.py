@@ -32,7 +32,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Run the ROS 2 node until Ctrl-C or SIGTERM; the exit code."""
     try:

@@ -43,7 +43,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Plan, replay the plan in MuJoCo and write both; the exit code."""
     from .._io import check_output_folder

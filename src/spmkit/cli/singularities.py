@@ -36,7 +36,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Write the KCI and singular-set map; the exit code."""
     from .._io import atomic_write, check_output_folder, output_transaction

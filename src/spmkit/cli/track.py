@@ -37,7 +37,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Simulate the tracker following the scenario's target and write the outputs; the exit code."""
     from .._io import check_output_folder

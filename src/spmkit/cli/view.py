@@ -22,7 +22,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-
 def run(args: argparse.Namespace) -> int:
     """Open (or print) a plan's report page; the exit code."""
     import webbrowser
