@@ -62,6 +62,10 @@ class PlanningError(SpmkitError):
     """The planner could not find a feasible trajectory."""
 
 
+class DesignError(SpmkitError):
+    """The design search found no design that meets the requirements over the workspace."""
+
+
 class OutputError(SpmkitError):
     """An output folder cannot be written as asked (it holds files spmkit did not write)."""
 

@@ -30,7 +30,9 @@ __all__ = [
     "matrix_to_euler",
     "quaternion_to_matrix",
     "rotvec_compose",
+    "symmetry_frame",
     "tilt_torsion",
+    "tilt_torsion_matrix",
     "wrap_angle",
     "wrap_half_angle",
 ]
@@ -303,6 +305,49 @@ def rotvec_compose_components(r: list[Array], q: list[Array]) -> list[Array]:
             dw * z + dx * y - dy * x + dz * w, dw * w - dx * x - dy * y - dz * z]
 
 
+def symmetry_frame(axis: ArrayLike) -> Array:
+    """The fixed frame (3, 3) (rows x, y, z) in which tilt-and-torsion angles are measured:
+    ``z`` the axis of symmetry ``s`` (normalised), ``x`` the base x axis made normal to
+    ``s`` (the base y axis where ``s`` is within 26 deg of x), ``y = z x x``."""
+    s = as_array(axis, "axis", (3,))
+    if s.shape != (3,) or not np.linalg.norm(s) > 1e-12:
+        raise InvalidInputError(f"axis must be a non-zero vector (3,), got {np.shape(axis)}")
+    z = s / np.linalg.norm(s)
+    ref = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = ref - (ref @ z) * z
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z])
+
+
+def tilt_torsion_matrix(angles: ArrayLike, axis: ArrayLike) -> Array:
+    """Rotation matrices (..., 3, 3) of tilt-and-torsion angles: the inverse of
+    :func:`tilt_torsion`.
+
+    Parameters
+    ----------
+    angles : array_like, shape (..., 3)
+        ``(phi, theta, sigma)`` rad: azimuth, tilt and torsion,
+        ``R = Rs(phi) Ra(theta) Rs(sigma - phi)`` in :func:`symmetry_frame` of ``axis``.
+    axis : array_like, shape (3,)
+        The axis of symmetry ``s``.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    a = as_array(angles, "angles", (3,))
+    frame = symmetry_frame(axis)
+    phi, theta, sigma = a[..., 0], a[..., 1], a[..., 2]
+    # Rz(phi) Ry(theta) Rz(sigma - phi) in the frame, as ZYZ Euler angles
+    c1, s1 = np.cos(phi), np.sin(phi)
+    c2, s2 = np.cos(theta), np.sin(theta)
+    c3, s3 = np.cos(sigma - phi), np.sin(sigma - phi)
+    r = np.stack([np.stack([c1 * c2 * c3 - s1 * s3, -c1 * c2 * s3 - s1 * c3, c1 * s2], -1),
+                  np.stack([s1 * c2 * c3 + c1 * s3, -s1 * c2 * s3 + c1 * c3, s1 * s2], -1),
+                  np.stack([-s2 * c3, s2 * s3, c2], -1)], -2)
+    return frame.T @ r @ frame
+
+
 def tilt_torsion(matrix: ArrayLike, axis: ArrayLike) -> Array:
     """Bonev's tilt-and-torsion angles of rotations about an axis of symmetry ``s``.
 
@@ -328,14 +373,7 @@ def tilt_torsion(matrix: ArrayLike, axis: ArrayLike) -> Array:
         pi and given as 0 there).
     """
     m = as_array(matrix, "matrix", (3, 3), finite=False)
-    s = as_array(axis, "axis", (3,))
-    if s.shape != (3,) or not np.linalg.norm(s) > 1e-12:
-        raise InvalidInputError(f"axis must be a non-zero vector (3,), got {np.shape(axis)}")
-    z = s / np.linalg.norm(s)
-    ref = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = ref - (ref @ z) * z
-    x /= np.linalg.norm(x)
-    frame = np.stack([x, np.cross(z, x), z])  # rows: the frame with z = s
+    frame = symmetry_frame(axis)
     r = frame @ m @ frame.T  # the rotations in that frame
     tilt = np.arctan2(np.hypot(r[..., 0, 2], r[..., 1, 2]), r[..., 2, 2])
     phi = np.where(tilt > 0, np.arctan2(r[..., 1, 2], r[..., 0, 2]), 0.0)

@@ -17,10 +17,11 @@ from collections.abc import Sequence
 from typing import Any
 
 from .._version import __version__
-from ..errors import PlanningError, SpmkitError
+from ..errors import DesignError, PlanningError, SpmkitError
 from . import (
     atlas,
     calibrate,
+    design,
     export_mjcf,
     figures,
     fk,
@@ -60,8 +61,8 @@ __all__ = [
 ]
 
 #: the sub-commands, in the order ``spmkit --help`` lists them
-COMMANDS = (ik, fk, calibrate, export_mjcf, simulate, track, ros2, kci, plan, atlas, view, figures,
-            singularities, train)
+COMMANDS = (ik, fk, calibrate, export_mjcf, simulate, track, ros2, kci, plan, atlas, design,
+            view, figures, singularities, train)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -138,6 +139,11 @@ def _run(args: argparse.Namespace) -> int:
         if args.debug:
             raise
         print(f"spmkit: no feasible plan: {short(str(exc))}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    except DesignError as exc:
+        if args.debug:
+            raise
+        print(f"spmkit: no feasible design: {short(str(exc))}", file=sys.stderr)
         return EXIT_INFEASIBLE
     except (SpmkitError, OSError) as exc:
         if args.debug:

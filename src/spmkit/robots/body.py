@@ -350,8 +350,25 @@ class LegBody:
         """
         wa, va, wb, vb = (np.asarray(x, dtype=np.float64) for x in (w_a, v_a, w_b, v_b))
         distal = _distal_rotations(wa, va, wb, vb) * arc_factor
-        prox = np.abs(np.asarray(joint_travel, dtype=np.float64))
-        prox, distal = np.broadcast_arrays(prox, distal)
+        return self.pair_motion(joint_travel, distal)
+
+    def pair_motion(self, proximal_turn: ArrayLike, distal_turn: ArrayLike) -> Array:
+        """Bounds (..., 12) of how far the two links of each pair move, given how far each
+        link turns: a point of a link at radius r moves at most ``r x`` its turn.
+
+        Parameters
+        ----------
+        proximal_turn, distal_turn : array_like, shape (..., 3)
+            Bounds of the proximal and distal links' turns (rad), per leg; for a distal
+            link any bound of the displacement of its unit centre-line points also serves.
+
+        Returns
+        -------
+        ndarray, shape (..., 12)
+            The sum of the two links' largest displacements (the body's unit).
+        """
+        prox, distal = np.broadcast_arrays(np.abs(np.asarray(proximal_turn, dtype=np.float64)),
+                                           np.asarray(distal_turn, dtype=np.float64))
         radii = np.concatenate([self.proximal_sphere, self.distal_sphere])  # (6,)
         move = np.concatenate([prox, distal], axis=-1) * radii  # (..., 6): link * 3 + leg
         return move[..., _LINK_A] + move[..., _LINK_B]

@@ -1,0 +1,475 @@
+"""The certificate of a design: bounds that hold over the whole continuous workspace.
+
+The workspace (:class:`~spmkit.design.workspace.Workspace`) is cut into boxes of
+tilt-and-torsion angles; every orientation of a box is reached from its centre by a
+turn of the platform of at most ``r`` rad (:meth:`Cells.radius`).  At the centre the
+working mode's inverse kinematics gives the joints ``q``, the axes ``u_i, w_i, v_i``,
+the rows ``j_i = w_i x v_i`` of J and the diagonal ``k_i = (u_i x w_i) . v_i`` of K.
+Along any motion of the platform of length ``s <= r`` from the centre (leg i, with
+``s1 = sin(alpha1_i)``, ``s2 = sin(alpha2_i)``):
+
+* ``|v_i'| <= 1`` per rad of turn; the closure ``w_i(q_i) . v_i = cos(alpha2_i)`` moves
+  the joint at ``|q_i'| <= s2 / |k_i|`` (``dq`` times ``k_i`` balances ``j_i . omega``),
+  and ``|w_i'| = s1 |q_i'|``;
+* so ``|k_i|`` stays above ``|k_i(0)| - s1 (x + s)`` with ``x`` the joint's travel, and
+  the travel stays below the least root ``X_i`` of ``s1 X^2 - (|k_i| - s1 r) X + s2 r =
+  0`` (a continuity argument: the travel cannot first reach ``X_i`` inside the box).
+  Where the root exists, the joint's solution continues over the whole box with
+  ``|k_i| >= k_min = |k_i| - s1 (X_i + r) > 0``: every orientation of the box has an
+  inverse kinematics solution on the same branch (the working mode's bit is the sign
+  of ``k_i``), and no serial singularity;
+* the rows ``m_i = j_i / k_i`` of ``K^-1 J`` move by at most ``(s1 X_i + r) / k_min +
+  s2 s1 (X_i + r) / (|k_i| k_min)``; with ``E`` the root of their squares' sum (a bound
+  of the Frobenius, hence the 2-norm, of the change), Weyl's inequality bounds the
+  singular values: ``KCI >= (sigma_min - E) / (sigma_max + E)`` over the box.
+
+The declared requirements are certified the same way: a joint's margin to its range
+by ``X_i``; the legs' interference by how far each link's centre line moves (a
+proximal link's points by ``R_p X_i``, a distal link's by ``R_d max(s1 X_i, r) /
+cos(alpha2_i / 2)``, :meth:`~spmkit.robots.body.LegBody.pair_motion`); a user's
+:class:`~spmkit.constraints.Constraint` by its own :meth:`~spmkit.constraints.
+Constraint.bound` of the motion out to the orientation and back (a turn of ``2 r``,
+joint travel ``2 max X_i``).
+
+A branch and bound refines the boxes whose bound falls short (below ``min_kci``, a
+negative margin, or, for the objective, more than ``tolerance`` below the best value
+sampled) until every bound holds or the box budget is spent.  The certified minimum is
+the least box bound; the certified mean the measure-weighted mean of the box bounds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..constraints import Constraint, margins_of
+from ..errors import InvalidInputError
+from ..rotations import matrix_to_euler
+from .workspace import Cells, Workspace
+
+__all__ = ["Certificate", "Requirements", "bound_cells", "certify"]
+
+Array = NDArray[np.float64]
+ROUNDING = 1e-12  #: subtracted from every bound (the rounding of the centre's values)
+MIN_RADIUS = 1e-7  #: boxes are not split below this radius (rad)
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """What must hold at every orientation of the workspace.
+
+    Attributes
+    ----------
+    min_kci : float
+        KCI at least this (>= 0; a KCI above 0 is always required: no singularity).
+    joint_range : JointRange or None
+        Every joint within its range.
+    body : LegBody or None
+        With ``clearance``: the legs' link tubes at least ``clearance`` apart.
+    clearance : float
+        In the body's length unit.
+    constraints : tuple of Constraint
+        A user's constraints (each bound to the robot with ``for_robot``).
+    """
+
+    min_kci: float = 0.0
+    joint_range: Any = None
+    body: Any = None
+    clearance: float = 0.0
+    constraints: tuple[Constraint, ...] = ()
+
+    def labels(self) -> list[str]:
+        """The names of the margin columns :func:`bound_cells` gives, in order."""
+        out = []
+        if self.joint_range is not None:
+            out += [f"joint {i + 1} range" for i in range(3)]
+        if self.body is not None:
+            from ..robots.body import LINK_PAIRS
+
+            out += [f"links {self.body.pair_label(i)}" for i in range(len(LINK_PAIRS))]
+        for c in self.constraints:
+            out.append(c.name)
+        return out
+
+
+@dataclass(frozen=True)
+class CellBounds:
+    """Values at the boxes' centres and bounds over the boxes (one row per box).
+
+    ``kci`` (N,): at the centre (NaN: unreachable there); ``lower`` (N,): KCI >= this
+    over the box (-inf: the box's reach is not proven); ``margins``, ``margin_lower``
+    (N, k): the requirements' margins at the centre and over the box (k columns,
+    :meth:`Requirements.labels`, user constraints reduced to their least column)."""
+
+    kci: Array
+    lower: Array
+    margins: Array
+    margin_lower: Array
+
+    def take(self, keep: NDArray[np.bool_]) -> CellBounds:
+        """The rows ``keep``."""
+        return CellBounds(self.kci[keep], self.lower[keep], self.margins[keep],
+                          self.margin_lower[keep])
+
+    def join(self, other: CellBounds) -> CellBounds:
+        """These rows, then ``other``'s."""
+        return CellBounds(*(np.concatenate([a, b]) for a, b in
+                            zip((self.kci, self.lower, self.margins, self.margin_lower),
+                                (other.kci, other.lower, other.margins, other.margin_lower),
+                                strict=True)))
+
+
+def _joint_travel(k: Array, r: Array, s1: Array, s2: Array) -> Array:
+    """The least root X (N, 3) of ``s1 X^2 - (|k| - s1 r) X + s2 r = 0`` (NaN: none)."""
+    b = np.abs(k) - s1 * r[:, None]
+    disc = b * b - 4.0 * s1 * s2 * r[:, None]
+    ok = (b > 0) & (disc >= 0)
+    root = np.sqrt(np.where(ok, disc, 0.0))
+    # the smaller root, in the form that does not cancel: 2 c / (b + sqrt(disc))
+    x = 2.0 * s2 * r[:, None] / np.where(ok, b + root, 1.0)
+    return np.where(ok, x, np.nan)
+
+
+def _row_derivatives(t: Array, j: Array, k: Array, kappa: Array, u: Array, w: Array,
+                     v: Array) -> Array:
+    """The derivatives (N, 3, 9) of the rows of ``K^-1 J`` (flattened) along the platform
+    turning at unit speed about each base axis ``e_1, e_2, e_3`` (columns)."""
+    n = len(j)
+    out = np.empty((n, 3, 9))
+    for a in range(3):
+        omega = np.zeros(3)
+        omega[a] = 1.0
+        dq = (j @ omega) / kappa  # (N, 3): the closure's joint speeds
+        dw = t * dq[..., None]
+        dv = np.cross(omega, v)
+        dj = np.cross(dw, v) + np.cross(w, dv)
+        dk = np.einsum("nij,ij->ni", dj, u)
+        dm = dj / k[..., None] - j * (dk / (k * k))[..., None]
+        out[:, a] = dm.reshape(n, 9)
+    return out
+
+
+def _second_derivative(kmin: Array, s1: Array, s2: Array) -> Array:
+    """A bound (N, 3) of the second derivative of each row ``m_i`` of ``K^-1 J`` along any
+    unit-speed turn of the platform about a fixed axis, where ``|k_i| >= kmin``.
+
+    ``m = P(jh)`` with ``jh = j / s2`` a unit vector and ``P(x) = x / (x . u)`` the
+    central projection onto the plane ``x . u = 1``; for ``h`` normal to ``x``,
+    ``|dP[h]| <= |h| / c^2`` and ``|d2P[h, h]| <= 2 |h|^2 sqrt(1 - c^2) / |c|^3`` with
+    ``c = x . u = k / s2``, and ``dP[x] = 0``; so ``|m''| <= |d2P[jh', jh']| +
+    |dP[jh'']|``.  The speeds: ``|v'|, |v''| <= 1``; ``q' = omega . j / kappa``, ``|q'| <=
+    s2 / kmin``; ``|j'| <= s1 |q'| + 1``; ``|kappa'| <= s1 (|q'| + 1)``; ``q'' = (omega .
+    j' - q' kappa') / kappa``; ``|w''| <= s1 (|q''| + q'^2)``; ``|j''| <= |w''| + 2 s1 |q'| +
+    1``.
+    """
+    q1 = s2 / kmin
+    j1 = s1 * q1 + 1.0
+    q2 = (j1 + q1 * s1 * (q1 + 1.0)) / kmin
+    j2 = s1 * (q2 + q1 * q1) + 2.0 * s1 * q1 + 1.0
+    c = np.minimum(kmin / s2, 1.0)
+    return (2.0 * (j1 / s2) ** 2 * np.sqrt(1.0 - c * c) / c ** 3 + (j2 / s2) / (c * c))
+
+
+def _kci_bounds(j: Array, k: Array, t: Array, kappa: Array, u: Array, w: Array, v: Array,
+                kmin: Array, r: Array, s1: Array, s2: Array) -> tuple[Array, Array]:
+    """The KCI (N,) at the centres and its lower bound (N,) over balls of radius ``r``.
+
+    ``M(p) = M + Delta`` with ``Delta = sum_a delta_a D_a + Q`` (``D_a`` the exact
+    derivatives at the centre, ``|delta| <= r``, ``||Q|| <= r^2 / 2`` times the rows'
+    second-derivative bounds).  Two bounds, the larger kept: Weyl's, ``sigma`` moved by
+    ``||Delta||``; and one exact to first order: in the basis of the singular vectors
+    ``|(M + Delta) x|^2 >= x^T (S^2 + 2 sym(S U^T Delta V)) x``, whose least eigenvalue
+    is bounded by the Schur complement of the least singular value's row (the smaller
+    root of ``(a - mu)(c - mu) = b^2``, ``a`` the least ``sigma^2`` moved by its gradient,
+    ``b`` the coupling, ``c`` the next ``sigma^2`` moved by its block's norm), and the
+    largest singular value from above alike (plus ``||Delta||^2``).
+    """
+    m = j / k[..., None]
+    uu, sv, vt = np.linalg.svd(m)  # sv descending
+    d = _row_derivatives(t, j, k, kappa, u, w, v)  # (N, 3 directions, 9)
+    dm = d.reshape(-1, 3, 3, 3)
+    lin = np.sqrt((d * d).sum(axis=(1, 2)))  # >= the 2-norm of delta -> sum delta_a D_a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        quad = np.sqrt((_second_derivative(kmin, s1, s2) ** 2).sum(axis=1))
+    q = 0.5 * r * r * quad
+    e = r * lin + q
+    with np.errstate(invalid="ignore"):
+        weyl = np.maximum((sv[:, 2] - e) / (sv[:, 0] + e), 0.0)
+    # the derivatives in the singular bases, ascending order: A_a = U^T D_a V
+    order = [2, 1, 0]
+    us, vs, ss = uu[:, :, order], np.swapaxes(vt, 1, 2)[:, :, order], sv[:, order]
+    a_ = np.einsum("nim,naij,njl->naml", us, dm, vs)  # (N, 3 directions, 3, 3)
+    p = ss[:, None, :, None] * a_ + ss[:, None, None, :] * np.swapaxes(a_, 2, 3)
+
+    def norm2(x: Array) -> Array:  # a bound of the 2-norm of delta -> x(delta): Frobenius
+        return np.sqrt((x.reshape(len(x), -1) ** 2).sum(axis=1))
+
+    def root(a: Array, c: Array, b: Array, sign: float) -> Array:
+        return 0.5 * ((a + c) + sign * np.sqrt((a - c) ** 2 + 4.0 * b * b))
+
+    pq = 2.0 * ss[:, 2] * q  # the remainder's share of the quadratic form
+    lo = root(ss[:, 0] ** 2 - r * norm2(p[:, :, 0, 0]), ss[:, 1] ** 2 - r * norm2(
+        p[:, :, 1:, 1:]), r * norm2(p[:, :, 0, 1:]), -1.0) - pq
+    hi = root(ss[:, 2] ** 2 + r * norm2(p[:, :, 2, 2]), ss[:, 1] ** 2 + r * norm2(
+        p[:, :, :2, :2]), r * norm2(p[:, :, 2, :2]), 1.0) + pq + e * e
+    with np.errstate(invalid="ignore", divide="ignore"):
+        schur = np.sqrt(np.maximum(lo, 0.0) / hi)
+    bound = np.fmax(weyl, schur)
+    return sv[:, 2] / sv[:, 0], np.where(np.isfinite(e), bound, -np.inf)
+
+
+def bound_cells(robot: Any, mode: int, workspace: Workspace, cells: Cells,
+                req: Requirements) -> CellBounds:
+    """The values at the centres of ``cells`` and their bounds over the boxes (see the
+    module docstring)."""
+    n = len(cells)
+    rot = workspace.rotations(cells.centres)
+    euler = matrix_to_euler(rot)
+    q = robot.ik(euler, mode, on_invalid="nan")
+    reach = np.isfinite(q).all(axis=1)
+    legs = robot.legs
+    qz = np.nan_to_num(q)
+    a, b, c = legs.joint_terms
+    w = a + b * np.cos(qz)[..., None] + c * np.sin(qz)[..., None]
+    t = -b * np.sin(qz)[..., None] + c * np.cos(qz)[..., None]  # dw/dq, |t| = sin(alpha1)
+    v = legs.platform_axes_of(rot)
+    u = legs.base_axes
+    j = np.cross(w, v)
+    k = np.einsum("nij,ij->ni", j, u)
+    kappa = np.einsum("nij,nij->ni", t, v)  # the closure's dq-derivative, |kappa| = |k|
+    s1, s2 = np.sin(legs.arcs[:, 0]), np.sin(legs.arcs[:, 1])
+    r = cells.radius()
+    x = _joint_travel(k, r, s1, s2)
+    kmin = np.abs(k) - s1 * (x + r[:, None])
+    good = reach & (np.abs(k) > 0).all(axis=1)
+    kci = np.full(n, np.nan)
+    lower = np.full(n, -np.inf)
+    if good.any():
+        kci[good], lower[good] = _kci_bounds(j[good], k[good], t[good], kappa[good], u,
+                                             w[good], v[good], kmin[good], r[good], s1, s2)
+    kci[reach & ~good] = 0.0
+    proven = good & np.isfinite(lower) & (kmin > 0).all(axis=1)
+    lower = np.where(proven, lower - ROUNDING, -np.inf)
+    margins, margin_lower = _requirement_bounds(robot, req, q, rot, w, v, x, r)
+    margins[~reach] = -np.inf
+    margin_lower[~proven] = -np.inf
+    return CellBounds(kci, lower, margins, margin_lower)
+
+
+def _requirement_bounds(robot: Any, req: Requirements, q: Array, rot: Array, w: Array,
+                        v: Array, x: Array, r: Array) -> tuple[Array, Array]:
+    """The requirements' margins (N, k) at the centres and their bounds over the boxes."""
+    cols, lows = [], []
+    travel = np.nan_to_num(x, nan=np.inf)
+    if req.joint_range is not None:
+        m = req.joint_range.margins(q)
+        cols.append(m)
+        lows.append(m - travel)
+    if req.body is not None:
+        body = req.body
+        m = (body.pair_distances(robot.legs.base_axes, v, w) - 2.0 * body.link_radius
+             - req.clearance)
+        a2 = robot.legs.arcs[:, 1]
+        distal = np.maximum(np.sin(robot.legs.arcs[:, 0]) * travel, r[:, None]) / np.cos(0.5 * a2)
+        cols.append(m)
+        lows.append(m - body.pair_motion(travel, distal))
+    for c in req.constraints:
+        bound = c.for_robot(robot)
+        ok = np.isfinite(q).all(axis=1)
+        m = np.full(len(q), -np.inf)
+        low = np.full(len(q), -np.inf)
+        if ok.any():
+            mk = margins_of(bound, q[ok], rot[ok])
+            # the motion out to any orientation of the box and back: turn 2 r, travel 2 X
+            jj, rr, mm = (np.repeat(a, 2, axis=0) for a in (q[ok], rot[ok], mk))
+            steps = np.repeat(2.0 * r[ok], 2)[:-1]
+            jsteps = np.repeat(2.0 * travel[ok].max(axis=1), 2)[:-1]
+            b = np.asarray(bound.bound(jj, rr, mm, steps, jsteps), dtype=np.float64)[0::2]
+            m[ok] = mk.min(axis=1)
+            low[ok] = np.nan_to_num(b.min(axis=1), nan=-np.inf)
+        cols.append(m[:, None])
+        lows.append(low[:, None])
+    n = len(q)
+    if not cols:
+        return np.empty((n, 0)), np.empty((n, 0))
+    return np.concatenate(cols, axis=1), np.concatenate(lows, axis=1) - ROUNDING
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """What a design's certificate proved over the continuous workspace.
+
+    Attributes
+    ----------
+    proven : bool
+        Every orientation of the workspace has an inverse kinematics solution in the
+        working mode (one branch, no singularity), its KCI >= ``min_kci_lower`` >=
+        the required ``min_kci``, and every requirement holds (``margins`` >= 0).
+    objective : str
+        ``"min_kci"`` or ``"mean_kci"``.
+    value : float
+        The certified objective: a lower bound of the least KCI over the workspace, or
+        of its mean (Haar measure); -inf when not proven.
+    sampled : float
+        The same measure over the boxes' centres (the least, or the weighted mean): an
+        upper estimate; ``value <= sampled``.
+    min_kci_lower : float
+        The certified lower bound of the least KCI.
+    margins : dict of str to float
+        Each requirement's certified least margin (its unit).
+    cells : int
+        Boxes of the final partition.
+    max_radius, min_radius : float
+        The largest and the smallest box radius (rad).
+    reason : str
+        Empty when proven, else what failed (and where: ``witness``).
+    witness : list of float or None
+        ``(phi, theta, sigma)`` deg of a box centre where a requirement fails.
+    seconds : float
+    method : str
+    """
+
+    proven: bool
+    objective: str
+    value: float
+    sampled: float
+    min_kci_lower: float
+    margins: dict[str, float]
+    cells: int
+    max_radius: float
+    min_radius: float
+    reason: str = ""
+    witness: list[float] | None = None
+    seconds: float = 0.0
+    method: str = field(default="branch and bound over tilt-and-torsion boxes: inverse "
+                                 "kinematics at the centre, joint travel and Weyl bounds of "
+                                 "the singular values of K^-1 J over the box")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (numbers; -inf as None)."""
+        def num(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
+        return {"proven": self.proven, "objective": self.objective, "value": num(self.value),
+                "sampled": num(self.sampled), "min_kci_lower": num(self.min_kci_lower),
+                "margins": {k: num(v) for k, v in self.margins.items()},
+                "cells": self.cells, "max_radius_rad": self.max_radius,
+                "min_radius_rad": self.min_radius, "reason": self.reason,
+                "witness_deg": self.witness, "seconds": self.seconds, "method": self.method}
+
+
+def _measures(objective: str, b: CellBounds, weight: Array) -> tuple[float, float]:
+    """The certified and the sampled objective of the boxes."""
+    if objective == "min_kci":
+        return float(b.lower.min()), float(np.nanmin(b.kci))
+    total = weight.sum()
+    return (float((weight * np.maximum(b.lower, 0.0)).sum() / total),
+            float((weight * np.nan_to_num(b.kci)).sum() / total))
+
+
+def _to_refine(objective: str, b: CellBounds, weight: Array, req: Requirements,
+               tolerance: float) -> NDArray[np.bool_]:
+    """The boxes whose bounds fall short."""
+    need = ~(b.lower > max(req.min_kci, 0.0)) | (b.margin_lower < 0).any(axis=1)
+    value, sampled = _measures(objective, b, weight)
+    if objective == "min_kci":
+        need |= b.lower < sampled * (1.0 - tolerance)
+    elif value < sampled * (1.0 - tolerance):
+        gap = weight * (np.nan_to_num(b.kci) - np.maximum(b.lower, 0.0))
+        order = np.argsort(gap)[::-1]
+        share = np.cumsum(gap[order])
+        need[order[: int(np.searchsorted(share, 0.5 * share[-1])) + 1]] = True
+    return need
+
+
+def _failure(b: CellBounds, cells: Cells, req: Requirements) -> tuple[str, int] | None:
+    """What fails at a box centre (no bound can mend it), and which box."""
+    labels = req.labels()
+    bad = np.flatnonzero(~np.isfinite(b.kci))
+    if len(bad):
+        return "unreachable in the working mode", int(bad[0])
+    low = np.flatnonzero(~(b.kci > max(req.min_kci, 0.0)))
+    if len(low):
+        i = int(low[np.argmin(b.kci[low])])
+        return f"KCI {b.kci[i]:.4g} below min_kci {req.min_kci:g}", i
+    neg = np.argwhere(b.margins < 0)
+    if len(neg):
+        i, col = (int(t) for t in neg[0])
+        return f"{labels[col]}: margin {b.margins[i, col]:.4g} < 0", i
+    return None
+
+
+def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
+            objective: str = "min_kci", tolerance: float = 0.01, max_cells: int = 400_000,
+            initial: tuple[int, int, int] = (8, 16, 6)) -> Certificate:
+    """Prove the design over the continuous workspace (see the module docstring).
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+        The design.
+    mode : int
+        Its working mode.
+    workspace : Workspace
+    req : Requirements
+    objective : {"min_kci", "mean_kci"}
+        What is bounded to within ``tolerance`` (relative) of its sampled value.
+    tolerance : float
+        Relative gap, in (0, 1), at which the refinement stops.
+    max_cells : int
+        The largest partition (the bound reached with it is reported otherwise).
+    initial : (int, int, int)
+        Tilt bands, azimuth sectors and torsion slices of the first partition.
+
+    Returns
+    -------
+    Certificate
+    """
+    if objective not in ("min_kci", "mean_kci"):
+        raise InvalidInputError(f"objective must be 'min_kci' or 'mean_kci', got "
+                                f"{objective!r}")
+    if not 0 < tolerance < 1:
+        raise InvalidInputError(f"tolerance must lie in (0, 1), got {tolerance!r}")
+    t0 = time.perf_counter()
+    cells = workspace.cells(*initial)
+    b = bound_cells(robot, mode, workspace, cells, req)
+    reason, witness = "", None
+    while True:
+        fail = _failure(b, cells, req)
+        if fail is not None:
+            reason, i = fail
+            witness = np.rad2deg(cells.centres[i]).round(6).tolist()
+            break
+        need = _to_refine(objective, b, cells.measure, req, tolerance)
+        need &= cells.radius() > MIN_RADIUS
+        if not need.any() or len(cells) + need.sum() > max_cells:
+            break
+        index = np.flatnonzero(need)
+        fresh = cells.split(index)
+        keep = np.ones(len(cells), dtype=bool)
+        keep[index] = False
+        halves = Cells(fresh.lower[keep.sum():], fresh.upper[keep.sum():])
+        b = b.take(keep).join(bound_cells(robot, mode, workspace, halves, req))
+        cells = fresh
+    value, sampled = _measures(objective, b, cells.measure)
+    min_lower = float(b.lower.min())
+    margin_low = b.margin_lower.min(axis=0) if len(cells) else np.empty(0)
+    margins = dict(zip(req.labels(), (float(m) for m in margin_low), strict=True))
+    if not reason:
+        if not min_lower > max(req.min_kci, 0.0):
+            reason = (f"KCI >= {req.min_kci:g} not proven within {max_cells} boxes "
+                      f"(certified {min_lower:.4g})")
+        elif (margin_low < 0).any():
+            col = int(np.argmin(margin_low))
+            reason = (f"{req.labels()[col]} not proven within {max_cells} boxes (certified "
+                      f"margin {margin_low[col]:.4g})")
+    proven = not reason
+    r = cells.radius()
+    return Certificate(proven, objective, value if proven else -math.inf, sampled,
+                       min_lower, margins, len(cells), float(r.max()), float(r.min()),
+                       reason, witness, time.perf_counter() - t0)

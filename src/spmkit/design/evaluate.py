@@ -1,0 +1,147 @@
+"""The sampled objective the search climbs: a design's score on a grid of the workspace.
+
+A design (values of the design variables) is scored on one grid of the workspace
+(:meth:`~spmkit.design.workspace.Workspace.samples`, shared by every design) in each
+working mode allowed, and keeps its best mode.  The score orders designs so that a
+search can climb it:
+
+* ``-2 < score < -1``: some grid orientation is unreachable (``-1 -`` the unreachable
+  share);
+* ``-1 < score < 0``: reachable, but a requirement fails (``-v / (1 + v)``, ``v`` the
+  sum of the shortfalls: ``min_kci - KCI``, and each margin's deficit over its scale);
+* ``score >= 0``: every requirement holds on the grid; the score is the objective (the
+  least KCI, or its Haar-weighted mean).
+
+``-3`` marks a geometry that does not exist (an angle out of its range).  The winner's
+value is then proven over the continuous workspace (:mod:`spmkit.design.certificate`);
+the grid only guides the search.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InvalidInputError
+from ..robots.kci_kernels import kci_rows
+from ..rotations import matrix_to_euler
+from .certificate import Requirements
+from .workspace import Workspace
+
+__all__ = ["INVALID", "Evaluator"]
+
+Array = NDArray[np.float64]
+INVALID = -3.0  #: the score of a geometry that does not exist
+
+
+@dataclass
+class Evaluator:
+    """The score of designs on the workspace grid (picklable: it runs on Dask workers).
+
+    Parameters
+    ----------
+    names : tuple of str
+        The design variables (keys of the geometry), in the order of ``x``.
+    fixed : dict of str to float
+        The geometry keys that are not variables (rad).
+    workspace : Workspace
+    requirements : Requirements
+    objective : {"min_kci", "mean_kci"}
+    modes : tuple of int
+        The working modes a design may take.
+    grid : (int, int, int)
+        Tilts, azimuths and torsions of the grid.
+    """
+
+    names: tuple[str, ...]
+    fixed: dict[str, float]
+    workspace: Workspace
+    requirements: Requirements
+    objective: str
+    modes: tuple[int, ...]
+    grid: tuple[int, int, int] = (9, 24, 7)
+
+    def __post_init__(self) -> None:
+        angles, self.weights = self.workspace.samples(*self.grid)
+        self.rotations = self.workspace.rotations(angles)
+        self.euler = np.ascontiguousarray(matrix_to_euler(self.rotations))
+
+    def geometry(self, x: Array) -> dict[str, float]:
+        """The four geometry keys (rad) of a design ``x``."""
+        return {**self.fixed, **dict(zip(self.names, (float(v) for v in x), strict=True))}
+
+    def robot(self, x: Array) -> Any:
+        """The robot of design ``x`` (:class:`~spmkit.robots.SphericalParallelManipulator`),
+        or None where the geometry does not exist."""
+        from ..robots.general import SphericalParallelManipulator
+
+        g = self.geometry(x)
+        try:
+            return SphericalParallelManipulator(g["alpha1"], g["alpha2"], g["beta"],
+                                                g["gamma"])
+        except InvalidInputError:
+            return None
+
+    def __call__(self, x: Array) -> float:
+        """Minus the score of ``x`` (what a minimiser takes)."""
+        return -self.score(x)[0]
+
+    def score(self, x: Array) -> tuple[float, int]:
+        """The best score of design ``x`` over the allowed modes, and that mode."""
+        robot = self.robot(np.asarray(x, dtype=np.float64))
+        if robot is None:
+            return INVALID, self.modes[0]
+        branches = [robot.ik(self.euler, m, on_invalid="nan") for m in (0, 7)]
+        best, mode = -np.inf, self.modes[0]
+        for m in self.modes:
+            bits = np.array([(m >> i) & 1 for i in range(3)], dtype=bool)
+            q = np.where(bits, branches[1], branches[0])
+            s = self._mode_score(robot, q)
+            if s > best:
+                best, mode = s, m
+        return float(best), int(mode)
+
+    def _mode_score(self, robot: Any, q: Array) -> float:
+        ok = np.isfinite(q).all(axis=1)
+        if not ok.all():
+            return -1.0 - float(np.count_nonzero(~ok)) / len(ok)
+        legs = robot.legs
+        a, b, c = (np.ascontiguousarray(t) for t in legs.joint_terms)
+        kci = kci_rows(np.ascontiguousarray(q), self.euler, a, b, c,
+                       np.ascontiguousarray(legs.platform_axes),
+                       np.ascontiguousarray(legs.base_axes))
+        req = self.requirements
+        short = max(0.0, req.min_kci - float(kci.min()), -float(kci.min()))
+        if req.min_kci <= 0 and kci.min() <= 0:
+            short += 1e-3  # a singular grid orientation: never feasible
+        short += self._margin_deficit(robot, q)
+        if short > 0:
+            return -short / (1.0 + short)
+        if self.objective == "min_kci":
+            return float(kci.min())
+        return float(self.weights @ kci)
+
+    def _margin_deficit(self, robot: Any, q: Array) -> float:
+        """The requirements' deficits on the grid (each over its scale: a joint range's
+        rad, the body's largest sphere)."""
+        req = self.requirements
+        out = 0.0
+        if req.joint_range is not None:
+            out += max(0.0, -float(req.joint_range.margins(q).min()))
+        if req.body is not None:
+            legs = robot.legs
+            w = legs.intermediate_axes(q)
+            v = legs.platform_axes_of(self.rotations)
+            d = (req.body.pair_distances(legs.base_axes, v, w) - 2 * req.body.link_radius
+                 - req.clearance)
+            scale = float(max(req.body.proximal_sphere.max(), req.body.distal_sphere.max()))
+            out += max(0.0, -float(d.min())) / scale
+        for con in req.constraints:
+            from ..constraints import margins_of
+
+            m = margins_of(con.for_robot(robot), q, self.rotations)
+            out += max(0.0, -float(m.min()))
+        return out
