@@ -57,6 +57,7 @@ __all__ = ["Certificate", "Requirements", "bound_cells", "certify"]
 Array = NDArray[np.float64]
 ROUNDING = 1e-12  #: subtracted from every bound (the rounding of the centre's values)
 MIN_RADIUS = 1e-7  #: boxes are not split below this radius (rad)
+WEAK = 48  #: box centres a failed certificate reports (where the bounds are least)
 
 
 @dataclass(frozen=True)
@@ -332,6 +333,9 @@ class Certificate:
         ``(phi, theta, sigma)`` deg of a box centre where a requirement fails.
     seconds : float
     method : str
+    weak : ndarray, shape (K, 3)
+        Where it failed: the centres (rad) of the boxes with the least bound of the
+        quantity that failed (empty when proven); the search adds them to its grid.
     """
 
     proven: bool
@@ -346,6 +350,7 @@ class Certificate:
     reason: str = ""
     witness: list[float] | None = None
     seconds: float = 0.0
+    weak: Array = field(default_factory=lambda: np.empty((0, 3)), repr=False)
     method: str = field(default="branch and bound over tilt-and-torsion boxes: inverse "
                                  "kinematics at the centre, joint travel and Weyl bounds of "
                                  "the singular values of K^-1 J over the box")
@@ -406,7 +411,7 @@ def _failure(b: CellBounds, cells: Cells, req: Requirements) -> tuple[str, int] 
 
 def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
             objective: str = "min_kci", tolerance: float = 0.01, max_cells: int = 400_000,
-            initial: tuple[int, int, int] = (8, 16, 6)) -> Certificate:
+            settle: int = 60_000, initial: tuple[int, int, int] = (8, 16, 6)) -> Certificate:
     """Prove the design over the continuous workspace (see the module docstring).
 
     Parameters
@@ -423,6 +428,10 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
         Relative gap, in (0, 1), at which the refinement stops.
     max_cells : int
         The largest partition (the bound reached with it is reported otherwise).
+    settle : int
+        The requirements (KCI >= ``min_kci``, every margin >= 0) must be proven within
+        this many boxes, or the proof stops there (a requirement met with no room, as a
+        margin that touches 0, cannot be proven by any partition).
     initial : (int, int, int)
         Tilt bands, azimuth sectors and torsion slices of the first partition.
 
@@ -449,6 +458,10 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
         need &= cells.radius() > MIN_RADIUS
         if not need.any() or len(cells) + need.sum() > max_cells:
             break
+        if len(cells) > settle and not (b.lower.min() > max(req.min_kci, 0.0)
+                                        and (b.margin_lower >= 0).all()):
+            max_cells = len(cells)  # (the message names the partition reached)
+            break
         index = np.flatnonzero(need)
         fresh = cells.split(index)
         keep = np.ones(len(cells), dtype=bool)
@@ -472,4 +485,15 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
     r = cells.radius()
     return Certificate(proven, objective, value if proven else -math.inf, sampled,
                        min_lower, margins, len(cells), float(r.max()), float(r.min()),
-                       reason, witness, time.perf_counter() - t0)
+                       reason, witness, time.perf_counter() - t0,
+                       np.empty((0, 3)) if proven else _weak(b, cells, req))
+
+
+def _weak(b: CellBounds, cells: Cells, req: Requirements, count: int = WEAK) -> Array:
+    """The centres (K, 3) of the boxes with the least bound of the quantity that fails
+    most (the KCI's shortfall below ``min_kci``, or a margin's)."""
+    short = np.c_[max(req.min_kci, 0.0) - np.nan_to_num(b.lower, neginf=-1.0),
+                  -np.nan_to_num(b.margin_lower, neginf=-1e300)]
+    col = int(np.argmax(short.max(axis=0)))
+    order = np.argsort(-short[:, col])[:count]
+    return cells.centres[order]

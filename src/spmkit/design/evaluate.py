@@ -19,7 +19,7 @@ the grid only guides the search.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -54,6 +54,12 @@ class Evaluator:
         The working modes a design may take.
     grid : (int, int, int)
         Tilts, azimuths and torsions of the grid.
+    extra : ndarray, shape (K, 3)
+        More orientations (tilt-and-torsion angles, rad) where the requirements are
+        checked (where an earlier certificate failed; they carry no weight in a mean).
+    backoff : dict of str to float
+        Requirements tightened on the grid by these amounts: ``"kci"`` (KCI above
+        ``min_kci``), ``"joint"`` (rad), ``"body"`` (the body's unit), ``"user"``.
     """
 
     names: tuple[str, ...]
@@ -63,10 +69,14 @@ class Evaluator:
     objective: str
     modes: tuple[int, ...]
     grid: tuple[int, int, int] = (9, 24, 7)
+    extra: Array = field(default_factory=lambda: np.empty((0, 3)))
+    backoff: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        angles, self.weights = self.workspace.samples(*self.grid)
-        self.rotations = self.workspace.rotations(angles)
+        angles, weights = self.workspace.samples(*self.grid)
+        extra = np.asarray(self.extra, dtype=np.float64).reshape(-1, 3)
+        self.weights = np.r_[weights, np.zeros(len(extra))]
+        self.rotations = self.workspace.rotations(np.concatenate([angles, extra]))
         self.euler = np.ascontiguousarray(matrix_to_euler(self.rotations))
 
     def geometry(self, x: Array) -> dict[str, float]:
@@ -114,7 +124,8 @@ class Evaluator:
                        np.ascontiguousarray(legs.platform_axes),
                        np.ascontiguousarray(legs.base_axes))
         req = self.requirements
-        short = max(0.0, req.min_kci - float(kci.min()), -float(kci.min()))
+        short = max(0.0, req.min_kci + self.backoff.get("kci", 0.0) - float(kci.min()),
+                    -float(kci.min()))
         if req.min_kci <= 0 and kci.min() <= 0:
             short += 1e-3  # a singular grid orientation: never feasible
         short += self._margin_deficit(robot, q)
@@ -129,8 +140,9 @@ class Evaluator:
         rad, the body's largest sphere)."""
         req = self.requirements
         out = 0.0
+        back = self.backoff
         if req.joint_range is not None:
-            out += max(0.0, -float(req.joint_range.margins(q).min()))
+            out += max(0.0, back.get("joint", 0.0) - float(req.joint_range.margins(q).min()))
         if req.body is not None:
             legs = robot.legs
             w = legs.intermediate_axes(q)
@@ -138,10 +150,10 @@ class Evaluator:
             d = (req.body.pair_distances(legs.base_axes, v, w) - 2 * req.body.link_radius
                  - req.clearance)
             scale = float(max(req.body.proximal_sphere.max(), req.body.distal_sphere.max()))
-            out += max(0.0, -float(d.min())) / scale
+            out += max(0.0, back.get("body", 0.0) - float(d.min())) / scale
         for con in req.constraints:
             from ..constraints import margins_of
 
             m = margins_of(con.for_robot(robot), q, self.rotations)
-            out += max(0.0, -float(m.min()))
+            out += max(0.0, back.get("user", 0.0) - float(m.min()))
         return out

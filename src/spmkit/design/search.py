@@ -31,7 +31,9 @@ from .spec import GEOMETRY, DesignSpec
 __all__ = ["DesignResult", "pareto_front", "synthesize"]
 
 Array = NDArray[np.float64]
-CANDIDATES = 4  #: designs certified at most
+CANDIDATES = 4  #: designs certified at most per round
+ROUNDS = 3  #: rounds of search and proof (the exchange: see synthesize)
+MAX_CELLS = 250_000  #: the boxes of a certificate, at most
 DISTINCT = math.radians(0.5)  #: designs closer than this (every variable) count as one
 
 
@@ -171,7 +173,7 @@ class _Recorder:
 
 def _search(spec: DesignSpec, rec: _Recorder, seed: int, budget: int) -> None:
     """Differential evolution, then Nelder-Mead, within ``budget`` evaluations."""
-    from scipy.optimize import differential_evolution, minimize
+    from scipy.optimize import differential_evolution
 
     bounds = spec.bounds
     dims = len(bounds)
@@ -181,17 +183,9 @@ def _search(spec: DesignSpec, rec: _Recorder, seed: int, budget: int) -> None:
         population % dims > 0), maxiter=generations, seed=seed, polish=False, tol=0.0,
                            init="sobol", updating="deferred", workers=rec.map)
     rest = budget - len(rec.rows)
-    if rest < 2 * (dims + 1):
-        return
-    h = np.array(rec.rows)
-    x0 = h[np.argmax(h[:, -1]), :-1]
-    lo, hi = np.array(bounds).T
-    step = 0.05 * (hi - lo)
-    simplex = np.vstack([x0] + [np.clip(x0 + np.where(np.arange(dims) == i, np.where(
-        x0 + step <= hi, step, -step), 0.0), lo, hi) for i in range(dims)])
-    minimize(rec.one, x0, method="Nelder-Mead", bounds=bounds,
-             options={"maxfev": rest, "initial_simplex": simplex, "xatol": 1e-5,
-                      "fatol": 1e-7})
+    if rest >= 2 * (dims + 1):
+        h = np.array(rec.rows)
+        _refine(spec, rec, h[np.argmax(h[:, -1]), :-1], rest)
 
 
 def _candidates(spec: DesignSpec, rows: Array) -> list[Array]:
@@ -218,6 +212,62 @@ def _infeasible(spec: DesignSpec, rows: Array) -> DesignError:
                        f"{len(rows)} evaluations (the best falls short by "
                        f"{-best / (1 + best):.3g}: lower min_kci or the clearance, or widen "
                        "the ranges)")
+
+
+def _refine(spec: DesignSpec, rec: _Recorder, x0: Array, budget: int) -> None:
+    """Nelder-Mead from ``x0`` within ``budget`` evaluations (5 % of each range first)."""
+    from scipy.optimize import minimize
+
+    bounds = spec.bounds
+    dims = len(bounds)
+    lo, hi = np.array(bounds).T
+    step = 0.05 * (hi - lo)
+    simplex = np.vstack([x0] + [np.clip(x0 + np.where(np.arange(dims) == i, np.where(
+        x0 + step <= hi, step, -step), 0.0), lo, hi) for i in range(dims)])
+    minimize(rec.one, x0, method="Nelder-Mead", bounds=bounds,
+             options={"maxfev": budget, "initial_simplex": simplex, "xatol": 1e-5,
+                      "fatol": 1e-7})
+
+
+def _certify_all(spec: DesignSpec, ev: Evaluator, req: Any, found: list[Array],
+                 certified: list[dict[str, Any]]
+                 ) -> tuple[tuple[Certificate, Array, int, float] | None,
+                            list[tuple[Array, Certificate]]]:
+    """Certify the candidates in order of score while one could still win: the best
+    proven (certificate, design, mode, score) or None, and the failed ones."""
+    best: tuple[Certificate, Array, int, float] | None = None
+    failed: list[tuple[Array, Certificate]] = []
+    for x in found:
+        score, mode = ev.score(x)
+        if best is not None and score * (1.0 - spec.tolerance) <= best[0].value:
+            break  # its certified value cannot beat the best's by more than the tolerance
+        cert = certify(ev.robot(x), mode, spec.workspace, req, objective=spec.objective,
+                       tolerance=spec.tolerance, max_cells=MAX_CELLS)
+        certified.append({**{f"{k}_deg": math.degrees(v) for k, v in ev.geometry(x).items()},
+                          "working_mode": mode, "score": score,
+                          "certificate": cert.to_dict()})
+        if not cert.proven:
+            failed.append((x, cert))
+        elif best is None or cert.value > best[0].value:
+            best = (cert, x, mode, score)
+    return best, failed
+
+
+def _backoff(old: dict[str, float], failed: list[Certificate], req: Any) -> dict[str, float]:
+    """The requirements' tightening on the grid after a round of failed proofs: each
+    kind that failed by at least its largest certified shortfall and twice its earlier
+    tightening."""
+    short: dict[str, float] = {"kci": max(req.min_kci - c.min_kci_lower for c in failed)}
+    for c in failed:
+        for label, m in c.margins.items():
+            kind = ("joint" if label.startswith("joint ") else "body"
+                    if label.startswith("links ") else "user")
+            short[kind] = max(short.get(kind, -math.inf), -m)
+    out = dict(old)
+    for kind, s in short.items():
+        if math.isfinite(s) and s > 0:
+            out[kind] = max(2.0 * old.get(kind, 0.0), s)
+    return out
 
 
 def synthesize(spec: DesignSpec, *, seed: int | None = None, client: Any = None,
@@ -268,31 +318,31 @@ def synthesize(spec: DesignSpec, *, seed: int | None = None, client: Any = None,
     ev = Evaluator(spec.names, spec.fixed, spec.workspace, req, spec.objective, spec.modes)
     rec = _Recorder(ev, client, progress)
     _search(spec, rec, seed, budget)
-    rows = np.array(rec.rows)
-    found = _candidates(spec, rows)
-    if not found:
-        raise _infeasible(spec, rows)
-    best: tuple[Certificate, Array, int, float] | None = None
     certified: list[dict[str, Any]] = []
-    failures: list[str] = []
-    for x in found:
-        score, mode = ev.score(x)
-        if best is not None and score * (1.0 - spec.tolerance) <= best[0].value:
-            break  # its certified value cannot beat the best's by more than the tolerance
-        robot = ev.robot(x)
-        cert = certify(robot, mode, spec.workspace, req, objective=spec.objective,
-                       tolerance=spec.tolerance)
-        certified.append({**{f"{k}_deg": math.degrees(v) for k, v in ev.geometry(x).items()},
-                          "working_mode": mode, "score": score,
-                          "certificate": cert.to_dict()})
-        if not cert.proven:
-            failures.append(cert.reason)
-        elif best is None or cert.value > best[0].value:
-            best = (cert, x, mode, score)
+    start, extra, backoff = 0, np.empty((0, 3)), {}
+    for round_ in range(ROUNDS):
+        rows = np.array(rec.rows[start:])
+        found = _candidates(spec, rows)
+        if not found:
+            raise _infeasible(spec, rows)
+        best, failed = _certify_all(spec, ev, req, found, certified)
+        if best is not None or round_ == ROUNDS - 1:
+            break
+        # the exchange: where the proofs failed joins the grid, the failed requirements
+        # are tightened on it by their certified shortfall, and the search resumes there
+        extra = np.concatenate([extra] + [c.weak for _, c in failed])
+        backoff = _backoff(backoff, [c for _, c in failed], req)
+        ev = Evaluator(spec.names, spec.fixed, spec.workspace, req, spec.objective,
+                       spec.modes, extra=extra, backoff=backoff)
+        rec.evaluator, start = ev, len(rec.rows)
+        for x, _ in failed:
+            _refine(spec, rec, x, max(4 * (len(x) + 1), budget // (4 * len(failed))))
     if best is None:
-        raise DesignError(f"the {len(found)} best designs found meet the requirements on the "
-                          f"grid but not over the whole workspace ({failures[0]}); widen the "
-                          "ranges, lower min_kci, or raise design.evaluations")
+        reasons = [r["certificate"]["reason"] for r in certified]
+        raise DesignError(f"the best designs found meet the requirements on the grid but "
+                          f"not over the whole workspace ({reasons[-1]}); widen the ranges, "
+                          "lower min_kci or the clearance, or raise design.evaluations")
+    rows = np.array(rec.rows)
     cert, x, mode, score = best
     robot = ev.robot(x).with_machine(joint_range=req.joint_range, body=req.body)
     return DesignResult(spec, robot, ev.geometry(x), mode, cert.value, cert, score, rows,
