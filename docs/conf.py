@@ -75,7 +75,7 @@ html_show_sourcelink = False
 # ---------------------------------------------------------------- the API reference
 #: The public namespaces, in the order the reference shows them.
 PUBLIC = ["spmkit", "spmkit.robots", "spmkit.trajectory", "spmkit.neural", "spmkit.planner",
-          "spmkit.constraints",
+          "spmkit.constraints", "spmkit.design",
           "spmkit.online", "spmkit.errors", "spmkit.atlas", "spmkit.calibration", "spmkit.batch",
           "spmkit.rotations", "spmkit.metrics", "spmkit.singularities", "spmkit.report",
           "spmkit.cli"]

@@ -174,6 +174,28 @@ def test_an_atlas_sweep_on_dask_is_the_local_sweep(cluster, tmp_path, capsys):
     assert doc["sweep"]["scheduler"] == cluster.address and doc["sweep"]["geometries"] == 20
 
 
+def test_a_design_on_dask_is_the_local_design(cluster, tmp_path, capsys):
+    from test_design import SMALL
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SMALL.replace("evaluations = 80", "evaluations = 48"), encoding="utf-8")
+    docs = []
+    for name, extra in (("local", []), ("dask", ["--scheduler", cluster.address])):
+        assert main(["design", str(spec), "--out", str(tmp_path / name), "--quiet",
+                     "--no-figures", *extra]) == 0
+        doc = json.loads((tmp_path / name / "design.json").read_text())
+        for key in ("seconds",):
+            doc.pop(key)
+        doc["certificate"].pop("seconds")
+        for row in doc["certified_designs"]:
+            row["certificate"].pop("seconds")
+        docs.append(doc)
+    capsys.readouterr()
+    assert docs[0] == docs[1] and docs[0]["certificate"]["proven"]
+    assert (tmp_path / "local" / "design.toml").read_bytes() == \
+        (tmp_path / "dask" / "design.toml").read_bytes()
+
+
 def test_a_worker_killed_mid_batch_loses_no_scenario(cluster, tmp_path):
     from spmkit.batch import plan_on_dask
     from spmkit.cli.common import load_scenario as _load_scenario

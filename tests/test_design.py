@@ -225,7 +225,7 @@ def test_certify_refuses_bad_arguments():
     (("min_kci = 0.2", "min_kci = 1.5"), "design.min_kci"),
     (("min_kci = 0.2", 'objective = "max_gci"'), "design.objective"),
     (("min_kci = 0.2", "interference_clearance = 0.1"), "needs \\[robot.body\\]"),
-    (("min_kci = 0.2", "max_torque = 1.0"), "not supported"),
+    (("min_kci = 0.2", "max_torque = -1.0"), "design.max_torque"),
     (("evaluations = 80", "evaluations = 5"), "design.evaluations"),
     (("min_kci = 0.2", "speed = 3"), "design.speed: unknown key"),
     (('units = "deg"', 'units = "grad"'), "units"),
@@ -372,3 +372,95 @@ def test_spmkit_design_errors_are_one_line(tmp_path):
     err = one_line_error(cli("design", far, "--out", tmp_path / "o", "--evaluations", "30",
                              "--quiet"), code=1)
     assert "no feasible design" in err and not (tmp_path / "o").exists()
+
+
+# ----------------------------------------------------------------------------- torques
+def _heavy_body(link_radius=0.003):
+    from spmkit.robots.dynamics import RigidBody
+
+    return LegBody(0.06, 0.07, link_radius, "m", 2700.0, [0.0, 0.0, -9.81],
+                   {"payload": RigidBody(0.3, [0.01, 0.0, 0.03], [1e-4, 1e-4, 1e-4, 0, 0, 0])})
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_the_static_torque_bound_holds_inside_its_box(seed):
+    """At random points of every box the static torques of the closed chain
+    (spmkit.robots.dynamics.inverse_dynamics at rest, an independent computation) are
+    at most the box's bound."""
+    from spmkit.robots.dynamics import inverse_dynamics
+
+    rng = np.random.default_rng(10 + seed)
+    body = _heavy_body()
+    req = Requirements(0.0, None, body, 0.0, interference=False)
+    checked = 0
+    while checked < 200:
+        robot = SphericalParallelManipulator(*np.radians(rng.uniform([50, 50, 10, 10],
+                                                                     [110, 110, 85, 85])))
+        lo, hi = np.sort(rng.uniform(-60, 60, 2))
+        ws = _ws(rng.uniform(10, 60), (lo, hi))
+        mode = int(rng.integers(8))
+        cells = ws.cells(16, 32, 12)
+        b = bound_cells(robot, mode, ws, cells, req)
+        idx = np.flatnonzero(np.isfinite(b.torque_upper))
+        if not len(idx):
+            continue
+        checked += len(idx)
+        pts = (cells.lower[idx, None] + (cells.upper - cells.lower)[idx, None]
+               * rng.random((len(idx), 20, 3)))
+        e = matrix_to_euler(ws.rotations(pts.reshape(-1, 3)))
+        q = robot.ik(e, mode)
+        z = np.zeros_like(q)
+        tau = inverse_dynamics(robot, body.mass_model_of(robot), q, z, z, poses=e)
+        assert (np.abs(tau).max(axis=1).reshape(len(idx), -1).max(axis=1)
+                <= b.torque_upper[idx]).all()
+        assert (b.torque[idx] <= b.torque_upper[idx]).all()
+
+
+HEAVY = SMALL.replace("gamma = [30, 80]\n", """gamma = [30, 80]
+[robot.body]
+proximal_sphere = 0.06
+distal_sphere = 0.09
+link_radius = 0.002
+unit = "m"
+density = 2700.0
+gravity = [0.0, 0.0, -9.81]
+[robot.body.payload]
+mass = 0.3
+com = [0.0, 0.0, 0.03]
+""")
+
+
+def test_torque_requirements_need_masses_and_gravity(tmp_path):
+    with pytest.raises(ScenarioError, match=r"design\.max_torque: static torques need"):
+        design.load_design(_spec(tmp_path, SMALL.replace("min_kci = 0.2",
+                                                         "min_kci = 0.2\nmax_torque = 1")))
+    with pytest.raises(ScenarioError, match=r"design\.objective: static torques need"):
+        design.load_design(_spec(tmp_path, SMALL.replace(
+            "min_kci = 0.2", 'min_kci = 0.2\nobjective = "max_torque"')))
+    s = design.load_design(_spec(tmp_path, HEAVY.replace(
+        "min_kci = 0.2", 'min_kci = 0.2\nobjective = "max_torque"\nmax_torque = 0.5')))
+    assert s.requirements.static and s.requirements.max_torque == 0.5
+    assert s.tolerance == 0.05
+
+
+def test_a_torque_design_is_certified_above_every_sampled_torque(tmp_path):
+    from spmkit.robots.dynamics import inverse_dynamics
+
+    text = HEAVY.replace("min_kci = 0.2", 'min_kci = 0.2\nobjective = "max_torque"') \
+        .replace("evaluations = 80", "evaluations = 60")
+    r = design.synthesize(design.load_design(_spec(tmp_path, text)))
+    c = r.certificate
+    assert c.proven and c.max_torque == r.objective and r.objective >= c.sampled > 0
+    rot = _inside(r.spec.workspace, 20_000, seed=5)
+    e = matrix_to_euler(rot)
+    q = r.robot.ik(e, r.working_mode)
+    z = np.zeros_like(q)
+    tau = inverse_dynamics(r.robot, r.robot.masses(), q, z, z, poses=e)
+    assert np.abs(tau).max() <= r.objective
+    assert "static joint torques" in design_report(r)
+
+
+def design_report(result):
+    from spmkit.report.design import render_design_report
+
+    return render_design_report(result.to_dict(), [], "")

@@ -83,7 +83,9 @@ def _text(result: Any, out: Path) -> str:
         "report.html)",
         "  alpha1 {alpha1:.4f}, alpha2 {alpha2:.4f}, beta {beta:.4f}, gamma {gamma:.4f} deg"
         .format(**p) + f", working mode {result.working_mode}",
-        f"  certified over the workspace: {result.spec.objective} >= {c.value:.5g} (grid "
-        f"{result.score:.5g}); KCI >= {c.min_kci_lower:.5g}; {c.cells} boxes in "
-        f"{c.seconds:.2f} s",
+        f"  certified over the workspace: {result.spec.objective} "
+        f"{'<=' if result.spec.objective == 'max_torque' else '>='} {c.value:.5g} "
+        f"(boxes' centres {c.sampled:.5g}); KCI >= {c.min_kci_lower:.5g}"
+        + (f"; static torques <= {c.max_torque:.4g} N m" if c.max_torque is not None else "")
+        + f"; {c.cells} boxes in {c.seconds:.2f} s",
         f"  {result.evaluations} designs evaluated, seed {result.seed}, {result.seconds:.2f} s"])

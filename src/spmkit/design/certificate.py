@@ -57,6 +57,7 @@ __all__ = ["Certificate", "Requirements", "bound_cells", "certify"]
 Array = NDArray[np.float64]
 ROUNDING = 1e-12  #: subtracted from every bound (the rounding of the centre's values)
 MIN_RADIUS = 1e-7  #: boxes are not split below this radius (rad)
+OBJECTIVES = ("min_kci", "mean_kci", "max_torque")
 WEAK = 48  #: box centres a failed certificate reports (where the bounds are least)
 
 
@@ -76,6 +77,12 @@ class Requirements:
         In the body's length unit.
     constraints : tuple of Constraint
         A user's constraints (each bound to the robot with ``for_robot``).
+    max_torque : float or None
+        N m: every joint's static torque (gravity on the links, platform and payload of
+        the body's masses) at most this.
+    interference : bool
+        With a body: its tubes must not interfere (as the planner requires of a robot with
+        a body); False: the body gives only the masses.
     """
 
     min_kci: float = 0.0
@@ -83,13 +90,21 @@ class Requirements:
     body: Any = None
     clearance: float = 0.0
     constraints: tuple[Constraint, ...] = ()
+    max_torque: float | None = None
+    interference: bool = True
+
+    @property
+    def static(self) -> bool:
+        """The static torques are measured: the body has masses and gravity."""
+        return (self.body is not None and self.body.has_masses
+                and self.body.gravity is not None and bool(np.any(self.body.gravity)))
 
     def labels(self) -> list[str]:
         """The names of the margin columns :func:`bound_cells` gives, in order."""
         out = []
         if self.joint_range is not None:
             out += [f"joint {i + 1} range" for i in range(3)]
-        if self.body is not None:
+        if self.body is not None and self.interference:
             from ..robots.body import LINK_PAIRS
 
             out += [f"links {self.body.pair_label(i)}" for i in range(len(LINK_PAIRS))]
@@ -105,24 +120,29 @@ class CellBounds:
     ``kci`` (N,): at the centre (NaN: unreachable there); ``lower`` (N,): KCI >= this
     over the box (-inf: the box's reach is not proven); ``margins``, ``margin_lower``
     (N, k): the requirements' margins at the centre and over the box (k columns,
-    :meth:`Requirements.labels`, user constraints reduced to their least column)."""
+    :meth:`Requirements.labels`, user constraints reduced to their least column);
+    ``torque``, ``torque_upper`` (N,): the largest static joint torque (N m) at the
+    centre and over the box (0 without masses and gravity; inf: not bounded)."""
 
     kci: Array
     lower: Array
     margins: Array
     margin_lower: Array
+    torque: Array
+    torque_upper: Array
 
     def take(self, keep: NDArray[np.bool_]) -> CellBounds:
         """The rows ``keep``."""
-        return CellBounds(self.kci[keep], self.lower[keep], self.margins[keep],
-                          self.margin_lower[keep])
+        return CellBounds(*(x[keep] for x in self._fields()))
 
     def join(self, other: CellBounds) -> CellBounds:
         """These rows, then ``other``'s."""
         return CellBounds(*(np.concatenate([a, b]) for a, b in
-                            zip((self.kci, self.lower, self.margins, self.margin_lower),
-                                (other.kci, other.lower, other.margins, other.margin_lower),
-                                strict=True)))
+                            zip(self._fields(), other._fields(), strict=True)))
+
+    def _fields(self) -> tuple[Array, ...]:
+        return (self.kci, self.lower, self.margins, self.margin_lower, self.torque,
+                self.torque_upper)
 
 
 def _joint_travel(k: Array, r: Array, s1: Array, s2: Array) -> Array:
@@ -155,6 +175,74 @@ def _row_derivatives(t: Array, j: Array, k: Array, kappa: Array, u: Array, w: Ar
     return out
 
 
+def _row_second_derivatives(t: Array, p: Array, j: Array, k: Array, kappa: Array,
+                            u: Array, w: Array, v: Array) -> Array:
+    """A bound (N,) of ``||M''||_F`` at the centres over every unit-speed turn of the
+    platform about a fixed axis (``M = K^-1 J``), from its exact second derivatives.
+
+    Along ``omega`` (unit, constant): ``v' = omega x v``, ``q' = omega . j / kappa``,
+    ``w' = q' t``, ``t' = -q' p`` (``p = w - a``, the turning part of ``w``), ``kappa q''
+    = omega . j' - q' kappa'``, ``w'' = q'' t + q' t'``, ``j'' = w'' x v + 2 w' x v' + w x
+    v''``, ``k = j . u`` and ``m = j / k``.  The quadratic form ``H[omega, omega]`` is
+    evaluated on 6 directions and polarised; ``sup |H[omega, omega]| <= (sum_ab
+    ||H_ab||^2)^(1/2)``.
+    """
+    n = len(j)
+    dirs = [np.eye(3)[a] for a in range(3)] + [
+        (np.eye(3)[a] + np.eye(3)[b]) / math.sqrt(2.0) for a, b in ((0, 1), (0, 2), (1, 2))]
+    out = []
+    for omega in dirs:
+        v1 = np.cross(omega, v)
+        v2 = np.cross(omega, v1)
+        q1 = (j @ omega) / kappa
+        w1 = t * q1[..., None]
+        t1 = -p * q1[..., None]
+        j1 = np.cross(w1, v) + np.cross(w, v1)
+        kap1 = np.einsum("nij,nij->ni", t1, v) + np.einsum("nij,nij->ni", t, v1)
+        q2 = ((j1 @ omega) - q1 * kap1) / kappa
+        w2 = t * q2[..., None] + t1 * q1[..., None]
+        j2 = np.cross(w2, v) + 2.0 * np.cross(w1, v1) + np.cross(w, v2)
+        k1 = np.einsum("nij,ij->ni", j1, u)
+        k2 = np.einsum("nij,ij->ni", j2, u)
+        m2 = (j2 / k[..., None] - 2.0 * j1 * (k1 / k ** 2)[..., None]
+              - j * (k2 / k ** 2)[..., None] + 2.0 * j * (k1 ** 2 / k ** 3)[..., None])
+        out.append(m2.reshape(n, 9))
+    h = np.zeros((n, 3, 3, 9))
+    for a_ in range(3):
+        h[:, a_, a_] = out[a_]
+    for idx, (a_, b_) in enumerate(((0, 1), (0, 2), (1, 2))):
+        h[:, a_, b_] = h[:, b_, a_] = out[3 + idx] - 0.5 * (out[a_] + out[b_])
+    return np.sqrt((h * h).sum(axis=(1, 2, 3)))
+
+
+def _third_derivative(kmin: Array, s1: Array, s2: Array) -> Array:
+    """A bound (N, 3) of the third derivative of each row of ``K^-1 J`` along any
+    unit-speed turn of the platform about a fixed axis, where ``|k_i| >= kmin``.
+
+    The levels of :func:`_second_derivative` one order further (with ``q3`` the third
+    derivative of the joint: ``kappa q3 = omega . j'' - 2 kappa' q'' - kappa'' q'``,
+    ``|kappa''| <= s1 (|q''| + q'^2) + 2 s1 |q'| + s1``, ``|w3| <= s1 (|q3| + 3 |q'| |q''|
+    + |q'|^3)``, ``|j3| <= |w3| + 3 |w''| + 3 s1 |q'| + 1``), and of the central
+    projection for vectors in any direction: ``|dP[h]| <= |h| (1/c + 1/c^2)``,
+    ``|d2P[h, k]| <= 2 |h| |k| (1/c^2 + 1/c^3)``, ``|d3P[h, h, h]| <= 6 |h|^3 (1/c^3 +
+    1/c^4)``; ``m3 = d3P[jh', jh', jh'] + 3 d2P[jh', jh''] + dP[jh3]``.
+    """
+    q1 = s2 / kmin
+    j1 = s1 * q1 + 1.0
+    k1 = s1 * (q1 + 1.0)
+    q2 = (j1 + q1 * k1) / kmin
+    w2 = s1 * (q2 + q1 * q1)
+    j2 = w2 + 2.0 * s1 * q1 + 1.0
+    kap2 = s1 * (q2 + q1 * q1) + 2.0 * s1 * q1 + s1
+    q3 = (j2 + 2.0 * k1 * q2 + kap2 * q1) / kmin
+    w3 = s1 * (q3 + 3.0 * q1 * q2 + q1 ** 3)
+    j3 = w3 + 3.0 * w2 + 3.0 * s1 * q1 + 1.0
+    c = np.minimum(kmin / s2, 1.0)
+    h1, h2, h3 = j1 / s2, j2 / s2, j3 / s2
+    return (6.0 * h1 ** 3 * (1 / c ** 3 + 1 / c ** 4) + 6.0 * h1 * h2 * (1 / c ** 2 + 1 / c ** 3)
+            + h3 * (1 / c + 1 / c ** 2))
+
+
 def _second_derivative(kmin: Array, s1: Array, s2: Array) -> Array:
     """A bound (N, 3) of the second derivative of each row ``m_i`` of ``K^-1 J`` along any
     unit-speed turn of the platform about a fixed axis, where ``|k_i| >= kmin``.
@@ -177,8 +265,11 @@ def _second_derivative(kmin: Array, s1: Array, s2: Array) -> Array:
 
 
 def _kci_bounds(j: Array, k: Array, t: Array, kappa: Array, u: Array, w: Array, v: Array,
-                kmin: Array, r: Array, s1: Array, s2: Array) -> tuple[Array, Array]:
-    """The KCI (N,) at the centres and its lower bound (N,) over balls of radius ``r``.
+                kmin: Array, r: Array, s1: Array, s2: Array, a_terms: Array
+                ) -> tuple[Array, Array, Array, Array]:
+    """The KCI (N,) at the centres and its lower bound (N,) over balls of radius ``r``;
+    also (N, 4): the least singular value of ``K^-1 J``, the bound of its change, of
+    its derivative (per rad) and of its second derivative; and its derivatives (N, 3, 9).
 
     ``M(p) = M + Delta`` with ``Delta = sum_a delta_a D_a + Q`` (``D_a`` the exact
     derivatives at the centre, ``|delta| <= r``, ``||Q|| <= r^2 / 2`` times the rows'
@@ -196,8 +287,13 @@ def _kci_bounds(j: Array, k: Array, t: Array, kappa: Array, u: Array, w: Array, 
     dm = d.reshape(-1, 3, 3, 3)
     lin = np.sqrt((d * d).sum(axis=(1, 2)))  # >= the 2-norm of delta -> sum delta_a D_a
     with np.errstate(divide="ignore", invalid="ignore"):
-        quad = np.sqrt((_second_derivative(kmin, s1, s2) ** 2).sum(axis=1))
-    q = 0.5 * r * r * quad
+        crude = np.sqrt((_second_derivative(kmin, s1, s2) ** 2).sum(axis=1))
+        third = np.sqrt((_third_derivative(kmin, s1, s2) ** 2).sum(axis=1))
+    exact = _row_second_derivatives(t, w - a_terms, j, k, kappa, u, w, v)
+    # the remainder after the first order: the crude second-order bound, or the exact
+    # second derivative at the centre with a third-order remainder (the smaller)
+    q = np.fmin(0.5 * r * r * crude, 0.5 * r * r * exact + r ** 3 / 6.0 * third)
+    quad = np.fmin(crude, exact + r * third)  # ||M''|| anywhere in the ball
     e = r * lin + q
     with np.errstate(invalid="ignore"):
         weyl = np.maximum((sv[:, 2] - e) / (sv[:, 0] + e), 0.0)
@@ -221,7 +317,8 @@ def _kci_bounds(j: Array, k: Array, t: Array, kappa: Array, u: Array, w: Array, 
     with np.errstate(invalid="ignore", divide="ignore"):
         schur = np.sqrt(np.maximum(lo, 0.0) / hi)
     bound = np.fmax(weyl, schur)
-    return sv[:, 2] / sv[:, 0], np.where(np.isfinite(e), bound, -np.inf)
+    return (sv[:, 2] / sv[:, 0], np.where(np.isfinite(e), bound, -np.inf),
+            np.c_[sv[:, 2], e, lin, quad], d)
 
 
 def bound_cells(robot: Any, mode: int, workspace: Workspace, cells: Cells,
@@ -250,16 +347,98 @@ def bound_cells(robot: Any, mode: int, workspace: Workspace, cells: Cells,
     good = reach & (np.abs(k) > 0).all(axis=1)
     kci = np.full(n, np.nan)
     lower = np.full(n, -np.inf)
+    sizes, deriv = np.zeros((n, 4)), np.zeros((n, 3, 9))
+    sizes[:, 1] = np.inf
     if good.any():
-        kci[good], lower[good] = _kci_bounds(j[good], k[good], t[good], kappa[good], u,
-                                             w[good], v[good], kmin[good], r[good], s1, s2)
+        kci[good], lower[good], sizes[good], deriv[good] = _kci_bounds(
+            j[good], k[good], t[good], kappa[good], u, w[good], v[good], kmin[good], r[good],
+            s1, s2, a)
     kci[reach & ~good] = 0.0
     proven = good & np.isfinite(lower) & (kmin > 0).all(axis=1)
     lower = np.where(proven, lower - ROUNDING, -np.inf)
     margins, margin_lower = _requirement_bounds(robot, req, q, rot, w, v, x, r)
     margins[~reach] = -np.inf
     margin_lower[~proven] = -np.inf
-    return CellBounds(kci, lower, margins, margin_lower)
+    torque, torque_upper = np.zeros(n), np.zeros(n)
+    if req.static:
+        m = j / np.where(k != 0, k, 1.0)[..., None]
+        torque, torque_upper = _torque_bounds(robot, req, q, euler, rot, m, x, r, kmin, s1,
+                                              s2, sizes, deriv, proven)
+    return CellBounds(kci, lower, margins, margin_lower, torque, torque_upper)
+
+
+def _torque_bounds(robot: Any, req: Requirements, q: Array, euler: Array, rot: Array,
+                   m: Array, x: Array, r: Array, kmin: Array, s1: Array, s2: Array,
+                   sizes: Array, deriv: Array, proven: NDArray[np.bool_]
+                   ) -> tuple[Array, Array]:
+    """The largest static joint torque (N,) at the centres (N m) and a bound (N,) over
+    the boxes.
+
+    The static torques are ``tau = sum_b J_b^T ((R_b c_b) x m_b g)`` over the bodies
+    (``omega_b = J_b qdot``); over a box each term moves by at most ``||dJ_b|| m_b g |c_b|
+    + ||J_b|| m_b g |c_b| turn_b``.  Platform and payload (``J_p = M^-1 diag(d)``, ``M =
+    K^-1 J``): to first order exactly, ``r`` times the norm of the derivative of ``M^-T
+    y`` at the centre (``y = (R c) x m g``, ``(M^-1)' = -M^-1 M' M^-1``), plus ``r^2 / 2``
+    times a bound of its second derivative (``||M^-1|| <= 1 / sl``, ``sl = sigma - E``,
+    ``||M'|| <= lin + r quad``, ``||M''|| <= quad``, ``|y|, |y'|, |y''| <= m g |c|``).
+    Proximal link i: ``J`` constant, turn ``X_i``.  Distal link i: ``omega = t u_i + b
+    w_i``, ``|t| <= s2 / kmin`` per rad of platform turn and ``|b| <= (1 + |t|) / s2``;
+    ``J_d = u e_i^T + w beta^T`` with ``|beta| <= (1 / sl + 1) / s2`` and its change
+    bounded through those of ``v x (w x v)`` (``s2 r + s1 X + r``) and of ``J_p`` (``E /
+    (sigma sl)``).
+    """
+    from ..robots.dynamics import inverse_dynamics
+
+    n = len(q)
+    masses = req.body.mass_model_of(robot)
+    gvec = np.asarray(masses.gravity, dtype=np.float64)
+    g = float(np.linalg.norm(gvec))
+    torque = np.zeros(n)
+    upper = np.full(n, np.inf)
+    sc, e, lin, quad = sizes.T
+    ok = proven & (sc > e)
+    if not ok.any():
+        return torque, upper
+    zero = np.zeros((int(ok.sum()), 3))
+    tau = inverse_dynamics(robot, masses, q[ok], zero, zero, poses=euler[ok])
+    torque[ok] = np.abs(tau).max(axis=1)
+    sc, e, lin, quad = sc[ok], e[ok], lin[ok], quad[ok]
+    rr, xx, km = r[ok], x[ok], kmin[ok]
+    sl = sc - e
+    jp, djp = 1.0 / sl, e / (sc * sl)
+    carried = masses.carried
+    mgc = carried.mass * g * float(np.linalg.norm(carried.com))
+    # the platform's term, first order exactly: f = M^-T y
+    minv = np.linalg.inv(m[ok])
+    rho = np.einsum("nij,j->ni", rot[ok], np.asarray(carried.com, dtype=np.float64))
+    y = carried.mass * np.cross(rho, gvec)
+    my = np.einsum("nji,nj->ni", minv, y)  # M^-T y
+    dm = deriv[ok].reshape(-1, 3, 3, 3)  # (N, direction a, row, column)
+    cols = []
+    for a_ in range(3):
+        omega = np.zeros(3)
+        omega[a_] = 1.0
+        dy = carried.mass * np.cross(np.cross(omega, rho), gvec)
+        # d(M^-T y) = -M^-T dM^T M^-T y + M^-T dy
+        inner = np.einsum("nji,nj->ni", dm[:, a_], my)  # dM^T (M^-T y)
+        cols.append(np.einsum("nji,nj->ni", minv, dy - inner))
+    first = np.sqrt(sum((c * c).sum(axis=1) for c in cols))  # Frobenius >= 2-norm
+    m1 = lin + rr * quad
+    second = mgc * (2.0 * jp ** 3 * m1 ** 2 + jp ** 2 * quad + 2.0 * jp ** 2 * m1 + jp)
+    total = rr * first + 0.5 * rr ** 2 * second
+    for i in range(3):
+        prox, dist = masses.proximal[i], masses.distal[i]
+        total = total + prox.mass * g * float(np.linalg.norm(prox.com)) * xx[:, i]
+        md = dist.mass * g * float(np.linalg.norm(dist.com))
+        q1 = s2[i] / km[:, i]
+        turn = rr * (q1 + (1.0 + q1) / s2[i])
+        beta = (jp + 1.0) / s2[i]
+        dmv = s2[i] * rr + s1[i] * xx[:, i] + rr
+        dbeta = (dmv * (jp + 1.0) + s2[i] * djp) / s2[i] ** 2
+        djd = s1[i] * xx[:, i] * beta + dbeta
+        total = total + djd * md + (1.0 + beta) * md * turn
+    upper[ok] = torque[ok] + total * (1.0 + 1e-12) + ROUNDING
+    return torque, upper
 
 
 def _requirement_bounds(robot: Any, req: Requirements, q: Array, rot: Array, w: Array,
@@ -271,7 +450,7 @@ def _requirement_bounds(robot: Any, req: Requirements, q: Array, rot: Array, w: 
         m = req.joint_range.margins(q)
         cols.append(m)
         lows.append(m - travel)
-    if req.body is not None:
+    if req.body is not None and req.interference:
         body = req.body
         m = (body.pair_distances(robot.legs.base_axes, v, w) - 2.0 * body.link_radius
              - req.clearance)
@@ -312,13 +491,14 @@ class Certificate:
         working mode (one branch, no singularity), its KCI >= ``min_kci_lower`` >=
         the required ``min_kci``, and every requirement holds (``margins`` >= 0).
     objective : str
-        ``"min_kci"`` or ``"mean_kci"``.
+        ``"min_kci"``, ``"mean_kci"`` or ``"max_torque"``.
     value : float
         The certified objective: a lower bound of the least KCI over the workspace, or
-        of its mean (Haar measure); -inf when not proven.
+        of its mean (Haar measure); for ``max_torque`` an upper bound (N m) of the
+        largest static joint torque.  -inf (+inf for ``max_torque``) when not proven.
     sampled : float
-        The same measure over the boxes' centres (the least, or the weighted mean): an
-        upper estimate; ``value <= sampled``.
+        The same measure over the boxes' centres (the least, the weighted mean, the
+        largest torque): ``value <= sampled`` (``>=`` for ``max_torque``).
     min_kci_lower : float
         The certified lower bound of the least KCI.
     margins : dict of str to float
@@ -333,6 +513,9 @@ class Certificate:
         ``(phi, theta, sigma)`` deg of a box centre where a requirement fails.
     seconds : float
     method : str
+    max_torque : float or None
+        With masses and gravity: the certified bound (N m) of every joint's static torque
+        over the workspace.
     weak : ndarray, shape (K, 3)
         Where it failed: the centres (rad) of the boxes with the least bound of the
         quantity that failed (empty when proven); the search adds them to its grid.
@@ -351,6 +534,7 @@ class Certificate:
     witness: list[float] | None = None
     seconds: float = 0.0
     weak: Array = field(default_factory=lambda: np.empty((0, 3)), repr=False)
+    max_torque: float | None = None
     method: str = field(default="branch and bound over tilt-and-torsion boxes: inverse "
                                  "kinematics at the centre, joint travel and Weyl bounds of "
                                  "the singular values of K^-1 J over the box")
@@ -365,13 +549,17 @@ class Certificate:
                 "margins": {k: num(v) for k, v in self.margins.items()},
                 "cells": self.cells, "max_radius_rad": self.max_radius,
                 "min_radius_rad": self.min_radius, "reason": self.reason,
-                "witness_deg": self.witness, "seconds": self.seconds, "method": self.method}
+                "witness_deg": self.witness, "seconds": self.seconds, "method": self.method,
+                "max_static_torque_nm": (None if self.max_torque is None
+                                         else num(self.max_torque))}
 
 
 def _measures(objective: str, b: CellBounds, weight: Array) -> tuple[float, float]:
     """The certified and the sampled objective of the boxes."""
     if objective == "min_kci":
         return float(b.lower.min()), float(np.nanmin(b.kci))
+    if objective == "max_torque":  # an upper bound, and the largest sampled
+        return float(b.torque_upper.max()), float(b.torque.max())
     total = weight.sum()
     return (float((weight * np.maximum(b.lower, 0.0)).sum() / total),
             float((weight * np.nan_to_num(b.kci)).sum() / total))
@@ -381,9 +569,13 @@ def _to_refine(objective: str, b: CellBounds, weight: Array, req: Requirements,
                tolerance: float) -> NDArray[np.bool_]:
     """The boxes whose bounds fall short."""
     need = ~(b.lower > max(req.min_kci, 0.0)) | (b.margin_lower < 0).any(axis=1)
+    if req.max_torque is not None:
+        need |= ~(b.torque_upper <= req.max_torque)
     value, sampled = _measures(objective, b, weight)
     if objective == "min_kci":
         need |= b.lower < sampled * (1.0 - tolerance)
+    elif objective == "max_torque":
+        need |= ~(b.torque_upper <= sampled * (1.0 + tolerance))
     elif value < sampled * (1.0 - tolerance):
         gap = weight * (np.nan_to_num(b.kci) - np.maximum(b.lower, 0.0))
         order = np.argsort(gap)[::-1]
@@ -406,6 +598,9 @@ def _failure(b: CellBounds, cells: Cells, req: Requirements) -> tuple[str, int] 
     if len(neg):
         i, col = (int(t) for t in neg[0])
         return f"{labels[col]}: margin {b.margins[i, col]:.4g} < 0", i
+    if req.max_torque is not None and (b.torque > req.max_torque).any():
+        i = int(np.argmax(b.torque))
+        return f"static torque {b.torque[i]:.4g} N m above max_torque {req.max_torque:g}", i
     return None
 
 
@@ -422,7 +617,7 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
         Its working mode.
     workspace : Workspace
     req : Requirements
-    objective : {"min_kci", "mean_kci"}
+    objective : {"min_kci", "mean_kci", "max_torque"}
         What is bounded to within ``tolerance`` (relative) of its sampled value.
     tolerance : float
         Relative gap, in (0, 1), at which the refinement stops.
@@ -439,9 +634,11 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
     -------
     Certificate
     """
-    if objective not in ("min_kci", "mean_kci"):
-        raise InvalidInputError(f"objective must be 'min_kci' or 'mean_kci', got "
+    if objective not in OBJECTIVES:
+        raise InvalidInputError(f"objective must be one of {', '.join(OBJECTIVES)}, got "
                                 f"{objective!r}")
+    if (objective == "max_torque" or req.max_torque is not None) and not req.static:
+        raise InvalidInputError("static torques need a body with masses and gravity")
     if not 0 < tolerance < 1:
         raise InvalidInputError(f"tolerance must lie in (0, 1), got {tolerance!r}")
     t0 = time.perf_counter()
@@ -459,7 +656,9 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
         if not need.any() or len(cells) + need.sum() > max_cells:
             break
         if len(cells) > settle and not (b.lower.min() > max(req.min_kci, 0.0)
-                                        and (b.margin_lower >= 0).all()):
+                                        and (b.margin_lower >= 0).all()
+                                        and (req.max_torque is None
+                                             or b.torque_upper.max() <= req.max_torque)):
             max_cells = len(cells)  # (the message names the partition reached)
             break
         index = np.flatnonzero(need)
@@ -481,12 +680,17 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
             col = int(np.argmin(margin_low))
             reason = (f"{req.labels()[col]} not proven within {max_cells} boxes (certified "
                       f"margin {margin_low[col]:.4g})")
+        elif req.max_torque is not None and not b.torque_upper.max() <= req.max_torque:
+            reason = (f"static torque <= {req.max_torque:g} N m not proven within "
+                      f"{max_cells} boxes (certified {b.torque_upper.max():.4g} N m)")
     proven = not reason
     r = cells.radius()
-    return Certificate(proven, objective, value if proven else -math.inf, sampled,
+    worst = -math.inf if objective != "max_torque" else math.inf
+    return Certificate(proven, objective, value if proven else worst, sampled,
                        min_lower, margins, len(cells), float(r.max()), float(r.min()),
                        reason, witness, time.perf_counter() - t0,
-                       np.empty((0, 3)) if proven else _weak(b, cells, req))
+                       np.empty((0, 3)) if proven else _weak(b, cells, req),
+                       float(b.torque_upper.max()) if req.static else None)
 
 
 def _weak(b: CellBounds, cells: Cells, req: Requirements, count: int = WEAK) -> Array:
@@ -494,6 +698,9 @@ def _weak(b: CellBounds, cells: Cells, req: Requirements, count: int = WEAK) -> 
     most (the KCI's shortfall below ``min_kci``, or a margin's)."""
     short = np.c_[max(req.min_kci, 0.0) - np.nan_to_num(b.lower, neginf=-1.0),
                   -np.nan_to_num(b.margin_lower, neginf=-1e300)]
+    if req.max_torque is not None:  # the torque's shortfall relative to its limit
+        over = np.nan_to_num(b.torque_upper, posinf=1e300) / req.max_torque - 1.0
+        short = np.c_[short, over]
     col = int(np.argmax(short.max(axis=0)))
     order = np.argsort(-short[:, col])[:count]
     return cells.centres[order]

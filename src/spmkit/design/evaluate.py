@@ -8,9 +8,11 @@ search can climb it:
 * ``-2 < score < -1``: some grid orientation is unreachable (``-1 -`` the unreachable
   share);
 * ``-1 < score < 0``: reachable, but a requirement fails (``-v / (1 + v)``, ``v`` the
-  sum of the shortfalls: ``min_kci - KCI``, and each margin's deficit over its scale);
+  sum of the shortfalls: ``min_kci - KCI``, each margin's deficit over its scale, the
+  static torque's excess over ``max_torque`` relative to it);
 * ``score >= 0``: every requirement holds on the grid; the score is the objective (the
-  least KCI, or its Haar-weighted mean).
+  least KCI, or its Haar-weighted mean; for ``max_torque``, ``1 / (1 + tau)`` with
+  ``tau`` the largest static joint torque in N m).
 
 ``-3`` marks a geometry that does not exist (an angle out of its range).  The winner's
 value is then proven over the continuous workspace (:mod:`spmkit.design.certificate`);
@@ -19,6 +21,7 @@ the grid only guides the search.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,6 +40,12 @@ Array = NDArray[np.float64]
 INVALID = -3.0  #: the score of a geometry that does not exist
 
 
+def torque_score(torque: float) -> float:
+    """The score of a design of largest static torque ``torque`` (N m) under the objective
+    ``max_torque``: ``1 / (1 + torque)``, in (0, 1], larger for a smaller torque."""
+    return 1.0 / (1.0 + torque)
+
+
 @dataclass
 class Evaluator:
     """The score of designs on the workspace grid (picklable: it runs on Dask workers).
@@ -49,7 +58,7 @@ class Evaluator:
         The geometry keys that are not variables (rad).
     workspace : Workspace
     requirements : Requirements
-    objective : {"min_kci", "mean_kci"}
+    objective : {"min_kci", "mean_kci", "max_torque"}
     modes : tuple of int
         The working modes a design may take.
     grid : (int, int, int)
@@ -129,11 +138,29 @@ class Evaluator:
         if req.min_kci <= 0 and kci.min() <= 0:
             short += 1e-3  # a singular grid orientation: never feasible
         short += self._margin_deficit(robot, q)
+        torque = self._static_torque(robot, q) if req.static else 0.0
+        if req.max_torque is not None:
+            short += max(0.0, torque + self.backoff.get("torque", 0.0)
+                         - req.max_torque) / req.max_torque
         if short > 0:
             return -short / (1.0 + short)
         if self.objective == "min_kci":
             return float(kci.min())
+        if self.objective == "max_torque":
+            return torque_score(torque)
         return float(self.weights @ kci)
+
+    def _static_torque(self, robot: Any, q: Array) -> float:
+        """The largest static joint torque (N m) on the grid (inf at a singular pose)."""
+        from ..robots.dynamics import inverse_dynamics
+
+        zero = np.zeros_like(q)
+        try:
+            tau = inverse_dynamics(robot, self.requirements.body.mass_model_of(robot), q,
+                                   zero, zero, poses=self.euler)
+        except InvalidInputError:
+            return math.inf
+        return float(np.abs(tau).max())
 
     def _margin_deficit(self, robot: Any, q: Array) -> float:
         """The requirements' deficits on the grid (each over its scale: a joint range's
@@ -143,7 +170,7 @@ class Evaluator:
         back = self.backoff
         if req.joint_range is not None:
             out += max(0.0, back.get("joint", 0.0) - float(req.joint_range.margins(q).min()))
-        if req.body is not None:
+        if req.body is not None and req.interference:
             legs = robot.legs
             w = legs.intermediate_axes(q)
             v = legs.platform_axes_of(self.rotations)

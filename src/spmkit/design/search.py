@@ -25,10 +25,10 @@ from .._version import __version__
 from ..constraints import Constraint, check_constraint
 from ..errors import DesignError, InvalidInputError
 from .certificate import Certificate, certify
-from .evaluate import Evaluator
+from .evaluate import Evaluator, torque_score
 from .spec import GEOMETRY, DesignSpec
 
-__all__ = ["DesignResult", "pareto_front", "synthesize"]
+__all__ = ["DesignResult", "certified_score", "pareto_front", "synthesize"]
 
 Array = NDArray[np.float64]
 CANDIDATES = 4  #: designs certified at most per round
@@ -50,7 +50,9 @@ class DesignResult:
         Its geometry: alpha1, alpha2, beta, gamma (rad).
     working_mode : int
     objective : float
-        The certified objective (``certificate.value``).
+        The certified objective (``certificate.value``): a lower bound of the least or
+        mean KCI, or for ``max_torque`` an upper bound (N m) of every static joint
+        torque.
     certificate : Certificate
     score : float
         The winner's grid score (:class:`~spmkit.design.evaluate.Evaluator`).
@@ -112,6 +114,14 @@ class DesignResult:
                               "SPM (spmkit.robots.SphericalParallelManipulator); workspace "
                               "in tilt-and-torsion angles about the base z axis; "
                               "KCI = 1/cond2(K^-1 J)"}
+
+
+def certified_score(objective: str, value: float) -> float:
+    """A certified objective on the grid score's scale (larger is better): the value
+    itself, or ``1 / (1 + torque)`` for ``max_torque``."""
+    if objective == "max_torque":
+        return torque_score(value) if math.isfinite(value) else -math.inf
+    return value
 
 
 def pareto_front(result: DesignResult) -> list[dict[str, float]]:
@@ -177,11 +187,11 @@ def _search(spec: DesignSpec, rec: _Recorder, seed: int, budget: int) -> None:
 
     bounds = spec.bounds
     dims = len(bounds)
-    population = max(10, 8 * dims)
-    generations = max(1, int(0.7 * budget) // population - 1)
-    differential_evolution(rec.evaluator, bounds, popsize=population // dims + (
-        population % dims > 0), maxiter=generations, seed=seed, polish=False, tol=0.0,
-                           init="sobol", updating="deferred", workers=rec.map)
+    popsize = max(1, min(8, budget // (3 * dims)))  # per variable (SciPy's multiplier)
+    generations = max(1, int(0.7 * budget) // (popsize * dims) - 1)
+    differential_evolution(rec.evaluator, bounds, popsize=popsize, maxiter=generations,
+                           seed=seed, polish=False, tol=0.0, init="sobol",
+                           updating="deferred", workers=rec.map)
     rest = budget - len(rec.rows)
     if rest >= 2 * (dims + 1):
         h = np.array(rec.rows)
@@ -239,7 +249,8 @@ def _certify_all(spec: DesignSpec, ev: Evaluator, req: Any, found: list[Array],
     failed: list[tuple[Array, Certificate]] = []
     for x in found:
         score, mode = ev.score(x)
-        if best is not None and score * (1.0 - spec.tolerance) <= best[0].value:
+        if best is not None and score * (1.0 - spec.tolerance) <= certified_score(
+                spec.objective, best[0].value):
             break  # its certified value cannot beat the best's by more than the tolerance
         cert = certify(ev.robot(x), mode, spec.workspace, req, objective=spec.objective,
                        tolerance=spec.tolerance, max_cells=MAX_CELLS)
@@ -248,7 +259,8 @@ def _certify_all(spec: DesignSpec, ev: Evaluator, req: Any, found: list[Array],
                           "certificate": cert.to_dict()})
         if not cert.proven:
             failed.append((x, cert))
-        elif best is None or cert.value > best[0].value:
+        elif best is None or certified_score(spec.objective, cert.value) > certified_score(
+                spec.objective, best[0].value):
             best = (cert, x, mode, score)
     return best, failed
 
@@ -258,6 +270,9 @@ def _backoff(old: dict[str, float], failed: list[Certificate], req: Any) -> dict
     kind that failed by at least its largest certified shortfall and twice its earlier
     tightening."""
     short: dict[str, float] = {"kci": max(req.min_kci - c.min_kci_lower for c in failed)}
+    if req.max_torque is not None:
+        short["torque"] = max(c.max_torque - req.max_torque for c in failed
+                              if c.max_torque is not None)
     for c in failed:
         for label, m in c.margins.items():
             kind = ("joint" if label.startswith("joint ") else "body"

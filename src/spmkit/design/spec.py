@@ -17,11 +17,15 @@
     tilt = 40                  #   the platform's axis within 40 deg of the symmetry axis
     torsion = [-30, 30]        #   optional (default: every torsion)
     [design]
-    objective = "min_kci"      # maximise the least KCI; or "mean_kci" (the GCI)
+    objective = "min_kci"      # maximise the least KCI; or "mean_kci" (the GCI), or
+                               #   "max_torque" (minimise the largest static joint torque)
     min_kci = 0.2              # required at every orientation of the workspace
     interference_clearance = 0.0   # with [robot.body]: the legs' tubes at least this apart
+    max_torque = 0.5           # N m, every joint's static torque (needs [robot.body] with
+                               #   masses and gravity, e.g. a payload)
     evaluations = 800          # the search's budget of design evaluations
-    tolerance = 0.01           # the certificate's relative gap (default 0.01; mean 0.03)
+    tolerance = 0.01           # the certificate's relative gap (default 0.01; mean_kci
+                               #   0.03; max_torque 0.05)
     seed = 0
 
 :func:`load_design` reads a file, :func:`parse_design` a table; both raise
@@ -48,8 +52,10 @@ __all__ = ["GEOMETRY", "MAX_EVALUATIONS", "OBJECTIVES", "DesignSpec", "geometry_
            "load_design", "parse_design"]
 
 GEOMETRY = ("alpha1", "alpha2", "beta", "gamma")
-OBJECTIVES = ("min_kci", "mean_kci")
+OBJECTIVES = ("min_kci", "mean_kci", "max_torque")
 MAX_EVALUATIONS = 100_000
+#: the certificate's default relative gap per objective
+TOLERANCES = {"min_kci": 0.01, "mean_kci": 0.03, "max_torque": 0.05}
 _TOP = {"units", "name", "robot", "workspace", "design"}
 _ROBOT = {"model", "alpha1", "alpha2", "beta", "gamma", "working_mode", "joint_min",
           "joint_max", "body"}
@@ -72,9 +78,9 @@ class DesignSpec:
     fixed : dict of str to float
         The geometry keys that are given.
     workspace : Workspace
-    objective : {"min_kci", "mean_kci"}
+    objective : {"min_kci", "mean_kci", "max_torque"}
     requirements : Requirements
-        ``min_kci``, joint ranges, body and clearance.
+        ``min_kci``, joint ranges, body and clearance, ``max_torque``.
     working_mode : int or None
         None: every mode is tried.
     evaluations : int
@@ -131,6 +137,7 @@ class DesignSpec:
                               "axis": list(ws.axis)},
                 "objective": self.objective, "min_kci": self.requirements.min_kci,
                 "interference_clearance": self.requirements.clearance,
+                "max_torque_nm": self.requirements.max_torque,
                 "joint_range": (None if self.requirements.joint_range is None
                                 else self.requirements.joint_range.to_dict()),
                 "body": self.requirements.body is not None,
@@ -230,10 +237,16 @@ def parse_design(data: Any, source: str = "<design>") -> DesignSpec:
     mode = (ck.integer(t["working_mode"], "robot.working_mode", 0, 7)
             if "working_mode" in t else None)
     d = ck.table(top.get("design", {}), "design", _DESIGN)
-    if "max_torque" in d:
-        raise ck.fail("design.max_torque", "static torque requirements are not supported by "
-                                           "the design search yet")
     objective = ck.choice(d.get("objective", "min_kci"), "design.objective", OBJECTIVES)
+    max_torque = (ck.number(d["max_torque"], "design.max_torque", positive=True)
+                  if "max_torque" in d else None)
+    statics = (probed.body is not None and probed.body.has_masses
+               and probed.body.gravity is not None and bool(np.any(probed.body.gravity)))
+    for needs, fld in ((max_torque is not None, "design.max_torque"),
+                       (objective == "max_torque", "design.objective")):
+        if needs and not statics:
+            raise ck.fail(fld, "static torques need [robot.body] with masses (a density, "
+                               "or the bodies' masses) and gravity")
     min_kci = ck.number(d.get("min_kci", 0.0), "design.min_kci", nonneg=True)
     if not min_kci < 1:
         raise ck.fail("design.min_kci", "must lie in [0, 1)")
@@ -243,12 +256,13 @@ def parse_design(data: Any, source: str = "<design>") -> DesignSpec:
         raise ck.fail("design.interference_clearance", "needs [robot.body] (the link tubes)")
     evaluations = ck.integer(d.get("evaluations", 800), "design.evaluations", 20,
                              MAX_EVALUATIONS)
-    tolerance = ck.number(d.get("tolerance", 0.01 if objective == "min_kci" else 0.03),
-                          "design.tolerance", positive=True)
+    tolerance = ck.number(d.get("tolerance", TOLERANCES[objective]), "design.tolerance",
+                          positive=True)
     if not tolerance < 0.5:
         raise ck.fail("design.tolerance", "must lie in (0, 0.5)")
     seed = ck.integer(d.get("seed", 0), "design.seed", 0)
-    req = Requirements(min_kci, probed.joint_range, probed.body, clearance)
+    req = Requirements(min_kci, probed.joint_range, probed.body, clearance,
+                       max_torque=max_torque)
     return DesignSpec(tuple(variables), fixed, _workspace(top, ck, scale), objective, req,
                       mode, evaluations, tolerance, seed, name, units, dict(machine), source)
 

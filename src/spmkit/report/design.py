@@ -49,8 +49,9 @@ def design_robot_file(result: Any) -> str:
     import tomli_w
 
     c = result.certificate
+    sense = "<=" if result.spec.objective == "max_torque" else ">="
     return (f"# designed by spmkit {__version__} ({result.evaluations} evaluations, seed "
-            f"{result.seed}); certified over the workspace: {result.spec.objective} >= "
+            f"{result.seed}); certified over the workspace: {result.spec.objective} {sense} "
             f"{c.value:.6g}, KCI >= {c.min_kci_lower:.6g}\n"
             + tomli_w.dumps({"units": result.spec.units, "robot": _robot_table(result)}))
 
@@ -84,6 +85,11 @@ def design_scenario_file(result: Any) -> str:
                              "planner": planner, "workspace": workspace}))
 
 
+def _score_label(objective: str) -> str:
+    return ("grid score: 1 / (1 + largest static torque [N m])" if objective == "max_torque"
+            else f"grid score ({objective})")
+
+
 def plot_convergence(result: Any) -> Any:
     """Every design's score and the best so far, against the evaluation count."""
     import matplotlib.pyplot as plt
@@ -93,9 +99,12 @@ def plot_convergence(result: Any) -> Any:
     k = np.arange(1, len(s) + 1)
     ax.plot(k, np.maximum(s, -1.05), ".", ms=2.5, color="0.6", label="design (clipped at -1)")
     ax.plot(k, np.maximum.accumulate(s), color="C0", lw=1.6, label="best so far")
-    ax.axhline(result.objective, color="C3", ls="--", lw=1, label="certified winner")
+    from ..design.search import certified_score
+
+    ax.axhline(certified_score(result.spec.objective, result.objective), color="C3", ls="--",
+               lw=1, label="certified winner")
     ax.set_xlabel("evaluation")
-    ax.set_ylabel(f"grid score ({result.spec.objective})")
+    ax.set_ylabel(_score_label(result.spec.objective))
     ax.set_ylim(max(-1.05, float(np.percentile(s, 5)) - 0.05), 1.0)
     ax.legend(fontsize=8, loc="lower right")
     return fig
@@ -154,9 +163,12 @@ def plot_pareto(result: Any) -> Any:
                 where="post", color="C0", lw=1.5, label="Pareto front")
     size = math.degrees(result.parameters["alpha1"] + result.parameters["alpha2"])
     ax.plot([size], [result.score], "*", ms=12, color="C1", label="winner")
-    ax.plot([size], [result.objective], "_", ms=16, mew=2, color="C3", label="certified")
+    from ..design.search import certified_score
+
+    ax.plot([size], [certified_score(spec.objective, result.objective)], "_", ms=16, mew=2,
+            color="C3", label="certified")
     ax.set_xlabel("alpha1 + alpha2 [deg] (compactness)")
-    ax.set_ylabel(spec.objective)
+    ax.set_ylabel(_score_label(spec.objective))
     ax.legend(fontsize=8, loc="lower right")
     return fig
 
@@ -204,12 +216,15 @@ def render_design_report(doc: dict[str, Any], figures: list[Path], viewer: str) 
     status = ("certified" if c["proven"] else f"NOT certified: {c['reason']}")
     params = [[k.removesuffix("_deg"), _fmt(v, 6)] for k, v in doc["parameters_deg"].items()]
     params.append(["working mode", doc["working_mode"]])
-    cert = [["objective", f"{doc['objective']['name']} >= {_fmt(c['value'], 6)}"],
+    sense = "<=" if doc["objective"]["name"] == "max_torque" else ">="
+    cert = [["objective", f"{doc['objective']['name']} {sense} {_fmt(c['value'], 6)}"],
             ["KCI everywhere >=", _fmt(c["min_kci_lower"], 6)],
             ["on the boxes' centres", _fmt(c["sampled"], 6)],
             ["boxes", c["cells"]],
             ["box radius [rad]", f"{c['min_radius_rad']:.3g} .. {c['max_radius_rad']:.3g}"],
             *[[f"margin: {k}", _fmt(v, 6)] for k, v in c["margins"].items()],
+            *([["static joint torques <= [N m]", _fmt(c["max_static_torque_nm"], 6)]]
+              if c.get("max_static_torque_nm") is not None else []),
             ["proof time [s]", _fmt(c["seconds"], 3)]]
     best = [[k + 1, *(_fmt(r[f"{g}_deg"], 5) for g in ("alpha1", "alpha2", "beta", "gamma")),
              _fmt(r["score"], 5)] for k, r in enumerate(doc["best_designs"])]
