@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/bench_design.py``.
 
-Three design problems of spmkit's own (below).  spmkit: ``spmkit.design.synthesize``
+Four design problems of spmkit's own (below).  spmkit: ``spmkit.design.synthesize``
 (differential evolution + Nelder-Mead on the grid score, then the certificate over the
 continuous workspace), median of three seeds.  The baseline: every design of a grid of
 the same variables (10 values per variable for four variables, 22 for three: about
@@ -28,6 +28,7 @@ from scipy.spatial.transform import Rotation
 
 from spmkit.design import certify, parse_design, synthesize
 from spmkit.design.evaluate import Evaluator
+from spmkit.design.search import certified_score
 from spmkit.rotations import matrix_to_euler, tilt_torsion
 
 SPECS = {
@@ -84,6 +85,31 @@ objective = "min_kci"
 min_kci = 0.1
 interference_clearance = 0.01
 """,
+    "heavy camera (4 variables, least static torque)": """
+units = "deg"
+[robot]
+model = "spm"
+alpha1 = [60, 100]
+alpha2 = [60, 100]
+beta = [20, 80]
+gamma = [20, 80]
+[robot.body]
+proximal_sphere = 0.06
+distal_sphere = 0.09
+link_radius = 0.002
+unit = "m"
+density = 2700.0
+gravity = [0.0, 0.0, -9.81]
+[robot.body.payload]
+mass = 0.3
+com = [0.0, 0.0, 0.03]
+[workspace]
+tilt = 30
+torsion = [-20, 20]
+[design]
+objective = "max_torque"
+min_kci = 0.25
+""",
 }
 
 
@@ -104,8 +130,14 @@ def _dense(result, count, seed=0):
         kept.append(r[(tt[:, 1] <= ws.tilt) & (tt[:, 2] >= ws.torsion[0])
                       & (tt[:, 2] <= ws.torsion[1])])
     rot = np.concatenate(kept)[:count]
-    kci = result.robot.kci(matrix_to_euler(rot), result.working_mode, on_invalid="nan")
-    return float(np.nanmin(kci)), float(np.isfinite(kci).mean())
+    e = matrix_to_euler(rot)
+    kci = result.robot.kci(e, result.working_mode, on_invalid="nan")
+    torque = None
+    if result.spec.requirements.static and np.isfinite(kci).all():
+        q = result.robot.ik(e, result.working_mode)
+        z = np.zeros_like(q)
+        torque = float(np.abs(result.robot.inverse_dynamics(q, z, z, poses=e)).max())
+    return float(np.nanmin(kci)), float(np.isfinite(kci).mean()), torque
 
 
 def main() -> None:
@@ -121,9 +153,12 @@ def main() -> None:
             runs.append((time.perf_counter() - t0, res))
         seconds = statistics.median(t for t, _ in runs)
         objective = statistics.median(r.objective for _, r in runs)
+        better = (lambda a, b: a <= b) if spec.objective == "max_torque" else (
+            lambda a, b: a >= b)
         evaluations = statistics.median(r.evaluations for _, r in runs)
         score = statistics.median(r.score for _, r in runs)
-        best = max((r for _, r in runs), key=lambda r: r.objective)
+        best = max((r for _, r in runs), key=lambda r: certified_score(spec.objective,
+                                                                       r.objective))
 
         ev = Evaluator(spec.names, spec.fixed, spec.workspace, spec.requirements,
                        spec.objective, spec.modes)
@@ -138,7 +173,7 @@ def main() -> None:
                              spec.requirements, objective=spec.objective,
                              tolerance=spec.tolerance, max_cells=250_000)
                      if grid_best >= 0 else None)
-        dense_min, reach = _dense(best, size(200_000, 2000))
+        dense_min, reach, dense_torque = _dense(best, size(200_000, 2000))
         grid_value = grid_cert.value if grid_cert is not None and grid_cert.proven else None
         rows = [
             ("synthesize: wall time (median of seeds)", f"{seconds:.1f} s",
@@ -147,9 +182,10 @@ def main() -> None:
             ("synthesize: designs evaluated", f"{evaluations:.0f}",
              f"<= {len(grid) // 10} (grid / 10)", verdict(evaluations <= len(grid) / 10)),
             (f"synthesize: certified {spec.objective}", f"{objective:.4f}",
-             ">= the grid's best, certified " + ("-" if grid_value is None
+             ("<=" if spec.objective == "max_torque" else ">=")
+             + " the grid's best, certified " + ("-" if grid_value is None
                                                  else f"{grid_value:.4f}"),
-             verdict(grid_value is None or objective >= grid_value)),
+             verdict(grid_value is None or better(objective, grid_value))),
             ("  (per seed)", ", ".join(f"{r.objective:.4f}" for _, r in runs), "-", "-"),
             ("synthesize: the winner's grid score", f"{score:.4f}",
              f">= the grid's best grid score {grid_best:.4f}", verdict(score >= grid_best)),
@@ -159,6 +195,11 @@ def main() -> None:
              verdict(dense_min >= best.certificate.min_kci_lower)),
             ("dense check: share of poses reachable", f"{reach:.6f}", "1", verdict(reach == 1)),
         ]
+        if dense_torque is not None:
+            rows.append(("dense check: largest static torque of random poses [N m]",
+                         f"{dense_torque:.4f}",
+                         f"<= certified {best.certificate.max_torque:.4f}",
+                         verdict(dense_torque <= best.certificate.max_torque)))
         print_table(title, rows)
 
 

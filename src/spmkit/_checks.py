@@ -21,9 +21,26 @@ from numpy.typing import NDArray
 from ._validation import brief
 from .errors import ScenarioError
 
-__all__ = ["Checker", "is_number"]
+__all__ = ["Checker", "is_number", "read_toml"]
 
 Array = NDArray[np.float64]
+
+
+def read_toml(path: Any, what: str = "file") -> dict[str, Any]:
+    """The tables of a TOML file; a :class:`~spmkit.errors.ScenarioError` naming it when it
+    is absent (``no such {what}``) or not TOML."""
+    import tomllib
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"{p}: no such {what}")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
 
 
 def is_number(v: Any) -> bool:

@@ -655,10 +655,7 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
         need &= cells.radius() > MIN_RADIUS
         if not need.any() or len(cells) + need.sum() > max_cells:
             break
-        if len(cells) > settle and not (b.lower.min() > max(req.min_kci, 0.0)
-                                        and (b.margin_lower >= 0).all()
-                                        and (req.max_torque is None
-                                             or b.torque_upper.max() <= req.max_torque)):
+        if len(cells) > settle and _unproven(b, req, len(cells)):
             max_cells = len(cells)  # (the message names the partition reached)
             break
         index = np.flatnonzero(need)
@@ -672,17 +669,7 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
     min_lower = float(b.lower.min())
     margin_low = b.margin_lower.min(axis=0) if len(cells) else np.empty(0)
     margins = dict(zip(req.labels(), (float(m) for m in margin_low), strict=True))
-    if not reason:
-        if not min_lower > max(req.min_kci, 0.0):
-            reason = (f"KCI >= {req.min_kci:g} not proven within {max_cells} boxes "
-                      f"(certified {min_lower:.4g})")
-        elif (margin_low < 0).any():
-            col = int(np.argmin(margin_low))
-            reason = (f"{req.labels()[col]} not proven within {max_cells} boxes (certified "
-                      f"margin {margin_low[col]:.4g})")
-        elif req.max_torque is not None and not b.torque_upper.max() <= req.max_torque:
-            reason = (f"static torque <= {req.max_torque:g} N m not proven within "
-                      f"{max_cells} boxes (certified {b.torque_upper.max():.4g} N m)")
+    reason = reason or _unproven(b, req, max_cells)
     proven = not reason
     r = cells.radius()
     worst = -math.inf if objective != "max_torque" else math.inf
@@ -691,6 +678,23 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
                        reason, witness, time.perf_counter() - t0,
                        np.empty((0, 3)) if proven else _weak(b, cells, req),
                        float(b.torque_upper.max()) if req.static else None)
+
+
+def _unproven(b: CellBounds, req: Requirements, cells: int) -> str:
+    """Which requirement the bounds of a partition of ``cells`` boxes do not prove ("":
+    every one proven)."""
+    low = float(b.lower.min())
+    margin_low = b.margin_lower.min(axis=0) if len(b.lower) else np.empty(0)
+    if not low > max(req.min_kci, 0.0):
+        return f"KCI >= {req.min_kci:g} not proven within {cells} boxes (certified {low:.4g})"
+    if (margin_low < 0).any():
+        col = int(np.argmin(margin_low))
+        return (f"{req.labels()[col]} not proven within {cells} boxes (certified margin "
+                f"{margin_low[col]:.4g})")
+    if req.max_torque is not None and not b.torque_upper.max() <= req.max_torque:
+        return (f"static torque <= {req.max_torque:g} N m not proven within {cells} boxes "
+                f"(certified {b.torque_upper.max():.4g} N m)")
+    return ""
 
 
 def _weak(b: CellBounds, cells: Cells, req: Requirements, count: int = WEAK) -> Array:

@@ -35,14 +35,13 @@
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._checks import Checker
+from .._checks import Checker, read_toml
 from ..errors import ScenarioError, SpmkitError
 from ..robots.description import parse_robot
 from .certificate import Requirements
@@ -153,16 +152,7 @@ def load_design(path: str | Path) -> DesignSpec:
     ScenarioError
         No such file, not TOML, or a wrong field (the message names both).
     """
-    p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"{p}: no such file")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
-    except RecursionError:
-        raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
-    return parse_design(data, str(p))
+    return parse_design(read_toml(path), str(Path(path)))
 
 
 def _geometry(t: dict[str, Any], ck: Checker, scale: float

@@ -46,14 +46,13 @@ reported with the file, the field and what is wrong.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import Checker
+from .._checks import Checker, read_toml
 from ..errors import ScenarioError, SpmkitError
 from ..robots.description import RobotSpec, parse_robot
 from ..trajectory.target import target_from_dict
@@ -80,16 +79,8 @@ def read_fields(path: str | Path, robot: RobotSpec | None = None) -> dict[str, A
     """The fields of the scenario of a TOML file, checked (see :meth:`Scenario.from_file
     <spmkit.planner.scenario.Scenario.from_file>`); ``robot``'s geometry replaces the
     file's (:func:`with_geometry_of`)."""
-    p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"{p}: no such scenario file")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
-    except RecursionError:
-        raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
-    return scenario_fields(data, source=str(p), robot=robot)
+    data = read_toml(path, "scenario file")
+    return scenario_fields(data, source=str(Path(path)), robot=robot)
 
 
 def scenario_fields(data: Any, source: str = "<scenario>", robot: RobotSpec | None = None

@@ -36,14 +36,13 @@ Keys (angles in the file's ``units``, radians by default)::
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._checks import Checker
+from .._checks import Checker, read_toml
 from ..errors import ScenarioError, SpmkitError
 from .agile_eye import AgileEye
 from .axes import AxesSPM
@@ -88,15 +87,7 @@ class RobotSpec:
 
 
 def _read_toml(path: str | Path) -> tuple[dict[str, Any], str]:
-    p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"{p}: no such file")
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8")), str(p)
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: not valid TOML ({exc})") from None
-    except RecursionError:
-        raise ScenarioError(f"{p}: not valid TOML (nested too deeply)") from None
+    return read_toml(path), str(Path(path))
 
 
 def _scale(data: dict[str, Any], ck: Checker) -> float:
