@@ -8,10 +8,12 @@ continuous workspace), median of three seeds.  The baseline: every design of a g
 the same variables (10 values per variable for four variables, 22 for three: about
 10^4 designs), each scored on the same workspace grid in its best working mode (what
 ``spmkit atlas --sweep`` does for its measures); the grid's best *grid score* (a
-sampled value, so optimistic for the grid) and the certified value of the grid's best
-design (the same proof as synthesize's).  Also a dense independent check of each
-winner: the least KCI of 200 000 uniform random orientations of the workspace (in the
-winner's mode) and their reach.
+sampled value, so optimistic for the grid) and the best certified value of the grid's
+five best designs (the same proof as synthesize's; "none" when none of them can be
+proven, as a design whose legs touch between the grid's orientations).  Also a dense
+independent check of each winner: the least KCI of 200 000 uniform random orientations
+of the workspace (in the winner's mode), their reach and (with masses) their largest
+static torque.
 
 Targets (issue 35): the certified objective at least the grid's best, with at most
 1/10 of its evaluations; a four-variable design in under 30 s.
@@ -167,14 +169,19 @@ def main() -> None:
         t0 = time.perf_counter()
         scores = [ev.score(x) for x in grid]
         grid_seconds = time.perf_counter() - t0
-        k = int(np.argmax([s for s, _ in scores]))
-        grid_best, grid_mode = scores[k]
-        grid_cert = (certify(ev.robot(grid[k]), grid_mode, spec.workspace,
-                             spec.requirements, objective=spec.objective,
-                             tolerance=spec.tolerance, max_cells=250_000)
-                     if grid_best >= 0 else None)
+        order = np.argsort([-s for s, _ in scores], kind="stable")
+        grid_best = scores[order[0]][0]
+        grid_value = None  # the best certified value of the grid's 5 best designs
+        for k in order[:size(5, 1)]:
+            score_k, mode_k = scores[k]
+            if score_k < 0:
+                break
+            c = certify(ev.robot(grid[k]), mode_k, spec.workspace, spec.requirements,
+                        objective=spec.objective, tolerance=spec.tolerance,
+                        max_cells=250_000)
+            if c.proven and (grid_value is None or better(c.value, grid_value)):
+                grid_value = c.value
         dense_min, reach, dense_torque = _dense(best, size(200_000, 2000))
-        grid_value = grid_cert.value if grid_cert is not None and grid_cert.proven else None
         rows = [
             ("synthesize: wall time (median of seeds)", f"{seconds:.1f} s",
              "< 30 s" if len(spec.names) == 4 else "-",
@@ -183,7 +190,7 @@ def main() -> None:
              f"<= {len(grid) // 10} (grid / 10)", verdict(evaluations <= len(grid) / 10)),
             (f"synthesize: certified {spec.objective}", f"{objective:.4f}",
              ("<=" if spec.objective == "max_torque" else ">=")
-             + " the grid's best, certified " + ("-" if grid_value is None
+             + " the grid's 5 best, certified " + ("none" if grid_value is None
                                                  else f"{grid_value:.4f}"),
              verdict(grid_value is None or better(objective, grid_value))),
             ("  (per seed)", ", ".join(f"{r.objective:.4f}" for _, r in runs), "-", "-"),

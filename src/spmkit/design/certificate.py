@@ -606,7 +606,7 @@ def _failure(b: CellBounds, cells: Cells, req: Requirements) -> tuple[str, int] 
 
 def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
             objective: str = "min_kci", tolerance: float = 0.01, max_cells: int = 400_000,
-            settle: int = 60_000, initial: tuple[int, int, int] = (8, 16, 6)) -> Certificate:
+            settle: int = 40_000, initial: tuple[int, int, int] = (8, 16, 6)) -> Certificate:
     """Prove the design over the continuous workspace (see the module docstring).
 
     Parameters

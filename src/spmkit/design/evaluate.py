@@ -114,16 +114,21 @@ class Evaluator:
         if robot is None:
             return INVALID, self.modes[0]
         branches = [robot.ik(self.euler, m, on_invalid="nan") for m in (0, 7)]
+        masses = (self.requirements.body.mass_model_of(robot) if self.requirements.static
+                  else None)
         best, mode = -np.inf, self.modes[0]
         for m in self.modes:
             bits = np.array([(m >> i) & 1 for i in range(3)], dtype=bool)
             q = np.where(bits, branches[1], branches[0])
-            s = self._mode_score(robot, q)
+            s = self._mode_score(robot, q, masses, best)
             if s > best:
                 best, mode = s, m
         return float(best), int(mode)
 
-    def _mode_score(self, robot: Any, q: Array) -> float:
+    def _mode_score(self, robot: Any, q: Array, masses: Any, best: float) -> float:
+        """The score of one mode's joints ``q`` on the grid; where it cannot beat
+        ``best`` (a feasible score), a value not above ``best`` before the costlier
+        margins and torques are computed."""
         ok = np.isfinite(q).all(axis=1)
         if not ok.all():
             return -1.0 - float(np.count_nonzero(~ok)) / len(ok)
@@ -137,8 +142,12 @@ class Evaluator:
                     -float(kci.min()))
         if req.min_kci <= 0 and kci.min() <= 0:
             short += 1e-3  # a singular grid orientation: never feasible
+        if best >= 0 and (short > 0 or (self.objective == "min_kci" and kci.min() <= best)
+                          or (self.objective == "mean_kci" and self.weights @ kci <= best)):
+            return -short / (1.0 + short) if short > 0 else float(
+                kci.min() if self.objective == "min_kci" else self.weights @ kci)
         short += self._margin_deficit(robot, q)
-        torque = self._static_torque(robot, q) if req.static else 0.0
+        torque = self._static_torque(robot, q, masses) if masses is not None else 0.0
         if req.max_torque is not None:
             short += max(0.0, torque + self.backoff.get("torque", 0.0)
                          - req.max_torque) / req.max_torque
@@ -150,14 +159,13 @@ class Evaluator:
             return torque_score(torque)
         return float(self.weights @ kci)
 
-    def _static_torque(self, robot: Any, q: Array) -> float:
+    def _static_torque(self, robot: Any, q: Array, masses: Any) -> float:
         """The largest static joint torque (N m) on the grid (inf at a singular pose)."""
         from ..robots.dynamics import inverse_dynamics
 
         zero = np.zeros_like(q)
         try:
-            tau = inverse_dynamics(robot, self.requirements.body.mass_model_of(robot), q,
-                                   zero, zero, poses=self.euler)
+            tau = inverse_dynamics(robot, masses, q, zero, zero, poses=self.euler)
         except InvalidInputError:
             return math.inf
         return float(np.abs(tau).max())

@@ -34,6 +34,7 @@ Array = NDArray[np.float64]
 CANDIDATES = 4  #: designs certified at most per round
 ROUNDS = 3  #: rounds of search and proof (the exchange: see synthesize)
 MAX_CELLS = 250_000  #: the boxes of a certificate, at most
+FAILURES = 2  #: failed proofs in a round before the exchange
 DISTINCT = math.radians(0.5)  #: designs closer than this (every variable) count as one
 
 
@@ -259,6 +260,8 @@ def _certify_all(spec: DesignSpec, ev: Evaluator, req: Any, found: list[Array],
                           "certificate": cert.to_dict()})
         if not cert.proven:
             failed.append((x, cert))
+            if len(failed) == FAILURES and best is None:
+                break  # the next ones, as close in score, fail alike: the exchange instead
         elif best is None or certified_score(spec.objective, cert.value) > certified_score(
                 spec.objective, best[0].value):
             best = (cert, x, mode, score)

@@ -76,13 +76,27 @@ def design_scenario_file(result: Any) -> str:
         planner["min_kci"] = spec.requirements.min_kci
     if spec.requirements.body is not None:
         planner["interference_clearance"] = spec.requirements.clearance
-    return (f"# a motion across the workspace of the robot designed by spmkit {__version__}\n"
+    # a scan for the tracker (spmkit track) about the workspace's centre: yaw within the
+    # torsion range, pitch and roll within the tilt cone
+    half = 0.5 * (ws.torsion[1] - ws.torsion[0]) if not ws.full_torsion else math.pi / 2
+    target = {"kind": "lissajous", "center": [round(mid * scale, 9), 0.0, 0.0],
+              "amplitudes": [round(0.6 * half * scale, 9), round(0.45 * ws.tilt * scale, 9),
+                             round(0.45 * ws.tilt * scale, 9)],
+              "frequencies": [0.3, 0.4, 0.5],
+              "phases": [0.0, round(math.pi / 2 * scale, 9), round(math.pi / 4 * scale, 9)],
+              "duration": 6.0}
+    limits = {k: round(v * scale, 9) for k, v in (("max_velocity", 3.0),
+                                                  ("max_acceleration", 30.0),
+                                                  ("max_jerk", 1000.0))}
+    return (f"# a motion and a scan across the workspace of the robot designed by spmkit "
+            f"{__version__}\n# (spmkit plan scenario.toml, spmkit track scenario.toml)\n"
             + tomli_w.dumps({"name": spec.name or "design", "units": spec.units,
                              "description": "across the designed workspace, inside it",
                              "robot": _robot_table(result),
                              "motion": {"start_pose": start, "goal_pose": goal,
                                         "duration": 2.0, "avoidance_duration": 0.5},
-                             "planner": planner, "workspace": workspace}))
+                             "planner": planner, "limits": limits, "workspace": workspace,
+                             "target": target}))
 
 
 def _score_label(objective: str) -> str:
