@@ -359,6 +359,10 @@ def test_spmkit_design_writes_a_robot_file_that_plans(tmp_path, small_result):
 
     assert plan(Scenario.from_file(out / "scenario.toml")).success
     assert tomllib.loads((out / "scenario.toml").read_text())["workspace"]["tilt"] == 30
+    # and it tracks its scan inside the workspace (the tracker keeps the [workspace])
+    res = cli("track", out / "scenario.toml", "--out", tmp_path / "track", "--json",
+              "--duration", "2")
+    assert res.returncode == 0, res.stderr
 
 
 def test_spmkit_design_errors_are_one_line(tmp_path):

@@ -568,9 +568,7 @@ def _measures(objective: str, b: CellBounds, weight: Array) -> tuple[float, floa
 def _to_refine(objective: str, b: CellBounds, weight: Array, req: Requirements,
                tolerance: float) -> NDArray[np.bool_]:
     """The boxes whose bounds fall short."""
-    need = ~(b.lower > max(req.min_kci, 0.0)) | (b.margin_lower < 0).any(axis=1)
-    if req.max_torque is not None:
-        need |= ~(b.torque_upper <= req.max_torque)
+    need = _short_of(b, req)
     value, sampled = _measures(objective, b, weight)
     if objective == "min_kci":
         need |= b.lower < sampled * (1.0 - tolerance)
@@ -624,9 +622,10 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
     max_cells : int
         The largest partition (the bound reached with it is reported otherwise).
     settle : int
-        The requirements (KCI >= ``min_kci``, every margin >= 0) must be proven within
-        this many boxes, or the proof stops there (a requirement met with no room, as a
-        margin that touches 0, cannot be proven by any partition).
+        Beyond this many boxes the proof stops when a requirement (KCI >= ``min_kci``,
+        every margin >= 0, the torques) is unproven on a box whose centre meets it with
+        less room than a tenth of the box's bound spread: a requirement met with no room,
+        as a margin that stays at 0, cannot be proven by any partition.
     initial : (int, int, int)
         Tilt bands, azimuth sectors and torsion slices of the first partition.
 
@@ -655,7 +654,7 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
         need &= cells.radius() > MIN_RADIUS
         if not need.any() or len(cells) + need.sum() > max_cells:
             break
-        if len(cells) > settle and _unproven(b, req, len(cells)):
+        if len(cells) > settle and _stuck(b, req):
             max_cells = len(cells)  # (the message names the partition reached)
             break
         index = np.flatnonzero(need)
@@ -678,6 +677,32 @@ def certify(robot: Any, mode: int, workspace: Workspace, req: Requirements, *,
                        reason, witness, time.perf_counter() - t0,
                        np.empty((0, 3)) if proven else _weak(b, cells, req),
                        float(b.torque_upper.max()) if req.static else None)
+
+
+def _short_of(b: CellBounds, req: Requirements) -> NDArray[np.bool_]:
+    """The boxes whose bounds do not (yet) prove a requirement."""
+    out = ~(b.lower > max(req.min_kci, 0.0)) | (b.margin_lower < 0).any(axis=1)
+    if req.max_torque is not None:
+        out |= ~(b.torque_upper <= req.max_torque)
+    return out
+
+
+def _stuck(b: CellBounds, req: Requirements) -> bool:
+    """Some box leaves a requirement unproven with its centre's value within a tenth of
+    its bound's spread from the requirement: the requirement holds with no room there
+    (as a margin that stays at 0), or fails between the centres; smaller boxes shrink the
+    spread, not the room."""
+    def tight(gap: Array, spread: Array, unproven: NDArray[np.bool_]) -> bool:
+        sel = unproven & np.isfinite(spread)
+        return bool((gap[sel] < 0.1 * spread[sel]).any())
+
+    if tight(b.kci - req.min_kci, b.kci - b.lower, ~(b.lower > max(req.min_kci, 0.0))):
+        return True
+    if tight(b.margins, b.margins - b.margin_lower, b.margin_lower < 0):
+        return True
+    return req.max_torque is not None and tight(req.max_torque - b.torque,
+                                                b.torque_upper - b.torque,
+                                                ~(b.torque_upper <= req.max_torque))
 
 
 def _unproven(b: CellBounds, req: Requirements, cells: int) -> str:
