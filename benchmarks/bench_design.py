@@ -1,6 +1,7 @@
 """Design synthesis against a brute-force grid of the same variables, in the same run.
 
-Run: ``python benchmarks/bench_design.py``.
+Run: ``python benchmarks/bench_design.py`` (or with words of the problems' titles, e.g.
+``gimbal``, to run those only).
 
 Four design problems of spmkit's own (below).  spmkit: ``spmkit.design.synthesize``
 (differential evolution + Nelder-Mead on the grid score, then the certificate over the
@@ -143,8 +144,13 @@ def _dense(result, count, seed=0):
 
 
 def main() -> None:
+    import sys
+
     seeds = [0] if SMOKE else [0, 1, 2]
+    chosen = sys.argv[1:]  # words of the problems' titles to run (default: every one)
     for title, text in SPECS.items():
+        if chosen and not any(word in title for word in chosen):
+            continue
         spec = parse_design(__import__("tomllib").loads(text), title)
         if SMOKE:
             spec = type(spec)(**{**spec.__dict__, "evaluations": 40})

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from spmkit import design
 from spmkit.design.certificate import Requirements, bound_cells, certify
-from spmkit.design.search import _backoff
+from spmkit.design.search import SHARE, _backoff
 from spmkit.errors import DesignError, InvalidInputError, ScenarioError
 from spmkit.robots import JointRange, LegBody, SphericalParallelManipulator, load_spec
 from spmkit.rotations import matrix_geodesic_distance, matrix_to_euler, tilt_torsion
@@ -331,9 +331,10 @@ def test_a_failed_proof_tightens_what_failed_by_its_shortfall():
     req = Requirements(min_kci=0.3)
     out = _backoff({}, [cert(0.25, {"joint 1 range": 0.1, "links leg 1 distal / leg 2 "
                                     "distal": -0.02})], req)
-    assert out == pytest.approx({"kci": 0.05, "body": 0.02})
+    assert out == pytest.approx({"kci": 0.05 * SHARE, "body": 0.02 * SHARE})
     out = _backoff(out, [cert(0.29, {"cone": -0.5, "joint 2 range": -math.inf})], req)
-    assert out == pytest.approx({"kci": 0.1, "body": 0.02, "user": 0.5})
+    assert out == pytest.approx({"kci": 0.1 * SHARE, "body": 0.02 * SHARE,
+                                 "user": 0.5 * SHARE})
 
 
 # ----------------------------------------------------------------------------- the command

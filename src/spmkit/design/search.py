@@ -32,7 +32,8 @@ __all__ = ["DesignResult", "certified_score", "pareto_front", "synthesize"]
 
 Array = NDArray[np.float64]
 CANDIDATES = 4  #: designs certified at most per round
-ROUNDS = 3  #: rounds of search and proof (the exchange: see synthesize)
+ROUNDS = 4  #: rounds of search and proof (the exchange: see synthesize)
+SHARE = 0.25  #: of a failed proof's shortfall, the first tightening of the requirement
 MAX_CELLS = 250_000  #: the boxes of a certificate, at most
 FAILURES = 2  #: failed proofs in a round before the exchange
 DISTINCT = math.radians(0.5)  #: designs closer than this (every variable) count as one
@@ -270,8 +271,8 @@ def _certify_all(spec: DesignSpec, ev: Evaluator, req: Any, found: list[Array],
 
 def _backoff(old: dict[str, float], failed: list[Certificate], req: Any) -> dict[str, float]:
     """The requirements' tightening on the grid after a round of failed proofs: each
-    kind that failed by at least its largest certified shortfall and twice its earlier
-    tightening."""
+    kind that failed by at least ``SHARE`` of its largest certified shortfall (the bound's
+    shortfall overstates the true one) and twice its earlier tightening."""
     short: dict[str, float] = {"kci": max(req.min_kci - c.min_kci_lower for c in failed)}
     if req.max_torque is not None:
         short["torque"] = max(c.max_torque - req.max_torque for c in failed
@@ -284,7 +285,7 @@ def _backoff(old: dict[str, float], failed: list[Certificate], req: Any) -> dict
     out = dict(old)
     for kind, s in short.items():
         if math.isfinite(s) and s > 0:
-            out[kind] = max(2.0 * old.get(kind, 0.0), s)
+            out[kind] = max(2.0 * old.get(kind, 0.0), SHARE * s)
     return out
 
 
