@@ -1,6 +1,6 @@
 """
 Design synthesis: the SPM to build for a required workspace, certified
-=====================================================================
+======================================================================
 
 Which arcs and cone angles should a camera head have so that its platform reaches
 every orientation within 30 deg of tilt and +-20 deg of torsion, as far from every
