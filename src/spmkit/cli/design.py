@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 from .._text import printable
-from .common import EXIT_OK, UsageError, emit, seed_type
+from .common import EXIT_OK, UsageError, emit, progress, seed_type
 
 __all__ = ["register", "run"]
 
@@ -49,11 +48,8 @@ def run(args: argparse.Namespace) -> int:
         from ..batch import connect
 
         client = connect(args.scheduler)
-    from tqdm import tqdm
-
     budget = args.evaluations or spec.evaluations
-    bar = tqdm(total=budget, unit="design", desc="designing", file=sys.stderr, leave=False,
-               disable=args.quiet or args.json)
+    bar = progress(args, budget, "designing", "design")
     try:
         result = synthesize(spec, seed=args.seed, client=client, evaluations=budget,
                             progress=bar.update)

@@ -52,7 +52,7 @@ from ..errors import InvalidInputError
 from ..rotations import matrix_to_euler
 from .workspace import Cells, Workspace
 
-__all__ = ["Certificate", "Requirements", "bound_cells", "certify"]
+__all__ = ["Certificate", "Requirements", "bound_cells", "certify", "requirement_margins"]
 
 Array = NDArray[np.float64]
 ROUNDING = 1e-12  #: subtracted from every bound (the rounding of the centre's values)
@@ -215,6 +215,19 @@ def _row_second_derivatives(t: Array, p: Array, j: Array, k: Array, kappa: Array
     return np.sqrt((h * h).sum(axis=(1, 2, 3)))
 
 
+def _speed_levels(kmin: Array, s1: Array, s2: Array) -> tuple[Array, ...]:
+    """Bounds of a leg's rates along a unit-speed turn of the platform, where ``|k| >=
+    kmin``: ``|q'|``, ``|j'|``, ``|kappa'|``, ``|q''|``, ``|w''|``, ``|j''|`` (see
+    :func:`_second_derivative`)."""
+    q1 = s2 / kmin
+    j1 = s1 * q1 + 1.0
+    k1 = s1 * (q1 + 1.0)
+    q2 = (j1 + q1 * k1) / kmin
+    w2 = s1 * (q2 + q1 * q1)
+    j2 = w2 + 2.0 * s1 * q1 + 1.0
+    return q1, j1, k1, q2, w2, j2
+
+
 def _third_derivative(kmin: Array, s1: Array, s2: Array) -> Array:
     """A bound (N, 3) of the third derivative of each row of ``K^-1 J`` along any
     unit-speed turn of the platform about a fixed axis, where ``|k_i| >= kmin``.
@@ -227,13 +240,8 @@ def _third_derivative(kmin: Array, s1: Array, s2: Array) -> Array:
     ``|d2P[h, k]| <= 2 |h| |k| (1/c^2 + 1/c^3)``, ``|d3P[h, h, h]| <= 6 |h|^3 (1/c^3 +
     1/c^4)``; ``m3 = d3P[jh', jh', jh'] + 3 d2P[jh', jh''] + dP[jh3]``.
     """
-    q1 = s2 / kmin
-    j1 = s1 * q1 + 1.0
-    k1 = s1 * (q1 + 1.0)
-    q2 = (j1 + q1 * k1) / kmin
-    w2 = s1 * (q2 + q1 * q1)
-    j2 = w2 + 2.0 * s1 * q1 + 1.0
-    kap2 = s1 * (q2 + q1 * q1) + 2.0 * s1 * q1 + s1
+    q1, j1, k1, q2, w2, j2 = _speed_levels(kmin, s1, s2)
+    kap2 = w2 + 2.0 * s1 * q1 + s1
     q3 = (j2 + 2.0 * k1 * q2 + kap2 * q1) / kmin
     w3 = s1 * (q3 + 3.0 * q1 * q2 + q1 ** 3)
     j3 = w3 + 3.0 * w2 + 3.0 * s1 * q1 + 1.0
@@ -256,10 +264,7 @@ def _second_derivative(kmin: Array, s1: Array, s2: Array) -> Array:
     j' - q' kappa') / kappa``; ``|w''| <= s1 (|q''| + q'^2)``; ``|j''| <= |w''| + 2 s1 |q'| +
     1``.
     """
-    q1 = s2 / kmin
-    j1 = s1 * q1 + 1.0
-    q2 = (j1 + q1 * s1 * (q1 + 1.0)) / kmin
-    j2 = s1 * (q2 + q1 * q1) + 2.0 * s1 * q1 + 1.0
+    _, j1, _, _, _, j2 = _speed_levels(kmin, s1, s2)
     c = np.minimum(kmin / s2, 1.0)
     return (2.0 * (j1 / s2) ** 2 * np.sqrt(1.0 - c * c) / c ** 3 + (j2 / s2) / (c * c))
 
@@ -441,39 +446,76 @@ def _torque_bounds(robot: Any, req: Requirements, q: Array, euler: Array, rot: A
     return torque, upper
 
 
+def requirement_margins(robot: Any, req: Requirements, q: Array, rot: Array,
+                        w: Array | None = None, v: Array | None = None
+                        ) -> list[tuple[str, Array]]:
+    """The requirements' margins at configurations, each ``(kind, (N, k))``: ``"joint"``
+    (joint ranges, rad), ``"body"`` (the legs' tubes: centre-line distance ``- 2
+    link_radius - clearance``, the body's unit), then one ``"user"`` per constraint of
+    ``req`` (its columns; -inf where ``q`` is NaN).  The certificate and the search's grid
+    score both read them.
+
+    Parameters
+    ----------
+    robot : SphericalManipulator
+    req : Requirements
+    q : ndarray, shape (N, 3)
+        Joint values (rad).
+    rot : ndarray, shape (N, 3, 3)
+        Platform rotations.
+    w, v : ndarray, shape (N, 3, 3), optional
+        The legs' intermediate and platform axes of ``q`` and ``rot`` (computed here when
+        the body needs them and they are not given).
+    """
+    out: list[tuple[str, Array]] = []
+    if req.joint_range is not None:
+        out.append(("joint", req.joint_range.margins(q)))
+    if req.body is not None and req.interference:
+        body = req.body
+        legs = robot.legs
+        w = legs.intermediate_axes(q) if w is None else w
+        v = legs.platform_axes_of(rot) if v is None else v
+        out.append(("body", body.pair_distances(legs.base_axes, v, w)
+                    - 2.0 * body.link_radius - req.clearance))
+    ok = np.isfinite(q).all(axis=1)
+    for c in req.constraints:
+        mk = margins_of(c.for_robot(robot), q[ok], rot[ok]) if ok.any() else None
+        m = np.full((len(q), 1 if mk is None else mk.shape[1]), -np.inf)
+        if mk is not None:
+            m[ok] = mk
+        out.append(("user", m))
+    return out
+
+
 def _requirement_bounds(robot: Any, req: Requirements, q: Array, rot: Array, w: Array,
                         v: Array, x: Array, r: Array) -> tuple[Array, Array]:
     """The requirements' margins (N, k) at the centres and their bounds over the boxes."""
     cols, lows = [], []
     travel = np.nan_to_num(x, nan=np.inf)
-    if req.joint_range is not None:
-        m = req.joint_range.margins(q)
-        cols.append(m)
-        lows.append(m - travel)
-    if req.body is not None and req.interference:
-        body = req.body
-        m = (body.pair_distances(robot.legs.base_axes, v, w) - 2.0 * body.link_radius
-             - req.clearance)
-        a2 = robot.legs.arcs[:, 1]
-        distal = np.maximum(np.sin(robot.legs.arcs[:, 0]) * travel, r[:, None]) / np.cos(0.5 * a2)
-        cols.append(m)
-        lows.append(m - body.pair_motion(travel, distal))
-    for c in req.constraints:
-        bound = c.for_robot(robot)
-        ok = np.isfinite(q).all(axis=1)
-        m = np.full(len(q), -np.inf)
-        low = np.full(len(q), -np.inf)
-        if ok.any():
-            mk = margins_of(bound, q[ok], rot[ok])
-            # the motion out to any orientation of the box and back: turn 2 r, travel 2 X
-            jj, rr, mm = (np.repeat(a, 2, axis=0) for a in (q[ok], rot[ok], mk))
-            steps = np.repeat(2.0 * r[ok], 2)[:-1]
-            jsteps = np.repeat(2.0 * travel[ok].max(axis=1), 2)[:-1]
-            b = np.asarray(bound.bound(jj, rr, mm, steps, jsteps), dtype=np.float64)[0::2]
-            m[ok] = mk.min(axis=1)
-            low[ok] = np.nan_to_num(b.min(axis=1), nan=-np.inf)
-        cols.append(m[:, None])
-        lows.append(low[:, None])
+    ok = np.isfinite(q).all(axis=1)
+    users = iter(req.constraints)
+    for kind, m in requirement_margins(robot, req, q, rot, w, v):
+        if kind == "joint":
+            cols.append(m)
+            lows.append(m - travel)
+        elif kind == "body":
+            a2 = robot.legs.arcs[:, 1]
+            distal = (np.maximum(np.sin(robot.legs.arcs[:, 0]) * travel, r[:, None])
+                      / np.cos(0.5 * a2))
+            cols.append(m)
+            lows.append(m - req.body.pair_motion(travel, distal))
+        else:
+            bound = next(users).for_robot(robot)
+            low = np.full(len(q), -np.inf)
+            if ok.any():
+                # the motion out to any orientation of the box and back: turn 2 r, travel 2 X
+                jj, rr, mm = (np.repeat(a, 2, axis=0) for a in (q[ok], rot[ok], m[ok]))
+                steps = np.repeat(2.0 * r[ok], 2)[:-1]
+                jsteps = np.repeat(2.0 * travel[ok].max(axis=1), 2)[:-1]
+                b = np.asarray(bound.bound(jj, rr, mm, steps, jsteps), dtype=np.float64)[0::2]
+                low[ok] = np.nan_to_num(b.min(axis=1), nan=-np.inf)
+            cols.append(m.min(axis=1)[:, None])
+            lows.append(low[:, None])
     n = len(q)
     if not cols:
         return np.empty((n, 0)), np.empty((n, 0))

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from ..errors import InvalidInputError
 from ..robots.kci_kernels import kci_rows
 from ..rotations import matrix_to_euler
-from .certificate import Requirements
+from .certificate import Requirements, requirement_margins
 from .workspace import Workspace
 
 __all__ = ["INVALID", "Evaluator"]
@@ -171,24 +171,12 @@ class Evaluator:
         return float(np.abs(tau).max())
 
     def _margin_deficit(self, robot: Any, q: Array) -> float:
-        """The requirements' deficits on the grid (each over its scale: a joint range's
-        rad, the body's largest sphere)."""
+        """The requirements' deficits on the grid, each tightened by its backoff and over
+        its scale (a joint range's rad, the body's largest sphere, a constraint's unit)."""
         req = self.requirements
         out = 0.0
-        back = self.backoff
-        if req.joint_range is not None:
-            out += max(0.0, back.get("joint", 0.0) - float(req.joint_range.margins(q).min()))
-        if req.body is not None and req.interference:
-            legs = robot.legs
-            w = legs.intermediate_axes(q)
-            v = legs.platform_axes_of(self.rotations)
-            d = (req.body.pair_distances(legs.base_axes, v, w) - 2 * req.body.link_radius
-                 - req.clearance)
-            scale = float(max(req.body.proximal_sphere.max(), req.body.distal_sphere.max()))
-            out += max(0.0, back.get("body", 0.0) - float(d.min())) / scale
-        for con in req.constraints:
-            from ..constraints import margins_of
-
-            m = margins_of(con.for_robot(robot), q, self.rotations)
-            out += max(0.0, back.get("user", 0.0) - float(m.min()))
+        for kind, m in requirement_margins(robot, req, q, self.rotations):
+            scale = (float(max(req.body.proximal_sphere.max(), req.body.distal_sphere.max()))
+                     if kind == "body" else 1.0)
+            out += max(0.0, self.backoff.get(kind, 0.0) - float(m.min())) / scale
         return out

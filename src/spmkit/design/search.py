@@ -84,20 +84,12 @@ class DesignResult:
 
     def best_designs(self, count: int = 10) -> list[dict[str, Any]]:
         """The ``count`` best distinct designs evaluated (grid scores; degrees)."""
-        order = np.argsort(-self.history[:, -1], kind="stable")
         out: list[dict[str, Any]] = []
-        kept: list[Array] = []
-        names = self.spec.names
-        for i in order:
-            x = self.history[i, :-1]
-            if any(np.abs(x - y).max() < DISTINCT for y in kept):
-                continue
-            kept.append(x)
-            g = {**self.spec.fixed, **dict(zip(names, x, strict=True))}
+        for i in _distinct(self.history, count):
+            g = {**self.spec.fixed, **dict(zip(self.spec.names, self.history[i, :-1],
+                                               strict=True))}
             out.append({**{f"{k}_deg": math.degrees(g[k]) for k in GEOMETRY},
                         "score": float(self.history[i, -1])})
-            if len(out) == count:
-                break
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -200,20 +192,20 @@ def _search(spec: DesignSpec, rec: _Recorder, seed: int, budget: int) -> None:
         _refine(spec, rec, h[np.argmax(h[:, -1]), :-1], rest)
 
 
-def _candidates(spec: DesignSpec, rows: Array) -> list[Array]:
-    """The best distinct designs that meet every requirement on the grid."""
-    order = np.argsort(-rows[:, -1], kind="stable")
-    out: list[Array] = []
-    for i in order:
-        if rows[i, -1] < 0 or len(out) == CANDIDATES:
+def _distinct(rows: Array, count: int, feasible: bool = False) -> list[int]:
+    """The rows (designs and scores, (E, V + 1)) of the ``count`` best distinct designs
+    (no two closer than ``DISTINCT`` in every variable), best first; ``feasible``: only
+    those that meet every requirement on the grid (score >= 0)."""
+    out: list[int] = []
+    for i in np.argsort(-rows[:, -1], kind="stable"):
+        if len(out) == count or (feasible and rows[i, -1] < 0):
             break
-        x = rows[i, :-1]
-        if not any(np.abs(x - y).max() < DISTINCT for y in out):
-            out.append(x)
+        if not any(np.abs(rows[i, :-1] - rows[k, :-1]).max() < DISTINCT for k in out):
+            out.append(int(i))
     return out
 
 
-def _infeasible(spec: DesignSpec, rows: Array) -> DesignError:
+def _infeasible(rows: Array) -> DesignError:
     best = float(rows[:, -1].max())
     if best < -1:
         return DesignError(f"no design reaches the whole workspace: the best design found "
@@ -341,9 +333,9 @@ def synthesize(spec: DesignSpec, *, seed: int | None = None, client: Any = None,
     start, extra, backoff = 0, np.empty((0, 3)), {}
     for round_ in range(ROUNDS):
         rows = np.array(rec.rows[start:])
-        found = _candidates(spec, rows)
+        found = [rows[i, :-1] for i in _distinct(rows, CANDIDATES, feasible=True)]
         if not found:
-            raise _infeasible(spec, rows)
+            raise _infeasible(rows)
         best, failed = _certify_all(spec, ev, req, found, certified)
         if best is not None or round_ == ROUNDS - 1:
             break

@@ -230,8 +230,7 @@ def parse_design(data: Any, source: str = "<design>") -> DesignSpec:
     objective = ck.choice(d.get("objective", "min_kci"), "design.objective", OBJECTIVES)
     max_torque = (ck.number(d["max_torque"], "design.max_torque", positive=True)
                   if "max_torque" in d else None)
-    statics = (probed.body is not None and probed.body.has_masses
-               and probed.body.gravity is not None and bool(np.any(probed.body.gravity)))
+    statics = Requirements(body=probed.body).static
     for needs, fld in ((max_torque is not None, "design.max_torque"),
                        (objective == "max_torque", "design.objective")):
         if needs and not statics:
