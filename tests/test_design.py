@@ -306,8 +306,26 @@ def test_the_search_beats_a_grid_of_the_same_budget(small_result):
 def test_a_workspace_no_design_reaches_is_said_with_the_best_reach(tmp_path):
     text = SMALL.replace("tilt = 30", "tilt = 120").replace(
         "torsion = [-20, 20]", "torsion = [-90, 90]").replace("alpha1 = 90", "alpha1 = 50")
-    with pytest.raises(DesignError, match=r"reaches \d+(\.\d)? % of its grid"):
-        design.synthesize(design.load_design(_spec(tmp_path, text)), evaluations=40)
+    spec = design.load_design(_spec(tmp_path, text))
+    with pytest.raises(DesignError, match=r"reaches (\d+\.\d) % of its grid") as err:
+        design.synthesize(spec, evaluations=40)
+    import re
+
+    reach = float(re.search(r"reaches (\d+\.\d) % of its grid", str(err.value)).group(1))
+    # the best reach of the designs the search tried, counted independently: the share of
+    # the grid each design's IK reaches in some working mode
+    from spmkit.design.evaluate import Evaluator
+
+    ev = Evaluator(spec.names, spec.fixed, spec.workspace, spec.requirements,
+                   spec.objective, spec.modes)
+    rng = np.random.default_rng(0)
+    lo, hi = np.array(spec.bounds).T
+    best = 0.0
+    for x in lo + (hi - lo) * rng.random((20, 2)):
+        robot = ev.robot(x)
+        q = np.stack([robot.ik(ev.euler, m, on_invalid="nan") for m in range(8)])
+        best = max(best, float(np.isfinite(q).all(axis=2).mean(axis=1).max()))
+    assert 0 < reach < 100 and reach >= 100 * best - 0.05
 
 
 def test_synthesize_refuses_bad_arguments(small_result):

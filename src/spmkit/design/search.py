@@ -206,10 +206,12 @@ def _distinct(rows: Array, count: int, feasible: bool = False) -> list[int]:
 
 
 def _infeasible(rows: Array) -> DesignError:
+    """The error of a search whose every design misses a requirement on the grid (a score
+    ``-1 - share`` names the unreachable share of the grid: the reach is ``2 + score``)."""
     best = float(rows[:, -1].max())
     if best < -1:
         return DesignError(f"no design reaches the whole workspace: the best design found "
-                           f"reaches {100 * (-1 - best) + 100:.1f} % of its grid in "
+                           f"reaches {100 * (2 + best):.1f} % of its grid in "
                            f"{len(rows)} evaluations (shrink the workspace or widen the "
                            "ranges)")
     return DesignError(f"no design meets the requirements on the whole workspace in "
