@@ -269,8 +269,8 @@ def _second_derivative(kmin: Array, s1: Array, s2: Array) -> Array:
     return (2.0 * (j1 / s2) ** 2 * np.sqrt(1.0 - c * c) / c ** 3 + (j2 / s2) / (c * c))
 
 
-def _kci_bounds(j: Array, k: Array, t: Array, kappa: Array, u: Array, w: Array, v: Array,
-                kmin: Array, r: Array, s1: Array, s2: Array, a_terms: Array
+def _kci_bounds(m: Array, j: Array, k: Array, t: Array, kappa: Array, u: Array, w: Array,
+                v: Array, kmin: Array, r: Array, s1: Array, s2: Array, a_terms: Array
                 ) -> tuple[Array, Array, Array, Array]:
     """The KCI (N,) at the centres and its lower bound (N,) over balls of radius ``r``;
     also (N, 4): the least singular value of ``K^-1 J``, the bound of its change, of
@@ -286,7 +286,6 @@ def _kci_bounds(j: Array, k: Array, t: Array, kappa: Array, u: Array, w: Array, 
     ``b`` the coupling, ``c`` the next ``sigma^2`` moved by its block's norm), and the
     largest singular value from above alike (plus ``||Delta||^2``).
     """
-    m = j / k[..., None]
     uu, sv, vt = np.linalg.svd(m)  # sv descending
     d = _row_derivatives(t, j, k, kappa, u, w, v)  # (N, 3 directions, 9)
     dm = d.reshape(-1, 3, 3, 3)
@@ -350,14 +349,15 @@ def bound_cells(robot: Any, mode: int, workspace: Workspace, cells: Cells,
     x = _joint_travel(k, r, s1, s2)
     kmin = np.abs(k) - s1 * (x + r[:, None])
     good = reach & (np.abs(k) > 0).all(axis=1)
+    m = j / np.where(k != 0, k, 1.0)[..., None]  # K^-1 J (rows of good boxes)
     kci = np.full(n, np.nan)
     lower = np.full(n, -np.inf)
     sizes, deriv = np.zeros((n, 4)), np.zeros((n, 3, 9))
     sizes[:, 1] = np.inf
     if good.any():
         kci[good], lower[good], sizes[good], deriv[good] = _kci_bounds(
-            j[good], k[good], t[good], kappa[good], u, w[good], v[good], kmin[good], r[good],
-            s1, s2, a)
+            m[good], j[good], k[good], t[good], kappa[good], u, w[good], v[good], kmin[good],
+            r[good], s1, s2, a)
     kci[reach & ~good] = 0.0
     proven = good & np.isfinite(lower) & (kmin > 0).all(axis=1)
     lower = np.where(proven, lower - ROUNDING, -np.inf)
@@ -366,7 +366,6 @@ def bound_cells(robot: Any, mode: int, workspace: Workspace, cells: Cells,
     margin_lower[~proven] = -np.inf
     torque, torque_upper = np.zeros(n), np.zeros(n)
     if req.static:
-        m = j / np.where(k != 0, k, 1.0)[..., None]
         torque, torque_upper = _torque_bounds(robot, req, q, euler, rot, m, x, r, kmin, s1,
                                               s2, sizes, deriv, proven)
     return CellBounds(kci, lower, margins, margin_lower, torque, torque_upper)
