@@ -439,6 +439,147 @@ def test_the_static_torque_bound_holds_inside_its_box(seed):
         assert (b.torque[idx] <= b.torque_upper[idx]).all()
 
 
+def _centre_terms(robot, mode, rot, masses):
+    """The certificate's static torques and gradients at rotations ``rot`` (the legs'
+    axes recomputed here from the IK)."""
+    from spmkit.design.certificate import _row_derivatives, _static_terms
+
+    legs = robot.legs
+    q = robot.ik(matrix_to_euler(rot), mode)
+    a, b, c = legs.joint_terms
+    w = a + b * np.cos(q)[..., None] + c * np.sin(q)[..., None]
+    t = -b * np.sin(q)[..., None] + c * np.cos(q)[..., None]
+    v, u = legs.platform_axes_of(rot), legs.base_axes
+    j = np.cross(w, v)
+    k = np.einsum("nij,ij->ni", j, u)
+    deriv = _row_derivatives(t, j, k, np.einsum("nij,nij->ni", t, v), u, w, v)
+    one = np.ones(len(q))
+    tau, grad, _ = _static_terms(masses, rot, j / k[..., None], w, v, u, deriv, np.abs(k),
+                                 np.sin(legs.arcs[:, 0]), np.sin(legs.arcs[:, 1]), one, one,
+                                 one, 0.01 * one)
+    return q, tau * robot.joint_directions, grad * robot.joint_directions[:, None]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_torque_bounds_terms_are_the_dynamics_torques_and_their_derivatives(seed):
+    """The certificate's closed form of the static torques (``P^T Y + Z``) is the closed
+    chain's inverse dynamics at rest, and its gradient the central differences of
+    inverse_dynamics along turns of the platform about the base axes."""
+    from spmkit.robots.dynamics import inverse_dynamics
+
+    rng = np.random.default_rng(40 + seed)
+    rot = np.empty((0, 3, 3))
+    while len(rot) < 30:  # a random design and mode with 30 poses away from singular ones
+        robot = SphericalParallelManipulator(*np.radians(rng.uniform([50, 50, 10, 10],
+                                                                     [110, 110, 85, 85])))
+        mode = int(rng.integers(8))
+        rot = _inside(_ws(30.0, (-30.0, 30.0)), 400, seed=seed)
+        # (where the central differences' error h^2 tau''' stays small)
+        rot = rot[robot.kci(matrix_to_euler(rot), mode, on_invalid="nan") > 0.1][:100]
+    masses = _heavy_body().mass_model_of(robot)
+    q, tau, grad = _centre_terms(robot, mode, rot, masses)
+    z = np.zeros_like(q)
+    e = matrix_to_euler(rot)
+    exact = inverse_dynamics(robot, masses, q, z, z, poses=e)
+    # two roundings of the same torques (~1 N m near singular poses): 1e-12 relative
+    assert (np.abs(tau - exact) <= 1e-12 * (1.0 + np.abs(exact).max())).all()
+    h = 1e-5
+    for a in range(3):
+        turns = [Rotation.from_rotvec(s * h * np.eye(3)[a]).as_matrix() @ rot for s in (1, -1)]
+        ends = [inverse_dynamics(robot, masses, robot.ik(matrix_to_euler(x), mode), z, z,
+                                 poses=matrix_to_euler(x)) for x in turns]
+        fd = (ends[0] - ends[1]) / (2 * h)
+        assert (np.abs(fd - grad[:, :, a]) <= 1e-6 * (1.0 + np.abs(fd))).all()
+
+
+def _mass_on(part):
+    """A body whose only mass is ``part`` (the tubes weightless), or the heavy body."""
+    from spmkit.robots.dynamics import RigidBody
+
+    if part == "all":
+        return _heavy_body()
+    one = RigidBody(0.05, [0.02, 0.01, 0.015], [1e-5, 1e-5, 1e-5, 0, 0, 0])
+    return LegBody(0.06, 0.07, 0.0, "m", 2700.0, [0.0, 0.0, -9.81], {part: one})
+
+
+@pytest.mark.parametrize("seed, part", [(0, "all"), (1, "all"), (2, "proximal"),
+                                        (3, "distal"), (4, "payload")])
+def test_the_torque_bound_holds_along_the_worst_turns(seed, part, monkeypatch):
+    """Along the turn of length r from a box's centre that raises a joint's torque
+    fastest (its gradient's direction), and along random turns, the static torque
+    (inverse_dynamics at rest) stays within the box's bound; its change beyond the
+    first order within ``s^2 / 2`` times the second-derivative bound.  With the mass
+    on one kind of body only, each body's share of the bound is checked alone."""
+    from spmkit.design import certificate as cert
+    from spmkit.robots.dynamics import inverse_dynamics
+
+    seen = []
+
+    def spy(*args):
+        out = static_terms(*args)
+        seen.append((out, args))
+        return out
+
+    static_terms = cert._static_terms
+    monkeypatch.setattr(cert, "_static_terms", spy)
+    rng = np.random.default_rng(60 + seed)
+    body = _mass_on(part)
+    req = Requirements(0.0, None, body, 0.0, interference=False)
+    checked = 0
+    while checked < 150:
+        robot = SphericalParallelManipulator(*np.radians(rng.uniform([50, 50, 10, 10],
+                                                                     [110, 110, 85, 85])))
+        mode = int(rng.integers(8))
+        ws = _ws(rng.uniform(10, 50), tuple(np.sort(rng.uniform(-50, 50, 2))))
+        seen.clear()
+        b = bound_cells(robot, mode, ws, ws.cells(32, 64, 24), req)
+        if not seen:
+            continue
+        (tau0, grad, second), args = seen[0]
+        rot, r = args[1], args[-1]
+        upper = b.torque_upper[np.isfinite(b.torque_upper)]
+        masses = body.mass_model_of(robot)
+        pick = rng.choice(len(rot), min(len(rot), 60), replace=False)
+        for n in pick:
+            joint = int(rng.integers(3))
+            g = grad[n, joint] * np.sign(tau0[n, joint])
+            dirs = [g / np.linalg.norm(g), *Rotation.random(3, random_state=rng).as_rotvec()]
+            for d in dirs:
+                d = d / np.linalg.norm(d)
+                s = r[n] * np.array([0.25, 0.5, 1.0])
+                turned = Rotation.from_rotvec(s[:, None] * d).as_matrix() @ rot[n]
+                e = matrix_to_euler(turned)
+                q = robot.ik(e, mode)
+                z = np.zeros_like(q)
+                tau = inverse_dynamics(robot, masses, q, z, z, poses=e)
+                tau = tau * robot.joint_directions  # the certificate's geometric sense
+                assert (np.abs(tau).max(axis=1) <= upper[n]).all()
+                rest = np.abs(tau - tau0[n] - s[:, None] * (grad[n] @ d))
+                assert (rest <= 0.5 * s[:, None] ** 2 * second[n] + 1e-12).all()
+        checked += len(pick)
+
+
+def test_a_certified_torque_is_within_its_tolerance_of_a_dense_check():
+    """The torque bound is exact to first order, so the proof closes on the sampled
+    largest torque: the certified value is above every one of 50 000 random poses and
+    within 2 % (its tolerance) of the largest at the boxes' centres."""
+    from spmkit.robots.dynamics import inverse_dynamics
+
+    body = _heavy_body()
+    ws = _ws(30.0, (-20.0, 20.0))
+    c = certify(GOOD, 0, ws, Requirements(0.2, None, body, 0.0, interference=False),
+                objective="max_torque", tolerance=0.02, max_cells=150_000)
+    assert c.proven and c.max_torque == c.value
+    rot = _inside(ws, 50_000, seed=3)
+    e = matrix_to_euler(rot)
+    q = GOOD.ik(e, 0)
+    z = np.zeros_like(q)
+    dense = float(np.abs(inverse_dynamics(GOOD, body.mass_model_of(GOOD), q, z, z,
+                                          poses=e)).max())
+    assert dense <= c.value <= 1.02 * c.sampled + 1e-12
+    assert c.value <= 1.05 * dense  # (random poses miss the boundary's largest by ~2 %)
+
+
 HEAVY = SMALL.replace("gamma = [30, 80]\n", """gamma = [30, 80]
 [robot.body]
 proximal_sphere = 0.06
@@ -463,7 +604,7 @@ def test_torque_requirements_need_masses_and_gravity(tmp_path):
     s = design.load_design(_spec(tmp_path, HEAVY.replace(
         "min_kci = 0.2", 'min_kci = 0.2\nobjective = "max_torque"\nmax_torque = 0.5')))
     assert s.requirements.static and s.requirements.max_torque == 0.5
-    assert s.tolerance == 0.05
+    assert s.tolerance == 0.02
 
 
 def test_a_torque_design_is_certified_above_every_sampled_torque(tmp_path):

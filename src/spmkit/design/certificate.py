@@ -26,7 +26,8 @@ Along any motion of the platform of length ``s <= r`` from the centre (leg i, wi
 The declared requirements are certified the same way: a joint's margin to its range
 by ``X_i``; the legs' interference by how far each link's centre line moves (a
 proximal link's points by ``R_p X_i``, a distal link's by ``R_d max(s1 X_i, r) /
-cos(alpha2_i / 2)``, :meth:`~spmkit.robots.body.LegBody.pair_motion`); a user's
+cos(alpha2_i / 2)``, :meth:`~spmkit.robots.body.LegBody.pair_motion`); the static
+torques to first order exactly (:func:`_static_terms`); a user's
 :class:`~spmkit.constraints.Constraint` by its own :meth:`~spmkit.constraints.
 Constraint.bound` of the motion out to the orientation and back (a turn of ``2 r``,
 joint travel ``2 max X_i``).
@@ -49,6 +50,7 @@ from numpy.typing import NDArray
 
 from ..constraints import Constraint, margins_of
 from ..errors import InvalidInputError
+from ..robots.inertia import arc_frame
 from ..rotations import matrix_to_euler
 from .workspace import Cells, Workspace
 
@@ -366,37 +368,23 @@ def bound_cells(robot: Any, mode: int, workspace: Workspace, cells: Cells,
     margin_lower[~proven] = -np.inf
     torque, torque_upper = np.zeros(n), np.zeros(n)
     if req.static:
-        torque, torque_upper = _torque_bounds(robot, req, q, euler, rot, m, x, r, kmin, s1,
-                                              s2, sizes, deriv, proven)
+        torque, torque_upper = _torque_bounds(robot, req, q, euler, rot, m, w, v, r, kmin,
+                                              s1, s2, sizes, deriv, proven)
     return CellBounds(kci, lower, margins, margin_lower, torque, torque_upper)
 
 
 def _torque_bounds(robot: Any, req: Requirements, q: Array, euler: Array, rot: Array,
-                   m: Array, x: Array, r: Array, kmin: Array, s1: Array, s2: Array,
-                   sizes: Array, deriv: Array, proven: NDArray[np.bool_]
-                   ) -> tuple[Array, Array]:
+                   m: Array, w: Array, v: Array, r: Array, kmin: Array,
+                   s1: Array, s2: Array, sizes: Array, deriv: Array,
+                   proven: NDArray[np.bool_]) -> tuple[Array, Array]:
     """The largest static joint torque (N,) at the centres (N m) and a bound (N,) over
-    the boxes.
-
-    The static torques are ``tau = sum_b J_b^T ((R_b c_b) x m_b g)`` over the bodies
-    (``omega_b = J_b qdot``); over a box each term moves by at most ``||dJ_b|| m_b g |c_b|
-    + ||J_b|| m_b g |c_b| turn_b``.  Platform and payload (``J_p = M^-1 diag(d)``, ``M =
-    K^-1 J``): to first order exactly, ``r`` times the norm of the derivative of ``M^-T
-    y`` at the centre (``y = (R c) x m g``, ``(M^-1)' = -M^-1 M' M^-1``), plus ``r^2 / 2``
-    times a bound of its second derivative (``||M^-1|| <= 1 / sl``, ``sl = sigma - E``,
-    ``||M'|| <= lin + r quad``, ``||M''|| <= quad``, ``|y|, |y'|, |y''| <= m g |c|``).
-    Proximal link i: ``J`` constant, turn ``X_i``.  Distal link i: ``omega = t u_i + b
-    w_i``, ``|t| <= s2 / kmin`` per rad of platform turn and ``|b| <= (1 + |t|) / s2``;
-    ``J_d = u e_i^T + w beta^T`` with ``|beta| <= (1 / sl + 1) / s2`` and its change
-    bounded through those of ``v x (w x v)`` (``s2 r + s1 X + r``) and of ``J_p`` (``E /
-    (sigma sl)``).
-    """
+    the boxes, exact to first order: ``|tau_i| <= |tau_i(0)| + r |grad tau_i(0)| + r^2 / 2
+    C_i`` with ``C_i`` a bound of the second derivative along every unit-speed turn of
+    the box (:func:`_static_terms`)."""
     from ..robots.dynamics import inverse_dynamics
 
     n = len(q)
     masses = req.body.mass_model_of(robot)
-    gvec = np.asarray(masses.gravity, dtype=np.float64)
-    g = float(np.linalg.norm(gvec))
     torque = np.zeros(n)
     upper = np.full(n, np.inf)
     sc, e, lin, quad = sizes.T
@@ -404,45 +392,133 @@ def _torque_bounds(robot: Any, req: Requirements, q: Array, euler: Array, rot: A
     if not ok.any():
         return torque, upper
     zero = np.zeros((int(ok.sum()), 3))
-    tau = inverse_dynamics(robot, masses, q[ok], zero, zero, poses=euler[ok])
-    torque[ok] = np.abs(tau).max(axis=1)
-    sc, e, lin, quad = sc[ok], e[ok], lin[ok], quad[ok]
-    rr, xx, km = r[ok], x[ok], kmin[ok]
-    sl = sc - e
-    jp, djp = 1.0 / sl, e / (sc * sl)
-    carried = masses.carried
-    mgc = carried.mass * g * float(np.linalg.norm(carried.com))
-    # the platform's term, first order exactly: f = M^-T y
-    minv = np.linalg.inv(m[ok])
-    rho = np.einsum("nij,j->ni", rot[ok], np.asarray(carried.com, dtype=np.float64))
-    y = carried.mass * np.cross(rho, gvec)
-    my = np.einsum("nji,nj->ni", minv, y)  # M^-T y
-    dm = deriv[ok].reshape(-1, 3, 3, 3)  # (N, direction a, row, column)
-    cols = []
-    for a_ in range(3):
-        omega = np.zeros(3)
-        omega[a_] = 1.0
-        dy = carried.mass * np.cross(np.cross(omega, rho), gvec)
-        # d(M^-T y) = -M^-T dM^T M^-T y + M^-T dy
-        inner = np.einsum("nji,nj->ni", dm[:, a_], my)  # dM^T (M^-T y)
-        cols.append(np.einsum("nji,nj->ni", minv, dy - inner))
-    first = np.sqrt(sum((c * c).sum(axis=1) for c in cols))  # Frobenius >= 2-norm
-    m1 = lin + rr * quad
-    second = mgc * (2.0 * jp ** 3 * m1 ** 2 + jp ** 2 * quad + 2.0 * jp ** 2 * m1 + jp)
-    total = rr * first + 0.5 * rr ** 2 * second
-    for i in range(3):
-        prox, dist = masses.proximal[i], masses.distal[i]
-        total = total + prox.mass * g * float(np.linalg.norm(prox.com)) * xx[:, i]
-        md = dist.mass * g * float(np.linalg.norm(dist.com))
-        q1 = s2[i] / km[:, i]
-        turn = rr * (q1 + (1.0 + q1) / s2[i])
-        beta = (jp + 1.0) / s2[i]
-        dmv = s2[i] * rr + s1[i] * xx[:, i] + rr
-        dbeta = (dmv * (jp + 1.0) + s2[i] * djp) / s2[i] ** 2
-        djd = s1[i] * xx[:, i] * beta + dbeta
-        total = total + djd * md + (1.0 + beta) * md * turn
-    upper[ok] = torque[ok] + total * (1.0 + 1e-12) + ROUNDING
+    tau = np.abs(inverse_dynamics(robot, masses, q[ok], zero, zero, poses=euler[ok]))
+    torque[ok] = tau.max(axis=1)
+    _, grad, second = _static_terms(masses, rot[ok], m[ok], w[ok], v[ok],
+                                    robot.legs.base_axes, deriv[ok], kmin[ok], s1, s2,
+                                    sc[ok] - e[ok], lin[ok] + r[ok] * quad[ok], quad[ok],
+                                    r[ok])
+    rr = r[ok, None]
+    total = tau + rr * np.linalg.norm(grad, axis=2) + 0.5 * rr * rr * second
+    upper[ok] = total.max(axis=1) * (1.0 + 1e-12) + ROUNDING
     return torque, upper
+
+
+def _leibniz(f: tuple[Array, ...], g: tuple[Array, ...]) -> tuple[Array, Array, Array]:
+    """Bounds of a product's value and first two derivatives from its factors' (``|f|,
+    |f'|, |f''|`` and ``g``'s)."""
+    return (f[0] * g[0], f[1] * g[0] + f[0] * g[1],
+            f[2] * g[0] + 2.0 * f[1] * g[1] + f[0] * g[2])
+
+
+def _static_terms(masses: Any, rot: Array, m: Array, w: Array, v: Array, u: Array,
+                  deriv: Array, kmin: Array, s1: Array, s2: Array, sl: Array,
+                  m1: Array, quad: Array, r: Array) -> tuple[Array, Array, Array]:
+    """The static joint torques at the centres, their exact gradients and a bound of
+    their second derivatives over the boxes.
+
+    At rest every body's moment about O is ``y_b = m_b g x rho_b`` (``rho_b`` its centre
+    of mass, base frame) and the torques (geometric joint sense) are ``tau = P^T Y + Z``
+    with ``P = M^-1`` (``omega = P qdot``, ``M = K^-1 J``), ``Y = y_p + sum_i b_i h_i``
+    and ``Z_i = u_i . (y_proximal_i + y_distal_i) - (u_i . b_i) h_i``, where ``b_i = v_i x
+    (w_i x v_i) = w_i - cos(alpha2_i) v_i`` and ``h_i = w_i . y_distal_i / sin^2
+    alpha2_i`` (the distal link turns at ``omega_d = qdot_i u_i + b1 w_i``, ``b1 = ((omega
+    - qdot_i u_i) x v_i) . n_i / sin^2 alpha2_i``, ``n_i = w_i x v_i``).
+
+    Along a unit-speed turn ``omega`` at the centre: ``q' = m_i . omega``, ``w' = q' u x w``,
+    ``v' = omega x v``, ``rho_p' = omega x rho_p``, ``rho_proximal' = q' u x rho``,
+    ``rho_distal' = omega_d x rho``, ``P' = -P M' P``.  Over the box: ``||P|| <= 1 / sl``,
+    ``||M'|| <= m1``, ``||M''|| <= quad``; the legs' rates by :func:`_speed_levels`
+    (``|w'| <= s1 |q'|``, ``|v'|, |v''| <= 1``); a distal link's centre ``rho = A_w w +
+    A_v v + A_n n`` (its frame: x = w, z = n / sin alpha2); the products' derivatives by
+    Leibniz' rule.  Returns ``tau`` (N, 3), ``grad`` (N, 3 joints, 3 directions) and the
+    bound (N, 3).
+    """
+    g = np.asarray(masses.gravity, dtype=np.float64)
+    gn = float(np.linalg.norm(g))
+    nb = len(m)
+    p = np.linalg.inv(m)  # omega = P qdot
+    cos2 = np.einsum("nij,nij->ni", w, v)
+    sin2sq = s2 * s2
+    carried = masses.carried
+    rho_p = rot @ np.asarray(carried.com, dtype=np.float64)
+    frames_p = arc_frame(np.broadcast_to(u, w.shape), w)
+    frames_d = arc_frame(w, v)
+    rho_x = np.stack([frames_p[:, i] @ np.asarray(masses.proximal[i].com, dtype=np.float64)
+                      for i in range(3)], axis=1)
+    rho_d = np.stack([frames_d[:, i] @ np.asarray(masses.distal[i].com, dtype=np.float64)
+                      for i in range(3)], axis=1)
+    mass_x = np.array([b.mass for b in masses.proximal])[:, None]
+    mass_d = np.array([b.mass for b in masses.distal])[:, None]
+
+    def moment(mass: Any, rho: Array) -> Array:
+        return mass * np.cross(g, rho)
+
+    b = w - cos2[..., None] * v
+    yd = moment(mass_d, rho_d)
+    h = np.einsum("nij,nij->ni", w, yd) / sin2sq
+    ub = np.einsum("nij,ij->ni", b, u)
+    big_y = moment(carried.mass, rho_p) + np.einsum("nij,ni->nj", b, h)
+    z = np.einsum("nij,ij->ni", moment(mass_x, rho_x) + yd, u) - ub * h
+    tau_p = np.einsum("nij,ni->nj", p, big_y)  # the part through the platform, P^T Y
+    tau = tau_p + z
+    n_ = np.cross(w, v)
+    uw = np.cross(np.broadcast_to(u, w.shape), w)
+    grad = np.empty((nb, 3, 3))
+    grad_p = np.empty((nb, 3, 3))
+    dm = deriv.reshape(-1, 3, 3, 3)
+    for a_ in range(3):
+        omega = np.eye(3)[a_]
+        q1 = m @ omega
+        w1 = uw * q1[..., None]
+        v1 = np.cross(omega, v)
+        b1 = np.einsum("nij,nij->ni", np.cross(omega - q1[..., None] * u, v), n_) / sin2sq
+        omega_d = q1[..., None] * u + b1[..., None] * w
+        yd1 = moment(mass_d, np.cross(omega_d, rho_d))
+        h1 = (np.einsum("nij,nij->ni", w1, yd) + np.einsum("nij,nij->ni", w, yd1)) / sin2sq
+        bb1 = w1 - cos2[..., None] * v1
+        y1 = (moment(carried.mass, np.cross(omega, rho_p)) + np.einsum("nij,ni->nj", bb1, h)
+              + np.einsum("nij,ni->nj", b, h1))
+        yx1 = moment(mass_x, q1[..., None] * np.cross(u, rho_x))
+        z1 = (np.einsum("nij,ij->ni", yx1 + yd1, u) - np.einsum("nij,ij->ni", bb1, u) * h
+              - ub * h1)
+        p1 = -p @ dm[:, a_] @ p
+        grad_p[:, :, a_] = np.einsum("nij,ni->nj", p1, big_y) + np.einsum("nij,ni->nj", p, y1)
+        grad[:, :, a_] = grad_p[:, :, a_] + z1
+    # the second derivatives' bound over the box
+    q1, _, _, q2, w2, _ = _speed_levels(kmin, s1, s2)
+    one = np.ones_like(kmin)
+    ww = (one, s1 * q1, w2)  # |w|, |w'|, |w''|
+    vv = (one, one, one)
+    nn = (s2 * one, ww[1] + 1.0, ww[2] + 2.0 * ww[1] + 1.0)  # n = w x v
+    com_d = np.array([b_.com for b_ in masses.distal], dtype=np.float64)
+    cot = cos2 / s2
+    aw = np.abs(com_d[:, 0] - com_d[:, 1] * cot)
+    av, an = np.abs(com_d[:, 1]) / s2, np.abs(com_d[:, 2]) / s2
+    rd = tuple(aw * ww[k] + av * vv[k] + an * nn[k] for k in range(3))
+    rd = (np.linalg.norm(com_d, axis=1) * one, rd[1], rd[2])
+    ydk = tuple(mass_d[:, 0] * gn * x for x in rd)
+    hk = tuple(x / sin2sq for x in _leibniz(ww, ydk))
+    bk = (s2 * one, ww[1] + np.abs(cos2), ww[2] + np.abs(cos2))
+    beta = _leibniz(bk, hk)
+    yk = tuple(carried.mass * gn * float(np.linalg.norm(carried.com)) + x.sum(axis=1)
+               for x in beta)
+    com_x = np.array([np.linalg.norm(b_.com) for b_ in masses.proximal])
+    zx2 = mass_x[:, 0] * gn * com_x * (q2 + q1 * q1)
+    z2 = zx2 + ydk[2] + _leibniz(bk, hk)[2]
+    jp = 1.0 / sl
+    pp = (2.0 * jp ** 3 * m1 ** 2 + jp ** 2 * quad, jp ** 2 * m1, jp)  # ||P''||, ||P'||, ||P||
+    crude = pp[0] * yk[0] + 2.0 * pp[1] * yk[1] + pp[2] * yk[2]
+    # or from M^T T = Y (T = P^T Y): M^T T'' = Y'' - 2 M'^T T' - M''^T T, with T and T'
+    # over the box from their centre values and T'' itself: T'' <= a + c T''
+    g0 = np.linalg.norm(tau_p, axis=1)
+    g1 = np.sqrt((grad_p * grad_p).sum(axis=(1, 2)))
+    a = jp * (yk[2] + 2.0 * m1 * g1 + quad * (g0 + r * g1))
+    c = jp * (2.0 * m1 * r + 0.5 * quad * r * r)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fixed = np.where(c < 1.0, a / (1.0 - c), np.inf)
+    second = np.fmin(crude, fixed)[:, None] + z2
+    return tau, grad, second
 
 
 def requirement_margins(robot: Any, req: Requirements, q: Array, rot: Array,

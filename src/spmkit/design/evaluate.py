@@ -132,6 +132,12 @@ class Evaluator:
         ok = np.isfinite(q).all(axis=1)
         if not ok.all():
             return -1.0 - float(np.count_nonzero(~ok)) / len(ok)
+        if masses is not None and self.objective == "max_torque" and best >= 0:
+            # a mode that cannot beat the best: its torque on every 4th orientation
+            # already reaches the best's (the largest of a subset is at most the whole's)
+            part = self._static_torque(robot, q, masses, slice(None, None, 4))
+            if torque_score(part) <= best:
+                return torque_score(part)
         legs = robot.legs
         a, b, c = (np.ascontiguousarray(t) for t in legs.joint_terms)
         kci = kci_rows(np.ascontiguousarray(q), self.euler, a, b, c,
@@ -146,8 +152,12 @@ class Evaluator:
                           or (self.objective == "mean_kci" and self.weights @ kci <= best)):
             return -short / (1.0 + short) if short > 0 else float(
                 kci.min() if self.objective == "min_kci" else self.weights @ kci)
+        torque = 0.0
+        if masses is not None:
+            torque = self._static_torque(robot, q, masses)
+            if self.objective == "max_torque" and best >= 0 and torque_score(torque) <= best:
+                return torque_score(torque)
         short += self._margin_deficit(robot, q)
-        torque = self._static_torque(robot, q, masses) if masses is not None else 0.0
         if req.max_torque is not None:
             short += max(0.0, torque + self.backoff.get("torque", 0.0)
                          - req.max_torque) / req.max_torque
@@ -159,13 +169,15 @@ class Evaluator:
             return torque_score(torque)
         return float(self.weights @ kci)
 
-    def _static_torque(self, robot: Any, q: Array, masses: Any) -> float:
-        """The largest static joint torque (N m) on the grid (inf at a singular pose)."""
+    def _static_torque(self, robot: Any, q: Array, masses: Any,
+                       part: slice = slice(None)) -> float:
+        """The largest static joint torque (N m) on the grid's orientations ``part`` (inf
+        at a singular pose)."""
         from ..robots.dynamics import inverse_dynamics
 
-        zero = np.zeros_like(q)
+        zero = np.zeros_like(q[part])
         try:
-            tau = inverse_dynamics(robot, masses, q, zero, zero, poses=self.euler)
+            tau = inverse_dynamics(robot, masses, q[part], zero, zero, poses=self.euler[part])
         except InvalidInputError:
             return math.inf
         return float(np.abs(tau).max())

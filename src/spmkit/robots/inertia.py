@@ -11,6 +11,7 @@ it into actuator torques.  Units: SI (kg, m, kg m^2, m/s^2).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -77,6 +78,15 @@ class RigidBody:
         object.__setattr__(self, "com", c)
         object.__setattr__(self, "inertia", i)
 
+    @classmethod
+    def _built(cls, mass: float, com: Array, inertia: Array) -> RigidBody:
+        """A body computed from checked ones (a tube, a combination): not checked again."""
+        out = object.__new__(cls)
+        object.__setattr__(out, "mass", float(mass))
+        object.__setattr__(out, "com", np.asarray(com, dtype=np.float64))
+        object.__setattr__(out, "inertia", np.asarray(inertia, dtype=np.float64))
+        return out
+
     @property
     def inertia_about_origin(self) -> Array:
         """Inertia (3, 3) about the frame's origin O (the centre), kg m^2."""
@@ -103,7 +113,7 @@ class RigidBody:
         if m == 0:
             return RigidBody()
         c = sum(b.mass * (r @ b.com) for b, r in parts) / m
-        return RigidBody(m, c, io - m * (c @ c * np.eye(3) - np.outer(c, c)))
+        return RigidBody._built(m, c, io - m * (c @ c * np.eye(3) - np.outer(c, c)))
 
 
 def arc_tube(radius: float, angle: float, tube_radius: float, density: float) -> RigidBody:
@@ -133,7 +143,7 @@ def arc_tube(radius: float, angle: float, tube_radius: float, density: float) ->
     tt = np.array([[a / 2 - s2 / 4, -c2 / 2, 0], [-c2 / 2, a / 2 + s2 / 4, 0], [0, 0, 0]])
     io = lam * r * (r ** 2 * (a * np.eye(3) - dd) + tube_radius ** 2 / 4 * (a * np.eye(3) + tt))
     c = r * np.array([np.sin(a), 1 - np.cos(a), 0.0]) / a
-    return RigidBody(m, c, io - m * (c @ c * np.eye(3) - np.outer(c, c)))
+    return RigidBody._built(m, c, io - m * (c @ c * np.eye(3) - np.outer(c, c)))
 
 
 def arc_frame(a: Array, b: Array) -> Array:
@@ -183,7 +193,7 @@ class MassModel:
                                     f"shape {g.shape}")
         object.__setattr__(self, "gravity", g)
 
-    @property
+    @cached_property
     def carried(self) -> RigidBody:
         """The platform and its payload as one body (platform frame)."""
         return RigidBody.combine([(self.platform, np.eye(3)), (self.payload, np.eye(3))])
