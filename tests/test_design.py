@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from spmkit import design
 from spmkit.design.certificate import Requirements, bound_cells, certify
-from spmkit.design.search import SHARE, _backoff
+from spmkit.design.search import KCI_SHORT, SHARE, _backoff
 from spmkit.errors import DesignError, InvalidInputError, ScenarioError
 from spmkit.robots import JointRange, LegBody, SphericalParallelManipulator, load_spec
 from spmkit.rotations import matrix_geodesic_distance, matrix_to_euler, tilt_torsion
@@ -353,6 +353,9 @@ def test_a_failed_proof_tightens_what_failed_by_its_shortfall():
     out = _backoff(out, [cert(0.29, {"cone": -0.5, "joint 2 range": -math.inf})], req)
     assert out == pytest.approx({"kci": 0.1 * SHARE, "body": 0.02 * SHARE,
                                  "user": 0.5 * SHARE})
+    # a proof stopped with boxes unproven (their bound 0) counts KCI_SHORT of min_kci
+    assert _backoff({}, [cert(-1e-12, {})], req) == pytest.approx(
+        {"kci": KCI_SHORT * 0.3 * SHARE})
 
 
 # ----------------------------------------------------------------------------- the command
@@ -604,7 +607,7 @@ def test_torque_requirements_need_masses_and_gravity(tmp_path):
     s = design.load_design(_spec(tmp_path, HEAVY.replace(
         "min_kci = 0.2", 'min_kci = 0.2\nobjective = "max_torque"\nmax_torque = 0.5')))
     assert s.requirements.static and s.requirements.max_torque == 0.5
-    assert s.tolerance == 0.02
+    assert s.tolerance == 0.01
 
 
 def test_a_torque_design_is_certified_above_every_sampled_torque(tmp_path):

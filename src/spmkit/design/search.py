@@ -36,6 +36,7 @@ ROUNDS = 4  #: rounds of search and proof (the exchange: see synthesize)
 SHARE = 0.25  #: of a failed proof's shortfall, the first tightening of the requirement
 MAX_CELLS = 250_000  #: the boxes of a certificate, at most
 FAILURES = 2  #: failed proofs in a round before the exchange
+KCI_SHORT = 0.2  #: the largest KCI shortfall a failed proof counts, relative to min_kci
 DISTINCT = math.radians(0.5)  #: designs closer than this (every variable) count as one
 
 
@@ -266,8 +267,12 @@ def _certify_all(spec: DesignSpec, ev: Evaluator, req: Any, found: list[Array],
 def _backoff(old: dict[str, float], failed: list[Certificate], req: Any) -> dict[str, float]:
     """The requirements' tightening on the grid after a round of failed proofs: each
     kind that failed by at least ``SHARE`` of its largest certified shortfall (the bound's
-    shortfall overstates the true one) and twice its earlier tightening."""
+    shortfall overstates the true one) and twice its earlier tightening.  The KCI's
+    shortfall counts at most ``KCI_SHORT`` of ``min_kci``: a proof stopped on a design
+    that meets it with no room leaves boxes unproven, whose bound (0) is no measure."""
     short: dict[str, float] = {"kci": max(req.min_kci - c.min_kci_lower for c in failed)}
+    if req.min_kci > 0:
+        short["kci"] = min(short["kci"], KCI_SHORT * req.min_kci)
     if req.max_torque is not None:
         short["torque"] = max(c.max_torque - req.max_torque for c in failed
                               if c.max_torque is not None)

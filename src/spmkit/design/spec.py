@@ -25,7 +25,7 @@
                                #   masses and gravity, e.g. a payload)
     evaluations = 800          # the search's budget of design evaluations
     tolerance = 0.01           # the certificate's relative gap (default 0.01; mean_kci
-                               #   0.03; max_torque 0.02)
+                               #   0.03; max_torque 0.01)
     seed = 0
 
 :func:`load_design` reads a file, :func:`parse_design` a table; both raise
@@ -54,7 +54,7 @@ GEOMETRY = ("alpha1", "alpha2", "beta", "gamma")
 OBJECTIVES = ("min_kci", "mean_kci", "max_torque")
 MAX_EVALUATIONS = 100_000
 #: the certificate's default relative gap per objective
-TOLERANCES = {"min_kci": 0.01, "mean_kci": 0.03, "max_torque": 0.02}
+TOLERANCES = {"min_kci": 0.01, "mean_kci": 0.03, "max_torque": 0.01}
 _TOP = {"units", "name", "robot", "workspace", "design"}
 _ROBOT = {"model", "alpha1", "alpha2", "beta", "gamma", "working_mode", "joint_min",
           "joint_max", "body"}
