@@ -435,7 +435,6 @@ def _static_terms(masses: Any, rot: Array, m: Array, w: Array, v: Array, u: Arra
     bound (N, 3).
     """
     g = np.asarray(masses.gravity, dtype=np.float64)
-    gn = float(np.linalg.norm(g))
     nb = len(m)
     p = np.linalg.inv(m)  # omega = P qdot
     cos2 = np.einsum("nij,nij->ni", w, v)
@@ -485,7 +484,21 @@ def _static_terms(masses: Any, rot: Array, m: Array, w: Array, v: Array, u: Arra
         p1 = -p @ dm[:, a_] @ p
         grad_p[:, :, a_] = np.einsum("nij,ni->nj", p1, big_y) + np.einsum("nij,ni->nj", p, y1)
         grad[:, :, a_] = grad_p[:, :, a_] + z1
-    # the second derivatives' bound over the box
+    return tau, grad, _static_second(masses, cos2, kmin, s1, s2, sl, m1, quad, r, tau_p,
+                                     grad_p)
+
+
+def _static_second(masses: Any, cos2: Array, kmin: Array, s1: Array, s2: Array,
+                   sl: Array, m1: Array, quad: Array, r: Array, tau_p: Array,
+                   grad_p: Array) -> Array:
+    """The bound (N, 3) of the static torques' second derivatives over the boxes (see
+    :func:`_static_terms`; ``cos2`` (N, 3) the legs' ``w_i . v_i``, ``tau_p`` and
+    ``grad_p`` the platform part ``P^T Y`` and its gradient at the centres)."""
+    gn = float(np.linalg.norm(masses.gravity))
+    carried = masses.carried
+    sin2sq = s2 * s2
+    mass_x = np.array([b.mass for b in masses.proximal])[:, None]
+    mass_d = np.array([b.mass for b in masses.distal])[:, None]
     q1, _, _, q2, w2, _ = _speed_levels(kmin, s1, s2)
     one = np.ones_like(kmin)
     ww = (one, s1 * q1, w2)  # |w|, |w'|, |w''|
@@ -517,8 +530,7 @@ def _static_terms(masses: Any, rot: Array, m: Array, w: Array, v: Array, u: Arra
     c = jp * (2.0 * m1 * r + 0.5 * quad * r * r)
     with np.errstate(divide="ignore", invalid="ignore"):
         fixed = np.where(c < 1.0, a / (1.0 - c), np.inf)
-    second = np.fmin(crude, fixed)[:, None] + z2
-    return tau, grad, second
+    return np.fmin(crude, fixed)[:, None] + z2
 
 
 def requirement_margins(robot: Any, req: Requirements, q: Array, rot: Array,
