@@ -400,7 +400,8 @@ def _torque_bounds(robot: Any, req: Requirements, q: Array, euler: Array, rot: A
                                     r[ok])
     rr = r[ok, None]
     total = tau + rr * np.linalg.norm(grad, axis=2) + 0.5 * rr * rr * second
-    upper[ok] = total.max(axis=1) * (1.0 + 1e-12) + ROUNDING
+    bound = total.max(axis=1) * (1.0 + 1e-12) + ROUNDING
+    upper[ok] = np.where(np.isnan(bound), np.inf, bound)  # (no NaN ever passes as proof)
     return torque, upper
 
 
