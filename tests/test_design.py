@@ -583,6 +583,21 @@ def test_a_certified_torque_is_within_its_tolerance_of_a_dense_check():
     assert c.value <= 1.05 * dense  # (random poses miss the boundary's largest by ~2 %)
 
 
+def test_a_design_without_static_torques_is_proven_without_refining_for_them():
+    """Weightless links and a payload at the centre: every torque is 0, the bound is its
+    rounding term, and the boxes are refined for the KCI requirement only."""
+    from spmkit.robots.dynamics import RigidBody
+
+    body = LegBody(0.06, 0.07, 0.0, "m", 2700.0, [0.0, 0.0, -9.81],
+                   {"payload": RigidBody(0.3, [0.0, 0.0, 0.0], [1e-4, 1e-4, 1e-4, 0, 0, 0])})
+    ws = _ws(30.0, (-20.0, 20.0))
+    req = Requirements(0.2, None, body, 0.0, interference=False)
+    c = certify(GOOD, 0, ws, req, objective="max_torque", tolerance=0.01)
+    kci_only = certify(GOOD, 0, ws, Requirements(0.2), objective="min_kci", tolerance=0.99)
+    assert c.proven and c.sampled == 0.0 and 0.0 <= c.value <= 1e-11
+    assert c.cells == kci_only.cells
+
+
 HEAVY = SMALL.replace("gamma = [30, 80]\n", """gamma = [30, 80]
 [robot.body]
 proximal_sphere = 0.06

@@ -703,7 +703,8 @@ def _to_refine(objective: str, b: CellBounds, weight: Array, req: Requirements,
     if objective == "min_kci":
         need |= b.lower < sampled * (1.0 - tolerance)
     elif objective == "max_torque":
-        need |= ~(b.torque_upper <= sampled * (1.0 + tolerance))
+        # (the absolute slack: the bound's rounding term, where every torque is 0)
+        need |= ~(b.torque_upper <= sampled * (1.0 + tolerance) + 2.0 * ROUNDING)
     elif value < sampled * (1.0 - tolerance):
         gap = weight * (np.nan_to_num(b.kci) - np.maximum(b.lower, 0.0))
         order = np.argsort(gap)[::-1]
