@@ -51,6 +51,13 @@ def _inside(ws, count, seed):
     return r[ok][:count]
 
 
+def _points_in(cells, idx, count, rng):
+    """``count`` uniform random points (len(idx), count, 3) of each box ``idx`` (in its
+    tilt-and-torsion coordinates)."""
+    return (cells.lower[idx, None] + (cells.upper - cells.lower)[idx, None]
+            * rng.random((len(idx), count, 3)))
+
+
 def _spec(tmp_path, text=SMALL, name="spec.toml"):
     p = tmp_path / name
     p.write_text(text, encoding="utf-8")
@@ -78,8 +85,7 @@ def test_the_boxes_partition_the_workspace_and_their_radius_bounds_every_turn():
     assert math.isclose(halves.measure.sum(), ws.measure, rel_tol=1e-12)
     rng = np.random.default_rng(1)
     for c in (cells, halves):
-        lo, hi = c.lower, c.upper
-        pts = lo[:, None] + (hi - lo)[:, None] * rng.random((len(c), 50, 3))
+        pts = _points_in(c, np.arange(len(c)), 50, rng)
         d = matrix_geodesic_distance(ws.rotations(pts),
                                      ws.rotations(c.centres)[:, None])
         assert (d <= c.radius()[:, None] + 1e-12).all()
@@ -119,8 +125,7 @@ def test_every_bound_holds_inside_its_box(seed):
         if not len(idx):
             continue
         proven += len(idx)
-        pts = (cells.lower[idx, None] + (cells.upper - cells.lower)[idx, None]
-               * rng.random((len(idx), 40, 3)))
+        pts = _points_in(cells, idx, 40, rng)
         rot = ws.rotations(pts.reshape(-1, 3))
         e = matrix_to_euler(rot)
         q = robot.ik(e, mode, on_invalid="nan")
@@ -431,8 +436,7 @@ def test_the_static_torque_bound_holds_inside_its_box(seed):
         if not len(idx):
             continue
         checked += len(idx)
-        pts = (cells.lower[idx, None] + (cells.upper - cells.lower)[idx, None]
-               * rng.random((len(idx), 20, 3)))
+        pts = _points_in(cells, idx, 20, rng)
         e = matrix_to_euler(ws.rotations(pts.reshape(-1, 3)))
         q = robot.ik(e, mode)
         z = np.zeros_like(q)
@@ -449,9 +453,9 @@ def _centre_terms(robot, mode, rot, masses):
 
     legs = robot.legs
     q = robot.ik(matrix_to_euler(rot), mode)
-    a, b, c = legs.joint_terms
-    w = a + b * np.cos(q)[..., None] + c * np.sin(q)[..., None]
-    t = -b * np.sin(q)[..., None] + c * np.cos(q)[..., None]
+    _, b, c = legs.joint_terms
+    w = legs.intermediate_axes(q)
+    t = -b * np.sin(q)[..., None] + c * np.cos(q)[..., None]  # dw/dq
     v, u = legs.platform_axes_of(rot), legs.base_axes
     j = np.cross(w, v)
     k = np.einsum("nij,ij->ni", j, u)

@@ -132,7 +132,8 @@ class Evaluator:
         ok = np.isfinite(q).all(axis=1)
         if not ok.all():
             return -1.0 - float(np.count_nonzero(~ok)) / len(ok)
-        if masses is not None and self.objective == "max_torque" and best >= 0:
+        racing = masses is not None and self.objective == "max_torque" and best >= 0
+        if racing:
             # a mode that cannot beat the best: its torque on every 4th orientation
             # already reaches the best's (the largest of a subset is at most the whole's)
             part = self._static_torque(robot, q, masses, slice(None, None, 4))
@@ -155,7 +156,7 @@ class Evaluator:
         torque = 0.0
         if masses is not None:
             torque = self._static_torque(robot, q, masses)
-            if self.objective == "max_torque" and best >= 0 and torque_score(torque) <= best:
+            if racing and torque_score(torque) <= best:
                 return torque_score(torque)
         short += self._margin_deficit(robot, q)
         if req.max_torque is not None:
